@@ -1,0 +1,77 @@
+"""Command-line interface: thin wrappers that parse arguments and call the library."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+DEFAULT_MODEL = Path(__file__).resolve().parent.parent / "models" / "gait2392_sagittal.yaml"
+
+
+def _cmd_import_osim(args) -> int:
+    from .model import osim_import  # opensim only: never import casadi here
+
+    doc = osim_import.import_osim(args.osim, lean_deg=args.lean_deg, toe_length_m=args.toe_length_m,
+                                  name=args.name)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(osim_import.dump_model_yaml(doc))
+    print(f"wrote {out}")
+    return 0
+
+
+def _cmd_check_model(args) -> int:
+    from .validation import check_model
+
+    ok = check_model.run(args.model, args.osim, n_samples=args.samples, seed=args.seed)
+    return 0 if ok else 1
+
+
+def _cmd_stand(args) -> int:
+    from .model.schema import load_model
+    from . import standing
+
+    model = load_model(args.model)
+    sol = standing.solve_standing(model)
+    print(standing.format_standing(model, sol))
+    return 0 if sol.success else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="colloc-balance", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+
+    imp = sub.add_parser("import-osim", help="reduce a gait2392 .osim file to a sagittal model file")
+    imp.add_argument("osim", help="OpenSim model file (.osim)")
+    imp.add_argument("--out", required=True, help="model YAML to write, e.g. models/gait2392_sagittal.yaml")
+    imp.add_argument("--lean-deg", type=float, default=3.0,
+                     help="initial forward lean at the ankle, compensated at the hip (deg, default 3)")
+    imp.add_argument("--toe-length-m", type=float, default=0.05,
+                     help="toe tip ahead of the mtp joint (m, default 0.05)")
+    imp.add_argument("--name", default=None, help="model name (default: <osim stem>_sagittal)")
+    imp.set_defaults(func=_cmd_import_osim)
+
+    chk = sub.add_parser("check-model", help="compare a model file against OpenSim")
+    chk.add_argument("model", help="model YAML file")
+    chk.add_argument("--osim", required=True, help="the .osim file the model was imported from")
+    chk.add_argument("--samples", type=int, default=50, help="random postures/states per check (default 50)")
+    chk.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
+    chk.set_defaults(func=_cmd_check_model)
+
+    st = sub.add_parser("stand", help="quiet-standing static optimisation (least sum of squared activations)")
+    st.add_argument("model", nargs="?", default=str(DEFAULT_MODEL), help="model YAML (default: shipped model)")
+    st.set_defaults(func=_cmd_stand)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, FileNotFoundError, RuntimeError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

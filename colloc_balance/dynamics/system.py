@@ -1,0 +1,157 @@
+"""All symbolic dynamics of one model, as CasADi SX Functions (expandable, code-generatable).
+
+``build_dynamics(model)`` returns a ``Dynamics`` bundle whose Functions take column
+vectors; every name below states its inputs and outputs with units.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from ..model.schema import Model
+from . import activation, contact, multibody, muscle, passive
+
+
+@dataclass
+class Dynamics:
+    """CasADi Functions of a model (SI units).
+
+    inverse_dynamics(q, qd, qdd, xp, vp, ap) -> (platform_force_N, joint_moments_N_m)
+    reaction(q, qd, qdd, xp, vp, ap) -> (force_N[3], moment_about_ankle_N_m[3], cop_x_m)
+    support(q, qd, qdd, xp, vp, ap) -> margins (>= 0 when feet stay flat), see contact.support_margins
+    com(q, qd, qdd, xp, vp, ap) -> (position_m[3], velocity_m_s[3], acceleration_m_s2[3])
+    hat(q, qd) -> (theta_rad, omega_rad_s)            HAT angle from vertical, forward +
+    paths(q, qd) -> (l_mt_m[n_m], v_mt_m_s[n_m], moment_arms_m[n_q x n_m])
+    contraction(a, ft_n, dft_n, l_mt, v_mt) -> (residual[n_m], lm_n[n_m], vm_n[n_m])
+    tendon_force_rate(a, ft_n, l_mt, v_mt) -> dft_n_per_s[n_m]   (explicit form)
+    rigid_tendon_force(a, l_mt, v_mt) -> ft_n[n_m]
+    muscle_moments(q, ft_n) -> joint moments (N m) from tendon forces
+    passive(q, qd) -> passive joint moments (N m)
+    activation_rate(e, a) -> da/dt (1/s)
+    energy(q, qd, xp, vp) -> (kinetic_J, potential_J)
+    """
+
+    model: Model
+    inverse_dynamics: ca.Function
+    reaction: ca.Function
+    support: ca.Function
+    com: ca.Function
+    hat: ca.Function
+    paths: ca.Function
+    contraction: ca.Function
+    tendon_force_rate: ca.Function
+    rigid_tendon_force: ca.Function
+    muscle_moments: ca.Function
+    passive: ca.Function
+    activation_rate: ca.Function
+    energy: ca.Function
+    max_forces_N: ca.DM
+
+    @property
+    def n_q(self) -> int:
+        return self.model.n_q
+
+    @property
+    def n_m(self) -> int:
+        return self.model.n_muscles
+
+
+def muscle_constants(model: Model) -> list[muscle.MuscleConstants]:
+    kT = muscle.tendon_stiffness_kT(model.muscle_model.tendon_strain_at_one_norm_force)
+    return [muscle.MuscleConstants(
+        m.max_isometric_force_N, m.optimal_fiber_length_m, m.tendon_slack_length_m, m.pennation_angle_rad,
+        m.max_contraction_velocity_lopt_per_s, kT, model.muscle_model.passive_fiber_strain_at_one_norm_force,
+        model.muscle_model.fiber_damping) for m in model.muscles]
+
+
+def path_lengths(model: Model, q) -> ca.SX:
+    """Musculotendon lengths (m) from the path polynomials."""
+    index = {c: i for i, c in enumerate(model.coordinates)}
+    out = []
+    for m in model.muscles:
+        qs = [q[index[c]] for c in m.coordinates]
+        val = 0
+        for e, c in zip(m.path.exponents, m.path.coefficients_m):
+            term = c
+            for qi, p in zip(qs, e):
+                if p:
+                    term = term * qi ** p
+            val = val + term
+        out.append(val)
+    return ca.vertcat(*out) if out else ca.SX.zeros(0)
+
+
+def build_dynamics(model: Model) -> Dynamics:
+    s = multibody.tree_symbols(model)
+    n_q, n_m = model.n_q, model.n_muscles
+    args = [s.q, s.qd, s.qdd, s.xp, s.vp, s.ap]
+    names = ["q", "qd", "qdd", "xp", "vp", "ap"]
+
+    tau = multibody.generalized_forces(model, s)
+    inverse_dynamics = ca.Function("inverse_dynamics", args, [tau[0], tau[1:]], names,
+                                   ["platform_force", "joint_moments"])
+    force, moment = multibody.platform_reaction(model, s)
+    cop = contact.center_of_pressure_x(model, force, moment)
+    reaction = ca.Function("reaction", args, [force, moment, cop], names, ["force", "moment", "cop_x"])
+    support = ca.Function("support", args, [contact.support_margins(model, force, moment)], names, ["margins"])
+
+    big_q, big_qd, big_qdd = ca.vertcat(s.xp, s.q), ca.vertcat(s.vp, s.qd), ca.vertcat(s.ap, s.qdd)
+    c = multibody.center_of_mass(model, s)
+    cv = ca.jacobian(c, big_q) @ big_qd
+    ca_ = ca.jacobian(cv, big_q) @ big_qd + ca.jacobian(cv, big_qd) @ big_qdd
+    com = ca.Function("com", args, [c, cv, ca_], names, ["position", "velocity", "acceleration"])
+
+    theta = multibody.hat_angle(model, s)
+    omega = ca.jacobian(theta, s.q) @ s.qd
+    hat = ca.Function("hat", [s.q, s.qd], [theta, omega], ["q", "qd"], ["theta", "omega"])
+
+    l_mt = path_lengths(model, s.q)
+    jac = ca.jacobian(l_mt, s.q)  # n_m x n_q
+    paths = ca.Function("paths", [s.q, s.qd], [l_mt, jac @ s.qd, -jac.T], ["q", "qd"],
+                        ["l_mt", "v_mt", "moment_arms"])
+
+    consts = muscle_constants(model)
+    a, ft, dft = ca.SX.sym("a", n_m), ca.SX.sym("ft_n", n_m), ca.SX.sym("dft_n", n_m)
+    lmt_s, vmt_s = ca.SX.sym("l_mt", n_m), ca.SX.sym("v_mt", n_m)
+    res, lmn, vmn, rate, rigid = [], [], [], [], []
+    for i, k in enumerate(consts):
+        r_i, l_i, v_i = muscle.contraction_residual(k, a[i], ft[i], dft[i], lmt_s[i], vmt_s[i])
+        res.append(r_i), lmn.append(l_i), vmn.append(v_i)
+        rate.append(muscle.tendon_force_derivative(k, a[i], ft[i], lmt_s[i], vmt_s[i]))
+        rigid.append(muscle.rigid_tendon_force(k, a[i], lmt_s[i], vmt_s[i]))
+    contraction = ca.Function("contraction", [a, ft, dft, lmt_s, vmt_s],
+                              [ca.vertcat(*res), ca.vertcat(*lmn), ca.vertcat(*vmn)],
+                              ["a", "ft_n", "dft_n", "l_mt", "v_mt"], ["residual", "lm_n", "vm_n"])
+    tendon_force_rate = ca.Function("tendon_force_rate", [a, ft, lmt_s, vmt_s], [ca.vertcat(*rate)],
+                                    ["a", "ft_n", "l_mt", "v_mt"], ["dft_n"])
+    rigid_tendon_force = ca.Function("rigid_tendon_force", [a, lmt_s, vmt_s], [ca.vertcat(*rigid)],
+                                     ["a", "l_mt", "v_mt"], ["ft_n"])
+    fmax = ca.DM([m.max_isometric_force_N for m in model.muscles])
+    muscle_moments = ca.Function("muscle_moments", [s.q, ft], [(-jac.T) @ (fmax * ft)], ["q", "ft_n"],
+                                 ["joint_moments"])
+    passive_fn = ca.Function("passive", [s.q, s.qd], [passive.passive_moments(model, s.q, s.qd)], ["q", "qd"],
+                             ["joint_moments"])
+    mm = model.muscle_model
+    e = ca.SX.sym("e", n_m)
+    activation_rate = ca.Function(
+        "activation_rate", [e, a],
+        [activation.activation_derivative(e, a, mm.activation_time_constant_s, mm.deactivation_time_constant_s,
+                                          mm.activation_smoothing)], ["e", "a"], ["adot"])
+    energy = ca.Function("energy", [s.q, s.qd, s.xp, s.vp],
+                         [multibody.kinetic_energy(model, s), multibody.potential_energy(model, s)],
+                         ["q", "qd", "xp", "vp"], ["kinetic", "potential"])
+    return Dynamics(model, inverse_dynamics, reaction, support, com, hat, paths, contraction, tendon_force_rate,
+                    rigid_tendon_force, muscle_moments, passive_fn, activation_rate, energy, fmax)
+
+
+def mass_matrix_and_bias(dyn: Dynamics):
+    """Functions M(q) (n_q x n_q, kg m^2) and bias(q, qd, xp, vp, ap) (N m) with tau = M qdd + bias."""
+    n = dyn.n_q
+    q, qd, qdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
+    xp, vp, ap = ca.SX.sym("xp"), ca.SX.sym("vp"), ca.SX.sym("ap")
+    _, tau = dyn.inverse_dynamics(q, qd, qdd, xp, vp, ap)
+    mass = ca.jacobian(tau, qdd)
+    bias = ca.substitute(tau, qdd, ca.SX.zeros(n))
+    return (ca.Function("mass_matrix", [q], [ca.substitute(mass, qdd, ca.SX.zeros(n))]),
+            ca.Function("bias", [q, qd, xp, vp, ap], [bias]))

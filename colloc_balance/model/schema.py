@@ -1,0 +1,504 @@
+"""Model file format (YAML) and its validating loader.
+
+Everything in a model file is SI: metres, kilograms, seconds, radians, newtons.
+The key names carry the unit (``mass_kg``, ``range_rad``...).  The format is
+documented in ``models/FORMAT.md``; this module is its executable definition.
+
+A model is a kinematic tree rooted at one body that moves with the platform.
+Joints are revolute now (one coordinate each, optional coupled translation as a
+polynomial of the coordinate); the dataclasses leave room for more joint types.
+
+Every validation error names the file, the key path, what was found and what
+was expected (``ModelFileError``).
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+FORMAT_ID = "colloc_balance.model/1"
+JOINT_TYPES = ("revolute",)
+
+
+class ModelFileError(ValueError):
+    """A model file is malformed: the message names file, key, found and expected."""
+
+    def __init__(self, file: str | Path, key: str, found: Any, expected: str):
+        self.file, self.key, self.found, self.expected = str(file), key, found, expected
+        found_txt = repr(found)
+        if len(found_txt) > 80:
+            found_txt = found_txt[:77] + "..."
+        super().__init__(f"{file}: key '{key}': found {found_txt}; expected {expected}")
+
+
+@dataclass(frozen=True)
+class Body:
+    """Rigid body. ``com_m`` in the body frame (m); inertia about the CoM, body axes (kg m^2)."""
+
+    name: str
+    mass_kg: float
+    com_m: tuple[float, float, float]
+    inertia_kg_m2: tuple[float, float, float, float, float, float]  # Ixx Iyy Izz Ixy Ixz Iyz
+    lumped_from: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Polynomial1D:
+    """Coefficients c0..cn (SI units of the output) of a polynomial in one coordinate (rad)."""
+
+    coefficients: tuple[float, ...]
+
+    def __call__(self, q):
+        out = 0.0
+        for c in reversed(self.coefficients):
+            out = out * q + c
+        return out
+
+
+@dataclass(frozen=True)
+class Joint:
+    """Revolute joint: the child rotates by ``q`` about ``axis`` (parent frame).
+
+    Child origin in parent = parent_offset_m + translation(q) - R(q) @ child_offset_m,
+    where translation(q) (m) is the optional coupled translation (one polynomial per axis).
+    """
+
+    name: str
+    type: str
+    parent: str
+    child: str
+    coordinate: str
+    axis: tuple[float, float, float]
+    parent_offset_m: tuple[float, float, float]
+    child_offset_m: tuple[float, float, float]
+    range_rad: tuple[float, float]
+    default_rad: float
+    translation_m: tuple[Polynomial1D, Polynomial1D, Polynomial1D] | None = None
+    translation_fit_max_error_mm: float | None = None
+    opensim_coordinate: str | None = None
+    opensim_sign: float = 1.0
+
+
+@dataclass(frozen=True)
+class PassiveMoment:
+    """Coordinate-limit passive moment (N m), per coordinate:
+
+    M(q, qdot) = k1 exp(k2 (q - theta2)) + k3 exp(k4 (q - theta1)) - damping * qdot
+    """
+
+    coordinate: str
+    k1_N_m: float
+    k2_per_rad: float
+    k3_N_m: float
+    k4_per_rad: float
+    theta1_rad: float
+    theta2_rad: float
+    damping_N_m_s_per_rad: float
+
+
+@dataclass(frozen=True)
+class PathPolynomial:
+    """Musculotendon length l(q) = sum_k c_k prod_j q_j^e_kj (m, q in rad)."""
+
+    exponents: tuple[tuple[int, ...], ...]
+    coefficients_m: tuple[float, ...]
+    rms_length_error_mm: float
+    max_length_error_mm: float
+    rms_moment_arm_error_mm: float
+    max_moment_arm_error_mm: float
+
+
+@dataclass(frozen=True)
+class Muscle:
+    """Hill-type musculotendon unit (De Groote 2016 curves)."""
+
+    name: str
+    max_isometric_force_N: float
+    optimal_fiber_length_m: float
+    tendon_slack_length_m: float
+    pennation_angle_rad: float
+    max_contraction_velocity_lopt_per_s: float
+    coordinates: tuple[str, ...]
+    path: PathPolynomial
+    lumped_from: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Contact:
+    """Foot support geometry in the root body's frame (m); the sole is the line y = sole_y_m."""
+
+    body: str
+    heel_x_m: float
+    toe_x_m: float
+    sole_y_m: float
+
+
+@dataclass(frozen=True)
+class MuscleModelParameters:
+    """Constants of the De Groote-Fregly 2016 curves (defaults equal OpenSim's)."""
+
+    tendon_strain_at_one_norm_force: float = 0.049
+    passive_fiber_strain_at_one_norm_force: float = 0.6
+    activation_time_constant_s: float = 0.015
+    deactivation_time_constant_s: float = 0.060
+    activation_smoothing: float = 10.0
+    fiber_damping: float = 0.0
+
+
+@dataclass(frozen=True)
+class Model:
+    """A validated model; see ``models/FORMAT.md``."""
+
+    name: str
+    gravity_m_s2: tuple[float, float, float]
+    root: str
+    platform_axis: tuple[float, float, float]
+    root_offset_m: tuple[float, float, float]
+    bodies: tuple[Body, ...]
+    joints: tuple[Joint, ...]
+    hat_body: str
+    hat_forward_sign: float
+    passive_moments: tuple[PassiveMoment, ...]
+    passive_moments_source: str
+    muscles: tuple[Muscle, ...]
+    contact: Contact
+    muscle_model: MuscleModelParameters = field(default_factory=MuscleModelParameters)
+    source: dict = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
+    file: str = "<memory>"
+    content_sha256: str = ""
+
+    @property
+    def coordinates(self) -> tuple[str, ...]:
+        return tuple(j.coordinate for j in self.joints)
+
+    @property
+    def n_q(self) -> int:
+        return len(self.joints)
+
+    @property
+    def n_muscles(self) -> int:
+        return len(self.muscles)
+
+    def body(self, name: str) -> Body:
+        return next(b for b in self.bodies if b.name == name)
+
+    def default_posture_rad(self) -> list[float]:
+        return [j.default_rad for j in self.joints]
+
+    @property
+    def total_mass_kg(self) -> float:
+        return sum(b.mass_kg for b in self.bodies)
+
+
+# ---------------------------------------------------------------- validation helpers
+class _Reader:
+    """Small helper that reads typed values and raises ModelFileError with the key path."""
+
+    def __init__(self, file: str | Path):
+        self.file = file
+
+    def err(self, key: str, found: Any, expected: str) -> ModelFileError:
+        return ModelFileError(self.file, key, found, expected)
+
+    def mapping(self, d: Any, key: str) -> dict:
+        if not isinstance(d, dict):
+            raise self.err(key, d, "a mapping (key: value)")
+        return d
+
+    def get(self, d: dict, k: str, path: str, default: Any = ...) -> Any:
+        if k not in d:
+            if default is ...:
+                raise self.err(f"{path}.{k}" if path else k, "<missing>", "this key to be present")
+            return default
+        return d[k]
+
+    def number(self, d: dict, k: str, path: str, lo: float = -math.inf, hi: float = math.inf,
+               default: Any = ..., strict_lo: bool = False) -> float:
+        v = self.get(d, k, path, default)
+        key = f"{path}.{k}" if path else k
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise self.err(key, v, "a finite number")
+        if v < lo or v > hi or (strict_lo and v <= lo):
+            rng = f"{'>' if strict_lo else '>='} {lo}" + (f" and <= {hi}" if hi < math.inf else "")
+            raise self.err(key, v, f"a number {rng}")
+        return float(v)
+
+    def string(self, d: dict, k: str, path: str, default: Any = ...) -> str:
+        v = self.get(d, k, path, default)
+        if not isinstance(v, str) or not v:
+            raise self.err(f"{path}.{k}", v, "a non-empty string")
+        return v
+
+    def vector(self, d: dict, k: str, path: str, n: int, default: Any = ...) -> tuple[float, ...]:
+        v = self.get(d, k, path, default)
+        key = f"{path}.{k}"
+        if not isinstance(v, (list, tuple)) or len(v) != n:
+            raise self.err(key, v, f"a list of {n} numbers")
+        out = []
+        for i, x in enumerate(v):
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                raise self.err(f"{key}[{i}]", x, "a finite number")
+            out.append(float(x))
+        return tuple(out)
+
+    def number_list(self, v: Any, key: str) -> tuple[float, ...]:
+        if not isinstance(v, (list, tuple)) or len(v) == 0:
+            raise self.err(key, v, "a non-empty list of numbers")
+        for i, x in enumerate(v):
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                raise self.err(f"{key}[{i}]", x, "a finite number")
+        return tuple(float(x) for x in v)
+
+
+def _read_body(r: _Reader, d: Any, path: str) -> Body:
+    d = r.mapping(d, path)
+    name = r.string(d, "name", path)
+    inertia = r.vector(d, "inertia_kg_m2", path, 6)
+    if min(inertia[:3]) <= 0:
+        raise r.err(f"{path}.inertia_kg_m2", list(inertia), "positive principal moments Ixx, Iyy, Izz")
+    return Body(
+        name=name,
+        mass_kg=r.number(d, "mass_kg", path, 0.0, strict_lo=True),
+        com_m=r.vector(d, "com_m", path, 3),
+        inertia_kg_m2=inertia,
+        lumped_from=tuple(d.get("lumped_from", ())),
+    )
+
+
+def _read_translation(r: _Reader, d: Any, path: str):
+    if d is None:
+        return None
+    d = r.mapping(d, path)
+    polys = []
+    for ax in ("x", "y", "z"):
+        coeffs = r.number_list(r.get(d, ax, path), f"{path}.{ax}")
+        polys.append(Polynomial1D(coeffs))
+    return tuple(polys)
+
+
+def _read_joint(r: _Reader, d: Any, path: str, body_names: set[str]) -> Joint:
+    d = r.mapping(d, path)
+    jtype = r.string(d, "type", path)
+    if jtype not in JOINT_TYPES:
+        raise r.err(f"{path}.type", jtype, f"one of {list(JOINT_TYPES)}")
+    for k in ("parent", "child"):
+        if r.string(d, k, path) not in body_names:
+            raise r.err(f"{path}.{k}", d[k], f"the name of a body in 'bodies' ({sorted(body_names)})")
+    axis = r.vector(d, "axis", path, 3)
+    norm = math.sqrt(sum(a * a for a in axis))
+    if abs(norm - 1.0) > 1e-6:
+        raise r.err(f"{path}.axis", list(axis), "a unit vector")
+    rng = r.vector(d, "range_rad", path, 2)
+    if rng[0] >= rng[1]:
+        raise r.err(f"{path}.range_rad", list(rng), "[lower, upper] with lower < upper")
+    default = r.number(d, "default_rad", path)
+    if not rng[0] <= default <= rng[1]:
+        raise r.err(f"{path}.default_rad", default, f"a value inside range_rad {list(rng)}")
+    tr = d.get("translation_m")
+    return Joint(
+        name=r.string(d, "name", path),
+        type=jtype,
+        parent=d["parent"],
+        child=d["child"],
+        coordinate=r.string(d, "coordinate", path),
+        axis=axis,
+        parent_offset_m=r.vector(d, "parent_offset_m", path, 3),
+        child_offset_m=r.vector(d, "child_offset_m", path, 3),
+        range_rad=rng,
+        default_rad=default,
+        translation_m=_read_translation(r, tr, f"{path}.translation_m"),
+        translation_fit_max_error_mm=d.get("translation_fit_max_error_mm"),
+        opensim_coordinate=d.get("opensim_coordinate"),
+        opensim_sign=float(d.get("opensim_sign", 1.0)),
+    )
+
+
+def _read_path(r: _Reader, d: Any, path: str, n_coords: int) -> PathPolynomial:
+    d = r.mapping(d, path)
+    exps = r.get(d, "exponents", path)
+    coeffs = r.number_list(r.get(d, "coefficients_m", path), f"{path}.coefficients_m")
+    if not isinstance(exps, list) or len(exps) != len(coeffs):
+        raise r.err(f"{path}.exponents", exps, f"a list of {len(coeffs)} exponent lists (one per coefficient)")
+    out = []
+    for i, e in enumerate(exps):
+        if (not isinstance(e, list) or len(e) != n_coords
+                or any(isinstance(x, bool) or not isinstance(x, int) or x < 0 for x in e)):
+            raise r.err(f"{path}.exponents[{i}]", e,
+                        f"a list of {n_coords} non-negative integers (one per spanned coordinate)")
+        out.append(tuple(e))
+    return PathPolynomial(
+        exponents=tuple(out),
+        coefficients_m=coeffs,
+        rms_length_error_mm=r.number(d, "rms_length_error_mm", path, 0.0),
+        max_length_error_mm=r.number(d, "max_length_error_mm", path, 0.0),
+        rms_moment_arm_error_mm=r.number(d, "rms_moment_arm_error_mm", path, 0.0),
+        max_moment_arm_error_mm=r.number(d, "max_moment_arm_error_mm", path, 0.0),
+    )
+
+
+def _read_muscle(r: _Reader, d: Any, path: str, coords: set[str]) -> Muscle:
+    d = r.mapping(d, path)
+    spanned = r.get(d, "coordinates", path)
+    if not isinstance(spanned, list) or any(c not in coords for c in spanned) or len(set(spanned)) != len(spanned):
+        raise r.err(f"{path}.coordinates", spanned, f"a list of distinct coordinate names from {sorted(coords)}")
+    return Muscle(
+        name=r.string(d, "name", path),
+        max_isometric_force_N=r.number(d, "max_isometric_force_N", path, 0.0, strict_lo=True),
+        optimal_fiber_length_m=r.number(d, "optimal_fiber_length_m", path, 0.0, 2.0, strict_lo=True),
+        tendon_slack_length_m=r.number(d, "tendon_slack_length_m", path, 0.0, 2.0, strict_lo=True),
+        pennation_angle_rad=r.number(d, "pennation_angle_rad", path, 0.0, math.pi / 2 - 1e-3),
+        max_contraction_velocity_lopt_per_s=r.number(d, "max_contraction_velocity_lopt_per_s", path, 0.0,
+                                                     strict_lo=True),
+        coordinates=tuple(spanned),
+        path=_read_path(r, r.get(d, "path", path), f"{path}.path", len(spanned)),
+        lumped_from=tuple(d.get("lumped_from", ())),
+    )
+
+
+def _read_passive(r: _Reader, d: Any, path: str, coords: set[str]) -> PassiveMoment:
+    d = r.mapping(d, path)
+    c = r.string(d, "coordinate", path)
+    if c not in coords:
+        raise r.err(f"{path}.coordinate", c, f"one of the joint coordinates {sorted(coords)}")
+    keys = ("k1_N_m", "k2_per_rad", "k3_N_m", "k4_per_rad", "theta1_rad", "theta2_rad")
+    vals = {k: r.number(d, k, path) for k in keys}
+    vals["damping_N_m_s_per_rad"] = r.number(d, "damping_N_m_s_per_rad", path, 0.0)
+    return PassiveMoment(coordinate=c, **vals)
+
+
+def _check_tree(r: _Reader, root: str, joints: list[Joint], bodies: list[Body]) -> None:
+    children = [j.child for j in joints]
+    for i, j in enumerate(joints):
+        if children.count(j.child) > 1:
+            raise r.err(f"joints[{i}].child", j.child, "each body to be the child of exactly one joint")
+        if j.child == root:
+            raise r.err(f"joints[{i}].child", j.child, f"not the root body '{root}'")
+    for b in bodies:
+        if b.name != root and b.name not in children:
+            raise r.err("bodies", b.name, f"every body except the root '{root}' to be the child of a joint")
+    # parents must come before children (topological order) so kinematics can run in one pass
+    seen = {root}
+    for i, j in enumerate(joints):
+        if j.parent not in seen:
+            raise r.err(f"joints[{i}].parent", j.parent,
+                        "a body already reached from the root by earlier joints (list joints root-first)")
+        seen.add(j.child)
+    coords = [j.coordinate for j in joints]
+    for i, c in enumerate(coords):
+        if coords.count(c) > 1:
+            raise r.err(f"joints[{i}].coordinate", c, "a coordinate name used by one joint only")
+
+
+def model_from_dict(data: Any, file: str | Path = "<memory>", sha256: str = "") -> Model:
+    """Validate a parsed model document and build a ``Model``."""
+    r = _Reader(file)
+    d = r.mapping(data, "<top level>")
+    fmt = d.get("format")
+    if fmt != FORMAT_ID:
+        raise r.err("format", fmt, f"'{FORMAT_ID}'")
+    raw_bodies = r.get(d, "bodies", "")
+    if not isinstance(raw_bodies, list) or not raw_bodies:
+        raise r.err("bodies", raw_bodies, "a non-empty list of bodies")
+    bodies = [_read_body(r, b, f"bodies[{i}]") for i, b in enumerate(raw_bodies)]
+    names = [b.name for b in bodies]
+    for i, n in enumerate(names):
+        if names.count(n) > 1:
+            raise r.err(f"bodies[{i}].name", n, "a body name used once")
+    body_set = set(names)
+    root = r.string(d, "root", "")
+    if root not in body_set:
+        raise r.err("root", root, f"the name of a body ({sorted(body_set)})")
+    raw_joints = r.get(d, "joints", "")
+    if not isinstance(raw_joints, list):
+        raise r.err("joints", raw_joints, "a list of joints")
+    joints = [_read_joint(r, j, f"joints[{i}]", body_set) for i, j in enumerate(raw_joints)]
+    _check_tree(r, root, joints, bodies)
+    coords = {j.coordinate for j in joints}
+
+    hat = r.mapping(r.get(d, "hat", ""), "hat")
+    hat_body = r.string(hat, "body", "hat")
+    if hat_body not in body_set:
+        raise r.err("hat.body", hat_body, f"the name of a body ({sorted(body_set)})")
+    sign = r.number(hat, "forward_sign", "hat")
+    if sign not in (-1.0, 1.0):
+        raise r.err("hat.forward_sign", sign, "+1 or -1")
+
+    passive = r.mapping(r.get(d, "passive_moments", ""), "passive_moments")
+    p_source = r.string(passive, "source", "passive_moments")
+    raw_p = r.get(passive, "coordinates", "passive_moments")
+    if not isinstance(raw_p, list):
+        raise r.err("passive_moments.coordinates", raw_p, "a list")
+    p_list = [_read_passive(r, p, f"passive_moments.coordinates[{i}]", coords) for i, p in enumerate(raw_p)]
+
+    raw_m = r.get(d, "muscles", "")
+    if not isinstance(raw_m, list):
+        raise r.err("muscles", raw_m, "a list of muscles")
+    muscles = [_read_muscle(r, m, f"muscles[{i}]", coords) for i, m in enumerate(raw_m)]
+    mnames = [m.name for m in muscles]
+    for i, n in enumerate(mnames):
+        if mnames.count(n) > 1:
+            raise r.err(f"muscles[{i}].name", n, "a muscle name used once")
+
+    c = r.mapping(r.get(d, "contact", ""), "contact")
+    contact = Contact(
+        body=r.string(c, "body", "contact"),
+        heel_x_m=r.number(c, "heel_x_m", "contact"),
+        toe_x_m=r.number(c, "toe_x_m", "contact"),
+        sole_y_m=r.number(c, "sole_y_m", "contact"),
+    )
+    if contact.body != root:
+        raise r.err("contact.body", contact.body, f"the root body '{root}' (feet in place on the platform)")
+    if contact.heel_x_m >= contact.toe_x_m:
+        raise r.err("contact.toe_x_m", contact.toe_x_m, f"a value > heel_x_m ({contact.heel_x_m})")
+
+    mm_raw = r.mapping(d.get("muscle_model", {}), "muscle_model")
+    defaults = MuscleModelParameters()
+    mm = MuscleModelParameters(**{
+        k: r.number(mm_raw, k, "muscle_model", 0.0, default=getattr(defaults, k), strict_lo=(k != "fiber_damping"))
+        for k in defaults.__dataclass_fields__
+    })
+    unknown = set(mm_raw) - set(defaults.__dataclass_fields__)
+    if unknown:
+        raise r.err(f"muscle_model.{sorted(unknown)[0]}", mm_raw[sorted(unknown)[0]],
+                    f"only keys {sorted(defaults.__dataclass_fields__)}")
+
+    axis = r.vector(d, "platform_axis", "", 3)
+    return Model(
+        name=r.string(d, "name", ""),
+        gravity_m_s2=r.vector(d, "gravity_m_s2", "", 3),
+        root=root,
+        platform_axis=axis,
+        root_offset_m=r.vector(d, "root_offset_m", "", 3),
+        bodies=tuple(bodies),
+        joints=tuple(joints),
+        hat_body=hat_body,
+        hat_forward_sign=sign,
+        passive_moments=tuple(p_list),
+        passive_moments_source=p_source,
+        muscles=tuple(muscles),
+        contact=contact,
+        muscle_model=mm,
+        source=dict(d.get("source", {})),
+        notes=tuple(d.get("notes", ())),
+        file=str(file),
+        content_sha256=sha256,
+    )
+
+
+def load_model(path: str | Path) -> Model:
+    """Read and validate a model YAML file."""
+    path = Path(path)
+    if not path.is_file():
+        raise ModelFileError(path, "<file>", "no such file", "an existing model YAML file (see models/)")
+    text = path.read_text()
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ModelFileError(path, "<yaml>", str(exc).splitlines()[0], "valid YAML") from exc
+    return model_from_dict(data, path, hashlib.sha256(text.encode()).hexdigest())
