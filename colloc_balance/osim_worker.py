@@ -1,0 +1,204 @@
+"""OpenSim side of every comparison, run in its own process (OpenSim and CasADi cannot share one).
+
+Usage: ``python -m colloc_balance.osim_worker TASK INPUT.json OUTPUT.npz``
+
+Tasks (inputs in the JSON, arrays out in the NPZ, SI units, our coordinate signs):
+  paths         osim, muscles (OpenSim names), postures (N x 3: ankle, knee, hip) -> lengths, moment_arms
+  full_com      osim, postures -> com (N x 3) of the full model in the talus_r frame
+  reduced_id    model (YAML path), states (N x 12: q3 qd3 qdd3 xp vp ap) -> tau (N x 4), com (N x 3)
+  curves        grids -> OpenSim DeGrooteFregly2016Muscle curve values and default constants
+This module imports opensim, numpy and yaml only: never casadi.
+"""
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+
+JOINT_COORDS = [("ankle_angle", 1.0), ("knee_angle", -1.0), ("hip_flexion", 1.0)]
+
+
+def _osim():
+    import opensim
+
+    return opensim
+
+
+def _set_posture(model, state, posture, sides=("r", "l")):
+    cs = model.getCoordinateSet()
+    for i in range(cs.getSize()):
+        cs.get(i).setValue(state, 0.0, False)
+    for (name, sign), val in zip(JOINT_COORDS, posture):
+        for side in sides:
+            cs.get(f"{name}_{side}").setValue(state, float(sign * val), False)
+    model.realizePosition(state)
+
+
+def task_paths(inp: dict) -> dict:
+    osim = _osim()
+    model = osim.Model(inp["osim"])
+    state = model.initSystem()
+    cs = model.getCoordinateSet()
+    muscles = [model.getMuscles().get(n) for n in inp["muscles"]]
+    coords = [(cs.get(f"{n}_r"), s) for n, s in JOINT_COORDS]
+    postures = np.asarray(inp["postures"], float)
+    lengths = np.zeros((len(postures), len(muscles)))
+    arms = np.zeros((len(postures), len(muscles), 3))
+    for i, p in enumerate(postures):
+        _set_posture(model, state, p, sides=("r",))
+        for k, m in enumerate(muscles):
+            lengths[i, k] = m.getLength(state)
+            for c, (co, sign) in enumerate(coords):
+                arms[i, k, c] = sign * m.computeMomentArm(state, co)
+    return {"lengths": lengths, "moment_arms": arms}
+
+
+def task_full_com(inp: dict) -> dict:
+    osim = _osim()
+    model = osim.Model(inp["osim"])
+    state = model.initSystem()
+    talus = model.getBodySet().get("talus_r")
+    out = []
+    for p in np.asarray(inp["postures"], float):
+        _set_posture(model, state, p)
+        com = model.calcMassCenterPosition(state)
+        loc = model.getGround().findStationLocationInAnotherFrame(state, com, talus)
+        out.append([loc.get(0), loc.get(1), loc.get(2)])
+    return {"com": np.array(out)}
+
+
+def build_reduced_model(model_yaml: str):
+    """An OpenSim model with the same bodies, joints and knee polynomials as the model file,
+    on a 1 kg platform driven by a slider along x (independent implementation of the tree)."""
+    import yaml
+
+    osim = _osim()
+    doc = yaml.safe_load(open(model_yaml))
+    m = osim.Model()
+    m.setName(doc["name"] + "_reduced")
+    m.setGravity(osim.Vec3(*doc["gravity_m_s2"]))
+    platform = osim.Body("platform", 1.0, osim.Vec3(0), osim.Inertia(1, 1, 1))
+    m.addBody(platform)
+    slider = osim.SliderJoint("platform_slider", m.getGround(), platform)
+    slider.updCoordinate().setName("platform_tx")
+    m.addJoint(slider)
+    bodies = {}
+    for b in doc["bodies"]:
+        ixx, iyy, izz, ixy, ixz, iyz = b["inertia_kg_m2"]
+        body = osim.Body(b["name"], b["mass_kg"], osim.Vec3(*b["com_m"]), osim.Inertia(ixx, iyy, izz, ixy, ixz, iyz))
+        m.addBody(body)
+        bodies[b["name"]] = body
+    weld = osim.WeldJoint("root_weld", platform, osim.Vec3(*doc["root_offset_m"]), osim.Vec3(0),
+                          bodies[doc["root"]], osim.Vec3(0), osim.Vec3(0))
+    m.addJoint(weld)
+    for j in doc["joints"]:
+        st = osim.SpatialTransform()
+        axis = np.array(j["axis"], float)
+        others = [v for v in (np.eye(3)) if abs(v @ axis) < 0.5]
+        rot_axes = [axis, others[0], np.cross(axis, others[0])]
+        for k in range(3):
+            ta = st.updTransformAxis(k)
+            ta.setAxis(osim.Vec3(*[float(x) for x in rot_axes[k]]))
+            if k == 0:
+                ta.setCoordinateNames(osim.ArrayStr(j["coordinate"], 1))
+                ta.set_function(osim.LinearFunction(1.0, 0.0))
+            else:
+                ta.set_function(osim.Constant(0.0))
+        trans = j.get("translation_m")
+        for k, ax in enumerate("xyz"):
+            ta = st.updTransformAxis(3 + k)
+            ta.setAxis(osim.Vec3(*[1.0 if i == k else 0.0 for i in range(3)]))
+            if trans is not None:
+                coeffs = list(reversed(trans[ax]))  # OpenSim: highest order first
+                vec = osim.Vector(len(coeffs), 0.0)
+                for i, c in enumerate(coeffs):
+                    vec.set(i, float(c))
+                ta.setCoordinateNames(osim.ArrayStr(j["coordinate"], 1))
+                ta.set_function(osim.PolynomialFunction(vec))
+            else:
+                ta.set_function(osim.Constant(0.0))
+        cj = osim.CustomJoint(j["name"], bodies[j["parent"]], osim.Vec3(*j["parent_offset_m"]), osim.Vec3(0),
+                              bodies[j["child"]], osim.Vec3(*j["child_offset_m"]), osim.Vec3(0), st)
+        m.addJoint(cj)
+        c = cj.updCoordinate()
+        c.setRangeMin(-10.0)
+        c.setRangeMax(10.0)
+    m.finalizeConnections()
+    return m, [j["coordinate"] for j in doc["joints"]]
+
+
+def task_reduced_id(inp: dict) -> dict:
+    osim = _osim()
+    model, coords = build_reduced_model(inp["model"])
+    state = model.initSystem()
+    cs = model.getCoordinateSet()
+    names = ["platform_tx"] + coords
+    solver = osim.InverseDynamicsSolver(model)
+    taus, coms = [], []
+    for row in np.asarray(inp["states"], float):
+        n = len(coords)
+        q, qd, qdd = row[:n], row[n:2 * n], row[2 * n:3 * n]
+        xp, vp, ap = row[3 * n:3 * n + 3]
+        vals = dict(zip(names, [xp, *q]))
+        spds = dict(zip(names, [vp, *qd]))
+        for nm in names:
+            cs.get(nm).setValue(state, float(vals[nm]), False)
+            cs.get(nm).setSpeedValue(state, float(spds[nm]))
+        model.realizeVelocity(state)
+        udot = osim.Vector(state.getNU(), 0.0)
+        acc = dict(zip(names, [ap, *qdd]))
+        # mobility order equals the coordinate-set order for this serial model; check it
+        for i, nm in enumerate(names):
+            if cs.get(i).getName() != nm:
+                raise RuntimeError(f"unexpected coordinate order: {cs.get(i).getName()} vs {nm}")
+            udot.set(i, float(acc[nm]))
+        tau = solver.solve(state, udot)
+        taus.append([tau.get(i) for i in range(tau.size())])
+        com = model.calcMassCenterPosition(state)
+        # whole-model CoM includes the 1 kg platform: remove it
+        mp = 1.0
+        mt = model.getTotalMass(state)
+        pp = model.getBodySet().get("platform").getPositionInGround(state)
+        coms.append([(com.get(i) * mt - mp * pp.get(i)) / (mt - mp) for i in range(3)])
+    return {"tau": np.array(taus), "com": np.array(coms), "platform_mass": np.array(1.0)}
+
+
+def task_curves(inp: dict) -> dict:
+    osim = _osim()
+    mus = osim.DeGrooteFregly2016Muscle()
+    mus.finalizeFromProperties()
+    lm = np.asarray(inp["lm_n"], float)
+    v = np.asarray(inp["v_n"], float)
+    lt = np.asarray(inp["lt_n"], float)
+    fv = np.asarray(inp["fv"], float)
+    ft = np.asarray(inp["ft_n"], float)
+    return {
+        "active_fl": np.array([mus.calcActiveForceLengthMultiplier(x) for x in lm]),
+        "passive_fl": np.array([mus.calcPassiveForceMultiplier(x) for x in lm]),
+        "fv": np.array([mus.calcForceVelocityMultiplier(x) for x in v]),
+        "fv_inverse": np.array([mus.calcForceVelocityInverseCurve(x) for x in fv]),
+        "tendon_fl": np.array([mus.calcTendonForceMultiplier(x) for x in lt]),
+        "tendon_inverse": np.array([mus.calcTendonForceLengthInverseCurve(x) for x in ft]),
+        "tendon_strain": np.array(mus.get_tendon_strain_at_one_norm_force()),
+        "passive_strain": np.array(mus.get_passive_fiber_strain_at_one_norm_force()),
+        "fiber_damping": np.array(mus.get_fiber_damping()),
+        "width_scale": np.array(mus.get_active_force_width_scale()),
+    }
+
+
+TASKS = {"paths": task_paths, "full_com": task_full_com, "reduced_id": task_reduced_id, "curves": task_curves}
+
+
+def main(argv: list[str]) -> int:
+    if len(argv) != 3 or argv[0] not in TASKS:
+        print(__doc__, file=sys.stderr)
+        return 2
+    inp = json.load(open(argv[1]))
+    out = TASKS[argv[0]](inp)
+    np.savez(argv[2], **out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
