@@ -44,8 +44,8 @@ def build_parser() -> argparse.ArgumentParser:
     imp = sub.add_parser("import-osim", help="reduce a gait2392 .osim file to a sagittal model file")
     imp.add_argument("osim", help="OpenSim model file (.osim)")
     imp.add_argument("--out", required=True, help="model YAML to write, e.g. models/gait2392_sagittal.yaml")
-    imp.add_argument("--lean-deg", type=float, default=3.0,
-                     help="initial forward lean at the ankle, compensated at the hip (deg, default 3)")
+    imp.add_argument("--lean-deg", type=float, default=5.0,
+                     help="initial forward lean at the ankle, compensated at the hip (deg, default 5)")
     imp.add_argument("--toe-length-m", type=float, default=0.05,
                      help="toe tip ahead of the mtp joint (m, default 0.05)")
     imp.add_argument("--name", default=None, help="model name (default: <osim stem>_sagittal)")

@@ -10,7 +10,7 @@ source:
     Anderson F.C., Seth A. License: Creative Commons CC BY 3.0. Cite Delp et al. 1990 (IEEE TBME 37:757-767),
     Yamaguchi & Zajac 1989, Anderson & Pandy 1999, 2001.'
   importer: colloc-balance import-osim
-  lean_deg: 3.0
+  lean_deg: 5.0
   toe_length_m: 0.05
   fit_range_deg:
     hip_flexion: [-30.0, 90.0]
@@ -74,7 +74,7 @@ joints:
   parent_offset_m: [0.0, 0.0, 0.0]
   child_offset_m: [0.0, -0.43, 0.0]
   range_rad: [-1.57079633, 1.57079633]
-  default_rad: 0.05235987756
+  default_rad: 0.0872664626
   opensim_coordinate: ankle_angle_r
   opensim_sign: 1.0
 - name: knee
@@ -105,7 +105,7 @@ joints:
   parent_offset_m: [0.0, 0.0, 0.0]
   child_offset_m: [-0.0707, -0.0661, 0.0]
   range_rad: [-2.0943951, 2.0943951]
-  default_rad: -0.05235987756
+  default_rad: -0.0872664626
   opensim_coordinate: hip_flexion_r
   opensim_sign: 1.0
 hat:

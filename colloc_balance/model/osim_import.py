@@ -79,6 +79,11 @@ class ImportError_(RuntimeError):
 
 
 def _osim():
+    import sys
+
+    if "casadi" in sys.modules:
+        raise ImportError_("opensim cannot be imported in a process that has imported casadi (both bundle "
+                           "libcasadi); run the importer in its own process (colloc-balance import-osim)")
     try:
         import opensim  # noqa: F401
     except ImportError as exc:  # pragma: no cover - depends on the environment
@@ -357,7 +362,7 @@ def _contact(o: _Osim, toe_length_m: float) -> dict:
             "sole_y_m": _round(min(heel[1], mtp[1]))}
 
 
-def import_osim(path: str | Path, lean_deg: float = 3.0, toe_length_m: float = 0.05,
+def import_osim(path: str | Path, lean_deg: float = 5.0, toe_length_m: float = 0.05,
                 name: str | None = None, log=print) -> dict:
     """Build the sagittal model document (a dict ready for YAML) from a gait2392 .osim file."""
     path = Path(path)

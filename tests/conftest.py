@@ -1,0 +1,40 @@
+"""Shared fixtures: the shipped model, and the gait2392 .osim from ../shared (skipped when absent)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from colloc_balance.opensim_bridge import opensim_available
+
+ROOT = Path(__file__).resolve().parent.parent
+SHIPPED_MODEL = ROOT / "models" / "gait2392_sagittal.yaml"
+SHARED_OSIM = ROOT.parent / "shared" / "data" / "osim" / "gait2392_thelen2003muscle.osim"
+
+
+@pytest.fixture(scope="session")
+def model():
+    from colloc_balance.model.schema import load_model
+
+    return load_model(SHIPPED_MODEL)
+
+
+@pytest.fixture(scope="session")
+def dyn(model):
+    from colloc_balance.dynamics.system import build_dynamics
+
+    return build_dynamics(model)
+
+
+@pytest.fixture(scope="session")
+def requires_opensim():
+    if not opensim_available():
+        pytest.skip("the optional 'opensim' package is not installed (pip install 'colloc_balance[test]')")
+
+
+@pytest.fixture(scope="session")
+def gait2392_osim(requires_opensim) -> Path:
+    """The one place tests find ../shared: skipped, saying why, in a clone without it."""
+    if not SHARED_OSIM.is_file():
+        pytest.skip(f"{SHARED_OSIM} is absent (only developer machines and CI have ../shared)")
+    return SHARED_OSIM
