@@ -1,0 +1,53 @@
+"""The SPEC section 6 cost, term by term, for CasADi expressions or numpy arrays alike.
+
+    J = k_x S[x^2] + k_theta S[theta^2] + k_mu s_mu S[sum_j mu_j^2]
+        + S_terminal[k_xf x^2 + k_vf xdot^2 + k_af xddot^2 + k_thetaf theta^2 + k_omegaf omega^2]
+
+x in cm (CoM relative to the platform, minus its initial value), xdot in cm/s, xddot in
+cm/s^2, theta in rad, omega in rad/s, mu activations. S[.] is the sum over samples every
+1 ms, evaluated as (1 / 1 ms) * integral dt with the scheme's quadrature, so weights keep
+their meaning on any mesh.
+"""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+SAMPLE_PERIOD_S = 1e-3
+#: Order of the weight parameter vector of the NLP.
+PARAMETER_NAMES = ("k_x", "k_theta", "k_mu", "k_xf", "k_vf", "k_af", "k_thetaf", "k_omegaf", "s_mu")
+TERM_NAMES = ("com", "trunk", "effort", "terminal_com", "terminal_com_vel", "terminal_com_acc", "terminal_trunk",
+              "terminal_trunk_vel")
+#: Sampled signals the cost needs, in this order (rows of the signal matrix).
+SIGNALS = ("x_cm", "xdot_cm_s", "xddot_cm_s2", "theta_rad", "omega_rad_s", "sum_sq_activation")
+
+
+def _quad(values, weights):
+    """sum_i weights_i * values_i for a CasADi row or a numpy vector."""
+    if isinstance(values, (ca.MX, ca.SX, ca.DM)):
+        return ca.mtimes(values, ca.DM(weights))
+    return float(np.asarray(values) @ np.asarray(weights))
+
+
+def cost_terms(signals, w_all: np.ndarray, w_terminal: np.ndarray, params) -> dict:
+    """Each term of J. ``signals``: mapping SIGNALS -> samples at the collocation points;
+    ``w_all``/``w_terminal``: quadrature weights (s) over the window and the terminal window;
+    ``params``: mapping or sequence in PARAMETER_NAMES order."""
+    p = params if isinstance(params, dict) else dict(zip(PARAMETER_NAMES, [params[i] for i in range(9)]))
+    per_sample = 1.0 / SAMPLE_PERIOD_S
+    s = signals
+    return {
+        "com": p["k_x"] * per_sample * _quad(s["x_cm"] ** 2, w_all),
+        "trunk": p["k_theta"] * per_sample * _quad(s["theta_rad"] ** 2, w_all),
+        "effort": p["k_mu"] * p["s_mu"] * per_sample * _quad(s["sum_sq_activation"], w_all),
+        "terminal_com": p["k_xf"] * per_sample * _quad(s["x_cm"] ** 2, w_terminal),
+        "terminal_com_vel": p["k_vf"] * per_sample * _quad(s["xdot_cm_s"] ** 2, w_terminal),
+        "terminal_com_acc": p["k_af"] * per_sample * _quad(s["xddot_cm_s2"] ** 2, w_terminal),
+        "terminal_trunk": p["k_thetaf"] * per_sample * _quad(s["theta_rad"] ** 2, w_terminal),
+        "terminal_trunk_vel": p["k_omegaf"] * per_sample * _quad(s["omega_rad_s"] ** 2, w_terminal),
+    }
+
+
+def parameter_vector(weights: dict, terminal: dict, effort_scale: float) -> np.ndarray:
+    merged = {**weights, **terminal, "s_mu": effort_scale}
+    return np.array([merged[k] for k in PARAMETER_NAMES], float)

@@ -1,0 +1,276 @@
+"""The balance optimal-control problem transcribed into one NLP (CasADi), weights as parameters.
+
+Decision vector layout (``Layout`` packs and unpacks it), all entries scaled (physical =
+scaled * scale):
+
+    w = [ vec(X) ; vec(U) ; vec(E) ; e_const ]
+
+    X  n_x x n_pts   states at every collocation point: q (rad), qd (rad/s), a (-), ft_n (-)
+                     (rigid tendon: no ft_n)
+    U  n_u x n_pts   implicit-dynamics controls: dft_n (1/s) (elastic only), qdd (rad/s^2)
+    E  n_m x n_e     free excitations: node values after the delay (parameterisation "mesh"),
+                     or the spline knots after the first (parameterisation "spline")
+    e_const n_m      constant delay-phase excitation (only with delay.excitation free_constant)
+
+Columns of X and U follow the scheme's point layout (see ``transcription``). Constraints:
+collocation defects, inverse-dynamics residuals (implicit skeletal dynamics), contraction
+residuals, support margins (CoP within heel-toe, Fy >= 0), and the initial state.
+NLP parameters p: the SPEC section 6 weights in ``cost.PARAMETER_NAMES`` order, so a new
+weighting never rebuilds the NLP.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from . import cost as cost_mod
+from .dynamics.system import Dynamics, build_dynamics
+from .model.schema import Model, load_model
+from .problem import Problem
+from .standing import StandingSolution, solve_standing
+from .transcription import SCHEMES, mesh_nodes, spline_basis
+
+#: Default joint bounds (deg): the path-fit box (knee 5 deg past straight for hyperextension).
+DEFAULT_JOINT_BOUNDS_DEG = {"ankle_dorsiflexion": (-40.0, 30.0), "knee_flexion": (-5.0, 90.0),
+                            "hip_flexion": (-30.0, 90.0)}
+SPEED_BOUND_RAD_S = 20.0
+ACCEL_BOUND_RAD_S2 = 500.0
+TENDON_FORCE_BOUNDS = (0.0, 5.0)
+TENDON_RATE_BOUND = 200.0
+
+
+@dataclass
+class Layout:
+    n_x: int
+    n_u: int
+    n_pts: int
+    n_m: int
+    n_e_cols: int
+    free_constant: bool
+
+    @property
+    def sizes(self) -> list[int]:
+        return [self.n_x * self.n_pts, self.n_u * self.n_pts, self.n_m * self.n_e_cols,
+                self.n_m if self.free_constant else 0]
+
+    @property
+    def size(self) -> int:
+        return sum(self.sizes)
+
+    def split(self, w):
+        """(X, U, E, e_const) blocks of a (scaled) decision vector; numpy or CasADi."""
+        offs = np.cumsum([0] + self.sizes)
+        blocks = [w[offs[i]:offs[i + 1]] for i in range(4)]
+        rs = ca.reshape if isinstance(w, (ca.MX, ca.SX, ca.DM)) else (lambda v, r, c: np.reshape(v, (r, c), "F"))
+        return (rs(blocks[0], self.n_x, self.n_pts), rs(blocks[1], self.n_u, self.n_pts),
+                rs(blocks[2], self.n_m, self.n_e_cols), blocks[3])
+
+    def pack(self, x, u, e, e_const=None) -> np.ndarray:
+        parts = [np.ravel(x, "F"), np.ravel(u, "F"), np.ravel(e, "F")]
+        if self.free_constant:
+            parts.append(np.ravel(e_const))
+        return np.concatenate(parts)
+
+
+@dataclass
+class OCP:
+    """A built NLP and everything needed to read its solutions."""
+
+    problem: Problem
+    model: Model
+    dyn: Dynamics
+    scheme: object
+    nodes: np.ndarray
+    times: np.ndarray
+    platform: np.ndarray  # 3 x n_pts: position (m), velocity (m/s), acceleration (m/s^2)
+    standing: StandingSolution
+    layout: Layout
+    x_scale: np.ndarray
+    u_scale: np.ndarray
+    nlp: dict
+    lbw: np.ndarray
+    ubw: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    w0: np.ndarray
+    outputs: ca.Function  # w -> X, U, E_points, signals, extra, terms, eq residuals
+    w_all: np.ndarray
+    w_terminal: np.ndarray
+    knot_times: np.ndarray | None
+    com0_x_m: float
+    state_names: list[str] = field(default_factory=list)
+    control_names: list[str] = field(default_factory=list)
+
+    @property
+    def elastic(self) -> bool:
+        return self.problem.tendon == "elastic"
+
+    def parameters(self, problem: Problem | None = None) -> np.ndarray:
+        p = problem or self.problem
+        return cost_mod.parameter_vector(p.weights, p.terminal_weights, p.effort_scale)
+
+
+def _point_function(model: Model, dyn: Dynamics, elastic: bool, com0_x: float) -> ca.Function:
+    n_q, n_m = model.n_q, model.n_muscles
+    n_x = 2 * n_q + n_m + (n_m if elastic else 0)
+    n_u = n_q + (n_m if elastic else 0)
+    x, u, e, plat = ca.SX.sym("x", n_x), ca.SX.sym("u", n_u), ca.SX.sym("e", n_m), ca.SX.sym("plat", 3)
+    q, qd, a = x[:n_q], x[n_q:2 * n_q], x[2 * n_q:2 * n_q + n_m]
+    xp, vp, ap = plat[0], plat[1], plat[2]
+    l_mt, v_mt, _ = dyn.paths(q, qd)
+    if elastic:
+        ft = x[2 * n_q + n_m:]
+        dft, qdd = u[:n_m], u[n_m:]
+        contraction = dyn.contraction(a, ft, dft, l_mt, v_mt)[0]
+    else:
+        qdd = u
+        ft = dyn.rigid_tendon_force(a, l_mt, v_mt)
+        contraction = ca.SX.zeros(0)
+    _, tau_need = dyn.inverse_dynamics(q, qd, qdd, xp, vp, ap)
+    weight = model.total_mass_kg * abs(model.gravity_m_s2[1])
+    tau_scale = weight * 0.1  # body weight x 10 cm (N m)
+    eq = ca.vertcat((tau_need - dyn.muscle_moments(q, ft) - dyn.passive(q, qd)) / tau_scale, contraction)
+    ineq = dyn.support(q, qd, qdd, xp, vp, ap) / weight
+    xdot = ca.vertcat(qd, qdd, dyn.activation_rate(e, a), dft if elastic else ca.SX.zeros(0))
+    com_p, com_v, com_a = dyn.com(q, qd, qdd, xp, vp, ap)
+    theta, omega = dyn.hat(q, qd)
+    signals = ca.vertcat(100 * (com_p[0] - xp - com0_x), 100 * (com_v[0] - vp), 100 * (com_a[0] - ap), theta,
+                         omega, ca.sumsqr(a))
+    force, _, cop = dyn.reaction(q, qd, qdd, xp, vp, ap)
+    extra = ca.vertcat(cop, force[0], force[1], com_p[0] - xp, com_p[1])
+    return ca.Function("point", [x, u, e, plat], [xdot, eq, ineq, signals, extra],
+                       ["x", "u", "e", "plat"], ["xdot", "eq", "ineq", "signals", "extra"])
+
+
+EXTRA_NAMES = ("cop_x_m", "reaction_x_N", "reaction_y_N", "com_rel_platform_x_m", "com_y_m")
+
+
+def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None = None) -> OCP:
+    """Transcribe ``problem`` into an NLP (not yet solved)."""
+    model = model or load_model(problem.model_file)
+    dyn = dyn or build_dynamics(model)
+    elastic = problem.tendon == "elastic"
+    scheme = SCHEMES[problem.mesh.scheme]
+    t0, t1 = problem.t_start_s, problem.t_end_s
+    t_delay = t0 + problem.delay.duration_s
+    breakpoints = sorted({t0, t_delay, problem.terminal_window_s[0], t1})
+    nodes = mesh_nodes(breakpoints, problem.mesh.intervals)
+    times = scheme.point_times(nodes)
+    n_pts = len(times)
+    h = np.diff(nodes)
+    xp, vp, ap = problem.perturbation.evaluate(times)
+    platform = np.vstack([xp, vp, ap])
+    n_q, n_m = model.n_q, model.n_muscles
+
+    standing = solve_standing(model, dyn=dyn, rigid_tendon=not elastic, min_activation=problem.bounds.activation[0])
+    if not standing.success:
+        raise RuntimeError(f"{problem.file}: quiet standing has no solution at the model's posture "
+                           f"({standing.status}); change the model's default posture")
+    z = np.zeros(n_q)
+    com0_x = float(np.array(dyn.com(standing.posture_rad, z, z, xp[0], 0, 0)[0]).ravel()[0] - xp[0])
+
+    # ---- variables and scales
+    x_scale = np.concatenate([np.ones(n_q), np.ones(n_q), np.ones(n_m)] + ([np.ones(n_m)] if elastic else []))
+    u_scale = np.concatenate(([10.0 * np.ones(n_m)] if elastic else []) + [10.0 * np.ones(n_q)])
+    n_x, n_u = len(x_scale), len(u_scale)
+    state_names = ([f"q_{c}" for c in model.coordinates] + [f"qd_{c}" for c in model.coordinates]
+                   + [f"a_{m.name}" for m in model.muscles] + ([f"ft_{m.name}" for m in model.muscles] if elastic else []))
+    control_names = ([f"dft_{m.name}" for m in model.muscles] if elastic else []) + \
+        [f"qdd_{c}" for c in model.coordinates]
+
+    free_constant = problem.delay.excitation == "free_constant"
+    node_delay = nodes <= t_delay + 1e-12
+    pts_delay = times <= t_delay + 1e-12
+    spline = problem.excitation.parameterisation == "spline"
+    knot_times = None
+    if spline:
+        knot_times = np.linspace(t_delay, t1, problem.excitation.knots)
+        n_e_cols = problem.excitation.knots - 1
+    else:
+        n_e_cols = int(np.sum(~node_delay))
+    layout = Layout(n_x, n_u, n_pts, n_m, n_e_cols, free_constant)
+    w = ca.MX.sym("w", layout.size)
+    xs, us, es, e_const_s = layout.split(w)
+    X = xs * ca.repmat(ca.DM(x_scale), 1, n_pts)
+    U = us * ca.repmat(ca.DM(u_scale), 1, n_pts)
+    e_delay = e_const_s if free_constant else ca.DM(standing.excitation)
+    extra_g, extra_lb, extra_ub = [], [], []
+    if spline:
+        knots = ca.horzcat(e_delay, es)
+        basis = spline_basis(knot_times, times[~pts_delay])
+        e_after = ca.mtimes(knots, ca.DM(basis).T)
+        E = ca.horzcat(ca.repmat(e_delay, 1, int(pts_delay.sum())), e_after)
+        # the cubic may overshoot between knots: keep every sampled excitation within bounds
+        extra_g.append(ca.vec(e_after))
+        extra_lb.append(np.full(n_m * e_after.shape[1], problem.bounds.activation[0]))
+        extra_ub.append(np.full(n_m * e_after.shape[1], problem.bounds.activation[1]))
+    else:
+        e_nodes = ca.horzcat(ca.repmat(e_delay, 1, int(node_delay.sum())), es)
+        E = scheme.midpoint_average(e_nodes)
+
+    point = _point_function(model, dyn, elastic, com0_x)
+    xdot, eq, ineq, signals, extra = point.map(n_pts)(X, U, E, ca.DM(platform))
+    defects = scheme.defects(X, xdot, h)
+    # scale the defects like the states they tie
+    n_def_blocks = defects.shape[0] // n_x
+    defects = defects / ca.DM(np.tile(x_scale, n_def_blocks))
+
+    g = [defects, ca.vec(eq), ca.vec(ineq)] + extra_g
+    lbg = [np.zeros(defects.shape[0]), np.zeros(eq.numel()), np.zeros(ineq.numel())] + extra_lb
+    ubg = [np.zeros(defects.shape[0]), np.zeros(eq.numel()), np.full(ineq.numel(), np.inf)] + extra_ub
+    if free_constant:
+        g.append(X[2 * n_q:2 * n_q + n_m, 0] - e_delay)
+        lbg.append(np.zeros(n_m))
+        ubg.append(np.zeros(n_m))
+
+    w_all = scheme.quadrature_weights(nodes, t0, t1)
+    w_term = scheme.quadrature_weights(nodes, *problem.terminal_window_s)
+    params = ca.MX.sym("p", len(cost_mod.PARAMETER_NAMES))
+    sig = {name: signals[i, :] for i, name in enumerate(cost_mod.SIGNALS)}
+    terms = cost_mod.cost_terms(sig, w_all, w_term, params)
+    objective = sum(terms.values())
+
+    # ---- bounds
+    lo_x, hi_x = np.zeros((n_x, n_pts)), np.zeros((n_x, n_pts))
+    jb = {**DEFAULT_JOINT_BOUNDS_DEG}
+    for i, c in enumerate(model.coordinates):
+        lo, hi = problem.bounds.joints_rad.get(c, tuple(math.radians(v) for v in jb.get(c, (-90.0, 90.0))))
+        lo_x[i], hi_x[i] = lo, hi
+    lo_x[n_q:2 * n_q], hi_x[n_q:2 * n_q] = -SPEED_BOUND_RAD_S, SPEED_BOUND_RAD_S
+    lo_x[2 * n_q:2 * n_q + n_m], hi_x[2 * n_q:2 * n_q + n_m] = problem.bounds.activation
+    if elastic:
+        lo_x[2 * n_q + n_m:], hi_x[2 * n_q + n_m:] = TENDON_FORCE_BOUNDS
+    x_stand = np.concatenate([standing.posture_rad, z, standing.activation]
+                             + ([standing.tendon_force_n] if elastic else []))
+    lo_u, hi_u = np.zeros((n_u, n_pts)), np.zeros((n_u, n_pts))
+    if elastic:
+        lo_u[:n_m], hi_u[:n_m] = -TENDON_RATE_BOUND, TENDON_RATE_BOUND
+    lo_u[-n_q:], hi_u[-n_q:] = -ACCEL_BOUND_RAD_S2, ACCEL_BOUND_RAD_S2
+    if free_constant:
+        lo_x[:2 * n_q, 0] = hi_x[:2 * n_q, 0] = x_stand[:2 * n_q]
+        lo_u[:, 0] = hi_u[:, 0] = 0.0  # static at t0: no acceleration, no tendon-force change
+    else:
+        lo_x[:, 0] = hi_x[:, 0] = x_stand
+    lo_e = np.full((n_m, n_e_cols), problem.bounds.activation[0])
+    hi_e = np.full((n_m, n_e_cols), problem.bounds.activation[1])
+    if spline:  # knot values are limited through the sampled-excitation constraints
+        lo_e[:], hi_e[:] = -1.0, 2.0
+    lo_ec = np.full(n_m, problem.bounds.activation[0])
+    hi_ec = np.full(n_m, problem.bounds.activation[1])
+    sx = x_scale[:, None]
+    su = u_scale[:, None]
+    lbw = layout.pack(lo_x / sx, lo_u / su, lo_e, lo_ec)
+    ubw = layout.pack(hi_x / sx, hi_u / su, hi_e, hi_ec)
+    w0 = layout.pack(np.tile(x_stand[:, None], (1, n_pts)) / sx, np.zeros((n_u, n_pts)),
+                     np.tile(standing.excitation[:, None], (1, n_e_cols)), standing.excitation)
+
+    nlp = {"x": w, "p": params, "f": objective, "g": ca.vertcat(*g)}
+    term_vec = ca.vertcat(*[terms[k] for k in cost_mod.TERM_NAMES])
+    outputs = ca.Function("outputs", [w, params], [X, U, E, signals, extra, term_vec, eq],
+                          ["w", "p"], ["X", "U", "E", "signals", "extra", "terms", "eq"])
+    return OCP(problem, model, dyn, scheme, nodes, times, platform, standing, layout, x_scale, u_scale, nlp,
+               lbw, ubw, np.concatenate(lbg), np.concatenate(ubg), w0, outputs, w_all, w_term, knot_times, com0_x,
+               state_names, control_names)

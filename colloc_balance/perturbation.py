@@ -1,0 +1,138 @@
+"""Support-surface translation (SPEC section 2): analytic ramp-and-hold or a measured trace.
+
+Ramp and hold: a sin^2 acceleration pulse up to the peak velocity, a constant-velocity
+cruise, a mirrored sin^2 deceleration pulse, then hold. The acceleration is continuous
+(C^1 in fact), and the three published numbers are met exactly:
+
+    pulse duration  T1 = 2 V / A          (sin^2 pulse: mean = A / 2)
+    pulse distance  V T1 / 2              (each of the two pulses)
+    cruise          Tc = (D - V T1) / V   (must be >= 0)
+
+All functions return SI values (m, m/s, m/s^2) along the platform axis; ``direction``
+-1 is a backward translation.
+"""
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+G0 = 9.80665  # standard gravity (m/s^2), to turn "0.4 g" into SI
+
+
+class PerturbationError(ValueError):
+    """The perturbation cannot meet its parameters or its trace file is unusable."""
+
+
+@dataclass(frozen=True)
+class RampHold:
+    """Smooth ramp-and-hold translation; parameters SI (m/s^2, m/s, m, s)."""
+
+    peak_acceleration_m_s2: float
+    peak_velocity_m_s: float
+    displacement_m: float
+    onset_s: float = 0.0
+    direction: float = -1.0
+
+    def __post_init__(self):
+        a, v, d = self.peak_acceleration_m_s2, self.peak_velocity_m_s, self.displacement_m
+        if min(a, v, d) <= 0:
+            raise PerturbationError("peak acceleration, peak velocity and displacement must all be > 0")
+        if d < v * self.pulse_s:
+            raise PerturbationError(
+                f"displacement {d} m is shorter than the {v * self.pulse_s:.4f} m the two acceleration pulses "
+                f"need at {a} m/s^2 and {v} m/s; raise the displacement or the acceleration")
+
+    @property
+    def pulse_s(self) -> float:
+        return 2.0 * self.peak_velocity_m_s / self.peak_acceleration_m_s2
+
+    @property
+    def cruise_s(self) -> float:
+        return (self.displacement_m - self.peak_velocity_m_s * self.pulse_s) / self.peak_velocity_m_s
+
+    @property
+    def duration_s(self) -> float:
+        return 2.0 * self.pulse_s + self.cruise_s
+
+    def _forward(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        a_pk, v_pk = self.peak_acceleration_m_s2, self.peak_velocity_m_s
+        t1, tc = self.pulse_s, self.cruise_s
+        t = np.asarray(t, float) - self.onset_s
+        x, v, a = np.zeros_like(t), np.zeros_like(t), np.zeros_like(t)
+        w = 2 * math.pi / t1
+        # phase 1: acceleration pulse a = A sin^2(pi t / T1) = A/2 (1 - cos(w t))
+        m1 = (t > 0) & (t <= t1)
+        s = t[m1]
+        a[m1] = 0.5 * a_pk * (1 - np.cos(w * s))
+        v[m1] = 0.5 * a_pk * (s - np.sin(w * s) / w)
+        x[m1] = 0.5 * a_pk * (s ** 2 / 2 + (np.cos(w * s) - 1) / w ** 2)
+        x1 = 0.5 * a_pk * t1 ** 2 / 2
+        # phase 2: cruise
+        m2 = (t > t1) & (t <= t1 + tc)
+        v[m2] = v_pk
+        x[m2] = x1 + v_pk * (t[m2] - t1)
+        # phase 3: deceleration pulse (mirror of phase 1)
+        m3 = (t > t1 + tc) & (t <= 2 * t1 + tc)
+        s = t[m3] - t1 - tc
+        a[m3] = -0.5 * a_pk * (1 - np.cos(w * s))
+        v[m3] = v_pk - 0.5 * a_pk * (s - np.sin(w * s) / w)
+        x[m3] = x1 + v_pk * tc + v_pk * s - 0.5 * a_pk * (s ** 2 / 2 + (np.cos(w * s) - 1) / w ** 2)
+        m4 = t > 2 * t1 + tc
+        x[m4] = self.displacement_m
+        return x, v, a
+
+    def evaluate(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(position m, velocity m/s, acceleration m/s^2) of the platform at times t (s)."""
+        x, v, a = self._forward(np.atleast_1d(t))
+        return self.direction * x, self.direction * v, self.direction * a
+
+
+@dataclass(frozen=True)
+class Trace:
+    """A measured displacement trace, interpolated by a C^2 cubic spline (m, s)."""
+
+    time_s: np.ndarray
+    displacement_m: np.ndarray
+    source: str = ""
+
+    def evaluate(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        t = np.atleast_1d(np.asarray(t, float))
+        spline = CubicSpline(self.time_s, self.displacement_m, bc_type="clamped")
+        tc = np.clip(t, self.time_s[0], self.time_s[-1])
+        x = spline(tc)
+        inside = (t >= self.time_s[0]) & (t <= self.time_s[-1])
+        return x, np.where(inside, spline(tc, 1), 0.0), np.where(inside, spline(tc, 2), 0.0)
+
+
+_UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+
+
+def load_trace(path: str | Path) -> Trace:
+    """Read a CSV with a header ``time_s,displacement_<m|cm|mm>`` and one row per sample."""
+    path = Path(path)
+    if not path.is_file():
+        raise PerturbationError(f"{path}: no such trace file (CSV with columns time_s, displacement_m|cm|mm)")
+    with path.open(newline="") as fh:
+        rows = list(csv.reader(fh))
+    if not rows:
+        raise PerturbationError(f"{path}: empty trace file")
+    header = [h.strip() for h in rows[0]]
+    if len(header) != 2 or header[0] != "time_s" or not header[1].startswith("displacement_") \
+            or header[1].split("_", 1)[1] not in _UNITS:
+        raise PerturbationError(f"{path}: header {header}; expected 'time_s,displacement_m' "
+                                "(or displacement_cm / displacement_mm)")
+    scale = _UNITS[header[1].split("_", 1)[1]]
+    try:
+        data = np.array([[float(c) for c in r] for r in rows[1:] if r], float)
+    except ValueError as exc:
+        raise PerturbationError(f"{path}: non-numeric value ({exc})") from exc
+    if data.ndim != 2 or data.shape[0] < 4 or data.shape[1] != 2:
+        raise PerturbationError(f"{path}: expected at least 4 rows of two numbers")
+    if np.any(np.diff(data[:, 0]) <= 0):
+        raise PerturbationError(f"{path}: time_s must increase strictly")
+    return Trace(data[:, 0], data[:, 1] * scale, str(path))

@@ -1,0 +1,337 @@
+"""Problem files (YAML) -> a typed, validated ``Problem`` (SI inside).
+
+A problem file may ``extends: other.yaml`` (relative path): the other file is read first
+and this file's keys override it, mapping by mapping. Units at this edge follow the key
+names (``_cm``, ``_deg``, ``_g``, ``_s``); the ``Problem`` holds SI values only.
+Every error names the file, the key, what was found and what was expected.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from . import perturbation as pert
+
+FORMAT_ID = "colloc_balance.problem/1"
+SCHEMES = ("hermite-simpson", "trapezoidal")
+PARAMETERISATIONS = ("mesh", "spline")
+DELAY_MODES = ("quiet_standing", "free_constant")
+TENDONS = ("elastic", "rigid")
+HESSIANS = ("exact", "limited-memory")
+LINEAR_SOLVERS = ("mumps", "ma27", "ma57", "ma77", "ma86", "ma97")
+
+WEIGHT_KEYS = ("k_x", "k_theta", "k_mu")
+TERMINAL_KEYS = ("k_xf", "k_vf", "k_af", "k_thetaf", "k_omegaf")
+#: SPEC section 6: terminal weights for every case.
+DEFAULT_TERMINAL = {"k_xf": 1e4, "k_vf": 1e5, "k_af": 1.0, "k_thetaf": 2e4, "k_omegaf": 1e8}
+
+
+class ProblemFileError(ValueError):
+    def __init__(self, file, key: str, found: Any, expected: str):
+        self.file, self.key = str(file), key
+        txt = repr(found)
+        super().__init__(f"{file}: key '{key}': found {txt[:80]}; expected {expected}")
+
+
+@dataclass(frozen=True)
+class Mesh:
+    intervals: int
+    scheme: str
+
+
+@dataclass(frozen=True)
+class Excitation:
+    parameterisation: str  # "mesh" (one value per mesh point) or "spline" (cubic through knots)
+    knots: int
+
+
+@dataclass(frozen=True)
+class Delay:
+    duration_s: float
+    excitation: str  # quiet_standing | free_constant
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    max_iterations: int
+    tolerance: float
+    constraint_tolerance: float
+    linear_solver: str
+    hessian: str
+    print_level: int
+    extra: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """Joint-angle bounds (rad) by coordinate, and activation bounds (-)."""
+
+    joints_rad: dict
+    activation: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Problem:
+    case: str
+    file: str
+    model_file: str
+    perturbation: Any  # perturbation.RampHold | perturbation.Trace
+    perturbation_spec: dict
+    t_start_s: float
+    t_end_s: float
+    mesh: Mesh
+    excitation: Excitation
+    delay: Delay
+    weights: dict
+    terminal_weights: dict
+    terminal_window_s: tuple[float, float]
+    effort_scale: float
+    tendon: str
+    bounds: Bounds
+    solver: SolverOptions
+    acceptance: dict
+    resolved: dict = field(default_factory=dict)
+
+    def with_weights(self, **weights: float) -> "Problem":
+        """Same problem, other cost weights (k_x, k_theta, k_mu)."""
+        from dataclasses import replace
+
+        w = dict(self.weights)
+        for k, v in weights.items():
+            if k not in WEIGHT_KEYS:
+                raise KeyError(f"unknown weight {k!r}; expected one of {WEIGHT_KEYS}")
+            w[k] = float(v)
+        return replace(self, weights=w, resolved={**self.resolved, "weights": w})
+
+    def resolved_without_weights(self) -> str:
+        """Canonical text of everything but the weights: equal means one NLP serves both."""
+        return json.dumps({k: v for k, v in self.resolved.items() if k not in ("weights", "case")},
+                          sort_keys=True, default=str)
+
+    def config_hash(self, model_text: str | None = None) -> str:
+        """Hash of the fully resolved configuration, model content included."""
+        text = model_text if model_text is not None else Path(self.model_file).read_text()
+        payload = json.dumps({"problem": self.resolved, "model_sha256": hashlib.sha256(text.encode()).hexdigest()},
+                             sort_keys=True, default=str)
+        return hashlib.sha256(payload.encode()).hexdigest()[:16]
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = v
+    return out
+
+
+def read_raw(path: Path, _seen=None) -> dict:
+    """The problem document with ``extends`` resolved; relative paths made absolute."""
+    seen = _seen or []
+    if path.resolve() in seen:
+        raise ProblemFileError(path, "extends", str(path), "no cycle of extends")
+    if not path.is_file():
+        raise ProblemFileError(seen[-1] if seen else path, "extends" if seen else "<file>", str(path),
+                               "an existing problem YAML file")
+    try:
+        doc = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise ProblemFileError(path, "<yaml>", str(exc).splitlines()[0], "valid YAML") from exc
+    if not isinstance(doc, dict):
+        raise ProblemFileError(path, "<top level>", doc, "a mapping")
+    for key in ("model",):
+        if isinstance(doc.get(key), str):
+            doc[key] = str((path.parent / doc[key]).resolve())
+    p = doc.get("perturbation")
+    if isinstance(p, dict) and isinstance(p.get("file"), str):
+        p["file"] = str((path.parent / p["file"]).resolve())
+    if "extends" in doc:
+        ext = doc.pop("extends")
+        if not isinstance(ext, str):
+            raise ProblemFileError(path, "extends", ext, "a relative path to another problem file")
+        base = read_raw(path.parent / ext, seen + [path.resolve()])
+        doc = _merge(base, doc)
+    return doc
+
+
+class _R:
+    def __init__(self, file):
+        self.file = file
+
+    def err(self, key, found, expected):
+        return ProblemFileError(self.file, key, found, expected)
+
+    def section(self, d, key) -> dict:
+        v = d.get(key, {})
+        if not isinstance(v, dict):
+            raise self.err(key, v, "a mapping")
+        return v
+
+    def num(self, d, key, path, default=..., lo=-math.inf, hi=math.inf, integer=False, strict_lo=False):
+        full = f"{path}.{key}" if path else key
+        if key not in d:
+            if default is ...:
+                raise self.err(full, "<missing>", "this key to be present")
+            return default
+        v = d[key]
+        if isinstance(v, str):  # YAML 1.1 reads 1.0e4 (no exponent sign) as a string: accept it
+            try:
+                v = float(v)
+            except ValueError:
+                pass
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise self.err(full, v, "an integer" if integer else "a finite number")
+        if integer and int(v) != v:
+            raise self.err(full, v, "an integer")
+        if v < lo or v > hi or (strict_lo and v <= lo):
+            raise self.err(full, v, f"a value {'>' if strict_lo else '>='} {lo}" + (f" and <= {hi}" if hi < math.inf
+                                                                                      else ""))
+        return int(v) if integer else float(v)
+
+    def choice(self, d, key, path, options, default=...):
+        full = f"{path}.{key}" if path else key
+        v = d.get(key, default)
+        if v is ...:
+            raise self.err(full, "<missing>", f"one of {list(options)}")
+        if v not in options:
+            raise self.err(full, v, f"one of {list(options)}")
+        return v
+
+    def unknown(self, d, path, allowed):
+        for k in d:
+            if k not in allowed:
+                raise self.err(f"{path}.{k}" if path else k, d[k], f"only the keys {sorted(allowed)} here")
+
+
+def _perturbation(r: _R, d: dict):
+    kind = r.choice(d, "type", "perturbation", ("ramp_hold", "trace"))
+    direction = r.choice(d, "direction", "perturbation", ("backward", "forward"), "backward")
+    sign = -1.0 if direction == "backward" else 1.0
+    if kind == "trace":
+        r.unknown(d, "perturbation", {"type", "direction", "file"})
+        f = d.get("file")
+        if not isinstance(f, str):
+            raise r.err("perturbation.file", f, "the path of a CSV trace (time_s, displacement_m|cm|mm)")
+        try:
+            tr = pert.load_trace(f)
+        except pert.PerturbationError as exc:
+            raise r.err("perturbation.file", f, str(exc)) from exc
+        return pert.Trace(tr.time_s, sign * tr.displacement_m, tr.source)
+    r.unknown(d, "perturbation", {"type", "direction", "peak_acceleration_g", "peak_velocity_cm_s",
+                                  "displacement_cm", "onset_s"})
+    try:
+        return pert.RampHold(
+            peak_acceleration_m_s2=r.num(d, "peak_acceleration_g", "perturbation", 0.4, 0.0, strict_lo=True) * pert.G0,
+            peak_velocity_m_s=r.num(d, "peak_velocity_cm_s", "perturbation", 35.0, 0.0, strict_lo=True) / 100,
+            displacement_m=r.num(d, "displacement_cm", "perturbation", 10.0, 0.0, strict_lo=True) / 100,
+            onset_s=r.num(d, "onset_s", "perturbation", 0.0, 0.0),
+            direction=sign)
+    except pert.PerturbationError as exc:
+        raise r.err("perturbation", d, str(exc)) from exc
+
+
+TOP_KEYS = {"format", "case", "model", "perturbation", "window_s", "mesh", "excitation", "delay", "weights",
+            "terminal_weights", "terminal_window_s", "effort_scale", "muscle", "bounds", "solver", "acceptance",
+            "description"}
+
+
+def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
+    r = _R(file)
+    if doc.get("format") != FORMAT_ID:
+        raise r.err("format", doc.get("format"), f"'{FORMAT_ID}'")
+    r.unknown(doc, "", TOP_KEYS)
+    case = doc.get("case")
+    if not isinstance(case, str) or not case or "/" in case:
+        raise r.err("case", case, "a case name such as set1_com (no slashes)")
+    model_file = doc.get("model")
+    if not isinstance(model_file, str) or not Path(model_file).is_file():
+        raise r.err("model", model_file, "the path of an existing model YAML file, relative to the problem file")
+    win = doc.get("window_s", [0.0, 1.5])
+    if not (isinstance(win, list) and len(win) == 2 and all(isinstance(x, (int, float)) for x in win)
+            and win[0] < win[1]):
+        raise r.err("window_s", win, "[start, end] in s with start < end")
+    mesh_d = r.section(doc, "mesh")
+    r.unknown(mesh_d, "mesh", {"intervals", "scheme"})
+    mesh = Mesh(r.num(mesh_d, "intervals", "mesh", 50, 3, 5000, integer=True),
+                r.choice(mesh_d, "scheme", "mesh", SCHEMES, "hermite-simpson"))
+    ex_d = r.section(doc, "excitation")
+    r.unknown(ex_d, "excitation", {"parameterisation", "knots"})
+    excitation = Excitation(r.choice(ex_d, "parameterisation", "excitation", PARAMETERISATIONS, "mesh"),
+                            r.num(ex_d, "knots", "excitation", 15, 4, 200, integer=True))
+    de_d = r.section(doc, "delay")
+    r.unknown(de_d, "delay", {"duration_s", "excitation"})
+    delay = Delay(r.num(de_d, "duration_s", "delay", 0.1, 0.0, win[1] - win[0]),
+                  r.choice(de_d, "excitation", "delay", DELAY_MODES, "quiet_standing"))
+    w_d = r.section(doc, "weights")
+    r.unknown(w_d, "weights", set(WEIGHT_KEYS))
+    weights = {k: r.num(w_d, k, "weights", lo=0.0) for k in WEIGHT_KEYS}
+    tw_d = r.section(doc, "terminal_weights")
+    r.unknown(tw_d, "terminal_weights", set(TERMINAL_KEYS))
+    terminal = {k: r.num(tw_d, k, "terminal_weights", DEFAULT_TERMINAL[k], 0.0) for k in TERMINAL_KEYS}
+    tws = doc.get("terminal_window_s", [1.485, 1.5])
+    if not (isinstance(tws, list) and len(tws) == 2 and win[0] <= tws[0] < tws[1] <= win[1]):
+        raise r.err("terminal_window_s", tws, f"[start, end] in s inside window_s {win}")
+    effort_scale = r.num(doc, "effort_scale", "", lo=0.0, strict_lo=True)
+    mus_d = r.section(doc, "muscle")
+    r.unknown(mus_d, "muscle", {"tendon"})
+    tendon = r.choice(mus_d, "tendon", "muscle", TENDONS, "elastic")
+    b_d = r.section(doc, "bounds")
+    r.unknown(b_d, "bounds", {"joints_deg", "activation"})
+    joints_deg = b_d.get("joints_deg", {})
+    if not isinstance(joints_deg, dict):
+        raise r.err("bounds.joints_deg", joints_deg, "a mapping coordinate: [lower, upper] (deg)")
+    joints_rad = {}
+    for k, v in joints_deg.items():
+        if not (isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float)) for x in v) and v[0] < v[1]):
+            raise r.err(f"bounds.joints_deg.{k}", v, "[lower, upper] in degrees with lower < upper")
+        joints_rad[k] = (math.radians(v[0]), math.radians(v[1]))
+    act = b_d.get("activation", [0.01, 1.0])
+    if not (isinstance(act, list) and len(act) == 2 and 0 < act[0] < act[1] <= 1):
+        raise r.err("bounds.activation", act, "[lower, upper] with 0 < lower < upper <= 1")
+    s_d = r.section(doc, "solver")
+    r.unknown(s_d, "solver", {"max_iterations", "tolerance", "constraint_tolerance", "linear_solver", "hessian",
+                              "print_level", "ipopt"})
+    extra = s_d.get("ipopt", {})
+    if not isinstance(extra, dict):
+        raise r.err("solver.ipopt", extra, "a mapping of raw Ipopt options")
+    solver = SolverOptions(
+        max_iterations=r.num(s_d, "max_iterations", "solver", 1000, 0, integer=True),
+        tolerance=r.num(s_d, "tolerance", "solver", 1e-6, 0.0, strict_lo=True),
+        constraint_tolerance=r.num(s_d, "constraint_tolerance", "solver", 1e-6, 0.0, strict_lo=True),
+        linear_solver=r.choice(s_d, "linear_solver", "solver", LINEAR_SOLVERS, "mumps"),
+        hessian=r.choice(s_d, "hessian", "solver", HESSIANS, "exact"),
+        print_level=r.num(s_d, "print_level", "solver", 5, 0, 12, integer=True),
+        extra=dict(extra))
+    acc_d = r.section(doc, "acceptance")
+    r.unknown(acc_d, "acceptance", {"com_cm", "com_vel_cm_s", "trunk_deg"})
+    acceptance = {"com_cm": r.num(acc_d, "com_cm", "acceptance", 0.5, 0.0),
+                  "com_vel_cm_s": r.num(acc_d, "com_vel_cm_s", "acceptance", 1.0, 0.0),
+                  "trunk_deg": r.num(acc_d, "trunk_deg", "acceptance", 1.0, 0.0)}
+    p_d = r.section(doc, "perturbation")
+    perturbation = _perturbation(r, p_d)
+    t0, t1 = float(win[0]), float(win[1])
+    if not t0 <= delay.duration_s + t0 < tws[0]:
+        raise r.err("delay.duration_s", delay.duration_s, f"a delay ending before the terminal window {tws}")
+    resolved = {k: v for k, v in doc.items() if k not in ("description",)}
+    resolved["model"] = Path(model_file).name
+    if isinstance(resolved.get("perturbation"), dict) and "file" in resolved["perturbation"]:
+        resolved["perturbation"] = dict(resolved["perturbation"])
+        resolved["perturbation"]["file_sha256"] = hashlib.sha256(Path(p_d["file"]).read_bytes()).hexdigest()
+        resolved["perturbation"]["file"] = Path(p_d["file"]).name
+    resolved["weights"] = weights
+    return Problem(case, str(file), model_file, perturbation, dict(p_d), t0, t1, mesh, excitation, delay, weights,
+                   terminal, (float(tws[0]), float(tws[1])), effort_scale, tendon, Bounds(joints_rad, tuple(act)),
+                   solver, acceptance, resolved)
+
+
+def load_problem(path: str | Path) -> Problem:
+    """Read and validate a problem file (with its ``extends`` chain)."""
+    path = Path(path)
+    return problem_from_dict(read_raw(path), path)

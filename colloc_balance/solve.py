@@ -1,0 +1,152 @@
+"""Ipopt on a built OCP: options, HSL detection, warm start, status mapping -> ``Solution``."""
+from __future__ import annotations
+
+import ctypes.util
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from . import cost as cost_mod
+from .ocp import OCP, build_ocp
+from .problem import Problem
+
+SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+#: Ipopt defaults chosen by measurement (benchmarks/single_case.py, issue #3 note):
+#: METIS ordering makes MUMPS ~4x faster per iteration than its automatic choice on these KKT systems;
+#: the objective is O(1e4) (terminal weights up to 1e8), scaling it to O(1) removes the huge inertia
+#: corrections that otherwise stall the exact-Hessian iterations.
+DEFAULT_IPOPT = {"mumps_pivot_order": 5, "obj_scaling_factor": 1e-4}
+
+
+class SolverUnavailable(RuntimeError):
+    """The requested linear solver is not installed."""
+
+
+def hsl_available() -> bool:
+    """True when an HSL library (libhsl / libcoinhsl) can be loaded by Ipopt."""
+    for name in ("hsl", "coinhsl"):
+        if ctypes.util.find_library(name):
+            return True
+    for d in os.environ.get("LD_LIBRARY_PATH", "").split(":"):
+        if d and any((Path(d) / f).exists() for f in ("libhsl.so", "libcoinhsl.so")):
+            return True
+    return False
+
+
+def ipopt_options(ocp: OCP, warm: bool = False, print_level: int | None = None) -> dict:
+    s = ocp.problem.solver
+    if s.linear_solver != "mumps" and not hsl_available():
+        raise SolverUnavailable(
+            f"{ocp.problem.file}: solver.linear_solver is '{s.linear_solver}', but no HSL library (libhsl.so or "
+            "libcoinhsl.so) is on the library path; install HSL (https://licences.stfc.ac.uk/product/coin-hsl) "
+            "and add it to LD_LIBRARY_PATH, or set solver.linear_solver: mumps")
+    opts = {
+        "ipopt.max_iter": s.max_iterations,
+        "ipopt.tol": s.tolerance,
+        "ipopt.constr_viol_tol": s.constraint_tolerance,
+        "ipopt.linear_solver": s.linear_solver,
+        "ipopt.hessian_approximation": s.hessian,
+        "ipopt.print_level": s.print_level if print_level is None else print_level,
+        "ipopt.sb": "yes",
+        "print_time": False,
+        "expand": True,
+    }
+    if warm:
+        opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-9,
+                     "ipopt.warm_start_bound_frac": 1e-9, "ipopt.warm_start_slack_bound_push": 1e-9,
+                     "ipopt.warm_start_slack_bound_frac": 1e-9, "ipopt.warm_start_mult_bound_push": 1e-9,
+                     "ipopt.mu_init": 1e-6})
+    if s.linear_solver != "mumps":
+        opts.pop("ipopt.mumps_pivot_order", None)
+    for k, v in {**DEFAULT_IPOPT, **s.extra}.items():
+        if k.startswith("mumps") and s.linear_solver != "mumps":
+            continue
+        opts[f"ipopt.{k}"] = v
+    return opts
+
+
+@dataclass
+class Solution:
+    """One solved case: trajectories at the collocation points (SI) and solver facts."""
+
+    ocp: OCP
+    problem: Problem
+    w: np.ndarray
+    lam_g: np.ndarray
+    lam_x: np.ndarray
+    status: str
+    success: bool
+    iterations: int
+    wall_time_s: float
+    objective: float
+    terms: dict
+    times: np.ndarray
+    states: np.ndarray   # n_x x n_pts (physical units)
+    controls: np.ndarray  # n_u x n_pts
+    excitations: np.ndarray  # n_m x n_pts
+    signals: dict
+    extra: dict
+    attempts: list = field(default_factory=list)
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.states[:self.ocp.model.n_q]
+
+    @property
+    def activations(self) -> np.ndarray:
+        n_q, n_m = self.ocp.model.n_q, self.ocp.model.n_muscles
+        return self.states[2 * n_q:2 * n_q + n_m]
+
+
+class Solver:
+    """A compiled Ipopt solver for one OCP, reusable across weightings (weights are parameters)."""
+
+    def __init__(self, ocp: OCP, warm: bool = False, print_level: int | None = None):
+        self.ocp = ocp
+        self.warm = warm
+        self._solver = ca.nlpsol("balance", "ipopt", ocp.nlp, ipopt_options(ocp, warm, print_level))
+
+    def solve(self, problem: Problem | None = None, guess: "Solution | None" = None) -> Solution:
+        ocp = self.ocp
+        problem = problem or ocp.problem
+        p = ocp.parameters(problem)
+        args = dict(x0=ocp.w0, p=p, lbx=ocp.lbw, ubx=ocp.ubw, lbg=ocp.lbg, ubg=ocp.ubg)
+        if guess is not None:
+            args["x0"] = guess.w
+            if self.warm:
+                args["lam_g0"], args["lam_x0"] = guess.lam_g, guess.lam_x
+        t = time.perf_counter()
+        res = self._solver(**args)
+        wall = time.perf_counter() - t
+        stats = self._solver.stats()
+        return make_solution(ocp, problem, res, stats, wall)
+
+
+def make_solution(ocp: OCP, problem: Problem, res: dict, stats: dict, wall: float) -> Solution:
+    w = np.array(res["x"]).ravel()
+    p = ocp.parameters(problem)
+    X, U, E, sig, extra, terms, _ = ocp.outputs(w, p)
+    sig = np.array(sig)
+    extra = np.array(extra)
+    from .ocp import EXTRA_NAMES
+
+    status = stats.get("return_status", "unknown")
+    return Solution(
+        ocp=ocp, problem=problem, w=w, lam_g=np.array(res["lam_g"]).ravel(), lam_x=np.array(res["lam_x"]).ravel(),
+        status=status, success=bool(stats.get("success", False)) and status in SUCCESS_STATUSES,
+        iterations=int(stats.get("iter_count", -1)), wall_time_s=wall, objective=float(res["f"]),
+        terms={k: float(v) for k, v in zip(cost_mod.TERM_NAMES, np.array(terms).ravel())},
+        times=ocp.times.copy(), states=np.array(X), controls=np.array(U), excitations=np.array(E),
+        signals={k: sig[i] for i, k in enumerate(cost_mod.SIGNALS)},
+        extra={k: extra[i] for i, k in enumerate(EXTRA_NAMES)})
+
+
+def solve(problem: Problem, guess: Solution | None = None, print_level: int | None = None) -> Solution:
+    """Build and solve one problem (from the default guess, or warm-started from ``guess``)."""
+    ocp = guess.ocp if guess is not None and guess.ocp.problem.resolved_without_weights() == \
+        problem.resolved_without_weights() else build_ocp(problem)
+    return Solver(ocp, warm=guess is not None, print_level=print_level).solve(problem, guess)
