@@ -37,6 +37,20 @@ def _cmd_stand(args) -> int:
     return 0 if sol.success else 1
 
 
+def _cmd_solve(args) -> int:
+    from .case import run_case
+    from .problem import load_problem
+
+    problem = load_problem(args.problem)
+    if args.intervals:
+        from dataclasses import replace
+
+        problem = replace(problem, mesh=replace(problem.mesh, intervals=args.intervals))
+    _, summ = run_case(problem, args.out, print_level=args.print_level)
+    a = summ["acceptance"]
+    return 0 if summ["solver"]["success"] and a["collocation"]["accepted"] and a["forward"]["accepted"] else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="colloc-balance", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -57,6 +71,13 @@ def build_parser() -> argparse.ArgumentParser:
     chk.add_argument("--samples", type=int, default=50, help="random postures/states per check (default 50)")
     chk.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
     chk.set_defaults(func=_cmd_check_model)
+
+    so = sub.add_parser("solve", help="solve one problem file, re-check it by forward simulation, write results")
+    so.add_argument("problem", help="problem YAML, e.g. problems/set1_com.yaml")
+    so.add_argument("--out", default="results", help="output folder; the case goes to OUT/<case>/ (default results)")
+    so.add_argument("--intervals", type=int, default=None, help="override mesh.intervals")
+    so.add_argument("--print-level", type=int, default=None, help="Ipopt print level (default from the problem, 5)")
+    so.set_defaults(func=_cmd_solve)
 
     st = sub.add_parser("stand", help="quiet-standing static optimisation (least sum of squared activations)")
     st.add_argument("model", nargs="?", default=str(DEFAULT_MODEL), help="model YAML (default: shipped model)")

@@ -125,7 +125,8 @@ class Problem:
 def _merge(base: dict, over: dict) -> dict:
     out = dict(base)
     for k, v in over.items():
-        if isinstance(v, dict) and isinstance(out.get(k), dict):
+        if isinstance(v, dict) and isinstance(out.get(k), dict) and v.get("type", out[k].get("type")) == \
+                out[k].get("type"):  # a mapping of another type (e.g. a trace perturbation) replaces the base
             out[k] = _merge(out[k], v)
         else:
             out[k] = v

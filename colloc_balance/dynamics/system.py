@@ -30,6 +30,7 @@ class Dynamics:
     passive(q, qd) -> passive joint moments (N m)
     activation_rate(e, a) -> da/dt (1/s)
     energy(q, qd, xp, vp) -> (kinetic_J, potential_J)
+    origins(q, xp) -> body-frame origins in ground (m), 3 x n_bodies in model order
     """
 
     model: Model
@@ -46,6 +47,7 @@ class Dynamics:
     passive: ca.Function
     activation_rate: ca.Function
     energy: ca.Function
+    origins: ca.Function
     max_forces_N: ca.DM
 
     @property
@@ -141,8 +143,10 @@ def build_dynamics(model: Model) -> Dynamics:
     energy = ca.Function("energy", [s.q, s.qd, s.xp, s.vp],
                          [multibody.kinetic_energy(model, s), multibody.potential_energy(model, s)],
                          ["q", "qd", "xp", "vp"], ["kinetic", "potential"])
+    origins = ca.Function("origins", [s.q, s.xp], [ca.horzcat(*[s.origins[b.name] for b in model.bodies])],
+                          ["q", "xp"], ["origins"])
     return Dynamics(model, inverse_dynamics, reaction, support, com, hat, paths, contraction, tendon_force_rate,
-                    rigid_tendon_force, muscle_moments, passive_fn, activation_rate, energy, fmax)
+                    rigid_tendon_force, muscle_moments, passive_fn, activation_rate, energy, origins, fmax)
 
 
 def mass_matrix_and_bias(dyn: Dynamics):

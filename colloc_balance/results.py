@@ -1,0 +1,269 @@
+"""A solved case's folder (SPEC section 9): summary.json, trajectories CSV, OpenSim .sto/.mot, a figure.
+
+Folders are written atomically: everything goes to a temporary sibling that is renamed
+into place at the end, so a killed run never leaves a half-written case.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import platform
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .simulate import ForwardResult, acceptance
+
+
+def peaks(sol) -> dict:
+    """Largest excursions from the initial posture over the window (all >= 0)."""
+    model = sol.ocp.model
+    q = sol.q
+    dq = np.degrees(q - q[:, [0]])
+    idx = {c: i for i, c in enumerate(model.coordinates)}
+    th = np.degrees(sol.signals["theta_rad"] - sol.signals["theta_rad"][0])
+    ankle = dq[idx["ankle_dorsiflexion"]]
+    return {
+        "com_cm": float(np.max(np.abs(sol.signals["x_cm"]))),
+        "trunk_deg": float(np.max(np.abs(th))),
+        "hip_flexion_deg": float(np.max(np.abs(dq[idx["hip_flexion"]]))),
+        "knee_flexion_deg": float(np.max(np.abs(dq[idx["knee_flexion"]]))),
+        "ankle_dorsiflexion_deg": float(max(0.0, np.max(ankle))),
+        "ankle_plantarflexion_deg": float(max(0.0, -np.min(ankle))),
+    }
+
+
+def summary(sol, fwd: ForwardResult, config_hash: str = "", attempts: list | None = None) -> dict:
+    problem = sol.problem
+    crit = problem.acceptance
+    s = sol.signals
+    col = acceptance(s["x_cm"][-1], s["xdot_cm_s"][-1], s["theta_rad"][-1], crit)
+    fw = acceptance(fwd.signals["x_cm"][-1], fwd.signals["xdot_cm_s"][-1], fwd.signals["theta_rad"][-1], crit)
+    fw["max_joint_gap_deg"] = fwd.max_joint_gap_deg
+    fw["integrator"] = {"method": "Radau", "success": fwd.success, "message": fwd.message, "rhs_calls": fwd.n_rhs}
+    t = sol.times
+    window = t[-1] - t[0]
+    mean_sq = float(np.asarray(s["sum_sq_activation"]) @ sol.ocp.w_all / window)
+    cop = sol.extra["cop_x_m"]
+    import casadi
+
+    return {
+        "case": problem.case,
+        "weights": dict(problem.weights),
+        "terminal_weights": dict(problem.terminal_weights),
+        "effort_scale": problem.effort_scale,
+        "solver": {"status": sol.status, "success": sol.success, "iterations": sol.iterations,
+                   "wall_time_s": sol.wall_time_s, "objective": sol.objective, "terms": dict(sol.terms)},
+        "peaks": peaks(sol),
+        "effort": {"mean_sum_sq_activation": mean_sq},
+        "acceptance": {"collocation": col, "forward": fw, "criteria": dict(crit)},
+        "cop": {"min_m": float(np.min(cop)), "max_m": float(np.max(cop)),
+                "heel_m": sol.ocp.model.contact.heel_x_m, "toe_m": sol.ocp.model.contact.toe_x_m},
+        "mesh": {"intervals": problem.mesh.intervals, "scheme": problem.mesh.scheme, "points": len(t)},
+        "excitation": {"parameterisation": problem.excitation.parameterisation, "delay": problem.delay.excitation},
+        "tendon": problem.tendon,
+        "model": Path(problem.model_file).name,
+        "problem_file": str(problem.file),
+        "config_hash": config_hash,
+        "attempts": attempts or [],
+        "versions": {"colloc_balance": __version__, "casadi": casadi.__version__, "numpy": np.__version__,
+                     "python": platform.python_version()},
+    }
+
+
+def _columns(sol, fwd: ForwardResult | None) -> tuple[list[str], np.ndarray]:
+    model = sol.ocp.model
+    n_q, n_m = model.n_q, model.n_muscles
+    names, cols = ["time_s"], [sol.times]
+    for i, c in enumerate(model.coordinates):
+        names.append(f"{c}_deg"), cols.append(np.degrees(sol.states[i]))
+    for i, c in enumerate(model.coordinates):
+        names.append(f"{c}_speed_deg_s"), cols.append(np.degrees(sol.states[n_q + i]))
+    s = sol.signals
+    for k, v in [("com_x_cm", s["x_cm"]), ("com_vel_cm_s", s["xdot_cm_s"]), ("com_acc_cm_s2", s["xddot_cm_s2"]),
+                 ("trunk_deg", np.degrees(s["theta_rad"])), ("trunk_vel_deg_s", np.degrees(s["omega_rad_s"])),
+                 ("cop_x_m", sol.extra["cop_x_m"]), ("reaction_x_N", sol.extra["reaction_x_N"]),
+                 ("reaction_y_N", sol.extra["reaction_y_N"])]:
+        names.append(k), cols.append(v)
+    xp, vp, ap = sol.ocp.platform
+    names += ["platform_x_m", "platform_v_m_s", "platform_a_m_s2"]
+    cols += [xp, vp, ap]
+    for j, m in enumerate(model.muscles):
+        names.append(f"excitation_{m.name}"), cols.append(sol.excitations[j])
+    for j, m in enumerate(model.muscles):
+        names.append(f"activation_{m.name}"), cols.append(sol.states[2 * n_q + j])
+    if sol.ocp.elastic:
+        for j, m in enumerate(model.muscles):
+            names.append(f"tendon_force_n_{m.name}"), cols.append(sol.states[2 * n_q + n_m + j])
+    if fwd is not None:
+        for i, c in enumerate(model.coordinates):
+            names.append(f"forward_{c}_deg"), cols.append(np.degrees(fwd.states[i]))
+        names += ["forward_com_x_cm", "forward_trunk_deg"]
+        cols += [fwd.signals["x_cm"], np.degrees(fwd.signals["theta_rad"])]
+    return names, np.vstack(cols)
+
+
+def write_csv(path: Path, names: list[str], data: np.ndarray) -> None:
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(names)
+        for row in data.T:
+            w.writerow([f"{v:.10g}" for v in row])
+
+
+def write_sto(path: Path, names: list[str], data: np.ndarray, in_degrees: bool, title: str) -> None:
+    """OpenSim storage file (.sto / .mot), version 1 header, tab separated."""
+    with path.open("w") as fh:
+        fh.write(f"{title}\nversion=1\nnRows={data.shape[1]}\nnColumns={len(names)}\n"
+                 f"inDegrees={'yes' if in_degrees else 'no'}\nendheader\n")
+        fh.write("\t".join(names) + "\n")
+        for row in data.T:
+            fh.write("\t".join(f"{v:.10g}" for v in row) + "\n")
+
+
+def opensim_coordinates(sol, states: np.ndarray) -> tuple[list[str], np.ndarray]:
+    """gait2392 coordinate values (rad, m) that pose the full model like the sagittal solution:
+    both legs from ours (OpenSim signs), pelvis tilt/tx/ty from the HAT frame, the rest 0."""
+    model, dyn = sol.ocp.model, sol.ocp.dyn
+    n_q = model.n_q
+    hat_index = [b.name for b in model.bodies].index(model.hat_body)
+    rows = {}
+    for i, j in enumerate(model.joints):
+        if j.opensim_coordinate:
+            base = j.opensim_coordinate[:-2] if j.opensim_coordinate.endswith("_r") else j.opensim_coordinate
+            for side in ("r", "l"):
+                rows[f"{base}_{side}"] = j.opensim_sign * states[i]
+    tilt, tx, ty = [], [], []
+    for k in range(states.shape[1]):
+        q = states[:n_q, k]
+        org = np.array(dyn.origins(q, sol.ocp.platform[0, k]))[:, hat_index]
+        th = float(dyn.hat(q, np.zeros(n_q))[0])
+        tilt.append(model.hat_forward_sign * th)
+        tx.append(org[0]), ty.append(org[1])
+    rows.update({"pelvis_tilt": np.array(tilt), "pelvis_tx": np.array(tx), "pelvis_ty": np.array(ty)})
+    names = ["pelvis_tilt", "pelvis_tx", "pelvis_ty"] + [k for k in rows if not k.startswith("pelvis")]
+    return names, np.vstack([rows[n] for n in names])
+
+
+def plot(sol, fwd: ForwardResult | None, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    model = sol.ocp.model
+    t = sol.times
+    idx = {c: i for i, c in enumerate(model.coordinates)}
+    fig, axes = plt.subplots(3, 2, figsize=(11, 9), sharex=True)
+    panels = [("CoM rel. platform, x (cm)", sol.signals["x_cm"], fwd.signals["x_cm"] if fwd else None),
+              ("trunk angle (deg)", np.degrees(sol.signals["theta_rad"]),
+               np.degrees(fwd.signals["theta_rad"]) if fwd else None)]
+    for c, label in [("hip_flexion", "hip flexion (deg)"), ("knee_flexion", "knee flexion (deg)"),
+                     ("ankle_dorsiflexion", "ankle dorsiflexion (deg)")]:
+        panels.append((label, np.degrees(sol.q[idx[c]]), np.degrees(fwd.states[idx[c]]) if fwd else None))
+    for ax, (label, y, yf) in zip(axes.flat, panels):
+        ax.plot(t, y, "k-", label="collocation")
+        if yf is not None:
+            ax.plot(t, yf, "r--", label="forward simulation")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes.flat[0].legend(fontsize=8)
+    ax = axes.flat[5]
+    order = np.argsort(-np.max(sol.excitations, axis=1))[:8]
+    for j in order:
+        ax.plot(t, sol.excitations[j], label=model.muscles[j].name)
+    ax.set_ylabel("excitation (-)")
+    ax.legend(fontsize=7, ncol=2)
+    ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)")
+    fig.suptitle(f"{sol.problem.case}: k_x={sol.problem.weights['k_x']:g}, k_theta={sol.problem.weights['k_theta']:g}, "
+                 f"k_mu={sol.problem.weights['k_mu']:g}  ({sol.status})")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_case(out_dir: str | Path, sol, fwd: ForwardResult, config_hash: str = "",
+               attempts: list | None = None) -> dict:
+    """Write ``<out_dir>/<case>/`` atomically; returns the summary dict."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    final = out_dir / sol.problem.case
+    tmp = Path(tempfile.mkdtemp(prefix=f".{sol.problem.case}.", dir=out_dir))
+    try:
+        summ = summary(sol, fwd, config_hash, attempts)
+        (tmp / "summary.json").write_text(json.dumps(summ, indent=2, default=_json_default) + "\n")
+        names, data = _columns(sol, fwd)
+        write_csv(tmp / "trajectories.csv", names, data)
+        n_q, n_m = sol.ocp.model.n_q, sol.ocp.model.n_muscles
+        onames, odata = opensim_coordinates(sol, sol.states)
+        write_sto(tmp / "joint_angles.mot",
+                  ["time"] + onames,
+                  np.vstack([sol.times, np.vstack([np.degrees(r) if not n.endswith(("_tx", "_ty")) else r
+                                                   for n, r in zip(onames, odata)])]),
+                  True, "joint_angles")
+        snames = [f"/jointset/{_joint_of(n)}/{n}/value" for n in onames]
+        acts = [f"/forceset/{m.name}_{side}/activation" for m in sol.ocp.model.muscles for side in ("r", "l")]
+        act_rows = [sol.states[2 * n_q + j] for j in range(n_m) for _ in range(2)]
+        write_sto(tmp / "states.sto", ["time"] + snames + acts,
+                  np.vstack([sol.times, odata, np.vstack(act_rows)]), False, "states")
+        plot(sol, fwd, tmp / "trajectories.png")
+        if final.exists():
+            shutil.rmtree(final)
+        os.replace(tmp, final)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return summ
+
+
+_JOINT_OF = {"pelvis": "ground_pelvis", "hip_flexion": "hip", "knee_angle": "knee", "ankle_angle": "ankle"}
+
+
+def _joint_of(coord: str) -> str:
+    for prefix, joint in _JOINT_OF.items():
+        if coord.startswith(prefix):
+            return joint if joint == "ground_pelvis" else f"{joint}_{coord[-1]}"
+    return coord
+
+
+def _json_default(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, float) and not math.isfinite(o):
+        return str(o)
+    raise TypeError(type(o))
+
+
+def format_summary(summ: dict) -> str:
+    """One screen for the terminal."""
+    s, p, a = summ["solver"], summ["peaks"], summ["acceptance"]
+    c, f = a["collocation"], a["forward"]
+    lines = [
+        f"case {summ['case']}  weights k_x={summ['weights']['k_x']:g} k_theta={summ['weights']['k_theta']:g} "
+        f"k_mu={summ['weights']['k_mu']:g}",
+        f"solver: {s['status']} ({'success' if s['success'] else 'FAILED'}), {s['iterations']} iterations, "
+        f"{s['wall_time_s']:.1f} s, objective {s['objective']:.4g}",
+        "  terms: " + ", ".join(f"{k} {v:.4g}" for k, v in s["terms"].items()),
+        f"peaks: CoM {p['com_cm']:.2f} cm, trunk {p['trunk_deg']:.2f} deg, hip {p['hip_flexion_deg']:.2f} deg, "
+        f"knee {p['knee_flexion_deg']:.2f} deg, ankle +{p['ankle_dorsiflexion_deg']:.2f}/"
+        f"-{p['ankle_plantarflexion_deg']:.2f} deg",
+        f"effort: mean sum a^2 {summ['effort']['mean_sum_sq_activation']:.4f};  CoP {summ['cop']['min_m'] * 100:.1f}"
+        f" .. {summ['cop']['max_m'] * 100:.1f} cm (heel {summ['cop']['heel_m'] * 100:.1f}, toe "
+        f"{summ['cop']['toe_m'] * 100:.1f})",
+        f"acceptance at {summ['mesh']['intervals']} intervals: collocation "
+        f"{'ACCEPTED' if c['accepted'] else 'REJECTED'} (x {c['com_cm']:+.3f} cm, v {c['com_vel_cm_s']:+.3f} cm/s, "
+        f"trunk {c['trunk_deg']:+.3f} deg)",
+        f"            forward     {'ACCEPTED' if f['accepted'] else 'REJECTED'} (x {f['com_cm']:+.3f} cm, "
+        f"v {f['com_vel_cm_s']:+.3f} cm/s, trunk {f['trunk_deg']:+.3f} deg), max joint gap "
+        f"{f['max_joint_gap_deg']:.3f} deg",
+    ]
+    return "\n".join(lines)

@@ -1,0 +1,152 @@
+"""Forward-simulation re-check of an optimum and the acceptance verdicts (SPEC section 8).
+
+The optimised excitations are replayed exactly as the transcription represents them
+(linear between mesh nodes, or the cubic spline through the knots after the delay), from
+the same initial state, through the explicit dynamics
+
+    qdd = M(q)^-1 (muscle moments + passive moments - bias(q, qd, platform))
+    da/dt = activation dynamics(e(t), a)
+    dft/dt = explicit contraction dynamics(a, ft, l_mt, v_mt)       (elastic tendon)
+
+with scipy's variable-step stiff integrator (Radau IIA, order 5) and the CasADi Jacobian.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.interpolate import CubicSpline
+
+from .dynamics.system import mass_matrix_and_bias
+
+RTOL = 1e-8
+ATOL = 1e-9
+
+
+@dataclass
+class ForwardResult:
+    times: np.ndarray       # s, the collocation points
+    states: np.ndarray      # n_x x n_pts, same layout as the collocation states
+    signals: dict           # x_cm, xdot_cm_s, theta_rad at the points
+    success: bool
+    message: str
+    max_joint_gap_deg: float
+    n_rhs: int
+
+
+def excitation_function(sol):
+    """e(t) (n_m,) as the transcription represents the optimised excitations."""
+    ocp = sol.ocp
+    t_delay = ocp.problem.t_start_s + ocp.problem.delay.duration_s
+    e_delay = sol.excitations[:, 0].copy()
+    if ocp.knot_times is not None:
+        _, _, e_free, _ = ocp.layout.split(sol.w)
+        knots = np.hstack([e_delay[:, None], np.asarray(e_free)])
+        spline = CubicSpline(ocp.knot_times, knots, axis=1)
+
+        def e_of_t(t: float) -> np.ndarray:
+            return e_delay if t <= t_delay else spline(t)
+        return e_of_t
+    cols = ocp.scheme.node_columns(len(ocp.nodes))
+    e_nodes = sol.excitations[:, cols]
+    nodes = ocp.nodes
+
+    def e_of_t(t: float) -> np.ndarray:
+        k = int(np.clip(np.searchsorted(nodes, t, side="right") - 1, 0, len(nodes) - 2))
+        s = (t - nodes[k]) / (nodes[k + 1] - nodes[k])
+        return (1 - s) * e_nodes[:, k] + s * e_nodes[:, k + 1]
+    return e_of_t
+
+
+def explicit_dynamics(ocp) -> tuple[ca.Function, ca.Function]:
+    """(f, df/dy): ydot = f(y, e, plat) for y = [q, qd, a(, ft)]."""
+    dyn, model = ocp.dyn, ocp.model
+    n_q, n_m = model.n_q, model.n_muscles
+    elastic = ocp.elastic
+    n_y = 2 * n_q + n_m + (n_m if elastic else 0)
+    y, e, plat = ca.SX.sym("y", n_y), ca.SX.sym("e", n_m), ca.SX.sym("plat", 3)
+    q, qd, a = y[:n_q], y[n_q:2 * n_q], y[2 * n_q:2 * n_q + n_m]
+    l_mt, v_mt, _ = dyn.paths(q, qd)
+    if elastic:
+        ft = y[2 * n_q + n_m:]
+        dft = dyn.tendon_force_rate(a, ft, l_mt, v_mt)
+    else:
+        ft = dyn.rigid_tendon_force(a, l_mt, v_mt)
+    mass, bias = mass_matrix_and_bias(dyn)
+    rhs = dyn.muscle_moments(q, ft) + dyn.passive(q, qd) - bias(q, qd, plat[0], plat[1], plat[2])
+    qdd = ca.solve(mass(q), rhs)
+    ydot = ca.vertcat(qd, qdd, dyn.activation_rate(e, a), dft if elastic else ca.SX.zeros(0))
+    f = ca.Function("explicit", [y, e, plat], [ydot])
+    jac = ca.Function("explicit_jac", [y, e, plat], [ca.jacobian(ydot, y)])
+    return f, jac
+
+
+def forward_simulate(sol, excitation=None) -> ForwardResult:
+    """Integrate the explicit dynamics with the solution's excitations (or ``excitation(t)``)."""
+    ocp = sol.ocp
+    f, jac = explicit_dynamics(ocp)
+    e_of_t = excitation or excitation_function(sol)
+    pert = ocp.problem.perturbation
+    n_calls = [0]
+
+    def plat(t):
+        x, v, a = pert.evaluate(t)
+        return np.array([x[0], v[0], a[0]])
+
+    def rhs(t, y):
+        n_calls[0] += 1
+        return np.array(f(y, e_of_t(t), plat(t))).ravel()
+
+    def jacobian(t, y):
+        return np.array(jac(y, e_of_t(t), plat(t)))
+
+    y0 = sol.states[:, 0].copy()
+    times = ocp.times
+    out = np.full((len(y0), len(times)), np.nan)
+    out[:, 0] = y0
+    nodes = ocp.nodes
+    y = y0
+    ok, msg = True, "ok"
+    # integrate node to node: the excitation has kinks at the nodes only
+    for k in range(len(nodes) - 1):
+        idx = np.where((times > nodes[k] - 1e-12) & (times <= nodes[k + 1] + 1e-12))[0]
+        res = solve_ivp(rhs, (nodes[k], nodes[k + 1]), y, method="Radau", jac=jacobian, rtol=RTOL, atol=ATOL,
+                        t_eval=times[idx], dense_output=False)
+        if not res.success:
+            ok, msg = False, f"integration failed at t = {nodes[k]:.3f} s: {res.message}"
+            break
+        out[:, idx] = res.y
+        y = res.y[:, -1]
+    signals = forward_signals(ocp, out)
+    n_q = ocp.model.n_q
+    gap = float(np.degrees(np.nanmax(np.abs(out[:n_q] - sol.states[:n_q])))) if ok else float("inf")
+    return ForwardResult(times.copy(), out, signals, ok, msg, gap, n_calls[0])
+
+
+def forward_signals(ocp, states: np.ndarray) -> dict:
+    """x (cm), xdot (cm/s), theta (rad) of state columns (qdd not needed for these)."""
+    dyn, n_q = ocp.dyn, ocp.model.n_q
+    x_cm, xd_cm, th = [], [], []
+    z = np.zeros(n_q)
+    for j in range(states.shape[1]):
+        q, qd = states[:n_q, j], states[n_q:2 * n_q, j]
+        if np.any(np.isnan(q)):
+            x_cm.append(np.nan), xd_cm.append(np.nan), th.append(np.nan)
+            continue
+        xp, vp, _ = ocp.platform[:, j]
+        c, cv, _ = dyn.com(q, qd, z, xp, vp, 0.0)
+        x_cm.append(100 * (float(np.array(c).ravel()[0]) - xp - ocp.com0_x_m))
+        xd_cm.append(100 * (float(np.array(cv).ravel()[0]) - vp))
+        th.append(float(dyn.hat(q, qd)[0]))
+    return {"x_cm": np.array(x_cm), "xdot_cm_s": np.array(xd_cm), "theta_rad": np.array(th)}
+
+
+def acceptance(x_cm: float, xdot_cm_s: float, theta_rad: float, criteria: dict) -> dict:
+    """SPEC section 8 verdict at the window end."""
+    trunk_deg = float(np.degrees(theta_rad))
+    finite = all(np.isfinite([x_cm, xdot_cm_s, trunk_deg]))
+    ok = finite and abs(x_cm) <= criteria["com_cm"] and abs(xdot_cm_s) <= criteria["com_vel_cm_s"] \
+        and abs(trunk_deg) <= criteria["trunk_deg"]
+    return {"accepted": bool(ok), "com_cm": float(x_cm), "com_vel_cm_s": float(xdot_cm_s), "trunk_deg": trunk_deg}

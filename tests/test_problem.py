@@ -1,0 +1,79 @@
+"""Problem files: the shipped cases load; malformed files name file, key, found and expected."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from colloc_balance.problem import ProblemFileError, load_problem
+
+PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
+CASES = (["set1_com", "set1_trunk"] + [f"set2_cond{i}" for i in range(1, 8)]
+         + [f"set3_{lvl}_cond{i}" for lvl in ("low", "high") for i in range(1, 8)])
+
+
+def test_all_23_cases_load_with_spec_weights():
+    ks = [10, 50, 100, 200, 300, 400, 500]
+    assert len(CASES) == 23
+    for name in CASES:
+        p = load_problem(PROBLEMS / f"{name}.yaml")
+        assert p.case == name
+        assert p.terminal_weights == {"k_xf": 1e4, "k_vf": 1e5, "k_af": 1.0, "k_thetaf": 2e4, "k_omegaf": 1e8}
+        if name.startswith("set2") or name.startswith("set3"):
+            i = int(name[-1])
+            assert p.weights["k_theta"] == ks[i - 1] and p.weights["k_x"] == 20
+            assert p.weights["k_mu"] == {"set2": 0.005, "set3_low": 0.0005, "set3_high": 0.05}[name.rsplit("_", 1)[0]]
+    assert load_problem(PROBLEMS / "set1_trunk.yaml").weights == {"k_x": 0.0, "k_theta": 500.0, "k_mu": 0.005}
+
+
+def test_sweep_file_lists_every_case():
+    doc = yaml.safe_load((PROBLEMS / "table2.yaml").read_text())
+    names = [c["problem"][:-5] for c in doc["cases"]]
+    assert sorted(names) == sorted(CASES)
+
+
+def _write(tmp_path, text):
+    (tmp_path / "base.yaml").write_text((PROBLEMS / "base.yaml").read_text().replace(
+        "../models/", str(PROBLEMS.parent / "models") + "/"))
+    f = tmp_path / "case.yaml"
+    f.write_text("extends: base.yaml\ncase: c\n" + text)
+    return f
+
+
+@pytest.mark.parametrize("text,key,expected", [
+    ("mesh: {intervals: 2}\n", "mesh.intervals", ">= 3"),
+    ("mesh: {scheme: euler}\n", "mesh.scheme", "hermite-simpson"),
+    ("weights: {k_x: -1, k_theta: 0, k_mu: 0.005}\n", "weights.k_x", ">= 0"),
+    ("weights: {k_x: 1, k_theta: 0, k_mu: 0.005, k_z: 1}\n", "weights.k_z", "only the keys"),
+    ("excitation: {parameterisation: fourier}\n", "excitation.parameterisation", "spline"),
+    ("delay: {excitation: zero}\n", "delay.excitation", "quiet_standing"),
+    ("perturbation: {peak_velocity_cm_s: abc}\n", "perturbation.peak_velocity_cm_s", "finite number"),
+    ("perturbation: {type: trace, file: missing.csv}\n", "perturbation.file", "no such trace file"),
+    ("bounds: {activation: [0, 1]}\n", "bounds.activation", "0 < lower"),
+    ("solver: {linear_solver: pardiso}\n", "solver.linear_solver", "mumps"),
+    ("model: nowhere.yaml\n", "model", "existing model"),
+    ("terminal_window_s: [1.6, 1.7]\n", "terminal_window_s", "inside window_s"),
+    ("colour: blue\n", "colour", "only the keys"),
+])
+def test_malformed_problem_files(tmp_path, text, key, expected):
+    f = _write(tmp_path, text)
+    with pytest.raises(ProblemFileError) as exc:
+        load_problem(f)
+    msg = str(exc.value)
+    assert str(f) in msg and f"'{key}'" in msg and expected in msg, msg
+
+
+def test_missing_extends_names_the_file(tmp_path):
+    f = tmp_path / "c.yaml"
+    f.write_text("extends: nothere.yaml\n")
+    with pytest.raises(ProblemFileError, match="extends"):
+        load_problem(f)
+
+
+def test_config_hash_changes_with_content():
+    a = load_problem(PROBLEMS / "set2_cond1.yaml")
+    b = load_problem(PROBLEMS / "set2_cond2.yaml")
+    assert a.config_hash() != b.config_hash()
+    assert a.config_hash() == load_problem(PROBLEMS / "set2_cond1.yaml").config_hash()
+    assert a.resolved_without_weights() == b.resolved_without_weights()
