@@ -45,6 +45,8 @@ def summary(sol, fwd: ForwardResult, config_hash: str = "", attempts: list | Non
     col = acceptance(s["x_cm"][-1], s["xdot_cm_s"][-1], s["theta_rad"][-1], crit)
     fw = acceptance(fwd.signals["x_cm"][-1], fwd.signals["xdot_cm_s"][-1], fwd.signals["theta_rad"][-1], crit)
     fw["max_joint_gap_deg"] = fwd.max_joint_gap_deg
+    first = np.where(~(fwd.gap_deg <= 1.0))[0]
+    fw["time_gap_exceeds_1deg_s"] = float(fwd.times[first[0]]) if len(first) else None
     fw["integrator"] = {"method": "Radau", "success": fwd.success, "message": fwd.message, "rhs_calls": fwd.n_rhs}
     t = sol.times
     window = t[-1] - t[0]

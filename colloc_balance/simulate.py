@@ -23,6 +23,8 @@ from .dynamics.system import mass_matrix_and_bias
 
 RTOL = 1e-8
 ATOL = 1e-9
+#: The simulation is stopped (and reported as diverged) once a joint angle leaves +-180 deg.
+DIVERGED_RAD = np.pi
 
 
 @dataclass
@@ -34,6 +36,7 @@ class ForwardResult:
     message: str
     max_joint_gap_deg: float
     n_rhs: int
+    gap_deg: np.ndarray  # largest joint-angle gap at each point (deg), nan after a failure
 
 
 def excitation_function(sol):
@@ -117,12 +120,17 @@ def forward_simulate(sol, excitation=None) -> ForwardResult:
         if not res.success:
             ok, msg = False, f"integration failed at t = {nodes[k]:.3f} s: {res.message}"
             break
+        if np.max(np.abs(res.y[:ocp.model.n_q])) > DIVERGED_RAD:
+            out[:, idx] = res.y
+            ok, msg = False, f"diverged: a joint angle passed {np.degrees(DIVERGED_RAD):.0f} deg at t = {nodes[k + 1]:.3f} s"
+            break
         out[:, idx] = res.y
         y = res.y[:, -1]
     signals = forward_signals(ocp, out)
     n_q = ocp.model.n_q
-    gap = float(np.degrees(np.nanmax(np.abs(out[:n_q] - sol.states[:n_q])))) if ok else float("inf")
-    return ForwardResult(times.copy(), out, signals, ok, msg, gap, n_calls[0])
+    gap_t = np.degrees(np.max(np.abs(out[:n_q] - sol.states[:n_q]), axis=0))
+    gap = float(np.nanmax(gap_t)) if ok else float("inf")
+    return ForwardResult(times.copy(), out, signals, ok, msg, gap, n_calls[0], gap_t)
 
 
 def forward_signals(ocp, states: np.ndarray) -> dict:

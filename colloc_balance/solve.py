@@ -56,10 +56,12 @@ def ipopt_options(ocp: OCP, warm: bool = False, print_level: int | None = None) 
         "expand": True,
     }
     if warm:
-        opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-9,
-                     "ipopt.warm_start_bound_frac": 1e-9, "ipopt.warm_start_slack_bound_push": 1e-9,
-                     "ipopt.warm_start_slack_bound_frac": 1e-9, "ipopt.warm_start_mult_bound_push": 1e-9,
-                     "ipopt.mu_init": 1e-6})
+        # measured on set1_com (12 intervals): mu_init 1e-6 -> 454 iterations, 1e-8 -> 2, 1e-9 with
+        # 1e-12 pushes -> 1 (the barrier parameter a converged cold solve ends with is ~1e-9)
+        opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-12,
+                     "ipopt.warm_start_bound_frac": 1e-12, "ipopt.warm_start_slack_bound_push": 1e-12,
+                     "ipopt.warm_start_slack_bound_frac": 1e-12, "ipopt.warm_start_mult_bound_push": 1e-12,
+                     "ipopt.mu_init": 1e-9})
     if s.linear_solver != "mumps":
         opts.pop("ipopt.mumps_pivot_order", None)
     for k, v in {**DEFAULT_IPOPT, **s.extra}.items():

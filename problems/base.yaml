@@ -23,7 +23,7 @@ delay:
 weights: {k_x: 20.0, k_theta: 0.0, k_mu: 0.005}
 terminal_weights: {k_xf: 1.0e4, k_vf: 1.0e5, k_af: 1.0, k_thetaf: 2.0e4, k_omegaf: 1.0e8}
 terminal_window_s: [1.485, 1.5]
-effort_scale: 1.0
+effort_scale: 2700.0
 muscle:
   tendon: elastic          # or rigid
 bounds:

@@ -1,0 +1,108 @@
+"""End to end on a coarse mesh: solve, cost terms, warm re-solve, forward re-check, result files."""
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from colloc_balance.problem import Mesh, load_problem
+from colloc_balance.simulate import forward_simulate
+from colloc_balance.solve import Solver
+from colloc_balance.ocp import build_ocp
+
+PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
+COARSE_INTERVALS = 20  # 75 ms intervals: coarse, yet converges in ~150 iterations (12 needs ~850)
+
+
+@pytest.fixture(scope="module")
+def coarse():
+    p = load_problem(PROBLEMS / "set1_com.yaml")
+    p = replace(p, mesh=Mesh(COARSE_INTERVALS, "hermite-simpson"))
+    ocp = build_ocp(p)
+    sol = Solver(ocp, print_level=0).solve()
+    return p, ocp, sol
+
+
+def test_coarse_solve_succeeds(coarse):
+    _, _, sol = coarse
+    assert sol.success, sol.status
+    # the terminal conditions of SPEC section 8 hold on the collocation trajectory
+    assert abs(sol.signals["x_cm"][-1]) <= 0.5 and abs(sol.signals["xdot_cm_s"][-1]) <= 1.0
+    assert abs(np.degrees(sol.signals["theta_rad"][-1])) <= 1.0
+
+
+def test_cost_terms_sum_to_objective(coarse):
+    _, _, sol = coarse
+    assert sum(sol.terms.values()) == pytest.approx(sol.objective, rel=1e-10)
+    assert sol.terms["trunk"] == 0.0  # k_theta = 0 in set1_com
+    assert sol.terms["com"] > 0 and sol.terms["effort"] > 0
+
+
+def test_cost_uses_one_millisecond_samples(coarse):
+    """S[x^2] = (1/1 ms) integral x^2 dt: a constant signal of 1 over 1.5 s counts 1500 samples."""
+    _, ocp, _ = coarse
+    assert np.sum(ocp.w_all) / 1e-3 == pytest.approx(1500.0, rel=1e-12)
+    assert np.sum(ocp.w_terminal) / 1e-3 == pytest.approx(15.0, rel=1e-9)
+
+
+def test_warm_resolve_converges_in_three_iterations(coarse):
+    _, ocp, sol = coarse
+    again = Solver(ocp, warm=True, print_level=0).solve(guess=sol)
+    assert again.success and again.iterations <= 3, (again.status, again.iterations)
+    # Ipopt tol 1e-6 on the objective scaled by 1e-4 (~4 here): optima agree to ~1e-5 relative
+    assert again.objective == pytest.approx(sol.objective, rel=1e-5)
+
+
+def test_new_weights_reuse_the_nlp(coarse):
+    p, ocp, sol = coarse
+    solver = Solver(ocp, print_level=0)
+    other = solver.solve(p.with_weights(k_theta=100.0), guess=sol)
+    assert other.success
+    assert other.terms["trunk"] > 0
+
+
+def test_forward_check_detects_corrupted_excitation(coarse):
+    _, _, sol = coarse
+    nominal = forward_simulate(sol)
+    t_delay = 0.1
+    base = __import__("colloc_balance.simulate", fromlist=["excitation_function"]).excitation_function(sol)
+    soleus = [m.name for m in sol.ocp.model.muscles].index("soleus")
+
+    def corrupted(t):
+        e = base(t).copy()
+        if t > t_delay:
+            e[soleus] = 1.0  # full soleus excitation: a strong plantarflexion the optimum never asked for
+        return e
+
+    bad = forward_simulate(sol, excitation=corrupted)
+    early = sol.times <= 0.3
+    assert np.nanmax(bad.gap_deg[early]) > 5 * np.nanmax(nominal.gap_deg[early])
+    assert np.nanmax(bad.gap_deg[early]) > 1.0
+
+
+def test_run_case_writes_spec_folder(tmp_path, coarse):
+    from colloc_balance.results import write_case
+
+    p, _, sol = coarse
+    fwd = forward_simulate(sol)
+    summ = write_case(tmp_path, sol, fwd, p.config_hash())
+    folder = tmp_path / "set1_com"
+    for f in ("summary.json", "trajectories.csv", "states.sto", "joint_angles.mot", "trajectories.png"):
+        assert (folder / f).is_file(), f
+    data = json.loads((folder / "summary.json").read_text())
+    assert data == json.loads(json.dumps(summ, default=float))
+    for key in ("case", "weights", "solver", "peaks", "effort", "acceptance", "cop"):
+        assert key in data
+    assert set(data["solver"]) >= {"status", "success", "iterations", "wall_time_s", "objective", "terms"}
+    assert set(data["peaks"]) == {"com_cm", "trunk_deg", "hip_flexion_deg", "knee_flexion_deg",
+                                  "ankle_dorsiflexion_deg", "ankle_plantarflexion_deg"}
+    assert all(v >= 0 for v in data["peaks"].values())
+    assert set(data["acceptance"]["forward"]) >= {"accepted", "com_cm", "com_vel_cm_s", "trunk_deg",
+                                                  "max_joint_gap_deg"}
+    assert data["cop"]["min_m"] >= sol.ocp.model.contact.heel_x_m - 1e-6
+    header = (folder / "joint_angles.mot").read_text().splitlines()
+    assert header[0] == "joint_angles" and "endheader" in header
+    assert not list(tmp_path.glob(".set1_com.*"))  # no temporary folder left behind
