@@ -38,15 +38,19 @@ def peaks(sol) -> dict:
     }
 
 
-def summary(sol, fwd: ForwardResult, config_hash: str = "", attempts: list | None = None) -> dict:
+def summary(sol, fwd: ForwardResult, config_hash: str = "", attempts: list | None = None,
+            interval_errors_deg: np.ndarray | None = None) -> dict:
     problem = sol.problem
     crit = problem.acceptance
     s = sol.signals
     col = acceptance(s["x_cm"][-1], s["xdot_cm_s"][-1], s["theta_rad"][-1], crit)
     fw = acceptance(fwd.signals["x_cm"][-1], fwd.signals["xdot_cm_s"][-1], fwd.signals["theta_rad"][-1], crit)
     fw["max_joint_gap_deg"] = fwd.max_joint_gap_deg
+    fw["completed"] = bool(fwd.success)
     first = np.where(~(fwd.gap_deg <= 1.0))[0]
     fw["time_gap_exceeds_1deg_s"] = float(fwd.times[first[0]]) if len(first) else None
+    if interval_errors_deg is not None:
+        fw["interval_max_joint_error_deg"] = float(np.nanmax(interval_errors_deg))
     fw["integrator"] = {"method": "Radau", "success": fwd.success, "message": fwd.message, "rhs_calls": fwd.n_rhs}
     t = sol.times
     window = t[-1] - t[0]
@@ -192,15 +196,15 @@ def plot(sol, fwd: ForwardResult | None, path: Path) -> None:
 
 
 def write_case(out_dir: str | Path, sol, fwd: ForwardResult, config_hash: str = "",
-               attempts: list | None = None) -> dict:
+               attempts: list | None = None, interval_errors_deg: np.ndarray | None = None) -> dict:
     """Write ``<out_dir>/<case>/`` atomically; returns the summary dict."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     final = out_dir / sol.problem.case
     tmp = Path(tempfile.mkdtemp(prefix=f".{sol.problem.case}.", dir=out_dir))
     try:
-        summ = summary(sol, fwd, config_hash, attempts)
-        (tmp / "summary.json").write_text(json.dumps(summ, indent=2, default=_json_default) + "\n")
+        summ = summary(sol, fwd, config_hash, attempts, interval_errors_deg)
+        (tmp / "summary.json").write_text(json.dumps(_finite(summ), indent=2, default=_json_default) + "\n")
         names, data = _columns(sol, fwd)
         write_csv(tmp / "trajectories.csv", names, data)
         n_q, n_m = sol.ocp.model.n_q, sol.ocp.model.n_muscles
@@ -222,7 +226,7 @@ def write_case(out_dir: str | Path, sol, fwd: ForwardResult, config_hash: str = 
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    return summ
+    return _finite(summ)
 
 
 _JOINT_OF = {"pelvis": "ground_pelvis", "hip_flexion": "hip", "knee_angle": "knee", "ankle_angle": "ankle"}
@@ -233,6 +237,17 @@ def _joint_of(coord: str) -> str:
         if coord.startswith(prefix):
             return joint if joint == "ground_pelvis" else f"{joint}_{coord[-1]}"
     return coord
+
+
+def _finite(o):
+    """Strict JSON: non-finite numbers (a diverged forward simulation) become null."""
+    if isinstance(o, dict):
+        return {k: _finite(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_finite(v) for v in o]
+    if isinstance(o, (float, np.floating)) and not math.isfinite(float(o)):
+        return None
+    return o
 
 
 def _json_default(o):
@@ -266,6 +281,10 @@ def format_summary(summ: dict) -> str:
         f"trunk {c['trunk_deg']:+.3f} deg)",
         f"            forward     {'ACCEPTED' if f['accepted'] else 'REJECTED'} (x {f['com_cm']:+.3f} cm, "
         f"v {f['com_vel_cm_s']:+.3f} cm/s, trunk {f['trunk_deg']:+.3f} deg), max joint gap "
-        f"{f['max_joint_gap_deg']:.3f} deg",
+        f"{f['max_joint_gap_deg']:.3f} deg" + (f"; per-interval error {f['interval_max_joint_error_deg']:.2e} deg"
+                                                if "interval_max_joint_error_deg" in f else ""),
     ]
+    if f.get("time_gap_exceeds_1deg_s") is not None:
+        lines.append(f"            forward trajectory leaves the optimum by > 1 deg at t = "
+                     f"{f['time_gap_exceeds_1deg_s']:.3f} s ({f['integrator']['message']})")
     return "\n".join(lines)

@@ -129,8 +129,39 @@ def forward_simulate(sol, excitation=None) -> ForwardResult:
     signals = forward_signals(ocp, out)
     n_q = ocp.model.n_q
     gap_t = np.degrees(np.max(np.abs(out[:n_q] - sol.states[:n_q]), axis=0))
-    gap = float(np.nanmax(gap_t)) if ok else float("inf")
+    gap = float(np.nanmax(gap_t))  # up to the failure, if the integration stopped
     return ForwardResult(times.copy(), out, signals, ok, msg, gap, n_calls[0], gap_t)
+
+
+def interval_check(sol) -> np.ndarray:
+    """Largest joint-angle error (deg) of each mesh interval when integrated alone from the
+    collocation state at its first node (a multiple-shooting view of the transcription error,
+    insensitive to the open-loop instability that the whole-window simulation amplifies)."""
+    ocp = sol.ocp
+    f, jac = explicit_dynamics(ocp)
+    e_of_t = excitation_function(sol)
+    pert = ocp.problem.perturbation
+    n_q = ocp.model.n_q
+    cols = ocp.scheme.node_columns(len(ocp.nodes))
+
+    def plat(t):
+        x, v, a = pert.evaluate(t)
+        return np.array([x[0], v[0], a[0]])
+
+    def rhs(t, y):
+        return np.array(f(y, e_of_t(t), plat(t))).ravel()
+
+    def jacobian(t, y):
+        return np.array(jac(y, e_of_t(t), plat(t)))
+
+    errs = []
+    for k in range(len(ocp.nodes) - 1):
+        y0 = sol.states[:, cols[k]]
+        res = solve_ivp(rhs, (ocp.nodes[k], ocp.nodes[k + 1]), y0, method="Radau", jac=jacobian, rtol=RTOL,
+                        atol=ATOL)
+        end = res.y[:, -1] if res.success else np.full_like(y0, np.nan)
+        errs.append(float(np.degrees(np.max(np.abs(end[:n_q] - sol.states[:n_q, cols[k + 1]])))))
+    return np.array(errs)
 
 
 def forward_signals(ocp, states: np.ndarray) -> dict:

@@ -94,6 +94,7 @@ def test_run_case_writes_spec_folder(tmp_path, coarse):
         assert (folder / f).is_file(), f
     data = json.loads((folder / "summary.json").read_text())
     assert data == json.loads(json.dumps(summ, default=float))
+    json.loads((folder / "summary.json").read_text(), parse_constant=lambda c: pytest.fail(f"non-strict JSON {c}"))
     for key in ("case", "weights", "solver", "peaks", "effort", "acceptance", "cop"):
         assert key in data
     assert set(data["solver"]) >= {"status", "success", "iterations", "wall_time_s", "objective", "terms"}

@@ -1,0 +1,58 @@
+"""Wall time, iterations and NLP size of one case on the default mesh (issue #3 speed goal).
+
+    python benchmarks/single_case.py [problems/set1_com.yaml] [--intervals N]
+
+Prints the time of each stage: building the OCP (symbolic), creating the Ipopt solver
+(CasADi expansion to SX), the Ipopt solve itself, and the forward re-check.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import casadi as ca
+
+from colloc_balance.ocp import build_ocp
+from colloc_balance.problem import load_problem
+from colloc_balance.simulate import forward_simulate
+from colloc_balance.solve import Solver
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("problem", nargs="?", default=str(ROOT / "problems" / "set1_com.yaml"))
+    ap.add_argument("--intervals", type=int, default=None)
+    args = ap.parse_args()
+    problem = load_problem(args.problem)
+    if args.intervals:
+        problem = replace(problem, mesh=replace(problem.mesh, intervals=args.intervals))
+    t0 = time.perf_counter()
+    ocp = build_ocp(problem)
+    t1 = time.perf_counter()
+    solver = Solver(ocp, print_level=0)
+    t2 = time.perf_counter()
+    sol = solver.solve()
+    t3 = time.perf_counter()
+    fwd = forward_simulate(sol)
+    t4 = time.perf_counter()
+    jac = ca.jacobian(ocp.nlp["g"], ocp.nlp["x"])
+    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+          f"CasADi {ca.__version__}")
+    print(f"case {problem.case}: {problem.mesh.intervals} intervals, {problem.mesh.scheme}, tendon {problem.tendon}")
+    print(f"NLP: {ocp.layout.size} variables, {len(ocp.lbg)} constraints, {jac.nnz()} Jacobian non-zeros")
+    print(f"build OCP      {t1 - t0:8.2f} s")
+    print(f"create solver  {t2 - t1:8.2f} s   (expand to SX)")
+    print(f"Ipopt solve    {t3 - t2:8.2f} s   {sol.iterations} iterations, {sol.status}, "
+          f"{(t3 - t2) / max(1, sol.iterations) * 1e3:.0f} ms/iteration")
+    print(f"forward check  {t4 - t3:8.2f} s   {fwd.message}")
+    print(f"total          {t4 - t0:8.2f} s   (goal: solve <= 10 s, stretch 5 s)")
+
+
+if __name__ == "__main__":
+    main()
