@@ -107,3 +107,44 @@ def test_run_case_writes_spec_folder(tmp_path, coarse):
     header = (folder / "joint_angles.mot").read_text().splitlines()
     assert header[0] == "joint_angles" and "endheader" in header
     assert not list(tmp_path.glob(".set1_com.*"))  # no temporary folder left behind
+
+
+@pytest.mark.parametrize("scheme,parameterisation,delay,tendon", [
+    ("trapezoidal", "mesh", "quiet_standing", "elastic"),
+    ("hermite-simpson", "spline", "free_constant", "elastic"),
+    ("hermite-simpson", "mesh", "quiet_standing", "rigid"),
+])
+def test_problem_variants_solve(scheme, parameterisation, delay, tendon):
+    """Every option of the problem file transcribes and converges on a coarse mesh."""
+    from colloc_balance.problem import Delay, Excitation
+
+    p = load_problem(PROBLEMS / "set1_trunk.yaml")
+    p = replace(p, mesh=Mesh(COARSE_INTERVALS, scheme), excitation=Excitation(parameterisation, 15),
+                delay=Delay(0.1, delay), tendon=tendon)
+    ocp = build_ocp(p)
+    sol = Solver(ocp, print_level=0).solve()
+    assert sol.success, sol.status
+    n_q, n_m = ocp.model.n_q, ocp.model.n_muscles
+    delay_pts = sol.times <= 0.1 + 1e-12
+    # the excitation is constant during the neural delay
+    np.testing.assert_allclose(sol.excitations[:, delay_pts], sol.excitations[:, [0]] * np.ones(delay_pts.sum()),
+                               atol=1e-12)
+    if delay == "quiet_standing":
+        np.testing.assert_allclose(sol.excitations[:, 0], ocp.standing.excitation, atol=1e-12)
+    else:  # free constant: static equilibrium at t = 0 (activation = excitation, no acceleration)
+        np.testing.assert_allclose(sol.states[2 * n_q:2 * n_q + n_m, 0], sol.excitations[:, 0], atol=1e-6)
+        np.testing.assert_allclose(sol.controls[-n_q:, 0], 0.0, atol=1e-9)
+    fwd = forward_simulate(sol)
+    # the replayed excitations follow the optimum over the first (100 ms) interval: within 1 deg for
+    # Hermite-Simpson (4th order); trapezoidal (2nd order) is measured at 4.2 deg on this coarse mesh
+    assert fwd.gap_deg[1] < (1.0 if scheme == "hermite-simpson" else 6.0)
+
+
+def test_missing_hsl_gives_clear_error(coarse, monkeypatch):
+    from colloc_balance import solve as solve_mod
+
+    p, ocp, _ = coarse
+    monkeypatch.setattr(solve_mod, "hsl_available", lambda: False)
+    ocp2 = replace(ocp, problem=replace(p, solver=replace(p.solver, linear_solver="ma57")))
+    with pytest.raises(solve_mod.SolverUnavailable, match="linear_solver is 'ma57'.*mumps"):
+        solve_mod.Solver(ocp2)
