@@ -51,6 +51,15 @@ def _cmd_solve(args) -> int:
     return 0 if summ["solver"]["success"] and a["collocation"]["accepted"] and a["forward"]["accepted"] else 1
 
 
+def _cmd_sweep(args) -> int:
+    from .sweep import run_sweep
+
+    summaries = run_sweep(args.sweep, args.out, workers=args.workers, intervals=args.intervals)
+    ok = [s for s in summaries if s["solver"]["success"]]
+    print(f"{len(ok)}/{len(summaries)} cases solved")
+    return 0 if len(ok) == len(summaries) else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="colloc-balance", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -78,6 +87,13 @@ def build_parser() -> argparse.ArgumentParser:
     so.add_argument("--intervals", type=int, default=None, help="override mesh.intervals")
     so.add_argument("--print-level", type=int, default=None, help="Ipopt print level (default from the problem, 5)")
     so.set_defaults(func=_cmd_solve)
+
+    sw = sub.add_parser("sweep", help="solve every case of a sweep file in continuation order (resumable)")
+    sw.add_argument("sweep", help="sweep YAML, e.g. problems/table2.yaml")
+    sw.add_argument("--out", default="results", help="output folder (default results)")
+    sw.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
+    sw.add_argument("--intervals", type=int, default=None, help="override mesh.intervals of every case")
+    sw.set_defaults(func=_cmd_sweep)
 
     st = sub.add_parser("stand", help="quiet-standing static optimisation (least sum of squared activations)")
     st.add_argument("model", nargs="?", default=str(DEFAULT_MODEL), help="model YAML (default: shipped model)")

@@ -196,7 +196,8 @@ def plot(sol, fwd: ForwardResult | None, path: Path) -> None:
 
 
 def write_case(out_dir: str | Path, sol, fwd: ForwardResult, config_hash: str = "",
-               attempts: list | None = None, interval_errors_deg: np.ndarray | None = None) -> dict:
+               attempts: list | None = None, interval_errors_deg: np.ndarray | None = None,
+               extra_files: dict | None = None) -> dict:
     """Write ``<out_dir>/<case>/`` atomically; returns the summary dict."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -220,6 +221,8 @@ def write_case(out_dir: str | Path, sol, fwd: ForwardResult, config_hash: str = 
         write_sto(tmp / "states.sto", ["time"] + snames + acts,
                   np.vstack([sol.times, odata, np.vstack(act_rows)]), False, "states")
         plot(sol, fwd, tmp / "trajectories.png")
+        for name, arrays in (extra_files or {}).items():
+            np.savez(tmp / name, **arrays)
         if final.exists():
             shutil.rmtree(final)
         os.replace(tmp, final)

@@ -1,0 +1,229 @@
+"""Sweeps: many cases in continuation order, in parallel processes, resumable.
+
+A sweep file lists problem files and, for each, the case whose solution warm-starts it:
+
+    format: colloc_balance.sweep/1
+    cases:
+      - {problem: set1_com.yaml}
+      - {problem: set2_cond1.yaml, warm_start: set1_com}
+
+Cases whose dependency is finished run in parallel worker processes. Each finished case is
+written atomically to ``OUT/<case>/`` with its configuration hash (problem and model content)
+and its primal-dual solution (``solution.npz``); a rerun skips cases whose hash matches and
+re-solves changed ones, so a killed sweep loses only the cases that were running.
+A warm start that fails is retried from the default guess; both attempts are recorded.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .problem import Problem, ProblemFileError, load_problem
+
+FORMAT_ID = "colloc_balance.sweep/1"
+
+
+@dataclass
+class SweepCase:
+    problem: Problem
+    warm_start: str | None
+
+
+def load_sweep(path: str | Path, intervals: int | None = None) -> list[SweepCase]:
+    """Read a sweep file; every error names the file and the key."""
+    path = Path(path)
+    if not path.is_file():
+        raise ProblemFileError(path, "<file>", "no such file", "an existing sweep YAML file")
+    doc = yaml.safe_load(path.read_text())
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT_ID:
+        raise ProblemFileError(path, "format", (doc or {}).get("format") if isinstance(doc, dict) else doc,
+                               f"'{FORMAT_ID}'")
+    raw = doc.get("cases")
+    if not isinstance(raw, list) or not raw:
+        raise ProblemFileError(path, "cases", raw, "a non-empty list of {problem: FILE, warm_start: CASE}")
+    cases: list[SweepCase] = []
+    for i, c in enumerate(raw):
+        if not isinstance(c, dict) or not isinstance(c.get("problem"), str):
+            raise ProblemFileError(path, f"cases[{i}].problem", c, "the path of a problem file")
+        unknown = set(c) - {"problem", "warm_start"}
+        if unknown:
+            raise ProblemFileError(path, f"cases[{i}].{sorted(unknown)[0]}", c, "only problem and warm_start")
+        p = load_problem(path.parent / c["problem"])
+        if intervals:
+            p = replace(p, mesh=replace(p.mesh, intervals=intervals),
+                        resolved={**p.resolved, "mesh": {**p.resolved.get("mesh", {}), "intervals": intervals}})
+        cases.append(SweepCase(p, c.get("warm_start")))
+    names = [c.problem.case for c in cases]
+    for i, c in enumerate(cases):
+        if names.count(c.problem.case) > 1:
+            raise ProblemFileError(path, f"cases[{i}].problem", c.problem.case, "each case once")
+        if c.warm_start is not None and c.warm_start not in names:
+            raise ProblemFileError(path, f"cases[{i}].warm_start", c.warm_start, f"one of the listed cases {names}")
+    _check_acyclic(path, cases)
+    return cases
+
+
+def _check_acyclic(path, cases: list[SweepCase]) -> None:
+    deps = {c.problem.case: c.warm_start for c in cases}
+    for start in deps:
+        seen, node = set(), start
+        while node is not None:
+            if node in seen:
+                raise ProblemFileError(path, "cases", start, "warm_start links without a cycle")
+            seen.add(node)
+            node = deps[node]
+
+
+def is_done(out: Path, problem: Problem) -> bool:
+    """True when ``out/<case>`` holds a finished result of exactly this configuration."""
+    f = out / problem.case / "summary.json"
+    if not f.is_file() or not (out / problem.case / "solution.npz").is_file():
+        return False
+    try:
+        return json.loads(f.read_text()).get("config_hash") == problem.config_hash()
+    except (json.JSONDecodeError, OSError):
+        return False
+
+
+def _solve_case(problem: Problem, out: str, guess_dir: str | None) -> dict:
+    """Worker: solve one case (warm-started from ``guess_dir``'s solution when given), write it."""
+    from .ocp import build_ocp
+    from .results import write_case
+    from .simulate import forward_simulate, interval_check
+    from .solve import Solver
+
+    ocp = build_ocp(problem)
+    attempts = []
+    sol = None
+    if guess_dir is not None:
+        data = np.load(Path(guess_dir) / "solution.npz")
+        if data["w"].shape == ocp.w0.shape:
+            guess = _GuessSolution(data["w"], data["lam_g"], data["lam_x"])
+            sol = Solver(ocp, warm=True, print_level=0).solve(problem, guess)  # type: ignore[arg-type]
+            attempts.append({"start": f"warm from {Path(guess_dir).name}", "status": sol.status,
+                             "iterations": sol.iterations, "wall_time_s": sol.wall_time_s})
+            if not sol.success:
+                sol = None
+        else:
+            attempts.append({"start": f"warm from {Path(guess_dir).name}", "status": "skipped: other NLP size",
+                             "iterations": 0, "wall_time_s": 0.0})
+    if sol is None:
+        sol = Solver(ocp, print_level=0).solve(problem)
+        attempts.append({"start": "default guess", "status": sol.status, "iterations": sol.iterations,
+                         "wall_time_s": sol.wall_time_s})
+    fwd = forward_simulate(sol)
+    summ = write_case(out, sol, fwd, problem.config_hash(), attempts, interval_check(sol),
+                      extra_files={"solution.npz": {"w": sol.w, "lam_g": sol.lam_g, "lam_x": sol.lam_x}})
+    return summ
+
+
+@dataclass
+class _GuessSolution:
+    w: np.ndarray
+    lam_g: np.ndarray
+    lam_x: np.ndarray
+
+
+def flatten(summ: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in summ.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(flatten(v, key + "."))
+        elif not isinstance(v, list):
+            out[key] = v
+    return out
+
+
+def write_sweep_csv(out: Path, cases: list[SweepCase]) -> Path:
+    rows = []
+    for c in cases:
+        f = out / c.problem.case / "summary.json"
+        if f.is_file():
+            rows.append(flatten(json.loads(f.read_text())))
+    keys: list[str] = []
+    for r in rows:
+        keys += [k for k in r if k not in keys]
+    path = out / "sweep.csv"
+    tmp = path.with_suffix(".csv.tmp")
+    with tmp.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+    os.replace(tmp, path)
+    return path
+
+
+def _progress(done: int, running: int, failed: int, total: int, t0: float, log) -> None:
+    elapsed = time.perf_counter() - t0
+    finished = done + failed
+    eta = (elapsed / finished * (total - finished)) if finished else float("nan")
+    bar = "#" * int(30 * finished / total)
+    log(f"[{bar:<30}] done {done}/{total}  running {running}  failed {failed}  elapsed {elapsed:6.0f} s  "
+        f"ETA {'?' if eta != eta else f'{eta:.0f} s'}")
+
+
+def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: int | None = None,
+              log=print) -> list[dict]:
+    """Solve every case of a sweep file in continuation order; returns the summaries."""
+    cases = load_sweep(path, intervals)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    by_name = {c.problem.case: c for c in cases}
+    status: dict[str, str] = {}
+    for c in cases:
+        if is_done(out, c.problem):
+            status[c.problem.case] = "done"
+    skipped = len(status)
+    if skipped:
+        log(f"resuming: {skipped} case(s) already finished with the same configuration")
+    t0 = time.perf_counter()
+    pending = [c for c in cases if c.problem.case not in status]
+    failed = 0
+    with ProcessPoolExecutor(max_workers=max(1, workers)) as pool:
+        running: dict = {}
+        while pending or running:
+            for c in list(pending):
+                if len(running) >= max(1, workers):
+                    break
+                dep = c.warm_start
+                if dep is not None and status.get(dep) not in ("done", "failed"):
+                    continue  # wait for the case that warm-starts this one
+                guess = str(out / dep) if dep is not None and status.get(dep) == "done" else None
+                running[pool.submit(_solve_case, c.problem, str(out), guess)] = c.problem.case
+                pending.remove(c)
+            _progress(sum(v == "done" for v in status.values()), len(running), failed, len(cases), t0, log)
+            if not running:
+                break
+            finished, _ = wait(list(running), return_when=FIRST_COMPLETED)
+            for fut in finished:
+                name = running.pop(fut)
+                try:
+                    summ = fut.result()
+                    ok = summ["solver"]["success"]
+                    status[name] = "done"
+                    if not ok:
+                        failed += 1
+                    log(f"  {name}: {summ['solver']['status']}, {summ['solver']['iterations']} iterations, "
+                        f"{summ['solver']['wall_time_s']:.1f} s; collocation "
+                        f"{'accepted' if summ['acceptance']['collocation']['accepted'] else 'REJECTED'}, forward "
+                        f"{'accepted' if summ['acceptance']['forward']['accepted'] else 'REJECTED'}")
+                except Exception as exc:  # a crashed case is recorded, the sweep goes on
+                    status[name] = "failed"
+                    failed += 1
+                    (out / f"{name}.error.txt").write_text(f"{type(exc).__name__}: {exc}\n")
+                    log(f"  {name}: FAILED ({type(exc).__name__}: {exc}); see {out / (name + '.error.txt')}")
+                write_sweep_csv(out, cases)
+    _progress(sum(v == "done" for v in status.values()), 0, failed, len(cases), t0, log)
+    csv_path = write_sweep_csv(out, cases)
+    log(f"wrote {csv_path}")
+    return [json.loads((out / n / "summary.json").read_text()) for n in by_name
+            if (out / n / "summary.json").is_file()]

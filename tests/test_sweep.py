@@ -1,0 +1,91 @@
+"""Sweep: continuation order, resumable after SIGKILL, identical to an uninterrupted run."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from colloc_balance.problem import ProblemFileError
+from colloc_balance.sweep import flatten, load_sweep
+
+PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
+INTERVALS = "20"
+
+
+def _sweep_file(tmp_path: Path) -> Path:
+    f = tmp_path / "mini.yaml"
+    f.write_text("format: colloc_balance.sweep/1\ncases:\n"
+                 f"  - {{problem: {PROBLEMS / 'set1_trunk.yaml'}}}\n"
+                 f"  - {{problem: {PROBLEMS / 'set2_cond7.yaml'}, warm_start: set1_trunk}}\n")
+    return f
+
+
+def _run(sweep: Path, out: Path) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "colloc_balance.cli", "sweep", str(sweep), "--out", str(out),
+                             "--intervals", INTERVALS], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+
+
+def test_table2_loads_in_continuation_order():
+    cases = load_sweep(PROBLEMS / "table2.yaml")
+    assert len(cases) == 23
+    deps = {c.problem.case: c.warm_start for c in cases}
+    assert deps["set1_com"] is None and deps["set2_cond1"] == "set1_com" and deps["set2_cond2"] == "set2_cond1"
+    assert deps["set3_low_cond4"] == "set2_cond4" and deps["set3_high_cond7"] == "set2_cond7"
+
+
+def test_bad_sweep_files(tmp_path):
+    f = tmp_path / "s.yaml"
+    f.write_text(f"format: colloc_balance.sweep/1\ncases:\n  - {{problem: {PROBLEMS / 'set1_com.yaml'}, "
+                 "warm_start: nowhere}\n")
+    with pytest.raises(ProblemFileError, match="warm_start"):
+        load_sweep(f)
+    f.write_text("format: other\n")
+    with pytest.raises(ProblemFileError, match="format"):
+        load_sweep(f)
+
+
+def test_flatten():
+    assert flatten({"a": {"b": 1, "c": {"d": 2}}, "e": 3}) == {"a.b": 1, "a.c.d": 2, "e": 3}
+
+
+@pytest.mark.slow
+def test_killed_sweep_resumes_without_loss(tmp_path):
+    sweep = _sweep_file(tmp_path)
+    # reference: an uninterrupted run
+    ref_out = tmp_path / "ref"
+    proc = _run(sweep, ref_out)
+    assert proc.wait(timeout=900) == 0, proc.stdout.read()
+    # interrupted run: SIGKILL the parent once the first case is written
+    out = tmp_path / "killed"
+    proc = _run(sweep, out)
+    deadline = time.time() + 600
+    while not (out / "set1_trunk" / "summary.json").exists():
+        assert time.time() < deadline and proc.poll() is None, "first case never finished"
+        time.sleep(0.5)
+    os.killpg(proc.pid, signal.SIGKILL)  # parent and its worker processes
+    proc.wait()
+    first_mtime = (out / "set1_trunk" / "summary.json").stat().st_mtime
+    assert not (out / "set2_cond7" / "summary.json").exists()
+    # rerun: the finished case is skipped, the other solved; each case present once
+    proc = _run(sweep, out)
+    text = proc.communicate(timeout=900)[0]
+    assert proc.returncode == 0, text
+    assert "resuming: 1 case(s)" in text
+    assert (out / "set1_trunk" / "summary.json").stat().st_mtime == first_mtime
+    names = sorted(p.name for p in out.iterdir() if p.is_dir())
+    assert names == ["set1_trunk", "set2_cond7"]  # no leftover temporary folders
+    for case in names:
+        a = json.loads((out / case / "summary.json").read_text())
+        b = json.loads((ref_out / case / "summary.json").read_text())
+        assert a["config_hash"] == b["config_hash"]
+        assert a["solver"]["objective"] == b["solver"]["objective"]  # deterministic: identical optimum
+        assert a["peaks"] == b["peaks"]
+    rows = (out / "sweep.csv").read_text().splitlines()
+    assert len(rows) == 3
