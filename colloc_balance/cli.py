@@ -54,10 +54,37 @@ def _cmd_solve(args) -> int:
 def _cmd_sweep(args) -> int:
     from .sweep import run_sweep
 
-    summaries = run_sweep(args.sweep, args.out, workers=args.workers, intervals=args.intervals)
+    if args.backend == "dask" and not args.scheduler:
+        raise ValueError("--backend dask needs --scheduler ADDRESS (e.g. tcp://10.0.0.5:8786)")
+    summaries = run_sweep(args.sweep, args.out, workers=args.workers, intervals=args.intervals,
+                          backend=args.backend, scheduler=args.scheduler)
     ok = [s for s in summaries if s["solver"]["success"]]
     print(f"{len(ok)}/{len(summaries)} cases solved")
     return 0 if len(ok) == len(summaries) else 1
+
+
+def _cmd_report(args) -> int:
+    from .report import make_report
+
+    make_report(args.folder)
+    return 0
+
+
+def _cmd_continue(args) -> int:
+    from .problem import load_problem
+    from .sweep import run_continuation
+
+    try:
+        values = [float(v) for v in args.values.split(",") if v.strip()]
+    except ValueError as exc:
+        raise ValueError(f"--values {args.values!r}: expected comma-separated numbers, e.g. 10,50,100") from exc
+    problem = load_problem(args.problem)
+    if args.intervals:
+        from dataclasses import replace
+
+        problem = replace(problem, mesh=replace(problem.mesh, intervals=args.intervals))
+    summaries = run_continuation(problem, args.param, values, args.out)
+    return 0 if all(s["solver"]["success"] for s in summaries) else 1
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -93,7 +120,22 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--out", default="results", help="output folder (default results)")
     sw.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
     sw.add_argument("--intervals", type=int, default=None, help="override mesh.intervals of every case")
+    sw.add_argument("--backend", choices=("local", "dask"), default="local",
+                    help="local worker processes (default) or a Dask distributed cluster")
+    sw.add_argument("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786")
     sw.set_defaults(func=_cmd_sweep)
+
+    co = sub.add_parser("continue", help="walk one weight through values with one NLP, warm-starting each point")
+    co.add_argument("problem", help="problem YAML")
+    co.add_argument("--param", required=True, help="weight to vary: k_x, k_theta or k_mu")
+    co.add_argument("--values", required=True, help="comma-separated values, e.g. 10,50,100,200")
+    co.add_argument("--out", default="results", help="output folder (default results)")
+    co.add_argument("--intervals", type=int, default=None, help="override mesh.intervals")
+    co.set_defaults(func=_cmd_continue)
+
+    rp = sub.add_parser("report", help="figures (PNG, PDF) and a Markdown table of a sweep's results")
+    rp.add_argument("folder", help="the --out folder of a sweep")
+    rp.set_defaults(func=_cmd_report)
 
     st = sub.add_parser("stand", help="quiet-standing static optimisation (least sum of squared activations)")
     st.add_argument("model", nargs="?", default=str(DEFAULT_MODEL), help="model YAML (default: shipped model)")

@@ -19,7 +19,7 @@ import csv
 import json
 import os
 import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -171,46 +171,92 @@ def _progress(done: int, running: int, failed: int, total: int, t0: float, log) 
         f"ETA {'?' if eta != eta else f'{eta:.0f} s'}")
 
 
+class _LocalBackend:
+    """Worker processes on this machine."""
+
+    def __init__(self, workers: int):
+        self.pool = ProcessPoolExecutor(max_workers=max(1, workers))
+        self.slots = max(1, workers)
+
+    def submit(self, fn, *args):
+        return self.pool.submit(fn, *args)
+
+    def close(self):
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+class _DaskBackend:
+    """A Dask distributed cluster (its scheduler and workers): ``scheduler`` is an address such as
+    tcp://host:8786, or a ``distributed.LocalCluster`` / ``Client`` object (tests)."""
+
+    def __init__(self, scheduler, workers: int):
+        try:
+            from distributed import Client
+        except ImportError as exc:  # pragma: no cover - depends on the environment
+            raise RuntimeError("--backend dask needs the optional 'distributed' package: "
+                               "pip install 'colloc_balance[dask]'") from exc
+        self.own = not hasattr(scheduler, "submit")
+        self.client = Client(scheduler) if self.own else scheduler
+        n = len(self.client.scheduler_info().get("workers", {})) or 1
+        self.slots = max(1, workers if workers > 1 else n)
+
+    def submit(self, fn, *args):
+        return self.client.submit(fn, *args, pure=False)
+
+    def close(self):
+        if self.own:
+            self.client.close()
+
+
 def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: int | None = None,
-              log=print) -> list[dict]:
-    """Solve every case of a sweep file in continuation order; returns the summaries."""
+              backend: str = "local", scheduler=None, log=print) -> list[dict]:
+    """Solve every case of a sweep file in continuation order; returns the summaries.
+
+    ``backend`` "local" (worker processes) or "dask" (``scheduler`` address or client); the order,
+    the resume rule and the result folders are the same for both."""
     cases = load_sweep(path, intervals)
-    out = Path(out)
+    out = Path(out).resolve()
     out.mkdir(parents=True, exist_ok=True)
     by_name = {c.problem.case: c for c in cases}
     status: dict[str, str] = {}
     for c in cases:
         if is_done(out, c.problem):
             status[c.problem.case] = "done"
-    skipped = len(status)
-    if skipped:
-        log(f"resuming: {skipped} case(s) already finished with the same configuration")
+    if status:
+        log(f"resuming: {len(status)} case(s) already finished with the same configuration")
     t0 = time.perf_counter()
     pending = [c for c in cases if c.problem.case not in status]
     failed = 0
-    with ProcessPoolExecutor(max_workers=max(1, workers)) as pool:
+    ex = _DaskBackend(scheduler, workers) if backend == "dask" else _LocalBackend(workers)
+    try:
         running: dict = {}
+        last = -1.0
         while pending or running:
             for c in list(pending):
-                if len(running) >= max(1, workers):
+                if len(running) >= ex.slots:
                     break
                 dep = c.warm_start
                 if dep is not None and status.get(dep) not in ("done", "failed"):
                     continue  # wait for the case that warm-starts this one
                 guess = str(out / dep) if dep is not None and status.get(dep) == "done" else None
-                running[pool.submit(_solve_case, c.problem, str(out), guess)] = c.problem.case
+                running[ex.submit(_solve_case, c.problem, str(out), guess)] = c.problem.case
                 pending.remove(c)
-            _progress(sum(v == "done" for v in status.values()), len(running), failed, len(cases), t0, log)
             if not running:
                 break
-            finished, _ = wait(list(running), return_when=FIRST_COMPLETED)
+            now = time.perf_counter()
+            if now - last > 10.0:
+                _progress(sum(v == "done" for v in status.values()), len(running), failed, len(cases), t0, log)
+                last = now
+            finished = [f for f in running if f.done()]
+            if not finished:
+                time.sleep(0.2)
+                continue
             for fut in finished:
                 name = running.pop(fut)
                 try:
                     summ = fut.result()
-                    ok = summ["solver"]["success"]
                     status[name] = "done"
-                    if not ok:
+                    if not summ["solver"]["success"]:
                         failed += 1
                     log(f"  {name}: {summ['solver']['status']}, {summ['solver']['iterations']} iterations, "
                         f"{summ['solver']['wall_time_s']:.1f} s; collocation "
@@ -222,8 +268,49 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
                     (out / f"{name}.error.txt").write_text(f"{type(exc).__name__}: {exc}\n")
                     log(f"  {name}: FAILED ({type(exc).__name__}: {exc}); see {out / (name + '.error.txt')}")
                 write_sweep_csv(out, cases)
+                last = -1.0
+    finally:
+        ex.close()
     _progress(sum(v == "done" for v in status.values()), 0, failed, len(cases), t0, log)
     csv_path = write_sweep_csv(out, cases)
     log(f"wrote {csv_path}")
     return [json.loads((out / n / "summary.json").read_text()) for n in by_name
             if (out / n / "summary.json").is_file()]
+
+
+def run_continuation(problem: Problem, param: str, values: list[float], out: str | Path, log=print) -> list[dict]:
+    """Walk ``param`` (a cost weight) through ``values`` with one built NLP, each point warm-started
+    from the previous solution; writes ``OUT/<case>_<param>_<value>/`` per point."""
+    from .ocp import build_ocp
+    from .results import format_summary, write_case
+    from .simulate import forward_simulate, interval_check
+    from .solve import Solver
+
+    if param not in problem.weights:
+        raise ValueError(f"--param {param!r}: expected one of {sorted(problem.weights)}")
+    ocp = build_ocp(problem)
+    cold, warm = Solver(ocp, print_level=0), None
+    prev = None
+    summaries = []
+    for v in values:
+        name = f"{problem.case}_{param}_{v:g}"
+        p = replace(problem.with_weights(**{param: v}), case=name)
+        attempts = []
+        sol = None
+        if prev is not None:
+            warm = warm or Solver(ocp, warm=True, print_level=0)
+            sol = warm.solve(p, prev)
+            attempts.append({"start": "warm from previous point", "status": sol.status,
+                             "iterations": sol.iterations, "wall_time_s": sol.wall_time_s})
+            if not sol.success:
+                sol = None
+        if sol is None:
+            sol = cold.solve(p)
+            attempts.append({"start": "default guess", "status": sol.status, "iterations": sol.iterations,
+                             "wall_time_s": sol.wall_time_s})
+        summ = write_case(out, sol, forward_simulate(sol), p.config_hash(), attempts, interval_check(sol),
+                          extra_files={"solution.npz": {"w": sol.w, "lam_g": sol.lam_g, "lam_x": sol.lam_x}})
+        log(format_summary(summ))
+        summaries.append(summ)
+        prev = sol if sol.success else prev
+    return summaries

@@ -89,3 +89,19 @@ def test_killed_sweep_resumes_without_loss(tmp_path):
         assert a["peaks"] == b["peaks"]
     rows = (out / "sweep.csv").read_text().splitlines()
     assert len(rows) == 3
+
+
+@pytest.mark.slow
+def test_dask_backend_on_local_cluster(tmp_path):
+    """The same sweep on a distributed.LocalCluster: same folders, same optimum as local processes."""
+    distributed = pytest.importorskip("distributed")
+    from colloc_balance.sweep import run_sweep
+
+    f = tmp_path / "one.yaml"
+    f.write_text(f"format: colloc_balance.sweep/1\ncases:\n  - {{problem: {PROBLEMS / 'set1_trunk.yaml'}}}\n")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+        dask_out = run_sweep(f, tmp_path / "dask", intervals=int(INTERVALS), backend="dask", scheduler=cl.scheduler_address)
+    local_out = run_sweep(f, tmp_path / "local", intervals=int(INTERVALS))
+    assert [s["case"] for s in dask_out] == ["set1_trunk"]
+    assert dask_out[0]["solver"]["objective"] == local_out[0]["solver"]["objective"]
+    assert (tmp_path / "dask" / "sweep.csv").is_file()

@@ -1,0 +1,153 @@
+"""``colloc-balance report DIR``: the study's figures and a Markdown table from a sweep's folders.
+
+Reads ``DIR/<case>/summary.json`` and ``trajectories.csv`` only, so it works on any finished or
+partly finished sweep. Writes ``DIR/report/`` with PNG and PDF figures and ``cases.md``.
+"""
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+PEAKS = [("com_cm", "CoM (cm)"), ("trunk_deg", "trunk (deg)"), ("hip_flexion_deg", "hip (deg)"),
+         ("knee_flexion_deg", "knee (deg)"), ("ankle_dorsiflexion_deg", "ankle dorsiflexion (deg)")]
+EFFORT_LEVELS = [("set3_low", "low k_mu = 0.0005"), ("set2", "medium k_mu = 0.005"), ("set3_high", "high k_mu = 0.05")]
+
+
+def load_summaries(folder: Path) -> dict[str, dict]:
+    out = {}
+    for f in sorted(folder.glob("*/summary.json")):
+        try:
+            out[f.parent.name] = json.loads(f.read_text())
+        except json.JSONDecodeError:
+            continue
+    return out
+
+
+def _trajectory(folder: Path, case: str) -> dict[str, np.ndarray] | None:
+    f = folder / case / "trajectories.csv"
+    if not f.is_file():
+        return None
+    with f.open() as fh:
+        rows = list(csv.reader(fh))
+    data = np.array(rows[1:], float)
+    return {name: data[:, i] for i, name in enumerate(rows[0])}
+
+
+def _series(summaries: dict, prefix: str) -> list[dict]:
+    """Cases named ``<prefix>_condN`` sorted by k_theta / k_x."""
+    rows = [s for name, s in summaries.items() if name.startswith(prefix + "_cond")]
+    return sorted(rows, key=lambda s: s["weights"]["k_theta"] / max(s["weights"]["k_x"], 1e-12))
+
+
+def _ratio(s: dict) -> float:
+    return s["weights"]["k_theta"] / max(s["weights"]["k_x"], 1e-12)
+
+
+def figure_set1(folder: Path, out: Path, plt) -> list[Path]:
+    cases = [c for c in ("set1_com", "set1_trunk") if (folder / c).is_dir()]
+    if not cases:
+        return []
+    fig, axes = plt.subplots(5, 1, figsize=(7, 11), sharex=True)
+    cols = [("com_x_cm", "CoM (cm)"), ("trunk_deg", "trunk (deg)"), ("hip_flexion_deg", "hip flexion (deg)"),
+            ("knee_flexion_deg", "knee flexion (deg)"), ("ankle_dorsiflexion_deg", "ankle dorsiflexion (deg)")]
+    for case, style in zip(cases, ("k-", "b--")):
+        tr = _trajectory(folder, case)
+        if tr is None:
+            continue
+        for ax, (col, label) in zip(axes, cols):
+            ax.plot(tr["time_s"], tr[col], style, label=case)
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+    axes[0].legend()
+    axes[-1].set_xlabel("time (s)")
+    fig.suptitle("Set 1: CoM-only and trunk-only costs")
+    fig.tight_layout()
+    return _save(fig, out / "set1_time_courses", plt)
+
+
+def figure_set2(summaries: dict, out: Path, plt) -> list[Path]:
+    rows = _series(summaries, "set2")
+    if not rows:
+        return []
+    fig, axes = plt.subplots(1, len(PEAKS), figsize=(16, 3.5))
+    x = [_ratio(s) for s in rows]
+    for ax, (key, label) in zip(axes, PEAKS):
+        ax.plot(x, [s["peaks"][key] for s in rows], "ko-")
+        ax.set_xlabel("k_theta / k_x")
+        ax.set_title(f"peak {label}")
+        ax.grid(alpha=0.3)
+    fig.suptitle("Set 2: peaks against the trunk/CoM weight ratio (k_mu = 0.005)")
+    fig.tight_layout()
+    return _save(fig, out / "set2_peaks", plt)
+
+
+def figure_set3(summaries: dict, out: Path, plt) -> list[Path]:
+    series = [(label, _series(summaries, prefix)) for prefix, label in EFFORT_LEVELS]
+    if not any(rows for _, rows in series):
+        return []
+    keys = PEAKS + [("mean_sum_sq_activation", "mean sum a^2")]
+    fig, axes = plt.subplots(1, len(keys), figsize=(19, 3.5))
+    for (label, rows), style in zip(series, ("g^-", "ko-", "rs-")):
+        if not rows:
+            continue
+        x = [_ratio(s) for s in rows]
+        for ax, (key, title) in zip(axes, keys):
+            y = [s["effort"][key] if key == "mean_sum_sq_activation" else s["peaks"][key] for s in rows]
+            ax.plot(x, y, style, label=label)
+            ax.set_xlabel("k_theta / k_x")
+            ax.set_title(title)
+            ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.suptitle("Set 3: effort priority low / medium / high")
+    fig.tight_layout()
+    return _save(fig, out / "set3_effort", plt)
+
+
+def _save(fig, stem: Path, plt) -> list[Path]:
+    paths = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
+    for p in paths:
+        fig.savefig(p, dpi=120)
+    plt.close(fig)
+    return paths
+
+
+def markdown_table(summaries: dict) -> str:
+    head = ("| case | k_x | k_theta | k_mu | status | iter | wall s | CoM cm | trunk deg | hip deg | knee deg | "
+            "ankle +/- deg | mean sum a^2 | collocation | forward | max gap deg |")
+    lines = [head, "|" + "---|" * 16]
+    for name, s in summaries.items():
+        w, p, a = s["weights"], s["peaks"], s["acceptance"]
+        gap = a["forward"].get("max_joint_gap_deg")
+        lines.append(
+            f"| {name} | {w['k_x']:g} | {w['k_theta']:g} | {w['k_mu']:g} | {s['solver']['status']} | "
+            f"{s['solver']['iterations']} | {s['solver']['wall_time_s']:.1f} | {p['com_cm']:.2f} | {p['trunk_deg']:.2f} | "
+            f"{p['hip_flexion_deg']:.2f} | {p['knee_flexion_deg']:.2f} | {p['ankle_dorsiflexion_deg']:.2f}/"
+            f"{p['ankle_plantarflexion_deg']:.2f} | {s['effort']['mean_sum_sq_activation']:.4f} | "
+            f"{'accepted' if a['collocation']['accepted'] else 'REJECTED'} | "
+            f"{'accepted' if a['forward']['accepted'] else 'REJECTED'} | "
+            f"{'n/a' if gap is None else f'{gap:.2f}'} |")
+    return "\n".join(lines) + "\n"
+
+
+def make_report(folder: str | Path, log=print) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    folder = Path(folder)
+    summaries = load_summaries(folder)
+    if not summaries:
+        raise FileNotFoundError(f"{folder}: no <case>/summary.json found; run `colloc-balance sweep` first")
+    out = folder / "report"
+    out.mkdir(exist_ok=True)
+    paths = figure_set1(folder, out, plt) + figure_set2(summaries, out, plt) + figure_set3(summaries, out, plt)
+    table = out / "cases.md"
+    table.write_text(f"# Cases in {folder}\n\n" + markdown_table(summaries))
+    paths.append(table)
+    for p in paths:
+        log(f"wrote {p}")
+    return paths
