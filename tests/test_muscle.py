@@ -87,3 +87,30 @@ def test_passive_moments_resist_range_limits(dyn):
     assert np.all(low > 0) and np.all(high < 0)
     mid = np.array(dyn.passive(np.radians([5.0, 20.0, 20.0]), z)).ravel()
     assert np.all(np.abs(mid) < 0.5)  # limit torques are negligible mid-range
+
+
+def test_collocation_point_function_jacobian_matches_finite_differences(model, dyn):
+    """Every derivative the NLP uses at a collocation point (dynamics, residuals, support, cost signals)."""
+    from colloc_balance.ocp import _point_function
+
+    f = _point_function(model, dyn, True, 0.02)
+    n_x, n_u, n_m = f.size1_in(0), f.size1_in(1), f.size1_in(2)
+    x, u, e, p = (ca.SX.sym(n, k) for n, k in (("x", n_x), ("u", n_u), ("e", n_m), ("p", 3)))
+    z = ca.vertcat(x, u, e, p)
+    outs = ca.vertcat(*f(x, u, e, p))
+    fn = ca.Function("o", [z], [outs])
+    jac = ca.Function("j", [z], [ca.jacobian(outs, z)])
+    rng = np.random.default_rng(4)
+    n_q = model.n_q
+    x0 = np.concatenate([np.radians([5, 10, 20]), rng.normal(0, 0.5, 3), rng.uniform(0.05, 0.5, n_m),
+                         rng.uniform(0.05, 0.5, n_m)])
+    z0 = np.concatenate([x0, rng.normal(0, 2, n_u), rng.uniform(0.05, 0.9, n_m), [-0.03, -0.2, 3.0]])
+    j = np.array(jac(z0))
+    h = 1e-6
+    for k in range(0, len(z0), 5):  # every 5th input column covers states, controls, excitations, platform
+        d = np.zeros(len(z0))
+        d[k] = h
+        fd = (np.array(fn(z0 + d)) - np.array(fn(z0 - d))).ravel() / (2 * h)
+        scale = np.maximum(1.0, np.abs(fd))
+        # central differences, h = 1e-6: truncation ~h^2 |f'''| plus round-off ~1e-16 |f| / h, relative 1e-5
+        assert np.all(np.abs(j[:, k] - fd) <= 1e-5 * scale), (k, np.max(np.abs(j[:, k] - fd) / scale))
