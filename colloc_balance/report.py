@@ -120,7 +120,7 @@ def markdown_table(summaries: dict) -> str:
     lines = [head, "|" + "---|" * 16]
     for name, s in summaries.items():
         w, p, a = s["weights"], s["peaks"], s["acceptance"]
-        gap = a["forward"].get("max_joint_gap_deg")
+        gap = a["forward"].get("max_joint_gap_deg")  # null when the simulation diverged at once
         lines.append(
             f"| {name} | {w['k_x']:g} | {w['k_theta']:g} | {w['k_mu']:g} | {s['solver']['status']} | "
             f"{s['solver']['iterations']} | {s['solver']['wall_time_s']:.1f} | {p['com_cm']:.2f} | {p['trunk_deg']:.2f} | "

@@ -263,10 +263,20 @@ def _json_default(o):
     raise TypeError(type(o))
 
 
+def _f(v, spec: str) -> str:
+    """Format a number, or 'n/a' where a diverged simulation left none (null in summary.json)."""
+    return "n/a" if v is None else format(v, spec)
+
+
 def format_summary(summ: dict) -> str:
     """One screen for the terminal."""
     s, p, a = summ["solver"], summ["peaks"], summ["acceptance"]
     c, f = a["collocation"], a["forward"]
+
+    def verdict(d):
+        return (f"{'ACCEPTED' if d['accepted'] else 'REJECTED'} (x {_f(d['com_cm'], '+.3f')} cm, "
+                f"v {_f(d['com_vel_cm_s'], '+.3f')} cm/s, trunk {_f(d['trunk_deg'], '+.3f')} deg)")
+
     lines = [
         f"case {summ['case']}  weights k_x={summ['weights']['k_x']:g} k_theta={summ['weights']['k_theta']:g} "
         f"k_mu={summ['weights']['k_mu']:g}",
@@ -279,13 +289,10 @@ def format_summary(summ: dict) -> str:
         f"effort: mean sum a^2 {summ['effort']['mean_sum_sq_activation']:.4f};  CoP {summ['cop']['min_m'] * 100:.1f}"
         f" .. {summ['cop']['max_m'] * 100:.1f} cm (heel {summ['cop']['heel_m'] * 100:.1f}, toe "
         f"{summ['cop']['toe_m'] * 100:.1f})",
-        f"acceptance at {summ['mesh']['intervals']} intervals: collocation "
-        f"{'ACCEPTED' if c['accepted'] else 'REJECTED'} (x {c['com_cm']:+.3f} cm, v {c['com_vel_cm_s']:+.3f} cm/s, "
-        f"trunk {c['trunk_deg']:+.3f} deg)",
-        f"            forward     {'ACCEPTED' if f['accepted'] else 'REJECTED'} (x {f['com_cm']:+.3f} cm, "
-        f"v {f['com_vel_cm_s']:+.3f} cm/s, trunk {f['trunk_deg']:+.3f} deg), max joint gap "
-        f"{f['max_joint_gap_deg']:.3f} deg" + (f"; per-interval error {f['interval_max_joint_error_deg']:.2e} deg"
-                                                if "interval_max_joint_error_deg" in f else ""),
+        f"acceptance at {summ['mesh']['intervals']} intervals: collocation {verdict(c)}",
+        f"            forward     {verdict(f)}, max joint gap {_f(f['max_joint_gap_deg'], '.3f')} deg"
+        + (f"; per-interval error {_f(f.get('interval_max_joint_error_deg'), '.2e')} deg"
+           if "interval_max_joint_error_deg" in f else ""),
     ]
     if f.get("time_gap_exceeds_1deg_s") is not None:
         lines.append(f"            forward trajectory leaves the optimum by > 1 deg at t = "

@@ -86,25 +86,30 @@ def explicit_dynamics(ocp) -> tuple[ca.Function, ca.Function]:
     return f, jac
 
 
-def forward_simulate(sol, excitation=None) -> ForwardResult:
-    """Integrate the explicit dynamics with the solution's excitations (or ``excitation(t)``)."""
-    ocp = sol.ocp
+def _ode(ocp, e_of_t):
+    """(rhs(t, y), jacobian(t, y), call counter) of the explicit dynamics under e(t) and the platform."""
     f, jac = explicit_dynamics(ocp)
-    e_of_t = excitation or excitation_function(sol)
     pert = ocp.problem.perturbation
-    n_calls = [0]
+    calls = [0]
 
     def plat(t):
         x, v, a = pert.evaluate(t)
         return np.array([x[0], v[0], a[0]])
 
     def rhs(t, y):
-        n_calls[0] += 1
+        calls[0] += 1
         return np.array(f(y, e_of_t(t), plat(t))).ravel()
 
     def jacobian(t, y):
         return np.array(jac(y, e_of_t(t), plat(t)))
 
+    return rhs, jacobian, calls
+
+
+def forward_simulate(sol, excitation=None) -> ForwardResult:
+    """Integrate the explicit dynamics with the solution's excitations (or ``excitation(t)``)."""
+    ocp = sol.ocp
+    rhs, jacobian, n_calls = _ode(ocp, excitation or excitation_function(sol))
     y0 = sol.states[:, 0].copy()
     times = ocp.times
     out = np.full((len(y0), len(times)), np.nan)
@@ -138,22 +143,9 @@ def interval_check(sol) -> np.ndarray:
     collocation state at its first node (a multiple-shooting view of the transcription error,
     insensitive to the open-loop instability that the whole-window simulation amplifies)."""
     ocp = sol.ocp
-    f, jac = explicit_dynamics(ocp)
-    e_of_t = excitation_function(sol)
-    pert = ocp.problem.perturbation
+    rhs, jacobian, _ = _ode(ocp, excitation_function(sol))
     n_q = ocp.model.n_q
     cols = ocp.scheme.node_columns(len(ocp.nodes))
-
-    def plat(t):
-        x, v, a = pert.evaluate(t)
-        return np.array([x[0], v[0], a[0]])
-
-    def rhs(t, y):
-        return np.array(f(y, e_of_t(t), plat(t))).ravel()
-
-    def jacobian(t, y):
-        return np.array(jac(y, e_of_t(t), plat(t)))
-
     errs = []
     for k in range(len(ocp.nodes) - 1):
         y0 = sol.states[:, cols[k]]

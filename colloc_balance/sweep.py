@@ -93,36 +93,51 @@ def is_done(out: Path, problem: Problem) -> bool:
         return False
 
 
+def _attempt(label: str, sol) -> dict:
+    return {"start": label, "status": sol.status, "iterations": sol.iterations, "wall_time_s": sol.wall_time_s}
+
+
+def solve_with_fallback(problem: Problem, cold, warm_factory, guess, label: str):
+    """Warm start from ``guess`` (when given); on failure retry from the default guess.
+    Returns (solution, attempts); ``cold()`` and ``warm_factory()`` give the solvers on demand."""
+    attempts = []
+    if guess is not None:
+        sol = warm_factory().solve(problem, guess)
+        attempts.append(_attempt(label, sol))
+        if sol.success:
+            return sol, attempts
+    sol = cold().solve(problem)
+    attempts.append(_attempt("default guess", sol))
+    return sol, attempts
+
+
+def write_checked_case(out, problem: Problem, sol, attempts: list) -> dict:
+    """Forward re-check and the atomic case folder, with the primal-dual solution for warm starts."""
+    from .results import write_case
+    from .simulate import forward_simulate, interval_check
+
+    return write_case(out, sol, forward_simulate(sol), problem.config_hash(), attempts, interval_check(sol),
+                      extra_files={"solution.npz": {"w": sol.w, "lam_g": sol.lam_g, "lam_x": sol.lam_x}})
+
+
 def _solve_case(problem: Problem, out: str, guess_dir: str | None) -> dict:
     """Worker: solve one case (warm-started from ``guess_dir``'s solution when given), write it."""
     from .ocp import build_ocp
-    from .results import write_case
-    from .simulate import forward_simulate, interval_check
     from .solve import Solver
 
     ocp = build_ocp(problem)
-    attempts = []
-    sol = None
+    guess, label = None, "default guess"
     if guess_dir is not None:
         data = np.load(Path(guess_dir) / "solution.npz")
+        label = f"warm from {Path(guess_dir).name}"
         if data["w"].shape == ocp.w0.shape:
             guess = _GuessSolution(data["w"], data["lam_g"], data["lam_x"])
-            sol = Solver(ocp, warm=True, print_level=0).solve(problem, guess)  # type: ignore[arg-type]
-            attempts.append({"start": f"warm from {Path(guess_dir).name}", "status": sol.status,
-                             "iterations": sol.iterations, "wall_time_s": sol.wall_time_s})
-            if not sol.success:
-                sol = None
-        else:
-            attempts.append({"start": f"warm from {Path(guess_dir).name}", "status": "skipped: other NLP size",
-                             "iterations": 0, "wall_time_s": 0.0})
-    if sol is None:
-        sol = Solver(ocp, print_level=0).solve(problem)
-        attempts.append({"start": "default guess", "status": sol.status, "iterations": sol.iterations,
-                         "wall_time_s": sol.wall_time_s})
-    fwd = forward_simulate(sol)
-    summ = write_case(out, sol, fwd, problem.config_hash(), attempts, interval_check(sol),
-                      extra_files={"solution.npz": {"w": sol.w, "lam_g": sol.lam_g, "lam_x": sol.lam_x}})
-    return summ
+    sol, attempts = solve_with_fallback(problem, lambda: Solver(ocp, print_level=0),
+                                        lambda: Solver(ocp, warm=True, print_level=0), guess, label)
+    if guess_dir is not None and guess is None:
+        attempts.insert(0, {"start": label, "status": "skipped: other NLP size", "iterations": 0,
+                            "wall_time_s": 0.0})
+    return write_checked_case(out, problem, sol, attempts)
 
 
 @dataclass
@@ -282,34 +297,27 @@ def run_continuation(problem: Problem, param: str, values: list[float], out: str
     """Walk ``param`` (a cost weight) through ``values`` with one built NLP, each point warm-started
     from the previous solution; writes ``OUT/<case>_<param>_<value>/`` per point."""
     from .ocp import build_ocp
-    from .results import format_summary, write_case
-    from .simulate import forward_simulate, interval_check
+    from .results import format_summary
     from .solve import Solver
 
     if param not in problem.weights:
         raise ValueError(f"--param {param!r}: expected one of {sorted(problem.weights)}")
     ocp = build_ocp(problem)
-    cold, warm = Solver(ocp, print_level=0), None
+    solvers: dict = {}
+
+    def solver(warm: bool):  # one compiled solver of each kind for the whole path
+        if warm not in solvers:
+            solvers[warm] = Solver(ocp, warm=warm, print_level=0)
+        return solvers[warm]
+
     prev = None
     summaries = []
     for v in values:
         name = f"{problem.case}_{param}_{v:g}"
         p = replace(problem.with_weights(**{param: v}), case=name)
-        attempts = []
-        sol = None
-        if prev is not None:
-            warm = warm or Solver(ocp, warm=True, print_level=0)
-            sol = warm.solve(p, prev)
-            attempts.append({"start": "warm from previous point", "status": sol.status,
-                             "iterations": sol.iterations, "wall_time_s": sol.wall_time_s})
-            if not sol.success:
-                sol = None
-        if sol is None:
-            sol = cold.solve(p)
-            attempts.append({"start": "default guess", "status": sol.status, "iterations": sol.iterations,
-                             "wall_time_s": sol.wall_time_s})
-        summ = write_case(out, sol, forward_simulate(sol), p.config_hash(), attempts, interval_check(sol),
-                          extra_files={"solution.npz": {"w": sol.w, "lam_g": sol.lam_g, "lam_x": sol.lam_x}})
+        sol, attempts = solve_with_fallback(p, lambda: solver(False), lambda: solver(True), prev,
+                                            "warm from previous point")
+        summ = write_checked_case(out, p, sol, attempts)
         log(format_summary(summ))
         summaries.append(summ)
         prev = sol if sol.success else prev

@@ -148,3 +148,21 @@ def test_missing_hsl_gives_clear_error(coarse, monkeypatch):
     ocp2 = replace(ocp, problem=replace(p, solver=replace(p.solver, linear_solver="ma57")))
     with pytest.raises(solve_mod.SolverUnavailable, match="linear_solver is 'ma57'.*mumps"):
         solve_mod.Solver(ocp2)
+
+
+def test_summary_formats_a_diverged_forward_check():
+    from colloc_balance.results import format_summary
+
+    forward = {"accepted": False, "com_cm": None, "com_vel_cm_s": None, "trunk_deg": None,
+               "max_joint_gap_deg": None, "interval_max_joint_error_deg": 0.01,
+               "time_gap_exceeds_1deg_s": 0.4, "integrator": {"message": "diverged"}}
+    colloc = {"accepted": True, "com_cm": 0.0, "com_vel_cm_s": 0.0, "trunk_deg": 0.1}
+    summ = {"case": "c", "weights": {"k_x": 1, "k_theta": 0, "k_mu": 0.1},
+            "solver": {"status": "Solve_Succeeded", "success": True, "iterations": 3, "wall_time_s": 1.0,
+                       "objective": 1.0, "terms": {"com": 1.0}},
+            "peaks": {k: 1.0 for k in ("com_cm", "trunk_deg", "hip_flexion_deg", "knee_flexion_deg",
+                                       "ankle_dorsiflexion_deg", "ankle_plantarflexion_deg")},
+            "effort": {"mean_sum_sq_activation": 0.1}, "cop": {"min_m": 0, "max_m": 0.1, "heel_m": -0.05, "toe_m": 0.2},
+            "mesh": {"intervals": 20}, "acceptance": {"collocation": colloc, "forward": forward}}
+    text = format_summary(summ)
+    assert "REJECTED (x n/a cm" in text and "max joint gap n/a" in text and "diverged" in text

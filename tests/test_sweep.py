@@ -105,3 +105,20 @@ def test_dask_backend_on_local_cluster(tmp_path):
     assert [s["case"] for s in dask_out] == ["set1_trunk"]
     assert dask_out[0]["solver"]["objective"] == local_out[0]["solver"]["objective"]
     assert (tmp_path / "dask" / "sweep.csv").is_file()
+
+
+@pytest.mark.slow
+def test_continuation_walks_one_nlp(tmp_path):
+    from dataclasses import replace as dc_replace
+
+    from colloc_balance.problem import Mesh, load_problem
+    from colloc_balance.sweep import run_continuation
+
+    p = load_problem(PROBLEMS / "set2_cond1.yaml")
+    p = dc_replace(p, mesh=Mesh(int(INTERVALS), "hermite-simpson"))
+    summ = run_continuation(p, "k_theta", [10.0, 50.0], tmp_path, log=lambda *a: None)
+    assert [s["case"] for s in summ] == ["set2_cond1_k_theta_10", "set2_cond1_k_theta_50"]
+    assert all(s["solver"]["success"] for s in summ)
+    assert summ[1]["attempts"][0]["start"] == "warm from previous point"
+    assert summ[1]["weights"]["k_theta"] == 50.0
+    assert (tmp_path / "set2_cond1_k_theta_50" / "solution.npz").is_file()
