@@ -132,10 +132,3 @@ def rigid_tendon_force(c: MuscleConstants, a, l_mt, v_mt):
     fiber = a * active_force_length(lm_n) * force_velocity(v_n) + passive_force_length(lm_n, c.e0) \
         + c.fiber_damping * v_n
     return fiber * cos_a
-
-
-def equilibrium_tendon_force(c: MuscleConstants, a, l_mt):
-    """Static (zero velocity) equilibrium residual as a function of ft_n: use with a root finder."""
-    ft = ca.SX.sym("ft")
-    res, _, _ = contraction_residual(c, a, ft, 0.0, l_mt, 0.0)
-    return ft, res

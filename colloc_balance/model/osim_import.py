@@ -74,7 +74,7 @@ CREDITS = ("gait2392: Delp S.L., Loan J.P., Hoy M.G., Zajac F.E., Topp E.L., Ros
            "(IEEE TBME 37:757-767), Yamaguchi & Zajac 1989, Anderson & Pandy 1999, 2001.")
 
 
-class ImportError_(RuntimeError):
+class OsimImportError(RuntimeError):
     """The .osim file cannot be reduced (missing gait2392 component)."""
 
 
@@ -82,12 +82,12 @@ def _osim():
     import sys
 
     if "casadi" in sys.modules:
-        raise ImportError_("opensim cannot be imported in a process that has imported casadi (both bundle "
+        raise OsimImportError("opensim cannot be imported in a process that has imported casadi (both bundle "
                            "libcasadi); run the importer in its own process (colloc-balance import-osim)")
     try:
         import opensim  # noqa: F401
     except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ImportError_("import-osim needs the optional 'opensim' package: "
+        raise OsimImportError("import-osim needs the optional 'opensim' package: "
                            "pip install 'colloc_balance[opensim]'") from exc
     return opensim
 
@@ -120,10 +120,10 @@ class _Osim:
         self.bodies = self.model.getBodySet()
         for name in sum(BODIES.values(), []) + ["femur_l", "tibia_l", "talus_l", "calcn_l", "toes_l"]:
             if not self.bodies.contains(name):
-                raise ImportError_(f"{path}: body '{name}' not found; expected a gait2392 model")
+                raise OsimImportError(f"{path}: body '{name}' not found; expected a gait2392 model")
         for c in LOCKED + [j[4] for j in JOINTS]:
             if not self.coords.contains(c):
-                raise ImportError_(f"{path}: coordinate '{c}' not found; expected a gait2392 model")
+                raise OsimImportError(f"{path}: coordinate '{c}' not found; expected a gait2392 model")
         self.zero()
 
     def zero(self) -> None:
@@ -167,7 +167,7 @@ def _lumped_body(o: _Osim, name: str) -> dict:
             mirror = np.diag([1.0, 1.0, -1.0])
             left = o.bodies.get(bname.replace("_r", "_l"))
             if abs(left.getMass() - m) > 1e-9:
-                raise ImportError_(f"body {bname}: left and right masses differ ({left.getMass()} vs {m}); "
+                raise OsimImportError(f"body {bname}: left and right masses differ ({left.getMass()} vs {m}); "
                                    "lumping the legs needs a symmetric model")
             parts.append((m, mirror @ com, mirror @ (rot @ i_body @ rot.T) @ mirror))
     mass = sum(p[0] for p in parts)
@@ -322,7 +322,7 @@ def _muscle_entries(o: _Osim, report: list[str]) -> list[dict]:
         for getter in ("getMaxIsometricForce", "getOptimalFiberLength", "getTendonSlackLength",
                        "getPennationAngleAtOptimalFiberLength", "getMaxContractionVelocity"):
             if abs(getattr(m, getter)() - getattr(left, getter)()) > 1e-9:
-                raise ImportError_(f"muscle {name}: {getter} differs between sides; lumping needs symmetry")
+                raise OsimImportError(f"muscle {name}: {getter} differs between sides; lumping needs symmetry")
         spanned = [c for c in range(3) if max(np.max(np.abs(r_fit[:, k, c])), np.max(np.abs(r_val[:, k, c])))
                    > SPAN_TOL_M]
         fit = path_fit.fit_path(q_fit[:, spanned], l_fit[:, k], r_fit[:, k][:, spanned],
@@ -367,7 +367,7 @@ def import_osim(path: str | Path, lean_deg: float = 5.0, toe_length_m: float = 0
     """Build the sagittal model document (a dict ready for YAML) from a gait2392 .osim file."""
     path = Path(path)
     if not path.is_file():
-        raise ImportError_(f"{path}: no such file; give a gait2392 .osim file")
+        raise OsimImportError(f"{path}: no such file; give a gait2392 .osim file")
     o = _Osim(path)
     report: list[str] = []
     lean = math.radians(lean_deg)
