@@ -134,7 +134,12 @@ def main() -> None:
     best = [np.inf]
     start = time.perf_counter()
 
+    class Budget(Exception):
+        pass
+
     def fun(x):
+        if time.perf_counter() - start > args.budget_s:
+            raise Budget  # dual_annealing's callback only runs per minimum found: enforce the budget here
         c = shooter.cost(x)
         if c < best[0]:
             best[0] = c
@@ -146,8 +151,11 @@ def main() -> None:
         return time.perf_counter() - start > args.budget_s
 
     shooter.evaluations = 0
-    dual_annealing(fun, bounds=[(lo, hi)] * n, x0=x0, seed=args.seed, callback=stop, maxfun=10 ** 9,
-                   no_local_search=True)
+    try:
+        dual_annealing(fun, bounds=[(lo, hi)] * n, x0=x0, seed=args.seed, callback=stop, maxfun=10 ** 9,
+                       no_local_search=True)
+    except Budget:
+        pass
     elapsed = time.perf_counter() - start
     print(f"annealing: {shooter.evaluations} forward simulations in {elapsed:.0f} s, best cost {best[0]:.6g}")
     print(f"collocation reached {sol.objective:.6g} (collocation) in {ours_s:.1f} s: "
