@@ -85,8 +85,9 @@ def test_killed_sweep_resumes_without_loss(tmp_path):
         a = json.loads((out / case / "summary.json").read_text())
         b = json.loads((ref_out / case / "summary.json").read_text())
         assert a["config_hash"] == b["config_hash"]
-        assert a["solver"]["objective"] == b["solver"]["objective"]  # deterministic: identical optimum
-        assert a["peaks"] == b["peaks"]
+        # the same optimum; not bit-identical, as MUMPS's multithreaded BLAS may sum in another order
+        assert a["solver"]["objective"] == pytest.approx(b["solver"]["objective"], rel=1e-9)
+        assert a["peaks"] == pytest.approx(b["peaks"], rel=1e-6, abs=1e-9)
     rows = (out / "sweep.csv").read_text().splitlines()
     assert len(rows) == 3
 
@@ -103,7 +104,8 @@ def test_dask_backend_on_local_cluster(tmp_path):
         dask_out = run_sweep(f, tmp_path / "dask", intervals=int(INTERVALS), backend="dask", scheduler=cl.scheduler_address)
     local_out = run_sweep(f, tmp_path / "local", intervals=int(INTERVALS))
     assert [s["case"] for s in dask_out] == ["set1_trunk"]
-    assert dask_out[0]["solver"]["objective"] == local_out[0]["solver"]["objective"]
+    # same optimum up to the summation order of MUMPS's multithreaded BLAS (measured 1e-13 relative)
+    assert dask_out[0]["solver"]["objective"] == pytest.approx(local_out[0]["solver"]["objective"], rel=1e-9)
     assert (tmp_path / "dask" / "sweep.csv").is_file()
 
 
