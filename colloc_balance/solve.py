@@ -148,7 +148,11 @@ def make_solution(ocp: OCP, problem: Problem, res: dict, stats: dict, wall: floa
 
 
 def solve(problem: Problem, guess: Solution | None = None, print_level: int | None = None) -> Solution:
-    """Build and solve one problem (from the default guess, or warm-started from ``guess``)."""
-    ocp = guess.ocp if guess is not None and guess.ocp.problem.resolved_without_weights() == \
-        problem.resolved_without_weights() else build_ocp(problem)
-    return Solver(ocp, warm=guess is not None, print_level=print_level).solve(problem, guess)
+    """Build and solve one problem (from the default guess, or warm-started from ``guess``).
+
+    The guess's NLP is reused when only the weights differ; a guess of another NLP (other mesh,
+    model or options) cannot warm-start this one and is ignored, as the solver would reject it."""
+    same = guess is not None and guess.ocp.problem.resolved_without_weights() == problem.resolved_without_weights()
+    ocp = guess.ocp if same else build_ocp(problem)
+    warm = guess if same or (guess is not None and guess.w.shape == ocp.w0.shape) else None
+    return Solver(ocp, warm=warm is not None, print_level=print_level).solve(problem, warm)
