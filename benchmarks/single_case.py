@@ -11,7 +11,6 @@ import argparse
 import os
 import platform
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import casadi as ca
@@ -31,7 +30,7 @@ def main() -> None:
     args = ap.parse_args()
     problem = load_problem(args.problem)
     if args.intervals:
-        problem = replace(problem, mesh=replace(problem.mesh, intervals=args.intervals))
+        problem = problem.with_intervals(args.intervals)
     t0 = time.perf_counter()
     ocp = build_ocp(problem)
     t1 = time.perf_counter()

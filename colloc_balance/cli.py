@@ -43,9 +43,7 @@ def _cmd_solve(args) -> int:
 
     problem = load_problem(args.problem)
     if args.intervals:
-        from dataclasses import replace
-
-        problem = replace(problem, mesh=replace(problem.mesh, intervals=args.intervals))
+        problem = problem.with_intervals(args.intervals)
     _, summ = run_case(problem, args.out, print_level=args.print_level)
     a = summ["acceptance"]
     return 0 if summ["solver"]["success"] and a["collocation"]["accepted"] and a["forward"]["accepted"] else 1
@@ -80,9 +78,7 @@ def _cmd_continue(args) -> int:
         raise ValueError(f"--values {args.values!r}: expected comma-separated numbers, e.g. 10,50,100") from exc
     problem = load_problem(args.problem)
     if args.intervals:
-        from dataclasses import replace
-
-        problem = replace(problem, mesh=replace(problem.mesh, intervals=args.intervals))
+        problem = problem.with_intervals(args.intervals)
     summaries = run_continuation(problem, args.param, values, args.out)
     return 0 if all(s["solver"]["success"] for s in summaries) else 1
 

@@ -109,6 +109,15 @@ class Problem:
             w[k] = float(v)
         return replace(self, weights=w, resolved={**self.resolved, "weights": w})
 
+    def with_intervals(self, intervals: int) -> "Problem":
+        """Same problem on another mesh size (the configuration hash follows)."""
+        from dataclasses import replace
+
+        if intervals < 3:
+            raise ValueError(f"mesh intervals {intervals}: expected >= 3")
+        mesh = dict(self.resolved.get("mesh", {}), intervals=int(intervals))
+        return replace(self, mesh=replace(self.mesh, intervals=int(intervals)), resolved={**self.resolved, "mesh": mesh})
+
     def resolved_without_weights(self) -> str:
         """Canonical text of everything but the weights: equal means one NLP serves both."""
         return json.dumps({k: v for k, v in self.resolved.items() if k not in ("weights", "case")},

@@ -58,8 +58,7 @@ def load_sweep(path: str | Path, intervals: int | None = None) -> list[SweepCase
             raise ProblemFileError(path, f"cases[{i}].{sorted(unknown)[0]}", c, "only problem and warm_start")
         p = load_problem(path.parent / c["problem"])
         if intervals:
-            p = replace(p, mesh=replace(p.mesh, intervals=intervals),
-                        resolved={**p.resolved, "mesh": {**p.resolved.get("mesh", {}), "intervals": intervals}})
+            p = p.with_intervals(intervals)
         cases.append(SweepCase(p, c.get("warm_start")))
     names = [c.problem.case for c in cases]
     for i, c in enumerate(cases):

@@ -77,3 +77,10 @@ def test_config_hash_changes_with_content():
     assert a.config_hash() != b.config_hash()
     assert a.config_hash() == load_problem(PROBLEMS / "set2_cond1.yaml").config_hash()
     assert a.resolved_without_weights() == b.resolved_without_weights()
+
+
+def test_mesh_override_changes_the_hash():
+    a = load_problem(PROBLEMS / "set1_com.yaml")
+    b = a.with_intervals(20)
+    assert b.mesh.intervals == 20 and b.config_hash() != a.config_hash()
+    assert a.with_intervals(a.mesh.intervals).config_hash() == a.config_hash()
