@@ -37,3 +37,13 @@ def test_stand_cli_prints_summary(capsys):
     assert main(["stand"]) == 0
     out = capsys.readouterr().out
     assert "CoM ahead of the ankle" in out and "active muscles" in out
+
+
+def test_import_osim_missing_file_is_a_clear_error(tmp_path):
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-m", "colloc_balance.cli", "import-osim", str(tmp_path / "none.osim"),
+                           "--out", str(tmp_path / "m.yaml")], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "none.osim" in proc.stderr and ("no such file" in proc.stderr or "opensim" in proc.stderr)
