@@ -4,19 +4,22 @@ from __future__ import annotations
 from pathlib import Path
 
 from .problem import Problem, load_problem
-from .results import format_summary, write_case
-from .simulate import forward_simulate, interval_check
+from .results import format_summary
 from .solve import Solution, solve
+from .sweep import write_checked_case
 
 
 def run_case(problem: Problem | str | Path, out_dir: str | Path, guess: Solution | None = None,
              print_level: int | None = None, log=print) -> tuple[Solution, dict]:
-    """Solve ``problem``, re-check it by forward simulation and write ``out_dir/<case>/``."""
+    """Solve ``problem``, re-check it by forward simulation and write ``out_dir/<case>/``
+    (with ``solution.npz``, so a later sweep can resume from or warm-start on it)."""
     if not isinstance(problem, Problem):
         problem = load_problem(problem)
     sol = solve(problem, guess=guess, print_level=print_level)
-    fwd = forward_simulate(sol)
-    summ = write_case(out_dir, sol, fwd, problem.config_hash(), interval_errors_deg=interval_check(sol))
+    start = "default guess" if guess is None else "warm from the given solution"
+    summ = write_checked_case(out_dir, problem, sol, [{"start": start, "status": sol.status,
+                                                       "iterations": sol.iterations,
+                                                       "wall_time_s": sol.wall_time_s}])
     log(format_summary(summ))
     log(f"wrote {Path(out_dir) / problem.case}/")
     return sol, summ
