@@ -166,3 +166,17 @@ def test_summary_formats_a_diverged_forward_check():
             "mesh": {"intervals": 20}, "acceptance": {"collocation": colloc, "forward": forward}}
     text = format_summary(summ)
     assert "REJECTED (x n/a cm" in text and "max joint gap n/a" in text and "diverged" in text
+
+
+def test_solve_cli_writes_the_case(tmp_path, capsys):
+    from colloc_balance.cli import main
+
+    code = main(["solve", str(PROBLEMS / "set1_trunk.yaml"), "--out", str(tmp_path), "--intervals",
+                 str(COARSE_INTERVALS), "--print-level", "0"])
+    out = capsys.readouterr().out
+    summ = json.loads((tmp_path / "set1_trunk" / "summary.json").read_text())
+    both = summ["acceptance"]["collocation"]["accepted"] and summ["acceptance"]["forward"]["accepted"]
+    assert code == (0 if summ["solver"]["success"] and both else 1)
+    assert "acceptance at 20 intervals" in out and "wrote" in out
+    assert summ["mesh"]["intervals"] == COARSE_INTERVALS
+    assert (tmp_path / "set1_trunk" / "solution.npz").is_file()
