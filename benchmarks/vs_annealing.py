@@ -26,7 +26,7 @@ from scipy.optimize import dual_annealing
 from colloc_balance import cost as cost_mod
 from colloc_balance.ocp import build_ocp
 from colloc_balance.problem import Excitation, load_problem
-from colloc_balance.simulate import explicit_dynamics
+from colloc_balance.simulate import explicit_dynamics, ode_closures
 from colloc_balance.solve import Solver
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -58,16 +58,10 @@ class Shooter:
     def cost(self, knots: np.ndarray) -> float:
         self.evaluations += 1
         e_of_t = self.excitation(knots)
-        pert = self.ocp.problem.perturbation
-
-        def plat(t):
-            x, v, a = pert.evaluate(t)
-            return np.array([x[0], v[0], a[0]])
-
+        rhs, jacobian, _ = ode_closures(self.ocp, e_of_t, (self.f, self.jac))
         try:
-            res = solve_ivp(lambda t, y: np.array(self.f(y, e_of_t(t), plat(t))).ravel(), (0, self.t[-1]), self.y0,
-                            method="Radau", jac=lambda t, y: np.array(self.jac(y, e_of_t(t), plat(t))),
-                            rtol=1e-6, atol=1e-8, t_eval=self.t)
+            res = solve_ivp(rhs, (0, self.t[-1]), self.y0, method="Radau", jac=jacobian, rtol=1e-6, atol=1e-8,
+                            t_eval=self.t)
         except (ValueError, np.linalg.LinAlgError, OverflowError):
             return DIVERGED
         if not res.success or res.y.shape[1] != len(self.t) or not np.all(np.isfinite(res.y)):

@@ -86,9 +86,10 @@ def explicit_dynamics(ocp) -> tuple[ca.Function, ca.Function]:
     return f, jac
 
 
-def _ode(ocp, e_of_t):
-    """(rhs(t, y), jacobian(t, y), call counter) of the explicit dynamics under e(t) and the platform."""
-    f, jac = explicit_dynamics(ocp)
+def ode_closures(ocp, e_of_t, functions=None):
+    """(rhs(t, y), jacobian(t, y), call counter) of the explicit dynamics under e(t) and the platform;
+    ``functions`` = a prebuilt ``explicit_dynamics(ocp)`` pair for callers that simulate many times."""
+    f, jac = functions or explicit_dynamics(ocp)
     pert = ocp.problem.perturbation
     calls = [0]
 
@@ -109,7 +110,7 @@ def _ode(ocp, e_of_t):
 def forward_simulate(sol, excitation=None) -> ForwardResult:
     """Integrate the explicit dynamics with the solution's excitations (or ``excitation(t)``)."""
     ocp = sol.ocp
-    rhs, jacobian, n_calls = _ode(ocp, excitation or excitation_function(sol))
+    rhs, jacobian, n_calls = ode_closures(ocp, excitation or excitation_function(sol))
     y0 = sol.states[:, 0].copy()
     times = ocp.times
     out = np.full((len(y0), len(times)), np.nan)
@@ -143,7 +144,7 @@ def interval_check(sol) -> np.ndarray:
     collocation state at its first node (a multiple-shooting view of the transcription error,
     insensitive to the open-loop instability that the whole-window simulation amplifies)."""
     ocp = sol.ocp
-    rhs, jacobian, _ = _ode(ocp, excitation_function(sol))
+    rhs, jacobian, _ = ode_closures(ocp, excitation_function(sol))
     n_q = ocp.model.n_q
     cols = ocp.scheme.node_columns(len(ocp.nodes))
     errs = []
