@@ -30,14 +30,6 @@ def rotation_about(axis, angle) -> ca.SX:
     return ca.SX.eye(3) + ca.sin(angle) * kx + (1 - ca.cos(angle)) * (kx @ kx)
 
 
-def polynomial(coefficients, q):
-    """c0 + c1 q + ... (Horner)."""
-    out = 0
-    for c in reversed(coefficients):
-        out = out * q + c
-    return out
-
-
 def joint_transform(joint: Joint, q) -> tuple[ca.SX, ca.SX]:
     """(R, r): child orientation in the parent and child origin in the parent frame (m)."""
     if joint.type != "revolute":  # pragma: no cover - the schema rejects other types today
@@ -45,7 +37,7 @@ def joint_transform(joint: Joint, q) -> tuple[ca.SX, ca.SX]:
     rot = rotation_about(joint.axis, q)
     trans = ca.SX.zeros(3)
     if joint.translation_m is not None:
-        trans = ca.vertcat(*[polynomial(p.coefficients, q) for p in joint.translation_m])
+        trans = ca.vertcat(*[p(q) for p in joint.translation_m])  # Polynomial1D works on SX
     r = ca.SX(list(joint.parent_offset_m)) + trans - rot @ ca.SX(list(joint.child_offset_m))
     return rot, r
 
