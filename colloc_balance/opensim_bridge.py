@@ -6,12 +6,16 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import os
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
+
+
+PACKAGE_PARENT = Path(__file__).resolve().parent.parent
 
 
 class OpenSimUnavailable(RuntimeError):
@@ -35,17 +39,21 @@ def _jsonable(x):
     return x
 
 
-def run_task(task: str, inputs: dict, timeout_s: float = 600.0) -> dict[str, np.ndarray]:
-    """Run ``colloc_balance.osim_worker TASK`` and return its output arrays."""
+def run_task(task: str, inputs: dict, timeout_s: float = 600.0, stream: bool = False) -> dict[str, np.ndarray]:
+    """Run ``colloc_balance.osim_worker TASK`` and return its output arrays; ``stream``: let the
+    worker print to this terminal (progress of long tasks) instead of capturing its output."""
     if not opensim_available():
         raise OpenSimUnavailable("this needs the optional 'opensim' package: pip install 'colloc_balance[opensim]'")
     with tempfile.TemporaryDirectory() as tmp:
         inp, out = Path(tmp) / "in.json", Path(tmp) / "out.npz"
         inp.write_text(json.dumps(_jsonable(inputs)))
+        # run in the temporary folder: Moco and OpenSim write log and stop files into the working directory
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.pathsep.join([str(PACKAGE_PARENT)] + [p for p in [env.get("PYTHONPATH")] if p])
         proc = subprocess.run([sys.executable, "-m", "colloc_balance.osim_worker", task, str(inp), str(out)],
-                              capture_output=True, text=True, timeout=timeout_s)
+                              capture_output=not stream, text=True, timeout=timeout_s, cwd=tmp, env=env)
         if proc.returncode != 0 or not out.exists():
-            tail = "\n".join(proc.stderr.strip().splitlines()[-15:])
+            tail = "(see the output above)" if stream else "\n".join(proc.stderr.strip().splitlines()[-15:])
             raise RuntimeError(f"OpenSim worker task '{task}' failed (exit {proc.returncode}):\n{tail}")
         with np.load(out) as data:
             return {k: data[k] for k in data.files}

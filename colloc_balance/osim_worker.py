@@ -7,6 +7,9 @@ Tasks (inputs in the JSON, arrays out in the NPZ, SI units, our coordinate signs
   full_com      osim, postures -> com (N x 3) of the full model in the talus_r frame
   reduced_id    model (YAML path), states (N x 12: q3 qd3 qdd3 xp vp ap) -> tau (N x 4), com (N x 3)
   curves        grids -> OpenSim DeGrooteFregly2016Muscle curve values and default constants
+  moco_dynamics doc (parsed model file), com0_x_m, accel_t/accel_v, points [{t, y, e}] -> state
+                derivatives, weld reactions, CoM, HAT sin of the Moco model (colloc_balance.moco_model)
+  moco_solve    the Moco study of benchmarks/vs_moco.py -> trajectory, objective, iterations, times
 This module imports opensim, numpy and yaml only: never casadi.
 """
 from __future__ import annotations
@@ -73,6 +76,8 @@ def build_reduced_model(model_yaml: str):
     on a 1 kg platform driven by a slider along x (independent implementation of the tree)."""
     import yaml
 
+    from .moco_model import add_joint
+
     osim = _osim()
     doc = yaml.safe_load(open(model_yaml))
     m = osim.Model()
@@ -93,37 +98,7 @@ def build_reduced_model(model_yaml: str):
                           bodies[doc["root"]], osim.Vec3(0), osim.Vec3(0))
     m.addJoint(weld)
     for j in doc["joints"]:
-        st = osim.SpatialTransform()
-        axis = np.array(j["axis"], float)
-        others = [v for v in (np.eye(3)) if abs(v @ axis) < 0.5]
-        rot_axes = [axis, others[0], np.cross(axis, others[0])]
-        for k in range(3):
-            ta = st.updTransformAxis(k)
-            ta.setAxis(osim.Vec3(*[float(x) for x in rot_axes[k]]))
-            if k == 0:
-                ta.setCoordinateNames(osim.ArrayStr(j["coordinate"], 1))
-                ta.set_function(osim.LinearFunction(1.0, 0.0))
-            else:
-                ta.set_function(osim.Constant(0.0))
-        trans = j.get("translation_m")
-        for k, ax in enumerate("xyz"):
-            ta = st.updTransformAxis(3 + k)
-            ta.setAxis(osim.Vec3(*[1.0 if i == k else 0.0 for i in range(3)]))
-            if trans is not None:
-                coeffs = list(reversed(trans[ax]))  # OpenSim: highest order first
-                vec = osim.Vector(len(coeffs), 0.0)
-                for i, c in enumerate(coeffs):
-                    vec.set(i, float(c))
-                ta.setCoordinateNames(osim.ArrayStr(j["coordinate"], 1))
-                ta.set_function(osim.PolynomialFunction(vec))
-            else:
-                ta.set_function(osim.Constant(0.0))
-        cj = osim.CustomJoint(j["name"], bodies[j["parent"]], osim.Vec3(*j["parent_offset_m"]), osim.Vec3(0),
-                              bodies[j["child"]], osim.Vec3(*j["child_offset_m"]), osim.Vec3(0), st)
-        m.addJoint(cj)
-        c = cj.updCoordinate()
-        c.setRangeMin(-10.0)
-        c.setRangeMax(10.0)
+        add_joint(m, j, bodies)
     m.finalizeConnections()
     return m, [j["coordinate"] for j in doc["joints"]]
 
@@ -187,7 +162,20 @@ def task_curves(inp: dict) -> dict:
     }
 
 
-TASKS = {"paths": task_paths, "full_com": task_full_com, "reduced_id": task_reduced_id, "curves": task_curves}
+def task_moco_dynamics(inp: dict) -> dict:
+    from .moco_model import dynamics_at
+
+    return dynamics_at(inp["doc"], inp["com0_x_m"], inp["accel_t"], inp["accel_v"], inp["points"])
+
+
+def task_moco_solve(inp: dict) -> dict:
+    from .moco_model import solve_study
+
+    return solve_study(inp)
+
+
+TASKS = {"paths": task_paths, "full_com": task_full_com, "reduced_id": task_reduced_id, "curves": task_curves,
+         "moco_dynamics": task_moco_dynamics, "moco_solve": task_moco_solve}
 
 
 def main(argv: list[str]) -> int:
