@@ -98,6 +98,26 @@ class Shooter:
         return float(total + PENALTY * viol)
 
 
+def best_feasible_history(sol, setup_s: float, tol: float) -> list[tuple[float, float]]:
+    """(time s, best objective so far) over Ipopt's iterates whose constraint violation is <= tol."""
+    obj, inf = sol.history.get("obj", []), sol.history.get("inf_pr", [])
+    n = max(len(obj) - 1, 1)
+    out, best = [], np.inf
+    for k, (o, v) in enumerate(zip(obj, inf)):
+        if v <= tol and o < best:
+            best = o
+            out.append((setup_s + sol.wall_time_s * k / n, o))
+    return out
+
+
+def time_to_reach(sol, target: float, setup_s: float, tol: float) -> float | None:
+    """Time (s) of the first feasible iterate with objective below ``target``, or None."""
+    for t_k, o in best_feasible_history(sol, setup_s, tol):
+        if o < target:
+            return t_k
+    return None
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("problem", nargs="?", default=str(ROOT / "problems" / "set1_trunk.yaml"))
@@ -111,7 +131,9 @@ def main() -> None:
     # ---- ours
     t0 = time.perf_counter()
     ocp = build_ocp(problem)
-    sol = Solver(ocp, print_level=0).solve()
+    solver = Solver(ocp, print_level=0)
+    setup_s = time.perf_counter() - t0
+    sol = solver.solve()
     ours_s = time.perf_counter() - t0
     shooter = Shooter(ocp)
     _, _, knots, _ = ocp.layout.split(sol.w)
@@ -152,6 +174,16 @@ def main() -> None:
         pass
     elapsed = time.perf_counter() - start
     print(f"annealing: {shooter.evaluations} forward simulations in {elapsed:.0f} s, best cost {best[0]:.6g}")
+    reach_s = time_to_reach(sol, best[0], setup_s, problem.solver.constraint_tolerance)
+    print("collocation, best feasible objective against time (time of an iteration = set-up + its share of "
+          "Ipopt's wall time):")
+    for t_k, obj_k in best_feasible_history(sol, setup_s, problem.solver.constraint_tolerance):
+        print(f"  collocation t = {t_k:7.1f} s  best {obj_k:.6g}")
+    if reach_s is None:
+        print("collocation never had a feasible iterate below the annealer's best")
+    else:
+        print(f"collocation first had a feasible iterate below the annealer's best ({best[0]:.6g}) at "
+              f"{reach_s:.1f} s: {elapsed / reach_s:.0f}x less time than the annealer's {elapsed:.0f} s")
     print(f"collocation reached {sol.objective:.6g} (collocation) in {ours_s:.1f} s: "
           f"{'below' if sol.objective < best[0] else 'NOT below'} the annealer's best; time ratio "
           f"{elapsed / ours_s:.0f}x (annealer budget / ours)")

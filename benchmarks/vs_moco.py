@@ -24,7 +24,7 @@ from colloc_balance.ocp import build_ocp
 from colloc_balance.opensim_bridge import run_task
 from colloc_balance.problem import load_problem
 from colloc_balance.simulate import explicit_dynamics
-from colloc_balance.solve import Solver
+from colloc_balance.solve import DEFAULT_IPOPT, Solver
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -43,6 +43,12 @@ DIFFERENCES = [
     "Support: Moco bounds one side of the CoP (the weld's reaction moment about the toe point <= 0) "
     "and Fy >= 0; the heel side cannot be written with Moco's single-output bounds, so it is left "
     "free (the CoP range of each solution is reported).",
+    "Objective scaling: Moco passes no Ipopt options, so its goal weights are multiplied by the factor "
+    "ours gives Ipopt's obj_scaling_factor (1e-4); objectives are reported unscaled.",
+    "Delay phase: nothing is free during the 100 ms delay (excitations held at quiet standing), so Moco "
+    "solves 0.1-1.5 s from the state our Radau simulation of the delay reaches; Moco's trajectory is "
+    "re-scored with that simulated delay prepended. (Holding the controls with 46 time-varying "
+    "MocoControlBoundConstraints made each Moco iteration about 4x slower.)",
     "Derivatives: Moco uses finite differences of the OpenSim model and, by default, a limited-memory "
     "Hessian; ours uses exact first and second derivatives (CasADi AD).",
     "Same in both: model (bodies, joints, knee polynomials, polynomial paths as "
@@ -85,6 +91,7 @@ def run_case(name: str, args) -> dict:
     inputs = moco.worker_inputs(ocp, max_iterations=args.max_iterations, hessian=args.hessian,
                                 threads=args.threads, start_state=y_delay[:, -1])
     inputs["tolerance"] = problem.solver.tolerance
+    inputs["objective_scale"] = args.moco_objective_scale
     out = run_task("moco_solve", inputs, timeout_s=args.timeout_s, stream=True)
     moco_s = time.perf_counter() - t0
     times = np.concatenate([t_delay[:-1], out["times"]])
@@ -121,6 +128,9 @@ def main() -> None:
     ap.add_argument("--hessian", default="limited-memory", choices=["limited-memory", "exact"],
                     help="Moco's Hessian (exact = finite differences of the gradient)")
     ap.add_argument("--threads", type=int, default=2, help="Moco's parallel function evaluations")
+    ap.add_argument("--moco-objective-scale", type=float, default=DEFAULT_IPOPT["obj_scaling_factor"],
+                    help="Moco's goal weights are multiplied by this (Moco takes no Ipopt options; ours "
+                         "scales the objective by the same factor through Ipopt)")
     ap.add_argument("--timeout-s", type=float, default=6 * 3600)
     ap.add_argument("--out", default=str(ROOT / "results" / "vs_moco"))
     args = ap.parse_args()

@@ -277,9 +277,10 @@ def solve_study(inp: dict) -> dict:
     # the window starts after the delay (the fixed delay phase is simulated on our side)
     for mu in doc["muscles"]:
         prob.setControlInfo(f"/forceset/{mu['name']}", [lo_a, hi_a])
+    scale = float(inp.get("objective_scale", 1.0))  # Moco passes no Ipopt options: scale the weights
     for name, weight, goal in _goals(osim, inp):
         goal.setName(name)
-        goal.setWeight(weight)
+        goal.setWeight(weight * scale)
         prob.addGoal(goal)
     # support: CoP on the welded side of the foot, vertical force >= 0
     weld_out = "/jointset/root_weld|reaction_on_child"
@@ -332,8 +333,9 @@ def solve_study(inp: dict) -> dict:
     times = np.array(sol.getTime().to_numpy())
     states = np.vstack([np.array(sol.getState(p).to_numpy()) for p in paths])
     controls = np.vstack([np.array(sol.getControl(f"/forceset/{mu['name']}").to_numpy()) for mu in doc["muscles"]])
-    terms = {name: sol.getObjectiveTerm(name) for name, _, _ in _goals(osim, inp)}
-    return {"times": times, "states": states, "excitations": controls, "objective": np.array(sol.getObjective()),
+    terms = {name: sol.getObjectiveTerm(name) / scale for name, _, _ in _goals(osim, inp)}
+    return {"times": times, "states": states, "excitations": controls,
+            "objective": np.array(sol.getObjective() / scale),
             "iterations": np.array(sol.getNumIterations()), "wall_time_s": np.array(wall),
             "solver_duration_s": np.array(sol.getSolverDuration()), "success": np.array(success),
             "status": np.array(status), "term_names": np.array(list(terms)),

@@ -93,6 +93,8 @@ class Solution:
     signals: dict
     extra: dict
     attempts: list = field(default_factory=list)
+    #: Ipopt's per-iteration record: obj (unscaled objective), inf_pr (constraint violation), inf_du
+    history: dict = field(default_factory=dict)
 
     @property
     def q(self) -> np.ndarray:
@@ -144,7 +146,8 @@ def make_solution(ocp: OCP, problem: Problem, res: dict, stats: dict, wall: floa
         terms={k: float(v) for k, v in zip(cost_mod.TERM_NAMES, np.array(terms).ravel())},
         times=ocp.times.copy(), states=np.array(X), controls=np.array(U), excitations=np.array(E),
         signals={k: sig[i] for i, k in enumerate(cost_mod.SIGNALS)},
-        extra={k: extra[i] for i, k in enumerate(EXTRA_NAMES)})
+        extra={k: extra[i] for i, k in enumerate(EXTRA_NAMES)},
+        history={k: list(stats.get("iterations", {}).get(k, [])) for k in ("obj", "inf_pr", "inf_du")})
 
 
 def solve(problem: Problem, guess: Solution | None = None, print_level: int | None = None) -> Solution:
