@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import re
 import time
 from pathlib import Path
 
@@ -76,6 +77,20 @@ def summarize(ocp, f, times, states, objective, iterations, wall_s, status) -> d
             "cop_m": [float(np.min(sig["cop_x_m"])), float(np.max(sig["cop_x_m"]))]}
 
 
+IPOPT_LINE = re.compile(r"^\s*(\d+)r?\s+([-+0-9.eE]+)\s+([-+0-9.eE]+)\s+([-+0-9.eE]+)\s")
+
+
+def last_ipopt_iteration(lines: list[str]) -> dict | None:
+    """The last Ipopt iteration line of a log: iteration, objective (as Ipopt saw it), inf_pr, inf_du."""
+    ends = [i for i, line in enumerate(lines) if line.startswith("Number of Iterations")]
+    for line in reversed(lines[:ends[-1]] if ends else lines):
+        m = IPOPT_LINE.match(line)
+        if m:
+            return {"iteration": int(m.group(1)), "objective_scaled": float(m.group(2)),
+                    "inf_pr": float(m.group(3)), "inf_du": float(m.group(4))}
+    return None
+
+
 def run_case(name: str, args) -> dict:
     problem = load_problem(ROOT / "problems" / f"{name}.yaml").with_intervals(args.intervals)
     t0 = time.perf_counter()
@@ -84,6 +99,7 @@ def run_case(name: str, args) -> dict:
     f = explicit_dynamics(ocp)[0]
     sol, solve_s = solve_ours(ocp)
     ours = summarize(ocp, f, ocp.times, sol.states, sol.objective, sol.iterations, build_s + solve_s, sol.status)
+    ours["inf_pr"] = float(sol.history["inf_pr"][-1]) if sol.history.get("inf_pr") else float("nan")
     print(f"[{name}] ours: {sol.status}, {sol.iterations} iterations, {build_s + solve_s:.1f} s, "
           f"objective {sol.objective:.6g}", flush=True)
     t0 = time.perf_counter()
@@ -92,6 +108,10 @@ def run_case(name: str, args) -> dict:
                                 threads=args.threads, start_state=y_delay[:, -1])
     inputs["tolerance"] = problem.solver.tolerance
     inputs["objective_scale"] = args.moco_objective_scale
+    if args.moco_budget_factor > 0:
+        inputs["budget_s"] = args.moco_budget_factor * (build_s + solve_s)
+        print(f"[{name}] Moco's wall-time budget: {args.moco_budget_factor:g} x ours = {inputs['budget_s']:.0f} s",
+              flush=True)
     out = run_task("moco_solve", inputs, timeout_s=args.timeout_s, stream=True)
     moco_s = time.perf_counter() - t0
     times = np.concatenate([t_delay[:-1], out["times"]])
@@ -99,6 +119,8 @@ def run_case(name: str, args) -> dict:
     theirs = summarize(ocp, f, times, states, float(out["objective"]), int(out["iterations"]), moco_s,
                        out["status"])
     theirs["solver_duration_s"] = float(out["solver_duration_s"])
+    theirs["last_iteration"] = last_ipopt_iteration([str(x) for x in out.get("log_tail", [])])
+    theirs["budget_s"] = inputs.get("budget_s")
     theirs["goals"] = {str(k): float(v) for k, v in zip(out["term_names"], out["term_values"])}
     ours_bounds = {"heel_m": ocp.model.contact.heel_x_m, "toe_m": ocp.model.contact.toe_x_m}
     return {"case": name, "intervals": args.intervals, "ours": ours, "moco": theirs, "support": ours_bounds,
@@ -106,17 +128,19 @@ def run_case(name: str, args) -> dict:
 
 
 def table(rows: list[dict]) -> str:
-    lines = ["| case | solver | status | iterations | wall s | own objective | re-scored | CoM cm | trunk deg | "
-             "hip deg | knee deg | CoP min..max cm |", "|" + "---|" * 12]
+    lines = ["| case | solver | status | iterations | wall s | last inf_pr | own objective | re-scored | CoM cm | "
+             "trunk deg | hip deg | knee deg | CoP min..max cm |", "|" + "---|" * 13]
     for r in rows:
         for who in ("ours", "moco"):
             s = r[who]
             p = s["peaks"]
+            last = s.get("last_iteration") or {}
+            inf = f"{last['inf_pr']:.1e}" if "inf_pr" in last else f"{s.get('inf_pr', float('nan')):.1e}"
             lines.append(f"| {r['case']} | {who} | {s['status']} | {s['iterations']} | {s['wall_time_s']:.1f} | "
-                         f"{s['objective_own']:.6g} | {s['objective_rescored']:.6g} | {p['com_cm']:.2f} | "
+                         f"{inf} | {s['objective_own']:.6g} | {s['objective_rescored']:.6g} | {p['com_cm']:.2f} | "
                          f"{p['trunk_deg']:.2f} | {p['hip_flexion_deg']:.1f} | {p['knee_flexion_deg']:.1f} | "
                          f"{100 * s['cop_m'][0]:.1f}..{100 * s['cop_m'][1]:.1f} |")
-        lines.append(f"| {r['case']} | ratio | Moco wall / ours = {r['time_ratio']:.1f}x | | | | | | | | | |")
+        lines.append(f"| {r['case']} | ratio | Moco wall / ours = {r['time_ratio']:.1f}x |" + " |" * 10)
     return "\n".join(lines)
 
 
@@ -131,6 +155,8 @@ def main() -> None:
     ap.add_argument("--moco-objective-scale", type=float, default=DEFAULT_IPOPT["obj_scaling_factor"],
                     help="Moco's goal weights are multiplied by this (Moco takes no Ipopt options; ours "
                          "scales the objective by the same factor through Ipopt)")
+    ap.add_argument("--moco-budget-factor", type=float, default=50.0,
+                    help="stop Moco after this many times our wall time (the issue's goal is 50x; 0 = no limit)")
     ap.add_argument("--timeout-s", type=float, default=6 * 3600)
     ap.add_argument("--out", default=str(ROOT / "results" / "vs_moco"))
     args = ap.parse_args()

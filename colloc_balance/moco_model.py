@@ -14,6 +14,8 @@ Used by ``osim_worker`` tasks ``moco_dynamics`` (equivalence check) and ``moco_s
 """
 from __future__ import annotations
 
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -324,8 +326,11 @@ def solve_study(inp: dict) -> dict:
     for k, mu in enumerate(doc["muscles"]):
         guess.setControl(f"/forceset/{mu['name']}", _vector(np.full(guess.getNumTimes(), inp["e0"][k])))
     solver.setGuess(guess)
+    watcher = _stop_after(float(inp["budget_s"])) if inp.get("budget_s") else None
     start = time.perf_counter()
     sol = study.solve()
+    if watcher is not None:
+        watcher.kill()
     wall = time.perf_counter() - start
     success = bool(sol.success())
     status = sol.getStatus()
@@ -340,6 +345,26 @@ def solve_study(inp: dict) -> dict:
             "solver_duration_s": np.array(sol.getSolverDuration()), "success": np.array(success),
             "status": np.array(status), "term_names": np.array(list(terms)),
             "term_values": np.array(list(terms.values()))}
+
+
+STOP_WATCHER = """
+import glob, os, sys, time
+time.sleep(float(sys.argv[1]))
+while True:
+    files = glob.glob('delete_this_to_stop_optimization_*.txt')
+    for f in files:
+        os.remove(f)
+    if files or os.getppid() == 1:
+        break
+    time.sleep(1.0)
+"""
+
+
+def _stop_after(budget_s: float) -> subprocess.Popen:
+    """Stop Moco's optimisation after ``budget_s`` of wall time: Moco stops (status
+    User_Requested_Stop, current iterate returned) when its stop file in the working directory goes.
+    The watcher is a separate process: Moco's solve holds Python's GIL, so a thread would never run."""
+    return subprocess.Popen([sys.executable, "-c", STOP_WATCHER, str(budget_s)])
 
 
 def _vector_double(osim, values):
