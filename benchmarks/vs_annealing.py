@@ -175,6 +175,7 @@ def main() -> None:
     elapsed = time.perf_counter() - start
     print(f"annealing: {shooter.evaluations} forward simulations in {elapsed:.0f} s, best cost {best[0]:.6g}")
     reach_s = time_to_reach(sol, best[0], setup_s, problem.solver.constraint_tolerance)
+    print(f"collocation set-up (OCP build + solver creation): {setup_s:.1f} s")
     print("collocation, best feasible objective against time (time of an iteration = set-up + its share of "
           "Ipopt's wall time):")
     for t_k, obj_k in best_feasible_history(sol, setup_s, problem.solver.constraint_tolerance):

@@ -52,6 +52,9 @@ DIFFERENCES = [
     "MocoControlBoundConstraints made each Moco iteration about 4x slower.)",
     "Derivatives: Moco uses finite differences of the OpenSim model and, by default, a limited-memory "
     "Hessian; ours uses exact first and second derivatives (CasADi AD).",
+    "Formulation: Moco's default explicit multibody dynamics (no acceleration variables) and its default "
+    "bounds on the normalised tendon-force derivative (+-1000 /s); ours is implicit (joint accelerations "
+    "as variables, +-500 rad/s^2) with +-200 /s. Moco bundles Ipopt 3.14.16, ours 3.14.19; both MUMPS.",
     "Same in both: model (bodies, joints, knee polynomials, polynomial paths as "
     "MultivariatePolynomialFunction, DeGrooteFregly2016Muscle constants, passive moments), initial "
     "state (quiet standing), delay-phase excitations held at quiet standing (time-varying control "

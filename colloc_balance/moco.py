@@ -14,6 +14,7 @@ from scipy.interpolate import CubicSpline
 
 from . import cost as cost_mod
 from .ocp import DEFAULT_JOINT_BOUNDS_DEG, SPEED_BOUND_RAD_S, TENDON_FORCE_BOUNDS
+from .results import peaks_of
 from .simulate import ATOL, RTOL, explicit_dynamics, ode_closures
 
 #: Platform-acceleration samples per second handed to OpenSim (linear interpolation between them).
@@ -133,13 +134,5 @@ def rescore(ocp, times: np.ndarray, states: np.ndarray, f=None) -> tuple[dict, d
 
 
 def trajectory_peaks(ocp, sig: dict) -> dict:
-    """SPEC section 9 peaks of a re-sampled trajectory (see ``results.peaks``)."""
-    idx = {c: i for i, c in enumerate(ocp.model.coordinates)}
-    dq = np.degrees(sig["q"] - sig["q"][:, [0]])
-    ankle = dq[idx["ankle_dorsiflexion"]]
-    return {"com_cm": float(np.max(np.abs(sig["x_cm"]))),
-            "trunk_deg": float(np.max(np.abs(np.degrees(sig["theta_rad"] - sig["theta_rad"][0])))),
-            "hip_flexion_deg": float(np.max(np.abs(dq[idx["hip_flexion"]]))),
-            "knee_flexion_deg": float(np.max(np.abs(dq[idx["knee_flexion"]]))),
-            "ankle_dorsiflexion_deg": float(max(0.0, np.max(ankle))),
-            "ankle_plantarflexion_deg": float(max(0.0, -np.min(ankle)))}
+    """SPEC section 9 peaks of a re-sampled trajectory (``rescore``'s signals)."""
+    return peaks_of(ocp.model.coordinates, sig["q"], sig["x_cm"], sig["theta_rad"])

@@ -22,14 +22,17 @@ from .simulate import ForwardResult, acceptance
 
 def peaks(sol) -> dict:
     """Largest excursions from the initial posture over the window (all >= 0)."""
-    model = sol.ocp.model
-    q = sol.q
+    return peaks_of(sol.ocp.model.coordinates, sol.q, sol.signals["x_cm"], sol.signals["theta_rad"])
+
+
+def peaks_of(coordinates: list[str], q: np.ndarray, x_cm: np.ndarray, theta_rad: np.ndarray) -> dict:
+    """SPEC section 9 peaks of joint angles ``q`` (rad, n_q x n), CoM ``x_cm`` (cm) and HAT angle (rad)."""
     dq = np.degrees(q - q[:, [0]])
-    idx = {c: i for i, c in enumerate(model.coordinates)}
-    th = np.degrees(sol.signals["theta_rad"] - sol.signals["theta_rad"][0])
+    idx = {c: i for i, c in enumerate(coordinates)}
+    th = np.degrees(theta_rad - theta_rad[0])
     ankle = dq[idx["ankle_dorsiflexion"]]
     return {
-        "com_cm": float(np.max(np.abs(sol.signals["x_cm"]))),
+        "com_cm": float(np.max(np.abs(x_cm))),
         "trunk_deg": float(np.max(np.abs(th))),
         "hip_flexion_deg": float(np.max(np.abs(dq[idx["hip_flexion"]]))),
         "knee_flexion_deg": float(np.max(np.abs(dq[idx["knee_flexion"]]))),
