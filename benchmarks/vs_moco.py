@@ -56,9 +56,9 @@ DIFFERENCES = [
     "bounds on the normalised tendon-force derivative (+-1000 /s); ours is implicit (joint accelerations "
     "as variables, +-500 rad/s^2) with +-200 /s. Moco bundles Ipopt 3.14.16, ours 3.14.19; both MUMPS.",
     "Same in both: model (bodies, joints, knee polynomials, polynomial paths as "
-    "MultivariatePolynomialFunction, DeGrooteFregly2016Muscle constants, passive moments), initial "
-    "state (quiet standing), delay-phase excitations held at quiet standing (time-varying control "
-    "bounds), Hermite-Simpson on the same mesh nodes with linear midpoint controls, implicit tendon "
+    "MultivariatePolynomialFunction, DeGrooteFregly2016Muscle constants, passive moments), quiet-standing "
+    "initial state and delay-phase excitations, initial guess (start state held, quiet-standing "
+    "excitations), Hermite-Simpson on the same mesh nodes with linear midpoint controls, implicit tendon "
     "dynamics, activation/excitation bounds, Ipopt tolerances.",
 ]
 

@@ -276,7 +276,6 @@ def solve_study(inp: dict) -> dict:
         else:
             lo, hi = inp["tendon_force_bounds"]
         prob.setStateInfo(p, [lo, hi], float(np.clip(y0[i], lo, hi)))  # Ipopt may leave 1e-11 outside
-    # the window starts after the delay (the fixed delay phase is simulated on our side)
     for mu in doc["muscles"]:
         prob.setControlInfo(f"/forceset/{mu['name']}", [lo_a, hi_a])
     scale = float(inp.get("objective_scale", 1.0))  # Moco passes no Ipopt options: scale the weights
@@ -318,8 +317,8 @@ def solve_study(inp: dict) -> dict:
     solver.set_optim_hessian_approximation(inp.get("hessian", "limited-memory"))
     # Moco's default assumes dense derivative blocks; random-point detection finds the true pattern
     solver.set_optim_sparsity_detection(inp.get("sparsity_detection", "random"))
+    # guess like ours: the start state held, quiet-standing excitations (other controls mid-bounds)
     guess = solver.createGuess("bounds")
-    guess.setTime(guess.getTime())
     y_guess = np.tile(np.asarray(y0, float)[:, None], (1, guess.getNumTimes()))
     for i, p in enumerate(paths):
         guess.setState(p, _vector(y_guess[i]))

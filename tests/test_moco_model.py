@@ -83,3 +83,19 @@ def test_com_hat_reaction_and_cop_match(compared):
             np.testing.assert_allclose(reac[3:5], force[:2], rtol=0, atol=1e-2)
             # moment about the weld point on the sole = (CoP - point) * Fy
             assert x_side + reac[2] / reac[4] == pytest.approx(sig["cop_x_m"][0], abs=1e-5)
+
+
+def test_moco_study_solves_a_few_iterations(compared):
+    """The Moco study of benchmarks/vs_moco.py runs end to end (3 intervals, 3 iterations) and returns
+    its trajectory from the state it was given at the window start."""
+    ocp = compared[0]
+    inp = moco.worker_inputs(ocp, max_iterations=3, threads=1)
+    nodes = np.linspace(0.0, 1.0, 4)
+    inp |= {"intervals": 3, "mesh": nodes.tolist()}
+    out = run_task("moco_solve", inp, timeout_s=600)
+    n_x = len(inp["y0"])
+    assert out["states"].shape[0] == n_x and out["states"].shape[1] == len(out["times"])
+    assert out["times"][0] == pytest.approx(0.1) and out["times"][-1] == pytest.approx(1.5)
+    np.testing.assert_allclose(out["states"][:, 0], inp["y0"], rtol=0, atol=1e-9)
+    assert int(out["iterations"]) == 3 and str(out["status"]) == "Maximum_Iterations_Exceeded"
+    assert set(map(str, out["term_names"])) >= {"effort", "terminal_com", "terminal_trunk_vel"}
