@@ -98,12 +98,7 @@ def build_balance_model(doc: dict, com0_x_m: float, accel_times_s, accel_m_s2, t
     m = osim.Model()
     m.setName(doc["name"] + "_moco")
     m.setGravity(osim.Vec3(*doc["gravity_m_s2"]))
-    bodies = {}
-    for b in doc["bodies"]:
-        ixx, iyy, izz, ixy, ixz, iyz = b["inertia_kg_m2"]
-        body = osim.Body(b["name"], b["mass_kg"], osim.Vec3(*b["com_m"]), osim.Inertia(ixx, iyy, izz, ixy, ixz, iyz))
-        m.addBody(body)
-        bodies[b["name"]] = body
+    bodies = add_bodies(m, doc)
     contact = doc["contact"]
     sole_point = [contact["toe_x_m"] if toe_weld else contact["heel_x_m"], contact["sole_y_m"], 0.0]
     root_in_ground = np.array(doc["root_offset_m"], float) - np.array([com0_x_m, 0.0, 0.0])
@@ -189,6 +184,18 @@ def _custom_joint(osim, j: dict, bodies: dict):
     cj = osim.CustomJoint(j["name"], bodies[j["parent"]], osim.Vec3(*j["parent_offset_m"]), osim.Vec3(0),
                           bodies[j["child"]], osim.Vec3(*j["child_offset_m"]), osim.Vec3(0), st)
     return cj
+
+
+def add_bodies(model, doc: dict) -> dict:
+    """Add the model file's bodies (mass, CoM, inertia about the CoM); returns them by name."""
+    osim = _osim()
+    bodies = {}
+    for b in doc["bodies"]:
+        ixx, iyy, izz, ixy, ixz, iyz = b["inertia_kg_m2"]
+        body = osim.Body(b["name"], b["mass_kg"], osim.Vec3(*b["com_m"]), osim.Inertia(ixx, iyy, izz, ixy, ixz, iyz))
+        model.addBody(body)
+        bodies[b["name"]] = body
+    return bodies
 
 
 def add_joint(model, j: dict, bodies: dict) -> None:

@@ -76,7 +76,7 @@ def build_reduced_model(model_yaml: str):
     on a 1 kg platform driven by a slider along x (independent implementation of the tree)."""
     import yaml
 
-    from .moco_model import add_joint
+    from .moco_model import add_bodies, add_joint
 
     osim = _osim()
     doc = yaml.safe_load(open(model_yaml))
@@ -88,12 +88,7 @@ def build_reduced_model(model_yaml: str):
     slider = osim.SliderJoint("platform_slider", m.getGround(), platform)
     slider.updCoordinate().setName("platform_tx")
     m.addJoint(slider)
-    bodies = {}
-    for b in doc["bodies"]:
-        ixx, iyy, izz, ixy, ixz, iyz = b["inertia_kg_m2"]
-        body = osim.Body(b["name"], b["mass_kg"], osim.Vec3(*b["com_m"]), osim.Inertia(ixx, iyy, izz, ixy, ixz, iyz))
-        m.addBody(body)
-        bodies[b["name"]] = body
+    bodies = add_bodies(m, doc)
     weld = osim.WeldJoint("root_weld", platform, osim.Vec3(*doc["root_offset_m"]), osim.Vec3(0),
                           bodies[doc["root"]], osim.Vec3(0), osim.Vec3(0))
     m.addJoint(weld)
