@@ -1,9 +1,11 @@
 """Wall time, iterations and NLP size of one case on the default mesh (issue #3 speed goal).
 
-    python benchmarks/single_case.py [problems/set1_com.yaml] [--intervals N]
+    python benchmarks/single_case.py [problems/set1_com.yaml] [--intervals N] [--derivatives structured|expanded]
 
-Prints the time of each stage: building the OCP (symbolic), creating the Ipopt solver
-(CasADi expansion to SX), the Ipopt solve itself, and the forward re-check.
+Prints the time of each stage: building the OCP (symbolic, including the structured
+derivatives), creating the Ipopt solver (with ``--derivatives expanded``: CasADi's expansion of
+the whole NLP to SX and its symbolic Jacobian and Hessian), the Ipopt solve itself with
+Ipopt's own split of CPU time, and the forward re-check.
 """
 from __future__ import annotations
 
@@ -11,12 +13,13 @@ import argparse
 import os
 import platform
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import casadi as ca
 
 from colloc_balance.ocp import build_ocp
-from colloc_balance.problem import load_problem
+from colloc_balance.problem import DERIVATIVES, load_problem
 from colloc_balance.simulate import forward_simulate
 from colloc_balance.solve import Solver
 
@@ -27,10 +30,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("problem", nargs="?", default=str(ROOT / "problems" / "set1_com.yaml"))
     ap.add_argument("--intervals", type=int, default=None)
+    ap.add_argument("--derivatives", choices=DERIVATIVES, default=None, help="override solver.derivatives")
     args = ap.parse_args()
     problem = load_problem(args.problem)
     if args.intervals:
         problem = problem.with_intervals(args.intervals)
+    if args.derivatives:
+        problem = replace(problem, solver=replace(problem.solver, derivatives=args.derivatives))
     t0 = time.perf_counter()
     ocp = build_ocp(problem)
     t1 = time.perf_counter()
@@ -43,12 +49,15 @@ def main() -> None:
     jac = ca.jacobian(ocp.nlp["g"], ocp.nlp["x"])
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
           f"CasADi {ca.__version__}")
-    print(f"case {problem.case}: {problem.mesh.intervals} intervals, {problem.mesh.scheme}, tendon {problem.tendon}")
+    print(f"case {problem.case}: {problem.mesh.intervals} intervals, {problem.mesh.scheme}, tendon {problem.tendon}, "
+          f"derivatives {problem.solver.derivatives}")
     print(f"NLP: {ocp.layout.size} variables, {len(ocp.lbg)} constraints, {jac.nnz()} Jacobian non-zeros")
     print(f"build OCP      {t1 - t0:8.2f} s")
-    print(f"create solver  {t2 - t1:8.2f} s   (expand to SX)")
+    print(f"create solver  {t2 - t1:8.2f} s")
     print(f"Ipopt solve    {t3 - t2:8.2f} s   {sol.iterations} iterations, {sol.status}, "
           f"{(t3 - t2) / max(1, sol.iterations) * 1e3:.0f} ms/iteration")
+    ev = solver.eval_times_s()
+    print("  of which function evaluations: " + ", ".join(f"{k} {v:.2f} s" for k, v in ev.items()))
     print(f"forward check  {t4 - t3:8.2f} s   {fwd.message}")
     print(f"total          {t4 - t0:8.2f} s   (goal: solve <= 10 s, stretch 5 s)")
 

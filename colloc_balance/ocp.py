@@ -31,6 +31,7 @@ from .dynamics.system import Dynamics, build_dynamics
 from .model.schema import Model, load_model
 from .problem import Problem
 from .standing import StandingSolution, solve_standing
+from .derivatives import NLPDerivatives, structured_derivatives
 from .transcription import SCHEMES, mesh_nodes, spline_basis
 
 #: Default joint bounds (deg): the path-fit box (knee 5 deg past straight for hyperextension).
@@ -103,6 +104,8 @@ class OCP:
     com0_x_m: float
     state_names: list[str] = field(default_factory=list)
     control_names: list[str] = field(default_factory=list)
+    #: exact derivative Functions for Ipopt built from per-point derivatives (None: CasADi's own)
+    derivatives: NLPDerivatives | None = None
 
     @property
     def elastic(self) -> bool:
@@ -143,6 +146,16 @@ def _point_function(model: Model, dyn: Dynamics, elastic: bool, com0_x: float) -
     extra = ca.vertcat(cop, force[0], force[1], com_p[0] - xp, com_p[1])
     return ca.Function("point", [x, u, e, plat], [xdot, eq, ineq, signals, extra],
                        ["x", "u", "e", "plat"], ["xdot", "eq", "ineq", "signals", "extra"])
+
+
+def _stacked_point_function(point: ca.Function) -> ca.Function:
+    """(z, plat) -> P: ``point`` with its inputs x, u, e stacked into z and its outputs xdot, eq,
+    ineq, signals stacked into P (the form ``derivatives.structured_derivatives`` works on)."""
+    sizes = [point.size1_in(i) for i in range(3)]
+    z, plat = ca.SX.sym("z", sum(sizes)), ca.SX.sym("plat", 3)
+    offs = np.cumsum([0] + sizes)
+    outs = point(*[z[offs[i]:offs[i + 1]] for i in range(3)], plat)
+    return ca.Function("point_stacked", [z, plat], [ca.vertcat(*outs[:4])], ["z", "plat"], ["P"])
 
 
 EXTRA_NAMES = ("cop_x_m", "reaction_x_N", "reaction_y_N", "com_rel_platform_x_m", "com_y_m")
@@ -212,7 +225,12 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
         E = scheme.midpoint_average(e_nodes)
 
     point = _point_function(model, dyn, elastic, com0_x)
-    xdot, eq, ineq, signals, extra = point.map(n_pts)(X, U, E, ca.DM(platform))
+    stacked = _stacked_point_function(point)
+    Z = ca.vertcat(X, U, E)  # point arguments, affine in w
+    n_out = stacked.size1_out(0)
+    P = ca.MX.sym("P", n_out, n_pts)  # stacked point outputs: the glue below is written in terms of them
+    rows = np.cumsum([0] + [point.size1_out(i) for i in range(4)])
+    xdot, eq, ineq, signals = (P[rows[i]:rows[i + 1], :] for i in range(4))
     defects = scheme.defects(X, xdot, h)
     # scale the defects like the states they tie
     n_def_blocks = defects.shape[0] // n_x
@@ -231,7 +249,12 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     params = ca.MX.sym("p", len(cost_mod.PARAMETER_NAMES))
     sig = {name: signals[i, :] for i, name in enumerate(cost_mod.SIGNALS)}
     terms = cost_mod.cost_terms(sig, w_all, w_term, params)
-    objective = sum(terms.values())
+    term_vec = ca.vertcat(*[terms[k] for k in cost_mod.TERM_NAMES])
+    glue = ca.Function("glue", [w, P, params], [sum(terms.values()), ca.vertcat(*g)])
+    P_of_w = stacked.map(n_pts)(Z, ca.DM(platform))
+    objective, g_of_w = glue(w, P_of_w, params)
+    derivatives = (structured_derivatives(stacked, n_pts, platform, w, Z, glue)
+                   if problem.solver.derivatives == "structured" else None)
 
     # ---- bounds
     lo_x, hi_x = np.zeros((n_x, n_pts)), np.zeros((n_x, n_pts))
@@ -267,10 +290,12 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     w0 = layout.pack(np.tile(x_stand[:, None], (1, n_pts)) / sx, np.zeros((n_u, n_pts)),
                      np.tile(standing.excitation[:, None], (1, n_e_cols)), standing.excitation)
 
-    nlp = {"x": w, "p": params, "f": objective, "g": ca.vertcat(*g)}
-    term_vec = ca.vertcat(*[terms[k] for k in cost_mod.TERM_NAMES])
-    outputs = ca.Function("outputs", [w, params], [X, U, E, signals, extra, term_vec, eq],
+    nlp = {"x": w, "p": params, "f": objective, "g": g_of_w}
+    _, _, _, signals_of_w, extra_of_w = point.map(n_pts)(X, U, E, ca.DM(platform))
+    terms_of_w = ca.Function("terms", [w, P, params], [term_vec])(w, P_of_w, params)
+    eq_of_w = P_of_w[rows[1]:rows[2], :]
+    outputs = ca.Function("outputs", [w, params], [X, U, E, signals_of_w, extra_of_w, terms_of_w, eq_of_w],
                           ["w", "p"], ["X", "U", "E", "signals", "extra", "terms", "eq"])
     return OCP(problem, model, dyn, scheme, nodes, times, platform, standing, layout, x_scale, u_scale, nlp,
                lbw, ubw, np.concatenate(lbg), np.concatenate(ubg), w0, outputs, w_all, w_term, knot_times, com0_x,
-               state_names, control_names)
+               state_names, control_names, derivatives)

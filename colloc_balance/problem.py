@@ -24,6 +24,9 @@ PARAMETERISATIONS = ("mesh", "spline")
 DELAY_MODES = ("quiet_standing", "free_constant")
 TENDONS = ("elastic", "rigid")
 HESSIANS = ("exact", "limited-memory")
+#: How the NLP's derivatives are built: per-point derivatives and the chain rule (``derivatives``
+#: module, ~1 s set-up) or CasADi's differentiation of the whole expanded graph (~20 s at 50 intervals).
+DERIVATIVES = ("structured", "expanded")
 LINEAR_SOLVERS = ("mumps", "ma27", "ma57", "ma77", "ma86", "ma97")
 
 WEIGHT_KEYS = ("k_x", "k_theta", "k_mu")
@@ -66,6 +69,7 @@ class SolverOptions:
     hessian: str
     print_level: int
     extra: dict = field(default_factory=dict)
+    derivatives: str = "structured"  # see DERIVATIVES
 
 
 @dataclass(frozen=True)
@@ -307,7 +311,7 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
         raise r.err("bounds.activation", act, "[lower, upper] with 0 < lower < upper <= 1")
     s_d = r.section(doc, "solver")
     r.unknown(s_d, "solver", {"max_iterations", "tolerance", "constraint_tolerance", "linear_solver", "hessian",
-                              "print_level", "ipopt"})
+                              "print_level", "ipopt", "derivatives"})
     extra = s_d.get("ipopt", {})
     if not isinstance(extra, dict):
         raise r.err("solver.ipopt", extra, "a mapping of raw Ipopt options")
@@ -318,7 +322,8 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
         linear_solver=r.choice(s_d, "linear_solver", "solver", LINEAR_SOLVERS, "mumps"),
         hessian=r.choice(s_d, "hessian", "solver", HESSIANS, "exact"),
         print_level=r.num(s_d, "print_level", "solver", 5, 0, 12, integer=True),
-        extra=dict(extra))
+        extra=dict(extra),
+        derivatives=r.choice(s_d, "derivatives", "solver", DERIVATIVES, "structured"))
     acc_d = r.section(doc, "acceptance")
     r.unknown(acc_d, "acceptance", {"com_cm", "com_vel_cm_s", "trunk_deg"})
     acceptance = {"com_cm": r.num(acc_d, "com_cm", "acceptance", 0.5, 0.0),

@@ -53,8 +53,11 @@ def ipopt_options(ocp: OCP, warm: bool = False, print_level: int | None = None) 
         "ipopt.print_level": s.print_level if print_level is None else print_level,
         "ipopt.sb": "yes",
         "print_time": False,
-        "expand": True,
     }
+    if ocp.derivatives is not None:
+        opts.update(ocp.derivatives.options())  # exact, structure-exploiting; see the derivatives module
+    else:
+        opts["expand"] = True  # CasADi differentiates the whole graph expanded to SX
     if warm:
         # measured on set1_com (12 intervals): mu_init 1e-6 -> 454 iterations, 1e-8 -> 2, 1e-9 with
         # 1e-12 pushes -> 1 (the barrier parameter a converged cold solve ends with is ~1e-9)
@@ -113,6 +116,11 @@ class Solver:
         self.ocp = ocp
         self.warm = warm
         self._solver = ca.nlpsol("balance", "ipopt", ocp.nlp, ipopt_options(ocp, warm, print_level))
+
+    def eval_times_s(self) -> dict:
+        """Wall time (s) of the last solve spent in each NLP function (f, g, grad_f, jac_g, hess_l)."""
+        st = self._solver.stats()
+        return {k[len("t_wall_nlp_"):]: float(v) for k, v in st.items() if k.startswith("t_wall_nlp_") and v > 0}
 
     def solve(self, problem: Problem | None = None, guess: "Solution | None" = None) -> Solution:
         ocp = self.ocp

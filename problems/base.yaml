@@ -38,5 +38,6 @@ solver:
   constraint_tolerance: 1.0e-6
   linear_solver: mumps     # ma27/ma57/ma86/ma97 when an HSL library is installed
   hessian: exact           # or limited-memory
+  derivatives: structured  # per-point derivatives + chain rule (~1 s set-up); or expanded (CasADi on the whole graph, ~20 s)
   print_level: 5
 acceptance: {com_cm: 0.5, com_vel_cm_s: 1.0, trunk_deg: 1.0}
