@@ -51,7 +51,8 @@ DIFFERENCES = [
     "re-scored with that simulated delay prepended. (Holding the controls with 46 time-varying "
     "MocoControlBoundConstraints made each Moco iteration about 4x slower.)",
     "Derivatives: Moco uses finite differences of the OpenSim model and, by default, a limited-memory "
-    "Hessian; ours uses exact first and second derivatives (CasADi AD).",
+    "Hessian; ours uses exact first and second derivatives (CasADi AD of the per-point dynamics, "
+    "assembled by the chain rule: colloc_balance/derivatives.py).",
     "Formulation: Moco's default explicit multibody dynamics (no acceleration variables) and its default "
     "bounds on the normalised tendon-force derivative (+-1000 /s); ours is implicit (joint accelerations "
     "as variables, +-500 rad/s^2) with +-200 /s. Moco bundles Ipopt 3.14.16, ours 3.14.19; both MUMPS.",

@@ -31,6 +31,8 @@ import numpy as np
 class NLPDerivatives:
     """CasADi Functions in the signatures ``nlpsol`` accepts as options grad_f, jac_g, hess_lag."""
 
+    f: ca.MX  # the objective, as an expression of (w, p) that evaluates only what it needs
+    g: ca.MX  # the constraints, likewise
     grad_f: ca.Function  # (x, p) -> (f, grad_f)
     jac_g: ca.Function  # (x, p) -> (g, jac_g)
     hess_lag: ca.Function  # (x, p, lam_f, lam_g) -> triu(hess of lam_f f + lam_g' g)
@@ -50,12 +52,12 @@ def _rows_used(pattern: ca.Sparsity, n_out: int, by_column: bool = False) -> set
     return {int(i) % n_out for i in idx}
 
 
-def structured_derivatives(point: ca.Function, n_pts: int, plat: np.ndarray, w: ca.MX, Z: ca.MX,
+def structured_derivatives(point: ca.Function, n_pts: int, plat: np.ndarray, w: ca.MX, p: ca.MX, Z: ca.MX,
                            glue: ca.Function) -> NLPDerivatives:
     """Derivatives of f(w) = F(w, P, p), g(w) = G(w, P, p) with P[:, k] = point(Z[:, k], plat[:, k]).
 
     ``point``: SX Function (z, plat) -> P_k (column vectors); ``Z``: MX n_in x n_pts, affine in the
-    MX symbol ``w``; ``glue``: Function (w, P, p) -> (f, g) with P an n_out x n_pts matrix.
+    MX symbol ``w``; ``p``: the MX symbol of the NLP parameters; ``glue``: Function (w, P, p) -> (f, g) with P an n_out x n_pts matrix.
     """
     n_in, n_out = point.size1_in(0), point.size1_out(0)
 
@@ -74,10 +76,11 @@ def structured_derivatives(point: ca.Function, n_pts: int, plat: np.ndarray, w: 
     L_s = lam_f * f_s + ca.dot(lam_g, g_s)
     H_glue = ca.hessian(L_s, ca.vertcat(ws, vP))[0]
     H_ww, H_wP, H_PP = H_glue[:n_w, :n_w], H_glue[:n_w, n_w:], H_glue[n_w:, n_w:]
-    F_P = ca.gradient(f_s, vP)
+    F_P = ca.jacobian(f_s, vP).T  # sparse (ca.gradient would be dense)
     glue_g = ca.Function("glue_g", [ws, Ps, ps], [g_s, ca.jacobian(g_s, ws), ca.jacobian(g_s, vP)])
-    glue_f = ca.Function("glue_f", [ws, Ps, ps], [f_s, ca.gradient(f_s, ws), F_P])
-    glue_h = ca.Function("glue_h", [ws, Ps, ps, lam_f, lam_g], [ca.gradient(L_s, vP), H_ww, H_wP, H_PP])
+    glue_f = ca.Function("glue_f", [ws, Ps, ps], [f_s, ca.jacobian(f_s, ws).T, F_P])
+    glue_values = ca.Function("glue_values", [ws, Ps, ps], [f_s, g_s])  # no derivatives: for f and g alone
+    glue_h = ca.Function("glue_h", [ws, Ps, ps, lam_f, lam_g], [ca.jacobian(L_s, vP).T, H_ww, H_wP, H_PP])
 
     # f, its gradient and the curvature of L depend only on a few rows of P (for the balance
     # problem: the cost signals); a point function restricted to them is ~10x cheaper
@@ -96,7 +99,6 @@ def structured_derivatives(point: ca.Function, n_pts: int, plat: np.ndarray, w: 
                                       list(range(len(rows) * n_pts))), 1.0)
 
     # assemble in MX
-    p = ca.MX.sym("p", glue.size1_in(2))
     lf, lg = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g_s.numel())
     plat_dm = ca.DM(plat)
 
@@ -108,7 +110,8 @@ def structured_derivatives(point: ca.Function, n_pts: int, plat: np.ndarray, w: 
     P_partial = ca.mtimes(S, P_r)  # exact in every row f and the curvature of L depend on
     B_r = _blockdiag(J_r_blocks, n_in)  # d P_rows / dz
     f, Fw, FP = glue_f(w, P_partial, p)
-    grad = Fw + ca.mtimes(A.T, ca.mtimes(B_r.T, ca.mtimes(S_all.T, FP)))
+    # dense: nlpsol copies the gradient into Ipopt's array as if dense (a sparse one leaves garbage)
+    grad = ca.densify(Fw + ca.mtimes(A.T, ca.mtimes(B_r.T, ca.mtimes(S_all.T, FP))))
 
     mu, Hww, HwP, HPP = glue_h(w, P_partial, p, lf, lg)
     Hb = _blockdiag(point_hess.map(n_pts)(Z, plat_dm, ca.reshape(mu, n_out, n_pts)), n_in)
@@ -117,7 +120,8 @@ def structured_derivatives(point: ca.Function, n_pts: int, plat: np.ndarray, w: 
     H = Hww + cross + cross.T + ca.mtimes([D_r.T, ca.mtimes([S_all.T, HPP, S_all]), D_r]) \
         + ca.mtimes([A.T, Hb, A])
     return NLPDerivatives(
+        f=glue_values(w, P_partial, p)[0], g=ca.densify(glue_values(w, point.map(n_pts)(Z, plat_dm), p)[1]),
         grad_f=ca.Function("nlp_grad_f", [w, p], [f, grad], ["x", "p"], ["f", "grad_f_x"]),
-        jac_g=ca.Function("nlp_jac_g", [w, p], [g, jac], ["x", "p"], ["g", "jac_g_x"]),
+        jac_g=ca.Function("nlp_jac_g", [w, p], [ca.densify(g), jac], ["x", "p"], ["g", "jac_g_x"]),
         hess_lag=ca.Function("nlp_hess_l", [w, p, lf, lg], [ca.triu(H)],
                              ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]))

@@ -253,8 +253,10 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     glue = ca.Function("glue", [w, P, params], [sum(terms.values()), ca.vertcat(*g)])
     P_of_w = stacked.map(n_pts)(Z, ca.DM(platform))
     objective, g_of_w = glue(w, P_of_w, params)
-    derivatives = (structured_derivatives(stacked, n_pts, platform, w, Z, glue)
-                   if problem.solver.derivatives == "structured" else None)
+    derivatives = None
+    if problem.solver.derivatives == "structured":
+        derivatives = structured_derivatives(stacked, n_pts, platform, w, params, Z, glue)
+        objective, g_of_w = derivatives.f, derivatives.g  # same values, cheaper graphs
 
     # ---- bounds
     lo_x, hi_x = np.zeros((n_x, n_pts)), np.zeros((n_x, n_pts))

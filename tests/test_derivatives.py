@@ -71,11 +71,17 @@ def test_structured_derivatives_equal_casadi_on_the_expanded_graph(variant):
     assert _rel(grad1, grad) < AD_RTOL
     assert _rel(jac1, jac) < AD_RTOL
     assert _rel(hess1, hess) < AD_RTOL
-    # the values passed along are the NLP's own
-    nlp_fg = ca.Function("fg", [ocp.nlp["x"], ocp.nlp["p"]], [ocp.nlp["f"], ocp.nlp["g"]])
-    f_ref, g_ref = nlp_fg(w, par)
+    # nlpsol copies f, g and grad_f into Ipopt's arrays as dense vectors
+    assert grad1.sparsity().is_dense() and g1.sparsity().is_dense()
+    # the values passed along equal those of the NLP written the plain way (expanded mode)
+    p = _variant(variant)
+    plain = build_ocp(replace(p, solver=replace(p.solver, derivatives="expanded")))
+    f_ref, g_ref = ca.Function("fg", [plain.nlp["x"], plain.nlp["p"]], [plain.nlp["f"], plain.nlp["g"]])(w, par)
     assert float(f1) == pytest.approx(float(f_ref), rel=1e-13)
     assert _rel(g1, g_ref) < 1e-13
+    f_nlp, g_nlp = ca.Function("fg", [ocp.nlp["x"], ocp.nlp["p"]], [ocp.nlp["f"], ocp.nlp["g"]])(w, par)
+    assert float(f_nlp) == pytest.approx(float(f_ref), rel=1e-13)
+    assert _rel(g_nlp, g_ref) < 1e-13
 
 
 def test_structured_jacobian_and_hessian_match_finite_differences():
@@ -110,6 +116,8 @@ def test_structured_jacobian_and_hessian_match_finite_differences():
 
 
 def test_both_derivative_modes_take_the_same_ipopt_iterates():
+    """Also catches any output Ipopt reads beyond what a Function writes (a sparse gradient once
+    made the iterates differ from run to run)."""
     from colloc_balance.solve import Solver
 
     p = _variant("default")
