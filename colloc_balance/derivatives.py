@@ -57,7 +57,9 @@ def structured_derivatives(point: ca.Function, n_pts: int, plat: np.ndarray, w: 
     """Derivatives of f(w) = F(w, P, p), g(w) = G(w, P, p) with P[:, k] = point(Z[:, k], plat[:, k]).
 
     ``point``: SX Function (z, plat) -> P_k (column vectors); ``Z``: MX n_in x n_pts, affine in the
-    MX symbol ``w``; ``p``: the MX symbol of the NLP parameters; ``glue``: Function (w, P, p) -> (f, g) with P an n_out x n_pts matrix.
+    MX symbol ``w``; ``p``: the MX symbol of the NLP parameters; ``glue``: Function (w, P, p) -> (f, g)
+    with P an n_out x n_pts matrix. Exact for any glue: rows of P outside those the objective and the
+    glue's second derivatives touch only enter g and its Jacobian, which use the full P.
     """
     n_in, n_out = point.size1_in(0), point.size1_out(0)
 
