@@ -4,8 +4,8 @@
 
 Prints the time of each stage: building the OCP (symbolic, including the structured
 derivatives), creating the Ipopt solver (with ``--derivatives expanded``: CasADi's expansion of
-the whole NLP to SX and its symbolic Jacobian and Hessian), the Ipopt solve itself with
-Ipopt's own split of CPU time, and the forward re-check.
+the whole NLP to SX and its symbolic Jacobian and Hessian), the Ipopt solve itself with the
+wall time spent in each NLP function, and the forward re-check.
 """
 from __future__ import annotations
 

@@ -251,12 +251,12 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     terms = cost_mod.cost_terms(sig, w_all, w_term, params)
     term_vec = ca.vertcat(*[terms[k] for k in cost_mod.TERM_NAMES])
     glue = ca.Function("glue", [w, P, params], [sum(terms.values()), ca.vertcat(*g)])
-    P_of_w = stacked.map(n_pts)(Z, ca.DM(platform))
-    objective, g_of_w = glue(w, P_of_w, params)
     derivatives = None
     if problem.solver.derivatives == "structured":
         derivatives = structured_derivatives(stacked, n_pts, platform, w, params, Z, glue)
-        objective, g_of_w = derivatives.f, derivatives.g  # same values, cheaper graphs
+        objective, g_of_w = derivatives.f, derivatives.g  # the glue on cheaper graphs of the point outputs
+    else:
+        objective, g_of_w = glue(w, stacked.map(n_pts)(Z, ca.DM(platform)), params)
 
     # ---- bounds
     lo_x, hi_x = np.zeros((n_x, n_pts)), np.zeros((n_x, n_pts))
@@ -293,9 +293,9 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
                      np.tile(standing.excitation[:, None], (1, n_e_cols)), standing.excitation)
 
     nlp = {"x": w, "p": params, "f": objective, "g": g_of_w}
-    _, _, _, signals_of_w, extra_of_w = point.map(n_pts)(X, U, E, ca.DM(platform))
-    terms_of_w = ca.Function("terms", [w, P, params], [term_vec])(w, P_of_w, params)
-    eq_of_w = P_of_w[rows[1]:rows[2], :]
+    *P_blocks_of_w, extra_of_w = point.map(n_pts)(X, U, E, ca.DM(platform))
+    signals_of_w, eq_of_w = P_blocks_of_w[3], P_blocks_of_w[1]
+    terms_of_w = ca.Function("terms", [w, P, params], [term_vec])(w, ca.vertcat(*P_blocks_of_w), params)
     outputs = ca.Function("outputs", [w, params], [X, U, E, signals_of_w, extra_of_w, terms_of_w, eq_of_w],
                           ["w", "p"], ["X", "U", "E", "signals", "extra", "terms", "eq"])
     return OCP(problem, model, dyn, scheme, nodes, times, platform, standing, layout, x_scale, u_scale, nlp,
