@@ -81,9 +81,9 @@ class Shooter:
             xdd.append(100 * (float(cacc[0]) - ap[j]))
             t_, o_ = dyn.hat(q, qd)
             th.append(float(t_)), om.append(float(o_))
-            sa.append(float(np.sum(y[2 * n_q:2 * n_q + n_m, j] ** 2)))
+            sa.append(float(cost_mod.effort_sum(y[2 * n_q:2 * n_q + n_m, j], ocp.problem.effort_measure, ocp.effort_w)))
         sig = {"x_cm": np.array(x_cm), "xdot_cm_s": np.array(xd), "xddot_cm_s2": np.array(xdd),
-               "theta_rad": np.array(th), "omega_rad_s": np.array(om), "sum_sq_activation": np.array(sa)}
+               "theta_rad": np.array(th), "omega_rad_s": np.array(om), "effort_sum": np.array(sa)}
         dt = 1e-3
         w_all = np.full(len(self.t), dt)
         w_all[[0, -1]] = dt / 2

@@ -1,7 +1,11 @@
 """The SPEC section 6 cost, term by term, for CasADi expressions or numpy arrays alike.
 
-    J = k_x S[x^2] + k_theta S[theta^2] + k_mu s_mu S[sum_j mu_j^2]
+    J = k_x S[x^2] + k_theta S[theta^2] + k_mu s_mu S[E(mu)]
         + S_terminal[k_xf x^2 + k_vf xdot^2 + k_af xddot^2 + k_thetaf theta^2 + k_omegaf omega^2]
+
+E(mu) is the effort measure of the problem file (``effort.measure``, see ``effort_sum``):
+sum_j mu_j^2 by default (the study's), sum_j mu_j^3, or sum_j w_j mu_j^2 with w_j the muscle
+volume normalised so that sum_j w_j = number of muscles.
 
 x in cm (CoM relative to the platform, minus its initial value), xdot in cm/s, xddot in
 cm/s^2, theta in rad, omega in rad/s, mu activations. S[.] is the sum over samples every
@@ -19,7 +23,28 @@ PARAMETER_NAMES = ("k_x", "k_theta", "k_mu", "k_xf", "k_vf", "k_af", "k_thetaf",
 TERM_NAMES = ("com", "trunk", "effort", "terminal_com", "terminal_com_vel", "terminal_com_acc", "terminal_trunk",
               "terminal_trunk_vel")
 #: Sampled signals the cost needs, in this order (rows of the signal matrix).
-SIGNALS = ("x_cm", "xdot_cm_s", "xddot_cm_s2", "theta_rad", "omega_rad_s", "sum_sq_activation")
+SIGNALS = ("x_cm", "xdot_cm_s", "xddot_cm_s2", "theta_rad", "omega_rad_s", "effort_sum")
+
+
+def effort_weights(model, measure: str) -> np.ndarray:
+    """Per-muscle weights w_j (-) of the effort measure: 1 for the unweighted measures; for
+    ``volume_weighted_activation_squared`` the muscle volume (proportional to max isometric force
+    x optimal fibre length, as specific tension is common to all muscles) normalised so that the
+    weights sum to the muscle count (then E(mu) equals sum mu^2 when every activation is equal)."""
+    n_m = model.n_muscles
+    if measure != "volume_weighted_activation_squared":
+        return np.ones(n_m)
+    vol = np.array([m.max_isometric_force_N * m.optimal_fiber_length_m for m in model.muscles])
+    return vol * n_m / vol.sum()
+
+
+def effort_sum(activations, measure: str, weights: np.ndarray):
+    """E(mu) of one sample: ``activations`` a column (CasADi) or an n_m x n array (numpy, one value
+    per column). Activations are positive (bounded below by a > 0), so mu^3 needs no absolute value."""
+    power = 3 if measure == "activation_cubed" else 2
+    if isinstance(activations, (ca.MX, ca.SX, ca.DM)):
+        return ca.dot(ca.DM(weights), activations ** power)
+    return np.asarray(weights) @ (np.asarray(activations) ** power)
 
 
 def _quad(values, weights):
@@ -39,7 +64,7 @@ def cost_terms(signals, w_all: np.ndarray, w_terminal: np.ndarray, params) -> di
     return {
         "com": p["k_x"] * per_sample * _quad(s["x_cm"] ** 2, w_all),
         "trunk": p["k_theta"] * per_sample * _quad(s["theta_rad"] ** 2, w_all),
-        "effort": p["k_mu"] * p["s_mu"] * per_sample * _quad(s["sum_sq_activation"], w_all),
+        "effort": p["k_mu"] * p["s_mu"] * per_sample * _quad(s["effort_sum"], w_all),
         "terminal_com": p["k_xf"] * per_sample * _quad(s["x_cm"] ** 2, w_terminal),
         "terminal_com_vel": p["k_vf"] * per_sample * _quad(s["xdot_cm_s"] ** 2, w_terminal),
         "terminal_com_acc": p["k_af"] * per_sample * _quad(s["xddot_cm_s2"] ** 2, w_terminal),

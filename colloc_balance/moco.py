@@ -113,7 +113,8 @@ def trajectory_signals(ocp, t: np.ndarray, y: np.ndarray, f=None) -> dict:
     cop = np.array(dyn.reaction.map(len(t))(q, qd, qdd, xp, vp, ap)[2]).ravel()
     return {"x_cm": 100 * (c[0] - xp - ocp.com0_x_m), "xdot_cm_s": 100 * (cv[0] - vp),
             "xddot_cm_s2": 100 * (cacc[0] - ap), "theta_rad": th, "omega_rad_s": om,
-            "sum_sq_activation": np.sum(y[2 * n_q:2 * n_q + n_m] ** 2, axis=0), "cop_x_m": cop}
+            "effort_sum": cost_mod.effort_sum(y[2 * n_q:2 * n_q + n_m], ocp.problem.effort_measure, ocp.effort_w),
+            "cop_x_m": cop}
 
 
 def rescore(ocp, times: np.ndarray, states: np.ndarray, f=None) -> tuple[dict, dict]:

@@ -14,7 +14,9 @@ scaled * scale):
 
 Columns of X and U follow the scheme's point layout (see ``transcription``). Constraints:
 collocation defects, inverse-dynamics residuals (implicit skeletal dynamics), contraction
-residuals, support margins (CoP within heel-toe, Fy >= 0), and the initial state.
+residuals, support margins (CoP within heel-toe, Fy >= 0; optionally the vertical-force band and
+the friction cone of ``support`` in the problem file), the initial state, and the semi-static end
+(|qd_j| <= ``acceptance.joint_speed_deg_s`` at the last point, a bound on X).
 NLP parameters p: the SPEC section 6 weights in ``cost.PARAMETER_NAMES`` order, so a new
 weighting never rebuilds the NLP.
 """
@@ -29,7 +31,8 @@ import numpy as np
 from . import cost as cost_mod
 from .dynamics.system import Dynamics, build_dynamics
 from .model.schema import Model, load_model
-from .problem import Problem
+from .dynamics import contact
+from .problem import Problem, Support
 from .standing import StandingSolution, solve_standing
 from .derivatives import NLPDerivatives, structured_derivatives
 from .transcription import SCHEMES, mesh_nodes, spline_basis
@@ -106,6 +109,8 @@ class OCP:
     control_names: list[str] = field(default_factory=list)
     #: exact derivative Functions for Ipopt built from per-point derivatives (None: CasADi's own)
     derivatives: NLPDerivatives | None = None
+    #: per-muscle weights of the effort measure (cost.effort_weights)
+    effort_w: np.ndarray | None = None
 
     @property
     def elastic(self) -> bool:
@@ -116,7 +121,21 @@ class OCP:
         return cost_mod.parameter_vector(p.weights, p.terminal_weights, p.effort_scale)
 
 
-def _point_function(model: Model, dyn: Dynamics, elastic: bool, com0_x: float) -> ca.Function:
+def _support_rows(model: Model, dyn: Dynamics, support: Support, q, qd, qdd, plat) -> ca.SX:
+    """Inequality rows (>= 0, scaled by body weight) of feet in place: CoP within heel-toe and
+    Fy >= 0 always, the vertical-force band and the friction cone when the problem file asks."""
+    weight = model.total_mass_kg * abs(model.gravity_m_s2[1])
+    rows = [dyn.support(q, qd, qdd, plat[0], plat[1], plat[2])]
+    force = dyn.reaction(q, qd, qdd, plat[0], plat[1], plat[2])[0]
+    if support.vertical_force_band_N is not None:
+        rows.append(contact.vertical_force_band(force, weight, support.vertical_force_band_N))
+    if support.friction_coefficient is not None:
+        rows.append(contact.friction_margins(force, support.friction_coefficient))
+    return ca.vertcat(*rows) / weight
+
+
+def _point_function(model: Model, dyn: Dynamics, elastic: bool, com0_x: float, support: Support = Support(),
+                    effort_measure: str = "activation_squared") -> ca.Function:
     n_q, n_m = model.n_q, model.n_muscles
     n_x = 2 * n_q + n_m + (n_m if elastic else 0)
     n_u = n_q + (n_m if elastic else 0)
@@ -136,12 +155,13 @@ def _point_function(model: Model, dyn: Dynamics, elastic: bool, com0_x: float) -
     weight = model.total_mass_kg * abs(model.gravity_m_s2[1])
     tau_scale = weight * 0.1  # body weight x 10 cm (N m)
     eq = ca.vertcat((tau_need - dyn.muscle_moments(q, ft) - dyn.passive(q, qd)) / tau_scale, contraction)
-    ineq = dyn.support(q, qd, qdd, xp, vp, ap) / weight
+    ineq = _support_rows(model, dyn, support, q, qd, qdd, plat)
     xdot = ca.vertcat(qd, qdd, dyn.activation_rate(e, a), dft if elastic else ca.SX.zeros(0))
     com_p, com_v, com_a = dyn.com(q, qd, qdd, xp, vp, ap)
     theta, omega = dyn.hat(q, qd)
+    effort = cost_mod.effort_sum(a, effort_measure, cost_mod.effort_weights(model, effort_measure))
     signals = ca.vertcat(100 * (com_p[0] - xp - com0_x), 100 * (com_v[0] - vp), 100 * (com_a[0] - ap), theta,
-                         omega, ca.sumsqr(a))
+                         omega, effort)
     force, _, cop = dyn.reaction(q, qd, qdd, xp, vp, ap)
     extra = ca.vertcat(cop, force[0], force[1], com_p[0] - xp, com_p[1])
     return ca.Function("point", [x, u, e, plat], [xdot, eq, ineq, signals, extra],
@@ -224,7 +244,7 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
         e_nodes = ca.horzcat(ca.repmat(e_delay, 1, int(node_delay.sum())), es)
         E = scheme.midpoint_average(e_nodes)
 
-    point = _point_function(model, dyn, elastic, com0_x)
+    point = _point_function(model, dyn, elastic, com0_x, problem.support, problem.effort_measure)
     stacked = _stacked_point_function(point)
     Z = ca.vertcat(X, U, E)  # point arguments, affine in w
     n_out = stacked.size1_out(0)
@@ -274,6 +294,8 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     if elastic:
         lo_u[:n_m], hi_u[:n_m] = -TENDON_RATE_BOUND, TENDON_RATE_BOUND
     lo_u[-n_q:], hi_u[-n_q:] = -ACCEL_BOUND_RAD_S2, ACCEL_BOUND_RAD_S2
+    end_speed = math.radians(problem.acceptance["joint_speed_deg_s"])  # semi-static end (SPEC section 8)
+    lo_x[n_q:2 * n_q, -1], hi_x[n_q:2 * n_q, -1] = -end_speed, end_speed
     if free_constant:
         lo_x[:2 * n_q, 0] = hi_x[:2 * n_q, 0] = x_stand[:2 * n_q]
         lo_u[:, 0] = hi_u[:, 0] = 0.0  # static at t0: no acceleration, no tendon-force change
@@ -300,4 +322,4 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
                           ["w", "p"], ["X", "U", "E", "signals", "extra", "terms", "eq"])
     return OCP(problem, model, dyn, scheme, nodes, times, platform, standing, layout, x_scale, u_scale, nlp,
                lbw, ubw, np.concatenate(lbg), np.concatenate(ubg), w0, outputs, w_all, w_term, knot_times, com0_x,
-               state_names, control_names, derivatives)
+               state_names, control_names, derivatives, cost_mod.effort_weights(model, problem.effort_measure))

@@ -16,6 +16,7 @@ from __future__ import annotations
 import csv
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -91,6 +92,27 @@ class RampHold:
         x, v, a = self._forward(np.atleast_1d(t))
         return self.direction * x, self.direction * v, self.direction * a
 
+    def at(self, t: float) -> np.ndarray:
+        """[position m, velocity m/s, acceleration m/s^2] at one time t (s): ``evaluate`` without the
+        array overhead, for integrators that ask thousands of times."""
+        a_pk, v_pk, t1, tc = self.peak_acceleration_m_s2, self.peak_velocity_m_s, self.pulse_s, self.cruise_s
+        s, w = t - self.onset_s, 2 * math.pi / t1
+        x1 = 0.25 * a_pk * t1 ** 2
+        if s <= 0:
+            out = (0.0, 0.0, 0.0)
+        elif s <= t1:
+            out = (0.5 * a_pk * (s * s / 2 + (math.cos(w * s) - 1) / w ** 2), 0.5 * a_pk * (s - math.sin(w * s) / w),
+                   0.5 * a_pk * (1 - math.cos(w * s)))
+        elif s <= t1 + tc:
+            out = (x1 + v_pk * (s - t1), v_pk, 0.0)
+        elif s <= 2 * t1 + tc:
+            r = s - t1 - tc
+            out = (x1 + v_pk * tc + v_pk * r - 0.5 * a_pk * (r * r / 2 + (math.cos(w * r) - 1) / w ** 2),
+                   v_pk - 0.5 * a_pk * (r - math.sin(w * r) / w), -0.5 * a_pk * (1 - math.cos(w * r)))
+        else:
+            out = (self.displacement_m, 0.0, 0.0)
+        return self.direction * np.array(out)
+
 
 @dataclass(frozen=True)
 class Trace:
@@ -100,13 +122,21 @@ class Trace:
     displacement_m: np.ndarray
     source: str = ""
 
+    @cached_property
+    def _spline(self) -> CubicSpline:
+        return CubicSpline(self.time_s, self.displacement_m, bc_type="clamped")
+
     def evaluate(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         t = np.atleast_1d(np.asarray(t, float))
-        spline = CubicSpline(self.time_s, self.displacement_m, bc_type="clamped")
+        spline = self._spline
         tc = np.clip(t, self.time_s[0], self.time_s[-1])
         x = spline(tc)
         inside = (t >= self.time_s[0]) & (t <= self.time_s[-1])
         return x, np.where(inside, spline(tc, 1), 0.0), np.where(inside, spline(tc, 2), 0.0)
+
+    def at(self, t: float) -> np.ndarray:
+        """[position m, velocity m/s, acceleration m/s^2] at one time t (s)."""
+        return np.array([v[0] for v in self.evaluate(t)])
 
 
 _UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}

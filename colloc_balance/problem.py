@@ -28,6 +28,12 @@ HESSIANS = ("exact", "limited-memory")
 #: module, ~1 s set-up) or CasADi's differentiation of the whole expanded graph (~20 s at 50 intervals).
 DERIVATIVES = ("structured", "expanded")
 LINEAR_SOLVERS = ("mumps", "ma27", "ma57", "ma77", "ma86", "ma97")
+#: Effort measures (``effort.measure``): sum_j a_j^2, sum_j a_j^3, or sum_j w_j a_j^2 with w_j the
+#: muscle volume (max isometric force x optimal fibre length) normalised to sum to the muscle count.
+EFFORT_MEASURES = ("activation_squared", "activation_cubed", "volume_weighted_activation_squared")
+#: SPEC section 8 acceptance limits (problem-file units) and their defaults.
+DEFAULT_ACCEPTANCE = {"com_cm": 0.5, "com_vel_cm_s": 1.0, "trunk_deg": 1.0, "joint_speed_deg_s": 2.0,
+                      "max_joint_gap_deg": 1.0, "max_feedback_correction": 0.05}
 
 WEIGHT_KEYS = ("k_x", "k_theta", "k_mu")
 TERMINAL_KEYS = ("k_xf", "k_vf", "k_af", "k_thetaf", "k_omegaf")
@@ -81,6 +87,15 @@ class Bounds:
 
 
 @dataclass(frozen=True)
+class Support:
+    """Optional feet-in-place path constraints (None = off): |Fy - body weight| <= band (N) and
+    |Fx| <= friction_coefficient * Fy."""
+
+    vertical_force_band_N: float | None = None
+    friction_coefficient: float | None = None
+
+
+@dataclass(frozen=True)
 class Problem:
     case: str
     file: str
@@ -101,6 +116,8 @@ class Problem:
     solver: SolverOptions
     acceptance: dict
     resolved: dict = field(default_factory=dict)
+    support: Support = field(default_factory=Support)
+    effort_measure: str = "activation_squared"  # see EFFORT_MEASURES
 
     def with_weights(self, **weights: float) -> "Problem":
         """Same problem, other cost weights (k_x, k_theta, k_mu)."""
@@ -253,7 +270,7 @@ def _perturbation(r: _R, d: dict):
 
 TOP_KEYS = {"format", "case", "model", "perturbation", "window_s", "mesh", "excitation", "delay", "weights",
             "terminal_weights", "terminal_window_s", "effort_scale", "muscle", "bounds", "solver", "acceptance",
-            "description"}
+            "support", "effort", "description"}
 
 
 def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
@@ -325,10 +342,15 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
         extra=dict(extra),
         derivatives=r.choice(s_d, "derivatives", "solver", DERIVATIVES, "structured"))
     acc_d = r.section(doc, "acceptance")
-    r.unknown(acc_d, "acceptance", {"com_cm", "com_vel_cm_s", "trunk_deg"})
-    acceptance = {"com_cm": r.num(acc_d, "com_cm", "acceptance", 0.5, 0.0),
-                  "com_vel_cm_s": r.num(acc_d, "com_vel_cm_s", "acceptance", 1.0, 0.0),
-                  "trunk_deg": r.num(acc_d, "trunk_deg", "acceptance", 1.0, 0.0)}
+    r.unknown(acc_d, "acceptance", set(DEFAULT_ACCEPTANCE))
+    acceptance = {k: r.num(acc_d, k, "acceptance", v, 0.0, strict_lo=True) for k, v in DEFAULT_ACCEPTANCE.items()}
+    sup_d = r.section(doc, "support")
+    r.unknown(sup_d, "support", {"vertical_force_band_N", "friction_coefficient"})
+    support = Support(*(None if sup_d.get(k) is None else r.num(sup_d, k, "support", lo=0.0, strict_lo=True)
+                        for k in ("vertical_force_band_N", "friction_coefficient")))
+    eff_d = r.section(doc, "effort")
+    r.unknown(eff_d, "effort", {"measure"})
+    effort_measure = r.choice(eff_d, "measure", "effort", EFFORT_MEASURES, "activation_squared")
     p_d = r.section(doc, "perturbation")
     perturbation = _perturbation(r, p_d)
     t0, t1 = float(win[0]), float(win[1])
@@ -343,7 +365,7 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     resolved["weights"] = weights
     return Problem(case, str(file), model_file, perturbation, dict(p_d), t0, t1, mesh, excitation, delay, weights,
                    terminal, (float(tws[0]), float(tws[1])), effort_scale, tendon, Bounds(joints_rad, tuple(act)),
-                   solver, acceptance, resolved)
+                   solver, acceptance, resolved, support, effort_measure)
 
 
 def load_problem(path: str | Path) -> Problem:

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .simulate import ForwardResult, acceptance
+from .verify.checks import Checks, collocation_verdict, feet_report, forward_verdict, open_loop_report
 
 
 def peaks(sol) -> dict:
@@ -41,23 +41,15 @@ def peaks_of(coordinates: list[str], q: np.ndarray, x_cm: np.ndarray, theta_rad:
     }
 
 
-def summary(sol, fwd: ForwardResult, config_hash: str = "", attempts: list | None = None,
-            interval_errors_deg: np.ndarray | None = None) -> dict:
+def summary(sol, checks: Checks, config_hash: str = "", attempts: list | None = None) -> dict:
+    """SPEC section 9 summary of a solved and re-checked case."""
     problem = sol.problem
-    crit = problem.acceptance
     s = sol.signals
-    col = acceptance(s["x_cm"][-1], s["xdot_cm_s"][-1], s["theta_rad"][-1], crit)
-    fw = acceptance(fwd.signals["x_cm"][-1], fwd.signals["xdot_cm_s"][-1], fwd.signals["theta_rad"][-1], crit)
-    fw["max_joint_gap_deg"] = fwd.max_joint_gap_deg
-    fw["completed"] = bool(fwd.success)
-    first = np.where(~(fwd.gap_deg <= 1.0))[0]
-    fw["time_gap_exceeds_1deg_s"] = float(fwd.times[first[0]]) if len(first) else None
-    if interval_errors_deg is not None:
-        fw["interval_max_joint_error_deg"] = float(np.nanmax(interval_errors_deg))
-    fw["integrator"] = {"method": "Radau", "success": fwd.success, "message": fwd.message, "rhs_calls": fwd.n_rhs}
     t = sol.times
     window = t[-1] - t[0]
-    mean_sq = float(np.asarray(s["sum_sq_activation"]) @ sol.ocp.w_all / window)
+    n_q, n_m = sol.ocp.model.n_q, sol.ocp.model.n_muscles
+    mean_sq = float(np.sum(sol.states[2 * n_q:2 * n_q + n_m] ** 2, axis=0) @ sol.ocp.w_all / window)
+    mean_measure = float(np.asarray(s["effort_sum"]) @ sol.ocp.w_all / window)
     cop = sol.extra["cop_x_m"]
     import casadi
 
@@ -69,10 +61,19 @@ def summary(sol, fwd: ForwardResult, config_hash: str = "", attempts: list | Non
         "solver": {"status": sol.status, "success": sol.success, "iterations": sol.iterations,
                    "wall_time_s": sol.wall_time_s, "objective": sol.objective, "terms": dict(sol.terms)},
         "peaks": peaks(sol),
-        "effort": {"mean_sum_sq_activation": mean_sq},
-        "acceptance": {"collocation": col, "forward": fw, "criteria": dict(crit)},
+        "effort": {"mean_sum_sq_activation": mean_sq, "measure": problem.effort_measure,
+                   "mean_effort_measure": mean_measure},
+        "acceptance": {"collocation": collocation_verdict(sol),
+                       "forward": forward_verdict(sol, checks.stabilised),
+                       "open_loop": open_loop_report(sol, checks.open_loop, checks.stabilised),
+                       "per_interval": {"max_joint_error_deg": float(np.nanmax(checks.interval_errors_deg))},
+                       "criteria": dict(problem.acceptance)},
+        "feet": feet_report(sol),
         "cop": {"min_m": float(np.min(cop)), "max_m": float(np.max(cop)),
                 "heel_m": sol.ocp.model.contact.heel_x_m, "toe_m": sol.ocp.model.contact.toe_x_m},
+        "support": {"vertical_force_band_N": problem.support.vertical_force_band_N,
+                    "friction_coefficient": problem.support.friction_coefficient},
+        "check_wall_time_s": dict(checks.wall_time_s),
         "mesh": {"intervals": problem.mesh.intervals, "scheme": problem.mesh.scheme, "points": len(t)},
         "excitation": {"parameterisation": problem.excitation.parameterisation, "delay": problem.delay.excitation},
         "tendon": problem.tendon,
@@ -85,7 +86,7 @@ def summary(sol, fwd: ForwardResult, config_hash: str = "", attempts: list | Non
     }
 
 
-def _columns(sol, fwd: ForwardResult | None) -> tuple[list[str], np.ndarray]:
+def _columns(sol, checks: Checks | None) -> tuple[list[str], np.ndarray]:
     model = sol.ocp.model
     n_q, n_m = model.n_q, model.n_muscles
     names, cols = ["time_s"], [sol.times]
@@ -109,11 +110,16 @@ def _columns(sol, fwd: ForwardResult | None) -> tuple[list[str], np.ndarray]:
     if sol.ocp.elastic:
         for j, m in enumerate(model.muscles):
             names.append(f"tendon_force_n_{m.name}"), cols.append(sol.states[2 * n_q + n_m + j])
-    if fwd is not None:
-        for i, c in enumerate(model.coordinates):
-            names.append(f"forward_{c}_deg"), cols.append(np.degrees(fwd.states[i]))
-        names += ["forward_com_x_cm", "forward_trunk_deg"]
-        cols += [fwd.signals["x_cm"], np.degrees(fwd.signals["theta_rad"])]
+    if checks is not None:
+        for label, run in (("forward", checks.stabilised), ("open_loop", checks.open_loop)):
+            for i, c in enumerate(model.coordinates):
+                names.append(f"{label}_{c}_deg"), cols.append(np.degrees(run.states[i]))
+            names += [f"{label}_com_x_cm", f"{label}_trunk_deg"]
+            cols += [run.signals["x_cm"], np.degrees(run.signals["theta_rad"])]
+        corr = checks.stabilised.correction
+        names.append("feedback_max_abs"), cols.append(np.max(np.abs(corr), axis=0))
+        for j, m in enumerate(model.muscles):
+            names.append(f"feedback_{m.name}"), cols.append(corr[j])
     return names, np.vstack(cols)
 
 
@@ -159,7 +165,9 @@ def opensim_coordinates(sol, states: np.ndarray) -> tuple[list[str], np.ndarray]
     return names, np.vstack([rows[n] for n in names])
 
 
-def plot(sol, fwd: ForwardResult | None, path: Path) -> None:
+def plot(sol, checks: Checks | None, path: Path) -> None:
+    """Trajectories (collocation, stabilised replay, open-loop replay), the largest excitations and
+    the feedback correction the stabilised replay needed."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -168,19 +176,25 @@ def plot(sol, fwd: ForwardResult | None, path: Path) -> None:
     model = sol.ocp.model
     t = sol.times
     idx = {c: i for i, c in enumerate(model.coordinates)}
-    fig, axes = plt.subplots(3, 2, figsize=(11, 9), sharex=True)
-    panels = [("CoM rel. platform, x (cm)", sol.signals["x_cm"], fwd.signals["x_cm"] if fwd else None),
-              ("trunk angle (deg)", np.degrees(sol.signals["theta_rad"]),
-               np.degrees(fwd.signals["theta_rad"]) if fwd else None)]
+    runs = [] if checks is None else [("stabilised replay", checks.stabilised, "r--"),
+                                      ("open-loop replay", checks.open_loop, "c:")]
+    fig, axes = plt.subplots(4, 2, figsize=(11, 11.5), sharex=True)
+    panels = [("CoM rel. platform, x (cm)", sol.signals["x_cm"], lambda r: r.signals["x_cm"]),
+              ("trunk angle (deg)", np.degrees(sol.signals["theta_rad"]), lambda r: np.degrees(r.signals["theta_rad"]))]
     for c, label in [("hip_flexion", "hip flexion (deg)"), ("knee_flexion", "knee flexion (deg)"),
                      ("ankle_dorsiflexion", "ankle dorsiflexion (deg)")]:
-        panels.append((label, np.degrees(sol.q[idx[c]]), np.degrees(fwd.states[idx[c]]) if fwd else None))
-    for ax, (label, y, yf) in zip(axes.flat, panels):
+        panels.append((label, np.degrees(sol.q[idx[c]]), lambda r, i=idx[c]: np.degrees(r.states[i])))
+    for ax, (label, y, of_run) in zip(axes.flat, panels):
         ax.plot(t, y, "k-", label="collocation")
-        if yf is not None:
-            ax.plot(t, yf, "r--", label="forward simulation")
+        for name, run, style in runs:
+            ax.plot(t, of_run(run), style, label=name)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
+    lo = [np.nanmin(y) for _, y, _ in panels]
+    hi = [np.nanmax(y) for _, y, _ in panels]
+    for ax, a, b in zip(axes.flat, lo, hi):  # keep the scale of the optimum: the open-loop replay diverges
+        pad = 0.25 * (b - a) + 1e-6
+        ax.set_ylim(a - pad, b + pad)
     axes.flat[0].legend(fontsize=8)
     ax = axes.flat[5]
     order = np.argsort(-np.max(sol.excitations, axis=1))[:8]
@@ -188,6 +202,22 @@ def plot(sol, fwd: ForwardResult | None, path: Path) -> None:
         ax.plot(t, sol.excitations[j], label=model.muscles[j].name)
     ax.set_ylabel("excitation (-)")
     ax.legend(fontsize=7, ncol=2)
+    ax.grid(alpha=0.3)
+    ax = axes.flat[6]
+    if checks is not None:
+        stab = checks.stabilised
+        corr = np.abs(stab.tracking.correction_accepted)
+        ax.semilogy(stab.tracking.t_accepted, np.maximum(np.max(corr, axis=0), 1e-6), "r-", lw=0.8,
+                    label="largest |K dy| over excitations")
+        ax.axhline(sol.problem.acceptance["max_feedback_correction"], color="k", ls="--", lw=0.8, label="limit")
+        ax.legend(fontsize=7)
+    ax.set_ylabel("feedback correction (-)")
+    ax.grid(alpha=0.3, which="both")
+    ax = axes.flat[7]
+    ax.plot(t, sol.extra["reaction_y_N"], "k-", label="vertical")
+    ax.plot(t, sol.extra["reaction_x_N"], "b-", label="horizontal")
+    ax.set_ylabel("platform reaction (N)")
+    ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
@@ -198,18 +228,17 @@ def plot(sol, fwd: ForwardResult | None, path: Path) -> None:
     plt.close(fig)
 
 
-def write_case(out_dir: str | Path, sol, fwd: ForwardResult, config_hash: str = "",
-               attempts: list | None = None, interval_errors_deg: np.ndarray | None = None,
-               extra_files: dict | None = None) -> dict:
+def write_case(out_dir: str | Path, sol, checks: Checks, config_hash: str = "",
+               attempts: list | None = None, extra_files: dict | None = None) -> dict:
     """Write ``<out_dir>/<case>/`` atomically; returns the summary dict."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     final = out_dir / sol.problem.case
     tmp = Path(tempfile.mkdtemp(prefix=f".{sol.problem.case}.", dir=out_dir))
     try:
-        summ = summary(sol, fwd, config_hash, attempts, interval_errors_deg)
+        summ = summary(sol, checks, config_hash, attempts)
         (tmp / "summary.json").write_text(json.dumps(_finite(summ), indent=2, default=_json_default) + "\n")
-        names, data = _columns(sol, fwd)
+        names, data = _columns(sol, checks)
         write_csv(tmp / "trajectories.csv", names, data)
         n_q, n_m = sol.ocp.model.n_q, sol.ocp.model.n_muscles
         onames, odata = opensim_coordinates(sol, sol.states)
@@ -223,7 +252,7 @@ def write_case(out_dir: str | Path, sol, fwd: ForwardResult, config_hash: str = 
         act_rows = [sol.states[2 * n_q + j] for j in range(n_m) for _ in range(2)]
         write_sto(tmp / "states.sto", ["time"] + snames + acts,
                   np.vstack([sol.times, odata, np.vstack(act_rows)]), False, "states")
-        plot(sol, fwd, tmp / "trajectories.png")
+        plot(sol, checks, tmp / "trajectories.png")
         for name, arrays in (extra_files or {}).items():
             np.savez(tmp / name, **arrays)
         if final.exists():
@@ -271,15 +300,25 @@ def _f(v, spec: str) -> str:
     return "n/a" if v is None else format(v, spec)
 
 
+def _decided(d: dict) -> str:
+    """'ACCEPTED'/'REJECTED' with the figure that decided it (the worst failure, or the closest call)."""
+    fig = d["decided_by"]
+    word = "ACCEPTED" if d["accepted"] else "REJECTED"
+    rel = "<=" if d["accepted"] else ">"
+    return f"{word} by {fig['figure']} {_f(fig['value'], '.4g')} {rel} {fig['limit']:.4g}"
+
+
 def format_summary(summ: dict) -> str:
     """One screen for the terminal."""
     s, p, a = summ["solver"], summ["peaks"], summ["acceptance"]
-    c, f = a["collocation"], a["forward"]
+    c, f, o = a["collocation"], a["forward"], a["open_loop"]
+    ft = summ["feet"]
 
-    def verdict(d):
-        return (f"{'ACCEPTED' if d['accepted'] else 'REJECTED'} (x {_f(d['com_cm'], '+.3f')} cm, "
-                f"v {_f(d['com_vel_cm_s'], '+.3f')} cm/s, trunk {_f(d['trunk_deg'], '+.3f')} deg)")
+    def end_state(d):
+        return (f"x {_f(d['com_cm'], '+.3f')} cm, v {_f(d['com_vel_cm_s'], '+.3f')} cm/s, "
+                f"trunk {_f(d['trunk_deg'], '+.3f')} deg, joint speeds <= {_f(d['max_joint_speed_deg_s'], '.3f')} deg/s")
 
+    leave = o["leaves_optimum_at_s"]
     lines = [
         f"case {summ['case']}  weights k_x={summ['weights']['k_x']:g} k_theta={summ['weights']['k_theta']:g} "
         f"k_mu={summ['weights']['k_mu']:g}",
@@ -289,15 +328,23 @@ def format_summary(summ: dict) -> str:
         f"peaks: CoM {p['com_cm']:.2f} cm, trunk {p['trunk_deg']:.2f} deg, hip {p['hip_flexion_deg']:.2f} deg, "
         f"knee {p['knee_flexion_deg']:.2f} deg, ankle +{p['ankle_dorsiflexion_deg']:.2f}/"
         f"-{p['ankle_plantarflexion_deg']:.2f} deg",
-        f"effort: mean sum a^2 {summ['effort']['mean_sum_sq_activation']:.4f};  CoP {summ['cop']['min_m'] * 100:.1f}"
+        f"effort ({summ['effort']['measure']}): mean {summ['effort']['mean_effort_measure']:.4f}, mean sum a^2 "
+        f"{summ['effort']['mean_sum_sq_activation']:.4f};  CoP {summ['cop']['min_m'] * 100:.1f}"
         f" .. {summ['cop']['max_m'] * 100:.1f} cm (heel {summ['cop']['heel_m'] * 100:.1f}, toe "
         f"{summ['cop']['toe_m'] * 100:.1f})",
-        f"acceptance at {summ['mesh']['intervals']} intervals: collocation {verdict(c)}",
-        f"            forward     {verdict(f)}, max joint gap {_f(f['max_joint_gap_deg'], '.3f')} deg"
-        + (f"; per-interval error {_f(f.get('interval_max_joint_error_deg'), '.2e')} deg"
-           if "interval_max_joint_error_deg" in f else ""),
+        f"feet: vertical reaction {ft['fy_min_N']:.0f} .. {ft['fy_max_N']:.0f} N (body weight {ft['body_weight_N']:.0f} N),"
+        f" largest |Fx|/Fy {_f(ft['max_friction_ratio'], '.3f')}",
+        f"collocation ({summ['mesh']['intervals']} intervals): {_decided(c)}",
+        f"    end: {end_state(c)}",
+        f"forward (stabilised replay): {_decided(f)}",
+        f"    end: {end_state(f)}",
+        f"    largest joint gap {_f(f['max_joint_gap_deg'], '.3f')} deg; feedback correction largest "
+        f"{_f(f['max_feedback_correction'], '.4f')} ({f['max_feedback_correction_muscle']} at "
+        f"{f['max_feedback_correction_time_s']:.3f} s), median {_f(f['median_feedback_correction'], '.2e')}"
+        + ("" if f["completed"] else f"; {f['message']}"),
+        f"open-loop replay (reported): " + (f"leaves the optimum by > 1 deg at {leave:.3f} s" if leave is not None
+                                             else "stays within 1 deg of the optimum")
+        + f"; unstable mode up to {_f(o['growth_rate_1_s'], '.1f')} /s (mean growth {_f(o['mean_growth_rate_1_s'], '.1f')} /s)",
+        f"per-interval check (reported): largest joint error {_f(a['per_interval']['max_joint_error_deg'], '.2e')} deg",
     ]
-    if f.get("time_gap_exceeds_1deg_s") is not None:
-        lines.append(f"            forward trajectory leaves the optimum by > 1 deg at t = "
-                     f"{f['time_gap_exceeds_1deg_s']:.3f} s ({f['integrator']['message']})")
     return "\n".join(lines)

@@ -90,12 +90,8 @@ def ode_closures(ocp, e_of_t, functions=None):
     """(rhs(t, y), jacobian(t, y), call counter) of the explicit dynamics under e(t) and the platform;
     ``functions`` = a prebuilt ``explicit_dynamics(ocp)`` pair for callers that simulate many times."""
     f, jac = functions or explicit_dynamics(ocp)
-    pert = ocp.problem.perturbation
+    plat = ocp.problem.perturbation.at
     calls = [0]
-
-    def plat(t):
-        x, v, a = pert.evaluate(t)
-        return np.array([x[0], v[0], a[0]])
 
     def rhs(t, y):
         calls[0] += 1
@@ -173,12 +169,3 @@ def forward_signals(ocp, states: np.ndarray) -> dict:
         xd_cm.append(100 * (float(np.array(cv).ravel()[0]) - vp))
         th.append(float(dyn.hat(q, qd)[0]))
     return {"x_cm": np.array(x_cm), "xdot_cm_s": np.array(xd_cm), "theta_rad": np.array(th)}
-
-
-def acceptance(x_cm: float, xdot_cm_s: float, theta_rad: float, criteria: dict) -> dict:
-    """SPEC section 8 verdict at the window end."""
-    trunk_deg = float(np.degrees(theta_rad))
-    finite = all(np.isfinite([x_cm, xdot_cm_s, trunk_deg]))
-    ok = finite and abs(x_cm) <= criteria["com_cm"] and abs(xdot_cm_s) <= criteria["com_vel_cm_s"] \
-        and abs(trunk_deg) <= criteria["trunk_deg"]
-    return {"accepted": bool(ok), "com_cm": float(x_cm), "com_vel_cm_s": float(xdot_cm_s), "trunk_deg": trunk_deg}

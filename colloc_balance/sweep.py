@@ -113,9 +113,9 @@ def solve_with_fallback(problem: Problem, cold, warm_factory, guess, label: str)
 def write_checked_case(out, problem: Problem, sol, attempts: list) -> dict:
     """Forward re-check and the atomic case folder, with the primal-dual solution for warm starts."""
     from .results import write_case
-    from .simulate import forward_simulate, interval_check
+    from .verify.checks import run_checks
 
-    return write_case(out, sol, forward_simulate(sol), problem.config_hash(), attempts, interval_check(sol),
+    return write_case(out, sol, run_checks(sol), problem.config_hash(), attempts,
                       extra_files={"solution.npz": {"w": sol.w, "lam_g": sol.lam_g, "lam_x": sol.lam_x}})
 
 

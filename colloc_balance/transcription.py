@@ -71,6 +71,16 @@ class HermiteSimpson:
                 w[2 * k + 2] += h / 6
         return w
 
+    def state_interpolant(self, nodes: np.ndarray, x: np.ndarray, f: np.ndarray):
+        """The scheme's own continuous state trajectory: on each interval the cubic Hermite
+        polynomial through the node states and node derivatives (the separated form's midpoint
+        state equals its midpoint value by the Hermite defect). ``x``, ``f``: n x points; returns
+        a callable t -> (n,) or (n, len(t))."""
+        from scipy.interpolate import CubicHermiteSpline
+
+        cols = self.node_columns(len(nodes))
+        return CubicHermiteSpline(nodes, x[:, cols], f[:, cols], axis=1)
+
     def midpoint_average(self, node_values: ca.MX) -> ca.MX:
         """Values at all points from node values, midpoints the average (piecewise-linear control)."""
         n = node_values.shape[1]
@@ -106,6 +116,17 @@ class Trapezoidal:
                 w[k] += h / 2
                 w[k + 1] += h / 2
         return w
+
+    def state_interpolant(self, nodes: np.ndarray, x: np.ndarray, f: np.ndarray):
+        """The scheme's own continuous state trajectory: on each interval the quadratic with
+        x(t_k) = x_k whose derivative is linear from f_k to f_{k+1} (the trapezoidal rule integrates
+        it exactly). Returns a callable t -> (n,) or (n, len(t))."""
+        from scipy.interpolate import PPoly
+
+        h = np.diff(nodes)
+        c = np.stack([(f[:, 1:] - f[:, :-1]) / (2 * h), f[:, :-1], x[:, :-1]])  # 3 x n x N, highest power first
+        pp = PPoly(np.transpose(c, (0, 2, 1)), nodes)  # coefficients (3, N, n)
+        return lambda t: pp(t).T
 
     def midpoint_average(self, node_values: ca.MX) -> ca.MX:
         return node_values

@@ -24,3 +24,14 @@ def support_margins(model: Model, force, moment_about_root):
     c = model.contact
     lever = moment_about_root[2] + c.sole_y_m * force[0]
     return ca.vertcat(lever - c.heel_x_m * force[1], c.toe_x_m * force[1] - lever, force[1])
+
+
+def vertical_force_band(force, body_weight_N: float, band_N: float):
+    """>= 0 when the vertical reaction stays within +-``band_N`` of body weight (N):
+    Fy - (W - band) >= 0 and (W + band) - Fy >= 0 (SPEC section 8, feet in place)."""
+    return ca.vertcat(force[1] - (body_weight_N - band_N), (body_weight_N + band_N) - force[1])
+
+
+def friction_margins(force, friction_coefficient: float):
+    """>= 0 when the horizontal reaction is inside the friction cone: mu Fy - Fx >= 0 and mu Fy + Fx >= 0 (N)."""
+    return ca.vertcat(friction_coefficient * force[1] - force[0], friction_coefficient * force[1] + force[0])
