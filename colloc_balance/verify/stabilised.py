@@ -105,6 +105,16 @@ def linearise_at_points(sol, ab: ca.Function, columns: np.ndarray) -> tuple[np.n
     return (np.array(a).reshape(n, k, n).transpose(1, 0, 2), np.array(b).reshape(n, k, m).transpose(1, 0, 2))
 
 
+def two_sided_excitations(e: np.ndarray, bounds: tuple[float, float], margin: float) -> np.ndarray:
+    """Mask (n_m x k) of the excitations that a correction of up to ``margin`` can move both ways
+    without meeting a bound. The others (muscles the optimum keeps off, at the lower bound) leave
+    the LQR design: it would count on pushing them below the bound, which the clip forbids, and a
+    controller that counts on authority it lacks loses the unstable body (measured on set1_com at
+    50 intervals: a 3.8 deg gap and a 0.12 correction with them, 0.04 deg and 0.009 without the clip)."""
+    lo, hi = bounds
+    return (e >= lo + margin) & (e <= hi - margin)
+
+
 def weights(n_q: int, n_y: int, n_m: int, criteria: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(Q, R, Q_final) of the tracking LQR (see the module docstring)."""
     angle = math.radians(criteria["max_joint_gap_deg"])
@@ -146,6 +156,8 @@ def _stabilised_replay(sol) -> StabilisedResult:
     columns = np.where(ocp.times >= t_delay - 1e-12)[0]
     grid = ocp.times[columns]
     a, b = linearise_at_points(sol, ab, columns)
+    b = b * two_sided_excitations(sol.excitations[:, columns], problem.bounds.activation,
+                                  problem.acceptance["max_feedback_correction"]).T[:, None, :]
     lin = discretise_along(grid, a, b)
     q, r, qf = weights(n_q, len(sol.states), n_m, problem.acceptance)
     gains = lqr_gains(lin, grid, q, r, qf)
