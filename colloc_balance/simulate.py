@@ -117,8 +117,9 @@ def forward_simulate(sol, excitation=None) -> ForwardResult:
     # integrate node to node: the excitation has kinks at the nodes only
     for k in range(len(nodes) - 1):
         idx = np.where((times > nodes[k] - 1e-12) & (times <= nodes[k + 1] + 1e-12))[0]
-        res = solve_ivp(rhs, (nodes[k], nodes[k + 1]), y, method="Radau", jac=jacobian, rtol=RTOL, atol=ATOL,
-                        t_eval=times[idx], dense_output=False)
+        with np.errstate(over="ignore"):  # a diverging replay overflows the error norm: detected below
+            res = solve_ivp(rhs, (nodes[k], nodes[k + 1]), y, method="Radau", jac=jacobian, rtol=RTOL, atol=ATOL,
+                            t_eval=times[idx], dense_output=False)
         if not res.success:
             ok, msg = False, f"integration failed at t = {nodes[k]:.3f} s: {res.message}"
             break

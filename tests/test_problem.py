@@ -55,6 +55,13 @@ def _write(tmp_path, text):
     ("model: nowhere.yaml\n", "model", "existing model"),
     ("terminal_window_s: [1.6, 1.7]\n", "terminal_window_s", "inside window_s"),
     ("colour: blue\n", "colour", "only the keys"),
+    ("acceptance: {joint_speed_deg_s: 0}\n", "acceptance.joint_speed_deg_s", "> 0"),
+    ("acceptance: {max_feedback_correction: .nan}\n", "acceptance.max_feedback_correction", "finite number"),
+    ("acceptance: {speed: 1}\n", "acceptance.speed", "only the keys"),
+    ("support: {friction_coefficient: -0.6}\n", "support.friction_coefficient", "> 0"),
+    ("support: {vertical_force_band_N: [200]}\n", "support.vertical_force_band_N", "finite number"),
+    ("support: {band: 200}\n", "support.band", "only the keys"),
+    ("effort: {measure: activation_quartic}\n", "effort.measure", "activation_cubed"),
 ])
 def test_malformed_problem_files(tmp_path, text, key, expected):
     f = _write(tmp_path, text)
@@ -84,3 +91,17 @@ def test_mesh_override_changes_the_hash():
     b = a.with_intervals(20)
     assert b.mesh.intervals == 20 and b.config_hash() != a.config_hash()
     assert a.with_intervals(a.mesh.intervals).config_hash() == a.config_hash()
+
+
+def test_verdict_and_support_keys(tmp_path):
+    """The acceptance limits default to SPEC section 8, the support constraints to off."""
+    p = load_problem(PROBLEMS / "set1_com.yaml")
+    assert p.acceptance == {"com_cm": 0.5, "com_vel_cm_s": 1.0, "trunk_deg": 1.0, "joint_speed_deg_s": 2.0,
+                            "max_joint_gap_deg": 1.0, "max_feedback_correction": 0.05}
+    assert p.support.vertical_force_band_N is None and p.support.friction_coefficient is None
+    assert p.effort_measure == "activation_squared"
+    q = load_problem(_write(tmp_path, "support: {vertical_force_band_N: 200, friction_coefficient: 0.6}\n"
+                                      "effort: {measure: activation_cubed}\nacceptance: {joint_speed_deg_s: 5}\n"))
+    assert q.support.vertical_force_band_N == 200.0 and q.support.friction_coefficient == 0.6
+    assert q.effort_measure == "activation_cubed" and q.acceptance["joint_speed_deg_s"] == 5.0
+    assert q.config_hash() != p.config_hash()

@@ -48,10 +48,16 @@ def test_cost_uses_one_millisecond_samples(coarse):
     assert np.sum(ocp.w_terminal) / 1e-3 == pytest.approx(15.0, rel=1e-9)
 
 
-def test_warm_resolve_converges_in_three_iterations(coarse):
+def test_warm_resolve_stays_at_the_optimum(coarse):
+    """A warm start from the optimum re-converges to it. It re-centres first: with the semi-static
+    end one joint speed sits 3e-5 deg/s inside its bound with a tiny multiplier, and the barrier
+    problem at the warm start's mu (1e-9) pushes it off and back (22 iterations measured; a
+    mu_init of 1e-12 takes 1 iteration here but 3-6x more iterations across weights, the warm
+    starts a sweep lives on)."""
     _, ocp, sol = coarse
     again = Solver(ocp, warm=True, print_level=0).solve(guess=sol)
-    assert again.success and again.iterations <= 3, (again.status, again.iterations)
+    assert again.success and again.iterations <= 30, (again.status, again.iterations)
+    assert again.iterations < sol.iterations / 2
     # Ipopt tol 1e-6 on the objective scaled by 1e-4 (~4 here): optima agree to ~1e-5 relative
     assert again.objective == pytest.approx(sol.objective, rel=1e-5)
 
@@ -83,26 +89,95 @@ def test_forward_check_detects_corrupted_excitation(coarse):
     assert np.nanmax(bad.gap_deg[early]) > 1.0
 
 
-def test_run_case_writes_spec_folder(tmp_path, coarse):
+@pytest.fixture(scope="module")
+def coarse_checks(coarse):
+    from colloc_balance.verify.checks import run_checks
+
+    return run_checks(coarse[2])
+
+
+def test_semi_static_end_bound_is_active(coarse):
+    """The last point's joint speeds are bounded by acceptance.joint_speed_deg_s, and the optimum
+    uses the bound (without it the body ends in a crouching motion)."""
+    p, ocp, sol = coarse
+    n_q = ocp.model.n_q
+    end = np.degrees(np.abs(sol.states[n_q:2 * n_q, -1]))
+    bound = p.acceptance["joint_speed_deg_s"]
+    assert np.all(end <= bound + 1e-6)
+    assert np.max(end) == pytest.approx(bound, abs=1e-3)
+    # the bound is on the last point only
+    assert np.degrees(np.max(np.abs(sol.states[n_q:2 * n_q, :-1]))) > 10 * bound
+
+
+def test_stabilised_replay_accepts_the_coarse_optimum(coarse, coarse_checks):
+    """On the coarse optimum the stabilised replay follows the collocation trajectory (it needs a
+    small correction) while the open-loop replay leaves it."""
+    from colloc_balance.verify.checks import forward_verdict, open_loop_report
+
+    _, _, sol = coarse
+    fv = forward_verdict(sol, coarse_checks.stabilised)
+    assert fv["completed"] and fv["accepted"], fv["failed"]
+    assert fv["max_joint_gap_deg"] < 1.0 and fv["max_feedback_correction"] < 0.05
+    ol = open_loop_report(sol, coarse_checks.open_loop, coarse_checks.stabilised)
+    assert ol["leaves_optimum_at_s"] is not None and ol["leaves_optimum_at_s"] < 1.0
+    assert 5.0 < ol["growth_rate_1_s"] < 100.0  # the knee-buckling mode
+    # no feedback during the neural delay
+    delay = sol.times < 0.1 - 1e-9
+    assert np.all(coarse_checks.stabilised.correction[:, delay] == 0.0)
+
+
+def test_stabilised_replay_rejects_a_corrupted_optimum(coarse):
+    """An optimum whose excitations are not those the trajectory needs (soleus raised by 0.1 after
+    the delay) needs a feedback correction of about that size: the forward verdict rejects it."""
+    from dataclasses import replace as dc_replace
+
+    from colloc_balance.verify.checks import forward_verdict
+    from colloc_balance.verify.stabilised import stabilised_replay
+
+    _, ocp, sol = coarse
+    soleus = [m.name for m in ocp.model.muscles].index("soleus")
+    _, _, e_free, _ = ocp.layout.split(sol.w)
+    w = sol.w.copy()
+    offs = ocp.layout.sizes[0] + ocp.layout.sizes[1]
+    e_free = np.array(e_free)
+    e_free[soleus] = np.clip(e_free[soleus] + 0.1, 0.01, 1.0)
+    w[offs:offs + e_free.size] = e_free.ravel(order="F")
+    bad = dc_replace(sol, w=w, excitations=np.array(ocp.outputs(w, ocp.parameters())[2]))
+    fv = forward_verdict(bad, stabilised_replay(bad))
+    assert not fv["accepted"]
+    assert fv["max_feedback_correction"] > 0.05
+
+
+def test_run_case_writes_spec_folder(tmp_path, coarse, coarse_checks):
     from colloc_balance.results import write_case
 
     p, _, sol = coarse
-    fwd = forward_simulate(sol)
-    summ = write_case(tmp_path, sol, fwd, p.config_hash())
+    summ = write_case(tmp_path, sol, coarse_checks, p.config_hash())
     folder = tmp_path / "set1_com"
     for f in ("summary.json", "trajectories.csv", "states.sto", "joint_angles.mot", "trajectories.png"):
         assert (folder / f).is_file(), f
     data = json.loads((folder / "summary.json").read_text())
     assert data == json.loads(json.dumps(summ, default=float))
     json.loads((folder / "summary.json").read_text(), parse_constant=lambda c: pytest.fail(f"non-strict JSON {c}"))
-    for key in ("case", "weights", "solver", "peaks", "effort", "acceptance", "cop"):
+    for key in ("case", "weights", "solver", "peaks", "effort", "acceptance", "feet", "cop"):
         assert key in data
     assert set(data["solver"]) >= {"status", "success", "iterations", "wall_time_s", "objective", "terms"}
     assert set(data["peaks"]) == {"com_cm", "trunk_deg", "hip_flexion_deg", "knee_flexion_deg",
                                   "ankle_dorsiflexion_deg", "ankle_plantarflexion_deg"}
     assert all(v >= 0 for v in data["peaks"].values())
-    assert set(data["acceptance"]["forward"]) >= {"accepted", "com_cm", "com_vel_cm_s", "trunk_deg",
-                                                  "max_joint_gap_deg"}
+    acc = data["acceptance"]
+    assert set(acc["collocation"]) >= {"accepted", "com_cm", "com_vel_cm_s", "trunk_deg", "max_joint_speed_deg_s"}
+    assert set(acc["forward"]) >= {"accepted", "com_cm", "com_vel_cm_s", "trunk_deg", "max_joint_speed_deg_s",
+                                   "max_joint_gap_deg", "max_feedback_correction"}
+    assert set(acc["open_loop"]) >= {"leaves_optimum_at_s", "growth_rate_1_s", "max_joint_gap_deg"}
+    assert set(data["feet"]) >= {"fy_min_N", "fy_max_N", "body_weight_N", "max_friction_ratio"}
+    assert data["feet"]["fy_min_N"] < data["feet"]["body_weight_N"] < data["feet"]["fy_max_N"]
+    by_muscle = acc["forward"]["feedback_correction_by_muscle"]
+    assert len(by_muscle) == sol.ocp.model.n_muscles
+    assert max(v["max"] for v in by_muscle.values()) == pytest.approx(acc["forward"]["max_feedback_correction"])
+    header_csv = (folder / "trajectories.csv").read_text().splitlines()[0].split(",")
+    assert "feedback_max_abs" in header_csv and "feedback_soleus" in header_csv
+    assert "forward_knee_flexion_deg" in header_csv and "open_loop_knee_flexion_deg" in header_csv
     assert data["cop"]["min_m"] >= sol.ocp.model.contact.heel_x_m - 1e-6
     header = (folder / "joint_angles.mot").read_text().splitlines()
     assert header[0] == "joint_angles" and "endheader" in header
@@ -152,20 +227,32 @@ def test_missing_hsl_gives_clear_error(coarse, monkeypatch):
 
 def test_summary_formats_a_diverged_forward_check():
     from colloc_balance.results import format_summary
+    from colloc_balance.verify.checks import verdict
 
-    forward = {"accepted": False, "com_cm": None, "com_vel_cm_s": None, "trunk_deg": None,
-               "max_joint_gap_deg": None, "interval_max_joint_error_deg": 0.01,
-               "time_gap_exceeds_1deg_s": 0.4, "integrator": {"message": "diverged"}}
-    colloc = {"accepted": True, "com_cm": 0.0, "com_vel_cm_s": 0.0, "trunk_deg": 0.1}
+    limits = {"com_cm": 0.5, "com_vel_cm_s": 1.0, "trunk_deg": 1.0, "max_joint_speed_deg_s": 3.0,
+              "max_joint_gap_deg": 1.0, "max_feedback_correction": 0.05}
+    forward = verdict({k: None for k in limits}, limits)
+    forward.update(completed=False, message="diverged at t = 0.400 s", max_feedback_correction_muscle="soleus",
+                   max_feedback_correction_time_s=0.4, median_feedback_correction=None)
+    colloc = verdict({"com_cm": 0.0, "com_vel_cm_s": 0.0, "trunk_deg": 0.1, "max_joint_speed_deg_s": 2.0},
+                     {k: limits[k] for k in ("com_cm", "com_vel_cm_s", "trunk_deg")} | {"max_joint_speed_deg_s": 2.0})
     summ = {"case": "c", "weights": {"k_x": 1, "k_theta": 0, "k_mu": 0.1},
             "solver": {"status": "Solve_Succeeded", "success": True, "iterations": 3, "wall_time_s": 1.0,
                        "objective": 1.0, "terms": {"com": 1.0}},
             "peaks": {k: 1.0 for k in ("com_cm", "trunk_deg", "hip_flexion_deg", "knee_flexion_deg",
                                        "ankle_dorsiflexion_deg", "ankle_plantarflexion_deg")},
-            "effort": {"mean_sum_sq_activation": 0.1}, "cop": {"min_m": 0, "max_m": 0.1, "heel_m": -0.05, "toe_m": 0.2},
-            "mesh": {"intervals": 20}, "acceptance": {"collocation": colloc, "forward": forward}}
+            "effort": {"mean_sum_sq_activation": 0.1, "measure": "activation_squared", "mean_effort_measure": 0.1},
+            "cop": {"min_m": 0, "max_m": 0.1, "heel_m": -0.05, "toe_m": 0.2},
+            "feet": {"fy_min_N": 500.0, "fy_max_N": 900.0, "body_weight_N": 737.0, "max_friction_ratio": 0.3},
+            "mesh": {"intervals": 20},
+            "acceptance": {"collocation": colloc, "forward": forward,
+                           "open_loop": {"leaves_optimum_at_s": 0.4, "growth_rate_1_s": 16.0,
+                                         "mean_growth_rate_1_s": 15.0, "max_joint_gap_deg": None},
+                           "per_interval": {"max_joint_error_deg": 0.01}}}
     text = format_summary(summ)
-    assert "REJECTED (x n/a cm" in text and "max joint gap n/a" in text and "diverged" in text
+    assert "forward (stabilised replay): REJECTED by com_cm n/a" in text
+    assert "largest joint gap n/a" in text and "diverged" in text
+    assert "collocation (20 intervals): ACCEPTED by max_joint_speed_deg_s 2 <= 2" in text
 
 
 def test_solve_cli_writes_the_case(tmp_path, capsys):
@@ -177,6 +264,6 @@ def test_solve_cli_writes_the_case(tmp_path, capsys):
     summ = json.loads((tmp_path / "set1_trunk" / "summary.json").read_text())
     both = summ["acceptance"]["collocation"]["accepted"] and summ["acceptance"]["forward"]["accepted"]
     assert code == (0 if summ["solver"]["success"] and both else 1)
-    assert "acceptance at 20 intervals" in out and "wrote" in out
+    assert "collocation (20 intervals): " in out and "forward (stabilised replay): " in out and "wrote" in out
     assert summ["mesh"]["intervals"] == COARSE_INTERVALS
     assert (tmp_path / "set1_trunk" / "solution.npz").is_file()

@@ -1,0 +1,71 @@
+"""Problem-file choices of the formulation: the feet-in-place constraints and the effort measures."""
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from colloc_balance import cost as cost_mod
+from colloc_balance.ocp import build_ocp
+from colloc_balance.problem import Support, load_problem
+from colloc_balance.solve import Solver
+from colloc_balance.verify.checks import feet_report
+
+PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
+INTERVALS = 20
+
+
+def test_volume_weights_sum_to_the_muscle_count(model):
+    w = cost_mod.effort_weights(model, "volume_weighted_activation_squared")
+    assert w.sum() == pytest.approx(model.n_muscles, rel=1e-12)
+    vol = np.array([m.max_isometric_force_N * m.optimal_fiber_length_m for m in model.muscles])
+    np.testing.assert_allclose(w / w[0], vol / vol[0], rtol=1e-12)
+    np.testing.assert_array_equal(cost_mod.effort_weights(model, "activation_cubed"), np.ones(model.n_muscles))
+
+
+@pytest.mark.parametrize("measure, power", [("activation_squared", 2), ("activation_cubed", 3),
+                                            ("volume_weighted_activation_squared", 2)])
+def test_effort_signal_of_each_measure(measure, power):
+    """The NLP's effort signal is the measure of the activations at every point."""
+    p = replace(load_problem(PROBLEMS / "set1_com.yaml").with_intervals(5), effort_measure=measure)
+    ocp = build_ocp(p)
+    rng = np.random.default_rng(0)
+    w = ocp.w0.copy()
+    x, u, e, ec = ocp.layout.split(w)
+    n_q, n_m = ocp.model.n_q, ocp.model.n_muscles
+    x = np.array(x)
+    x[2 * n_q:2 * n_q + n_m] = rng.uniform(0.01, 1.0, size=(n_m, x.shape[1]))
+    w = ocp.layout.pack(x, np.array(u), np.array(e), np.array(ec))
+    sig = np.array(ocp.outputs(w, ocp.parameters())[3])
+    a = x[2 * n_q:2 * n_q + n_m]
+    weights = cost_mod.effort_weights(ocp.model, measure)
+    np.testing.assert_allclose(sig[cost_mod.SIGNALS.index("effort_sum")], weights @ a ** power, rtol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def free_and_constrained():
+    """set1_com on a coarse mesh, without and with tight feet-in-place constraints."""
+    p = load_problem(PROBLEMS / "set1_com.yaml").with_intervals(INTERVALS)
+    free = Solver(build_ocp(p), print_level=0).solve()
+    tight = replace(p, support=Support(vertical_force_band_N=300.0, friction_coefficient=0.4))
+    constrained = Solver(build_ocp(tight), print_level=0).solve()
+    return free, constrained
+
+
+def test_feet_constraints_bind_when_set_tight(free_and_constrained):
+    free, constrained = free_and_constrained
+    assert free.success and constrained.success, (free.status, constrained.status)
+    f0, f1 = feet_report(free), feet_report(constrained)
+    weight = f0["body_weight_N"]
+    # unconstrained, the optimum leaves the band and the friction cone set below ...
+    assert f0["max_vertical_deviation_N"] > 330.0 and f0["max_friction_ratio"] > 0.45
+    # ... constrained, it keeps to them (1e-6 of body weight is Ipopt's constraint tolerance on the scaled rows)
+    tol = 1e-5 * weight
+    assert weight - 300.0 - tol <= f1["fy_min_N"] and f1["fy_max_N"] <= weight + 300.0 + tol
+    assert f1["max_friction_ratio"] <= 0.4 + 1e-5
+    # and they bind: the band and the cone are reached
+    assert f1["max_vertical_deviation_N"] == pytest.approx(300.0, abs=1.0)
+    assert f1["max_friction_ratio"] == pytest.approx(0.4, abs=1e-3)
+    assert constrained.objective > free.objective

@@ -1,0 +1,187 @@
+"""The stabilised replay's parts on small systems with known answers: ZOH discretisation, the
+finite-horizon Riccati recursion, the collocation interpolants, and tracking an unstable
+inverted pendulum driven through a first-order (muscle-like) actuator."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.linalg import expm, solve_discrete_are
+
+from colloc_balance.transcription import SCHEMES
+from colloc_balance.verify.checks import verdict
+from colloc_balance.verify.lqr import growth_rates, half_step_discretise, riccati_gains, zoh_discretise
+from colloc_balance.verify.tracking import Gains, discretise_along, lqr_gains, replay, time_weighted_rms
+
+
+def test_zoh_of_a_scalar_system_is_exact():
+    a, b, h = np.array([[-3.0]]), np.array([[2.0]]), 0.1
+    ad, bd = zoh_discretise(a, b, h)
+    assert ad[0, 0] == pytest.approx(math.exp(-0.3), rel=1e-13)
+    assert bd[0, 0] == pytest.approx(2.0 * (1 - math.exp(-0.3)) / 3.0, rel=1e-12)
+
+
+def test_zoh_survives_stiff_modes():
+    """A tendon-like mode of -1e6 /s over a 15 ms step: no overflow, the mode is simply gone."""
+    a = np.diag([-1e6, 2.0])
+    ad, bd = zoh_discretise(a, np.eye(2), 0.015)
+    assert np.all(np.isfinite(ad)) and abs(ad[0, 0]) < 1e-300 + 1e-12
+    assert ad[1, 1] == pytest.approx(math.exp(0.03), rel=1e-12)
+
+
+def test_half_steps_of_a_constant_system_equal_one_step():
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=(4, 4)), rng.normal(size=(4, 2))
+    ad, bd = half_step_discretise(a, b, a, b, 0.02)
+    ad1, bd1 = zoh_discretise(a, b, 0.02)
+    np.testing.assert_allclose(ad, ad1, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(bd, bd1, rtol=1e-12, atol=1e-14)
+
+
+def test_long_horizon_riccati_reaches_the_stationary_gain():
+    """Far from the horizon, the finite-horizon gain equals the discrete algebraic Riccati gain."""
+    a = np.array([[0.0, 1.0], [9.81, 0.0]])  # inverted pendulum, 1 m
+    b = np.array([[0.0], [1.0]])
+    h = 0.01
+    ad, bd = zoh_discretise(a, b, h)
+    q, r = np.diag([100.0, 1.0]), np.array([[0.1]])
+    n = 2000
+    k = riccati_gains(np.repeat(ad[None], n, 0), np.repeat(bd[None], n, 0), np.full(n, h), q, r, np.zeros((2, 2)))
+    p = solve_discrete_are(ad, bd, q * h, r * h)
+    k_inf = np.linalg.solve(r * h + bd.T @ p @ bd, bd.T @ p @ ad)
+    np.testing.assert_allclose(k[0], k_inf, rtol=1e-8)
+    np.testing.assert_allclose(k[-1], k[-2])  # the end repeats the last step's gain
+
+
+def test_growth_rates_of_a_saddle():
+    a = np.diag([3.0, -5.0])
+    h = 0.01
+    ad = np.repeat(expm(a * h)[None], 100, 0)
+    largest, mean = growth_rates(np.repeat(a[None], 101, 0), ad, 1.0)
+    assert largest == pytest.approx(3.0)
+    assert mean == pytest.approx(3.0, rel=1e-9)
+
+
+@pytest.mark.parametrize("scheme, degree", [("hermite-simpson", 3), ("trapezoidal", 2)])
+def test_interpolants_reproduce_their_polynomials(scheme, degree):
+    """Each scheme's state interpolant is exact for the polynomials its scheme integrates exactly."""
+    sch = SCHEMES[scheme]
+    nodes = np.array([0.0, 0.3, 0.5, 1.2])
+    t_pts = sch.point_times(nodes)
+    c = np.array([0.7, -1.1, 0.4, 0.9])[:degree + 1]
+    poly = np.polynomial.Polynomial(c)
+    x = np.vstack([poly(t_pts), 2 * poly(t_pts)])
+    f = np.vstack([poly.deriv()(t_pts), 2 * poly.deriv()(t_pts)])
+    interp = sch.state_interpolant(nodes, x, f)
+    t = np.linspace(0, 1.2, 97)
+    np.testing.assert_allclose(interp(t), np.vstack([poly(t), 2 * poly(t)]), atol=1e-12)
+    assert interp(0.41).shape == (2,)
+
+
+# ---- an inverted pendulum driven through a first-order actuator (like activation dynamics)
+G_L = 9.81     # g / l (1/s^2): open-loop unstable at sqrt(9.81) = 3.1 /s
+GAIN = 40.0    # angular acceleration per unit activation (rad/s^2)
+TAU = 0.05     # actuator time constant (s)
+
+
+def pendulum(t, y, e):
+    th, om, a = y
+    return np.array([om, G_L * math.sin(th) + GAIN * (a - 0.5), (e[0] - a) / TAU])
+
+
+def pendulum_jac_y(t, y, e):
+    return np.array([[0, 1, 0], [G_L * math.cos(y[0]), 0, GAIN], [0, 0, -1 / TAU]])
+
+
+def pendulum_jac_e(t, y, e):
+    return np.array([[0.0], [0.0], [1 / TAU]])
+
+
+def pendulum_reference():
+    """An exact solution: theta*(t) = 0.1 sin(2t), activation and excitation by inverse dynamics."""
+    def th(t):
+        return 0.1 * math.sin(2 * t)
+
+    def a_of(t):
+        return 0.5 + (-0.4 * math.sin(2 * t) - G_L * math.sin(th(t))) / GAIN
+
+    def y_ref(t):
+        return np.array([th(t), 0.2 * math.cos(2 * t), a_of(t)])
+
+    def e_ref(t, d=1e-6):
+        return np.array([a_of(t) + TAU * (a_of(t + d) - a_of(t - d)) / (2 * d)])
+    return y_ref, e_ref
+
+
+def pendulum_gains(y_ref, e_ref, grid):
+    a = np.array([pendulum_jac_y(t, y_ref(t), e_ref(t)) for t in grid])
+    b = np.array([pendulum_jac_e(t, y_ref(t), e_ref(t)) for t in grid])
+    lin = discretise_along(grid, a, b)
+    q = np.diag([1 / math.radians(1) ** 2, (0.1 / math.radians(1)) ** 2, 0.0])
+    return lqr_gains(lin, grid, q, np.eye(1) / 0.05 ** 2, q * 0.1)
+
+
+def test_lqr_replay_follows_an_unstable_pendulum_that_open_loop_replay_loses():
+    y_ref, e_ref = pendulum_reference()
+    t_end = 5.0
+    grid = np.linspace(0.0, t_end, 251)
+    gains = pendulum_gains(y_ref, e_ref, grid)
+    y0 = y_ref(0.0) + np.array([math.radians(0.05), 0.0, 0.0])  # a 0.05 deg start error
+    t_rep = np.linspace(0, t_end, 51)
+    zero = Gains(grid, np.zeros_like(gains.k))
+    bounds = (-np.inf, np.inf)
+    args = (pendulum, pendulum_jac_y, pendulum_jac_e, y_ref, e_ref)
+    open_loop = replay(*args, zero, y0, grid[::25], bounds, t_rep)
+    closed = replay(*args, gains, y0, grid[::25], bounds, t_rep)
+    ref = np.array([y_ref(t) for t in t_rep]).T
+    gap_open = np.degrees(np.nanmax(np.abs(open_loop.y_report[0] - ref[0])))
+    gap_closed = np.degrees(np.max(np.abs(closed.y_report[0] - ref[0])))
+    # e^(3.1 x 5) ~ 5e6: the open-loop replay falls over; the stabilised one stays within its start error
+    assert gap_open > 20.0
+    assert gap_closed < 0.06
+    assert np.max(np.abs(closed.correction_accepted)) < 0.05
+
+
+def test_correction_is_zero_on_an_exact_reference_and_grows_with_a_corrupted_state():
+    y_ref, e_ref = pendulum_reference()
+    grid = np.linspace(0.0, 2.0, 101)
+    gains = pendulum_gains(y_ref, e_ref, grid)
+    t_rep = np.linspace(0, 2.0, 21)
+    args = (pendulum, pendulum_jac_y, pendulum_jac_e, y_ref, e_ref, gains)
+    sizes = []
+    for err_deg in (0.0, 0.1, 1.0):
+        y0 = y_ref(0.0) + np.array([math.radians(err_deg), 0.0, 0.0])
+        res = replay(*args, y0, grid[::10], (-np.inf, np.inf), t_rep, rtol=1e-10, atol=1e-12)
+        sizes.append(np.max(np.abs(res.correction_accepted)))
+    assert sizes[0] < 1e-5  # only integration and finite-difference error
+    assert sizes[1] > 100 * sizes[0]
+    assert sizes[2] == pytest.approx(10 * sizes[1], rel=0.05)  # linear in the error
+
+
+def test_correction_is_clipped_to_the_bounds_but_reported_unclipped():
+    y_ref, e_ref = pendulum_reference()
+    grid = np.linspace(0.0, 1.0, 51)
+    gains = pendulum_gains(y_ref, e_ref, grid)
+    y0 = y_ref(0.0) + np.array([math.radians(20.0), 0.0, 0.0])
+    res = replay(pendulum, pendulum_jac_y, pendulum_jac_e, y_ref, e_ref, gains, y0, grid[::10], (0.0, 1.0),
+                 np.linspace(0, 1.0, 11))
+    e_total = np.array([e_ref(t) for t in res.t_accepted]).T + res.correction_accepted
+    assert e_total.min() < 0.0  # the feedback asked for more than the bounds allow ...
+    assert res.success  # ... and the replay ran with the clipped excitation
+
+
+def test_time_weighted_rms():
+    t = np.array([0.0, 0.1, 1.0])
+    v = np.array([[2.0, 2.0, 2.0]])
+    assert time_weighted_rms(t, v)[0] == pytest.approx(2.0)
+
+
+def test_verdict_names_the_deciding_figure():
+    v = verdict({"com_cm": 0.2, "trunk_deg": 3.0, "gap": 0.5}, {"com_cm": 0.5, "trunk_deg": 1.0, "gap": 1.0})
+    assert not v["accepted"] and v["failed"] == ["trunk_deg"]
+    assert v["decided_by"] == {"figure": "trunk_deg", "value": 3.0, "limit": 1.0}
+    ok = verdict({"com_cm": 0.2, "gap": 0.9}, {"com_cm": 0.5, "gap": 1.0})
+    assert ok["accepted"] and ok["decided_by"]["figure"] == "gap"
+    nan = verdict({"com_cm": float("nan")}, {"com_cm": 0.5})
+    assert not nan["accepted"]
