@@ -20,8 +20,8 @@ import casadi as ca
 
 from colloc_balance.ocp import build_ocp
 from colloc_balance.problem import DERIVATIVES, load_problem
-from colloc_balance.simulate import forward_simulate
 from colloc_balance.solve import Solver
+from colloc_balance.verify.checks import forward_verdict, run_checks
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -44,8 +44,9 @@ def main() -> None:
     t2 = time.perf_counter()
     sol = solver.solve()
     t3 = time.perf_counter()
-    fwd = forward_simulate(sol)
+    checks = run_checks(sol)
     t4 = time.perf_counter()
+    fv = forward_verdict(sol, checks.stabilised)
     jac = ca.jacobian(ocp.nlp["g"], ocp.nlp["x"])
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
           f"CasADi {ca.__version__}")
@@ -58,7 +59,12 @@ def main() -> None:
           f"{(t3 - t2) / max(1, sol.iterations) * 1e3:.0f} ms/iteration")
     ev = solver.eval_times_s()
     print("  of which function evaluations: " + ", ".join(f"{k} {v:.2f} s" for k, v in ev.items()))
-    print(f"forward check  {t4 - t3:8.2f} s   {fwd.message}")
+    ct = checks.wall_time_s
+    print(f"forward checks {t4 - t3:8.2f} s   stabilised replay {ct['stabilised_replay']:.2f} s "
+          f"({ct['stabilised_replay'] / (t3 - t2):.2f} x the solve; verdict "
+          f"{'accepted' if fv['accepted'] else 'REJECTED: ' + ', '.join(fv['failed'])}, gap {fv['max_joint_gap_deg']:.3f} deg, "
+          f"correction {fv['max_feedback_correction']:.4f}), open-loop replay {ct['open_loop_replay']:.2f} s, "
+          f"per-interval check {ct['per_interval_check']:.2f} s")
     print(f"total          {t4 - t0:8.2f} s   (goal: solve <= 10 s, stretch 5 s)")
 
 

@@ -21,8 +21,11 @@ from scipy.interpolate import CubicSpline
 
 from .dynamics.system import mass_matrix_and_bias
 
-RTOL = 1e-8
-ATOL = 1e-9
+#: Radau tolerances of the open-loop replay and the per-interval check: their figures (leave time,
+#: per-interval error) are the same to 4 digits at 1e-8 / 1e-6 / 1e-5 on set2_cond2 and set1_trunk,
+#: at 1.6 / 1.0 / 0.8 s (both checks together, 50 intervals).
+RTOL = 1e-6
+ATOL = 1e-8
 #: The simulation is stopped (and reported as diverged) once a joint angle leaves +-180 deg.
 DIVERGED_RAD = np.pi
 
@@ -86,19 +89,54 @@ def explicit_dynamics(ocp) -> tuple[ca.Function, ca.Function]:
     return f, jac
 
 
+def numeric(fn: ca.Function):
+    """A fast numpy wrapper of a CasADi Function of vector inputs: call(*arrays) -> tuple of dense
+    arrays (vectors for column outputs). It evaluates through the Function's buffer, ~20 us a call
+    instead of ~75 us for the plain call with its DM conversions (the integrators call it thousands
+    of times). The returned arrays are reused by the next call: copy what you keep."""
+    buf, evaluate = fn.buffer()
+    n_in, n_out = fn.n_in(), fn.n_out()
+    args = [np.zeros(fn.nnz_in(i)) for i in range(n_in)]
+    nz = [np.zeros(fn.nnz_out(i)) for i in range(n_out)]
+    for i in range(n_in):
+        buf.set_arg(i, memoryview(args[i]))
+    for i in range(n_out):
+        buf.set_res(i, memoryview(nz[i]))
+    shapes = [fn.size_out(i) for i in range(n_out)]
+    dense = [np.zeros(sh) for sh in shapes]
+    where = []
+    for i in range(n_out):
+        sp = fn.sparsity_out(i)
+        where.append(None if sp.is_dense() else (np.array(sp.row()), np.array(sp.get_col())))
+
+    def call(*inputs, _keep=(buf, fn)):  # the buffer must outlive every call of ``evaluate``
+        for a, x in zip(args, inputs):
+            a[:] = x
+        evaluate()
+        out = []
+        for i in range(n_out):
+            if where[i] is None:
+                out.append(nz[i].reshape(shapes[i], order="F") if shapes[i][1] > 1 else nz[i])
+            else:
+                dense[i][where[i]] = nz[i]
+                out.append(dense[i])
+        return tuple(out)
+    return call
+
+
 def ode_closures(ocp, e_of_t, functions=None):
     """(rhs(t, y), jacobian(t, y), call counter) of the explicit dynamics under e(t) and the platform;
     ``functions`` = a prebuilt ``explicit_dynamics(ocp)`` pair for callers that simulate many times."""
-    f, jac = functions or explicit_dynamics(ocp)
+    f, jac = (numeric(fn) for fn in (functions or explicit_dynamics(ocp)))
     plat = ocp.problem.perturbation.at
     calls = [0]
 
     def rhs(t, y):
         calls[0] += 1
-        return np.array(f(y, e_of_t(t), plat(t))).ravel()
+        return f(y, e_of_t(t), plat(t))[0].copy()
 
     def jacobian(t, y):
-        return np.array(jac(y, e_of_t(t), plat(t)))
+        return jac(y, e_of_t(t), plat(t))[0].copy()
 
     return rhs, jacobian, calls
 

@@ -37,13 +37,18 @@ import numpy as np
 
 from threadpoolctl import threadpool_limits
 
-from ..simulate import DIVERGED_RAD, excitation_function, explicit_dynamics, forward_signals
+from ..simulate import DIVERGED_RAD, excitation_function, explicit_dynamics, forward_signals, numeric
 from .lqr import growth_rates
 from .tracking import Gains, TrackingResult, discretise_along, lqr_gains, replay, time_weighted_rms
 
-#: Radau tolerances of the replay: its integration error (~1e-6 rad) stays far below the limits
-#: it is judged by (a 1 deg gap, a 0.05 correction).
-RTOL, ATOL = 1e-6, 1e-8
+#: Radau tolerances of the replay. Its figures do not move with them (set2_cond2: largest correction
+#: 0.02972 / 0.02969 / 0.02970, largest gap 0.1068 deg at rtol 1e-8 / 1e-6 / 1e-5), while the time
+#: does (4.7 / 2.3 / 1.7 s), so the loosest of those is used.
+RTOL, ATOL = 1e-5, 1e-7
+#: Excitations with less room than this to either bound are left out of the LQR design
+#: (``two_sided_excitations``): the corrections measured on the 23 cases are ~1e-3 (median) to
+#: ~0.02 (largest), so all but the largest pass such a muscle unclipped.
+TWO_SIDED_MARGIN = 0.01
 #: Terminal weight = stage weight x this (s).
 TERMINAL_HOLD_S = 0.1
 #: A joint-speed error of (angle limit) / this (s) weighs as much as the angle limit.
@@ -105,12 +110,15 @@ def linearise_at_points(sol, ab: ca.Function, columns: np.ndarray) -> tuple[np.n
     return (np.array(a).reshape(n, k, n).transpose(1, 0, 2), np.array(b).reshape(n, k, m).transpose(1, 0, 2))
 
 
-def two_sided_excitations(e: np.ndarray, bounds: tuple[float, float], margin: float) -> np.ndarray:
+def two_sided_excitations(e: np.ndarray, bounds: tuple[float, float], margin: float = TWO_SIDED_MARGIN) -> np.ndarray:
     """Mask (n_m x k) of the excitations that a correction of up to ``margin`` can move both ways
     without meeting a bound. The others (muscles the optimum keeps off, at the lower bound) leave
     the LQR design: it would count on pushing them below the bound, which the clip forbids, and a
     controller that counts on authority it lacks loses the unstable body (measured on set1_com at
-    50 intervals: a 3.8 deg gap and a 0.12 correction with them, 0.04 deg and 0.009 without the clip)."""
+    50 intervals: a 3.8 deg gap and a 0.12 correction with them, 0.04 deg and 0.009 without the clip).
+    The margin must stay small: at 0.05 no muscle of set3_high_cond3 (high effort weight, all
+    excitations below 0.06 from 0.6 to 1.2 s) qualified, the body went uncontrolled for 0.6 s and the
+    replay fell (a 56 deg gap); at 0.01 or 0.003 that case needs a 0.023 correction for a 0.08 deg gap."""
     lo, hi = bounds
     return (e >= lo + margin) & (e <= hi - margin)
 
@@ -137,27 +145,27 @@ def _stabilised_replay(sol) -> StabilisedResult:
     ocp = sol.ocp
     problem = ocp.problem
     n_q, n_m = ocp.model.n_q, ocp.model.n_muscles
-    f_fn, ab = explicit_jacobians(ocp)
+    f_sym, ab_sym = explicit_jacobians(ocp)
+    f_num, ab_num = numeric(f_sym), numeric(ab_sym)
     plat = problem.perturbation.at
 
     def f(t, y, e):
-        return np.array(f_fn(y, e, plat(t))).ravel()
+        return f_num(y, e, plat(t))[0].copy()
 
     last: dict = {}
 
     def jac_ab(t, y, e):  # the integrator asks for A and then B at the same point
         key = (t, y.tobytes(), e.tobytes())
         if last.get("key") != key:
-            a, b = ab(y, e, plat(t))
-            last.update(key=key, a=np.array(a), b=np.array(b))
+            a, b = ab_num(y, e, plat(t))
+            last.update(key=key, a=a.copy(), b=b.copy())
         return last["a"], last["b"]
 
     t_delay = problem.t_start_s + problem.delay.duration_s
     columns = np.where(ocp.times >= t_delay - 1e-12)[0]
     grid = ocp.times[columns]
-    a, b = linearise_at_points(sol, ab, columns)
-    b = b * two_sided_excitations(sol.excitations[:, columns], problem.bounds.activation,
-                                  problem.acceptance["max_feedback_correction"]).T[:, None, :]
+    a, b = linearise_at_points(sol, ab_sym, columns)
+    b = b * two_sided_excitations(sol.excitations[:, columns], problem.bounds.activation).T[:, None, :]
     lin = discretise_along(grid, a, b)
     q, r, qf = weights(n_q, len(sol.states), n_m, problem.acceptance)
     gains = lqr_gains(lin, grid, q, r, qf)

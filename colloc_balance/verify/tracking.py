@@ -16,7 +16,7 @@ from typing import Callable
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .lqr import half_step_discretise, riccati_gains
+from .lqr import riccati_gains, zoh_discretise
 
 Vector = np.ndarray
 
@@ -46,10 +46,24 @@ class Linearisation:
 
 
 def discretise_along(grid_s: np.ndarray, a: np.ndarray, b: np.ndarray) -> Linearisation:
-    """The steps of ``grid_s`` discretised from the continuous A (N+1 x n x n) and B (N+1 x n x m) at its points."""
+    """The steps of ``grid_s`` discretised from the continuous A (N+1 x n x n) and B (N+1 x n x m) at
+    its points, each point's (A, B) held over the half-steps next to it (``lqr.half_step_discretise``).
+    A point between two equal steps has equal half-steps on both sides: one matrix exponential serves both."""
     h = np.diff(grid_s)
-    steps = [half_step_discretise(a[i], b[i], a[i + 1], b[i + 1], h[i]) for i in range(len(h))]
-    return Linearisation(a, np.array([s[0] for s in steps]), np.array([s[1] for s in steps]), h)
+    cache: dict = {}
+
+    def half(i: int, length: float):
+        key = (i, round(length, 15))
+        if key not in cache:
+            cache[key] = zoh_discretise(a[i], b[i], length)
+        return cache[key]
+
+    ad, bd = [], []
+    for i, hi in enumerate(h):
+        ad0, bd0 = half(i, 0.5 * hi)
+        ad1, bd1 = half(i + 1, 0.5 * hi)
+        ad.append(ad1 @ ad0), bd.append(ad1 @ bd0 + bd1)
+    return Linearisation(a, np.array(ad), np.array(bd), h)
 
 
 def lqr_gains(lin: Linearisation, grid_s: np.ndarray, q: np.ndarray, r: np.ndarray, q_final: np.ndarray) -> Gains:
