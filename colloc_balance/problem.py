@@ -31,6 +31,11 @@ LINEAR_SOLVERS = ("mumps", "ma27", "ma57", "ma77", "ma86", "ma97")
 #: Effort measures (``effort.measure``): sum_j a_j^2, sum_j a_j^3, or sum_j w_j a_j^2 with w_j the
 #: muscle volume (max isometric force x optimal fibre length) normalised to sum to the muscle count.
 EFFORT_MEASURES = ("activation_squared", "activation_cubed", "volume_weighted_activation_squared")
+#: Default effort scale s_mu of each measure (SPEC section 6): for activation_squared the effort term
+#: of set2_cond3 (k_x 20, k_theta 100, k_mu 0.005) is 0.34 x its CoM + trunk terms; the others give
+#: the same effort term along that optimum (benchmarks/effort_scale.py, 50 intervals).
+CALIBRATED_EFFORT_SCALE = {"activation_squared": 2700.0, "activation_cubed": 5040.0,
+                           "volume_weighted_activation_squared": 1790.0}
 #: SPEC section 8 acceptance limits (problem-file units) and their defaults.
 DEFAULT_ACCEPTANCE = {"com_cm": 0.5, "com_vel_cm_s": 1.0, "trunk_deg": 1.0, "joint_speed_deg_s": 2.0,
                       "max_joint_gap_deg": 1.0, "max_feedback_correction": 0.05}
@@ -309,7 +314,6 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     tws = doc.get("terminal_window_s", [1.485, 1.5])
     if not (isinstance(tws, list) and len(tws) == 2 and win[0] <= tws[0] < tws[1] <= win[1]):
         raise r.err("terminal_window_s", tws, f"[start, end] in s inside window_s {win}")
-    effort_scale = r.num(doc, "effort_scale", "", lo=0.0, strict_lo=True)
     mus_d = r.section(doc, "muscle")
     r.unknown(mus_d, "muscle", {"tendon"})
     tendon = r.choice(mus_d, "tendon", "muscle", TENDONS, "elastic")
@@ -351,6 +355,7 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     eff_d = r.section(doc, "effort")
     r.unknown(eff_d, "effort", {"measure"})
     effort_measure = r.choice(eff_d, "measure", "effort", EFFORT_MEASURES, "activation_squared")
+    effort_scale = r.num(doc, "effort_scale", "", CALIBRATED_EFFORT_SCALE[effort_measure], lo=0.0, strict_lo=True)
     p_d = r.section(doc, "perturbation")
     perturbation = _perturbation(r, p_d)
     t0, t1 = float(win[0]), float(win[1])
@@ -363,6 +368,8 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
         resolved["perturbation"]["file_sha256"] = hashlib.sha256(Path(p_d["file"]).read_bytes()).hexdigest()
         resolved["perturbation"]["file"] = Path(p_d["file"]).name
     resolved["weights"] = weights
+    resolved["effort"] = {"measure": effort_measure}
+    resolved["effort_scale"] = effort_scale
     return Problem(case, str(file), model_file, perturbation, dict(p_d), t0, t1, mesh, excitation, delay, weights,
                    terminal, (float(tws[0]), float(tws[1])), effort_scale, tendon, Bounds(joints_rad, tuple(act)),
                    solver, acceptance, resolved, support, effort_measure)

@@ -23,7 +23,12 @@ delay:
 weights: {k_x: 20.0, k_theta: 0.0, k_mu: 0.005}
 terminal_weights: {k_xf: 1.0e4, k_vf: 1.0e5, k_af: 1.0, k_thetaf: 2.0e4, k_omegaf: 1.0e8}
 terminal_window_s: [1.485, 1.5]
-effort_scale: 2700.0
+# effort_scale (s_mu of the cost): omit it for the calibrated value of the effort measure
+# (activation_squared 2700, activation_cubed 5040, volume_weighted_activation_squared 1790: the same
+# effort term along the set2_cond3 optimum, benchmarks/effort_scale.py), or give a number.
+effort:
+  measure: activation_squared  # sum a^2 (the study's); activation_cubed: sum a^3;
+                               # volume_weighted_activation_squared: sum w a^2, w ~ max force x optimal fibre length
 muscle:
   tendon: elastic          # or rigid
 bounds:
@@ -40,4 +45,16 @@ solver:
   hessian: exact           # or limited-memory
   derivatives: structured  # per-point derivatives + chain rule (~1 s set-up); or expanded (CasADi on the whole graph, ~20 s)
   print_level: 5
-acceptance: {com_cm: 0.5, com_vel_cm_s: 1.0, trunk_deg: 1.0}
+# Acceptance of a solution. joint_speed_deg_s is also a bound of the NLP on every joint speed at the
+# last point (the semi-static end); the stabilised replay may end up to 1 deg/s faster.
+acceptance:
+  com_cm: 0.5                  # |CoM - initial| at the end
+  com_vel_cm_s: 1.0            # |CoM velocity| at the end
+  trunk_deg: 1.0               # |trunk angle| at the end
+  joint_speed_deg_s: 2.0       # every |joint speed| at the end
+  max_joint_gap_deg: 1.0       # stabilised replay: largest joint-angle gap to the collocation trajectory
+  max_feedback_correction: 0.05  # stabilised replay: largest |K dy| on any excitation
+# Feet in place: optional path constraints (off when absent or null); always reported.
+support:
+  vertical_force_band_N: null  # e.g. 200: |vertical reaction - body weight| <= 200 N
+  friction_coefficient: null   # e.g. 0.6: |horizontal reaction| <= 0.6 x vertical reaction

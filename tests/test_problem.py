@@ -104,4 +104,7 @@ def test_verdict_and_support_keys(tmp_path):
                                       "effort: {measure: activation_cubed}\nacceptance: {joint_speed_deg_s: 5}\n"))
     assert q.support.vertical_force_band_N == 200.0 and q.support.friction_coefficient == 0.6
     assert q.effort_measure == "activation_cubed" and q.acceptance["joint_speed_deg_s"] == 5.0
+    assert p.effort_scale == 2700.0 and q.effort_scale == 5040.0  # each measure's calibrated default
+    r = load_problem(_write(tmp_path, "effort: {measure: activation_cubed}\neffort_scale: 1.0e4\n"))
+    assert r.effort_scale == 1e4 and r.config_hash() != q.config_hash()
     assert q.config_hash() != p.config_hash()
