@@ -116,11 +116,13 @@ def _save(fig, stem: Path, plt) -> list[Path]:
 
 def markdown_table(summaries: dict) -> str:
     head = ("| case | k_x | k_theta | k_mu | status | iter | wall s | CoM cm | trunk deg | hip deg | knee deg | "
-            "ankle +/- deg | mean sum a^2 | collocation | forward | max gap deg |")
-    lines = [head, "|" + "---|" * 16]
+            "ankle +/- deg | mean sum a^2 | collocation | forward | max gap deg | max correction | Fy min/max N |")
+    lines = [head, "|" + "---|" * 18]
     for name, s in summaries.items():
         w, p, a = s["weights"], s["peaks"], s["acceptance"]
         gap = a["forward"].get("max_joint_gap_deg")  # null when the simulation diverged at once
+        corr = a["forward"].get("max_feedback_correction")
+        feet = s.get("feet", {})
         lines.append(
             f"| {name} | {w['k_x']:g} | {w['k_theta']:g} | {w['k_mu']:g} | {s['solver']['status']} | "
             f"{s['solver']['iterations']} | {s['solver']['wall_time_s']:.1f} | {p['com_cm']:.2f} | {p['trunk_deg']:.2f} | "
@@ -128,7 +130,8 @@ def markdown_table(summaries: dict) -> str:
             f"{p['ankle_plantarflexion_deg']:.2f} | {s['effort']['mean_sum_sq_activation']:.4f} | "
             f"{'accepted' if a['collocation']['accepted'] else 'REJECTED'} | "
             f"{'accepted' if a['forward']['accepted'] else 'REJECTED'} | "
-            f"{'n/a' if gap is None else f'{gap:.2f}'} |")
+            f"{'n/a' if gap is None else f'{gap:.2f}'} | {'n/a' if corr is None else f'{corr:.3f}'} | "
+            f"{feet.get('fy_min_N', float('nan')):.0f}/{feet.get('fy_max_N', float('nan')):.0f} |")
     return "\n".join(lines) + "\n"
 
 

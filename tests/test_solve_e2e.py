@@ -179,6 +179,11 @@ def test_run_case_writes_spec_folder(tmp_path, coarse, coarse_checks):
     assert "feedback_max_abs" in header_csv and "feedback_soleus" in header_csv
     assert "forward_knee_flexion_deg" in header_csv and "open_loop_knee_flexion_deg" in header_csv
     assert data["cop"]["min_m"] >= sol.ocp.model.contact.heel_x_m - 1e-6
+    from colloc_balance.report import markdown_table
+
+    row = markdown_table({"set1_com": data}).splitlines()[2].split("|")
+    assert row[-3].strip() == f"{acc['forward']['max_feedback_correction']:.3f}"
+    assert row[-2].strip() == f"{data['feet']['fy_min_N']:.0f}/{data['feet']['fy_max_N']:.0f}"
     header = (folder / "joint_angles.mot").read_text().splitlines()
     assert header[0] == "joint_angles" and "endheader" in header
     assert not list(tmp_path.glob(".set1_com.*"))  # no temporary folder left behind
