@@ -218,6 +218,21 @@ def test_problem_variants_solve(scheme, parameterisation, delay, tendon):
     # the replayed excitations follow the optimum over the first (100 ms) interval: within 1 deg for
     # Hermite-Simpson (4th order); trapezoidal (2nd order) is measured at 4.2 deg on this coarse mesh
     assert fwd.gap_deg[1] < (1.0 if scheme == "hermite-simpson" else 6.0)
+    # the stabilised replay runs on every variant (its own interpolant per scheme, no tendon states
+    # with a rigid tendon, the spline's excitations). Trapezoidal collocation on 75 ms intervals is
+    # too coarse to be a solution of the dynamics, and the verdict says so (measured: a correction of
+    # 2.8 and a 90 deg gap before the integration gave up; 0.033 and 0.41 deg at 50 intervals).
+    from colloc_balance.verify.checks import forward_verdict
+    from colloc_balance.verify.stabilised import stabilised_replay
+
+    stab = stabilised_replay(sol)
+    assert stab.states.shape == sol.states.shape
+    verdict = forward_verdict(sol, stab)
+    if scheme == "hermite-simpson":
+        assert stab.tracking.success, stab.tracking.message
+        assert stab.max_correction < 0.05 and stab.max_joint_gap_deg < 1.0
+    else:
+        assert not verdict["accepted"] and stab.max_correction > 0.05
 
 
 def test_missing_hsl_gives_clear_error(coarse, monkeypatch):

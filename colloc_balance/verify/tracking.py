@@ -119,7 +119,8 @@ def replay(f: Callable, jac_y: Callable, jac_e: Callable, y_ref: Callable, e_ref
     y = np.asarray(y0, float)
     ok, msg = True, "ok"
     for t_a, t_b in zip(breakpoints_s[:-1], breakpoints_s[1:]):
-        res = solve_ivp(rhs, (t_a, t_b), y, method="Radau", jac=jac, rtol=rtol, atol=atol, dense_output=True)
+        with np.errstate(over="ignore"):  # a diverging replay overflows the error norm: reported below
+            res = solve_ivp(rhs, (t_a, t_b), y, method="Radau", jac=jac, rtol=rtol, atol=atol, dense_output=True)
         if not res.success:
             ok, msg = False, f"integration failed at t = {t_a:.3f} s: {res.message}"
             break
