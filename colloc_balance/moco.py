@@ -80,6 +80,7 @@ def worker_inputs(ocp, max_iterations: int = 3000, hessian: str = "limited-memor
         "t_window_s": [t0, t1], "y0": y_start, "e0": ocp.standing.excitation,
         "activation_bounds": list(problem.bounds.activation), "joint_bounds_rad": joints,
         "speed_bound_rad_s": SPEED_BOUND_RAD_S, "tendon_force_bounds": list(TENDON_FORCE_BOUNDS),
+        "end_speed_bound_rad_s": math.radians(problem.acceptance["joint_speed_deg_s"]),
         "weights": {**problem.weights, **problem.terminal_weights, "s_mu": problem.effort_scale},
         "terminal_samples": (tw1 - tw0) / cost_mod.SAMPLE_PERIOD_S,
         "intervals": len(nodes) - 1,

@@ -282,7 +282,12 @@ def solve_study(inp: dict) -> dict:
             lo, hi = lo_a, hi_a
         else:
             lo, hi = inp["tendon_force_bounds"]
-        prob.setStateInfo(p, [lo, hi], float(np.clip(y0[i], lo, hi)))  # Ipopt may leave 1e-11 outside
+        y_start = float(np.clip(y0[i], lo, hi))  # Ipopt may leave 1e-11 outside
+        if n_q <= i < 2 * n_q:  # the semi-static end: joint speeds bounded at the last point, as ours
+            end = inp["end_speed_bound_rad_s"]
+            prob.setStateInfo(p, [lo, hi], y_start, [-end, end])
+        else:
+            prob.setStateInfo(p, [lo, hi], y_start)
     for mu in doc["muscles"]:
         prob.setControlInfo(f"/forceset/{mu['name']}", [lo_a, hi_a])
     scale = float(inp.get("objective_scale", 1.0))  # Moco passes no Ipopt options: scale the weights
