@@ -121,12 +121,12 @@ class OCP:
         return cost_mod.parameter_vector(p.weights, p.terminal_weights, p.effort_scale)
 
 
-def _support_rows(model: Model, dyn: Dynamics, support: Support, q, qd, qdd, plat) -> ca.SX:
+def _support_rows(model: Model, dyn: Dynamics, support: Support, q, qd, qdd, plat, force) -> ca.SX:
     """Inequality rows (>= 0, scaled by body weight) of feet in place: CoP within heel-toe and
-    Fy >= 0 always, the vertical-force band and the friction cone when the problem file asks."""
+    Fy >= 0 always, the vertical-force band and the friction cone when the problem file asks
+    (``force``: the platform reaction, N)."""
     weight = model.total_mass_kg * abs(model.gravity_m_s2[1])
     rows = [dyn.support(q, qd, qdd, plat[0], plat[1], plat[2])]
-    force = dyn.reaction(q, qd, qdd, plat[0], plat[1], plat[2])[0]
     if support.vertical_force_band_N is not None:
         rows.append(contact.vertical_force_band(force, weight, support.vertical_force_band_N))
     if support.friction_coefficient is not None:
@@ -155,14 +155,14 @@ def _point_function(model: Model, dyn: Dynamics, elastic: bool, com0_x: float, s
     weight = model.total_mass_kg * abs(model.gravity_m_s2[1])
     tau_scale = weight * 0.1  # body weight x 10 cm (N m)
     eq = ca.vertcat((tau_need - dyn.muscle_moments(q, ft) - dyn.passive(q, qd)) / tau_scale, contraction)
-    ineq = _support_rows(model, dyn, support, q, qd, qdd, plat)
+    force, _, cop = dyn.reaction(q, qd, qdd, xp, vp, ap)
+    ineq = _support_rows(model, dyn, support, q, qd, qdd, plat, force)
     xdot = ca.vertcat(qd, qdd, dyn.activation_rate(e, a), dft if elastic else ca.SX.zeros(0))
     com_p, com_v, com_a = dyn.com(q, qd, qdd, xp, vp, ap)
     theta, omega = dyn.hat(q, qd)
     effort = cost_mod.effort_sum(a, effort_measure, cost_mod.effort_weights(model, effort_measure))
     signals = ca.vertcat(100 * (com_p[0] - xp - com0_x), 100 * (com_v[0] - vp), 100 * (com_a[0] - ap), theta,
                          omega, effort)
-    force, _, cop = dyn.reaction(q, qd, qdd, xp, vp, ap)
     extra = ca.vertcat(cop, force[0], force[1], com_p[0] - xp, com_p[1])
     return ca.Function("point", [x, u, e, plat], [xdot, eq, ineq, signals, extra],
                        ["x", "u", "e", "plat"], ["xdot", "eq", "ineq", "signals", "extra"])

@@ -60,41 +60,15 @@ class RampHold:
     def duration_s(self) -> float:
         return 2.0 * self.pulse_s + self.cruise_s
 
-    def _forward(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        a_pk, v_pk = self.peak_acceleration_m_s2, self.peak_velocity_m_s
-        t1, tc = self.pulse_s, self.cruise_s
-        t = np.asarray(t, float) - self.onset_s
-        x, v, a = np.zeros_like(t), np.zeros_like(t), np.zeros_like(t)
-        w = 2 * math.pi / t1
-        # phase 1: acceleration pulse a = A sin^2(pi t / T1) = A/2 (1 - cos(w t))
-        m1 = (t > 0) & (t <= t1)
-        s = t[m1]
-        a[m1] = 0.5 * a_pk * (1 - np.cos(w * s))
-        v[m1] = 0.5 * a_pk * (s - np.sin(w * s) / w)
-        x[m1] = 0.5 * a_pk * (s ** 2 / 2 + (np.cos(w * s) - 1) / w ** 2)
-        x1 = 0.5 * a_pk * t1 ** 2 / 2
-        # phase 2: cruise
-        m2 = (t > t1) & (t <= t1 + tc)
-        v[m2] = v_pk
-        x[m2] = x1 + v_pk * (t[m2] - t1)
-        # phase 3: deceleration pulse (mirror of phase 1)
-        m3 = (t > t1 + tc) & (t <= 2 * t1 + tc)
-        s = t[m3] - t1 - tc
-        a[m3] = -0.5 * a_pk * (1 - np.cos(w * s))
-        v[m3] = v_pk - 0.5 * a_pk * (s - np.sin(w * s) / w)
-        x[m3] = x1 + v_pk * tc + v_pk * s - 0.5 * a_pk * (s ** 2 / 2 + (np.cos(w * s) - 1) / w ** 2)
-        m4 = t > 2 * t1 + tc
-        x[m4] = self.displacement_m
-        return x, v, a
-
     def evaluate(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(position m, velocity m/s, acceleration m/s^2) of the platform at times t (s)."""
-        x, v, a = self._forward(np.atleast_1d(t))
-        return self.direction * x, self.direction * v, self.direction * a
+        values = np.array([self.at(float(ti)) for ti in np.atleast_1d(np.asarray(t, float))]).reshape(-1, 3)
+        return values[:, 0], values[:, 1], values[:, 2]
 
     def at(self, t: float) -> np.ndarray:
-        """[position m, velocity m/s, acceleration m/s^2] at one time t (s): ``evaluate`` without the
-        array overhead, for integrators that ask thousands of times."""
+        """[position m, velocity m/s, acceleration m/s^2] at one time t (s). Phase 1 is the
+        acceleration pulse a = A sin^2(pi s / T1) = A/2 (1 - cos(w s)), phase 2 the cruise at peak
+        velocity, phase 3 the mirrored deceleration pulse, then the hold."""
         a_pk, v_pk, t1, tc = self.peak_acceleration_m_s2, self.peak_velocity_m_s, self.pulse_s, self.cruise_s
         s, w = t - self.onset_s, 2 * math.pi / t1
         x1 = 0.25 * a_pk * t1 ** 2

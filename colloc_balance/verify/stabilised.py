@@ -18,8 +18,9 @@ Weights (Bryson's rule with the acceptance limits themselves): a joint-angle err
 on one excitation, a joint-speed error of ten times that angle per second (the 100 ms time scale
 of the response) the same; activations and tendon forces are not weighted (they follow the
 excitations). Such a controller spends no more correction than the acceptance allows for the
-errors the acceptance allows, so its gains stay small (of order 0.05 / 1 deg ~ 3 per rad): it
-cannot make a wrong optimum look right, only keep an unstable body near a right one. The terminal
+errors the acceptance allows, so its gains stay small (0.05 / 1 deg ~ 3 per rad for one muscle
+alone; 8-53 per rad measured on the 23 cases, where few muscles share the work): it cannot make a
+wrong optimum look right, only keep an unstable body near a right one. The terminal
 weight is the stage weight held for ``TERMINAL_HOLD_S`` (the cost-to-go of an error that persists
 for one more delay), so the gains do not vanish before the window ends.
 
