@@ -1,4 +1,4 @@
-"""Wall time, iterations and NLP size of one case on the default mesh (issue #3 speed goal).
+"""Wall time, iterations and NLP size of one case on the default mesh (speed goal: <= 10 s a case).
 
     python benchmarks/single_case.py [problems/set1_com.yaml] [--intervals N] [--derivatives structured|expanded]
 

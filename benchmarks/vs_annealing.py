@@ -1,5 +1,5 @@
 """The study's own method on our model and cost: forward shooting + simulated annealing, against
-our collocation on the same case (issue #5, part 2).
+our collocation on the same case.
 
     python benchmarks/vs_annealing.py [problems/set1_trunk.yaml] [--budget-s 600] [--intervals 50]
 
@@ -189,7 +189,7 @@ def main() -> None:
           f"{'below' if sol.objective < best[0] else 'NOT below'} the annealer's best; time ratio "
           f"{elapsed / ours_s:.0f}x (annealer budget / ours)")
     print(f"honest caveat: our optimum re-scored by open-loop forward shooting costs {ours_forward:.6g} "
-          "(the model is open-loop unstable; see the issue #3 note)")
+          "(the model is open-loop unstable; see the README's known limitations)")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Our collocation against OpenSim Moco on the same problem, in one run (issue #5, part 1).
+"""Our collocation against OpenSim Moco on the same problem, in one run.
 
     python benchmarks/vs_moco.py [--cases set1_com,set1_trunk] [--intervals 50]
                                  [--max-iterations 3000] [--hessian limited-memory] [--out results/vs_moco]

@@ -15,13 +15,13 @@ from .ocp import OCP, build_ocp
 from .problem import Problem
 
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-#: Ipopt defaults chosen by measurement (benchmarks/single_case.py, issue #3 note):
+#: Ipopt defaults chosen by measurement (benchmarks/single_case.py, figures in benchmarks/README.md):
 #: METIS ordering makes MUMPS ~4x faster per iteration than its automatic choice on these KKT systems;
 #: the objective is O(1e4) (terminal weights up to 1e8), scaling it to O(1) removes the huge inertia
 #: corrections that otherwise stall the exact-Hessian iterations. MUMPS's own row/column scaling
 #: and permuting scaling (recomputed at every factorisation) are switched off: same iterates and
 #: ~25 % less time per iteration on set1_com, set1_trunk, set2_cond4 and set3_high_cond7 at 50
-#: intervals (420 -> 320 ms; issue #5 note).
+#: intervals (420 -> 320 ms; benchmarks/README.md).
 DEFAULT_IPOPT = {"mumps_pivot_order": 5, "obj_scaling_factor": 1e-4, "mumps_scaling": 0,
                  "mumps_permuting_scaling": 0}
 

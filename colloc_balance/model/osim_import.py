@@ -50,7 +50,7 @@ LOCKED = ["subtalar_angle_r", "mtp_angle_r", "hip_adduction_r", "hip_rotation_r"
           "lumbar_extension", "lumbar_bending", "lumbar_rotation"]
 TRUNK_MUSCLES = ["ercspn", "intobl", "extobl"]
 
-#: Fit box of the path polynomials (deg), issue #2: hip -30..90, knee 0..90, ankle -40..30.
+#: Fit box of the path polynomials (deg), the balance range of motion: hip -30..90, knee 0..90, ankle -40..30.
 FIT_RANGE_DEG = {"hip_flexion": (-30.0, 90.0), "knee_flexion": (0.0, 90.0), "ankle_dorsiflexion": (-40.0, 30.0)}
 FIT_GRID = {"hip_flexion": 17, "knee_flexion": 13, "ankle_dorsiflexion": 11}
 N_VALIDATION = 400

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: Targets of issue #2 (mm): every muscle's length RMS and moment-arm RMS error.
+#: Accuracy targets of the path fit (mm): every muscle's length RMS and moment-arm RMS error.
 LENGTH_RMS_TARGET_MM = 1.0
 MOMENT_ARM_RMS_TARGET_MM = 2.0
 #: A degree is accepted once both validation RMS errors are below this fraction of the targets,

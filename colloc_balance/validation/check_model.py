@@ -67,11 +67,11 @@ def check_paths(model: Model, dyn, osim: str, rng, n: int) -> list[Row]:
     n = len(postures)
     return [
         Row("path length RMS, worst muscle", float(rms_l.max()), 1.0, "mm",
-            "issue #2 target for every muscle", f"{mname[int(rms_l.argmax())]}, {len(postures)} random postures"),
+            "accuracy target for every muscle", f"{mname[int(rms_l.argmax())]}, {len(postures)} random postures"),
         Row("path length max, worst muscle", float(max_l.max()), 3.0, "mm",
             "smooth fit rides over kinks of conditional points", mname[int(max_l.argmax())]),
         Row("moment arm RMS, worst muscle", float(rms_r.max()), 2.0, "mm",
-            "issue #2 target for every muscle", mname[int(rms_r.argmax())]),
+            "accuracy target for every muscle", mname[int(rms_r.argmax())]),
         Row("moment arm max, worst muscle", float(max_r.max()), 8.0, "mm",
             "OpenSim's arms jump at conditional/moving points", mname[int(max_r.argmax())]),
     ]
