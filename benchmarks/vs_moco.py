@@ -4,7 +4,7 @@
                                  [--max-iterations 3000] [--hessian limited-memory] [--out results/vs_moco]
 
 For each case: solve ours (CasADi + Ipopt, exact derivatives), then pose the same problem in Moco
-(``colloc_balance.moco_model``, run in an OpenSim worker process because OpenSim and CasADi cannot
+(``colloc_balance.opensim.moco_model``, run in an OpenSim worker process because OpenSim and CasADi cannot
 share one) and solve it with ``MocoCasADiSolver`` on the same mesh nodes. Both trajectories are
 re-scored by our SPEC section 6 cost on 1 ms samples. Per-case results are written to
 ``<out>/<case>.json`` as soon as the case finishes; the table is printed at the end.
@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from colloc_balance import moco
+from colloc_balance.opensim import moco
 from colloc_balance.ocp import build_ocp
-from colloc_balance.opensim_bridge import run_task
+from colloc_balance.opensim.bridge import run_task
 from colloc_balance.problem import load_problem
 from colloc_balance.simulate import explicit_dynamics
 from colloc_balance.solve import DEFAULT_IPOPT, Solver

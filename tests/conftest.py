@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from colloc_balance.opensim_bridge import opensim_available
+from colloc_balance.opensim.bridge import opensim_available
 
 ROOT = Path(__file__).resolve().parent.parent
 SHIPPED_MODEL = ROOT / "models" / "gait2392_sagittal.yaml"

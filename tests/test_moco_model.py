@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from colloc_balance import moco
+from colloc_balance.opensim import moco
 from colloc_balance.ocp import build_ocp
-from colloc_balance.opensim_bridge import opensim_available, run_task
+from colloc_balance.opensim.bridge import opensim_available, run_task
 from colloc_balance.problem import load_problem
 from colloc_balance.simulate import explicit_dynamics
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from colloc_balance import moco
+from colloc_balance.opensim import moco
 from colloc_balance.ocp import build_ocp
 from colloc_balance.problem import Excitation, load_problem
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from colloc_balance import opensim_bridge
+from colloc_balance.opensim import bridge as opensim_bridge
 from colloc_balance.validation import check_model
 
 from conftest import SHIPPED_MODEL

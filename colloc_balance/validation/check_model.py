@@ -2,7 +2,7 @@
 
 Each row compares one quantity, prints the measured error and the tolerance with its
 reason, and the check passes only when every row is within tolerance. OpenSim runs
-in a subprocess (``opensim_bridge``).
+in a subprocess (``opensim.bridge``).
 """
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import opensim_bridge
+from ..opensim import bridge as opensim_bridge
 from ..dynamics import muscle as mus
 from ..dynamics.system import build_dynamics
 from ..model.schema import Model, load_model

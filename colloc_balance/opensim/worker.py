@@ -1,6 +1,6 @@
 """OpenSim side of every comparison, run in its own process (OpenSim and CasADi cannot share one).
 
-Usage: ``python -m colloc_balance.osim_worker TASK INPUT.json OUTPUT.npz``
+Usage: ``python -m colloc_balance.opensim.worker TASK INPUT.json OUTPUT.npz``
 
 Tasks (inputs in the JSON, arrays out in the NPZ, SI units, our coordinate signs):
   paths         osim, muscles (OpenSim names), postures (N x 3: ankle, knee, hip) -> lengths, moment_arms
@@ -8,7 +8,7 @@ Tasks (inputs in the JSON, arrays out in the NPZ, SI units, our coordinate signs
   reduced_id    model (YAML path), states (N x 12: q3 qd3 qdd3 xp vp ap) -> tau (N x 4), com (N x 3)
   curves        grids -> OpenSim DeGrooteFregly2016Muscle curve values and default constants
   moco_dynamics doc (parsed model file), com0_x_m, accel_t/accel_v, points [{t, y, e}] -> state
-                derivatives, weld reactions, CoM, HAT sin of the Moco model (colloc_balance.moco_model)
+                derivatives, weld reactions, CoM, HAT sin of the Moco model (colloc_balance.opensim.moco_model)
   moco_solve    the Moco study of benchmarks/vs_moco.py -> trajectory, objective, iterations, times
 This module imports opensim, numpy and yaml only: never casadi.
 """

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 
-PACKAGE_PARENT = Path(__file__).resolve().parent.parent
+PACKAGE_PARENT = Path(__file__).resolve().parents[2]  # the folder holding colloc_balance/
 
 
 class OpenSimUnavailable(RuntimeError):
@@ -58,7 +58,7 @@ def _run_streaming(cmd: list[str], cwd: str, env: dict, timeout_s: float, keep: 
 
 
 def run_task(task: str, inputs: dict, timeout_s: float = 600.0, stream: bool = False) -> dict[str, np.ndarray]:
-    """Run ``colloc_balance.osim_worker TASK`` and return its output arrays; ``stream``: echo the
+    """Run ``colloc_balance.opensim.worker TASK`` and return its output arrays; ``stream``: echo the
     worker's output here as it comes (progress of long tasks) and return its last lines as the
     extra output ``log_tail``."""
     if not opensim_available():
@@ -69,7 +69,7 @@ def run_task(task: str, inputs: dict, timeout_s: float = 600.0, stream: bool = F
         # run in the temporary folder: Moco and OpenSim write log and stop files into the working directory
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join([str(PACKAGE_PARENT)] + [p for p in [env.get("PYTHONPATH")] if p])
-        cmd = [sys.executable, "-m", "colloc_balance.osim_worker", task, str(inp), str(out)]
+        cmd = [sys.executable, "-m", "colloc_balance.opensim.worker", task, str(inp), str(out)]
         if stream:
             code, lines = _run_streaming(cmd, tmp, env, timeout_s)
             tail = "\n".join(lines[-15:])

@@ -10,7 +10,7 @@ offset so that the whole-body CoM starts at x = 0: Moco's ``com_position`` x is 
 Muscles: ``DeGrooteFregly2016Muscle`` on a ``FunctionBasedPath`` whose length is the model file's
 polynomial as a ``MultivariatePolynomialFunction`` (moment arms are its derivatives, as ours).
 Passive joint moments: ``ExpressionBasedCoordinateForce`` with the model file's formula.
-Used by ``osim_worker`` tasks ``moco_dynamics`` (equivalence check) and ``moco_solve``.
+Used by ``worker`` tasks ``moco_dynamics`` (equivalence check) and ``moco_solve``.
 """
 from __future__ import annotations
 

@@ -12,10 +12,10 @@ import yaml
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
-from . import cost as cost_mod
-from .ocp import DEFAULT_JOINT_BOUNDS_DEG, SPEED_BOUND_RAD_S, TENDON_FORCE_BOUNDS
-from .results import peaks_of
-from .simulate import ATOL, RTOL, explicit_dynamics, ode_closures
+from .. import cost as cost_mod
+from ..ocp import DEFAULT_JOINT_BOUNDS_DEG, SPEED_BOUND_RAD_S, TENDON_FORCE_BOUNDS
+from ..results import peaks_of
+from ..simulate import ATOL, RTOL, explicit_dynamics, ode_closures
 
 #: Platform-acceleration samples per second handed to OpenSim (linear interpolation between them).
 ACCEL_SAMPLE_HZ = 10000

@@ -1,0 +1,8 @@
+"""Everything that talks to OpenSim, kept apart from the core.
+
+OpenSim 4.6 from PyPI bundles its own libcasadi, so OpenSim and CasADi never share a process:
+``bridge`` (CasADi side) runs ``worker`` (OpenSim side) in a subprocess and exchanges arrays
+(JSON in, NPZ out). ``moco_model`` builds OpenSim/Moco models from our model files (worker side);
+``moco`` is our side of the Moco comparison (its inputs, the 1 ms re-scoring). Nothing here is
+imported by the core at module level.
+"""
