@@ -181,145 +181,202 @@ def _stacked_point_function(point: ca.Function) -> ca.Function:
 EXTRA_NAMES = ("cop_x_m", "reaction_x_N", "reaction_y_N", "com_rel_platform_x_m", "com_y_m")
 
 
+@dataclass
+class _Mesh:
+    """Mesh nodes and collocation points (s) and the platform motion at the points."""
+
+    nodes: np.ndarray
+    times: np.ndarray
+    h: np.ndarray
+    platform: np.ndarray  # 3 x n_pts: position (m), velocity (m/s), acceleration (m/s^2)
+    t_delay: float
+
+
+def _mesh(problem: Problem, scheme) -> _Mesh:
+    """Piecewise-uniform nodes with the delay end and the terminal window as breakpoints."""
+    t0, t1 = problem.t_start_s, problem.t_end_s
+    t_delay = t0 + problem.delay.duration_s
+    nodes = mesh_nodes(sorted({t0, t_delay, problem.terminal_window_s[0], t1}), problem.mesh.intervals)
+    times = scheme.point_times(nodes)
+    return _Mesh(nodes, times, np.diff(nodes), np.vstack(problem.perturbation.evaluate(times)), t_delay)
+
+
+def _quiet_standing(problem: Problem, model: Model, dyn: Dynamics, elastic: bool,
+                    platform_x0_m: float) -> tuple[StandingSolution, float]:
+    """The initial state (static optimisation) and the initial CoM x relative to the platform (m)."""
+    standing = solve_standing(model, dyn=dyn, rigid_tendon=not elastic, min_activation=problem.bounds.activation[0])
+    if not standing.success:
+        raise RuntimeError(f"{problem.file}: quiet standing has no solution at the model's posture "
+                           f"({standing.status}); change the model's default posture")
+    z = np.zeros(model.n_q)
+    com = dyn.com(standing.posture_rad, z, z, platform_x0_m, 0, 0)[0]
+    return standing, float(np.array(com).ravel()[0] - platform_x0_m)
+
+
+def _variables(model: Model, elastic: bool) -> tuple[np.ndarray, np.ndarray, list[str], list[str]]:
+    """(state scales, control scales, state names, control names) in the layout of the module docstring."""
+    n_q, n_m = model.n_q, model.n_muscles
+    x_scale = np.concatenate([np.ones(n_q), np.ones(n_q), np.ones(n_m)] + ([np.ones(n_m)] if elastic else []))
+    u_scale = np.concatenate(([10.0 * np.ones(n_m)] if elastic else []) + [10.0 * np.ones(n_q)])
+    state_names = ([f"q_{c}" for c in model.coordinates] + [f"qd_{c}" for c in model.coordinates]
+                   + [f"a_{m.name}" for m in model.muscles] + ([f"ft_{m.name}" for m in model.muscles] if elastic else []))
+    control_names = ([f"dft_{m.name}" for m in model.muscles] if elastic else []) + \
+        [f"qdd_{c}" for c in model.coordinates]
+    return x_scale, u_scale, state_names, control_names
+
+
+def _excitation_columns(problem: Problem, mesh: _Mesh) -> tuple[int, np.ndarray | None]:
+    """(number of free excitation columns, spline knot times or None)."""
+    if problem.excitation.parameterisation == "spline":
+        return problem.excitation.knots - 1, np.linspace(mesh.t_delay, problem.t_end_s, problem.excitation.knots)
+    return int(np.sum(mesh.nodes > mesh.t_delay + 1e-12)), None
+
+
+def _excitations_at_points(problem: Problem, scheme, mesh: _Mesh, e_delay, e_free, knot_times):
+    """(E at every point, extra constraints [g, lbg, ubg]): constant during the delay, then linear
+    between mesh nodes, or the cubic spline through the knots (kept within bounds at every point)."""
+    n_m = e_free.shape[0]
+    if knot_times is None:
+        e_nodes = ca.horzcat(ca.repmat(e_delay, 1, int(np.sum(mesh.nodes <= mesh.t_delay + 1e-12))), e_free)
+        return scheme.midpoint_average(e_nodes), []
+    pts_delay = mesh.times <= mesh.t_delay + 1e-12
+    basis = spline_basis(knot_times, mesh.times[~pts_delay])
+    e_after = ca.mtimes(ca.horzcat(e_delay, e_free), ca.DM(basis).T)
+    lo, hi = problem.bounds.activation
+    n = n_m * e_after.shape[1]  # the cubic may overshoot between knots: bound every sampled excitation
+    return (ca.horzcat(ca.repmat(e_delay, 1, int(pts_delay.sum())), e_after),
+            [(ca.vec(e_after), np.full(n, lo), np.full(n, hi))])
+
+
+def _constraints(scheme, mesh: _Mesh, X, x_scale: np.ndarray, xdot, eq, ineq, extra: list) -> tuple:
+    """(g, lbg, ubg): defects (scaled like the states they tie), inverse-dynamics and contraction
+    residuals, support margins (>= 0), then ``extra`` (g, lbg, ubg) blocks."""
+    defects = scheme.defects(X, xdot, mesh.h)
+    defects = defects / ca.DM(np.tile(x_scale, defects.shape[0] // len(x_scale)))
+    blocks = [(defects, np.zeros(defects.shape[0]), np.zeros(defects.shape[0])),
+              (ca.vec(eq), np.zeros(eq.numel()), np.zeros(eq.numel())),
+              (ca.vec(ineq), np.zeros(ineq.numel()), np.full(ineq.numel(), np.inf))] + extra
+    return ca.vertcat(*[b[0] for b in blocks]), np.concatenate([b[1] for b in blocks]), \
+        np.concatenate([b[2] for b in blocks])
+
+
+def _state_bounds(problem: Problem, model: Model, elastic: bool, x_stand: np.ndarray, n_pts: int,
+                  free_constant: bool) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) physical bounds of X (n_x x n_pts): joint ranges, speeds, activations, tendon
+    forces; the initial state; the semi-static end (every joint speed within
+    ``acceptance.joint_speed_deg_s`` at the last point)."""
+    n_q, n_m = model.n_q, model.n_muscles
+    n_x = len(x_stand)
+    lo_x, hi_x = np.zeros((n_x, n_pts)), np.zeros((n_x, n_pts))
+    for i, c in enumerate(model.coordinates):
+        lo, hi = problem.bounds.joints_rad.get(
+            c, tuple(math.radians(v) for v in DEFAULT_JOINT_BOUNDS_DEG.get(c, (-90.0, 90.0))))
+        lo_x[i], hi_x[i] = lo, hi
+    lo_x[n_q:2 * n_q], hi_x[n_q:2 * n_q] = -SPEED_BOUND_RAD_S, SPEED_BOUND_RAD_S
+    lo_x[2 * n_q:2 * n_q + n_m], hi_x[2 * n_q:2 * n_q + n_m] = problem.bounds.activation
+    if elastic:
+        lo_x[2 * n_q + n_m:], hi_x[2 * n_q + n_m:] = TENDON_FORCE_BOUNDS
+    end_speed = math.radians(problem.acceptance["joint_speed_deg_s"])
+    lo_x[n_q:2 * n_q, -1], hi_x[n_q:2 * n_q, -1] = -end_speed, end_speed
+    fixed = slice(0, 2 * n_q) if free_constant else slice(None)  # free_constant: activations free at t0
+    lo_x[fixed, 0] = hi_x[fixed, 0] = x_stand[fixed]
+    return lo_x, hi_x
+
+
+def _control_bounds(model: Model, elastic: bool, n_u: int, n_pts: int,
+                    free_constant: bool) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) physical bounds of U: tendon-force rates and joint accelerations; with a free
+    constant delay excitation the start is static (no acceleration, no tendon-force change)."""
+    n_q, n_m = model.n_q, model.n_muscles
+    lo_u, hi_u = np.zeros((n_u, n_pts)), np.zeros((n_u, n_pts))
+    if elastic:
+        lo_u[:n_m], hi_u[:n_m] = -TENDON_RATE_BOUND, TENDON_RATE_BOUND
+    lo_u[-n_q:], hi_u[-n_q:] = -ACCEL_BOUND_RAD_S2, ACCEL_BOUND_RAD_S2
+    if free_constant:
+        lo_u[:, 0] = hi_u[:, 0] = 0.0
+    return lo_u, hi_u
+
+
+def _excitation_bounds(problem: Problem, n_m: int, n_e_cols: int, spline: bool) -> tuple:
+    """(lower, upper) of the free excitations and of the constant delay excitation; spline knot
+    values are limited through the sampled-excitation constraints instead."""
+    lo_a, hi_a = problem.bounds.activation
+    lo_e, hi_e = np.full((n_m, n_e_cols), lo_a), np.full((n_m, n_e_cols), hi_a)
+    if spline:
+        lo_e[:], hi_e[:] = -1.0, 2.0
+    return lo_e, hi_e, np.full(n_m, lo_a), np.full(n_m, hi_a)
+
+
 def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None = None) -> OCP:
     """Transcribe ``problem`` into an NLP (not yet solved)."""
     model = model or load_model(problem.model_file)
     dyn = dyn or build_dynamics(model)
     elastic = problem.tendon == "elastic"
     scheme = SCHEMES[problem.mesh.scheme]
-    t0, t1 = problem.t_start_s, problem.t_end_s
-    t_delay = t0 + problem.delay.duration_s
-    breakpoints = sorted({t0, t_delay, problem.terminal_window_s[0], t1})
-    nodes = mesh_nodes(breakpoints, problem.mesh.intervals)
-    times = scheme.point_times(nodes)
-    n_pts = len(times)
-    h = np.diff(nodes)
-    xp, vp, ap = problem.perturbation.evaluate(times)
-    platform = np.vstack([xp, vp, ap])
+    mesh = _mesh(problem, scheme)
+    n_pts = len(mesh.times)
     n_q, n_m = model.n_q, model.n_muscles
-
-    standing = solve_standing(model, dyn=dyn, rigid_tendon=not elastic, min_activation=problem.bounds.activation[0])
-    if not standing.success:
-        raise RuntimeError(f"{problem.file}: quiet standing has no solution at the model's posture "
-                           f"({standing.status}); change the model's default posture")
-    z = np.zeros(n_q)
-    com0_x = float(np.array(dyn.com(standing.posture_rad, z, z, xp[0], 0, 0)[0]).ravel()[0] - xp[0])
-
-    # ---- variables and scales
-    x_scale = np.concatenate([np.ones(n_q), np.ones(n_q), np.ones(n_m)] + ([np.ones(n_m)] if elastic else []))
-    u_scale = np.concatenate(([10.0 * np.ones(n_m)] if elastic else []) + [10.0 * np.ones(n_q)])
-    n_x, n_u = len(x_scale), len(u_scale)
-    state_names = ([f"q_{c}" for c in model.coordinates] + [f"qd_{c}" for c in model.coordinates]
-                   + [f"a_{m.name}" for m in model.muscles] + ([f"ft_{m.name}" for m in model.muscles] if elastic else []))
-    control_names = ([f"dft_{m.name}" for m in model.muscles] if elastic else []) + \
-        [f"qdd_{c}" for c in model.coordinates]
-
+    standing, com0_x = _quiet_standing(problem, model, dyn, elastic, float(mesh.platform[0, 0]))
+    x_scale, u_scale, state_names, control_names = _variables(model, elastic)
     free_constant = problem.delay.excitation == "free_constant"
-    node_delay = nodes <= t_delay + 1e-12
-    pts_delay = times <= t_delay + 1e-12
-    spline = problem.excitation.parameterisation == "spline"
-    knot_times = None
-    if spline:
-        knot_times = np.linspace(t_delay, t1, problem.excitation.knots)
-        n_e_cols = problem.excitation.knots - 1
-    else:
-        n_e_cols = int(np.sum(~node_delay))
-    layout = Layout(n_x, n_u, n_pts, n_m, n_e_cols, free_constant)
+    n_e_cols, knot_times = _excitation_columns(problem, mesh)
+    layout = Layout(len(x_scale), len(u_scale), n_pts, n_m, n_e_cols, free_constant)
+
+    # ---- decision vector and the point arguments (affine in w)
     w = ca.MX.sym("w", layout.size)
     xs, us, es, e_const_s = layout.split(w)
     X = xs * ca.repmat(ca.DM(x_scale), 1, n_pts)
     U = us * ca.repmat(ca.DM(u_scale), 1, n_pts)
     e_delay = e_const_s if free_constant else ca.DM(standing.excitation)
-    extra_g, extra_lb, extra_ub = [], [], []
-    if spline:
-        knots = ca.horzcat(e_delay, es)
-        basis = spline_basis(knot_times, times[~pts_delay])
-        e_after = ca.mtimes(knots, ca.DM(basis).T)
-        E = ca.horzcat(ca.repmat(e_delay, 1, int(pts_delay.sum())), e_after)
-        # the cubic may overshoot between knots: keep every sampled excitation within bounds
-        extra_g.append(ca.vec(e_after))
-        extra_lb.append(np.full(n_m * e_after.shape[1], problem.bounds.activation[0]))
-        extra_ub.append(np.full(n_m * e_after.shape[1], problem.bounds.activation[1]))
-    else:
-        e_nodes = ca.horzcat(ca.repmat(e_delay, 1, int(node_delay.sum())), es)
-        E = scheme.midpoint_average(e_nodes)
+    E, extra = _excitations_at_points(problem, scheme, mesh, e_delay, es, knot_times)
+    if free_constant:  # static equilibrium at t0: activation equals the constant excitation
+        extra.append((X[2 * n_q:2 * n_q + n_m, 0] - e_delay, np.zeros(n_m), np.zeros(n_m)))
+    Z = ca.vertcat(X, U, E)
 
+    # ---- constraints and cost, written on the stacked point outputs P
     point = _point_function(model, dyn, elastic, com0_x, problem.support, problem.effort_measure)
     stacked = _stacked_point_function(point)
-    Z = ca.vertcat(X, U, E)  # point arguments, affine in w
-    n_out = stacked.size1_out(0)
-    P = ca.MX.sym("P", n_out, n_pts)  # stacked point outputs: the glue below is written in terms of them
+    P = ca.MX.sym("P", stacked.size1_out(0), n_pts)
     rows = np.cumsum([0] + [point.size1_out(i) for i in range(4)])
     xdot, eq, ineq, signals = (P[rows[i]:rows[i + 1], :] for i in range(4))
-    defects = scheme.defects(X, xdot, h)
-    # scale the defects like the states they tie
-    n_def_blocks = defects.shape[0] // n_x
-    defects = defects / ca.DM(np.tile(x_scale, n_def_blocks))
-
-    g = [defects, ca.vec(eq), ca.vec(ineq)] + extra_g
-    lbg = [np.zeros(defects.shape[0]), np.zeros(eq.numel()), np.zeros(ineq.numel())] + extra_lb
-    ubg = [np.zeros(defects.shape[0]), np.zeros(eq.numel()), np.full(ineq.numel(), np.inf)] + extra_ub
-    if free_constant:
-        g.append(X[2 * n_q:2 * n_q + n_m, 0] - e_delay)
-        lbg.append(np.zeros(n_m))
-        ubg.append(np.zeros(n_m))
-
-    w_all = scheme.quadrature_weights(nodes, t0, t1)
-    w_term = scheme.quadrature_weights(nodes, *problem.terminal_window_s)
+    g, lbg, ubg = _constraints(scheme, mesh, X, x_scale, xdot, eq, ineq, extra)
+    w_all = scheme.quadrature_weights(mesh.nodes, problem.t_start_s, problem.t_end_s)
+    w_term = scheme.quadrature_weights(mesh.nodes, *problem.terminal_window_s)
     params = ca.MX.sym("p", len(cost_mod.PARAMETER_NAMES))
-    sig = {name: signals[i, :] for i, name in enumerate(cost_mod.SIGNALS)}
-    terms = cost_mod.cost_terms(sig, w_all, w_term, params)
-    term_vec = ca.vertcat(*[terms[k] for k in cost_mod.TERM_NAMES])
-    glue = ca.Function("glue", [w, P, params], [sum(terms.values()), ca.vertcat(*g)])
+    terms = cost_mod.cost_terms({name: signals[i, :] for i, name in enumerate(cost_mod.SIGNALS)}, w_all, w_term,
+                                params)
+    glue = ca.Function("glue", [w, P, params], [sum(terms.values()), g])
     derivatives = None
     if problem.solver.derivatives == "structured":
-        derivatives = structured_derivatives(stacked, n_pts, platform, w, params, Z, glue)
+        derivatives = structured_derivatives(stacked, n_pts, mesh.platform, w, params, Z, glue)
         objective, g_of_w = derivatives.f, derivatives.g  # the glue on cheaper graphs of the point outputs
     else:
-        objective, g_of_w = glue(w, stacked.map(n_pts)(Z, ca.DM(platform)), params)
+        objective, g_of_w = glue(w, stacked.map(n_pts)(Z, ca.DM(mesh.platform)), params)
 
-    # ---- bounds
-    lo_x, hi_x = np.zeros((n_x, n_pts)), np.zeros((n_x, n_pts))
-    jb = {**DEFAULT_JOINT_BOUNDS_DEG}
-    for i, c in enumerate(model.coordinates):
-        lo, hi = problem.bounds.joints_rad.get(c, tuple(math.radians(v) for v in jb.get(c, (-90.0, 90.0))))
-        lo_x[i], hi_x[i] = lo, hi
-    lo_x[n_q:2 * n_q], hi_x[n_q:2 * n_q] = -SPEED_BOUND_RAD_S, SPEED_BOUND_RAD_S
-    lo_x[2 * n_q:2 * n_q + n_m], hi_x[2 * n_q:2 * n_q + n_m] = problem.bounds.activation
-    if elastic:
-        lo_x[2 * n_q + n_m:], hi_x[2 * n_q + n_m:] = TENDON_FORCE_BOUNDS
-    x_stand = np.concatenate([standing.posture_rad, z, standing.activation]
+    # ---- bounds and the initial guess (quiet standing held)
+    x_stand = np.concatenate([standing.posture_rad, np.zeros(n_q), standing.activation]
                              + ([standing.tendon_force_n] if elastic else []))
-    lo_u, hi_u = np.zeros((n_u, n_pts)), np.zeros((n_u, n_pts))
-    if elastic:
-        lo_u[:n_m], hi_u[:n_m] = -TENDON_RATE_BOUND, TENDON_RATE_BOUND
-    lo_u[-n_q:], hi_u[-n_q:] = -ACCEL_BOUND_RAD_S2, ACCEL_BOUND_RAD_S2
-    end_speed = math.radians(problem.acceptance["joint_speed_deg_s"])  # semi-static end (SPEC section 8)
-    lo_x[n_q:2 * n_q, -1], hi_x[n_q:2 * n_q, -1] = -end_speed, end_speed
-    if free_constant:
-        lo_x[:2 * n_q, 0] = hi_x[:2 * n_q, 0] = x_stand[:2 * n_q]
-        lo_u[:, 0] = hi_u[:, 0] = 0.0  # static at t0: no acceleration, no tendon-force change
-    else:
-        lo_x[:, 0] = hi_x[:, 0] = x_stand
-    lo_e = np.full((n_m, n_e_cols), problem.bounds.activation[0])
-    hi_e = np.full((n_m, n_e_cols), problem.bounds.activation[1])
-    if spline:  # knot values are limited through the sampled-excitation constraints
-        lo_e[:], hi_e[:] = -1.0, 2.0
-    lo_ec = np.full(n_m, problem.bounds.activation[0])
-    hi_ec = np.full(n_m, problem.bounds.activation[1])
-    sx = x_scale[:, None]
-    su = u_scale[:, None]
+    lo_x, hi_x = _state_bounds(problem, model, elastic, x_stand, n_pts, free_constant)
+    lo_u, hi_u = _control_bounds(model, elastic, len(u_scale), n_pts, free_constant)
+    lo_e, hi_e, lo_ec, hi_ec = _excitation_bounds(problem, n_m, n_e_cols, knot_times is not None)
+    sx, su = x_scale[:, None], u_scale[:, None]
     lbw = layout.pack(lo_x / sx, lo_u / su, lo_e, lo_ec)
     ubw = layout.pack(hi_x / sx, hi_u / su, hi_e, hi_ec)
-    w0 = layout.pack(np.tile(x_stand[:, None], (1, n_pts)) / sx, np.zeros((n_u, n_pts)),
+    w0 = layout.pack(np.tile(x_stand[:, None], (1, n_pts)) / sx, np.zeros((len(u_scale), n_pts)),
                      np.tile(standing.excitation[:, None], (1, n_e_cols)), standing.excitation)
 
+    outputs = _outputs_function(point, w, X, U, E, mesh.platform, P, params, terms)
     nlp = {"x": w, "p": params, "f": objective, "g": g_of_w}
-    *P_blocks_of_w, extra_of_w = point.map(n_pts)(X, U, E, ca.DM(platform))
-    signals_of_w, eq_of_w = P_blocks_of_w[3], P_blocks_of_w[1]
-    terms_of_w = ca.Function("terms", [w, P, params], [term_vec])(w, ca.vertcat(*P_blocks_of_w), params)
-    outputs = ca.Function("outputs", [w, params], [X, U, E, signals_of_w, extra_of_w, terms_of_w, eq_of_w],
-                          ["w", "p"], ["X", "U", "E", "signals", "extra", "terms", "eq"])
-    return OCP(problem, model, dyn, scheme, nodes, times, platform, standing, layout, x_scale, u_scale, nlp,
-               lbw, ubw, np.concatenate(lbg), np.concatenate(ubg), w0, outputs, w_all, w_term, knot_times, com0_x,
-               state_names, control_names, derivatives, cost_mod.effort_weights(model, problem.effort_measure))
+    return OCP(problem, model, dyn, scheme, mesh.nodes, mesh.times, mesh.platform, standing, layout, x_scale, u_scale,
+               nlp, lbw, ubw, lbg, ubg, w0, outputs, w_all, w_term, knot_times, com0_x, state_names, control_names,
+               derivatives, cost_mod.effort_weights(model, problem.effort_measure))
+
+
+def _outputs_function(point: ca.Function, w, X, U, E, platform: np.ndarray, P, params, terms: dict) -> ca.Function:
+    """w, p -> X, U, E, signals, extra, terms, eq: what a solution reports (the point function
+    evaluated once on every point)."""
+    *blocks, extra_of_w = point.map(X.shape[1])(X, U, E, ca.DM(platform))
+    term_vec = ca.vertcat(*[terms[k] for k in cost_mod.TERM_NAMES])
+    terms_of_w = ca.Function("terms", [w, P, params], [term_vec])(w, ca.vertcat(*blocks), params)
+    return ca.Function("outputs", [w, params], [X, U, E, blocks[3], extra_of_w, terms_of_w, blocks[1]],
+                       ["w", "p"], ["X", "U", "E", "signals", "extra", "terms", "eq"])
