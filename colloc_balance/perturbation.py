@@ -121,8 +121,11 @@ def load_trace(path: str | Path) -> Trace:
     path = Path(path)
     if not path.is_file():
         raise PerturbationError(f"{path}: no such trace file (CSV with columns time_s, displacement_m|cm|mm)")
-    with path.open(newline="") as fh:
-        rows = list(csv.reader(fh))
+    try:
+        with path.open(newline="") as fh:
+            rows = list(csv.reader(fh))
+    except UnicodeDecodeError as exc:
+        raise PerturbationError(f"{path}: binary data; expected a CSV text file") from exc
     if not rows:
         raise PerturbationError(f"{path}: empty trace file")
     header = [h.strip() for h in rows[0]]
@@ -137,6 +140,8 @@ def load_trace(path: str | Path) -> Trace:
         raise PerturbationError(f"{path}: non-numeric value ({exc})") from exc
     if data.ndim != 2 or data.shape[0] < 4 or data.shape[1] != 2:
         raise PerturbationError(f"{path}: expected at least 4 rows of two numbers")
+    if not np.all(np.isfinite(data)):
+        raise PerturbationError(f"{path}: non-finite value (nan or inf) in row {int(np.argmax(~np.all(np.isfinite(data), axis=1))) + 2}")
     if np.any(np.diff(data[:, 0]) <= 0):
         raise PerturbationError(f"{path}: time_s must increase strictly")
     return Trace(data[:, 0], data[:, 1] * scale, str(path))

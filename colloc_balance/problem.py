@@ -7,6 +7,7 @@ Every error names the file, the key, what was found and what was expected.
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -178,6 +179,8 @@ def read_raw(path: Path, _seen=None) -> dict:
                                "an existing problem YAML file")
     try:
         doc = yaml.safe_load(path.read_text()) or {}
+    except UnicodeDecodeError as exc:
+        raise ProblemFileError(path, "<file>", "binary data", "a problem YAML text file (UTF-8)") from exc
     except yaml.YAMLError as exc:
         raise ProblemFileError(path, "<yaml>", str(exc).splitlines()[0], "valid YAML") from exc
     if not isinstance(doc, dict):
@@ -289,10 +292,12 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     model_file = doc.get("model")
     if not isinstance(model_file, str) or not Path(model_file).is_file():
         raise r.err("model", model_file, "the path of an existing model YAML file, relative to the problem file")
+    coordinates = _model_coordinates(r, model_file)
     win = doc.get("window_s", [0.0, 1.5])
-    if not (isinstance(win, list) and len(win) == 2 and all(isinstance(x, (int, float)) for x in win)
+    if not (isinstance(win, list) and len(win) == 2
+            and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in win)
             and win[0] < win[1]):
-        raise r.err("window_s", win, "[start, end] in s with start < end")
+        raise r.err("window_s", win, "[start, end] in s, finite numbers with start < end")
     mesh_d = r.section(doc, "mesh")
     r.unknown(mesh_d, "mesh", {"intervals", "scheme"})
     mesh = Mesh(r.num(mesh_d, "intervals", "mesh", 50, 3, 5000, integer=True),
@@ -324,6 +329,8 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
         raise r.err("bounds.joints_deg", joints_deg, "a mapping coordinate: [lower, upper] (deg)")
     joints_rad = {}
     for k, v in joints_deg.items():
+        if k not in coordinates:
+            raise r.err(f"bounds.joints_deg.{k}", v, f"a coordinate of the model ({', '.join(coordinates)})")
         if not (isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float)) for x in v) and v[0] < v[1]):
             raise r.err(f"bounds.joints_deg.{k}", v, "[lower, upper] in degrees with lower < upper")
         joints_rad[k] = (math.radians(v[0]), math.radians(v[1]))
@@ -373,6 +380,26 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     return Problem(case, str(file), model_file, perturbation, dict(p_d), t0, t1, mesh, excitation, delay, weights,
                    terminal, (float(tws[0]), float(tws[1])), effort_scale, tendon, Bounds(joints_rad, tuple(act)),
                    solver, acceptance, resolved, support, effort_measure)
+
+
+def _model_coordinates(r: _R, model_file: str) -> list[str]:
+    """Validate the model file now (a bad model must not reach the solver); its coordinate names."""
+    from .model.schema import ModelFileError
+
+    st = Path(model_file).stat()
+    try:
+        return _coordinates_of(str(Path(model_file).resolve()), st.st_mtime_ns, st.st_size)
+    except ModelFileError as exc:
+        raise r.err("model", Path(model_file).name, f"a valid model file; {exc}") from exc
+
+
+@functools.lru_cache(maxsize=8)
+def _coordinates_of(model_file: str, mtime_ns: int, size: int) -> list[str]:
+    """Coordinates of a validated model file; cached while the file is unchanged (a sweep's 23
+    problem files name the same model)."""
+    from .model.schema import load_model
+
+    return list(load_model(model_file).coordinates)
 
 
 def load_problem(path: str | Path) -> Problem:

@@ -42,7 +42,12 @@ def load_sweep(path: str | Path, intervals: int | None = None) -> list[SweepCase
     path = Path(path)
     if not path.is_file():
         raise ProblemFileError(path, "<file>", "no such file", "an existing sweep YAML file")
-    doc = yaml.safe_load(path.read_text())
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except UnicodeDecodeError as exc:
+        raise ProblemFileError(path, "<file>", "binary data", "a sweep YAML text file (UTF-8)") from exc
+    except yaml.YAMLError as exc:
+        raise ProblemFileError(path, "<yaml>", str(exc).splitlines()[0], "valid YAML") from exc
     if not isinstance(doc, dict) or doc.get("format") != FORMAT_ID:
         raise ProblemFileError(path, "format", (doc or {}).get("format") if isinstance(doc, dict) else doc,
                                f"'{FORMAT_ID}'")
@@ -56,14 +61,22 @@ def load_sweep(path: str | Path, intervals: int | None = None) -> list[SweepCase
         unknown = set(c) - {"problem", "warm_start"}
         if unknown:
             raise ProblemFileError(path, f"cases[{i}].{sorted(unknown)[0]}", c, "only problem and warm_start")
-        p = load_problem(path.parent / c["problem"])
+        problem_file = path.parent / c["problem"]
+        if not problem_file.is_file():
+            raise ProblemFileError(path, f"cases[{i}].problem", c["problem"],
+                                   "the path of an existing problem file, relative to the sweep file")
+        try:
+            p = load_problem(problem_file)
+        except ProblemFileError as exc:
+            raise ProblemFileError(path, f"cases[{i}].problem", c["problem"], f"a valid problem file; {exc}") from exc
         if intervals:
             p = p.with_intervals(intervals)
         cases.append(SweepCase(p, c.get("warm_start")))
     names = [c.problem.case for c in cases]
     for i, c in enumerate(cases):
-        if names.count(c.problem.case) > 1:
-            raise ProblemFileError(path, f"cases[{i}].problem", c.problem.case, "each case once")
+        if c.problem.case in names[:i]:
+            raise ProblemFileError(path, f"cases[{i}].problem", c.problem.case,
+                                   f"each case once (also cases[{names.index(c.problem.case)}])")
         if c.warm_start is not None and c.warm_start not in names:
             raise ProblemFileError(path, f"cases[{i}].warm_start", c.warm_start, f"one of the listed cases {names}")
     _check_acyclic(path, cases)

@@ -84,12 +84,13 @@ def _osim():
     if "casadi" in sys.modules:
         raise OsimImportError("opensim cannot be imported in a process that has imported casadi (both bundle "
                            "libcasadi); run the importer in its own process (colloc-balance import-osim)")
+    from ..opensim import import_opensim
+
     try:
-        import opensim  # noqa: F401
+        return import_opensim()
     except ImportError as exc:  # pragma: no cover - depends on the environment
         raise OsimImportError("import-osim needs the optional 'opensim' package: "
                            "pip install 'colloc_balance[opensim]'") from exc
-    return opensim
 
 
 def _vec(v) -> np.ndarray:

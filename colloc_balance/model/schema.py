@@ -395,6 +395,11 @@ def _check_tree(r: _Reader, root: str, joints: list[Joint], bodies: list[Body]) 
             raise r.err(f"joints[{i}].coordinate", c, "a coordinate name used by one joint only")
 
 
+#: Top-level keys of a model file (models/FORMAT.md).
+TOP_KEYS = {"format", "name", "source", "notes", "gravity_m_s2", "root", "platform_axis", "root_offset_m", "bodies",
+            "joints", "hat", "passive_moments", "muscle_model", "contact", "muscles"}
+
+
 def model_from_dict(data: Any, file: str | Path = "<memory>", sha256: str = "") -> Model:
     """Validate a parsed model document and build a ``Model``."""
     r = _Reader(file)
@@ -402,6 +407,9 @@ def model_from_dict(data: Any, file: str | Path = "<memory>", sha256: str = "") 
     fmt = d.get("format")
     if fmt != FORMAT_ID:
         raise r.err("format", fmt, f"'{FORMAT_ID}'")
+    for key in d:
+        if key not in TOP_KEYS:
+            raise r.err(str(key), d[key], f"only the keys {sorted(TOP_KEYS)} (see models/FORMAT.md)")
     raw_bodies = r.get(d, "bodies", "")
     if not isinstance(raw_bodies, list) or not raw_bodies:
         raise r.err("bodies", raw_bodies, "a non-empty list of bodies")
@@ -492,11 +500,15 @@ def model_from_dict(data: Any, file: str | Path = "<memory>", sha256: str = "") 
 
 
 def load_model(path: str | Path) -> Model:
-    """Read and validate a model YAML file."""
-    path = Path(path)
+    """Read and validate a model YAML file (its ``file`` is kept absolute: other processes, such as
+    the OpenSim worker, run in other folders)."""
+    path = Path(path).expanduser().resolve()
     if not path.is_file():
         raise ModelFileError(path, "<file>", "no such file", "an existing model YAML file (see models/)")
-    text = path.read_text()
+    try:
+        text = path.read_text()
+    except UnicodeDecodeError as exc:
+        raise ModelFileError(path, "<file>", "binary data", "a model YAML text file (UTF-8)") from exc
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:

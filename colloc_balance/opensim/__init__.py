@@ -6,3 +6,12 @@ OpenSim 4.6 from PyPI bundles its own libcasadi, so OpenSim and CasADi never sha
 ``moco`` is our side of the Moco comparison (its inputs, the 1 ms re-scoring). Nothing here is
 imported by the core at module level.
 """
+
+
+def import_opensim():
+    """The ``opensim`` module, with its log file switched off: OpenSim otherwise appends to an
+    ``opensim.log`` in the folder of every model file it loads (the user's folder)."""
+    import opensim
+
+    opensim.Logger.removeFileSink()
+    return opensim

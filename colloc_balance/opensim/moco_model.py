@@ -20,13 +20,9 @@ import time
 
 import numpy as np
 
+from . import import_opensim as _osim  # imports opensim only when called
+
 PRIMES = (2, 3, 5, 7)
-
-
-def _osim():
-    import opensim
-
-    return opensim
 
 
 def _vector(values):

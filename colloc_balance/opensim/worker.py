@@ -19,13 +19,9 @@ import sys
 
 import numpy as np
 
+from . import import_opensim as _osim  # imports opensim only when called
+
 JOINT_COORDS = [("ankle_angle", 1.0), ("knee_angle", -1.0), ("hip_flexion", 1.0)]
-
-
-def _osim():
-    import opensim
-
-    return opensim
 
 
 def _set_posture(model, state, posture, sides=("r", "l")):

@@ -1,0 +1,2 @@
+extends: ../../problems/base.yaml
+case: a/b

@@ -1,0 +1,3 @@
+extends: ../../problems/base.yaml
+case: bad
+effort: {measure: activation_quartic}

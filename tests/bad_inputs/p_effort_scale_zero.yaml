@@ -1,0 +1,3 @@
+extends: ../../problems/base.yaml
+case: bad
+effort_scale: 0

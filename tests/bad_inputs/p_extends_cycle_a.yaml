@@ -1,0 +1,2 @@
+extends: p_extends_cycle_b.yaml
+case: bad

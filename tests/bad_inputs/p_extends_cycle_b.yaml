@@ -1,0 +1,2 @@
+extends: p_extends_cycle_a.yaml
+case: bad

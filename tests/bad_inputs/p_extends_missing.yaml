@@ -1,0 +1,2 @@
+extends: nowhere.yaml
+case: bad

@@ -1,0 +1,3 @@
+extends: ../../problems/base.yaml
+case: bad
+format: colloc_balance.problem/2

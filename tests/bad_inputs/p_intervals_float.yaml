@@ -1,0 +1,3 @@
+extends: ../../problems/base.yaml
+case: bad
+mesh: {intervals: 50.5}

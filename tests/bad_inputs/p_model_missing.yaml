@@ -1,0 +1,3 @@
+extends: ../../problems/base.yaml
+case: bad
+model: nowhere.yaml

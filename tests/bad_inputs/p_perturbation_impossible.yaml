@@ -1,0 +1,3 @@
+extends: ../../problems/base.yaml
+case: bad
+perturbation: {displacement_cm: 1.0}

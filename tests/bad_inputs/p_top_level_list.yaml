@@ -1,0 +1,1 @@
+- extends: ../../problems/base.yaml

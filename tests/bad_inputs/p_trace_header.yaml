@@ -1,0 +1,3 @@
+extends: ../../problems/base.yaml
+case: bad
+perturbation: {type: trace, file: t_header.csv}

@@ -1,0 +1,2 @@
+format: colloc_balance.sweep/1
+cases: {a: 1}

@@ -1,0 +1,4 @@
+format: colloc_balance.sweep/1
+cases:
+  - {problem: ../../problems/set1_com.yaml}
+  - {problem: ../../problems/set1_com.yaml}

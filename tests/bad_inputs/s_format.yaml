@@ -1,0 +1,2 @@
+format: colloc_balance.sweep/0
+cases: []

@@ -1,0 +1,3 @@
+format: colloc_balance.sweep/1
+cases:
+  - {problem: nowhere.yaml}

@@ -1,0 +1,3 @@
+format: colloc_balance.sweep/1
+cases:
+  - {problem: ../../problems/set1_com.yaml, weights: 3}
