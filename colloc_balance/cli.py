@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -139,13 +140,60 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+#: Arguments that are paths: resolved once, here, against the current directory, and passed on
+#: absolute (the OpenSim worker and the sweep workers run in other directories).
+PATH_ARGS = ("osim", "out", "model", "problem", "sweep", "folder")
+
+
+def resolve_paths(args: argparse.Namespace) -> argparse.Namespace:
+    for name in PATH_ARGS:
+        value = getattr(args, name, None)
+        if isinstance(value, str):
+            setattr(args, name, str(Path(value).expanduser().resolve()))
+    return args
+
+
+def pin_threads() -> None:
+    """A fixed number of OpenMP/BLAS threads (the machine's cores unless the environment says
+    otherwise), set before CasADi loads: with a fixed count two runs of a case give the same
+    iterates bit for bit (measured on set1_com and set1_trunk, alone and with another solve
+    running); a different count gives another, equally valid, path."""
+    os.environ.setdefault("OMP_NUM_THREADS", str(os.cpu_count() or 1))
+    os.environ.setdefault("OMP_DYNAMIC", "FALSE")
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    args = resolve_paths(build_parser().parse_args(argv))
+    pin_threads()
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, RuntimeError) as exc:
+    except KeyboardInterrupt:
+        print(f"interrupted: {_kept(args)}", file=sys.stderr)
+        return 130
+    except OSError as exc:  # FileNotFoundError included
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        print(f"error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except (ValueError, RuntimeError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+
+
+def _kept(args) -> str:
+    """What an interrupted command kept, for the user."""
+    if args.command == "sweep":
+        from .sweep import finished_cases, load_sweep
+
+        try:
+            cases = load_sweep(args.sweep, args.intervals)
+            done = finished_cases(args.out, cases)
+        except Exception:  # noqa: BLE001 - the message must not fail
+            return f"finished cases are kept in {args.out}; run the same command to resume"
+        return (f"{len(done)}/{len(cases)} cases finished and kept in {args.out}; run the same command to resume "
+                "(finished cases are not solved again)")
+    if args.command in ("solve", "continue"):
+        return f"cases finished before the interruption are in {args.out}; the one being solved was not written"
+    return "nothing was written"
 
 
 if __name__ == "__main__":

@@ -145,6 +145,12 @@ class Problem:
         mesh = dict(self.resolved.get("mesh", {}), intervals=int(intervals))
         return replace(self, mesh=replace(self.mesh, intervals=int(intervals)), resolved={**self.resolved, "mesh": mesh})
 
+    @property
+    def n_points(self) -> int:
+        """Collocation points of the mesh (Hermite-Simpson: nodes and midpoints)."""
+        n = self.mesh.intervals
+        return 2 * n + 1 if self.mesh.scheme == "hermite-simpson" else n + 1
+
     def resolved_without_weights(self) -> str:
         """Canonical text of everything but the weights: equal means one NLP serves both."""
         return json.dumps({k: v for k, v in self.resolved.items() if k not in ("weights", "case")},

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+
 from .verify.checks import Checks, collocation_verdict, feet_report, forward_verdict, open_loop_report
 
 

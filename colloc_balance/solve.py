@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import ctypes.util
 import os
+import signal
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -136,10 +138,32 @@ class Solver:
             if self.warm:
                 args["lam_g0"], args["lam_x0"] = guess.lam_g, guess.lam_x
         t = time.perf_counter()
-        res = self._solver(**args)
+        res = _interruptible(self._solver, args)
         wall = time.perf_counter() - t
         stats = self._solver.stats()
         return make_solution(ocp, problem, res, stats, wall)
+
+
+def _interruptible(solver, args: dict) -> dict:
+    """Call the nlpsol; a Ctrl-C (SIGINT) during the solve stops Ipopt at its next check and is
+    raised here as KeyboardInterrupt (CasADi would report it as a failed solve, which a sweep would
+    then keep as a finished case)."""
+    if threading.current_thread() is not threading.main_thread():
+        return solver(**args)
+    seen: list[int] = []
+
+    def on_sigint(signum, frame):
+        seen.append(signum)
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, on_sigint)
+    try:
+        res = solver(**args)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if seen:
+        raise KeyboardInterrupt("interrupted during the solve")
+    return res
 
 
 def make_solution(ocp: OCP, problem: Problem, res: dict, stats: dict, wall: float) -> Solution:

@@ -16,6 +16,7 @@ A warm start that fails is retried from the default guess; both attempts are rec
 from __future__ import annotations
 
 import csv
+import errno
 import json
 import os
 import time
@@ -27,6 +28,7 @@ import numpy as np
 import yaml
 
 from .problem import Problem, ProblemFileError, load_problem
+from .output_folder import OutputFolderError, check_output_folder, remove_partial_folders
 
 FORMAT_ID = "colloc_balance.sweep/1"
 
@@ -211,6 +213,13 @@ class _LocalBackend:
     def close(self):
         self.pool.shutdown(wait=True, cancel_futures=True)
 
+    def abort(self):
+        """Stop now: running cases are lost (their folders are written atomically, so none is
+        half-written), the worker processes end within a second."""
+        for proc in list(getattr(self.pool, "_processes", {}).values()):  # the executor has no public kill
+            proc.terminate()
+        self.pool.shutdown(wait=False, cancel_futures=True)
+
 
 class _DaskBackend:
     """A Dask distributed cluster (its scheduler and workers): ``scheduler`` is an address such as
@@ -223,16 +232,38 @@ class _DaskBackend:
             raise RuntimeError("--backend dask needs the optional 'distributed' package: "
                                "pip install 'colloc_balance[dask]'") from exc
         self.own = not hasattr(scheduler, "submit")
+        self.futures: list = []
         self.client = Client(scheduler) if self.own else scheduler
         n = len(self.client.scheduler_info().get("workers", {})) or 1
         self.slots = max(1, workers if workers > 1 else n)
 
     def submit(self, fn, *args):
-        return self.client.submit(fn, *args, pure=False)
+        fut = self.client.submit(fn, *args, pure=False)
+        self.futures.append(fut)
+        return fut
 
     def close(self):
         if self.own:
             self.client.close()
+
+    def abort(self):
+        for fut in list(self.futures):
+            fut.cancel()
+        self.close()
+
+
+#: errno values that mean the output folder itself is the problem (the sweep stops).
+OUTPUT_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EACCES, errno.EROFS, errno.EPERM}
+
+
+def _record_failure(out: Path, name: str, exc: BaseException, log) -> None:
+    (out / f"{name}.error.txt").write_text(f"{type(exc).__name__}: {exc}\n")
+    log(f"  {name}: FAILED ({type(exc).__name__}: {exc}); see {out / (name + '.error.txt')}")
+
+
+def finished_cases(out: str | Path, cases: list[SweepCase]) -> list[str]:
+    """Cases of ``cases`` whose finished result of the same configuration is in ``out``."""
+    return [c.problem.case for c in cases if is_done(Path(out), c.problem)]
 
 
 def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: int | None = None,
@@ -242,8 +273,8 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
     ``backend`` "local" (worker processes) or "dask" (``scheduler`` address or client); the order,
     the resume rule and the result folders are the same for both."""
     cases = load_sweep(path, intervals)
-    out = Path(out).resolve()
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_output_folder(out, n_cases=len(cases), n_points=max(c.problem.n_points for c in cases))
+    remove_partial_folders(out)
     by_name = {c.problem.case: c for c in cases}
     status: dict[str, str] = {}
     for c in cases:
@@ -255,6 +286,7 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
     pending = [c for c in cases if c.problem.case not in status]
     failed = 0
     ex = _DaskBackend(scheduler, workers) if backend == "dask" else _LocalBackend(workers)
+    finished_cleanly = False
     try:
         running: dict = {}
         last = -1.0
@@ -282,6 +314,21 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
                 name = running.pop(fut)
                 try:
                     summ = fut.result()
+                except OSError as exc:
+                    if exc.errno in OUTPUT_ERRNOS:  # the output folder filled up or became unwritable
+                        raise OutputFolderError(
+                            f"{out}: writing {name} failed ({exc.strerror}); stopped. Finished cases are kept; "
+                            "free space or fix the folder and run the same command to resume") from exc
+                    summ = None
+                    status[name] = "failed"
+                    failed += 1
+                    _record_failure(out, name, exc, log)
+                except Exception as exc:  # a crashed case is recorded, the sweep goes on
+                    summ = None
+                    status[name] = "failed"
+                    failed += 1
+                    _record_failure(out, name, exc, log)
+                if summ is not None:
                     status[name] = "done"
                     if not summ["solver"]["success"]:
                         failed += 1
@@ -289,15 +336,15 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
                         f"{summ['solver']['wall_time_s']:.1f} s; collocation "
                         f"{'accepted' if summ['acceptance']['collocation']['accepted'] else 'REJECTED'}, forward "
                         f"{'accepted' if summ['acceptance']['forward']['accepted'] else 'REJECTED'}")
-                except Exception as exc:  # a crashed case is recorded, the sweep goes on
-                    status[name] = "failed"
-                    failed += 1
-                    (out / f"{name}.error.txt").write_text(f"{type(exc).__name__}: {exc}\n")
-                    log(f"  {name}: FAILED ({type(exc).__name__}: {exc}); see {out / (name + '.error.txt')}")
                 write_sweep_csv(out, cases)
                 last = -1.0
+        finished_cleanly = True
     finally:
-        ex.close()
+        if finished_cleanly:
+            ex.close()
+        else:  # Ctrl-C, a full disk: stop the workers now, keep what is finished
+            ex.abort()
+            write_sweep_csv(out, cases)
     _progress(sum(v == "done" for v in status.values()), 0, failed, len(cases), t0, log)
     csv_path = write_sweep_csv(out, cases)
     log(f"wrote {csv_path}")
@@ -314,6 +361,7 @@ def run_continuation(problem: Problem, param: str, values: list[float], out: str
 
     if param not in problem.weights:
         raise ValueError(f"--param {param!r}: expected one of {sorted(problem.weights)}")
+    out = check_output_folder(out, n_cases=len(values), n_points=problem.n_points)
     ocp = build_ocp(problem)
     solvers: dict = {}
 

@@ -1,0 +1,177 @@
+"""The CLI as a user runs it: relative paths from any directory, output folders checked before any
+solve, a full disk or Ctrl-C that keep every finished case, runs that reproduce bit for bit."""
+from __future__ import annotations
+
+import errno
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PROBLEMS = ROOT / "problems"
+INTERVALS = "12"
+
+
+def _cli(args: list[str], cwd: Path, timeout: float = 600) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "colloc_balance.cli"] + args, cwd=cwd, capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def _mini_sweep(folder: Path, *names: str) -> Path:
+    """A sweep file in ``folder`` naming shipped problems by paths relative to itself."""
+    rel = os.path.relpath(PROBLEMS, folder)
+    lines = [f"  - {{problem: {rel}/{n}.yaml}}" for n in names]
+    f = folder / "mini.yaml"
+    f.write_text("format: colloc_balance.sweep/1\ncases:\n" + "\n".join(lines) + "\n")
+    return f
+
+
+def test_every_command_works_from_another_directory_with_relative_paths(tmp_path):
+    work = tmp_path / "elsewhere"
+    work.mkdir()
+    rel = lambda p: os.path.relpath(p, work)  # noqa: E731
+    model = rel(ROOT / "models" / "gait2392_sagittal.yaml")
+    r = _cli(["stand", model], work)
+    assert r.returncode == 0, r.stderr
+    r = _cli(["solve", rel(PROBLEMS / "set1_trunk.yaml"), "--out", "out", "--intervals", INTERVALS,
+              "--print-level", "0"], work)
+    assert r.returncode in (0, 1), r.stderr  # 1: a verdict rejected the coarse optimum; it still ran
+    assert (work / "out" / "set1_trunk" / "summary.json").is_file()
+    r = _cli(["continue", rel(PROBLEMS / "set1_trunk.yaml"), "--param", "k_x", "--values", "0,10",
+              "--out", "path", "--intervals", INTERVALS], work)
+    assert r.returncode in (0, 1), r.stderr
+    assert (work / "path" / "set1_trunk_k_x_10").is_dir()
+    (work / "sweeps").mkdir()
+    _mini_sweep(work / "sweeps", "set1_trunk")
+    r = _cli(["sweep", "sweeps/mini.yaml", "--out", "swept", "--intervals", INTERVALS], work)
+    assert r.returncode in (0, 1), r.stderr
+    assert (work / "swept" / "sweep.csv").is_file()
+    r = _cli(["report", "swept"], work)
+    assert r.returncode == 0, r.stderr
+    assert (work / "swept" / "report" / "cases.md").is_file()
+
+
+@pytest.mark.opensim
+def test_opensim_commands_from_another_directory(tmp_path, gait2392_osim):
+    work = tmp_path / "elsewhere"
+    work.mkdir()
+    osim = os.path.relpath(gait2392_osim, work)
+    r = _cli(["check-model", os.path.relpath(ROOT / "models" / "gait2392_sagittal.yaml", work), "--osim", osim,
+              "--samples", "5"], work)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr
+    assert not (gait2392_osim.parent / "opensim.log").exists() or \
+        (gait2392_osim.parent / "opensim.log").stat().st_mtime < time.time() - 60  # OpenSim's log is off
+
+
+def test_unwritable_output_fails_before_solving(tmp_path):
+    t = time.perf_counter()
+    r = _cli(["solve", str(PROBLEMS / "set1_com.yaml"), "--out", "/proc/forbidden"], tmp_path)
+    assert r.returncode == 2 and time.perf_counter() - t < 20
+    assert r.stderr.strip().startswith("error: /proc/forbidden") and "--out" in r.stderr
+    assert "Ipopt" not in r.stdout
+
+
+def test_too_little_space_fails_before_solving(tmp_path, monkeypatch):
+    from collections import namedtuple
+
+    from colloc_balance import output_folder
+    from colloc_balance.case import run_case
+
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(output_folder.shutil, "disk_usage", lambda p: usage(10**9, 10**9 - 1000, 1000))
+    with pytest.raises(output_folder.OutputFolderError, match="MB free"):
+        run_case(PROBLEMS / "set1_com.yaml", tmp_path / "out")
+
+
+def test_full_disk_stops_the_sweep_and_keeps_finished_cases(tmp_path, monkeypatch):
+    """The second case's write meets a full disk: the sweep stops with an error naming the folder
+    and the first case stays, resumable."""
+    from colloc_balance import results, sweep
+
+    real = results.write_case
+    calls = []
+
+    def write_case(out_dir, sol, *a, **k):
+        calls.append(sol.problem.case)
+        if sol.problem.case == "set2_cond7":
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(out_dir, sol, *a, **k)
+
+    monkeypatch.setattr(results, "write_case", write_case)  # worker processes fork from here and inherit it
+    f = _mini_sweep(tmp_path, "set1_trunk", "set2_cond7")
+    out = tmp_path / "out"
+    with pytest.raises(sweep.OutputFolderError, match="No space left.*resume"):
+        sweep.run_sweep(f, out, intervals=int(INTERVALS), log=lambda *_: None)
+    assert (out / "set1_trunk" / "summary.json").is_file() and not (out / "set2_cond7").exists()
+    assert not list(out.glob(".set2_cond7.*"))
+    monkeypatch.setattr(results, "write_case", real)
+    logs = []
+    sweep.run_sweep(f, out, intervals=int(INTERVALS), log=logs.append)
+    assert any("resuming: 1 case" in line for line in logs)
+    assert (out / "set2_cond7" / "summary.json").is_file()
+
+
+def _start(args: list[str], cwd: Path) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "colloc_balance.cli"] + args, cwd=cwd, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def test_ctrl_c_stops_solve_within_seconds(tmp_path):
+    proc = _start(["solve", str(PROBLEMS / "set1_com.yaml"), "--out", "out", "--print-level", "5"], tmp_path)
+    for line in proc.stdout:  # wait until Ipopt iterates
+        if line.strip().startswith("5 "):
+            break
+    t = time.perf_counter()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert time.perf_counter() - t < 10.0
+    assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err, err
+    assert not (tmp_path / "out" / "set1_com").exists()  # an interrupted solve is not a finished case
+
+
+def test_ctrl_c_stops_a_sweep_and_its_workers_and_the_rerun_resumes(tmp_path):
+    f = _mini_sweep(tmp_path, "set1_trunk", "set2_cond7", "set1_com")
+    proc = _start(["sweep", str(f), "--out", "out", "--intervals", "30", "--workers", "1"], tmp_path)
+    deadline = time.time() + 300
+    while time.time() < deadline and not (tmp_path / "out" / "set1_trunk" / "summary.json").is_file():
+        time.sleep(0.2)
+    time.sleep(1.0)  # the second case is being solved
+    t = time.perf_counter()
+    proc.send_signal(signal.SIGINT)  # to the main process only: it must stop its workers itself
+    _, err = proc.communicate(timeout=60)
+    assert time.perf_counter() - t < 10.0
+    assert proc.returncode == 130 and "1/3 cases finished and kept" in err and "Traceback" not in err, err
+    time.sleep(1.0)
+    ps = subprocess.run(["pgrep", "-f", f"sweep {f}"], capture_output=True, text=True)
+    assert ps.stdout.strip() == "", "worker processes outlived the sweep"
+    done = json.loads((tmp_path / "out" / "set1_trunk" / "summary.json").read_text())
+    r = _cli(["sweep", str(f), "--out", "out", "--intervals", "30"], tmp_path)
+    assert "resuming: 1 case(s)" in r.stdout, r.stdout[-2000:]
+    assert json.loads((tmp_path / "out" / "set1_trunk" / "summary.json").read_text()) == done  # not re-solved
+
+
+def test_two_runs_give_the_same_answer(tmp_path):
+    """Same iterations, objective to 1e-12 and summary apart from times (threads pinned by the CLI)."""
+    summaries = []
+    for k in range(2):
+        r = _cli(["solve", str(PROBLEMS / "set1_trunk.yaml"), "--out", f"run{k}", "--intervals", INTERVALS,
+                  "--print-level", "0"], tmp_path)
+        assert r.returncode in (0, 1), r.stderr
+        summaries.append(json.loads((tmp_path / f"run{k}" / "set1_trunk" / "summary.json").read_text()))
+    a, b = summaries
+    assert a["solver"]["iterations"] == b["solver"]["iterations"]
+    assert abs(a["solver"]["objective"] - b["solver"]["objective"]) <= 1e-12 * abs(a["solver"]["objective"])
+
+    def strip(s):
+        s = json.loads(json.dumps(s))
+        s["solver"].pop("wall_time_s"), s.pop("check_wall_time_s"), s.pop("problem_file")
+        for att in s["attempts"]:
+            att.pop("wall_time_s")
+        return s
+    assert strip(a) == strip(b)
