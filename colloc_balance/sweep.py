@@ -314,16 +314,11 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
                 name = running.pop(fut)
                 try:
                     summ = fut.result()
-                except OSError as exc:
-                    if exc.errno in OUTPUT_ERRNOS:  # the output folder filled up or became unwritable
+                except Exception as exc:  # a crashed case is recorded, the sweep goes on ...
+                    if isinstance(exc, OSError) and exc.errno in OUTPUT_ERRNOS:  # ... unless the folder is the problem
                         raise OutputFolderError(
                             f"{out}: writing {name} failed ({exc.strerror}); stopped. Finished cases are kept; "
                             "free space or fix the folder and run the same command to resume") from exc
-                    summ = None
-                    status[name] = "failed"
-                    failed += 1
-                    _record_failure(out, name, exc, log)
-                except Exception as exc:  # a crashed case is recorded, the sweep goes on
                     summ = None
                     status[name] = "failed"
                     failed += 1
@@ -344,7 +339,10 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
             ex.close()
         else:  # Ctrl-C, a full disk: stop the workers now, keep what is finished
             ex.abort()
-            write_sweep_csv(out, cases)
+            try:
+                write_sweep_csv(out, cases)
+            except OSError:  # a full disk may not take the table either; the case folders are what counts
+                pass
     _progress(sum(v == "done" for v in status.values()), 0, failed, len(cases), t0, log)
     csv_path = write_sweep_csv(out, cases)
     log(f"wrote {csv_path}")
