@@ -153,18 +153,21 @@ def resolve_paths(args: argparse.Namespace) -> argparse.Namespace:
     return args
 
 
-def pin_threads() -> None:
-    """A fixed number of OpenMP/BLAS threads (the machine's cores unless the environment says
-    otherwise), set before CasADi loads: with a fixed count two runs of a case give the same
-    iterates bit for bit (measured on set1_com and set1_trunk, alone and with another solve
-    running); a different count gives another, equally valid, path."""
-    os.environ.setdefault("OMP_NUM_THREADS", str(os.cpu_count() or 1))
+def pin_threads(processes: int = 1) -> None:
+    """A fixed number of OpenMP/BLAS threads per solving process (the machine's cores shared among
+    ``processes``, unless the environment says otherwise), set before CasADi loads. With a fixed
+    count two runs of a case give the same iterates bit for bit (measured on set1_com and
+    set1_trunk, alone and with another solve running); a different count gives another, equally
+    valid, path. Sharing the cores matters for sweeps: two workers of one thread each took the 23
+    cases in 373 s, two of two threads each (oversubscribed) 502 s."""
+    os.environ.setdefault("OMP_NUM_THREADS", str(max(1, (os.cpu_count() or 1) // max(1, processes))))
     os.environ.setdefault("OMP_DYNAMIC", "FALSE")
 
 
 def main(argv: list[str] | None = None) -> int:
     args = resolve_paths(build_parser().parse_args(argv))
-    pin_threads()
+    local_workers = args.workers if args.command == "sweep" and args.backend == "local" else 1
+    pin_threads(local_workers)
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
