@@ -15,15 +15,13 @@ import platform
 import re
 import resource
 import tempfile
-import time
 from dataclasses import replace
 from pathlib import Path
 
 import casadi as ca
 
-from colloc_balance.ocp import build_ocp
 from colloc_balance.problem import load_problem
-from colloc_balance.solve import Solver
+from timed import timed_solve
 
 ROOT = Path(__file__).resolve().parent.parent
 TIMERS = ("OverallAlgorithm", "Function Evaluations", "Objective function", "Objective function gradient",
@@ -57,6 +55,16 @@ def parse_log(text: str) -> dict:
     return out
 
 
+def _option_value(text: str):
+    """An Ipopt option value from the command line: int, float or string."""
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("case", nargs="?", default="set1_com")
@@ -70,17 +78,11 @@ def main() -> None:
     extra = dict(problem.solver.extra)
     for kv in args.ipopt:
         k, v = kv.split("=", 1)
-        extra[k] = float(v) if re.fullmatch(r"[-+\d.eE]+", v) and not v.isdigit() else (int(v) if v.isdigit() else v)
+        extra[k] = _option_value(v)
     log = Path(tempfile.mkdtemp()) / "ipopt.log"
     extra.update({"output_file": str(log), "file_print_level": 5, "print_timing_statistics": "yes"})
     problem = replace(problem, solver=replace(problem.solver, extra=extra))
-    t0 = time.perf_counter()
-    ocp = build_ocp(problem)
-    t1 = time.perf_counter()
-    solver = Solver(ocp, print_level=0)
-    t2 = time.perf_counter()
-    sol = solver.solve()
-    t3 = time.perf_counter()
+    _, _, sol, secs = timed_solve(problem)
     info = parse_log(log.read_text())
     tm, cn = info["timers_s"], info["counts"]
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
@@ -95,9 +97,9 @@ def main() -> None:
     print(f"KKT system: {n} variables + {m} constraints (+ slacks of the inequalities), ~{nnz} non-zeros "
           "(Jacobian + lower Hessian)")
     print(f"result: {sol.status}, {sol.iterations} iterations, objective {sol.objective:.10g}")
-    ipopt_wall = tm.get("OverallAlgorithm", t3 - t2)
+    ipopt_wall = tm.get("OverallAlgorithm", secs["solve"])
     linear = tm.get("StdAugSystemSolverMultiSolve", 0.0)
-    rows = [("set-up: build OCP (symbolic, derivatives)", t1 - t0), ("set-up: create solver", t2 - t1),
+    rows = [("set-up: build OCP (symbolic, derivatives)", secs["build"]), ("set-up: create solver", secs["create"]),
             ("Ipopt total", ipopt_wall),
             ("  function evaluations (all)", tm.get("Function Evaluations", 0.0)),
             ("    Lagrangian Hessian", tm.get("Lagrangian Hessian", 0.0)),
@@ -114,7 +116,7 @@ def main() -> None:
             ("    back-solves", tm.get("LinearSystemBackSolve", 0.0)),
             ("  rest of Ipopt (step computation, line search, bookkeeping)",
              ipopt_wall - tm.get("Function Evaluations", 0.0) - linear),
-            ("Python and CasADi overhead around Ipopt", (t3 - t2) - ipopt_wall)]
+            ("Python and CasADi overhead around Ipopt", secs["solve"] - ipopt_wall)]
     for label, v in rows:
         print(f"{label:68s} {v:8.2f} s")
     print(f"iterations with an inertia correction (extra factorisations): {info['regularised_iterations']} of "

@@ -18,10 +18,9 @@ from pathlib import Path
 
 import casadi as ca
 
-from colloc_balance.ocp import build_ocp
 from colloc_balance.problem import DERIVATIVES, load_problem
-from colloc_balance.solve import Solver
 from colloc_balance.verify.checks import forward_verdict, run_checks
+from timed import timed_solve
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -37,15 +36,10 @@ def main() -> None:
         problem = problem.with_intervals(args.intervals)
     if args.derivatives:
         problem = replace(problem, solver=replace(problem.solver, derivatives=args.derivatives))
-    t0 = time.perf_counter()
-    ocp = build_ocp(problem)
-    t1 = time.perf_counter()
-    solver = Solver(ocp, print_level=0)
-    t2 = time.perf_counter()
-    sol = solver.solve()
-    t3 = time.perf_counter()
+    ocp, solver, sol, secs = timed_solve(problem)
+    t = time.perf_counter()
     checks = run_checks(sol)
-    t4 = time.perf_counter()
+    t_checks = time.perf_counter() - t
     fv = forward_verdict(sol, checks.stabilised)
     jac = ca.jacobian(ocp.nlp["g"], ocp.nlp["x"])
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
@@ -53,19 +47,19 @@ def main() -> None:
     print(f"case {problem.case}: {problem.mesh.intervals} intervals, {problem.mesh.scheme}, tendon {problem.tendon}, "
           f"derivatives {problem.solver.derivatives}")
     print(f"NLP: {ocp.layout.size} variables, {len(ocp.lbg)} constraints, {jac.nnz()} Jacobian non-zeros")
-    print(f"build OCP      {t1 - t0:8.2f} s")
-    print(f"create solver  {t2 - t1:8.2f} s")
-    print(f"Ipopt solve    {t3 - t2:8.2f} s   {sol.iterations} iterations, {sol.status}, "
-          f"{(t3 - t2) / max(1, sol.iterations) * 1e3:.0f} ms/iteration")
+    print(f"build OCP      {secs['build']:8.2f} s")
+    print(f"create solver  {secs['create']:8.2f} s")
+    print(f"Ipopt solve    {secs['solve']:8.2f} s   {sol.iterations} iterations, {sol.status}, "
+          f"{secs['solve'] / max(1, sol.iterations) * 1e3:.0f} ms/iteration")
     ev = solver.eval_times_s()
     print("  of which function evaluations: " + ", ".join(f"{k} {v:.2f} s" for k, v in ev.items()))
     ct = checks.wall_time_s
-    print(f"forward checks {t4 - t3:8.2f} s   stabilised replay {ct['stabilised_replay']:.2f} s "
-          f"({ct['stabilised_replay'] / (t3 - t2):.2f} x the solve; verdict "
+    print(f"forward checks {t_checks:8.2f} s   stabilised replay {ct['stabilised_replay']:.2f} s "
+          f"({ct['stabilised_replay'] / secs['solve']:.2f} x the solve; verdict "
           f"{'accepted' if fv['accepted'] else 'REJECTED: ' + ', '.join(fv['failed'])}, gap {fv['max_joint_gap_deg']:.3f} deg, "
           f"correction {fv['max_feedback_correction']:.4f}), open-loop replay {ct['open_loop_replay']:.2f} s, "
           f"per-interval check {ct['per_interval_check']:.2f} s")
-    print(f"total          {t4 - t0:8.2f} s   (goal: solve <= 10 s, stretch 5 s)")
+    print(f"total          {sum(secs.values()) + t_checks:8.2f} s   (goal: solve <= 10 s, stretch 5 s)")
 
 
 if __name__ == "__main__":
