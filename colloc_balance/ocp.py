@@ -193,10 +193,16 @@ class _Mesh:
 
 
 def _mesh(problem: Problem, scheme) -> _Mesh:
-    """Piecewise-uniform nodes with the delay end and the terminal window as breakpoints."""
+    """Piecewise-uniform nodes with the delay end, the terminal window and the edges of the
+    ``mesh.refine`` regions as breakpoints; a region's share of the intervals is its length times
+    its factor."""
     t0, t1 = problem.t_start_s, problem.t_end_s
     t_delay = t0 + problem.delay.duration_s
-    nodes = mesh_nodes(sorted({t0, t_delay, problem.terminal_window_s[0], t1}), problem.mesh.intervals)
+    refine = problem.mesh.refine
+    breakpoints = sorted({t0, t_delay, problem.terminal_window_s[0], t1} | {t for a, b, _ in refine for t in (a, b)})
+    mids = 0.5 * (np.array(breakpoints[:-1]) + np.array(breakpoints[1:]))
+    density = [max([f for a, b, f in refine if a <= m <= b], default=1.0) for m in mids]
+    nodes = mesh_nodes(breakpoints, problem.mesh.intervals, density)
     times = scheme.point_times(nodes)
     return _Mesh(nodes, times, np.diff(nodes), np.vstack(problem.perturbation.evaluate(times)), t_delay)
 

@@ -58,6 +58,8 @@ class ProblemFileError(ValueError):
 class Mesh:
     intervals: int
     scheme: str
+    #: denser regions: ((from_s, to_s, factor), ...); a region's intervals are ``factor`` times shorter
+    refine: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -255,6 +257,24 @@ class _R:
                 raise self.err(f"{path}.{k}" if path else k, d[k], f"only the keys {sorted(allowed)} here")
 
 
+def _mesh_refine(r: _R, raw, win) -> tuple:
+    """``mesh.refine``: a list of {from_s, to_s, factor} (denser mesh where the excitations change fast)."""
+    if not isinstance(raw, list):
+        raise r.err("mesh.refine", raw, "a list of {from_s: S, to_s: S, factor: F}")
+    out = []
+    for i, d in enumerate(raw):
+        key = f"mesh.refine[{i}]"
+        if not isinstance(d, dict):
+            raise r.err(key, d, "{from_s: S, to_s: S, factor: F}")
+        r.unknown(d, key, {"from_s", "to_s", "factor"})
+        a = r.num(d, "from_s", key, lo=win[0], hi=win[1])
+        b = r.num(d, "to_s", key, lo=win[0], hi=win[1])
+        if b <= a:
+            raise r.err(f"{key}.to_s", b, f"a time after from_s ({a}) inside window_s {win}")
+        out.append((a, b, r.num(d, "factor", key, lo=1.0, hi=100.0)))
+    return tuple(out)
+
+
 def _perturbation(r: _R, d: dict):
     kind = r.choice(d, "type", "perturbation", ("ramp_hold", "trace"))
     direction = r.choice(d, "direction", "perturbation", ("backward", "forward"), "backward")
@@ -305,9 +325,10 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
             and win[0] < win[1]):
         raise r.err("window_s", win, "[start, end] in s, finite numbers with start < end")
     mesh_d = r.section(doc, "mesh")
-    r.unknown(mesh_d, "mesh", {"intervals", "scheme"})
+    r.unknown(mesh_d, "mesh", {"intervals", "scheme", "refine"})
     mesh = Mesh(r.num(mesh_d, "intervals", "mesh", 50, 3, 5000, integer=True),
-                r.choice(mesh_d, "scheme", "mesh", SCHEMES, "hermite-simpson"))
+                r.choice(mesh_d, "scheme", "mesh", SCHEMES, "hermite-simpson"),
+                _mesh_refine(r, mesh_d.get("refine", []), win))
     ex_d = r.section(doc, "excitation")
     r.unknown(ex_d, "excitation", {"parameterisation", "knots"})
     excitation = Excitation(r.choice(ex_d, "parameterisation", "excitation", PARAMETERISATIONS, "mesh"),

@@ -18,12 +18,15 @@ import casadi as ca
 import numpy as np
 
 
-def mesh_nodes(breakpoints: list[float], intervals: int) -> np.ndarray:
-    """Node times (s): ``intervals`` distributed over the segments by length, >= 1 each."""
+def mesh_nodes(breakpoints: list[float], intervals: int, density: list[float] | None = None) -> np.ndarray:
+    """Node times (s): ``intervals`` distributed over the segments by length x ``density`` (one
+    factor per segment, 1 by default), >= 1 each; uniform within a segment."""
     bp = np.asarray(breakpoints, float)
     lengths = np.diff(bp)
     if np.any(lengths <= 0):
         raise ValueError(f"mesh breakpoints must increase: {breakpoints}")
+    if density is not None:
+        lengths = lengths * np.asarray(density, float)
     counts = np.maximum(1, np.round(intervals * lengths / lengths.sum()).astype(int))
     while counts.sum() > intervals and counts.max() > 1:
         counts[np.argmax(counts)] -= 1

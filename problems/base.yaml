@@ -14,6 +14,8 @@ window_s: [0.0, 1.5]
 mesh:
   intervals: 50            # piecewise uniform, nodes at 0.1 s and 1.485 s
   scheme: hermite-simpson  # or trapezoidal
+  refine: []               # denser regions, e.g. [{from_s: 0.1, to_s: 0.5, factor: 3}]: the burst after the
+                           # delay on 3x shorter intervals (same interval count)
 excitation:
   parameterisation: mesh   # one value per mesh node (linear in between); or spline (cubic through knots)
   knots: 15                # spline only: equally spaced from the end of the delay to the window end

@@ -62,6 +62,10 @@ def _write(tmp_path, text):
     ("support: {vertical_force_band_N: [200]}\n", "support.vertical_force_band_N", "finite number"),
     ("support: {band: 200}\n", "support.band", "only the keys"),
     ("effort: {measure: activation_quartic}\n", "effort.measure", "activation_cubed"),
+    ("mesh: {refine: {from_s: 0.1}}\n", "mesh.refine", "a list"),
+    ("mesh: {refine: [{from_s: 0.5, to_s: 0.1, factor: 2}]}\n", "mesh.refine[0].to_s", "after from_s"),
+    ("mesh: {refine: [{from_s: 0.1, to_s: 0.5, factor: 0.5}]}\n", "mesh.refine[0].factor", ">= 1.0"),
+    ("mesh: {refine: [{from_s: 0.1, to_s: 0.5}]}\n", "mesh.refine[0].factor", "present"),
 ])
 def test_malformed_problem_files(tmp_path, text, key, expected):
     f = _write(tmp_path, text)
@@ -108,3 +112,22 @@ def test_verdict_and_support_keys(tmp_path):
     r = load_problem(_write(tmp_path, "effort: {measure: activation_cubed}\neffort_scale: 1.0e4\n"))
     assert r.effort_scale == 1e4 and r.config_hash() != q.config_hash()
     assert q.config_hash() != p.config_hash()
+
+
+def test_mesh_refinement_concentrates_the_intervals(tmp_path):
+    """mesh.refine: the region gets `factor` times shorter intervals, its edges become nodes, the
+    interval count is kept, and the hash follows."""
+    import numpy as np
+
+    from colloc_balance.ocp import _mesh
+    from colloc_balance.transcription import SCHEMES
+
+    plain = load_problem(PROBLEMS / "set1_com.yaml")
+    p = load_problem(_write(tmp_path, "mesh: {refine: [{from_s: 0.1, to_s: 0.5, factor: 3}]}\n"))
+    assert p.mesh.refine == ((0.1, 0.5, 3.0),) and p.config_hash() != plain.config_hash()
+    nodes = _mesh(p, SCHEMES["hermite-simpson"]).nodes
+    h = np.diff(nodes)
+    assert len(h) == 50 and np.isclose(nodes, 0.5).any()
+    inside, outside = h[(nodes[:-1] >= 0.1 - 1e-12) & (nodes[1:] <= 0.5 + 1e-12)], h[nodes[:-1] >= 0.5 - 1e-12]
+    assert np.ptp(inside) < 1e-12 and 2.5 < outside.max() / inside.max() < 3.5
+    assert p.with_intervals(80).mesh.refine == p.mesh.refine
