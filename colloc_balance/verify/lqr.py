@@ -29,12 +29,17 @@ def zoh_discretise(a: np.ndarray, b: np.ndarray, h_s: float) -> tuple[np.ndarray
     return e[:n, :n], e[:n, n:]
 
 
+def compose_steps(first: tuple[np.ndarray, np.ndarray], second: tuple[np.ndarray, np.ndarray]
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """(Ad, Bd) of two zero-order-hold steps taken one after the other with the same held input."""
+    (ad0, bd0), (ad1, bd1) = first, second
+    return ad1 @ ad0, ad1 @ bd0 + bd1
+
+
 def half_step_discretise(a0: np.ndarray, b0: np.ndarray, a1: np.ndarray, b1: np.ndarray,
                          h_s: float) -> tuple[np.ndarray, np.ndarray]:
     """(Ad, Bd) over a step of ``h_s`` with (A0, B0) for its first half and (A1, B1) for its second."""
-    ad0, bd0 = zoh_discretise(a0, b0, 0.5 * h_s)
-    ad1, bd1 = zoh_discretise(a1, b1, 0.5 * h_s)
-    return ad1 @ ad0, ad1 @ bd0 + bd1
+    return compose_steps(zoh_discretise(a0, b0, 0.5 * h_s), zoh_discretise(a1, b1, 0.5 * h_s))
 
 
 def riccati_gains(ad: np.ndarray, bd: np.ndarray, h_s: np.ndarray, q: np.ndarray, r: np.ndarray,

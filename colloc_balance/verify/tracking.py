@@ -16,7 +16,7 @@ from typing import Callable
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .lqr import riccati_gains, zoh_discretise
+from .lqr import compose_steps, riccati_gains, zoh_discretise
 
 Vector = np.ndarray
 
@@ -58,12 +58,8 @@ def discretise_along(grid_s: np.ndarray, a: np.ndarray, b: np.ndarray) -> Linear
             cache[key] = zoh_discretise(a[i], b[i], length)
         return cache[key]
 
-    ad, bd = [], []
-    for i, hi in enumerate(h):
-        ad0, bd0 = half(i, 0.5 * hi)
-        ad1, bd1 = half(i + 1, 0.5 * hi)
-        ad.append(ad1 @ ad0), bd.append(ad1 @ bd0 + bd1)
-    return Linearisation(a, np.array(ad), np.array(bd), h)
+    steps = [compose_steps(half(i, 0.5 * hi), half(i + 1, 0.5 * hi)) for i, hi in enumerate(h)]
+    return Linearisation(a, np.array([s[0] for s in steps]), np.array([s[1] for s in steps]), h)
 
 
 def lqr_gains(lin: Linearisation, grid_s: np.ndarray, q: np.ndarray, r: np.ndarray, q_final: np.ndarray) -> Gains:
