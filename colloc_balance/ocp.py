@@ -125,7 +125,7 @@ def _support_rows(model: Model, dyn: Dynamics, support: Support, q, qd, qdd, pla
     """Inequality rows (>= 0, scaled by body weight) of feet in place: CoP within heel-toe and
     Fy >= 0 always, the vertical-force band and the friction cone when the problem file asks
     (``force``: the platform reaction, N)."""
-    weight = model.total_mass_kg * abs(model.gravity_m_s2[1])
+    weight = model.body_weight_N
     rows = [dyn.support(q, qd, qdd, plat[0], plat[1], plat[2])]
     if support.vertical_force_band_N is not None:
         rows.append(contact.vertical_force_band(force, weight, support.vertical_force_band_N))
@@ -152,7 +152,7 @@ def _point_function(model: Model, dyn: Dynamics, elastic: bool, com0_x: float, s
         ft = dyn.rigid_tendon_force(a, l_mt, v_mt)
         contraction = ca.SX.zeros(0)
     _, tau_need = dyn.inverse_dynamics(q, qd, qdd, xp, vp, ap)
-    weight = model.total_mass_kg * abs(model.gravity_m_s2[1])
+    weight = model.body_weight_N
     tau_scale = weight * 0.1  # body weight x 10 cm (N m)
     eq = ca.vertcat((tau_need - dyn.muscle_moments(q, ft) - dyn.passive(q, qd)) / tau_scale, contraction)
     force, _, cop = dyn.reaction(q, qd, qdd, xp, vp, ap)

@@ -195,6 +195,11 @@ class Model:
     def total_mass_kg(self) -> float:
         return sum(b.mass_kg for b in self.bodies)
 
+    @property
+    def body_weight_N(self) -> float:
+        """Total mass x |vertical gravity| (N)."""
+        return self.total_mass_kg * abs(self.gravity_m_s2[1])
+
 
 # ---------------------------------------------------------------- validation helpers
 class _Reader:

@@ -128,7 +128,7 @@ def feet_report(sol) -> dict:
     """Feet in place (SPEC section 8): vertical reaction against body weight, friction ratio."""
     model = sol.ocp.model
     fx, fy = np.asarray(sol.extra["reaction_x_N"]), np.asarray(sol.extra["reaction_y_N"])
-    weight = model.total_mass_kg * abs(model.gravity_m_s2[1])
+    weight = model.body_weight_N
     ratio = np.abs(fx) / np.where(fy > 0, fy, np.nan)
     return {"fy_min_N": float(np.min(fy)), "fy_max_N": float(np.max(fy)), "body_weight_N": float(weight),
             "max_vertical_deviation_N": float(np.max(np.abs(fy - weight))),
