@@ -30,6 +30,7 @@ import numpy as np
 
 from . import cost as cost_mod
 from .dynamics.system import Dynamics, build_dynamics
+from .model.overrides import apply_overrides
 from .model.schema import Model, load_model
 from .dynamics import contact
 from .problem import Problem, Support
@@ -315,7 +316,7 @@ def _excitation_bounds(problem: Problem, n_m: int, n_e_cols: int, spline: bool) 
 
 def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None = None) -> OCP:
     """Transcribe ``problem`` into an NLP (not yet solved)."""
-    model = model or load_model(problem.model_file)
+    model = model or apply_overrides(load_model(problem.model_file), problem.model_overrides)
     dyn = dyn or build_dynamics(model)
     elastic = problem.tendon == "elastic"
     scheme = SCHEMES[problem.mesh.scheme]

@@ -126,6 +126,8 @@ class Problem:
     resolved: dict = field(default_factory=dict)
     support: Support = field(default_factory=Support)
     effort_measure: str = "activation_squared"  # see EFFORT_MEASURES
+    #: model constants this problem changes (see the ``model.overrides`` module), validated against the model
+    model_overrides: dict = field(default_factory=dict)
 
     def with_weights(self, **weights: float) -> "Problem":
         """Same problem, other cost weights (k_x, k_theta, k_mu)."""
@@ -304,7 +306,7 @@ def _perturbation(r: _R, d: dict):
 
 TOP_KEYS = {"format", "case", "model", "perturbation", "window_s", "mesh", "excitation", "delay", "weights",
             "terminal_weights", "terminal_window_s", "effort_scale", "muscle", "bounds", "solver", "acceptance",
-            "support", "effort", "description"}
+            "support", "effort", "model_overrides", "description"}
 
 
 def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
@@ -319,6 +321,7 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     if not isinstance(model_file, str) or not Path(model_file).is_file():
         raise r.err("model", model_file, "the path of an existing model YAML file, relative to the problem file")
     coordinates = _model_coordinates(r, model_file)
+    model_overrides = _model_overrides(r, doc.get("model_overrides", {}), model_file)
     win = doc.get("window_s", [0.0, 1.5])
     if not (isinstance(win, list) and len(win) == 2
             and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in win)
@@ -404,9 +407,22 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     resolved["weights"] = weights
     resolved["effort"] = {"measure": effort_measure}
     resolved["effort_scale"] = effort_scale
+    if model_overrides:
+        resolved["model_overrides"] = model_overrides
     return Problem(case, str(file), model_file, perturbation, dict(p_d), t0, t1, mesh, excitation, delay, weights,
                    terminal, (float(tws[0]), float(tws[1])), effort_scale, tendon, Bounds(joints_rad, tuple(act)),
-                   solver, acceptance, resolved, support, effort_measure)
+                   solver, acceptance, resolved, support, effort_measure, model_overrides)
+
+
+def _model_overrides(r: _R, raw, model_file: str) -> dict:
+    """``model_overrides`` checked against the model (see ``model.overrides``)."""
+    from .model.overrides import OverrideError, validate_overrides
+
+    st = Path(model_file).stat()
+    try:
+        return validate_overrides(raw, _model_of(str(Path(model_file).resolve()), st.st_mtime_ns, st.st_size))
+    except OverrideError as exc:
+        raise r.err("model_overrides" + (f".{exc.key}" if exc.key else ""), exc.found, exc.expected) from exc
 
 
 def _model_coordinates(r: _R, model_file: str) -> list[str]:
@@ -421,15 +437,63 @@ def _model_coordinates(r: _R, model_file: str) -> list[str]:
 
 
 @functools.lru_cache(maxsize=8)
-def _coordinates_of(model_file: str, mtime_ns: int, size: int) -> list[str]:
-    """Coordinates of a validated model file; cached while the file is unchanged (a sweep's 23
-    problem files name the same model)."""
+def _model_of(model_file: str, mtime_ns: int, size: int):
+    """The validated model of a file; cached while the file is unchanged (a sweep's 23 problem
+    files name the same model)."""
     from .model.schema import load_model
 
-    return list(load_model(model_file).coordinates)
+    return load_model(model_file)
 
 
-def load_problem(path: str | Path) -> Problem:
-    """Read and validate a problem file (with its ``extends`` chain)."""
+def _coordinates_of(model_file: str, mtime_ns: int, size: int) -> list[str]:
+    return list(_model_of(model_file, mtime_ns, size).coordinates)
+
+
+def parse_assignment(text: str) -> tuple[str, Any]:
+    """``"weights.k_theta=10"`` -> ("weights.k_theta", 10): a dotted key and a YAML value."""
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip():
+        raise ValueError(f"{text!r}: expected KEY=VALUE with a dotted key, e.g. effort_scale=81000 or "
+                         "model_overrides.strength_scale=0.7")
+    try:
+        return key.strip(), yaml.safe_load(value)
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{text!r}: the value is not valid YAML ({str(exc).splitlines()[0]})") from exc
+
+
+def set_dotted(doc: dict, key: str, value: Any) -> dict:
+    """A copy of ``doc`` with ``key`` (dotted; a number indexes a list, e.g. ``bounds.activation.1``)
+    set to ``value``; missing mappings are created (the validation then names unknown keys)."""
+    import copy
+
+    out = copy.deepcopy(doc)
+    parts = key.split(".")
+    node: Any = out
+    for i, part in enumerate(parts):
+        last = i == len(parts) - 1
+        where = ".".join(parts[:i]) or "<top level>"
+        if isinstance(node, list):
+            if not part.isdigit() or int(part) >= len(node):
+                raise ValueError(f"key '{key}': '{where}' is a list of {len(node)}; index it with 0..{len(node) - 1}")
+            if last:
+                node[int(part)] = value
+            else:
+                node = node[int(part)]
+        elif isinstance(node, dict):
+            if last:
+                node[part] = value
+            else:
+                node = node.setdefault(part, {})
+        else:
+            raise ValueError(f"key '{key}': '{where}' holds {node!r}, not a mapping or a list")
+    return out
+
+
+def load_problem(path: str | Path, overrides: dict | None = None) -> Problem:
+    """Read and validate a problem file (with its ``extends`` chain); ``overrides`` maps dotted keys
+    to values set on top of the file (``--set``), validated like the file's own keys."""
     path = Path(path)
-    return problem_from_dict(read_raw(path), path)
+    doc = read_raw(path)
+    for key, value in (overrides or {}).items():
+        doc = set_dotted(doc, key, value)
+    return problem_from_dict(doc, path)

@@ -35,6 +35,9 @@ def initial_state(ocp) -> np.ndarray:
 
 def model_document(ocp) -> dict:
     """The parsed model file of the OCP (what the worker builds the OpenSim model from)."""
+    if ocp.problem.model_overrides:
+        raise ValueError(f"{ocp.problem.file}: key 'model_overrides': the Moco comparison builds its model from "
+                         "the model file as it is; remove model_overrides to compare")
     with open(ocp.problem.model_file) as fh:
         return yaml.safe_load(fh)
 
