@@ -8,6 +8,8 @@ the primal-dual optimum). For each pair SOURCE:TARGET the target problem is solv
 source's optimum:
 - ``--option KEY=VALUE[,KEY=VALUE]``: Ipopt options of the warm start (one setting per flag;
   the shipped warm start is measured first, as "shipped");
+- ``--primal``: also the primal point alone as the start, with the cold-start options (no
+  multipliers, Ipopt's own initial barrier parameter and bound push);
 - ``--steps K``: K intermediate continuation points between the two weightings (weights that
   differ walk geometrically, each point warm-started from the previous one), then the target.
 Prints iterations, Ipopt wall time (all steps summed) and the target's objective against the one
@@ -47,15 +49,16 @@ def _parse_setting(text: str) -> dict:
     return {k: _option_value(v) for k, v in (kv.split("=", 1) for kv in text.split(",") if kv)}
 
 
-def run_pair(sweep_dir: Path, source: str, target: str, setting: dict, steps: int) -> dict:
-    """Warm-solve ``target`` from ``source``'s optimum in ``steps`` + 1 continuation steps."""
+def run_pair(sweep_dir: Path, source: str, target: str, setting: dict, steps: int, primal: bool = False) -> dict:
+    """Warm-solve ``target`` from ``source``'s optimum in ``steps`` + 1 continuation steps
+    (``primal``: from its primal point with the cold-start options)."""
     data = np.load(sweep_dir / source / "solution.npz")
     guess = _GuessSolution(data["w"], data["lam_g"], data["lam_x"])
     src = load_problem(ROOT / "problems" / f"{source}.yaml")
     tgt = load_problem(ROOT / "problems" / f"{target}.yaml")
     tgt = replace(tgt, solver=replace(tgt.solver, extra={**tgt.solver.extra, **setting}))
     ocp = build_ocp(tgt)
-    solver = Solver(ocp, warm=True, print_level=0)
+    solver = Solver(ocp, warm=not primal, print_level=0)
     iterations, wall = [], 0.0
     sol = None
     for i in range(1, steps + 2):
@@ -68,7 +71,8 @@ def run_pair(sweep_dir: Path, source: str, target: str, setting: dict, steps: in
             break
         guess = sol
     reference = json.loads((sweep_dir / target / "summary.json").read_text())["solver"]["objective"]
-    return {"pair": f"{source}->{target}", "setting": setting or "shipped", "steps": steps,
+    label = ("primal only " if primal else "") + (str(setting) if setting else "shipped")
+    return {"pair": f"{source}->{target}", "setting": label, "steps": steps,
             "iterations": iterations, "wall_s": wall, "status": sol.status, "objective": sol.objective,
             "objective_change": sol.objective / reference - 1.0}
 
@@ -79,13 +83,14 @@ def main() -> None:
     ap.add_argument("--pairs", default=DEFAULT_PAIRS)
     ap.add_argument("--option", action="append", default=[], help="KEY=VALUE[,KEY=VALUE]: one warm-start setting")
     ap.add_argument("--steps", default="0", help="comma-separated numbers of intermediate continuation points")
+    ap.add_argument("--primal", action="store_true", help="also start from the primal point with cold options")
     args = ap.parse_args()
-    settings = [{}] + [_parse_setting(s) for s in args.option]
+    settings = [({}, False)] + [(_parse_setting(s), False) for s in args.option] + ([({}, True)] if args.primal else [])
     for pair in args.pairs.split(","):
         source, target = pair.split(":")
         for steps in [int(s) for s in args.steps.split(",")]:
-            for setting in settings:
-                r = run_pair(Path(args.sweep_dir), source, target, setting, steps)
+            for setting, primal in settings:
+                r = run_pair(Path(args.sweep_dir), source, target, setting, steps, primal)
                 print(f"{r['pair']:<32} steps {steps}  {str(r['setting']):<28} iterations {sum(r['iterations']):4d} "
                       f"{r['iterations']}  {r['wall_s']:6.1f} s  {r['status']}  objective {r['objective']:.2f} "
                       f"({r['objective_change']:+.2e})", flush=True)

@@ -42,7 +42,7 @@ def _cmd_solve(args) -> int:
     from .case import run_case
     from .problem import load_problem
 
-    problem = load_problem(args.problem)
+    problem = load_problem(args.problem, _overrides(args))
     if args.intervals:
         problem = problem.with_intervals(args.intervals)
     _, summ = run_case(problem, args.out, print_level=args.print_level)
@@ -56,16 +56,51 @@ def _cmd_sweep(args) -> int:
     if args.backend == "dask" and not args.scheduler:
         raise ValueError("--backend dask needs --scheduler ADDRESS (e.g. tcp://10.0.0.5:8786)")
     summaries = run_sweep(args.sweep, args.out, workers=args.workers, intervals=args.intervals,
-                          backend=args.backend, scheduler=args.scheduler)
+                          backend=args.backend, scheduler=args.scheduler, overrides=_overrides(args))
     ok = [s for s in summaries if s["solver"]["success"]]
     print(f"{len(ok)}/{len(summaries)} cases solved")
     return 0 if len(ok) == len(summaries) else 1
 
 
-def _cmd_report(args) -> int:
-    from .report import make_report
+def _overrides(args) -> dict:
+    """``--set KEY=VALUE`` flags -> {dotted key: value}."""
+    from .problem import parse_assignment
 
-    make_report(args.folder)
+    return dict(parse_assignment(a) for a in (getattr(args, "set", None) or []))
+
+
+def _cmd_sensitivity(args) -> int:
+    from .sensitivity import parse_values, run_sensitivity
+
+    values = parse_values(args.values, args.range)
+    rows = run_sensitivity(args.problem, args.param, values, args.out, overrides=_overrides(args),
+                           intervals=args.intervals)
+    ok = [r for r in rows if r["success"]]
+    print(f"{len(ok)}/{len(rows)} points solved; "
+          f"{sum(bool(r['collocation_accepted'] and r['forward_accepted']) for r in rows)} accepted by both verdicts")
+    return 0 if len(ok) == len(rows) else 1
+
+
+def _cmd_population(args) -> int:
+    from .population import run_population
+
+    if args.backend == "dask" and not args.scheduler:
+        raise ValueError("--backend dask needs --scheduler ADDRESS (e.g. tcp://10.0.0.5:8786)")
+    results = run_population(args.population, args.out, workers=args.workers, intervals=args.intervals,
+                             backend=args.backend, scheduler=args.scheduler)
+    n = sum(len(v) for v in results.values())
+    ok = sum(s["solver"]["success"] for v in results.values() for s in v)
+    print(f"{ok}/{n} subject-cases solved")
+    return 0 if ok == n else 1
+
+
+def _cmd_report(args) -> int:
+    from .report import make_report, make_variants_report
+
+    if len(args.folder) == 1 and args.out is None:
+        make_report(args.folder[0])
+    else:
+        make_variants_report(args.folder, args.out or str(Path(args.folder[0]).parent / "variants_report"))
     return 0
 
 
@@ -82,6 +117,12 @@ def _cmd_continue(args) -> int:
         problem = problem.with_intervals(args.intervals)
     summaries = run_continuation(problem, args.param, values, args.out)
     return 0 if all(s["solver"]["success"] for s in summaries) else 1
+
+
+def _add_set(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a problem key for this run (dotted, e.g. effort_scale=81000, "
+                             "delay.duration_s=0.12, model_overrides.strength_scale=0.7); repeatable")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -110,6 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
     so.add_argument("--out", default="results", help="output folder; the case goes to OUT/<case>/ (default results)")
     so.add_argument("--intervals", type=int, default=None, help="override mesh.intervals")
     so.add_argument("--print-level", type=int, default=None, help="Ipopt print level (default from the problem, 5)")
+    _add_set(so)
     so.set_defaults(func=_cmd_solve)
 
     sw = sub.add_parser("sweep", help="solve every case of a sweep file in continuation order (resumable)")
@@ -120,8 +162,29 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--backend", choices=("local", "dask"), default="local",
                     help="local worker processes (default) or a Dask distributed cluster")
     sw.add_argument("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786")
+    _add_set(sw)
     sw.set_defaults(func=_cmd_sweep)
 
+    se = sub.add_parser("sensitivity", help="walk one problem or model constant through values: each point solved, "
+                        "verified and written, with sensitivity.csv and a plot")
+    se.add_argument("problem", help="problem YAML")
+    se.add_argument("--param", required=True, help="dotted key: effort_scale, weights.k_theta, delay.duration_s, "
+                    "bounds.activation.1, terminal_weights.k_vf, model_overrides.strength_scale, ...")
+    se.add_argument("--values", default=None, help="comma-separated values, e.g. 1000,3000,10000")
+    se.add_argument("--range", default=None, help="LO:HI:N[:log], e.g. 1000:300000:8:log")
+    se.add_argument("--out", default="results", help="output folder (default results)")
+    se.add_argument("--intervals", type=int, default=None, help="override mesh.intervals")
+    _add_set(se)
+    se.set_defaults(func=_cmd_sensitivity)
+    po = sub.add_parser("population", help="solve every subject (override set) x case of a population file "
+                        "(resumable) and report the spread of the peaks")
+    po.add_argument("population", help="population YAML, e.g. problems/population_example.yaml")
+    po.add_argument("--out", default="results/population", help="output folder (default results/population)")
+    po.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
+    po.add_argument("--intervals", type=int, default=None, help="override mesh.intervals of every case")
+    po.add_argument("--backend", choices=("local", "dask"), default="local", help="where cases run (default local)")
+    po.add_argument("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786")
+    po.set_defaults(func=_cmd_population)
     co = sub.add_parser("continue", help="walk one weight through values with one NLP, warm-starting each point")
     co.add_argument("problem", help="problem YAML")
     co.add_argument("--param", required=True, help="weight to vary: k_x, k_theta or k_mu")
@@ -131,7 +194,10 @@ def build_parser() -> argparse.ArgumentParser:
     co.set_defaults(func=_cmd_continue)
 
     rp = sub.add_parser("report", help="figures (PNG, PDF) and a Markdown table of a sweep's results")
-    rp.add_argument("folder", help="the --out folder of a sweep")
+    rp.add_argument("folder", nargs="+", help="the --out folder of a sweep; several folders (variants of the same "
+                    "cases, e.g. sweeps under different --set overrides) are put side by side")
+    rp.add_argument("--out", default=None, help="where the side-by-side report goes (default: "
+                    "variants_report beside the first folder)")
     rp.set_defaults(func=_cmd_report)
 
     st = sub.add_parser("stand", help="quiet-standing static optimisation (least sum of squared activations)")
@@ -142,7 +208,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 #: Arguments that are paths: resolved once, here, against the current directory, and passed on
 #: absolute (the OpenSim worker and the sweep workers run in other directories).
-PATH_ARGS = ("osim", "out", "model", "problem", "sweep", "folder")
+PATH_ARGS = ("osim", "out", "model", "problem", "sweep", "folder", "population")
 
 
 def resolve_paths(args: argparse.Namespace) -> argparse.Namespace:
@@ -150,6 +216,8 @@ def resolve_paths(args: argparse.Namespace) -> argparse.Namespace:
         value = getattr(args, name, None)
         if isinstance(value, str):
             setattr(args, name, str(Path(value).expanduser().resolve()))
+        elif isinstance(value, list):
+            setattr(args, name, [str(Path(v).expanduser().resolve()) for v in value])
     return args
 
 
@@ -166,7 +234,7 @@ def pin_threads(processes: int = 1) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = resolve_paths(build_parser().parse_args(argv))
-    local_workers = args.workers if args.command == "sweep" and args.backend == "local" else 1
+    local_workers = args.workers if args.command in ("sweep", "population") and args.backend == "local" else 1
     pin_threads(local_workers)
     try:
         return int(args.func(args) or 0)
@@ -194,6 +262,8 @@ def _kept(args) -> str:
             return f"finished cases are kept in {args.out}; run the same command to resume"
         return (f"{len(done)}/{len(cases)} cases finished and kept in {args.out}; run the same command to resume "
                 "(finished cases are not solved again)")
+    if args.command in ("sensitivity", "population"):
+        return f"finished points are kept in {args.out}; run the same command to resume"
     if args.command in ("solve", "continue"):
         return f"cases finished before the interruption are in {args.out}; the one being solved was not written"
     return "nothing was written"

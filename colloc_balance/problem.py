@@ -128,6 +128,8 @@ class Problem:
     effort_measure: str = "activation_squared"  # see EFFORT_MEASURES
     #: model constants this problem changes (see the ``model.overrides`` module), validated against the model
     model_overrides: dict = field(default_factory=dict)
+    #: dotted keys set on top of the file when it was loaded (``--set``, sensitivity points, subjects)
+    overrides: dict = field(default_factory=dict)
 
     def with_weights(self, **weights: float) -> "Problem":
         """Same problem, other cost weights (k_x, k_theta, k_mu)."""
@@ -496,4 +498,9 @@ def load_problem(path: str | Path, overrides: dict | None = None) -> Problem:
     doc = read_raw(path)
     for key, value in (overrides or {}).items():
         doc = set_dotted(doc, key, value)
-    return problem_from_dict(doc, path)
+    problem = problem_from_dict(doc, path)
+    if overrides:
+        from dataclasses import replace
+
+        problem = replace(problem, overrides={k: v for k, v in overrides.items() if k != "case"})
+    return problem

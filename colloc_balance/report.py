@@ -154,3 +154,89 @@ def make_report(folder: str | Path, log=print) -> list[Path]:
     for p in paths:
         log(f"wrote {p}")
     return paths
+
+
+VARIANT_STYLES = ("ko-", "bs--", "r^-.", "gv:", "md-", "c<--", "y>-.")
+
+
+def variant_label(folder: Path, summaries: dict) -> str:
+    """A variant's label: its folder name and, when its cases share them, the overrides they ran under."""
+    overrides = {json.dumps(s.get("overrides", {}), sort_keys=True) for s in summaries.values()}
+    if len(overrides) == 1:
+        o = json.loads(overrides.pop())
+        if o:
+            return f"{folder.name} (" + ", ".join(f"{k}={v}" for k, v in o.items()) + ")"
+    return folder.name
+
+
+def figure_variants(variants: list[tuple[str, dict]], out: Path, plt) -> list[Path]:
+    """Set 2 and Set 3 peaks against k_theta / k_x, one line per variant (Set 3: one row per effort level)."""
+    levels = [(prefix, label) for prefix, label in EFFORT_LEVELS
+              if any(_series(s, prefix) for _, s in variants)]
+    if not levels:
+        return []
+    fig, axes = plt.subplots(len(levels), len(PEAKS), figsize=(17, 3.3 * len(levels)), squeeze=False)
+    for r, (prefix, level) in enumerate(levels):
+        for (label, summaries), style in zip(variants, VARIANT_STYLES * 4):
+            rows = _series(summaries, prefix)
+            if not rows:
+                continue
+            x = [_ratio(s) for s in rows]
+            for ax, (key, title) in zip(axes[r], PEAKS):
+                ax.plot(x, [s["peaks"][key] for s in rows], style, label=label, ms=4)
+                ax.set_title(f"{level}: peak {title}", fontsize=9)
+                ax.set_xlabel("k_theta / k_x")
+                ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle("Variants side by side (Set 2 = medium effort priority; Set 3 = low and high)")
+    fig.tight_layout()
+    return _save(fig, out / "variants_peaks", plt)
+
+
+def variants_table(variants: list[tuple[str, dict]]) -> str:
+    """Peaks of every case, one row per case and variant."""
+    head = ("| case | variant | status | objective | CoM cm | trunk deg | hip deg | knee deg | ankle +/- deg | "
+            "collocation | forward |")
+    lines = [head, "|" + "---|" * 11]
+    cases = []
+    for _, summaries in variants:
+        cases += [c for c in summaries if c not in cases]
+    for case in cases:
+        for label, summaries in variants:
+            s = summaries.get(case)
+            if s is None:
+                lines.append(f"| {case} | {label} | not run | | | | | | | | |")
+                continue
+            p, a = s["peaks"], s["acceptance"]
+            lines.append(
+                f"| {case} | {label} | {s['solver']['status']} | {s['solver']['objective']:.1f} | {p['com_cm']:.2f} | "
+                f"{p['trunk_deg']:.2f} | {p['hip_flexion_deg']:.2f} | {p['knee_flexion_deg']:.2f} | "
+                f"{p['ankle_dorsiflexion_deg']:.2f}/{p['ankle_plantarflexion_deg']:.2f} | "
+                f"{'accepted' if a['collocation']['accepted'] else 'REJECTED'} | "
+                f"{'accepted' if a['forward']['accepted'] else 'REJECTED'} |")
+    return "\n".join(lines) + "\n"
+
+
+def make_variants_report(folders: list[str | Path], out: str | Path, log=print) -> list[Path]:
+    """Several sweeps of the same cases (variants: overrides, models) side by side in ``out``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    variants = []
+    for f in map(Path, folders):
+        summaries = load_summaries(f)
+        if not summaries:
+            raise FileNotFoundError(f"{f}: no <case>/summary.json found; run `colloc-balance sweep` into it first")
+        variants.append((variant_label(f, summaries), summaries))
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = figure_variants(variants, out, plt)
+    table = out / "variants.md"
+    table.write_text("# Variants\n\n" + "\n".join(f"- {label}: {f}" for (label, _), f in zip(variants, folders))
+                     + "\n\n" + variants_table(variants))
+    paths.append(table)
+    for p in paths:
+        log(f"wrote {p}")
+    return paths

@@ -59,6 +59,8 @@ def summary(sol, checks: Checks, config_hash: str = "", attempts: list | None = 
         "weights": dict(problem.weights),
         "terminal_weights": dict(problem.terminal_weights),
         "effort_scale": problem.effort_scale,
+        "model_overrides": dict(problem.model_overrides),
+        "overrides": dict(problem.overrides),
         "solver": {"status": sol.status, "success": sol.success, "iterations": sol.iterations,
                    "wall_time_s": sol.wall_time_s, "objective": sol.objective, "terms": dict(sol.terms)},
         "peaks": peaks(sol),

@@ -39,8 +39,9 @@ class SweepCase:
     warm_start: str | None
 
 
-def load_sweep(path: str | Path, intervals: int | None = None) -> list[SweepCase]:
-    """Read a sweep file; every error names the file and the key."""
+def load_sweep(path: str | Path, intervals: int | None = None, overrides: dict | None = None) -> list[SweepCase]:
+    """Read a sweep file; every error names the file and the key. ``overrides`` (dotted problem
+    keys -> values, ``--set``) apply to every case and enter each case's configuration hash."""
     path = Path(path)
     if not path.is_file():
         raise ProblemFileError(path, "<file>", "no such file", "an existing sweep YAML file")
@@ -68,7 +69,7 @@ def load_sweep(path: str | Path, intervals: int | None = None) -> list[SweepCase
             raise ProblemFileError(path, f"cases[{i}].problem", c["problem"],
                                    "the path of an existing problem file, relative to the sweep file")
         try:
-            p = load_problem(problem_file)
+            p = load_problem(problem_file, overrides)
         except ProblemFileError as exc:
             raise ProblemFileError(path, f"cases[{i}].problem", c["problem"], f"a valid problem file; {exc}") from exc
         if intervals:
@@ -266,13 +267,35 @@ def finished_cases(out: str | Path, cases: list[SweepCase]) -> list[str]:
     return [c.problem.case for c in cases if is_done(Path(out), c.problem)]
 
 
+def select_cases(cases: list[SweepCase], only: list[str] | None, log=print) -> list[SweepCase]:
+    """The cases named in ``only`` and every case their warm starts depend on (so the continuation
+    is the sweep file's); all cases when ``only`` is None."""
+    if only is None:
+        return cases
+    by_name = {c.problem.case: c for c in cases}
+    unknown = [n for n in only if n not in by_name]
+    if unknown:
+        raise ValueError(f"cases {unknown}: not in the sweep file (its cases: {', '.join(by_name)})")
+    keep = set()
+    for name in only:
+        while name is not None and name not in keep:
+            keep.add(name)
+            name = by_name[name].warm_start
+    extra = sorted(keep - set(only))
+    if extra:
+        log(f"also solving {', '.join(extra)}: the listed cases are warm-started from them")
+    return [c for c in cases if c.problem.case in keep]
+
+
 def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: int | None = None,
-              backend: str = "local", scheduler=None, log=print) -> list[dict]:
+              backend: str = "local", scheduler=None, log=print, overrides: dict | None = None,
+              only: list[str] | None = None) -> list[dict]:
     """Solve every case of a sweep file in continuation order; returns the summaries.
 
     ``backend`` "local" (worker processes) or "dask" (``scheduler`` address or client); the order,
-    the resume rule and the result folders are the same for both."""
-    cases = load_sweep(path, intervals)
+    the resume rule and the result folders are the same for both. ``overrides``: dotted problem
+    keys set on every case (see ``load_sweep``)."""
+    cases = select_cases(load_sweep(path, intervals, overrides), only, log)
     out = check_output_folder(out, n_cases=len(cases), n_points=max(c.problem.n_points for c in cases))
     remove_partial_folders(out)
     by_name = {c.problem.case: c for c in cases}

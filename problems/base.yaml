@@ -60,3 +60,13 @@ acceptance:
 support:
   vertical_force_band_N: null  # e.g. 200: |vertical reaction - body weight| <= 200 N
   friction_coefficient: null   # e.g. 0.6: |horizontal reaction| <= 0.6 x vertical reaction
+# Model constants changed for this problem without editing the model file (a subject of a
+# population, a point of a sensitivity study); part of the configuration hash. All optional:
+# model_overrides:
+#   strength_scale: 0.7                # every muscle's max isometric force x 0.7
+#   strength_scale_of: {soleus: 0.5, "*_gas": 0.8}   # muscle names or fnmatch patterns, on top
+#   activation_time_constant_s: 0.02   # (model: 0.015)
+#   deactivation_time_constant_s: 0.08 # (model: 0.060)
+#   tendon_strain_at_one_norm_force: 0.06  # (model: 0.049)
+#   cop_toe_limit_m: 0.15              # the toe end of the support, root-body frame
+#   body_mass_scale: 1.2               # every body's mass and inertia x 1.2

@@ -1,0 +1,187 @@
+"""Exact local sensitivities of an optimum to a parameter of the NLP (cost weights, effort scale).
+
+At a local optimum w* with multipliers, perturbing a parameter p moves the solution along
+
+    [ H_FF   J_AF^T ] [ dw_F ]     [ d(grad_w f)/dp _F ]
+    [ J_AF     0    ] [ dlam ] = - [        0          ]
+
+(the KKT conditions differentiated): H the Hessian of the Lagrangian, F the variables not held
+at a bound, A the equality constraints and the active inequalities (the constraints do not depend
+on the cost's parameters). The objective's derivative is the envelope theorem's df/dp (f is
+linear in every parameter, so the partial derivatives are exact differences). Reported
+derivatives follow dw through the trajectory (CasADi forward mode of the outputs), then the
+peaks' definition (the sampled maxima of ``results.peaks_of``).
+
+Where the derivative does not exist, it is said, not printed as a number: a bound or an inequality
+that is *weakly* active (at the bound with a near-zero multiplier: the active set changes under a
+perturbation of either sign), or a peak whose largest sample has a rival local maximum within
+0.1 % (the peak jumps between them).
+"""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from . import cost as cost_mod
+from .solve import DEFAULT_IPOPT
+
+OBJ_SCALE = DEFAULT_IPOPT["obj_scaling_factor"]
+
+#: dotted problem key -> name in cost.PARAMETER_NAMES
+PARAMETERS = {"effort_scale": "s_mu", **{f"weights.{k}": k for k in ("k_x", "k_theta", "k_mu")},
+              **{f"terminal_weights.{k}": k for k in ("k_xf", "k_vf", "k_af", "k_thetaf", "k_omegaf")}}
+#: A bound (or inequality) is active when its multiplier (in the units of the scaled objective)
+#: exceeds its distance from the bound (interior-point complementarity: one of the two is ~0), and
+#: weakly active when both are below this (the active set may change either way)
+WEAK_LIMIT = 1e-6
+#: a rival local maximum within this fraction of a peak makes the peak jump
+PEAK_TIE = 1e-3
+
+
+def _sparse(m: ca.DM) -> sp.csc_matrix:
+    m = ca.DM(m)
+    sparsity = m.sparsity()
+    rows, cols = sparsity.get_triplet()
+    return sp.csc_matrix((np.array(m.nonzeros()), (rows, cols)), shape=m.shape)
+
+
+def _derivative_functions(ocp):
+    """(grad_f, jac_g, hess_lag) of the OCP's NLP, as CasADi Functions."""
+    if ocp.derivatives is not None:
+        d = ocp.derivatives
+        return d.grad_f, d.jac_g, d.hess_lag
+    x, p, g, f = ocp.nlp["x"], ocp.nlp["p"], ocp.nlp["g"], ocp.nlp["f"]
+    lf, lg = ca.MX.sym("lf"), ca.MX.sym("lg", g.shape[0])
+    return (ca.Function("gf", [x, p], [f, ca.gradient(f, x)]), ca.Function("jg", [x, p], [g, ca.jacobian(g, x)]),
+            ca.Function("hl", [x, p, lf, lg], [ca.triu(ca.hessian(lf * f + ca.dot(lg, g), x)[0])]))
+
+
+def _classify(value: np.ndarray, lo: np.ndarray, hi: np.ndarray, lam: np.ndarray,
+              obj_scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """(active, weakly active) masks of bounds lo <= value <= hi with multipliers ``lam``."""
+    dist = _distance(value, lo, hi)
+    z = np.abs(lam) * obj_scale
+    bounded = np.isfinite(dist)
+    active = bounded & (z > dist)
+    weak = bounded & (np.maximum(z, np.maximum(dist, 0.0)) < WEAK_LIMIT)
+    return active, weak
+
+
+def _distance(value: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Distance from the nearer finite bound (inf without one)."""
+    with np.errstate(invalid="ignore"):
+        return np.minimum(np.where(np.isfinite(lo), value - lo, np.inf), np.where(np.isfinite(hi), hi - value, np.inf))
+
+
+def solution_derivative(sol, name: str) -> dict:
+    """dw/dp and the KKT bookkeeping for the parameter ``name`` (of cost.PARAMETER_NAMES)."""
+    ocp = sol.ocp
+    i = cost_mod.PARAMETER_NAMES.index(name)
+    p = np.array(ocp.parameters(sol.problem), float).ravel()
+    w = np.asarray(sol.w, float).ravel()
+    grad_f, jac_g, hess_lag = _derivative_functions(ocp)
+    step = p[i] if p[i] != 0 else 1.0
+    p2 = p.copy()
+    p2[i] += step
+    f1, g1 = (np.asarray(v, float).ravel() for v in grad_f(w, p))
+    f2, g2 = (np.asarray(v, float).ravel() for v in grad_f(w, p2))
+    df_dp = float(f2[0] - f1[0]) / step
+    dgrad = (g2 - g1) / step
+    _, J = jac_g(w, p)
+    J = _sparse(J)
+    Hu = _sparse(hess_lag(w, p, 1.0, sol.lam_g))
+    H = (Hu + sp.triu(Hu, 1).T).tocsc()
+    lam_x, lam_g = np.asarray(sol.lam_x, float).ravel(), np.asarray(sol.lam_g, float).ravel()
+    lbw, ubw = np.asarray(ocp.lbw, float).ravel(), np.asarray(ocp.ubw, float).ravel()
+    lbg, ubg = np.asarray(ocp.lbg, float).ravel(), np.asarray(ocp.ubg, float).ravel()
+    obj_scale = float(sol.problem.solver.extra.get("obj_scaling_factor", OBJ_SCALE))
+    fixed = lbw == ubw
+    bnd_active, bnd_weak = _classify(w, lbw, ubw, lam_x, obj_scale)
+    bnd_active &= ~fixed
+    bnd_weak &= ~fixed
+    equal = lbg == ubg
+    gval = np.asarray(jac_g(w, p)[0], float).ravel()
+    row_active, row_weak = _classify(gval, lbg, ubg, lam_g, obj_scale)
+    row_active &= ~equal
+    row_weak &= ~equal
+    free = np.flatnonzero(~fixed)
+    # the interior point's own KKT matrix at its last barrier parameter (as sIPOPT): bounds enter as
+    # the diagonal multiplier / distance (huge when active, ~0 when not), inequality rows as
+    # -distance / multiplier (a slack that is free when inactive); equalities exactly
+    sigma_x = np.abs(lam_x[free]) / np.maximum(_distance(w, lbw, ubw)[free], 1e-300)
+    d_g = np.where(equal, 0.0, _distance(gval, lbg, ubg) / np.maximum(np.abs(lam_g), 1e-300))
+    sigma_x, d_g = np.minimum(sigma_x, 1e20), np.minimum(d_g, 1e20)
+    Jf = J[:, free]
+    K = sp.bmat([[H[free][:, free] + sp.diags(sigma_x), Jf.T], [Jf, -sp.diags(d_g)]], format="csc")
+    rhs = np.concatenate([-dgrad[free], np.zeros(J.shape[0])])
+    try:
+        sol_k = spla.spsolve(K, rhs)
+        ok = bool(np.all(np.isfinite(sol_k)))
+    except RuntimeError:  # exactly singular
+        ok = False
+    dw = np.zeros_like(w)
+    if ok:
+        dw[free] = sol_k[:len(free)]
+        residual = float(np.linalg.norm(K @ sol_k - rhs) / max(np.linalg.norm(rhs), 1e-300))
+    else:
+        residual = float("nan")
+    return {"dw": dw, "df_dp": df_dp, "ok": ok, "kkt_residual": residual,
+            "active_bounds": int(bnd_active.sum()), "weak_bounds": int(bnd_weak.sum()),
+            "active_inequalities": int(row_active.sum()), "weak_inequalities": int(row_weak.sum()),
+            "dp": p2 - p, "step": step}
+
+
+def _peak_derivative(values: np.ndarray, dvalues: np.ndarray, signed: int = 0) -> tuple[float, str]:
+    """d/dp of max|values| (``signed`` 0), of max(0, max values) (+1) or of max(0, -min values) (-1)."""
+    v = np.abs(values) if signed == 0 else signed * values
+    k = int(np.argmax(v))
+    if signed and v[k] <= 0:
+        return 0.0, "zero (no excursion in this direction)"
+    local = [j for j in range(len(v)) if (j == 0 or v[j] >= v[j - 1]) and (j == len(v) - 1 or v[j] >= v[j + 1])
+             and abs(j - k) > 1]
+    rival = max((v[j] for j in local), default=-np.inf)
+    d = float(np.sign(values[k]) * dvalues[k]) if signed == 0 else float(signed * dvalues[k])
+    if rival >= v[k] * (1 - PEAK_TIE):
+        return float("nan"), f"jumps: two maxima within {PEAK_TIE:.1%} (at points {k} and another)"
+    return d, "exact"
+
+
+def parametric_sensitivity(sol, param: str) -> dict:
+    """d(objective, cost terms, peaks)/d(param) at ``sol`` for a dotted problem key of PARAMETERS
+    (per unit of the parameter, in the units of each figure)."""
+    if param not in PARAMETERS:
+        raise ValueError(f"exact sensitivities exist for the NLP's parameters {sorted(PARAMETERS)}, not {param!r}")
+    ocp = sol.ocp
+    d = solution_derivative(sol, PARAMETERS[param])
+    weak = d["weak_bounds"] + d["weak_inequalities"]
+    note = ("ok" if d["ok"] and weak == 0 else
+            "KKT system singular: no derivative" if not d["ok"] else
+            f"{weak} bounds or inequalities weakly active: the active set may change, the derivatives are one-sided")
+    out = {"parameter": param, "objective": d["df_dp"], "kkt_residual": d["kkt_residual"],
+           "active_set": {"active_bounds": d["active_bounds"], "weak_bounds": d["weak_bounds"],
+                          "active_inequalities": d["active_inequalities"],
+                          "weak_inequalities": d["weak_inequalities"], "note": note}}
+    p = np.array(ocp.parameters(sol.problem), float).ravel()
+    nominal = ocp.outputs(sol.w, p)
+    fwd = ocp.outputs.forward(1)
+    seeds = fwd(sol.w, p, *nominal, d["dw"], d["dp"] / d["step"])
+    dX, dsig, dterms = np.array(seeds[0]), np.array(seeds[3]), np.array(seeds[5]).ravel()
+    if not d["ok"]:
+        dX[:], dsig[:], dterms[:] = np.nan, np.nan, np.nan
+    out["terms"] = {k: float(dterms[j]) for j, k in enumerate(cost_mod.TERM_NAMES)}
+    X, sig = np.array(nominal[0]), np.array(nominal[3])
+    coords = list(ocp.model.coordinates)
+    ix, ith = cost_mod.SIGNALS.index("x_cm"), cost_mod.SIGNALS.index("theta_rad")
+    deg = 180 / np.pi
+    peaks = {"com_cm": _peak_derivative(sig[ix], dsig[ix]),
+             "trunk_deg": _peak_derivative(deg * (sig[ith] - sig[ith, 0]), deg * (dsig[ith] - dsig[ith, 0]))}
+    for name, c, signed in (("hip_flexion_deg", "hip_flexion", 0), ("knee_flexion_deg", "knee_flexion", 0),
+                            ("ankle_dorsiflexion_deg", "ankle_dorsiflexion", 1),
+                            ("ankle_plantarflexion_deg", "ankle_dorsiflexion", -1)):
+        j = coords.index(c)
+        peaks[name] = _peak_derivative(deg * (X[j] - X[j, 0]), deg * (dX[j] - dX[j, 0]), signed)
+    out["peaks"] = {k: {"derivative": v if d["ok"] else float("nan"), "note": n if d["ok"] else note}
+                    for k, (v, n) in peaks.items()}
+    return out

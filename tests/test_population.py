@@ -1,0 +1,89 @@
+"""Whole-table variants (sweep --set), the side-by-side report, and populations."""
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from colloc_balance.population import load_population
+from colloc_balance.problem import ProblemFileError
+
+PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
+INTERVALS = "20"
+
+
+def _cli(*args) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "colloc_balance.cli", *args], capture_output=True, text=True)
+
+
+def _sweep(tmp_path: Path) -> Path:
+    f = tmp_path / "mini.yaml"
+    f.write_text("format: colloc_balance.sweep/1\ncases:\n"
+                 f"  - {{problem: {PROBLEMS / 'set1_trunk.yaml'}}}\n"
+                 f"  - {{problem: {PROBLEMS / 'set2_cond7.yaml'}, warm_start: set1_trunk}}\n")
+    return f
+
+
+def test_example_population_loads():
+    pop = load_population(PROBLEMS / "population_example.yaml")
+    assert [s.name for s in pop.subjects] == ["strength_minus_30pct", "delay_150ms", "mass_plus_20pct"]
+    assert pop.sweep.name == "table2.yaml" and pop.cases is None
+
+
+@pytest.mark.parametrize("body, key", [
+    ("subjects: []", "subjects"),
+    ("subjects: [{name: a, set: {weights.k_thta: 1}}]", "subjects[0].set"),
+    ("subjects: [{name: a}, {name: a}]", "subjects[1].name"),
+    ("subjects: [{name: 'a/b'}]", "subjects[0].name"),
+    ("subjects: [{name: a}]\ncolour: red", "colour"),
+])
+def test_bad_population_files_name_the_key(tmp_path, body, key):
+    f = tmp_path / "pop.yaml"
+    f.write_text(f"format: colloc_balance.population/1\nsweep: {PROBLEMS / 'table2.yaml'}\n{body}\n")
+    with pytest.raises(ProblemFileError) as exc:
+        load_population(f)
+    assert exc.value.key == key and str(f) in str(exc.value)
+
+
+def test_selected_cases_bring_their_warm_start_sources():
+    from colloc_balance.sweep import load_sweep, select_cases
+
+    cases = select_cases(load_sweep(PROBLEMS / "table2.yaml"), ["set3_low_cond2"], log=lambda *a: None)
+    assert [c.problem.case for c in cases] == ["set1_com", "set2_cond1", "set2_cond2", "set3_low_cond2"]
+    with pytest.raises(ValueError, match="not in the sweep file"):
+        select_cases(load_sweep(PROBLEMS / "table2.yaml"), ["set9"], log=lambda *a: None)
+
+
+@pytest.mark.slow
+def test_variants_and_population_run_and_report(tmp_path):
+    sweep = _sweep(tmp_path)
+    base, weak = tmp_path / "base", tmp_path / "weak"
+    r = _cli("sweep", str(sweep), "--out", str(base), "--intervals", INTERVALS)
+    assert r.returncode == 0, r.stdout + r.stderr
+    r = _cli("sweep", str(sweep), "--out", str(weak), "--intervals", INTERVALS,
+             "--set", "model_overrides.strength_scale=0.8")
+    assert r.returncode == 0, r.stdout + r.stderr
+    rows = {x["case"]: x for x in csv.DictReader((weak / "sweep.csv").open())}
+    assert rows["set2_cond7"]["overrides.model_overrides.strength_scale"] == "0.8"
+    # resumable: the same override again solves nothing
+    r = _cli("sweep", str(sweep), "--out", str(weak), "--intervals", INTERVALS,
+             "--set", "model_overrides.strength_scale=0.8")
+    assert "resuming: 2 case(s)" in r.stdout
+    r = _cli("report", str(base), str(weak), "--out", str(tmp_path / "cmp"))
+    assert r.returncode == 0, r.stdout + r.stderr
+    table = (tmp_path / "cmp" / "variants.md").read_text()
+    assert "weak (model_overrides.strength_scale=0.8)" in table and table.count("| set2_cond7 |") == 2
+    assert (tmp_path / "cmp" / "variants_peaks.png").is_file()
+
+    pop = tmp_path / "pop.yaml"
+    pop.write_text(f"format: colloc_balance.population/1\nsweep: {sweep}\ncases: [set1_trunk]\nsubjects:\n"
+                   "  - {name: ref}\n  - {name: slow, set: {delay.duration_s: 0.12}}\n")
+    r = _cli("population", str(pop), "--out", str(tmp_path / "popout"), "--intervals", INTERVALS)
+    assert r.returncode == 0, r.stdout + r.stderr
+    prow = [x for x in csv.DictReader((tmp_path / "popout" / "population.csv").open()) if x["peak"] == "com_cm"]
+    assert len(prow) == 1 and prow[0]["subjects_solved"] == "2"
+    assert float(prow[0]["min"]) <= float(prow[0]["mean"]) <= float(prow[0]["max"])
+    assert (tmp_path / "popout" / "report" / "variants.md").is_file()
