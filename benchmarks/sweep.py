@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import resource
 import shutil
 import tempfile
 import time
@@ -27,6 +28,7 @@ def main() -> None:
     ap.add_argument("--intervals", type=int, default=None)
     ap.add_argument("--workers", default="1,2")
     ap.add_argument("--out", default=None, help="keep the result folders here (default: a temporary folder)")
+    ap.add_argument("--starts", default="cold,continuation", help="which of cold, continuation to run")
     args = ap.parse_args()
     sweep = Path(args.sweep).resolve()
     doc = yaml.safe_load(sweep.read_text())
@@ -34,7 +36,7 @@ def main() -> None:
     warm = dict(doc, cases=[dict(c, problem=str(sweep.parent / c["problem"])) for c in doc["cases"]])
     base = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="cb_sweep_bench_"))
     rows = []
-    for label, content in (("cold", cold), ("continuation", warm)):
+    for label, content in [(k, v) for k, v in (("cold", cold), ("continuation", warm)) if k in args.starts.split(",")]:
         f = base / f"{label}.yaml"
         base.mkdir(parents=True, exist_ok=True)
         f.write_text(yaml.safe_dump(content))
@@ -49,8 +51,10 @@ def main() -> None:
             acc = sum(s["acceptance"]["collocation"]["accepted"] and s["acceptance"]["forward"]["accepted"]
                       for s in summ)
             rows.append((label, w, wall, its, ok, acc, len(summ)))
+            peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
             print(f"{label:<13} {w} worker(s): {wall:8.1f} s, {its:6d} Ipopt iterations, {ok}/{len(summ)} solved, "
-                  f"{acc} passing both acceptance checks", flush=True)
+                  f"{acc} passing both acceptance checks; peak memory of a worker {peak:.0f} MB, of this process "
+                  f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB", flush=True)
     (base / "benchmark.json").write_text(json.dumps(rows))
 
 

@@ -189,8 +189,8 @@ def run_sensitivity(problem_file: str | Path, param: str, values: list[float], o
         rows.append(table_row(param, pt, summ))
     rows.sort(key=lambda r: r["value"])
     csv_path = write_table(out / "sensitivity.csv", rows)
-    png = plot_sensitivity(rows, param, out / "sensitivity.png", points[0].problem.case.rsplit("_", 1)[0],
-                           log_x=_log_spaced([r["value"] for r in rows]))
+    base_case = load_problem(problem_file, overrides).case
+    png = plot_sensitivity(rows, param, out / "sensitivity.png", base_case, log_x=_log_spaced([r["value"] for r in rows]))
     log(f"wrote {csv_path} and {png}")
     return rows
 

@@ -124,3 +124,12 @@ def test_continuation_walks_one_nlp(tmp_path):
     assert summ[1]["attempts"][0]["start"] == "warm from previous point"
     assert summ[1]["weights"]["k_theta"] == 50.0
     assert (tmp_path / "set2_cond1_k_theta_50" / "solution.npz").is_file()
+
+
+def test_cold_table_lists_the_same_cases_without_continuation():
+    """table2_cold.yaml: the 23 problem files of table2.yaml, each from the default guess."""
+    warm = {c.problem.case: c for c in load_sweep(PROBLEMS / "table2.yaml")}
+    cold = {c.problem.case: c for c in load_sweep(PROBLEMS / "table2_cold.yaml")}
+    assert set(cold) == set(warm) and len(cold) == 23
+    assert all(c.warm_start is None for c in cold.values())
+    assert all(cold[n].problem.config_hash() == warm[n].problem.config_hash() for n in cold)
