@@ -66,7 +66,14 @@ def _overrides(args) -> dict:
     """``--set KEY=VALUE`` flags -> {dotted key: value}."""
     from .problem import parse_assignment
 
-    return dict(parse_assignment(a) for a in (getattr(args, "set", None) or []))
+    out = {}
+    for a in getattr(args, "set", None) or []:
+        try:
+            key, value = parse_assignment(a)
+        except ValueError as exc:
+            raise ValueError(f"--set {exc}") from exc
+        out[key] = value
+    return out
 
 
 def _cmd_sensitivity(args) -> int:
@@ -74,7 +81,7 @@ def _cmd_sensitivity(args) -> int:
 
     values = parse_values(args.values, args.range)
     rows = run_sensitivity(args.problem, args.param, values, args.out, overrides=_overrides(args),
-                           intervals=args.intervals)
+                           intervals=args.intervals, local=not args.no_local_derivatives)
     ok = [r for r in rows if r["success"]]
     print(f"{len(ok)}/{len(rows)} points solved; "
           f"{sum(bool(r['collocation_accepted'] and r['forward_accepted']) for r in rows)} accepted by both verdicts")
@@ -174,6 +181,8 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--range", default=None, help="LO:HI:N[:log], e.g. 1000:300000:8:log")
     se.add_argument("--out", default="results", help="output folder (default results)")
     se.add_argument("--intervals", type=int, default=None, help="override mesh.intervals")
+    se.add_argument("--no-local-derivatives", action="store_true", help="skip the exact local derivatives at each "
+                    "point (cost weights and effort scale only; ~20 s a point at 50 intervals)")
     _add_set(se)
     se.set_defaults(func=_cmd_sensitivity)
     po = sub.add_parser("population", help="solve every subject (override set) x case of a population file "

@@ -7,7 +7,10 @@ At a local optimum w* with multipliers, perturbing a parameter p moves the solut
 
 (the KKT conditions differentiated): H the Hessian of the Lagrangian, F the variables not held
 at a bound, A the equality constraints and the active inequalities (the constraints do not depend
-on the cost's parameters). The objective's derivative is the envelope theorem's df/dp (f is
+on the cost's parameters). As sIPOPT does, the system actually solved is the interior point's own
+KKT matrix at its final barrier parameter, where every bound and inequality enters through its
+multiplier over its distance (so strongly active ones hold, inactive ones are free, and a
+degenerate active set does not make the matrix singular); ``solve_kkt`` solves it. The objective's derivative is the envelope theorem's df/dp (f is
 linear in every parameter, so the partial derivatives are exact differences). Reported
 derivatives follow dw through the trajectory (CasADi forward mode of the outputs), then the
 peaks' definition (the sampled maxima of ``results.peaks_of``).
@@ -22,6 +25,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import scipy.sparse as sp
+
 import scipy.sparse.linalg as spla
 
 from . import cost as cost_mod
@@ -36,6 +40,11 @@ PARAMETERS = {"effort_scale": "s_mu", **{f"weights.{k}": k for k in ("k_x", "k_t
 #: exceeds its distance from the bound (interior-point complementarity: one of the two is ~0), and
 #: weakly active when both are below this (the active set may change either way)
 WEAK_LIMIT = 1e-6
+#: diagonal (multiplier / distance) above which a bound holds, and d (distance / multiplier)
+#: above which an inequality is free, in the KKT solve
+HOLD = 1e15
+#: relative residual of the KKT solve above which no derivative is reported
+KKT_RESIDUAL_LIMIT = 1e-6
 #: a rival local maximum within this fraction of a peak makes the peak jump
 PEAK_TIE = 1e-3
 
@@ -116,21 +125,59 @@ def solution_derivative(sol, name: str) -> dict:
     Jf = J[:, free]
     K = sp.bmat([[H[free][:, free] + sp.diags(sigma_x), Jf.T], [Jf, -sp.diags(d_g)]], format="csc")
     rhs = np.concatenate([-dgrad[free], np.zeros(J.shape[0])])
-    try:
-        sol_k = spla.spsolve(K, rhs)
-        ok = bool(np.all(np.isfinite(sol_k)))
-    except RuntimeError:  # exactly singular
-        ok = False
+    dw_f, lam = solve_kkt(H[free][:, free] + sp.diags(sigma_x), Jf.tocsr(), d_g, -dgrad[free])
+    sol_k = np.concatenate([dw_f, lam])
+    residual = float(np.linalg.norm(K @ sol_k - rhs) / max(np.linalg.norm(rhs), 1e-300))
+    ok = bool(np.all(np.isfinite(sol_k)) and residual < KKT_RESIDUAL_LIMIT)
     dw = np.zeros_like(w)
     if ok:
-        dw[free] = sol_k[:len(free)]
-        residual = float(np.linalg.norm(K @ sol_k - rhs) / max(np.linalg.norm(rhs), 1e-300))
-    else:
-        residual = float("nan")
+        dw[free] = dw_f
     return {"dw": dw, "df_dp": df_dp, "ok": ok, "kkt_residual": residual,
             "active_bounds": int(bnd_active.sum()), "weak_bounds": int(bnd_weak.sum()),
             "active_inequalities": int(row_active.sum()), "weak_inequalities": int(row_weak.sum()),
             "dp": p2 - p, "step": step}
+
+
+def _dm(a: sp.spmatrix) -> ca.DM:
+    a = sp.csc_matrix(a)
+    a.sum_duplicates()
+    a.sort_indices()
+    return ca.DM(ca.Sparsity(a.shape[0], a.shape[1], a.indptr.tolist(), a.indices.tolist()), a.data)
+
+
+def solve_kkt(M: sp.spmatrix, J: sp.csr_matrix, d: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(x, lam) with [[M, J^T], [J, -diag(d)]] [x; lam] = [c; 0] (d = 0 on equality rows).
+
+    Variables whose diagonal exceeds HOLD (bounds active to rounding) are held (x = 0), inequality
+    rows with d > HOLD (inactive to rounding) and rows left on held variables only are dropped
+    (lam = 0): exact to ~1/HOLD. The rest is factorised by SuperLU in a symmetric
+    approximate-minimum-degree order (CasADi's AMD of |K| + |K|'), pivoting on the diagonal where
+    it can: at 50 intervals ~20 s (scipy's default column ordering fills in 3x more and took 140 s)."""
+    n, m = M.shape[0], J.shape[0]
+    diag = M.diagonal()
+    keep_x = np.flatnonzero(np.abs(diag) < HOLD)
+    keep_r = np.flatnonzero(d < HOLD)
+    keep_r = keep_r[np.diff(J[keep_r][:, keep_x].tocsr().indptr) > 0]  # rows on held variables only: 0 = 0
+    Mk, Jk = M.tocsr()[keep_x][:, keep_x], J[keep_r][:, keep_x]
+    K = sp.bmat([[Mk, Jk.T], [Jk, -sp.diags(d[keep_r])]], format="csc")
+    K.sum_duplicates()
+    pattern = (abs(K) + abs(K).T).tocsc()
+    pattern.sort_indices()
+    perm = np.array(ca.Sparsity(K.shape[0], K.shape[1], pattern.indptr.tolist(), pattern.indices.tolist()).amd())
+    rhs = np.concatenate([c[keep_x], np.zeros(len(keep_r))])
+    lu = spla.splu(K[perm][:, perm].tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.01,
+                   options={"SymmetricMode": True})
+    y = np.empty_like(rhs)
+    y[perm] = lu.solve(rhs[perm])
+    x, lam = np.zeros(n), np.zeros(m)
+    x[keep_x] = y[:len(keep_x)]
+    lam[keep_r] = y[len(keep_x):]
+    # the held and dropped unknowns from their own rows (tiny, but they close the residual)
+    ineq = np.setdiff1d(np.flatnonzero(d > 0), keep_r)
+    lam[ineq] = (J[ineq] @ x) / d[ineq]
+    held = np.setdiff1d(np.arange(n), keep_x)
+    x[held] = (c[held] - M.tocsr()[held] @ x - J.T.tocsr()[held] @ lam) / diag[held]
+    return x, lam
 
 
 def _peak_derivative(values: np.ndarray, dvalues: np.ndarray, signed: int = 0) -> tuple[float, str]:

@@ -168,6 +168,8 @@ def run_sensitivity(problem_file: str | Path, param: str, values: list[float], o
             by_value[pt.value] = _GuessSolution(data["w"], data["lam_g"], data["lam_x"])
             log(f"[{k + 1}/{len(points)}] {param} = {pt.value:.6g}: finished before, kept")
         else:
+            log(f"[{k + 1}/{len(points)}] {param} = {pt.value:.6g}" + (" (the problem's own value)" if pt.is_default
+                else f", warm from {neighbour:.6g}") + ": solving ...")
             ocp, cache = solvers_for(pt.problem)
             if guess is not None and np.shape(guess.w) != ocp.w0.shape:
                 guess = None
@@ -183,8 +185,6 @@ def run_sensitivity(problem_file: str | Path, param: str, values: list[float], o
                 tmp.replace(folder / "summary.json")
             if sol.success:
                 by_value[pt.value] = sol
-            log(f"[{k + 1}/{len(points)}] {param} = {pt.value:.6g}" + (" (the problem's own value)" if pt.is_default
-                                                                       else ""))
             log(format_summary(summ))
         rows.append(table_row(param, pt, summ))
     rows.sort(key=lambda r: r["value"])
