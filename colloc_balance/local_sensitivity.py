@@ -43,6 +43,8 @@ WEAK_LIMIT = 1e-6
 #: diagonal (multiplier / distance) above which a bound holds, and d (distance / multiplier)
 #: above which an inequality is free, in the KKT solve
 HOLD = 1e15
+#: floor of d on the KKT solve's constraint diagonal (equality rows have d = 0)
+DUAL_REGULARISATION = 1e-12
 #: relative residual of the KKT solve above which no derivative is reported
 KKT_RESIDUAL_LIMIT = 1e-6
 #: a rival local maximum within this fraction of a peak makes the peak jump
@@ -125,10 +127,13 @@ def solution_derivative(sol, name: str) -> dict:
     Jf = J[:, free]
     K = sp.bmat([[H[free][:, free] + sp.diags(sigma_x), Jf.T], [Jf, -sp.diags(d_g)]], format="csc")
     rhs = np.concatenate([-dgrad[free], np.zeros(J.shape[0])])
-    dw_f, lam = solve_kkt(H[free][:, free] + sp.diags(sigma_x), Jf.tocsr(), d_g, -dgrad[free])
-    sol_k = np.concatenate([dw_f, lam])
-    residual = float(np.linalg.norm(K @ sol_k - rhs) / max(np.linalg.norm(rhs), 1e-300))
-    ok = bool(np.all(np.isfinite(sol_k)) and residual < KKT_RESIDUAL_LIMIT)
+    try:
+        dw_f, lam = solve_kkt(H[free][:, free] + sp.diags(sigma_x), Jf.tocsr(), d_g, -dgrad[free])
+        sol_k = np.concatenate([dw_f, lam])
+        residual = float(np.linalg.norm(K @ sol_k - rhs) / max(np.linalg.norm(rhs), 1e-300))
+    except RuntimeError:  # SuperLU: exactly singular
+        dw_f, residual = np.zeros(len(free)), float("inf")
+    ok = bool(np.isfinite(residual) and residual < KKT_RESIDUAL_LIMIT)
     dw = np.zeros_like(w)
     if ok:
         dw[free] = dw_f
@@ -159,7 +164,9 @@ def solve_kkt(M: sp.spmatrix, J: sp.csr_matrix, d: np.ndarray, c: np.ndarray) ->
     keep_r = np.flatnonzero(d < HOLD)
     keep_r = keep_r[np.diff(J[keep_r][:, keep_x].tocsr().indptr) > 0]  # rows on held variables only: 0 = 0
     Mk, Jk = M.tocsr()[keep_x][:, keep_x], J[keep_r][:, keep_x]
-    K = sp.bmat([[Mk, Jk.T], [Jk, -sp.diags(d[keep_r])]], format="csc")
+    # a tiny dual regularisation (as Ipopt's delta_c) keeps a structurally rank-deficient set of
+    # active constraints factorisable; its effect is far below the residual check
+    K = sp.bmat([[Mk, Jk.T], [Jk, -sp.diags(np.maximum(d[keep_r], DUAL_REGULARISATION))]], format="csc")
     K.sum_duplicates()
     pattern = (abs(K) + abs(K).T).tocsc()
     pattern.sort_indices()
@@ -204,7 +211,7 @@ def parametric_sensitivity(sol, param: str) -> dict:
     d = solution_derivative(sol, PARAMETERS[param])
     weak = d["weak_bounds"] + d["weak_inequalities"]
     note = ("ok" if d["ok"] and weak == 0 else
-            "KKT system singular: no derivative" if not d["ok"] else
+            f"KKT solve failed (relative residual {d['kkt_residual']:.1e}): no derivative" if not d["ok"] else
             f"{weak} bounds or inequalities weakly active: the active set may change, the derivatives are one-sided")
     out = {"parameter": param, "objective": d["df_dp"], "kkt_residual": d["kkt_residual"],
            "active_set": {"active_bounds": d["active_bounds"], "weak_bounds": d["weak_bounds"],
