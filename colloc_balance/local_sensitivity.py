@@ -43,8 +43,10 @@ WEAK_LIMIT = 1e-6
 #: diagonal (multiplier / distance) above which a bound holds, and d (distance / multiplier)
 #: above which an inequality is free, in the KKT solve
 HOLD = 1e15
-#: floor of d on the KKT solve's constraint diagonal (equality rows have d = 0)
+#: dual regularisation of the KKT solve when the exact matrix cannot be factorised, and the steps
+#: of iterative refinement against the exact matrix (always taken)
 DUAL_REGULARISATION = 1e-12
+REFINEMENT_STEPS = 3
 #: relative residual of the KKT solve above which no derivative is reported
 KKT_RESIDUAL_LIMIT = 1e-6
 #: a rival local maximum within this fraction of a peak makes the peak jump
@@ -164,18 +166,26 @@ def solve_kkt(M: sp.spmatrix, J: sp.csr_matrix, d: np.ndarray, c: np.ndarray) ->
     keep_r = np.flatnonzero(d < HOLD)
     keep_r = keep_r[np.diff(J[keep_r][:, keep_x].tocsr().indptr) > 0]  # rows on held variables only: 0 = 0
     Mk, Jk = M.tocsr()[keep_x][:, keep_x], J[keep_r][:, keep_x]
-    # a tiny dual regularisation (as Ipopt's delta_c) keeps a structurally rank-deficient set of
-    # active constraints factorisable; its effect is far below the residual check
-    K = sp.bmat([[Mk, Jk.T], [Jk, -sp.diags(np.maximum(d[keep_r], DUAL_REGULARISATION))]], format="csc")
+    K = sp.bmat([[Mk, Jk.T], [Jk, -sp.diags(d[keep_r])]], format="csc")
     K.sum_duplicates()
     pattern = (abs(K) + abs(K).T).tocsc()
     pattern.sort_indices()
     perm = np.array(ca.Sparsity(K.shape[0], K.shape[1], pattern.indptr.tolist(), pattern.indices.tolist()).amd())
     rhs = np.concatenate([c[keep_x], np.zeros(len(keep_r))])
-    lu = spla.splu(K[perm][:, perm].tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.01,
-                   options={"SymmetricMode": True})
+    Kp = K[perm][:, perm].tocsc()
+    try:
+        lu = spla.splu(Kp, permc_spec="NATURAL", diag_pivot_thresh=0.01, options={"SymmetricMode": True})
+    except RuntimeError:
+        # a structurally rank-deficient set of active constraints (warm-started optima): factorise
+        # with a tiny dual regularisation (as Ipopt's delta_c) and refine against the exact matrix
+        reg = sp.diags(np.concatenate([np.zeros(len(keep_x)), np.full(len(keep_r), -DUAL_REGULARISATION)]))
+        lu = spla.splu((K + reg)[perm][:, perm].tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.01,
+                       options={"SymmetricMode": True})
+    yp = lu.solve(rhs[perm])
+    for _ in range(REFINEMENT_STEPS):  # iterative refinement on the exact (permuted) matrix
+        yp = yp + lu.solve(rhs[perm] - Kp @ yp)
     y = np.empty_like(rhs)
-    y[perm] = lu.solve(rhs[perm])
+    y[perm] = yp
     x, lam = np.zeros(n), np.zeros(m)
     x[keep_x] = y[:len(keep_x)]
     lam[keep_r] = y[len(keep_x):]

@@ -188,6 +188,7 @@ def test_sensitivity_command_writes_points_table_and_plot_and_resumes(tmp_path):
     summ = json.loads((out / "set1_trunk_effort_scale_4000" / "summary.json").read_text())
     assert summ["attempts"][0]["start"] == "warm from effort_scale = 2700"
     assert summ["local_sensitivity"]["parameter"] == "effort_scale"
+    assert "KKT solve failed" not in summ["local_sensitivity"]["active_set"]["note"]  # a warm-started optimum
     assert "d_objective" in rows[0] and rows[0]["d_peak_trunk_deg_note"]
     r2 = subprocess.run(cmd, capture_output=True, text=True)
     assert r2.returncode == 0 and r2.stdout.count("finished before, kept") == 3
