@@ -271,8 +271,10 @@ def _kept(args) -> str:
             return f"finished cases are kept in {args.out}; run the same command to resume"
         return (f"{len(done)}/{len(cases)} cases finished and kept in {args.out}; run the same command to resume "
                 "(finished cases are not solved again)")
-    if args.command in ("sensitivity", "population"):
+    if args.command == "sensitivity":
         return f"finished points are kept in {args.out}; run the same command to resume"
+    if args.command == "population":
+        return f"every subject's finished cases are kept in {args.out}; run the same command to resume"
     if args.command in ("solve", "continue"):
         return f"cases finished before the interruption are in {args.out}; the one being solved was not written"
     return "nothing was written"

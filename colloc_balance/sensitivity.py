@@ -265,7 +265,9 @@ def plot_sensitivity(rows: list[dict], param: str, path: Path, title: str = "", 
     ax2.set_ylabel("peak CoM (cm), dashed")
     ax = axes[0, 1]
     for k in ("com", "trunk", "effort"):
-        ax.plot(x, [max(r[f"term_{k}"], 1e-12) for r in rows], "o-", label=k)
+        y = np.array([r[f"term_{k}"] for r in rows], float)
+        if np.any(y > 0):  # a term whose weight is zero (set1_com's trunk) has no place on a log axis
+            ax.plot(x[y > 0], y[y > 0], "o-", label=k)
     ax.plot(x, [r["objective"] for r in rows], "k.-", label="objective")
     ax.set_yscale("log")
     ax.set_ylabel("cost term (cost units)")
