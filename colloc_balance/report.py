@@ -184,7 +184,7 @@ def figure_variants(variants: list[tuple[str, dict]], out: Path, plt) -> list[Pa
             x = [_ratio(s) for s in rows]
             for ax, (key, title) in zip(axes[r], PEAKS):
                 ax.plot(x, [s["peaks"][key] for s in rows], style, label=label, ms=4)
-                ax.set_title(f"{level}: peak {title}", fontsize=9)
+                ax.set_title(f"{level}: {title}", fontsize=8)
                 ax.set_xlabel("k_theta / k_x")
                 ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=7)
