@@ -53,13 +53,17 @@ def _cmd_solve(args) -> int:
 def _cmd_sweep(args) -> int:
     from .sweep import run_sweep
 
-    if args.backend == "dask" and not args.scheduler:
-        raise ValueError("--backend dask needs --scheduler ADDRESS (e.g. tcp://10.0.0.5:8786)")
+    _check_backend(args)
     summaries = run_sweep(args.sweep, args.out, workers=args.workers, intervals=args.intervals,
                           backend=args.backend, scheduler=args.scheduler, overrides=_overrides(args))
     ok = [s for s in summaries if s["solver"]["success"]]
     print(f"{len(ok)}/{len(summaries)} cases solved")
     return 0 if len(ok) == len(summaries) else 1
+
+
+def _check_backend(args) -> None:
+    if args.backend == "dask" and not args.scheduler:
+        raise ValueError("--backend dask needs --scheduler ADDRESS (e.g. tcp://10.0.0.5:8786)")
 
 
 def _overrides(args) -> dict:
@@ -91,8 +95,7 @@ def _cmd_sensitivity(args) -> int:
 def _cmd_population(args) -> int:
     from .population import run_population
 
-    if args.backend == "dask" and not args.scheduler:
-        raise ValueError("--backend dask needs --scheduler ADDRESS (e.g. tcp://10.0.0.5:8786)")
+    _check_backend(args)
     results = run_population(args.population, args.out, workers=args.workers, intervals=args.intervals,
                              backend=args.backend, scheduler=args.scheduler)
     n = sum(len(v) for v in results.values())
@@ -113,12 +116,10 @@ def _cmd_report(args) -> int:
 
 def _cmd_continue(args) -> int:
     from .problem import load_problem
+    from .sensitivity import parse_values
     from .sweep import run_continuation
 
-    try:
-        values = [float(v) for v in args.values.split(",") if v.strip()]
-    except ValueError as exc:
-        raise ValueError(f"--values {args.values!r}: expected comma-separated numbers, e.g. 10,50,100") from exc
+    values = parse_values(args.values, None)
     problem = load_problem(args.problem)
     if args.intervals:
         problem = problem.with_intervals(args.intervals)

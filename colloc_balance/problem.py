@@ -322,8 +322,9 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     model_file = doc.get("model")
     if not isinstance(model_file, str) or not Path(model_file).is_file():
         raise r.err("model", model_file, "the path of an existing model YAML file, relative to the problem file")
-    coordinates = _model_coordinates(r, model_file)
-    model_overrides = _model_overrides(r, doc.get("model_overrides", {}), model_file)
+    model = _validated_model(r, model_file)
+    coordinates = list(model.coordinates)
+    model_overrides = _model_overrides(r, doc.get("model_overrides", {}), model)
     win = doc.get("window_s", [0.0, 1.5])
     if not (isinstance(win, list) and len(win) == 2
             and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in win)
@@ -416,24 +417,23 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
                    solver, acceptance, resolved, support, effort_measure, model_overrides)
 
 
-def _model_overrides(r: _R, raw, model_file: str) -> dict:
+def _model_overrides(r: _R, raw, model) -> dict:
     """``model_overrides`` checked against the model (see ``model.overrides``)."""
     from .model.overrides import OverrideError, validate_overrides
 
-    st = Path(model_file).stat()
     try:
-        return validate_overrides(raw, _model_of(str(Path(model_file).resolve()), st.st_mtime_ns, st.st_size))
+        return validate_overrides(raw, model)
     except OverrideError as exc:
         raise r.err("model_overrides" + (f".{exc.key}" if exc.key else ""), exc.found, exc.expected) from exc
 
 
-def _model_coordinates(r: _R, model_file: str) -> list[str]:
-    """Validate the model file now (a bad model must not reach the solver); its coordinate names."""
+def _validated_model(r: _R, model_file: str):
+    """Validate the model file now (a bad model must not reach the solver)."""
     from .model.schema import ModelFileError
 
     st = Path(model_file).stat()
     try:
-        return _coordinates_of(str(Path(model_file).resolve()), st.st_mtime_ns, st.st_size)
+        return _model_of(str(Path(model_file).resolve()), st.st_mtime_ns, st.st_size)
     except ModelFileError as exc:
         raise r.err("model", Path(model_file).name, f"a valid model file; {exc}") from exc
 
@@ -447,10 +447,6 @@ def _model_of(model_file: str, mtime_ns: int, size: int):
     return load_model(model_file)
 
 
-def _coordinates_of(model_file: str, mtime_ns: int, size: int) -> list[str]:
-    return list(_model_of(model_file, mtime_ns, size).coordinates)
-
-
 def parse_assignment(text: str) -> tuple[str, Any]:
     """``"weights.k_theta=10"`` -> ("weights.k_theta", 10): a dotted key and a YAML value."""
     key, sep, value = text.partition("=")
@@ -461,6 +457,19 @@ def parse_assignment(text: str) -> tuple[str, Any]:
         return key.strip(), yaml.safe_load(value)
     except yaml.YAMLError as exc:
         raise ValueError(f"{text!r}: the value is not valid YAML ({str(exc).splitlines()[0]})") from exc
+
+
+def get_dotted(doc: dict, key: str) -> Any:
+    """The value at ``key`` (dotted, a number indexes a list) in ``doc``, or None when absent."""
+    node: Any = doc
+    for part in key.split("."):
+        if isinstance(node, list) and part.isdigit() and int(part) < len(node):
+            node = node[int(part)]
+        elif isinstance(node, dict) and part in node:
+            node = node[part]
+        else:
+            return None
+    return node
 
 
 def set_dotted(doc: dict, key: str, value: Any) -> dict:

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from .output_folder import check_output_folder, remove_partial_folders
-from .problem import Problem, load_problem, read_raw
+from .problem import Problem, get_dotted, load_problem, read_raw
 
 #: Dotted keys that are parameters of the NLP (no rebuild between points).
 NLP_PARAMETERS = {"effort_scale"} | {f"weights.{k}" for k in ("k_x", "k_theta", "k_mu")} | {
@@ -68,15 +68,7 @@ def default_value(problem: Problem, doc: dict, param: str) -> float:
     from .model.overrides import KEYS
     from .model.schema import load_model
 
-    node = doc
-    for part in param.split("."):
-        if isinstance(node, list) and part.isdigit() and int(part) < len(node):
-            node = node[int(part)]
-        elif isinstance(node, dict) and part in node:
-            node = node[part]
-        else:
-            node = None
-            break
+    node = get_dotted(doc, param)
     if isinstance(node, (int, float)) and not isinstance(node, bool):
         return float(node)
     head, _, key = param.partition(".")
