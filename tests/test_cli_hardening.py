@@ -118,8 +118,12 @@ def test_full_disk_stops_the_sweep_and_keeps_finished_cases(tmp_path, monkeypatc
 
 
 def _start(args: list[str], cwd: Path) -> subprocess.Popen:
+    """The CLI in a child whose SIGINT has its default disposition: a test run started in the
+    background of a non-interactive shell inherits SIGINT ignored, and Python keeps an ignored SIGINT
+    (no KeyboardInterrupt), which is right for the product but not what these tests exercise."""
     return subprocess.Popen([sys.executable, "-m", "colloc_balance.cli"] + args, cwd=cwd, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 def test_ctrl_c_stops_solve_within_seconds(tmp_path):
