@@ -240,7 +240,7 @@ def write_case(out_dir: str | Path, sol, checks: Checks, config_hash: str = "",
     tmp = Path(tempfile.mkdtemp(prefix=f".{sol.problem.case}.", dir=out_dir))
     try:
         summ = summary(sol, checks, config_hash, attempts)
-        (tmp / "summary.json").write_text(json.dumps(_finite(summ), indent=2, default=_json_default) + "\n")
+        (tmp / "summary.json").write_text(summary_json(summ))
         names, data = _columns(sol, checks)
         write_csv(tmp / "trajectories.csv", names, data)
         n_q, n_m = sol.ocp.model.n_q, sol.ocp.model.n_muscles
@@ -286,6 +286,11 @@ def _finite(o):
     if isinstance(o, (float, np.floating)) and not math.isfinite(float(o)):
         return None
     return o
+
+
+def summary_json(summ: dict) -> str:
+    """The text of a summary.json: non-finite numbers as null (valid JSON for other tools)."""
+    return json.dumps(_finite(summ), indent=2, default=_json_default) + "\n"
 
 
 def _json_default(o):

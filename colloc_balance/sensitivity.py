@@ -119,7 +119,7 @@ def run_sensitivity(problem_file: str | Path, param: str, values: list[float], o
                     log=print) -> list[dict]:
     """Solve, verify and write every point (see the module docstring); returns the table rows."""
     from .ocp import build_ocp
-    from .results import format_summary
+    from .results import format_summary, summary_json
     from .solve import Solver
     from .sweep import _GuessSolution, is_done, solve_with_fallback, write_checked_case
 
@@ -173,7 +173,7 @@ def run_sensitivity(problem_file: str | Path, param: str, values: list[float], o
 
                 summ["local_sensitivity"] = parametric_sensitivity(sol, param)
                 tmp = folder / "summary.json.tmp"
-                tmp.write_text(json.dumps(summ, indent=2, default=_json_safe))
+                tmp.write_text(summary_json(summ))
                 tmp.replace(folder / "summary.json")
             if sol.success:
                 by_value[pt.value] = sol
@@ -185,14 +185,6 @@ def run_sensitivity(problem_file: str | Path, param: str, values: list[float], o
     png = plot_sensitivity(rows, param, out / "sensitivity.png", base_case, log_x=_log_spaced([r["value"] for r in rows]))
     log(f"wrote {csv_path} and {png}")
     return rows
-
-
-def _json_safe(o):
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    return str(o)
 
 
 def _log_spaced(values: list[float]) -> bool:

@@ -10,6 +10,7 @@ import pytest
 
 from colloc_balance.population import load_population
 from colloc_balance.problem import ProblemFileError
+from test_sweep import _sweep_file  # the same two-case sweep (set1_trunk -> set2_cond7)
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 INTERVALS = "20"
@@ -17,14 +18,6 @@ INTERVALS = "20"
 
 def _cli(*args) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "colloc_balance.cli", *args], capture_output=True, text=True)
-
-
-def _sweep(tmp_path: Path) -> Path:
-    f = tmp_path / "mini.yaml"
-    f.write_text("format: colloc_balance.sweep/1\ncases:\n"
-                 f"  - {{problem: {PROBLEMS / 'set1_trunk.yaml'}}}\n"
-                 f"  - {{problem: {PROBLEMS / 'set2_cond7.yaml'}, warm_start: set1_trunk}}\n")
-    return f
 
 
 def test_example_population_loads():
@@ -59,7 +52,7 @@ def test_selected_cases_bring_their_warm_start_sources():
 
 @pytest.mark.slow
 def test_variants_and_population_run_and_report(tmp_path):
-    sweep = _sweep(tmp_path)
+    sweep = _sweep_file(tmp_path)
     base, weak = tmp_path / "base", tmp_path / "weak"
     r = _cli("sweep", str(sweep), "--out", str(base), "--intervals", INTERVALS)
     assert r.returncode == 0, r.stdout + r.stderr
