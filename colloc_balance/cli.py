@@ -12,8 +12,14 @@ DEFAULT_MODEL = Path(__file__).resolve().parent.parent / "models" / "gait2392_sa
 def _cmd_import_osim(args) -> int:
     from .model import osim_import  # opensim only: never import casadi here
 
-    doc = osim_import.import_osim(args.osim, lean_deg=args.lean_deg, toe_length_m=args.toe_length_m,
-                                  name=args.name)
+    if args.reduction == "3d":
+        from .model import osim_import_3d
+
+        doc = osim_import_3d.import_osim_3d(args.osim, lean_deg=args.lean_deg, toe_length_m=args.toe_length_m,
+                                            name=args.name)
+    else:
+        doc = osim_import.import_osim(args.osim, lean_deg=args.lean_deg, toe_length_m=args.toe_length_m,
+                                      name=args.name)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(osim_import.dump_model_yaml(doc))
@@ -137,14 +143,17 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="colloc-balance", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
 
-    imp = sub.add_parser("import-osim", help="reduce a gait2392 .osim file to a sagittal model file")
+    imp = sub.add_parser("import-osim", help="reduce a gait2392 .osim file to a model file (sagittal or 3D)")
     imp.add_argument("osim", help="OpenSim model file (.osim)")
+    imp.add_argument("--reduction", choices=("sagittal", "3d"), default="sagittal",
+                     help="sagittal: one lumped leg in the sagittal plane (default); 3d: pelvis free, both legs, "
+                          "92 muscles, feet held on the platform")
     imp.add_argument("--out", required=True, help="model YAML to write, e.g. models/gait2392_sagittal.yaml")
     imp.add_argument("--lean-deg", type=float, default=5.0,
                      help="initial forward lean at the ankle, compensated at the hip (deg, default 5)")
     imp.add_argument("--toe-length-m", type=float, default=0.05,
                      help="toe tip ahead of the mtp joint (m, default 0.05)")
-    imp.add_argument("--name", default=None, help="model name (default: <osim stem>_sagittal)")
+    imp.add_argument("--name", default=None, help="model name (default: <osim stem>_sagittal or <osim stem>_3d)")
     imp.set_defaults(func=_cmd_import_osim)
 
     chk = sub.add_parser("check-model", help="compare a model file against OpenSim")

@@ -11,8 +11,9 @@ stacks the platform displacement (m, along ``platform_axis``) in front of the jo
 coordinates (rad). The platform entry of tau is the force the platform must exert
 along its axis (N); the joint entries are the joint moments needed (N m).
 
-Revolute joints now; other joint types only need a new ``joint_transform`` case,
-and loop constraints would add Lagrange multipliers to the same residual.
+Revolute and slider joints; multi-coordinate joints are chains of them through massless
+frames. Kinematic constraints (feet held on the platform) are in ``constraints``: their
+multipliers enter the same residual as J^T lambda.
 """
 from __future__ import annotations
 
@@ -32,7 +33,10 @@ def rotation_about(axis, angle) -> ca.SX:
 
 def joint_transform(joint: Joint, q) -> tuple[ca.SX, ca.SX]:
     """(R, r): child orientation in the parent and child origin in the parent frame (m)."""
-    if joint.type != "revolute":  # pragma: no cover - the schema rejects other types today
+    if joint.type == "slider":
+        r = ca.SX(list(joint.parent_offset_m)) + ca.SX(list(joint.axis)) * q - ca.SX(list(joint.child_offset_m))
+        return ca.SX.eye(3), r
+    if joint.type != "revolute":  # pragma: no cover - the schema rejects other types
         raise NotImplementedError(joint.type)
     rot = rotation_about(joint.axis, q)
     trans = ca.SX.zeros(3)
@@ -74,7 +78,8 @@ def forward_kinematics(model: Model, q, qd, xp) -> tuple[dict, dict, dict, dict]
         rp = rot[j.parent]
         rot[j.child] = rp @ r_rel
         org[j.child] = org[j.parent] + rp @ p_rel
-        omega[j.child] = omega[j.parent] + rp @ ca.SX(list(j.axis)) * qd[i]
+        spin = ca.SX(list(j.axis)) * qd[i] if j.type == "revolute" else ca.SX.zeros(3)
+        omega[j.child] = omega[j.parent] + rp @ spin
     coms = {b.name: org[b.name] + rot[b.name] @ ca.SX(list(b.com_m)) for b in model.bodies}
     return rot, org, coms, omega
 

@@ -20,7 +20,7 @@ MOMENT_ARM_RMS_TARGET_MM = 2.0
 #: which leaves margin for the kinks of conditional/moving path points between samples.
 SELECT_FRACTION = 0.5
 #: Highest total degree tried, by number of spanned coordinates.
-MAX_DEGREE = {0: 0, 1: 9, 2: 8, 3: 6}
+MAX_DEGREE = {0: 0, 1: 9, 2: 8, 3: 6, 4: 6}
 
 
 def monomial_exponents(n_coords: int, degree: int) -> list[tuple[int, ...]]:

@@ -4,9 +4,11 @@ Everything in a model file is SI: metres, kilograms, seconds, radians, newtons.
 The key names carry the unit (``mass_kg``, ``range_rad``...).  The format is
 documented in ``models/FORMAT.md``; this module is its executable definition.
 
-A model is a kinematic tree rooted at one body that moves with the platform.
-Joints are revolute now (one coordinate each, optional coupled translation as a
-polynomial of the coordinate); the dataclasses leave room for more joint types.
+A model is a kinematic tree rooted at one body, or at a massless frame, that moves with the
+platform. Every joint has one coordinate: ``revolute`` (optional coupled translation as a
+polynomial of the coordinate) or ``slider``; a joint of several coordinates (OpenSim's
+CustomJoint: a free pelvis, a 3-DoF hip) is a chain of such joints through massless ``frames``.
+A 3D model lists ``feet``: bodies held on the platform by kinematic constraints.
 
 Every validation error names the file, the key path, what was found and what
 was expected (``ModelFileError``).
@@ -22,7 +24,7 @@ from typing import Any
 import yaml
 
 FORMAT_ID = "colloc_balance.model/1"
-JOINT_TYPES = ("revolute",)
+JOINT_TYPES = ("revolute", "slider")
 
 
 class ModelFileError(ValueError):
@@ -62,10 +64,12 @@ class Polynomial1D:
 
 @dataclass(frozen=True)
 class Joint:
-    """Revolute joint: the child rotates by ``q`` about ``axis`` (parent frame).
+    """One-coordinate joint. ``revolute``: the child rotates by ``q`` (rad) about ``axis`` (parent
+    frame); ``slider``: the child translates by ``q`` (m) along ``axis``, without rotating.
 
     Child origin in parent = parent_offset_m + translation(q) - R(q) @ child_offset_m,
-    where translation(q) (m) is the optional coupled translation (one polynomial per axis).
+    where translation(q) (m) is the optional coupled translation of a revolute joint (one
+    polynomial per axis), or q * axis for a slider.
     """
 
     name: str
@@ -139,6 +143,22 @@ class Contact:
 
 
 @dataclass(frozen=True)
+class Foot:
+    """A foot held on the platform (3D models): ``body`` is welded to the platform at its pose in the
+    default posture, and ``locked_coordinates`` (the toes' mtp) keep their default values. The sole
+    rectangle in the body frame (m): ``heel_x_m`` .. ``toe_x_m`` along x, ``medial_z_m`` ..
+    ``lateral_z_m`` along z (lateral = away from the body's midplane), on the plane y = ``sole_y_m``."""
+
+    body: str
+    heel_x_m: float
+    toe_x_m: float
+    medial_z_m: float
+    lateral_z_m: float
+    sole_y_m: float
+    locked_coordinates: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
 class MuscleModelParameters:
     """Constants of the De Groote-Fregly 2016 curves (defaults equal OpenSim's)."""
 
@@ -166,12 +186,21 @@ class Model:
     passive_moments: tuple[PassiveMoment, ...]
     passive_moments_source: str
     muscles: tuple[Muscle, ...]
-    contact: Contact
+    contact: Contact | None
     muscle_model: MuscleModelParameters = field(default_factory=MuscleModelParameters)
     source: dict = field(default_factory=dict)
     notes: tuple[str, ...] = ()
     file: str = "<memory>"
     content_sha256: str = ""
+    #: massless reference frames (intermediate frames of multi-coordinate joints)
+    frames: tuple[str, ...] = ()
+    #: feet held on the platform by kinematic constraints (3D models; sagittal models use ``contact``)
+    feet: tuple[Foot, ...] = ()
+
+    @property
+    def is_3d(self) -> bool:
+        """True for a model whose feet are held by constraints (no single support body)."""
+        return bool(self.feet)
 
     @property
     def coordinates(self) -> tuple[str, ...]:
@@ -288,24 +317,28 @@ def _read_translation(r: _Reader, d: Any, path: str):
 
 
 def _read_joint(r: _Reader, d: Any, path: str, body_names: set[str]) -> Joint:
+    """A joint entry; ``body_names`` holds the bodies, the frames and the root."""
     d = r.mapping(d, path)
     jtype = r.string(d, "type", path)
     if jtype not in JOINT_TYPES:
         raise r.err(f"{path}.type", jtype, f"one of {list(JOINT_TYPES)}")
     for k in ("parent", "child"):
         if r.string(d, k, path) not in body_names:
-            raise r.err(f"{path}.{k}", d[k], f"the name of a body in 'bodies' ({sorted(body_names)})")
+            raise r.err(f"{path}.{k}", d[k], f"the name of a body or frame ({sorted(body_names)})")
     axis = r.vector(d, "axis", path, 3)
     norm = math.sqrt(sum(a * a for a in axis))
     if abs(norm - 1.0) > 1e-6:
         raise r.err(f"{path}.axis", list(axis), "a unit vector")
-    rng = r.vector(d, "range_rad", path, 2)
+    unit = "rad" if jtype == "revolute" else "m"
+    rng = r.vector(d, f"range_{unit}", path, 2)
     if rng[0] >= rng[1]:
-        raise r.err(f"{path}.range_rad", list(rng), "[lower, upper] with lower < upper")
-    default = r.number(d, "default_rad", path)
+        raise r.err(f"{path}.range_{unit}", list(rng), "[lower, upper] with lower < upper")
+    default = r.number(d, f"default_{unit}", path)
     if not rng[0] <= default <= rng[1]:
-        raise r.err(f"{path}.default_rad", default, f"a value inside range_rad {list(rng)}")
+        raise r.err(f"{path}.default_{unit}", default, f"a value inside range_{unit} {list(rng)}")
     tr = d.get("translation_m")
+    if tr is not None and jtype != "revolute":
+        raise r.err(f"{path}.translation_m", tr, "no coupled translation on a slider (its coordinate is one)")
     return Joint(
         name=r.string(d, "name", path),
         type=jtype,
@@ -377,8 +410,11 @@ def _read_passive(r: _Reader, d: Any, path: str, coords: set[str]) -> PassiveMom
     return PassiveMoment(coordinate=c, **vals)
 
 
-def _check_tree(r: _Reader, root: str, joints: list[Joint], bodies: list[Body]) -> None:
+def _check_tree(r: _Reader, root: str, joints: list[Joint], bodies: list[Body], frames: tuple[str, ...] = ()) -> None:
     children = [j.child for j in joints]
+    for f in frames:
+        if f != root and f not in children:
+            raise r.err("frames", f, f"every frame except the root '{root}' to be the child of a joint")
     for i, j in enumerate(joints):
         if children.count(j.child) > 1:
             raise r.err(f"joints[{i}].child", j.child, "each body to be the child of exactly one joint")
@@ -402,7 +438,7 @@ def _check_tree(r: _Reader, root: str, joints: list[Joint], bodies: list[Body]) 
 
 #: Top-level keys of a model file (models/FORMAT.md).
 TOP_KEYS = {"format", "name", "source", "notes", "gravity_m_s2", "root", "platform_axis", "root_offset_m", "bodies",
-            "joints", "hat", "passive_moments", "muscle_model", "contact", "muscles"}
+            "joints", "hat", "passive_moments", "muscle_model", "contact", "muscles", "frames", "feet"}
 
 
 def model_from_dict(data: Any, file: str | Path = "<memory>", sha256: str = "") -> Model:
@@ -424,14 +460,21 @@ def model_from_dict(data: Any, file: str | Path = "<memory>", sha256: str = "") 
         if names.count(n) > 1:
             raise r.err(f"bodies[{i}].name", n, "a body name used once")
     body_set = set(names)
+    raw_frames = d.get("frames", [])
+    if not isinstance(raw_frames, list) or any(not isinstance(f, str) or not f for f in raw_frames):
+        raise r.err("frames", raw_frames, "a list of frame names (massless frames of multi-coordinate joints)")
+    frames = tuple(raw_frames)
+    for f in frames:
+        if f in body_set or frames.count(f) > 1:
+            raise r.err("frames", f, "a frame name used once and by no body")
     root = r.string(d, "root", "")
-    if root not in body_set:
-        raise r.err("root", root, f"the name of a body ({sorted(body_set)})")
+    if root not in body_set | set(frames):
+        raise r.err("root", root, f"the name of a body or frame ({sorted(body_set | set(frames))})")
     raw_joints = r.get(d, "joints", "")
     if not isinstance(raw_joints, list):
         raise r.err("joints", raw_joints, "a list of joints")
-    joints = [_read_joint(r, j, f"joints[{i}]", body_set) for i, j in enumerate(raw_joints)]
-    _check_tree(r, root, joints, bodies)
+    joints = [_read_joint(r, j, f"joints[{i}]", body_set | set(frames)) for i, j in enumerate(raw_joints)]
+    _check_tree(r, root, joints, bodies, frames)
     coords = {j.coordinate for j in joints}
 
     hat = r.mapping(r.get(d, "hat", ""), "hat")
@@ -458,17 +501,22 @@ def model_from_dict(data: Any, file: str | Path = "<memory>", sha256: str = "") 
         if mnames.count(n) > 1:
             raise r.err(f"muscles[{i}].name", n, "a muscle name used once")
 
-    c = r.mapping(r.get(d, "contact", ""), "contact")
-    contact = Contact(
-        body=r.string(c, "body", "contact"),
-        heel_x_m=r.number(c, "heel_x_m", "contact"),
-        toe_x_m=r.number(c, "toe_x_m", "contact"),
-        sole_y_m=r.number(c, "sole_y_m", "contact"),
-    )
-    if contact.body != root:
-        raise r.err("contact.body", contact.body, f"the root body '{root}' (feet in place on the platform)")
-    if contact.heel_x_m >= contact.toe_x_m:
-        raise r.err("contact.toe_x_m", contact.toe_x_m, f"a value > heel_x_m ({contact.heel_x_m})")
+    feet = _read_feet(r, d.get("feet"), body_set, {j.coordinate for j in joints})
+    contact = None
+    if not feet:
+        c = r.mapping(r.get(d, "contact", ""), "contact")
+        contact = Contact(
+            body=r.string(c, "body", "contact"),
+            heel_x_m=r.number(c, "heel_x_m", "contact"),
+            toe_x_m=r.number(c, "toe_x_m", "contact"),
+            sole_y_m=r.number(c, "sole_y_m", "contact"),
+        )
+        if contact.body != root:
+            raise r.err("contact.body", contact.body, f"the root body '{root}' (feet in place on the platform)")
+        if contact.heel_x_m >= contact.toe_x_m:
+            raise r.err("contact.toe_x_m", contact.toe_x_m, f"a value > heel_x_m ({contact.heel_x_m})")
+    elif "contact" in d:
+        raise r.err("contact", d["contact"], "no 'contact' in a model with 'feet' (each foot has its own sole)")
 
     mm_raw = r.mapping(d.get("muscle_model", {}), "muscle_model")
     defaults = MuscleModelParameters()
@@ -501,7 +549,35 @@ def model_from_dict(data: Any, file: str | Path = "<memory>", sha256: str = "") 
         notes=tuple(d.get("notes", ())),
         file=str(file),
         content_sha256=sha256,
+        frames=frames,
+        feet=feet,
     )
+
+
+def _read_feet(r: _Reader, raw: Any, body_set: set[str], coords: set[str]) -> tuple[Foot, ...]:
+    if raw is None:
+        return ()
+    if not isinstance(raw, list) or not raw:
+        raise r.err("feet", raw, "a non-empty list of feet held on the platform")
+    out = []
+    for i, f in enumerate(raw):
+        path = f"feet[{i}]"
+        f = r.mapping(f, path)
+        body = r.string(f, "body", path)
+        if body not in body_set:
+            raise r.err(f"{path}.body", body, f"the name of a body ({sorted(body_set)})")
+        locked = f.get("locked_coordinates", [])
+        if not isinstance(locked, list) or any(c not in coords for c in locked):
+            raise r.err(f"{path}.locked_coordinates", locked, f"a list of coordinate names from {sorted(coords)}")
+        foot = Foot(body, r.number(f, "heel_x_m", path), r.number(f, "toe_x_m", path),
+                    r.number(f, "medial_z_m", path), r.number(f, "lateral_z_m", path), r.number(f, "sole_y_m", path),
+                    tuple(locked))
+        if foot.heel_x_m >= foot.toe_x_m:
+            raise r.err(f"{path}.toe_x_m", foot.toe_x_m, f"a value > heel_x_m ({foot.heel_x_m})")
+        if foot.medial_z_m == foot.lateral_z_m:
+            raise r.err(f"{path}.lateral_z_m", foot.lateral_z_m, "a value different from medial_z_m")
+        out.append(foot)
+    return tuple(out)
 
 
 def load_model(path: str | Path) -> Model:

@@ -1,0 +1,539 @@
+"""OpenSim gait2392 -> 3D model file: both legs, 92 muscles, feet held on the platform.
+
+Runs with the optional ``opensim`` package and must never import CasADi (see
+``osim_import``). Everything is measured on the OpenSim model itself.
+
+Reduction
+---------
+* Pelvis free (3 translations then the body-fixed tilt-list-rotation sequence, as OpenSim's
+  CustomJoint): a chain of three sliders and three revolute joints through massless frames,
+  parented to the platform frame. Torso merged into the pelvis (lumbar locked at 0).
+* Hips 3 DoF (flexion, adduction, rotation, body-fixed), knees 1 DoF with the tibia's coupled
+  translation fitted by degree-6 polynomials of knee flexion, ankles, subtalar and mtp joints on
+  their oblique OpenSim axes. Coordinate signs: ours = OpenSim's except knee flexion (+ flexed).
+* Both calcanei are welded to the platform at their default pose (``feet``); the mtp
+  coordinates are locked there (the toes stay on the platform).
+* All 92 muscles keep their own path (no lumping): the musculotendon length of each is a
+  multivariate polynomial of the coordinates it spans, fitted to OpenSim's lengths and moment
+  arms (central differences of OpenSim's lengths, step 1e-5 rad) on random postures of the fit
+  box, and validated on other random postures against OpenSim's ``computeMomentArm``.
+* The importer checks its own kinematic tree against OpenSim (body origins and orientations at
+  random postures, numpy forward kinematics) and refuses to write a model that differs.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import path_fit
+from .osim_import import CREDITS, OsimImportError, _osim, _rl, _round, _vec
+
+SIDES = ("r", "l")
+BODY_NAMES = ["pelvis", "femur_r", "tibia_r", "talus_r", "calcn_r", "toes_r",
+              "femur_l", "tibia_l", "talus_l", "calcn_l", "toes_l"]
+#: Balance fit box of every leg coordinate (deg); also the coordinate's range in the model file.
+FIT_RANGE_DEG = {"hip_flexion": (-30.0, 90.0), "hip_adduction": (-20.0, 20.0), "hip_rotation": (-20.0, 20.0),
+                 "knee_flexion": (-5.0, 90.0), "ankle_dorsiflexion": (-40.0, 30.0),
+                 "subtalar_angle": (-20.0, 20.0), "mtp_angle": (-20.0, 20.0)}
+#: (our coordinate base, OpenSim coordinate base, sign: ours = sign * OpenSim)
+LEG_COORDS = [("hip_flexion", "hip_flexion", 1.0), ("hip_adduction", "hip_adduction", 1.0),
+              ("hip_rotation", "hip_rotation", 1.0), ("knee_flexion", "knee_angle", -1.0),
+              ("ankle_dorsiflexion", "ankle_angle", 1.0), ("subtalar_angle", "subtalar_angle", 1.0),
+              ("mtp_angle", "mtp_angle", 1.0)]
+PELVIS_ROT = ["pelvis_tilt", "pelvis_list", "pelvis_rotation"]
+PELVIS_TRANS = ["pelvis_tx", "pelvis_ty", "pelvis_tz"]
+PELVIS_RANGE = {"pelvis_tilt": (-45.0, 45.0), "pelvis_list": (-45.0, 45.0), "pelvis_rotation": (-45.0, 45.0)}
+PELVIS_TRANS_RANGE_M = 0.5  # +- around the default position
+N_FIT = 3000
+N_VALIDATION = 600
+FD_STEP_RAD = 1e-5
+SPAN_TOL_M = 1e-4  # a coordinate is spanned when some moment arm exceeds 0.1 mm
+#: Largest body-origin difference to OpenSim the importer accepts (m): the knee's coupled translation
+#: is a degree-6 fit of OpenSim's splines (its own max error is written into the file).
+KINEMATICS_TOL_M = 5e-4
+SOLE_HALF_WIDTH_M = 0.045
+#: One-leg passive moments (Anderson 1999 / Anderson & Pandy 2001 as tabulated by Falisse et al. 2019),
+#: OpenSim coordinate base -> (k1, k2, k3, k4), (theta1, theta2); M = k1 exp(k2 (q - th2)) + k3 exp(k4 (q - th1)).
+PASSIVE = {
+    "hip_flexion": ((-2.44, 5.05, 1.51, -21.88), (-0.6981, 1.81)),
+    "hip_adduction": ((-0.03, 14.94, 0.03, -14.94), (-0.5, 0.5)),
+    "hip_rotation": ((-0.03, 14.94, 0.03, -14.94), (-0.92, 0.92)),
+    "knee_angle": ((-6.09, 33.94, 11.03, -11.33), (-2.4, 0.13)),
+    "ankle_angle": ((-2.03, 38.11, 0.18, -12.12), (-0.74, 0.52)),
+    "subtalar_angle": ((-60.21, 16.32, 60.21, -16.32), (-0.65, 0.65)),
+    "mtp_angle": ((-0.9, 14.87, 0.18, -70.08), (0.0, 65.0 / 180.0 * math.pi)),
+}
+PASSIVE_DAMPING = 0.1  # N m s/rad per coordinate
+PASSIVE_SOURCE = ("Coordinate-limit passive moments of Anderson (1999, PhD thesis) and Anderson & Pandy (2001, "
+                  "J Biomech 34:153-161), one-leg coefficients as tabulated by Falisse et al. (2019, J R Soc "
+                  "Interface 16:20190402), damping 0.1 N m s/rad, converted to this model's coordinate signs; "
+                  "none on the pelvis coordinates.")
+
+
+def _rot(axis, angle: float) -> np.ndarray:
+    k = np.asarray(axis, float)
+    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + math.sin(angle) * kx + (1 - math.cos(angle)) * kx @ kx
+
+
+class _Osim3D:
+    def __init__(self, path: Path):
+        osim = _osim()
+        self.osim = osim
+        self.model = osim.Model(str(path))
+        self.state = self.model.initSystem()
+        self.coords = self.model.getCoordinateSet()
+        self.bodies = self.model.getBodySet()
+        for b in BODY_NAMES + ["torso"]:
+            if not self.bodies.contains(b):
+                raise OsimImportError(f"{path}: body '{b}' not found; expected a gait2392 model")
+        for c in self.opensim_coordinates():
+            if not self.coords.contains(c):
+                raise OsimImportError(f"{path}: coordinate '{c}' not found; expected a gait2392 model")
+        self.zero()
+
+    @staticmethod
+    def opensim_coordinates() -> list[str]:
+        return PELVIS_ROT + PELVIS_TRANS + [f"{o}_{s}" for s in SIDES for _, o, _ in LEG_COORDS] + \
+            ["lumbar_extension", "lumbar_bending", "lumbar_rotation"]
+
+    def zero(self) -> None:
+        for i in range(self.coords.getSize()):
+            c = self.coords.get(i)
+            c.setLocked(self.state, False)
+            c.setValue(self.state, 0.0, False)
+        self.model.realizePosition(self.state)
+
+    def set(self, values: dict[str, float]) -> None:
+        for k, v in values.items():
+            self.coords.get(k).setValue(self.state, float(v), False)
+        self.model.realizePosition(self.state)
+
+    def origin(self, body: str) -> np.ndarray:
+        return _vec(self.bodies.get(body).getPositionInGround(self.state))
+
+    def rotation(self, body: str) -> np.ndarray:
+        r = self.bodies.get(body).getTransformInGround(self.state).R()
+        return np.array([[r.get(i, j) for j in range(3)] for i in range(3)])
+
+    def station_in(self, body: str, point, other: str) -> np.ndarray:
+        v = self.osim.Vec3(*[float(x) for x in point])
+        return _vec(self.bodies.get(body).findStationLocationInAnotherFrame(self.state, v, self.bodies.get(other)))
+
+    def joint_frames(self, joint: str) -> tuple[np.ndarray, np.ndarray]:
+        """(joint centre in the parent body frame, in the child body frame) (m); orientations must be zero."""
+        j = self.model.getJointSet().get(joint)
+        out = []
+        for frame in (j.getParentFrame(), j.getChildFrame()):
+            off = self.osim.PhysicalOffsetFrame.safeDownCast(frame)
+            if off is None:
+                out.append(np.zeros(3))
+                continue
+            if np.max(np.abs(_vec(off.get_orientation()))) > 1e-12:
+                raise OsimImportError(f"joint {joint}: a rotated joint frame is not supported by this importer")
+            out.append(_vec(off.get_translation()))
+        return out[0], out[1]
+
+    def rotation_axis(self, joint: str, index: int = 0) -> np.ndarray:
+        cj = self.osim.CustomJoint.safeDownCast(self.model.getJointSet().get(joint))
+        ax = _vec(cj.getSpatialTransform().getTransformAxis(index).getAxis())
+        return ax / np.linalg.norm(ax)
+
+
+def _merged_pelvis(o: _Osim3D) -> dict:
+    """Pelvis + torso (lumbar 0) in the pelvis frame: mass, CoM, inertia about the CoM."""
+    parts = []
+    r_p, p_p = o.rotation("pelvis"), o.origin("pelvis")
+    for name in ("pelvis", "torso"):
+        b = o.bodies.get(name)
+        rot = r_p.T @ o.rotation(name)
+        com = r_p.T @ (o.origin(name) - p_p) + rot @ _vec(b.getMassCenter())
+        parts.append((b.getMass(), com, rot @ _inertia_of(b) @ rot.T))
+    return _combine("pelvis", parts, ["pelvis", "torso"])
+
+
+def _inertia_of(b) -> np.ndarray:
+    ib = b.getInertia()
+    mom, prod = _vec(ib.getMoments()), _vec(ib.getProducts())
+    return np.array([[mom[0], prod[0], prod[1]], [prod[0], mom[1], prod[2]], [prod[1], prod[2], mom[2]]])
+
+
+def _combine(name: str, parts, lumped: list[str]) -> dict:
+    mass = sum(p[0] for p in parts)
+    com = sum(p[0] * p[1] for p in parts) / mass
+    inertia = np.zeros((3, 3))
+    for m, c, i_c in parts:
+        d = c - com
+        inertia += i_c + m * (d @ d * np.eye(3) - np.outer(d, d))
+    entry = {"name": name, "mass_kg": _round(mass), "com_m": _rl(com),
+             "inertia_kg_m2": _rl([inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2],
+                                   inertia[1, 2]])}
+    if len(lumped) > 1:
+        entry["lumped_from"] = lumped
+    return entry
+
+
+def _body(o: _Osim3D, name: str) -> dict:
+    b = o.bodies.get(name)
+    return _combine(name, [(b.getMass(), _vec(b.getMassCenter()), _inertia_of(b))], [name])
+
+
+def _revolute(name, parent, child, coord, axis, p_off, c_off, rng_deg, default, ocoord, sign, translation=None):
+    lo, hi = (math.radians(v) for v in rng_deg)
+    entry: dict[str, Any] = {"name": name, "type": "revolute", "parent": parent, "child": child, "coordinate": coord,
+                             "axis": _rl(axis), "parent_offset_m": _rl(p_off), "child_offset_m": _rl(c_off),
+                             "range_rad": _rl([lo, hi]), "default_rad": _round(default)}
+    if translation is not None:
+        entry.update(translation)
+    entry.update({"opensim_coordinate": ocoord, "opensim_sign": sign})
+    return entry
+
+
+def _knee_translation(o: _Osim3D, side: str, report: list[str]) -> dict:
+    """Tibia origin in the femur frame as polynomials of knee flexion (rad), fitted to OpenSim."""
+    f = np.linspace(math.radians(-10.0), math.radians(120.0), 131)
+    pts = []
+    for fi in f:
+        o.set({f"knee_angle_{side}": -fi})
+        pts.append(o.station_in(f"tibia_{side}", [0, 0, 0], f"femur_{side}"))
+    o.zero()
+    pts = np.array(pts)
+    polys, max_err = [], 0.0
+    for ax in range(3):
+        c = np.polynomial.polynomial.polyfit(f, pts[:, ax], 6)
+        c = _rl(c, 12)
+        max_err = max(max_err, float(np.max(np.abs(np.polynomial.polynomial.polyval(f, c) - pts[:, ax]))))
+        polys.append(c)
+    report.append(f"  knee_{side}: tibia origin in the femur frame, degree-6 polynomials of knee flexion over "
+                  f"-10..120 deg, max error {max_err * 1e3:.4f} mm")
+    return {"translation_m": {"x": polys[0], "y": polys[1], "z": polys[2]},
+            "translation_fit_max_error_mm": _round(max_err * 1e3, 4)}
+
+
+def _joints(o: _Osim3D, posture: dict[str, float], report: list[str]) -> tuple[list[dict], list[str]]:
+    """Joint entries root first, and the massless frames they introduce."""
+    joints, frames = [], []
+    chain = ["platform"]
+    for k, (c, ax) in enumerate(zip(PELVIS_TRANS, np.eye(3))):
+        child = f"pelvis_frame_{k + 1}"
+        frames.append(child)
+        d = posture[c]
+        joints.append({"name": f"ground_pelvis_{c[-2:]}", "type": "slider", "parent": chain[-1], "child": child,
+                       "coordinate": c, "axis": _rl(ax), "parent_offset_m": [0.0, 0.0, 0.0],
+                       "child_offset_m": [0.0, 0.0, 0.0],
+                       "range_m": _rl([d - PELVIS_TRANS_RANGE_M, d + PELVIS_TRANS_RANGE_M]), "default_m": _round(d),
+                       "opensim_coordinate": c, "opensim_sign": 1.0})
+        chain.append(child)
+    for k, c in enumerate(PELVIS_ROT):
+        child = "pelvis" if k == 2 else f"pelvis_frame_{k + 4}"
+        if child != "pelvis":
+            frames.append(child)
+        joints.append(_revolute(f"ground_pelvis_{c.split('_')[1]}", chain[-1], child, c, o.rotation_axis("ground_pelvis", k),
+                                [0, 0, 0], [0, 0, 0], PELVIS_RANGE[c], posture[c], c, 1.0))
+        chain.append(child)
+    for side in SIDES:
+        p_off, c_off = o.joint_frames(f"hip_{side}")
+        parent = "pelvis"
+        for k, (ours, osn, sign) in enumerate(LEG_COORDS[:3]):
+            child = f"femur_{side}" if k == 2 else f"hip_{side}_frame_{k + 1}"
+            if k < 2:
+                frames.append(child)
+            joints.append(_revolute(f"hip_{side}_{ours.split('_')[1]}", parent, child, f"{ours}_{side}",
+                                    o.rotation_axis(f"hip_{side}", k), p_off if k == 0 else [0, 0, 0],
+                                    c_off if k == 2 else [0, 0, 0], FIT_RANGE_DEG[ours], posture[f"{ours}_{side}"],
+                                    f"{osn}_{side}", sign))
+            parent = child
+        knee_axis = -o.rotation_axis(f"knee_{side}", 0)  # flexion + = OpenSim knee angle -
+        joints.append(_revolute(f"knee_{side}", f"femur_{side}", f"tibia_{side}", f"knee_flexion_{side}", knee_axis,
+                                [0, 0, 0], [0, 0, 0], FIT_RANGE_DEG["knee_flexion"], posture[f"knee_flexion_{side}"],
+                                f"knee_angle_{side}", -1.0, _knee_translation(o, side, report)))
+        for jn, parent, child, (ours, osn, sign) in [
+                ("ankle", f"tibia_{side}", f"talus_{side}", LEG_COORDS[4]),
+                ("subtalar", f"talus_{side}", f"calcn_{side}", LEG_COORDS[5]),
+                ("mtp", f"calcn_{side}", f"toes_{side}", LEG_COORDS[6])]:
+            p_off, c_off = o.joint_frames(f"{jn}_{side}")
+            joints.append(_revolute(f"{jn}_{side}", parent, child, f"{ours}_{side}", o.rotation_axis(f"{jn}_{side}"),
+                                    p_off, c_off, FIT_RANGE_DEG[ours], posture[f"{ours}_{side}"], f"{osn}_{side}",
+                                    sign))
+    return joints, frames
+
+
+# ---------------------------------------------------------------- numpy kinematics (self-check)
+def _poly(c, q):
+    return float(np.polynomial.polynomial.polyval(q, c))
+
+
+def numpy_kinematics(joints: list[dict], q: dict[str, float]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """(rotation, origin) in ground of every frame and body, platform at rest (same formulas as the
+    CasADi tree, written again in numpy for the importer's own check)."""
+    pose = {"platform": (np.eye(3), np.zeros(3))}
+    for j in joints:
+        rp, op = pose[j["parent"]]
+        v = q[j["coordinate"]]
+        if j["type"] == "slider":
+            r_rel, p_rel = np.eye(3), np.asarray(j["parent_offset_m"]) + np.asarray(j["axis"]) * v \
+                - np.asarray(j["child_offset_m"])
+        else:
+            r_rel = _rot(j["axis"], v)
+            tr = np.zeros(3)
+            if "translation_m" in j:
+                tr = np.array([_poly(j["translation_m"][a], v) for a in "xyz"])
+            p_rel = np.asarray(j["parent_offset_m"]) + tr - r_rel @ np.asarray(j["child_offset_m"])
+        pose[j["child"]] = (rp @ r_rel, op + rp @ p_rel)
+    return pose
+
+
+def _opensim_values(joints: list[dict], q: dict[str, float]) -> dict[str, float]:
+    return {j["opensim_coordinate"]: q[j["coordinate"]] * j["opensim_sign"] for j in joints}
+
+
+def _check_kinematics(o: _Osim3D, joints: list[dict], report: list[str]) -> float:
+    rng = np.random.default_rng(23)
+    worst = worst_rot = 0.0
+    for _ in range(20):
+        q = {}
+        for j in joints:
+            lo, hi = j.get("range_rad", j.get("range_m"))
+            q[j["coordinate"]] = lo + (hi - lo) * rng.random()
+        o.zero()
+        o.set(_opensim_values(joints, q))
+        pose = numpy_kinematics(joints, q)
+        for b in BODY_NAMES:
+            r, p = pose[b]
+            worst_rot = max(worst_rot, float(np.max(np.abs(r - o.rotation(b)))))
+            worst = max(worst, float(np.max(np.abs(p - o.origin(b)))))
+    o.zero()
+    report.append(f"  tree vs OpenSim at 20 random postures: largest origin difference {worst * 1e3:.4f} mm "
+                  f"(the knee translation fit), largest rotation-matrix entry difference {worst_rot:.1e}")
+    if worst > KINEMATICS_TOL_M or worst_rot > 1e-9:
+        raise OsimImportError(f"the imported tree differs from OpenSim by {worst * 1e3:.3f} mm / {worst_rot:.1e} "
+                              "(rotation entry); the joint conventions of this file are not supported")
+    return worst
+
+
+# ---------------------------------------------------------------- musculotendon paths
+def _leg_coordinate_names() -> list[str]:
+    return [f"{c}_{s}" for s in SIDES for c, _, _ in LEG_COORDS]
+
+
+def _random_postures(rng: np.random.Generator, n: int) -> np.ndarray:
+    """n x 14 postures (rad, our coordinates, both legs) uniform in the fit box."""
+    lo = np.radians([FIT_RANGE_DEG[c][0] for _ in SIDES for c, _, _ in LEG_COORDS])
+    hi = np.radians([FIT_RANGE_DEG[c][1] for _ in SIDES for c, _, _ in LEG_COORDS])
+    return lo + (hi - lo) * rng.random((n, len(lo)))
+
+
+def _set_leg_posture(o: _Osim3D, q: np.ndarray) -> None:
+    vals = {}
+    for i, (s, (_, osn, sign)) in enumerate((s, c) for s in SIDES for c in LEG_COORDS):
+        vals[f"{osn}_{s}"] = sign * q[i]
+    o.set(vals)
+
+
+def sample_lengths_and_fd_arms(o: _Osim3D, muscles: list, postures: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Lengths (N, M) m and moment arms -dl/dq (N, M, 14) m by central differences of OpenSim's lengths."""
+    n, m, nc = len(postures), len(muscles), postures.shape[1]
+    lengths, arms = np.zeros((n, m)), np.zeros((n, m, nc))
+
+    def lens():
+        return np.array([mu.getLength(o.state) for mu in muscles])
+
+    for i, q in enumerate(postures):
+        _set_leg_posture(o, q)
+        lengths[i] = lens()
+        for c in range(nc):
+            qp, qm = q.copy(), q.copy()
+            qp[c] += FD_STEP_RAD
+            qm[c] -= FD_STEP_RAD
+            _set_leg_posture(o, qp)
+            lp = lens()
+            _set_leg_posture(o, qm)
+            arms[i, :, c] = -(lp - lens()) / (2 * FD_STEP_RAD)
+    o.zero()
+    return lengths, arms
+
+
+def sample_opensim_arms(o: _Osim3D, muscles: list, postures: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Lengths and OpenSim's own computeMomentArm (N, M, 14), in our coordinate signs."""
+    cobjs = [(o.coords.get(f"{osn}_{s}"), sign) for s in SIDES for _, osn, sign in LEG_COORDS]
+    n, m = len(postures), len(muscles)
+    lengths, arms = np.zeros((n, m)), np.zeros((n, m, len(cobjs)))
+    for i, q in enumerate(postures):
+        _set_leg_posture(o, q)
+        for k, mu in enumerate(muscles):
+            lengths[i, k] = mu.getLength(o.state)
+            side = mu.getName()[-1]
+            for c, (co, sign) in enumerate(cobjs):
+                if co.getName().endswith("_" + side):
+                    arms[i, k, c] = sign * mu.computeMomentArm(o.state, co)
+    o.zero()
+    return lengths, arms
+
+
+def _muscle_entries(o: _Osim3D, report: list[str], log) -> tuple[list[dict], dict]:
+    ms = o.model.getMuscles()
+    names = [ms.get(i).getName() for i in range(ms.getSize())]
+    objs = [ms.get(n) for n in names]
+    coords = _leg_coordinate_names()
+    rng = np.random.default_rng(2392)
+    q_fit = _random_postures(rng, N_FIT)
+    q_val = _random_postures(rng, N_VALIDATION)
+    log(f"  sampling OpenSim: {N_FIT} fit postures (lengths, central-difference moment arms) ...")
+    l_fit, r_fit = sample_lengths_and_fd_arms(o, objs, q_fit)
+    log(f"  sampling OpenSim: {N_VALIDATION} validation postures (lengths, computeMomentArm) ...")
+    l_val, r_val = sample_opensim_arms(o, objs, q_val)
+    out, worst = [], {"length_rms_mm": (0.0, ""), "arm_rms_mm": (0.0, ""), "length_max_mm": (0.0, ""),
+                      "arm_max_mm": (0.0, "")}
+    report.append(f"  {'muscle':<14} {'coordinates':<72} deg  len RMS/max mm   arm RMS/max mm")
+    for k, name in enumerate(names):
+        side = name[-1]
+        spanned = [c for c in range(len(coords)) if coords[c].endswith("_" + side)
+                   and max(np.max(np.abs(r_fit[:, k, c])), np.max(np.abs(r_val[:, k, c]))) > SPAN_TOL_M]
+        fit = path_fit.fit_path(q_fit[:, spanned], l_fit[:, k], r_fit[:, k][:, spanned],
+                                q_val[:, spanned], l_val[:, k], r_val[:, k][:, spanned])
+        coef = _rl(fit.coefficients, 12)
+        errs = path_fit.errors_mm(q_val[:, spanned], l_val[:, k], r_val[:, k][:, spanned], fit.exponents, coef)
+        for key, v in zip(("length_rms_mm", "length_max_mm", "arm_rms_mm", "arm_max_mm"), errs):
+            if v > worst[key][0]:
+                worst[key] = (v, name)
+        flag = "" if (errs[0] < path_fit.LENGTH_RMS_TARGET_MM and errs[2] < path_fit.MOMENT_ARM_RMS_TARGET_MM) \
+            else "  MISSES TARGET"
+        sp_names = [coords[c] for c in spanned]
+        report.append(f"  {name:<14} {','.join(sp_names) or '-':<72} {fit.degree:>3}  "
+                      f"{errs[0]:6.3f}/{errs[1]:6.3f}   {errs[2]:6.3f}/{errs[3]:6.3f}{flag}")
+        m = objs[k]
+        out.append({
+            "name": name,
+            "max_isometric_force_N": _round(m.getMaxIsometricForce()),
+            "optimal_fiber_length_m": _round(m.getOptimalFiberLength()),
+            "tendon_slack_length_m": _round(m.getTendonSlackLength()),
+            "pennation_angle_rad": _round(m.getPennationAngleAtOptimalFiberLength()),
+            "max_contraction_velocity_lopt_per_s": _round(m.getMaxContractionVelocity()),
+            "coordinates": sp_names,
+            "path": {
+                "exponents": [list(e) for e in fit.exponents],
+                "coefficients_m": coef,
+                "rms_length_error_mm": _round(errs[0], 4), "max_length_error_mm": _round(errs[1], 4),
+                "rms_moment_arm_error_mm": _round(errs[2], 4), "max_moment_arm_error_mm": _round(errs[3], 4),
+            },
+        })
+    return out, worst
+
+
+def _passive_entries(joints: list[dict]) -> list[dict]:
+    out = []
+    for j in joints:
+        base = j["opensim_coordinate"][:-2]
+        if base not in PASSIVE:
+            continue
+        (k1, k2, k3, k4), (th1, th2) = PASSIVE[base]
+        sign = j["opensim_sign"]
+        terms = [(sign * k1, sign * k2, sign * th2), (sign * k3, sign * k4, sign * th1)]
+        terms.sort(key=lambda t: -t[1])
+        (a1, a2, t2), (a3, a4, t1) = terms
+        out.append({"coordinate": j["coordinate"], "k1_N_m": _round(a1), "k2_per_rad": _round(a2),
+                    "k3_N_m": _round(a3), "k4_per_rad": _round(a4), "theta1_rad": _round(t1),
+                    "theta2_rad": _round(t2), "damping_N_m_s_per_rad": PASSIVE_DAMPING})
+    return out
+
+
+def _feet(o: _Osim3D, toe_length_m: float) -> list[dict]:
+    out = []
+    for side in SIDES:
+        mtp = o.station_in(f"toes_{side}", [0, 0, 0], f"calcn_{side}")
+        lateral = SOLE_HALF_WIDTH_M if side == "r" else -SOLE_HALF_WIDTH_M
+        out.append({"body": f"calcn_{side}", "heel_x_m": 0.0, "toe_x_m": _round(mtp[0] + toe_length_m),
+                    "medial_z_m": _round(-lateral), "lateral_z_m": _round(lateral),
+                    "sole_y_m": _round(min(0.0, mtp[1])), "locked_coordinates": [f"mtp_angle_{side}"]})
+    return out
+
+
+def _default_posture(lean: float) -> dict[str, float]:
+    q = {c: 0.0 for c in PELVIS_ROT + PELVIS_TRANS}
+    for s in SIDES:
+        q.update({f"hip_flexion_{s}": -lean, f"hip_adduction_{s}": 0.0, f"hip_rotation_{s}": 0.0,
+                  f"knee_flexion_{s}": 0.0, f"ankle_dorsiflexion_{s}": lean, f"subtalar_angle_{s}": 0.0,
+                  f"mtp_angle_{s}": 0.0})
+    return q
+
+
+def _place_on_platform(o: _Osim3D, joints: list[dict], posture: dict[str, float], feet: list[dict]) -> None:
+    """Pelvis translations so that the soles' lower plane is at y = 0 and the heels' midpoint at x = z = 0."""
+    pose = numpy_kinematics(joints, posture)
+    heels = np.array([pose[f["body"]][1] + pose[f["body"]][0] @ np.array([0.0, f["sole_y_m"], 0.0]) for f in feet])
+    mid = heels.mean(axis=0)
+    posture["pelvis_tx"] -= mid[0]
+    posture["pelvis_ty"] -= heels[:, 1].min()
+    posture["pelvis_tz"] -= mid[2]
+    for j in joints:
+        if j["type"] == "slider":
+            d = posture[j["coordinate"]]
+            j["default_m"] = _round(d)
+            j["range_m"] = _rl([d - PELVIS_TRANS_RANGE_M, d + PELVIS_TRANS_RANGE_M])
+
+
+def import_osim_3d(path: str | Path, lean_deg: float = 5.0, toe_length_m: float = 0.05,
+                   name: str | None = None, log=print) -> dict:
+    """Build the 3D model document (a dict ready for YAML) from a gait2392 .osim file."""
+    path = Path(path)
+    if not path.is_file():
+        raise OsimImportError(f"{path}: no such file; give a gait2392 .osim file")
+    o = _Osim3D(path)
+    report: list[str] = []
+    posture = _default_posture(math.radians(lean_deg))
+    bodies = [_merged_pelvis(o)] + [_body(o, b) for b in BODY_NAMES[1:]]
+    joints, frames = _joints(o, posture, report)
+    feet = _feet(o, toe_length_m)
+    _place_on_platform(o, joints, posture, feet)
+    _check_kinematics(o, joints, report)
+    log("joints:")
+    for line in report:
+        log(line)
+    report.clear()
+    log("musculotendon paths (errors on random postures in the fit box, not the fit postures):")
+    muscles, worst = _muscle_entries(o, report, log)
+    for line in report:
+        log(line)
+    log("worst: " + ", ".join(f"{k} {v:.3f} ({n})" for k, (v, n) in worst.items()))
+    sha = hashlib.sha256(path.read_bytes()).hexdigest()
+    return {
+        "format": "colloc_balance.model/1",
+        "name": name or path.stem.split("_")[0] + "_3d",
+        "source": {"file": path.name, "sha256": sha, "opensim_version": o.osim.__version__, "credits": CREDITS,
+                   "importer": "colloc-balance import-osim --reduction 3d", "lean_deg": lean_deg,
+                   "toe_length_m": toe_length_m, "fit_range_deg": {k: list(v) for k, v in FIT_RANGE_DEG.items()},
+                   "fit_postures": N_FIT, "validation_postures": N_VALIDATION},
+        "notes": [
+            "SI units throughout (m, kg, s, rad, N).",
+            "3D gait2392: pelvis free (platform -> sliders tx, ty, tz -> tilt, list, rotation, body-fixed), "
+            "torso merged into the pelvis (lumbar locked at 0), hips 3 DoF, knees with coupled tibia translation, "
+            "ankles, subtalar and mtp on their OpenSim axes; every muscle on its own path.",
+            "Coordinates as OpenSim's (same names, radians or metres) except knee_flexion = -knee_angle and "
+            "ankle_dorsiflexion = ankle_angle; opensim_coordinate / opensim_sign give the map.",
+            "Feet: the calcanei are welded to the platform at their default pose, mtp locked at 0 (toes on "
+            "the platform). Sole rectangle: heel = calcaneus origin, toe = mtp joint + toe_length_m, half-width "
+            f"{SOLE_HALF_WIDTH_M} m about the calcaneus x axis (gait2392 has no contact geometry).",
+            "Default posture: ankles dorsiflexed and hips extended by lean_deg (pelvis upright); pelvis "
+            "translations place the soles on y = 0 with the heels' midpoint at x = z = 0.",
+            "Coordinate ranges are the fit box of the path polynomials (the polynomials are valid inside it).",
+            "Trunk muscles (ercspn, intobl, extobl) span only the locked lumbar joint: constant length, no moment.",
+        ],
+        "gravity_m_s2": _rl(_vec(o.model.getGravity())),
+        "root": "platform",
+        "platform_axis": [1.0, 0.0, 0.0],
+        "root_offset_m": [0.0, 0.0, 0.0],
+        "frames": ["platform"] + frames,
+        "bodies": bodies,
+        "joints": joints,
+        "hat": {"body": "pelvis", "forward_sign": -1.0},
+        "passive_moments": {"source": PASSIVE_SOURCE, "coordinates": _passive_entries(joints)},
+        "muscle_model": {"tendon_strain_at_one_norm_force": 0.049, "passive_fiber_strain_at_one_norm_force": 0.6,
+                         "activation_time_constant_s": 0.015, "deactivation_time_constant_s": 0.060,
+                         "activation_smoothing": 10.0, "fiber_damping": 0.0},
+        "feet": feet,
+        "muscles": muscles,
+    }
