@@ -30,7 +30,7 @@ def _cmd_import_osim(args) -> int:
 def _cmd_check_model(args) -> int:
     from .validation import check_model
 
-    ok = check_model.run(args.model, args.osim, n_samples=args.samples, seed=args.seed)
+    ok = check_model.run(args.model, args.osim, n_samples=args.samples, seed=args.seed, sagittal=args.sagittal)
     return 0 if ok else 1
 
 
@@ -161,6 +161,8 @@ def build_parser() -> argparse.ArgumentParser:
     chk.add_argument("--osim", required=True, help="the .osim file the model was imported from")
     chk.add_argument("--samples", type=int, default=50, help="random postures/states per check (default 50)")
     chk.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
+    chk.add_argument("--sagittal", default=None,
+                     help="3D models: the sagittal model to compare with (default gait2392_sagittal.yaml beside it)")
     chk.set_defaults(func=_cmd_check_model)
 
     so = sub.add_parser("solve", help="solve one problem file, re-check it by forward simulation, write results")

@@ -144,9 +144,20 @@ def center_of_mass(model: Model, s: TreeSymbols) -> ca.SX:
 
 
 def hat_angle(model: Model, s: TreeSymbols) -> ca.SX:
-    """HAT angle from vertical (rad, forward +): rotation of the HAT frame about z."""
+    """HAT angle from vertical (rad, forward +): rotation of the HAT frame about z (sagittal models);
+    for 3D models the lean of the HAT's up axis toward the platform axis (``hat_lean``)."""
     r = s.rotations[model.hat_body]
+    if model.is_3d:
+        return hat_lean(r, model.platform_axis)
     return model.hat_forward_sign * ca.atan2(r[1, 0], r[0, 0])
+
+
+def hat_lean(rotation, direction) -> ca.SX:
+    """Lean (rad) of a frame's up (y) axis from vertical toward the horizontal unit ``direction``:
+    atan2(b . direction, b_y), b = rotation[:, 1]. Toward +x: forward lean; toward +z: to the right."""
+    b = rotation[:, 1]
+    d = ca.SX(list(direction))
+    return ca.atan2(ca.dot(b, d), b[1])
 
 
 def kinetic_energy(model: Model, s: TreeSymbols) -> ca.SX:

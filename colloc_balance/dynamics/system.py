@@ -8,9 +8,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import casadi as ca
+import numpy as np
 
 from ..model.schema import Model
-from . import activation, contact, multibody, muscle, passive
+from . import activation, constraints, contact, multibody, muscle, passive
 
 
 @dataclass
@@ -31,6 +32,14 @@ class Dynamics:
     activation_rate(e, a) -> da/dt (1/s)
     energy(q, qd, xp, vp) -> (kinetic_J, potential_J)
     origins(q, xp) -> body-frame origins in ground (m), 3 x n_bodies in model order
+
+    3D models (feet held on the platform, ``constraints`` module) have no ``reaction``/``support``
+    of one support body (None) and instead:
+    constraints(q) -> (phi[n_c], J[n_c x n_q])       position-level feet constraints and their Jacobian
+    constraint_bias(q, qd) -> dJ/dt qd [n_c]
+    foot_support(lam) -> margins (>= 0: each CoP inside its sole, each Fy >= 0)
+    foot_cop(lam) -> per foot (CoP along the sole's u, v (m), Fy (N))
+    hat_pitch_roll(q) -> (forward lean, lean to the right) of the HAT (rad)
     """
 
     model: Model
@@ -49,6 +58,17 @@ class Dynamics:
     energy: ca.Function
     origins: ca.Function
     max_forces_N: ca.DM
+    constraints: ca.Function | None = None
+    constraint_bias: ca.Function | None = None
+    foot_support: ca.Function | None = None
+    foot_cop: ca.Function | None = None
+    hat_pitch_roll: ca.Function | None = None
+    sole_planes: list | None = None
+
+    @property
+    def n_c(self) -> int:
+        """Number of constraint rows (multipliers); 0 for a sagittal model."""
+        return constraints.n_constraints(self.model)
 
     @property
     def n_q(self) -> int:
@@ -93,10 +113,12 @@ def build_dynamics(model: Model) -> Dynamics:
     tau = multibody.generalized_forces(model, s)
     inverse_dynamics = ca.Function("inverse_dynamics", args, [tau[0], tau[1:]], names,
                                    ["platform_force", "joint_moments"])
-    force, moment = multibody.platform_reaction(model, s)
-    cop = contact.center_of_pressure_x(model, force, moment)
-    reaction = ca.Function("reaction", args, [force, moment, cop], names, ["force", "moment", "cop_x"])
-    support = ca.Function("support", args, [contact.support_margins(model, force, moment)], names, ["margins"])
+    reaction = support = None
+    if not model.is_3d:
+        force, moment = multibody.platform_reaction(model, s)
+        cop = contact.center_of_pressure_x(model, force, moment)
+        reaction = ca.Function("reaction", args, [force, moment, cop], names, ["force", "moment", "cop_x"])
+        support = ca.Function("support", args, [contact.support_margins(model, force, moment)], names, ["margins"])
 
     big_q, big_qd, big_qdd = ca.vertcat(s.xp, s.q), ca.vertcat(s.vp, s.qd), ca.vertcat(s.ap, s.qdd)
     c = multibody.center_of_mass(model, s)
@@ -145,8 +167,47 @@ def build_dynamics(model: Model) -> Dynamics:
                          ["q", "qd", "xp", "vp"], ["kinetic", "potential"])
     origins = ca.Function("origins", [s.q, s.xp], [ca.horzcat(*[s.origins[b.name] for b in model.bodies])],
                           ["q", "xp"], ["origins"])
-    return Dynamics(model, inverse_dynamics, reaction, support, com, hat, paths, contraction, tendon_force_rate,
-                    rigid_tendon_force, muscle_moments, passive_fn, activation_rate, energy, origins, fmax)
+    dyn = Dynamics(model, inverse_dynamics, reaction, support, com, hat, paths, contraction, tendon_force_rate,
+                   rigid_tendon_force, muscle_moments, passive_fn, activation_rate, energy, origins, fmax)
+    if model.is_3d:
+        _add_feet_constraints(dyn, s)
+    return dyn
+
+
+def foot_targets(model: Model, s: multibody.TreeSymbols) -> constraints.FootTargets:
+    """Each foot body's pose (relative to the platform) at the default posture, and the locked values."""
+    q0 = model.default_posture_rad()
+    poses = []
+    for f in model.feet:
+        fn = ca.Function("pose", [s.q, s.xp], [s.origins[f.body] - ca.SX(list(model.root_offset_m)),
+                                               s.rotations[f.body]])
+        p0, r0 = fn(q0, 0.0)
+        poses.append((np.array(p0).ravel(), np.array(r0)))
+    locked = {c: q0[model.coordinates.index(c)] for f in model.feet for c in f.locked_coordinates}
+    return constraints.FootTargets(tuple(poses), locked)
+
+
+def _add_feet_constraints(dyn: Dynamics, s: multibody.TreeSymbols) -> None:
+    model = dyn.model
+    targets = foot_targets(model, s)
+    # relative to the platform: independent of xp (substituted so the expression is free of it)
+    phi = ca.substitute(constraints.position_constraints(model, s.q, s.rotations, s.origins, s.xp, targets),
+                        s.xp, ca.SX(0))
+    jac = ca.jacobian(phi, s.q)
+    dyn.constraints = ca.Function("constraints", [s.q], [phi, jac], ["q"], ["phi", "J"])
+    dyn.constraint_bias = ca.Function("constraint_bias", [s.q, s.qd], [ca.jacobian(jac @ s.qd, s.q) @ s.qd],
+                                      ["q", "qd"], ["dJ_qd"])
+    lam = ca.SX.sym("lam", constraints.n_constraints(model))
+    planes = constraints.sole_planes(model, targets)
+    dyn.sole_planes = planes
+    dyn.foot_support = ca.Function("foot_support", [lam], [constraints.support_margins(model, planes, lam)],
+                                   ["lam"], ["margins"])
+    dyn.foot_cop = ca.Function("foot_cop", [lam], [constraints.centers_of_pressure(model, planes, lam)],
+                               ["lam"], ["cop"])
+    r = s.rotations[model.hat_body]
+    dyn.hat_pitch_roll = ca.Function("hat_pitch_roll", [s.q], [ca.vertcat(multibody.hat_lean(r, (1.0, 0.0, 0.0)),
+                                                                          multibody.hat_lean(r, (0.0, 0.0, 1.0)))],
+                                     ["q"], ["pitch_roll"])
 
 
 def mass_matrix_and_bias(dyn: Dynamics):

@@ -49,6 +49,9 @@ PELVIS_TRANS = ["pelvis_tx", "pelvis_ty", "pelvis_tz"]
 PELVIS_RANGE = {"pelvis_tilt": (-45.0, 45.0), "pelvis_list": (-45.0, 45.0), "pelvis_rotation": (-45.0, 45.0)}
 PELVIS_TRANS_RANGE_M = 0.5  # +- around the default position
 N_FIT = 3000
+#: Highest total degree tried by number of spanned coordinates (iliacus and psoas wrap over the pelvis
+#: and need degree 7-8 in the three hip coordinates to meet the per-coordinate moment-arm target).
+MAX_DEGREE = {0: 0, 1: 9, 2: 8, 3: 8, 4: 6}
 N_VALIDATION = 600
 FD_STEP_RAD = 1e-5
 SPAN_TOL_M = 1e-4  # a coordinate is spanned when some moment arm exceeds 0.1 mm
@@ -56,6 +59,11 @@ SPAN_TOL_M = 1e-4  # a coordinate is spanned when some moment arm exceeds 0.1 mm
 #: is a degree-6 fit of OpenSim's splines (its own max error is written into the file).
 KINEMATICS_TOL_M = 5e-4
 SOLE_HALF_WIDTH_M = 0.045
+#: OpenSim's moment arm jumps where a conditional path point switches on or off (iliacus and psoas at
+#: 45 deg hip flexion, the hamstrings, gastrocnemii and vasti at their knee angles); no continuous path
+#: model follows a jump, so the RMS targets are evaluated on postures farther than this from every
+#: switch angle of the muscle (the error over all postures is reported beside it).
+SWITCH_BAND_RAD = math.radians(3.0)
 #: One-leg passive moments (Anderson 1999 / Anderson & Pandy 2001 as tabulated by Falisse et al. 2019),
 #: OpenSim coordinate base -> (k1, k2, k3, k4), (theta1, theta2); M = k1 exp(k2 (q - th2)) + k3 exp(k4 (q - th1)).
 PASSIVE = {
@@ -374,6 +382,32 @@ def sample_opensim_arms(o: _Osim3D, muscles: list, postures: np.ndarray) -> tupl
     return lengths, arms
 
 
+def conditional_switches(model, muscle_names: list[str], cmap: list) -> list[tuple[int, int, float]]:
+    """(muscle index, coordinate index, switch angle in our sign (rad)) of every conditional path point:
+    both ends of its active range. ``cmap``: [[ours, OpenSim, sign]] (works on any loaded OpenSim model)."""
+    osim = _osim()
+    where = {osn: (i, sign) for i, (_, osn, sign) in enumerate(cmap)}
+    out = []
+    for k, name in enumerate(muscle_names):
+        pps = model.getMuscles().get(name).getGeometryPath().getPathPointSet()
+        for i in range(pps.getSize()):
+            c = osim.ConditionalPathPoint.safeDownCast(pps.get(i))
+            if c is None or c.getCoordinate().getName() not in where:
+                continue
+            ci, sign = where[c.getCoordinate().getName()]
+            out += [(k, ci, sign * c.get_range(0)), (k, ci, sign * c.get_range(1))]
+    return out
+
+
+def away_from_switches(postures: np.ndarray, switches: list, muscle: int, band: float = SWITCH_BAND_RAD) -> np.ndarray:
+    """Mask of the postures (N x n, our coordinates) farther than ``band`` from every switch angle of ``muscle``."""
+    keep = np.ones(len(postures), bool)
+    for k, c, v in switches:
+        if k == muscle:
+            keep &= np.abs(postures[:, c] - v) > band
+    return keep
+
+
 def _muscle_entries(o: _Osim3D, report: list[str], log) -> tuple[list[dict], dict]:
     ms = o.model.getMuscles()
     names = [ms.get(i).getName() for i in range(ms.getSize())]
@@ -386,25 +420,34 @@ def _muscle_entries(o: _Osim3D, report: list[str], log) -> tuple[list[dict], dic
     l_fit, r_fit = sample_lengths_and_fd_arms(o, objs, q_fit)
     log(f"  sampling OpenSim: {N_VALIDATION} validation postures (lengths, computeMomentArm) ...")
     l_val, r_val = sample_opensim_arms(o, objs, q_val)
+    cmap = [[f"{c}_{s}", f"{osn}_{s}", sign] for s in SIDES for c, osn, sign in LEG_COORDS]
+    switches = conditional_switches(o.model, names, cmap)
     out, worst = [], {"length_rms_mm": (0.0, ""), "arm_rms_mm": (0.0, ""), "length_max_mm": (0.0, ""),
                       "arm_max_mm": (0.0, "")}
-    report.append(f"  {'muscle':<14} {'coordinates':<72} deg  len RMS/max mm   arm RMS/max mm")
+    report.append(f"  {'muscle':<14} {'coordinates':<72} deg  len RMS/max mm   arm RMS (worst coordinate)/max mm")
     for k, name in enumerate(names):
         side = name[-1]
         spanned = [c for c in range(len(coords)) if coords[c].endswith("_" + side)
                    and max(np.max(np.abs(r_fit[:, k, c])), np.max(np.abs(r_val[:, k, c]))) > SPAN_TOL_M]
-        fit = path_fit.fit_path(q_fit[:, spanned], l_fit[:, k], r_fit[:, k][:, spanned],
-                                q_val[:, spanned], l_val[:, k], r_val[:, k][:, spanned])
+        keep = away_from_switches(q_val, switches, k)
+        qv, lv, rv = q_val[keep][:, spanned], l_val[keep, k], r_val[keep, k][:, spanned]
+        fit = path_fit.fit_path(q_fit[:, spanned], l_fit[:, k], r_fit[:, k][:, spanned], qv, lv, rv,
+                                per_coordinate=True, max_degree=MAX_DEGREE)
         coef = _rl(fit.coefficients, 12)
-        errs = path_fit.errors_mm(q_val[:, spanned], l_val[:, k], r_val[:, k][:, spanned], fit.exponents, coef)
+        errs = list(path_fit.errors_mm(qv, lv, rv, fit.exponents, coef))
+        # the moment-arm RMS written and checked is the worst coordinate's (the target is per coordinate)
+        errs[2] = path_fit.worst_coordinate_rms_mm(qv, rv, fit.exponents, coef)
+        all_rms = path_fit.worst_coordinate_rms_mm(q_val[:, spanned], r_val[:, k][:, spanned], fit.exponents, coef)
         for key, v in zip(("length_rms_mm", "length_max_mm", "arm_rms_mm", "arm_max_mm"), errs):
             if v > worst[key][0]:
                 worst[key] = (v, name)
         flag = "" if (errs[0] < path_fit.LENGTH_RMS_TARGET_MM and errs[2] < path_fit.MOMENT_ARM_RMS_TARGET_MM) \
             else "  MISSES TARGET"
         sp_names = [coords[c] for c in spanned]
+        near = f"  (all postures: arm RMS {all_rms:.3f}; {int((~keep).sum())} within 3 deg of a switch)" \
+            if not keep.all() else ""
         report.append(f"  {name:<14} {','.join(sp_names) or '-':<72} {fit.degree:>3}  "
-                      f"{errs[0]:6.3f}/{errs[1]:6.3f}   {errs[2]:6.3f}/{errs[3]:6.3f}{flag}")
+                      f"{errs[0]:6.3f}/{errs[1]:6.3f}   {errs[2]:6.3f}/{errs[3]:6.3f}{flag}{near}")
         m = objs[k]
         out.append({
             "name": name,
@@ -494,7 +537,8 @@ def import_osim_3d(path: str | Path, lean_deg: float = 5.0, toe_length_m: float 
     for line in report:
         log(line)
     report.clear()
-    log("musculotendon paths (errors on random postures in the fit box, not the fit postures):")
+    log("musculotendon paths (errors on random postures in the fit box, not the fit postures, farther than 3 deg "
+        "from a conditional path point's switch angle):")
     muscles, worst = _muscle_entries(o, report, log)
     for line in report:
         log(line)

@@ -121,16 +121,29 @@ def errors_mm(q, length, arms, exps, coef) -> tuple[float, float, float, float]:
     return float(np.sqrt(np.mean(dl ** 2))), float(np.max(np.abs(dl))), rms_r, max_r
 
 
-def fit_path(q_fit, l_fit, r_fit, q_val, l_val, r_val) -> FitResult:
+def worst_coordinate_rms_mm(q, arms, exps, coef) -> float:
+    """Largest per-coordinate moment-arm RMS error (mm)."""
+    if not q.shape[1]:
+        return 0.0
+    dr = (moment_arms(q, exps, coef) - arms) * 1e3
+    return float(np.max(np.sqrt(np.mean(dr ** 2, axis=0))))
+
+
+def fit_path(q_fit, l_fit, r_fit, q_val, l_val, r_val, per_coordinate: bool = False,
+             max_degree: dict | None = None) -> FitResult:
     """Lowest total degree whose validation errors are below half the targets (else the best one tried).
 
-    ``q_*`` (N, n) rad, ``l_*`` (N,) m, ``r_*`` (N, n) m (moment arms = -dl/dq).
+    ``q_*`` (N, n) rad, ``l_*`` (N,) m, ``r_*`` (N, n) m (moment arms = -dl/dq). ``per_coordinate``:
+    the moment-arm criterion is the worst coordinate's RMS (otherwise the RMS over all coordinates);
+    ``max_degree``: highest degree by number of coordinates (default ``MAX_DEGREE``).
     """
     n = q_fit.shape[1]
     best: FitResult | None = None
-    for degree in range(1 if n else 0, MAX_DEGREE[n] + 1):
+    for degree in range(1 if n else 0, (max_degree or MAX_DEGREE)[n] + 1):
         exps, coef = fit_degree(q_fit, l_fit, r_fit, degree)
         res = FitResult(degree, exps, coef, *errors_mm(q_val, l_val, r_val, exps, coef))
+        if per_coordinate:
+            res.rms_moment_arm_mm = worst_coordinate_rms_mm(q_val, r_val, exps, coef)
         score = res.rms_length_mm / LENGTH_RMS_TARGET_MM + res.rms_moment_arm_mm / MOMENT_ARM_RMS_TARGET_MM
         if best is None or score < (best.rms_length_mm / LENGTH_RMS_TARGET_MM
                                     + best.rms_moment_arm_mm / MOMENT_ARM_RMS_TARGET_MM):

@@ -6,6 +6,12 @@ Tasks (inputs in the JSON, arrays out in the NPZ, SI units, our coordinate signs
   paths         osim, muscles (OpenSim names), postures (N x 3: ankle, knee, hip) -> lengths, moment_arms
   full_com      osim, postures -> com (N x 3) of the full model in the talus_r frame
   reduced_id    model (YAML path), states (N x 12: q3 qd3 qdd3 xp vp ap) -> tau (N x 4), com (N x 3)
+  paths_3d      osim, muscles, coordinates [[ours, OpenSim, sign]], postures (N x n ours) -> lengths (N x M),
+                moment_arms (N x M x n) by computeMomentArm, only for the coordinates of each muscle's side,
+                switches (K x 3: muscle, coordinate, angle in our sign) of the conditional path points
+  full_id_3d    osim, coordinates [[ours, OpenSim, sign]], platform_axis, states (N x (3n + 3): q qd qdd xp vp ap,
+                pelvis relative to the platform) -> tau (N x n, ours), platform_force (N), com (N x 3): the
+                full gait2392 with every force disabled, lumbar locked at 0
   curves        grids -> OpenSim DeGrooteFregly2016Muscle curve values and default constants
   moco_dynamics doc (parsed model file), com0_x_m, accel_t/accel_v, points [{t, y, e}] -> state
                 derivatives, weld reactions, CoM, HAT sin of the Moco model (colloc_balance.opensim.moco_model)
@@ -130,6 +136,89 @@ def task_reduced_id(inp: dict) -> dict:
     return {"tau": np.array(taus), "com": np.array(coms), "platform_mass": np.array(1.0)}
 
 
+def _set_coordinates(model, state, cmap, q, qd=None) -> None:
+    cs = model.getCoordinateSet()
+    for i in range(cs.getSize()):
+        cs.get(i).setValue(state, 0.0, False)
+        cs.get(i).setSpeedValue(state, 0.0)
+    for (_, osn, sign), v in zip(cmap, q):
+        cs.get(osn).setValue(state, float(sign * v), False)
+    if qd is not None:
+        for (_, osn, sign), v in zip(cmap, qd):
+            cs.get(osn).setSpeedValue(state, float(sign * v))
+    model.realizeVelocity(state)
+
+
+def task_paths_3d(inp: dict) -> dict:
+    osim = _osim()
+    model = osim.Model(inp["osim"])
+    state = model.initSystem()
+    cs = model.getCoordinateSet()
+    cmap = inp["coordinates"]
+    muscles = [model.getMuscles().get(n) for n in inp["muscles"]]
+    postures = np.asarray(inp["postures"], float)
+    lengths = np.zeros((len(postures), len(muscles)))
+    arms = np.zeros((len(postures), len(muscles), len(cmap)))
+    for i, q in enumerate(postures):
+        _set_coordinates(model, state, cmap, q)
+        for k, m in enumerate(muscles):
+            lengths[i, k] = m.getLength(state)
+            side = m.getName()[-2:]
+            for c, (_, osn, sign) in enumerate(cmap):
+                if osn.endswith(side) and not osn.startswith("pelvis"):
+                    arms[i, k, c] = sign * m.computeMomentArm(state, cs.get(osn))
+    from ..model.osim_import_3d import conditional_switches
+
+    switches = np.array(conditional_switches(model, inp["muscles"], cmap), float).reshape(-1, 3)
+    return {"lengths": lengths, "moment_arms": arms, "switches": switches}
+
+
+def _mobility_order(model) -> list[str]:
+    """Coordinate names in the order of the state's generalised speeds (mobilized body, then its own order)."""
+    cs = model.getCoordinateSet()
+    keys = [(int(cs.get(i).getBodyIndex()), int(cs.get(i).getMobilizerQIndex()), cs.get(i).getName())
+            for i in range(cs.getSize())]
+    return [k[2] for k in sorted(keys)]
+
+
+def task_full_id_3d(inp: dict) -> dict:
+    osim = _osim()
+    model = osim.Model(inp["osim"])
+    forces = model.getForceSet()
+    for i in range(forces.getSize()):
+        forces.get(i).set_appliesForce(False)
+    state = model.initSystem()
+    cmap = inp["coordinates"]
+    axis = np.asarray(inp["platform_axis"], float)
+    n = len(cmap)
+    order = _mobility_order(model)
+    if state.getNU() != len(order):
+        raise RuntimeError(f"{state.getNU()} speeds but {len(order)} coordinates")
+    where = {name: i for i, name in enumerate(order)}
+    solver = osim.InverseDynamicsSolver(model)
+    ptrans = {"pelvis_tx": 0, "pelvis_ty": 1, "pelvis_tz": 2}
+    taus, fps, coms = [], [], []
+    for row in np.asarray(inp["states"], float):
+        q, qd, qdd = row[:n].copy(), row[n:2 * n].copy(), row[2 * n:3 * n].copy()
+        xp, vp, ap = row[3 * n:3 * n + 3]
+        for c, (ours, _, _) in enumerate(cmap):  # pelvis translations in ground = platform + relative
+            if ours in ptrans:
+                q[c] += axis[ptrans[ours]] * xp
+                qd[c] += axis[ptrans[ours]] * vp
+                qdd[c] += axis[ptrans[ours]] * ap
+        _set_coordinates(model, state, cmap, q, qd)
+        udot = osim.Vector(state.getNU(), 0.0)
+        for (_, osn, sign), v in zip(cmap, qdd):
+            udot.set(where[osn], float(sign * v))
+        tau = solver.solve(state, udot)
+        t = np.array([tau.get(i) for i in range(tau.size())])
+        taus.append([sign * t[where[osn]] for _, osn, sign in cmap])
+        fps.append(sum(axis[k] * t[where[name]] for name, k in ptrans.items()))
+        com = model.calcMassCenterPosition(state)
+        coms.append([com.get(i) for i in range(3)])
+    return {"tau": np.array(taus), "platform_force": np.array(fps), "com": np.array(coms)}
+
+
 def task_curves(inp: dict) -> dict:
     osim = _osim()
     mus = osim.DeGrooteFregly2016Muscle()
@@ -165,7 +254,7 @@ def task_moco_solve(inp: dict) -> dict:
     return solve_study(inp)
 
 
-TASKS = {"paths": task_paths, "full_com": task_full_com, "reduced_id": task_reduced_id, "curves": task_curves,
+TASKS = {"paths": task_paths, "paths_3d": task_paths_3d, "full_id_3d": task_full_id_3d, "full_com": task_full_com, "reduced_id": task_reduced_id, "curves": task_curves,
          "moco_dynamics": task_moco_dynamics, "moco_solve": task_moco_solve}
 
 

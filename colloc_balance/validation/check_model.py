@@ -188,24 +188,31 @@ def check_curves(model: Model) -> list[Row]:
 
 
 def format_rows(rows: list[Row]) -> str:
-    lines = [f"{'check':<52} {'error':>11} {'tolerance':>11} {'unit':<5} ok   why / detail"]
+    lines = [f"{'check':<60} {'error':>11} {'tolerance':>11} {'unit':<5} ok   why / detail"]
     for r in rows:
-        lines.append(f"{r.name:<52} {r.error:11.3e} {r.tolerance:11.3e} {r.unit:<5} "
+        lines.append(f"{r.name:<60} {r.error:11.3e} {r.tolerance:11.3e} {r.unit:<5} "
                      f"{'yes' if r.ok else 'NO '}  {r.why}{'; ' + r.detail if r.detail else ''}")
     return "\n".join(lines)
 
 
-def run(model_path: str | Path, osim: str | Path, n_samples: int = 50, seed: int = 1, log=print) -> bool:
-    """Run every check, print the table; True when every row passes."""
+def run(model_path: str | Path, osim: str | Path, n_samples: int = 50, seed: int = 1, log=print,
+        sagittal: str | Path | None = None) -> bool:
+    """Run every check, print the table; True when every row passes. ``sagittal``: the sagittal model
+    a 3D model is compared with (default: gait2392_sagittal.yaml beside it)."""
     model = load_model(model_path)
-    _coordinate_order_check(model)
     osim = str(Path(osim).resolve())
     if not Path(osim).is_file():
         raise FileNotFoundError(f"{osim}: no such .osim file (give the file the model was imported from)")
-    dyn = build_dynamics(model)
-    rng = np.random.default_rng(seed)
-    rows = (check_paths(model, dyn, osim, rng, n_samples) + check_dynamics(model, dyn, rng, n_samples)
-            + check_reduction(model, dyn, osim, rng, n_samples) + check_curves(model))
+    if model.is_3d:
+        from .check_model_3d import run_3d
+
+        rows = run_3d(model, osim, n_samples, seed, log, sagittal) + check_curves(model)
+    else:
+        _coordinate_order_check(model)
+        dyn = build_dynamics(model)
+        rng = np.random.default_rng(seed)
+        rows = (check_paths(model, dyn, osim, rng, n_samples) + check_dynamics(model, dyn, rng, n_samples)
+                + check_reduction(model, dyn, osim, rng, n_samples) + check_curves(model))
     log(format_rows(rows))
     ok = all(r.ok for r in rows)
     log(f"check-model: {'PASS' if ok else 'FAIL'} ({sum(r.ok for r in rows)}/{len(rows)} rows within tolerance)")
