@@ -22,6 +22,7 @@ from . import perturbation as pert
 FORMAT_ID = "colloc_balance.problem/1"
 SCHEMES = ("hermite-simpson", "trapezoidal")
 PARAMETERISATIONS = ("mesh", "spline")
+LEGS = ("identical", "independent")
 DELAY_MODES = ("quiet_standing", "free_constant")
 TENDONS = ("elastic", "rigid")
 HESSIANS = ("exact", "limited-memory")
@@ -66,6 +67,9 @@ class Mesh:
 class Excitation:
     parameterisation: str  # "mesh" (one value per mesh point) or "spline" (cubic through knots)
     knots: int
+    #: 3D models: "identical" (each left muscle's excitation equals its right mate's, as the study) or
+    #: "independent"; None for a sagittal model (one lumped leg)
+    legs: str | None = None
 
 
 @dataclass(frozen=True)
@@ -130,6 +134,8 @@ class Problem:
     model_overrides: dict = field(default_factory=dict)
     #: dotted keys set on top of the file when it was loaded (``--set``, sensitivity points, subjects)
     overrides: dict = field(default_factory=dict)
+    #: direction of the floor's motion (deg): 0 backward, 90 toward the right, 180 forward, 270 left
+    direction_deg: float = 0.0
 
     def with_weights(self, **weights: float) -> "Problem":
         """Same problem, other cost weights (k_x, k_theta, k_mu)."""
@@ -279,12 +285,31 @@ def _mesh_refine(r: _R, raw, win) -> tuple:
     return tuple(out)
 
 
-def _perturbation(r: _R, d: dict):
+def _direction_deg(r: _R, d: dict, model) -> float:
+    """The floor's direction of motion (deg, 0 = backward, 90 = toward the right) from ``direction_deg``
+    or ``direction`` (backward = 0, forward = 180); a sagittal model takes 0 or 180 only."""
+    if "direction_deg" in d and "direction" in d:
+        raise r.err("perturbation.direction_deg", d["direction_deg"],
+                    "either direction (backward|forward) or direction_deg, not both")
+    if "direction_deg" in d:
+        deg = r.num(d, "direction_deg", "perturbation", lo=-360.0, hi=360.0) % 360.0
+    else:
+        deg = 0.0 if r.choice(d, "direction", "perturbation", ("backward", "forward"), "backward") == "backward" \
+            else 180.0
+    if not model.is_3d and deg not in (0.0, 180.0):
+        raise r.err("perturbation.direction_deg", d.get("direction_deg"),
+                    "0 (backward) or 180 (forward) for a sagittal model, which cannot move sideways; use a 3D "
+                    "model (models/gait2392_3d.yaml) for other directions")
+    return deg
+
+
+def _perturbation(r: _R, d: dict, direction_deg: float = 0.0):
+    """The platform's motion along its axis; backward (-1) except for 180 deg (forward, +1): other
+    directions turn the platform axis instead (``ocp.directed_model``)."""
     kind = r.choice(d, "type", "perturbation", ("ramp_hold", "trace"))
-    direction = r.choice(d, "direction", "perturbation", ("backward", "forward"), "backward")
-    sign = -1.0 if direction == "backward" else 1.0
+    sign = 1.0 if direction_deg == 180.0 else -1.0
     if kind == "trace":
-        r.unknown(d, "perturbation", {"type", "direction", "file"})
+        r.unknown(d, "perturbation", {"type", "direction", "direction_deg", "file"})
         f = d.get("file")
         if not isinstance(f, str):
             raise r.err("perturbation.file", f, "the path of a CSV trace (time_s, displacement_m|cm|mm)")
@@ -293,7 +318,7 @@ def _perturbation(r: _R, d: dict):
         except pert.PerturbationError as exc:
             raise r.err("perturbation.file", f, str(exc)) from exc
         return pert.Trace(tr.time_s, sign * tr.displacement_m, tr.source)
-    r.unknown(d, "perturbation", {"type", "direction", "peak_acceleration_g", "peak_velocity_cm_s",
+    r.unknown(d, "perturbation", {"type", "direction", "direction_deg", "peak_acceleration_g", "peak_velocity_cm_s",
                                   "displacement_cm", "onset_s"})
     try:
         return pert.RampHold(
@@ -336,9 +361,13 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
                 r.choice(mesh_d, "scheme", "mesh", SCHEMES, "hermite-simpson"),
                 _mesh_refine(r, mesh_d.get("refine", []), win))
     ex_d = r.section(doc, "excitation")
-    r.unknown(ex_d, "excitation", {"parameterisation", "knots"})
+    r.unknown(ex_d, "excitation", {"parameterisation", "knots", "legs"})
+    if "legs" in ex_d and not model.is_3d:
+        raise r.err("excitation.legs", ex_d["legs"], "no 'legs' for a sagittal model (one lumped leg); it is a "
+                    "3D-model key (identical | independent)")
     excitation = Excitation(r.choice(ex_d, "parameterisation", "excitation", PARAMETERISATIONS, "mesh"),
-                            r.num(ex_d, "knots", "excitation", 15, 4, 200, integer=True))
+                            r.num(ex_d, "knots", "excitation", 15, 4, 200, integer=True),
+                            r.choice(ex_d, "legs", "excitation", LEGS, "identical") if model.is_3d else None)
     de_d = r.section(doc, "delay")
     r.unknown(de_d, "delay", {"duration_s", "excitation"})
     delay = Delay(r.num(de_d, "duration_s", "delay", 0.1, 0.0, win[1] - win[0]),
@@ -397,7 +426,8 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     effort_measure = r.choice(eff_d, "measure", "effort", EFFORT_MEASURES, "activation_squared")
     effort_scale = r.num(doc, "effort_scale", "", CALIBRATED_EFFORT_SCALE[effort_measure], lo=0.0, strict_lo=True)
     p_d = r.section(doc, "perturbation")
-    perturbation = _perturbation(r, p_d)
+    direction_deg = _direction_deg(r, p_d, model)
+    perturbation = _perturbation(r, p_d, direction_deg)
     t0, t1 = float(win[0]), float(win[1])
     if not t0 <= delay.duration_s + t0 < tws[0]:
         raise r.err("delay.duration_s", delay.duration_s, f"a delay ending before the terminal window {tws}")
@@ -414,7 +444,8 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
         resolved["model_overrides"] = model_overrides
     return Problem(case, str(file), model_file, perturbation, dict(p_d), t0, t1, mesh, excitation, delay, weights,
                    terminal, (float(tws[0]), float(tws[1])), effort_scale, tendon, Bounds(joints_rad, tuple(act)),
-                   solver, acceptance, resolved, support, effort_measure, model_overrides)
+                   solver, acceptance, resolved, support, effort_measure, model_overrides,
+                   direction_deg=direction_deg)
 
 
 def _model_overrides(r: _R, raw, model) -> dict:
