@@ -7,16 +7,23 @@ scaled * scale):
 
     X  n_x x n_pts   states at every collocation point: q (rad), qd (rad/s), a (-), ft_n (-)
                      (rigid tendon: no ft_n)
-    U  n_u x n_pts   implicit-dynamics controls: dft_n (1/s) (elastic only), qdd (rad/s^2)
-    E  n_m x n_e     free excitations: node values after the delay (parameterisation "mesh"),
-                     or the spline knots after the first (parameterisation "spline")
-    e_const n_m      constant delay-phase excitation (only with delay.excitation free_constant)
+    U  n_u x n_pts   implicit-dynamics controls: dft_n (1/s) (elastic only), the feet constraints'
+                     multipliers lambda (N, N m; 3D models only), qdd (rad/s^2)
+    E  n_e x n_e_cols  free excitations: node values after the delay (parameterisation "mesh"),
+                     or the spline knots after the first (parameterisation "spline"); n_e = n_m, or
+                     one row per right-left pair with identical legs (3D), mapped by ``excitation_map``
+    e_const n_e      constant delay-phase excitation (only with delay.excitation free_constant)
 
 Columns of X and U follow the scheme's point layout (see ``transcription``). Constraints:
 collocation defects, inverse-dynamics residuals (implicit skeletal dynamics), contraction
 residuals, support margins (CoP within heel-toe, Fy >= 0; optionally the vertical-force band and
 the friction cone of ``support`` in the problem file), the initial state, and the semi-static end
 (|qd_j| <= ``acceptance.joint_speed_deg_s`` at the last point, a bound on X).
+3D models (feet held on the platform): the inverse-dynamics residual includes J(q)^T lambda, and
+the feet constraints are imposed at every collocation point at acceleration level with Baumgarte
+stabilisation (J qdd + dJ/dt qd + 2 b J qd + b^2 phi = 0, ``dynamics.constraints``) from the
+standing start (phi = 0, qd = 0): drift decays at the rate b, and the largest |phi| over the
+points is reported (``constraint_residual``). Per foot: CoP inside its sole rectangle, Fy >= 0.
 NLP parameters p: the SPEC section 6 weights in ``cost.PARAMETER_NAMES`` order, so a new
 weighting never rebuilds the NLP.
 """
@@ -32,6 +39,7 @@ from . import cost as cost_mod
 from .dynamics.system import Dynamics, build_dynamics
 from .model.overrides import apply_overrides
 from .model.schema import Model, load_model
+from .dynamics import constraints as constraints_mod
 from .dynamics import contact
 from .problem import Problem, Support
 from .standing import StandingSolution, solve_standing
@@ -52,7 +60,7 @@ class Layout:
     n_x: int
     n_u: int
     n_pts: int
-    n_m: int
+    n_m: int  # rows of E: the free excitations (n_m, or fewer with identical legs)
     n_e_cols: int
     free_constant: bool
 
@@ -112,6 +120,11 @@ class OCP:
     derivatives: NLPDerivatives | None = None
     #: per-muscle weights of the effort measure (cost.effort_weights)
     effort_w: np.ndarray | None = None
+    #: n_m x n_e: the muscles' excitations = excitation_map @ (free excitations) (identity unless
+    #: identical legs)
+    excitation_map: np.ndarray | None = None
+    #: names of the ``extra`` outputs (``extra_names``)
+    extra_names: tuple = ()
 
     @property
     def elastic(self) -> bool:
@@ -135,38 +148,81 @@ def _support_rows(model: Model, dyn: Dynamics, support: Support, q, qd, qdd, pla
     return ca.vertcat(*rows) / weight
 
 
+def _feet_support_rows(model: Model, dyn: Dynamics, support: Support, lam) -> ca.SX:
+    """Inequality rows (>= 0, scaled by body weight) of a 3D model: each foot's CoP inside its sole and
+    Fy >= 0; the band on the feet's total vertical force and each foot's friction pyramid when asked."""
+    weight = model.body_weight_N
+    rows = [dyn.foot_support(lam)]
+    if support.vertical_force_band_N is not None:
+        rows.append(contact.vertical_force_band(constraints_mod.total_force(model, lam), weight,
+                                                support.vertical_force_band_N))
+    if support.friction_coefficient is not None:
+        rows.append(constraints_mod.friction_margins(model, lam, support.friction_coefficient))
+    return ca.vertcat(*rows) / weight
+
+
+def split_controls(model: Model, n_c: int, elastic: bool, u) -> tuple:
+    """(dft_n or None, lambda (n_c), qdd) of a control column (layout of the module docstring)."""
+    n_m = model.n_muscles
+    k = n_m if elastic else 0
+    return (u[:n_m] if elastic else None), u[k:k + n_c], u[k + n_c:]
+
+
 def _point_function(model: Model, dyn: Dynamics, elastic: bool, com0_x: float, support: Support = Support(),
                     effort_measure: str = "activation_squared") -> ca.Function:
-    n_q, n_m = model.n_q, model.n_muscles
+    n_q, n_m, n_c = model.n_q, model.n_muscles, dyn.n_c
     n_x = 2 * n_q + n_m + (n_m if elastic else 0)
-    n_u = n_q + (n_m if elastic else 0)
+    n_u = n_q + (n_m if elastic else 0) + n_c
     x, u, e, plat = ca.SX.sym("x", n_x), ca.SX.sym("u", n_u), ca.SX.sym("e", n_m), ca.SX.sym("plat", 3)
     q, qd, a = x[:n_q], x[n_q:2 * n_q], x[2 * n_q:2 * n_q + n_m]
     xp, vp, ap = plat[0], plat[1], plat[2]
     l_mt, v_mt, _ = dyn.paths(q, qd)
+    dft, lam, qdd = split_controls(model, n_c, elastic, u)
     if elastic:
         ft = x[2 * n_q + n_m:]
-        dft, qdd = u[:n_m], u[n_m:]
         contraction = dyn.contraction(a, ft, dft, l_mt, v_mt)[0]
     else:
-        qdd = u
         ft = dyn.rigid_tendon_force(a, l_mt, v_mt)
         contraction = ca.SX.zeros(0)
     _, tau_need = dyn.inverse_dynamics(q, qd, qdd, xp, vp, ap)
     weight = model.body_weight_N
     tau_scale = weight * 0.1  # body weight x 10 cm (N m)
-    eq = ca.vertcat((tau_need - dyn.muscle_moments(q, ft) - dyn.passive(q, qd)) / tau_scale, contraction)
-    force, _, cop = dyn.reaction(q, qd, qdd, xp, vp, ap)
-    ineq = _support_rows(model, dyn, support, q, qd, qdd, plat, force)
-    xdot = ca.vertcat(qd, qdd, dyn.activation_rate(e, a), dft if elastic else ca.SX.zeros(0))
+    residual = tau_need - dyn.muscle_moments(q, ft) - dyn.passive(q, qd)
     com_p, com_v, com_a = dyn.com(q, qd, qdd, xp, vp, ap)
+    if model.is_3d:
+        phi, jac = dyn.constraints(q)
+        eq = ca.vertcat((residual - jac.T @ lam) / tau_scale, contraction, dyn.constraint_acceleration(q, qd, qdd))
+        ineq = _feet_support_rows(model, dyn, support, lam)
+        axis = ca.DM(list(model.platform_axis))
+        lateral = ca.cross(axis, ca.DM([0.0, 1.0, 0.0]))
+        rel = com_p - axis * xp
+        signals_x = ca.vertcat(ca.dot(rel, axis) - com0_x, ca.dot(com_v, axis) - vp, ca.dot(com_a, axis) - ap)
+        total = constraints_mod.total_force(model, lam)
+        cop = dyn.foot_cop(lam)
+        extra = ca.vertcat(_combined_cop_along(dyn, cop, axis), ca.dot(total, axis), total[1], ca.dot(rel, axis),
+                           com_p[1], ca.dot(rel, lateral), dyn.hat_pitch_roll(q), cop, ca.mmax(ca.fabs(phi)))
+    else:
+        eq = ca.vertcat(residual / tau_scale, contraction)
+        force, _, cop = dyn.reaction(q, qd, qdd, xp, vp, ap)
+        ineq = _support_rows(model, dyn, support, q, qd, qdd, plat, force)
+        signals_x = ca.vertcat(com_p[0] - xp - com0_x, com_v[0] - vp, com_a[0] - ap)
+        extra = ca.vertcat(cop, force[0], force[1], com_p[0] - xp, com_p[1])
+    xdot = ca.vertcat(qd, qdd, dyn.activation_rate(e, a), dft if elastic else ca.SX.zeros(0))
     theta, omega = dyn.hat(q, qd)
     effort = cost_mod.effort_sum(a, effort_measure, cost_mod.effort_weights(model, effort_measure))
-    signals = ca.vertcat(100 * (com_p[0] - xp - com0_x), 100 * (com_v[0] - vp), 100 * (com_a[0] - ap), theta,
-                         omega, effort)
-    extra = ca.vertcat(cop, force[0], force[1], com_p[0] - xp, com_p[1])
+    signals = ca.vertcat(100 * signals_x, theta, omega, effort)
     return ca.Function("point", [x, u, e, plat], [xdot, eq, ineq, signals, extra],
                        ["x", "u", "e", "plat"], ["xdot", "eq", "ineq", "signals", "extra"])
+
+
+def _combined_cop_along(dyn: Dynamics, cop, axis) -> ca.SX:
+    """Centre of pressure of both feet together along the platform axis (m, from the platform origin)."""
+    num = den = 0
+    for k, plane in enumerate(dyn.sole_planes):
+        su, sv, fy = cop[3 * k], cop[3 * k + 1], cop[3 * k + 2]
+        point = ca.DM(plane.origin) + su * ca.DM(plane.u) + sv * ca.DM(plane.v)
+        num, den = num + ca.dot(point, axis) * fy, den + fy
+    return num / den
 
 
 def _stacked_point_function(point: ca.Function) -> ca.Function:
@@ -180,6 +236,17 @@ def _stacked_point_function(point: ca.Function) -> ca.Function:
 
 
 EXTRA_NAMES = ("cop_x_m", "reaction_x_N", "reaction_y_N", "com_rel_platform_x_m", "com_y_m")
+
+
+def extra_names(model: Model) -> tuple[str, ...]:
+    """Names of the point function's ``extra`` outputs. 3D models: x means along the platform axis
+    (the CoP of both feet, the feet's total horizontal force, the CoM relative to the platform), then
+    the CoM's lateral offset, the HAT's forward lean and roll (rad), per foot its CoP along and across
+    the sole (m) and its vertical force (N), and the largest feet-constraint residual (m | rad)."""
+    if not model.is_3d:
+        return EXTRA_NAMES
+    feet = [n for f in model.feet for n in (f"{f.body}_cop_u_m", f"{f.body}_cop_v_m", f"{f.body}_fy_N")]
+    return EXTRA_NAMES + ("com_lateral_m", "hat_pitch_rad", "hat_roll_rad", *feet, "constraint_residual")
 
 
 @dataclass
@@ -216,20 +283,68 @@ def _quiet_standing(problem: Problem, model: Model, dyn: Dynamics, elastic: bool
         raise RuntimeError(f"{problem.file}: quiet standing has no solution at the model's posture "
                            f"({standing.status}); change the model's default posture")
     z = np.zeros(model.n_q)
-    com = dyn.com(standing.posture_rad, z, z, platform_x0_m, 0, 0)[0]
-    return standing, float(np.array(com).ravel()[0] - platform_x0_m)
+    com = np.array(dyn.com(standing.posture_rad, z, z, platform_x0_m, 0, 0)[0]).ravel()
+    if model.is_3d:
+        axis = np.asarray(model.platform_axis)
+        return standing, float((com - axis * platform_x0_m) @ axis)
+    return standing, float(com[0] - platform_x0_m)
+
+
+def _multiplier_scales(model: Model) -> np.ndarray:
+    """Scale of each feet multiplier: body weight for forces (N), body weight x 10 cm for moments and
+    body weight x 1 cm for the locks (N m)."""
+    w = model.body_weight_N
+    out = []
+    for f in model.feet:
+        out += [w] * 3 + [0.1 * w] * 3 + [0.01 * w] * len(f.locked_coordinates)
+    return np.array(out)
 
 
 def _variables(model: Model, elastic: bool) -> tuple[np.ndarray, np.ndarray, list[str], list[str]]:
     """(state scales, control scales, state names, control names) in the layout of the module docstring."""
     n_q, n_m = model.n_q, model.n_muscles
     x_scale = np.concatenate([np.ones(n_q), np.ones(n_q), np.ones(n_m)] + ([np.ones(n_m)] if elastic else []))
-    u_scale = np.concatenate(([10.0 * np.ones(n_m)] if elastic else []) + [10.0 * np.ones(n_q)])
+    u_scale = np.concatenate(([10.0 * np.ones(n_m)] if elastic else []) + [_multiplier_scales(model)]
+                             + [10.0 * np.ones(n_q)])
     state_names = ([f"q_{c}" for c in model.coordinates] + [f"qd_{c}" for c in model.coordinates]
                    + [f"a_{m.name}" for m in model.muscles] + ([f"ft_{m.name}" for m in model.muscles] if elastic else []))
     control_names = ([f"dft_{m.name}" for m in model.muscles] if elastic else []) + \
-        [f"qdd_{c}" for c in model.coordinates]
+        [f"lambda_{n}" for n in constraints_mod.multiplier_names(model)] + [f"qdd_{c}" for c in model.coordinates]
     return x_scale, u_scale, state_names, control_names
+
+
+def excitation_map(model: Model, legs: str | None) -> np.ndarray:
+    """n_m x n_e: muscle excitations from the free ones. Identical legs: each ``*_l`` muscle takes the
+    excitation of its ``*_r`` mate (one free row per pair); otherwise the identity."""
+    names = [m.name for m in model.muscles]
+    if legs != "identical":
+        return np.eye(len(names))
+    cols: list[int] = []
+    owner: dict[str, int] = {}
+    for i, n in enumerate(names):
+        mate = n[:-2] + "_r" if n.endswith("_l") else None
+        if mate in names:
+            continue
+        owner[n] = len(cols)
+        cols.append(i)
+    s = np.zeros((len(names), len(cols)))
+    for i, n in enumerate(names):
+        key = n[:-2] + "_r" if n.endswith("_l") and n[:-2] + "_r" in names else n
+        s[i, owner[key]] = 1.0
+    return s
+
+
+def directed_model(model: Model, direction_deg: float) -> Model:
+    """The model with its platform axis turned to the perturbation direction (deg, 0 = backward,
+    90 = toward the right): axis (cos d, 0, -sin d), along which the backward-signed platform motion
+    runs (``problem._perturbation``). 0 and 180 deg keep the model's axis."""
+    if direction_deg in (0.0, 180.0):
+        return model
+    from dataclasses import replace
+
+    d = math.radians(direction_deg)
+    axis = (math.cos(d), 0.0, -math.sin(d))
+    return replace(model, platform_axis=tuple(0.0 if abs(v) < 1e-15 else v for v in axis))
 
 
 def _excitation_columns(problem: Problem, mesh: _Mesh) -> tuple[int, np.ndarray | None]:
@@ -269,15 +384,17 @@ def _constraints(scheme, mesh: _Mesh, X, x_scale: np.ndarray, xdot, eq, ineq, ex
 
 def _state_bounds(problem: Problem, model: Model, elastic: bool, x_stand: np.ndarray, n_pts: int,
                   free_constant: bool) -> tuple[np.ndarray, np.ndarray]:
-    """(lower, upper) physical bounds of X (n_x x n_pts): joint ranges, speeds, activations, tendon
-    forces; the initial state; the semi-static end (every joint speed within
-    ``acceptance.joint_speed_deg_s`` at the last point)."""
+    """(lower, upper) physical bounds of X (n_x x n_pts): joint ranges (3D models: the model's
+    ranges, the path-fit box; m for translations), speeds, activations, tendon forces; the initial
+    state; the semi-static end (every joint speed within ``acceptance.joint_speed_deg_s`` at the last
+    point; m/s for the pelvis translations, the same number)."""
     n_q, n_m = model.n_q, model.n_muscles
     n_x = len(x_stand)
     lo_x, hi_x = np.zeros((n_x, n_pts)), np.zeros((n_x, n_pts))
-    for i, c in enumerate(model.coordinates):
-        lo, hi = problem.bounds.joints_rad.get(
-            c, tuple(math.radians(v) for v in DEFAULT_JOINT_BOUNDS_DEG.get(c, (-90.0, 90.0))))
+    for i, (c, j) in enumerate(zip(model.coordinates, model.joints)):
+        default = j.range_rad if model.is_3d else \
+            tuple(math.radians(v) for v in DEFAULT_JOINT_BOUNDS_DEG.get(c, (-90.0, 90.0)))
+        lo, hi = problem.bounds.joints_rad.get(c, default)
         lo_x[i], hi_x[i] = lo, hi
     lo_x[n_q:2 * n_q], hi_x[n_q:2 * n_q] = -SPEED_BOUND_RAD_S, SPEED_BOUND_RAD_S
     lo_x[2 * n_q:2 * n_q + n_m], hi_x[2 * n_q:2 * n_q + n_m] = problem.bounds.activation
@@ -290,17 +407,26 @@ def _state_bounds(problem: Problem, model: Model, elastic: bool, x_stand: np.nda
     return lo_x, hi_x
 
 
+#: Bound of every feet multiplier, in its own scale (``_multiplier_scales``): 5 body weights.
+MULTIPLIER_BOUND = 5.0
+
+
 def _control_bounds(model: Model, elastic: bool, n_u: int, n_pts: int,
                     free_constant: bool) -> tuple[np.ndarray, np.ndarray]:
-    """(lower, upper) physical bounds of U: tendon-force rates and joint accelerations; with a free
-    constant delay excitation the start is static (no acceleration, no tendon-force change)."""
+    """(lower, upper) physical bounds of U: tendon-force rates, feet multipliers and joint
+    accelerations; with a free constant delay excitation the start is static (no acceleration, no
+    tendon-force change)."""
     n_q, n_m = model.n_q, model.n_muscles
     lo_u, hi_u = np.zeros((n_u, n_pts)), np.zeros((n_u, n_pts))
     if elastic:
         lo_u[:n_m], hi_u[:n_m] = -TENDON_RATE_BOUND, TENDON_RATE_BOUND
+    k = n_m if elastic else 0
+    lam = _multiplier_scales(model)[:, None] * MULTIPLIER_BOUND
+    lo_u[k:k + len(lam)], hi_u[k:k + len(lam)] = -lam, lam
     lo_u[-n_q:], hi_u[-n_q:] = -ACCEL_BOUND_RAD_S2, ACCEL_BOUND_RAD_S2
     if free_constant:
-        lo_u[:, 0] = hi_u[:, 0] = 0.0
+        static = np.r_[np.arange(k), np.arange(n_u - n_q, n_u)]
+        lo_u[static, 0] = hi_u[static, 0] = 0.0
     return lo_u, hi_u
 
 
@@ -316,7 +442,8 @@ def _excitation_bounds(problem: Problem, n_m: int, n_e_cols: int, spline: bool) 
 
 def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None = None) -> OCP:
     """Transcribe ``problem`` into an NLP (not yet solved)."""
-    model = model or apply_overrides(load_model(problem.model_file), problem.model_overrides)
+    model = model or directed_model(apply_overrides(load_model(problem.model_file), problem.model_overrides),
+                                    problem.direction_deg)
     dyn = dyn or build_dynamics(model)
     elastic = problem.tendon == "elastic"
     scheme = SCHEMES[problem.mesh.scheme]
@@ -327,17 +454,24 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     x_scale, u_scale, state_names, control_names = _variables(model, elastic)
     free_constant = problem.delay.excitation == "free_constant"
     n_e_cols, knot_times = _excitation_columns(problem, mesh)
-    layout = Layout(len(x_scale), len(u_scale), n_pts, n_m, n_e_cols, free_constant)
+    emap = excitation_map(model, problem.excitation.legs)
+    n_e = emap.shape[1]
+    representative = np.argmax(emap, axis=0)  # one muscle per free excitation row
+    layout = Layout(len(x_scale), len(u_scale), n_pts, n_e, n_e_cols, free_constant)
 
     # ---- decision vector and the point arguments (affine in w)
     w = ca.MX.sym("w", layout.size)
     xs, us, es, e_const_s = layout.split(w)
     X = xs * ca.repmat(ca.DM(x_scale), 1, n_pts)
     U = us * ca.repmat(ca.DM(u_scale), 1, n_pts)
-    e_delay = e_const_s if free_constant else ca.DM(standing.excitation)
+    e_stand = standing.excitation[representative]
+    e_delay = e_const_s if free_constant else ca.DM(e_stand)
     E, extra = _excitations_at_points(problem, scheme, mesh, e_delay, es, knot_times)
+    if n_e != n_m:
+        E = ca.mtimes(ca.DM(emap), E)
     if free_constant:  # static equilibrium at t0: activation equals the constant excitation
-        extra.append((X[2 * n_q:2 * n_q + n_m, 0] - e_delay, np.zeros(n_m), np.zeros(n_m)))
+        e0 = ca.mtimes(ca.DM(emap), e_delay) if n_e != n_m else e_delay
+        extra.append((X[2 * n_q:2 * n_q + n_m, 0] - e0, np.zeros(n_m), np.zeros(n_m)))
     Z = ca.vertcat(X, U, E)
 
     # ---- constraints and cost, written on the stacked point outputs P
@@ -365,18 +499,22 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
                              + ([standing.tendon_force_n] if elastic else []))
     lo_x, hi_x = _state_bounds(problem, model, elastic, x_stand, n_pts, free_constant)
     lo_u, hi_u = _control_bounds(model, elastic, len(u_scale), n_pts, free_constant)
-    lo_e, hi_e, lo_ec, hi_ec = _excitation_bounds(problem, n_m, n_e_cols, knot_times is not None)
+    lo_e, hi_e, lo_ec, hi_ec = _excitation_bounds(problem, n_e, n_e_cols, knot_times is not None)
     sx, su = x_scale[:, None], u_scale[:, None]
     lbw = layout.pack(lo_x / sx, lo_u / su, lo_e, lo_ec)
     ubw = layout.pack(hi_x / sx, hi_u / su, hi_e, hi_ec)
-    w0 = layout.pack(np.tile(x_stand[:, None], (1, n_pts)) / sx, np.zeros((len(u_scale), n_pts)),
-                     np.tile(standing.excitation[:, None], (1, n_e_cols)), standing.excitation)
+    u_stand = np.zeros(len(u_scale))
+    if model.is_3d:  # the standing feet reactions
+        k = n_m if elastic else 0
+        u_stand[k:k + dyn.n_c] = standing.multipliers
+    w0 = layout.pack(np.tile(x_stand[:, None], (1, n_pts)) / sx, np.tile(u_stand[:, None], (1, n_pts)) / su,
+                     np.tile(e_stand[:, None], (1, n_e_cols)), e_stand)
 
     outputs = _outputs_function(point, w, X, U, E, mesh.platform, P, params, terms)
     nlp = {"x": w, "p": params, "f": objective, "g": g_of_w}
     return OCP(problem, model, dyn, scheme, mesh.nodes, mesh.times, mesh.platform, standing, layout, x_scale, u_scale,
                nlp, lbw, ubw, lbg, ubg, w0, outputs, w_all, w_term, knot_times, com0_x, state_names, control_names,
-               derivatives, cost_mod.effort_weights(model, problem.effort_measure))
+               derivatives, cost_mod.effort_weights(model, problem.effort_measure), emap, extra_names(model))
 
 
 def _outputs_function(point: ca.Function, w, X, U, E, platform: np.ndarray, P, params, terms: dict) -> ca.Function:

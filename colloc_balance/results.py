@@ -26,20 +26,56 @@ def peaks(sol) -> dict:
     return peaks_of(sol.ocp.model.coordinates, sol.q, sol.signals["x_cm"], sol.signals["theta_rad"])
 
 
-def peaks_of(coordinates: list[str], q: np.ndarray, x_cm: np.ndarray, theta_rad: np.ndarray) -> dict:
-    """SPEC section 9 peaks of joint angles ``q`` (rad, n_q x n), CoM ``x_cm`` (cm) and HAT angle (rad)."""
-    dq = np.degrees(q - q[:, [0]])
+def sides_of(coordinates, name: str) -> list[int]:
+    """Rows of a sagittal joint angle: ``name`` itself (sagittal model) or ``name_r`` and ``name_l`` (3D)."""
     idx = {c: i for i, c in enumerate(coordinates)}
+    if name in idx:
+        return [idx[name]]
+    return [idx[f"{name}_{s}"] for s in ("r", "l") if f"{name}_{s}" in idx]
+
+
+def peaks_of(coordinates: list[str], q: np.ndarray, x_cm: np.ndarray, theta_rad: np.ndarray) -> dict:
+    """SPEC section 9 peaks of joint angles ``q`` (rad, n_q x n), CoM ``x_cm`` (cm) and HAT angle (rad);
+    3D models: the larger of the two legs."""
+    dq = np.degrees(q - q[:, [0]])
     th = np.degrees(theta_rad - theta_rad[0])
-    ankle = dq[idx["ankle_dorsiflexion"]]
+    ankle = dq[sides_of(coordinates, "ankle_dorsiflexion")]
     return {
         "com_cm": float(np.max(np.abs(x_cm))),
         "trunk_deg": float(np.max(np.abs(th))),
-        "hip_flexion_deg": float(np.max(np.abs(dq[idx["hip_flexion"]]))),
-        "knee_flexion_deg": float(np.max(np.abs(dq[idx["knee_flexion"]]))),
+        "hip_flexion_deg": float(np.max(np.abs(dq[sides_of(coordinates, "hip_flexion")]))),
+        "knee_flexion_deg": float(np.max(np.abs(dq[sides_of(coordinates, "knee_flexion")]))),
         "ankle_dorsiflexion_deg": float(max(0.0, np.max(ankle))),
         "ankle_plantarflexion_deg": float(max(0.0, -np.min(ankle))),
     }
+
+
+def peaks_3d(sol) -> dict:
+    """3D models: per-leg peaks of every leg coordinate's excursion (deg), the HAT's forward lean and
+    roll, the CoM's lateral excursion (cm) and the largest feet-constraint residual."""
+    model = sol.ocp.model
+    dq = np.degrees(sol.q - sol.q[:, [0]])
+    out = {f"{c}_deg": float(np.max(np.abs(dq[i]))) for i, (c, j) in enumerate(zip(model.coordinates, model.joints))
+           if j.type == "revolute"}
+    for k in ("hat_pitch_rad", "hat_roll_rad"):
+        v = np.asarray(sol.extra[k])
+        out[k.replace("_rad", "_deg")] = float(np.degrees(np.max(np.abs(v - v[0]))))
+    lat = np.asarray(sol.extra["com_lateral_m"])
+    out["com_lateral_cm"] = float(100 * np.max(np.abs(lat - lat[0])))
+    out["constraint_residual_max"] = float(np.max(sol.extra["constraint_residual"]))
+    return out
+
+
+def feet_3d(sol) -> dict:
+    """Per foot: CoP range along (u) and across (v) the sole (m) against its rectangle, Fy range (N)."""
+    out = {}
+    for f, plane in zip(sol.ocp.model.feet, sol.ocp.dyn.sole_planes):
+        u, v, fy = (np.asarray(sol.extra[f"{f.body}_{k}"]) for k in ("cop_u_m", "cop_v_m", "fy_N"))
+        out[f.body] = {"cop_u_min_m": float(u.min()), "cop_u_max_m": float(u.max()), "heel_m": plane.heel_m,
+                       "toe_m": plane.toe_m, "cop_v_min_m": float(v.min()), "cop_v_max_m": float(v.max()),
+                       "sole_v_min_m": plane.v_min_m, "sole_v_max_m": plane.v_max_m,
+                       "fy_min_N": float(fy.min()), "fy_max_N": float(fy.max())}
+    return out
 
 
 def summary(sol, checks: Checks, config_hash: str = "", attempts: list | None = None) -> dict:
@@ -64,6 +100,8 @@ def summary(sol, checks: Checks, config_hash: str = "", attempts: list | None = 
         "solver": {"status": sol.status, "success": sol.success, "iterations": sol.iterations,
                    "wall_time_s": sol.wall_time_s, "objective": sol.objective, "terms": dict(sol.terms)},
         "peaks": peaks(sol),
+        **({"peaks_3d": peaks_3d(sol), "direction_deg": problem.direction_deg,
+            "legs": problem.excitation.legs} if sol.ocp.model.is_3d else {}),
         "effort": {"mean_sum_sq_activation": mean_sq, "measure": problem.effort_measure,
                    "mean_effort_measure": mean_measure},
         "acceptance": {"collocation": collocation_verdict(sol),
@@ -72,8 +110,7 @@ def summary(sol, checks: Checks, config_hash: str = "", attempts: list | None = 
                        "per_interval": {"max_joint_error_deg": float(np.nanmax(checks.interval_errors_deg))},
                        "criteria": dict(problem.acceptance)},
         "feet": feet_report(sol),
-        "cop": {"min_m": float(np.min(cop)), "max_m": float(np.max(cop)),
-                "heel_m": sol.ocp.model.contact.heel_x_m, "toe_m": sol.ocp.model.contact.toe_x_m},
+        "cop": _cop_summary(sol, cop),
         "support": {"vertical_force_band_N": problem.support.vertical_force_band_N,
                     "friction_coefficient": problem.support.friction_coefficient},
         "check_wall_time_s": dict(checks.wall_time_s),
@@ -87,6 +124,15 @@ def summary(sol, checks: Checks, config_hash: str = "", attempts: list | None = 
         "versions": {"colloc_balance": __version__, "casadi": casadi.__version__, "numpy": np.__version__,
                      "python": platform.python_version()},
     }
+
+
+def _cop_summary(sol, cop) -> dict:
+    model = sol.ocp.model
+    if not model.is_3d:
+        return {"min_m": float(np.min(cop)), "max_m": float(np.max(cop)),
+                "heel_m": model.contact.heel_x_m, "toe_m": model.contact.toe_x_m}
+    return {"min_m": float(np.min(cop)), "max_m": float(np.max(cop)), "along": "platform axis, both feet",
+            "per_foot": feet_3d(sol)}
 
 
 def _columns(sol, checks: Checks | None) -> tuple[list[str], np.ndarray]:
@@ -103,6 +149,8 @@ def _columns(sol, checks: Checks | None) -> tuple[list[str], np.ndarray]:
                  ("cop_x_m", sol.extra["cop_x_m"]), ("reaction_x_N", sol.extra["reaction_x_N"]),
                  ("reaction_y_N", sol.extra["reaction_y_N"])]:
         names.append(k), cols.append(v)
+    for k in sol.ocp.extra_names[5:]:  # 3D models: lateral CoM, HAT lean and roll, per-foot CoP and Fy
+        names.append(k), cols.append(sol.extra[k])
     xp, vp, ap = sol.ocp.platform
     names += ["platform_x_m", "platform_v_m_s", "platform_a_m_s2"]
     cols += [xp, vp, ap]
@@ -145,10 +193,19 @@ def write_sto(path: Path, names: list[str], data: np.ndarray, in_degrees: bool, 
 
 
 def opensim_coordinates(sol, states: np.ndarray) -> tuple[list[str], np.ndarray]:
-    """gait2392 coordinate values (rad, m) that pose the full model like the sagittal solution:
-    both legs from ours (OpenSim signs), pelvis tilt/tx/ty from the HAT frame, the rest 0."""
+    """gait2392 coordinate values (rad, m) that pose the full model like the solution. Sagittal
+    models: both legs from ours (OpenSim signs), pelvis tilt/tx/ty from the HAT frame, the rest 0.
+    3D models: every coordinate (OpenSim signs), the pelvis translations in ground (platform added)."""
     model, dyn = sol.ocp.model, sol.ocp.dyn
     n_q = model.n_q
+    if model.is_3d:
+        axis = np.asarray(model.platform_axis)
+        rows3 = {}
+        for i, j in enumerate(model.joints):
+            v = j.opensim_sign * states[i]
+            k = {"pelvis_tx": 0, "pelvis_ty": 1, "pelvis_tz": 2}.get(j.opensim_coordinate)
+            rows3[j.opensim_coordinate] = v + (axis[k] * sol.ocp.platform[0] if k is not None else 0.0)
+        return list(rows3), np.vstack(list(rows3.values()))
     hat_index = [b.name for b in model.bodies].index(model.hat_body)
     rows = {}
     for i, j in enumerate(model.joints):
@@ -186,7 +243,9 @@ def plot(sol, checks: Checks | None, path: Path) -> None:
               ("trunk angle (deg)", np.degrees(sol.signals["theta_rad"]), lambda r: np.degrees(r.signals["theta_rad"]))]
     for c, label in [("hip_flexion", "hip flexion (deg)"), ("knee_flexion", "knee flexion (deg)"),
                      ("ankle_dorsiflexion", "ankle dorsiflexion (deg)")]:
-        panels.append((label, np.degrees(sol.q[idx[c]]), lambda r, i=idx[c]: np.degrees(r.states[i])))
+        i = idx[c] if c in idx else idx[f"{c}_r"]  # 3D models: the right leg
+        panels.append((label + ("" if c in idx else ", right"), np.degrees(sol.q[i]),
+                       lambda r, i=i: np.degrees(r.states[i])))
     for ax, (label, y, of_run) in zip(axes.flat, panels):
         ax.plot(t, y, "k-", label="collocation")
         for name, run, style in runs:
@@ -219,6 +278,9 @@ def plot(sol, checks: Checks | None, path: Path) -> None:
     ax = axes.flat[7]
     ax.plot(t, sol.extra["reaction_y_N"], "k-", label="vertical")
     ax.plot(t, sol.extra["reaction_x_N"], "b-", label="horizontal")
+    if model.is_3d:
+        for f in model.feet:
+            ax.plot(t, sol.extra[f"{f.body}_fy_N"], lw=0.8, label=f"vertical, {f.body}")
     ax.set_ylabel("platform reaction (N)")
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
@@ -247,12 +309,16 @@ def write_case(out_dir: str | Path, sol, checks: Checks, config_hash: str = "",
         onames, odata = opensim_coordinates(sol, sol.states)
         write_sto(tmp / "joint_angles.mot",
                   ["time"] + onames,
-                  np.vstack([sol.times, np.vstack([np.degrees(r) if not n.endswith(("_tx", "_ty")) else r
+                  np.vstack([sol.times, np.vstack([np.degrees(r) if not n.endswith(("_tx", "_ty", "_tz")) else r
                                                    for n, r in zip(onames, odata)])]),
                   True, "joint_angles")
         snames = [f"/jointset/{_joint_of(n)}/{n}/value" for n in onames]
-        acts = [f"/forceset/{m.name}_{side}/activation" for m in sol.ocp.model.muscles for side in ("r", "l")]
-        act_rows = [sol.states[2 * n_q + j] for j in range(n_m) for _ in range(2)]
+        if sol.ocp.model.is_3d:  # every muscle is OpenSim's own
+            acts = [f"/forceset/{m.name}/activation" for m in sol.ocp.model.muscles]
+            act_rows = [sol.states[2 * n_q + j] for j in range(n_m)]
+        else:
+            acts = [f"/forceset/{m.name}_{side}/activation" for m in sol.ocp.model.muscles for side in ("r", "l")]
+            act_rows = [sol.states[2 * n_q + j] for j in range(n_m) for _ in range(2)]
         write_sto(tmp / "states.sto", ["time"] + snames + acts,
                   np.vstack([sol.times, odata, np.vstack(act_rows)]), False, "states")
         plot(sol, checks, tmp / "trajectories.png")
@@ -267,7 +333,8 @@ def write_case(out_dir: str | Path, sol, checks: Checks, config_hash: str = "",
     return _finite(summ)
 
 
-_JOINT_OF = {"pelvis": "ground_pelvis", "hip_flexion": "hip", "knee_angle": "knee", "ankle_angle": "ankle"}
+_JOINT_OF = {"pelvis": "ground_pelvis", "hip_": "hip", "knee_angle": "knee", "ankle_angle": "ankle",
+             "subtalar_angle": "subtalar", "mtp_angle": "mtp"}
 
 
 def _joint_of(coord: str) -> str:
@@ -316,6 +383,30 @@ def _decided(d: dict) -> str:
     return f"{word} by {fig['figure']} {_f(fig['value'], '.4g')} {rel} {fig['limit']:.4g}"
 
 
+def _cop_line(summ: dict) -> str:
+    cop = summ["cop"]
+    if "per_foot" not in cop:
+        return (f"CoP {cop['min_m'] * 100:.1f} .. {cop['max_m'] * 100:.1f} cm (heel {cop['heel_m'] * 100:.1f}, "
+                f"toe {cop['toe_m'] * 100:.1f})")
+    parts = [f"{b}: CoP {d['cop_u_min_m'] * 100:.1f} .. {d['cop_u_max_m'] * 100:.1f} cm along the sole "
+             f"({d['heel_m'] * 100:.0f} .. {d['toe_m'] * 100:.1f}), {d['cop_v_min_m'] * 100:+.1f} .. "
+             f"{d['cop_v_max_m'] * 100:+.1f} cm across ({d['sole_v_min_m'] * 100:+.1f} .. {d['sole_v_max_m'] * 100:+.1f}),"
+             f" Fy {d['fy_min_N']:.0f} .. {d['fy_max_N']:.0f} N" for b, d in cop["per_foot"].items()]
+    return "\n  ".join(parts)
+
+
+def _peaks_3d_line(summ: dict) -> str:
+    p = summ.get("peaks_3d")
+    if not p:
+        return ""
+    legs = ", ".join(f"{c} {p[f'{c}_r_deg']:.1f}/{p[f'{c}_l_deg']:.1f}" for c in
+                     ("hip_flexion", "hip_adduction", "hip_rotation", "knee_flexion", "ankle_dorsiflexion",
+                      "subtalar_angle") if f"{c}_r_deg" in p)
+    return (f"\n3D (direction {summ['direction_deg']:g} deg, legs {summ['legs']}): right/left peaks (deg) {legs}; "
+            f"HAT lean {p['hat_pitch_deg']:.2f}, roll {p['hat_roll_deg']:.2f} deg; CoM lateral "
+            f"{p['com_lateral_cm']:.2f} cm; feet constraint residual <= {p['constraint_residual_max']:.1e}")
+
+
 def format_summary(summ: dict) -> str:
     """One screen for the terminal."""
     s, p, a = summ["solver"], summ["peaks"], summ["acceptance"]
@@ -335,11 +426,9 @@ def format_summary(summ: dict) -> str:
         "  terms: " + ", ".join(f"{k} {v:.4g}" for k, v in s["terms"].items()),
         f"peaks: CoM {p['com_cm']:.2f} cm, trunk {p['trunk_deg']:.2f} deg, hip {p['hip_flexion_deg']:.2f} deg, "
         f"knee {p['knee_flexion_deg']:.2f} deg, ankle +{p['ankle_dorsiflexion_deg']:.2f}/"
-        f"-{p['ankle_plantarflexion_deg']:.2f} deg",
+        f"-{p['ankle_plantarflexion_deg']:.2f} deg" + _peaks_3d_line(summ),
         f"effort ({summ['effort']['measure']}): mean {summ['effort']['mean_effort_measure']:.4f}, mean sum a^2 "
-        f"{summ['effort']['mean_sum_sq_activation']:.4f};  CoP {summ['cop']['min_m'] * 100:.1f}"
-        f" .. {summ['cop']['max_m'] * 100:.1f} cm (heel {summ['cop']['heel_m'] * 100:.1f}, toe "
-        f"{summ['cop']['toe_m'] * 100:.1f})",
+        f"{summ['effort']['mean_sum_sq_activation']:.4f};  " + _cop_line(summ),
         f"feet: vertical reaction {ft['fy_min_N']:.0f} .. {ft['fy_max_N']:.0f} N (body weight {ft['body_weight_N']:.0f} N),"
         f" largest |Fx|/Fy {_f(ft['max_friction_ratio'], '.3f')}",
         f"collocation ({summ['mesh']['intervals']} intervals): {_decided(c)}",

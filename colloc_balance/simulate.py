@@ -49,7 +49,8 @@ def excitation_function(sol):
     e_delay = sol.excitations[:, 0].copy()
     if ocp.knot_times is not None:
         _, _, e_free, _ = ocp.layout.split(sol.w)
-        knots = np.hstack([e_delay[:, None], np.asarray(e_free)])
+        e_free = np.asarray(e_free) if ocp.excitation_map is None else ocp.excitation_map @ np.asarray(e_free)
+        knots = np.hstack([e_delay[:, None], e_free])
         spline = CubicSpline(ocp.knot_times, knots, axis=1)
 
         def e_of_t(t: float) -> np.ndarray:
@@ -82,11 +83,32 @@ def explicit_dynamics(ocp) -> tuple[ca.Function, ca.Function]:
         ft = dyn.rigid_tendon_force(a, l_mt, v_mt)
     mass, bias = mass_matrix_and_bias(dyn)
     rhs = dyn.muscle_moments(q, ft) + dyn.passive(q, qd) - bias(q, qd, plat[0], plat[1], plat[2])
-    qdd = ca.solve(mass(q), rhs)
+    if model.is_3d:
+        qdd = constrained_accelerations(dyn, mass(q), rhs, q, qd)
+    else:
+        qdd = ca.solve(mass(q), rhs)
     ydot = ca.vertcat(qd, qdd, dyn.activation_rate(e, a), dft if elastic else ca.SX.zeros(0))
     f = ca.Function("explicit", [y, e, plat], [ydot])
     jac = ca.Function("explicit_jac", [y, e, plat], [ca.jacobian(ydot, y)])
     return f, jac
+
+
+def constrained_accelerations(dyn, mass, rhs, q, qd):
+    """qdd of a 3D model: the feet constraints at acceleration level with Baumgarte stabilisation,
+    exactly as the collocation imposes them (``dynamics.constraints``),
+
+        [ M  -J^T ] [ qdd    ]   [ rhs                                 ]
+        [ J   0   ] [ lambda ] = [ -dJ/dt qd - 2 b J qd - b^2 phi(q) ],   b = BAUMGARTE_RATE,
+
+    solved symbolically (CasADi's ``solve``); returns qdd."""
+    from .dynamics.constraints import BAUMGARTE_RATE
+
+    phi, jac = dyn.constraints(q)
+    n_q, n_c = mass.shape[0], jac.shape[0]
+    b = BAUMGARTE_RATE
+    kkt = ca.vertcat(ca.horzcat(mass, -jac.T), ca.horzcat(jac, ca.SX.zeros(n_c, n_c)))
+    right = ca.vertcat(rhs, -dyn.constraint_bias(q, qd) - 2 * b * (jac @ qd) - b * b * phi)
+    return ca.solve(kkt, right)[:n_q]
 
 
 def numeric(fn: ca.Function):
@@ -204,7 +226,9 @@ def forward_signals(ocp, states: np.ndarray) -> dict:
             continue
         xp, vp, _ = ocp.platform[:, j]
         c, cv, _ = dyn.com(q, qd, z, xp, vp, 0.0)
-        x_cm.append(100 * (float(np.array(c).ravel()[0]) - xp - ocp.com0_x_m))
-        xd_cm.append(100 * (float(np.array(cv).ravel()[0]) - vp))
+        c, cv = np.array(c).ravel(), np.array(cv).ravel()
+        axis = np.asarray(ocp.model.platform_axis)
+        x_cm.append(100 * (float((c - axis * xp) @ axis) - ocp.com0_x_m))
+        xd_cm.append(100 * (float(cv @ axis) - vp))
         th.append(float(dyn.hat(q, qd)[0]))
     return {"x_cm": np.array(x_cm), "xdot_cm_s": np.array(xd_cm), "theta_rad": np.array(th)}

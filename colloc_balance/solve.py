@@ -172,7 +172,6 @@ def make_solution(ocp: OCP, problem: Problem, res: dict, stats: dict, wall: floa
     X, U, E, sig, extra, terms, _ = ocp.outputs(w, p)
     sig = np.array(sig)
     extra = np.array(extra)
-    from .ocp import EXTRA_NAMES
 
     status = stats.get("return_status", "unknown")
     return Solution(
@@ -182,7 +181,7 @@ def make_solution(ocp: OCP, problem: Problem, res: dict, stats: dict, wall: floa
         terms={k: float(v) for k, v in zip(cost_mod.TERM_NAMES, np.array(terms).ravel())},
         times=ocp.times.copy(), states=np.array(X), controls=np.array(U), excitations=np.array(E),
         signals={k: sig[i] for i, k in enumerate(cost_mod.SIGNALS)},
-        extra={k: extra[i] for i, k in enumerate(EXTRA_NAMES)},
+        extra={k: extra[i] for i, k in enumerate(ocp.extra_names)},
         history={k: list(stats.get("iterations", {}).get(k, [])) for k in ("obj", "inf_pr", "inf_du")})
 
 

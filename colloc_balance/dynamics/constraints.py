@@ -15,6 +15,17 @@ selector], so the constraint multipliers lambda in
 are the platform's force on the foot at its body origin (N, ground axes), its moment (N m,
 ground axes) and the lock's joint moment (N m). The centre of pressure and the support
 conditions follow from that wrench on the horizontal sole plane of each foot.
+
+Both the collocation and the forward simulation impose the constraints at acceleration level
+with Baumgarte stabilisation,
+
+    J qdd + dJ/dt qd + 2 b J qd + b^2 phi = 0,     b = BAUMGARTE_RATE,
+
+so phi obeys phi'' + 2 b phi' + b^2 phi = 0 from phi(0) = phi'(0) = 0 (the standing start):
+any drift the discretisation introduces decays at the rate b instead of accumulating. This
+is one row per constraint and point (no over-determination, unlike position, velocity and
+acceleration rows together), and the multipliers come out smooth (position-level rows alone
+let them alternate between nodes and midpoints).
 """
 from __future__ import annotations
 
@@ -24,6 +35,11 @@ import casadi as ca
 import numpy as np
 
 from ..model.schema import Foot, Model
+
+
+#: Baumgarte rate (1/s) of the stabilised constraint (critically damped): faster than the body's own
+#: motion (growth rates of a few per second to ~30 /s), slow against the muscles' stiffest states.
+BAUMGARTE_RATE = 20.0
 
 
 #: Rows per foot: 3 position, 3 orientation, then one per locked coordinate.

@@ -37,6 +37,7 @@ class Dynamics:
     of one support body (None) and instead:
     constraints(q) -> (phi[n_c], J[n_c x n_q])       position-level feet constraints and their Jacobian
     constraint_bias(q, qd) -> dJ/dt qd [n_c]
+    constraint_acceleration(q, qd, qdd) -> J qdd + dJ/dt qd + 2 b J qd + b^2 phi [n_c] (Baumgarte, = 0)
     foot_support(lam) -> margins (>= 0: each CoP inside its sole, each Fy >= 0)
     foot_cop(lam) -> per foot (CoP along the sole's u, v (m), Fy (N))
     hat_pitch_roll(q) -> (forward lean, lean to the right) of the HAT (rad)
@@ -60,6 +61,7 @@ class Dynamics:
     max_forces_N: ca.DM
     constraints: ca.Function | None = None
     constraint_bias: ca.Function | None = None
+    constraint_acceleration: ca.Function | None = None
     foot_support: ca.Function | None = None
     foot_cop: ca.Function | None = None
     hat_pitch_roll: ca.Function | None = None
@@ -195,8 +197,12 @@ def _add_feet_constraints(dyn: Dynamics, s: multibody.TreeSymbols) -> None:
                         s.xp, ca.SX(0))
     jac = ca.jacobian(phi, s.q)
     dyn.constraints = ca.Function("constraints", [s.q], [phi, jac], ["q"], ["phi", "J"])
-    dyn.constraint_bias = ca.Function("constraint_bias", [s.q, s.qd], [ca.jacobian(jac @ s.qd, s.q) @ s.qd],
-                                      ["q", "qd"], ["dJ_qd"])
+    bias = ca.jacobian(jac @ s.qd, s.q) @ s.qd
+    dyn.constraint_bias = ca.Function("constraint_bias", [s.q, s.qd], [bias], ["q", "qd"], ["dJ_qd"])
+    b = constraints.BAUMGARTE_RATE
+    dyn.constraint_acceleration = ca.Function(
+        "constraint_acceleration", [s.q, s.qd, s.qdd], [jac @ s.qdd + bias + 2 * b * (jac @ s.qd) + b * b * phi],
+        ["q", "qd", "qdd"], ["residual"])
     lam = ca.SX.sym("lam", constraints.n_constraints(model))
     planes = constraints.sole_planes(model, targets)
     dyn.sole_planes = planes

@@ -1,0 +1,27 @@
+# The study's Table 2 on the 3D model: 23 cases and their warm-start continuation (SPEC section 7).
+# `warm_start` names the case whose solution initialises this one; none = default guess.
+format: colloc_balance.sweep/1
+cases:
+  - {problem: set1_com.yaml}
+  - {problem: set1_trunk.yaml}
+  - {problem: set2_cond1.yaml, warm_start: set1_com}
+  - {problem: set2_cond2.yaml, warm_start: set2_cond1}
+  - {problem: set2_cond3.yaml, warm_start: set2_cond2}
+  - {problem: set2_cond4.yaml, warm_start: set2_cond3}
+  - {problem: set2_cond5.yaml, warm_start: set2_cond4}
+  - {problem: set2_cond6.yaml, warm_start: set2_cond5}
+  - {problem: set2_cond7.yaml, warm_start: set2_cond6}
+  - {problem: set3_low_cond1.yaml, warm_start: set2_cond1}
+  - {problem: set3_low_cond2.yaml, warm_start: set2_cond2}
+  - {problem: set3_low_cond3.yaml, warm_start: set2_cond3}
+  - {problem: set3_low_cond4.yaml, warm_start: set2_cond4}
+  - {problem: set3_low_cond5.yaml, warm_start: set2_cond5}
+  - {problem: set3_low_cond6.yaml, warm_start: set2_cond6}
+  - {problem: set3_low_cond7.yaml, warm_start: set2_cond7}
+  - {problem: set3_high_cond1.yaml, warm_start: set2_cond1}
+  - {problem: set3_high_cond2.yaml, warm_start: set2_cond2}
+  - {problem: set3_high_cond3.yaml, warm_start: set2_cond3}
+  - {problem: set3_high_cond4.yaml, warm_start: set2_cond4}
+  - {problem: set3_high_cond5.yaml, warm_start: set2_cond5}
+  - {problem: set3_high_cond6.yaml, warm_start: set2_cond6}
+  - {problem: set3_high_cond7.yaml, warm_start: set2_cond7}
