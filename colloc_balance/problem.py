@@ -287,10 +287,10 @@ def _mesh_refine(r: _R, raw, win) -> tuple:
 
 def _direction_deg(r: _R, d: dict, model) -> float:
     """The floor's direction of motion (deg, 0 = backward, 90 = toward the right) from ``direction_deg``
-    or ``direction`` (backward = 0, forward = 180); a sagittal model takes 0 or 180 only."""
-    if "direction_deg" in d and "direction" in d:
-        raise r.err("perturbation.direction_deg", d["direction_deg"],
-                    "either direction (backward|forward) or direction_deg, not both")
+    or else ``direction`` (backward = 0, forward = 180; ``direction_deg`` wins, so a case file can turn
+    its base file's direction); a sagittal model takes 0 or 180 only."""
+    if "direction" in d:
+        r.choice(d, "direction", "perturbation", ("backward", "forward"), "backward")
     if "direction_deg" in d:
         deg = r.num(d, "direction_deg", "perturbation", lo=-360.0, hi=360.0) % 360.0
     else:

@@ -135,14 +135,23 @@ def _cop_summary(sol, cop) -> dict:
             "per_foot": feet_3d(sol)}
 
 
+def _unit(joint) -> str:
+    """CSV unit of a coordinate: deg for a revolute joint, m for a slider (3D pelvis translations)."""
+    return "deg" if joint.type == "revolute" else "m"
+
+
+def _in_unit(joint, values):
+    return np.degrees(values) if joint.type == "revolute" else values
+
+
 def _columns(sol, checks: Checks | None) -> tuple[list[str], np.ndarray]:
     model = sol.ocp.model
     n_q, n_m = model.n_q, model.n_muscles
     names, cols = ["time_s"], [sol.times]
-    for i, c in enumerate(model.coordinates):
-        names.append(f"{c}_deg"), cols.append(np.degrees(sol.states[i]))
-    for i, c in enumerate(model.coordinates):
-        names.append(f"{c}_speed_deg_s"), cols.append(np.degrees(sol.states[n_q + i]))
+    for i, (c, j) in enumerate(zip(model.coordinates, model.joints)):
+        names.append(f"{c}_{_unit(j)}"), cols.append(_in_unit(j, sol.states[i]))
+    for i, (c, j) in enumerate(zip(model.coordinates, model.joints)):
+        names.append(f"{c}_speed_{_unit(j)}_s"), cols.append(_in_unit(j, sol.states[n_q + i]))
     s = sol.signals
     for k, v in [("com_x_cm", s["x_cm"]), ("com_vel_cm_s", s["xdot_cm_s"]), ("com_acc_cm_s2", s["xddot_cm_s2"]),
                  ("trunk_deg", np.degrees(s["theta_rad"])), ("trunk_vel_deg_s", np.degrees(s["omega_rad_s"])),
@@ -163,8 +172,8 @@ def _columns(sol, checks: Checks | None) -> tuple[list[str], np.ndarray]:
             names.append(f"tendon_force_n_{m.name}"), cols.append(sol.states[2 * n_q + n_m + j])
     if checks is not None:
         for label, run in (("forward", checks.stabilised), ("open_loop", checks.open_loop)):
-            for i, c in enumerate(model.coordinates):
-                names.append(f"{label}_{c}_deg"), cols.append(np.degrees(run.states[i]))
+            for i, (c, j) in enumerate(zip(model.coordinates, model.joints)):
+                names.append(f"{label}_{c}_{_unit(j)}"), cols.append(_in_unit(j, run.states[i]))
             names += [f"{label}_com_x_cm", f"{label}_trunk_deg"]
             cols += [run.signals["x_cm"], np.degrees(run.signals["theta_rad"])]
         corr = checks.stabilised.correction

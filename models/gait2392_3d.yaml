@@ -144,7 +144,7 @@ joints:
   axis: [0.0, 0.0, 1.0]
   parent_offset_m: [0.0, 0.0, 0.0]
   child_offset_m: [0.0, 0.0, 0.0]
-  range_rad: [-0.7853981634, 0.7853981634]
+  range_rad: [-1.570796327, 1.570796327]
   default_rad: 0.0
   opensim_coordinate: pelvis_tilt
   opensim_sign: 1.0
@@ -156,7 +156,7 @@ joints:
   axis: [1.0, 0.0, 0.0]
   parent_offset_m: [0.0, 0.0, 0.0]
   child_offset_m: [0.0, 0.0, 0.0]
-  range_rad: [-0.7853981634, 0.7853981634]
+  range_rad: [-1.047197551, 1.047197551]
   default_rad: 0.0
   opensim_coordinate: pelvis_list
   opensim_sign: 1.0
@@ -168,7 +168,7 @@ joints:
   axis: [0.0, 1.0, 0.0]
   parent_offset_m: [0.0, 0.0, 0.0]
   child_offset_m: [0.0, 0.0, 0.0]
-  range_rad: [-0.7853981634, 0.7853981634]
+  range_rad: [-1.047197551, 1.047197551]
   default_rad: 0.0
   opensim_coordinate: pelvis_rotation
   opensim_sign: 1.0

@@ -46,7 +46,8 @@ LEG_COORDS = [("hip_flexion", "hip_flexion", 1.0), ("hip_adduction", "hip_adduct
               ("mtp_angle", "mtp_angle", 1.0)]
 PELVIS_ROT = ["pelvis_tilt", "pelvis_list", "pelvis_rotation"]
 PELVIS_TRANS = ["pelvis_tx", "pelvis_ty", "pelvis_tz"]
-PELVIS_RANGE = {"pelvis_tilt": (-45.0, 45.0), "pelvis_list": (-45.0, 45.0), "pelvis_rotation": (-45.0, 45.0)}
+#: Pelvis rotation ranges (deg): wide, no muscle path depends on them (a trunk-lean peak of ~50 deg must fit).
+PELVIS_RANGE = {"pelvis_tilt": (-90.0, 90.0), "pelvis_list": (-60.0, 60.0), "pelvis_rotation": (-60.0, 60.0)}
 PELVIS_TRANS_RANGE_M = 0.5  # +- around the default position
 N_FIT = 3000
 #: Highest total degree tried by number of spanned coordinates (iliacus and psoas wrap over the pelvis

@@ -1,0 +1,116 @@
+"""The 3D model against the sagittal reduction: set-up and solve time, iterations, NLP size, peak
+memory, verdicts and the peaks side by side (goal: a 3D case in <= 2 min on 2 cores).
+
+    python benchmarks/model_3d.py [CASE ...] [--intervals N] [--tendon elastic|rigid] [--scheme S]
+
+CASE names a case of problems/3d/ and problems/ (default: set1_com set1_trunk). Every solve runs
+in its own process (so each peak memory is that solve's), from the default guess.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+PEAKS = [("com_cm", "CoM cm"), ("trunk_deg", "trunk deg"), ("hip_flexion_deg", "hip deg"),
+         ("knee_flexion_deg", "knee deg"), ("ankle_dorsiflexion_deg", "ankle + deg"),
+         ("ankle_plantarflexion_deg", "ankle - deg")]
+
+
+def one(problem_file: str, intervals: int | None, tendon: str | None, scheme: str | None) -> dict:
+    """Solve and re-check one problem in this process; its figures as a dict."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from timed import timed_solve
+
+    from colloc_balance.problem import load_problem
+    from colloc_balance.results import peaks, peaks_3d
+    from colloc_balance.verify.checks import collocation_verdict, forward_verdict, run_checks
+
+    problem = load_problem(problem_file)
+    if intervals:
+        problem = problem.with_intervals(intervals)
+    if tendon:
+        problem = replace(problem, tendon=tendon, resolved={**problem.resolved, "muscle": {"tendon": tendon}})
+    if scheme:
+        problem = replace(problem, mesh=replace(problem.mesh, scheme=scheme))
+    ocp, solver, sol, secs = timed_solve(problem)
+    t = time.perf_counter()
+    checks = run_checks(sol)
+    t_checks = time.perf_counter() - t
+    import casadi as ca
+
+    jac = ca.Function("j", [ocp.nlp["x"], ocp.nlp["p"]], [ca.jacobian(ocp.nlp["g"], ocp.nlp["x"])])
+    out = {"case": problem.case, "model": Path(problem.model_file).name, "status": sol.status,
+           "iterations": sol.iterations, "objective": sol.objective, "build_s": secs["build"],
+           "create_s": secs["create"], "solve_s": secs["solve"], "checks_s": t_checks,
+           "variables": ocp.layout.size, "constraints": len(ocp.lbg), "jacobian_nnz": jac.sparsity_out(0).nnz(),
+           "collocation": bool(collocation_verdict(sol)["accepted"]),
+           "forward": bool(forward_verdict(sol, checks.stabilised)["accepted"]),
+           "gap_deg": checks.stabilised.max_joint_gap_deg, "correction": checks.stabilised.max_correction,
+           "evaluations_s": solver.eval_times_s(), "peaks": peaks(sol),
+           "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+    if ocp.model.is_3d:
+        out["peaks_3d"] = peaks_3d(sol)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("cases", nargs="*", default=["set1_com", "set1_trunk"])
+    ap.add_argument("--intervals", type=int, default=None)
+    ap.add_argument("--tendon", choices=("elastic", "rigid"), default=None)
+    ap.add_argument("--scheme", choices=("hermite-simpson", "trapezoidal"), default=None)
+    ap.add_argument("--one", help=argparse.SUPPRESS)  # internal: one problem file, JSON out
+    args = ap.parse_args()
+    if args.one:
+        print(json.dumps(one(args.one, args.intervals, args.tendon, args.scheme)))
+        return
+    import casadi as ca
+
+    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, CasADi "
+          f"{ca.__version__}; cold starts, one process per solve; mesh {args.intervals or 'of the problem file'}, "
+          f"tendon {args.tendon or 'of the problem file'}, scheme {args.scheme or 'of the problem file'}")
+    extra = sum([[f"--{k}", str(v)] for k, v in (("intervals", args.intervals), ("tendon", args.tendon),
+                                                   ("scheme", args.scheme)) if v], [])
+    rows = []
+    for case in args.cases:
+        for folder in ("problems/3d", "problems"):
+            f = ROOT / folder / f"{case}.yaml"
+            t = time.perf_counter()
+            proc = subprocess.run([sys.executable, __file__, "--one", str(f)] + extra, capture_output=True, text=True)
+            if proc.returncode != 0:
+                print(f"{case} ({folder}): FAILED\n{proc.stderr[-1500:]}", flush=True)
+                continue
+            r = json.loads(proc.stdout.strip().splitlines()[-1])
+            r["wall_s"] = time.perf_counter() - t
+            rows.append(r)
+            print(f"{case:<12} {r['model']:<24} {r['variables']:>7} vars {r['constraints']:>7} constr "
+                  f"{r['jacobian_nnz']:>8} Jac nnz | set-up {r['build_s'] + r['create_s']:6.1f} s, Ipopt "
+                  f"{r['solve_s']:7.1f} s ({r['iterations']} it, {r['solve_s'] / max(1, r['iterations']):.2f} s/it), "
+                  f"checks {r['checks_s']:6.1f} s, peak {r['peak_mb']:6.0f} MB | {r['status']}, colloc "
+                  f"{'ok' if r['collocation'] else 'REJ'}, forward {'ok' if r['forward'] else 'REJ'} "
+                  f"(gap {r['gap_deg']:.3f} deg, correction {r['correction']:.4f})", flush=True)
+            print("             evaluations: " + ", ".join(f"{k} {v:.1f} s" for k, v in r["evaluations_s"].items()))
+    print("\npeaks, 3D vs sagittal:")
+    print(f"{'case':<12} {'model':<24} " + " ".join(f"{h:>12}" for _, h in PEAKS))
+    for r in rows:
+        print(f"{r['case']:<12} {r['model']:<24} " + " ".join(f"{r['peaks'][k]:12.2f}" for k, _ in PEAKS))
+    for case in args.cases:
+        pair = [r for r in rows if r["case"] == case]
+        if len(pair) == 2:
+            a, b = pair
+            print(f"{case:<12} {'3D - sagittal':<24} " + " ".join(f"{a['peaks'][k] - b['peaks'][k]:+12.2f}"
+                                                               for k, _ in PEAKS))
+    print("goal: a 3D case in <= 2 min on 2 cores (Ipopt + set-up)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,210 @@
+"""The 3D model: format, tree, feet constraints, standing, constrained forward dynamics, problem keys,
+and (with ../shared) the import and check-model against OpenSim."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import casadi as ca
+import numpy as np
+import pytest
+import yaml
+
+from colloc_balance.dynamics import multibody
+from colloc_balance.dynamics.system import build_dynamics, mass_matrix_and_bias
+from colloc_balance.model.schema import ModelFileError, load_model, model_from_dict
+from colloc_balance.ocp import directed_model, excitation_map
+from colloc_balance.problem import ProblemFileError, load_problem
+from colloc_balance.standing import solve_standing
+
+from conftest import ROOT
+
+MODEL_3D = ROOT / "models" / "gait2392_3d.yaml"
+
+
+@pytest.fixture(scope="module")
+def model3d():
+    return load_model(MODEL_3D)
+
+
+@pytest.fixture(scope="module")
+def dyn3d(model3d):
+    return build_dynamics(model3d)
+
+
+def test_shipped_3d_model_shape(model3d):
+    assert model3d.is_3d and model3d.contact is None
+    assert model3d.n_q == 20 and model3d.n_muscles == 92
+    assert [f.body for f in model3d.feet] == ["calcn_r", "calcn_l"]
+    assert [f.locked_coordinates for f in model3d.feet] == [("mtp_angle_r",), ("mtp_angle_l",)]
+    assert abs(model3d.total_mass_kg - 75.1646) < 1e-3  # gait2392's mass (SPEC section 3)
+    for m in model3d.muscles:  # the importer's own validation errors (per muscle, worst coordinate)
+        assert m.path.rms_length_error_mm < 1.0 and m.path.rms_moment_arm_error_mm < 2.0, m.name
+
+
+def _doc():
+    return yaml.safe_load(MODEL_3D.read_text())
+
+
+@pytest.mark.parametrize("edit, key", [
+    (lambda d: d["joints"][0].update(translation_m={"x": [0.0], "y": [0.0], "z": [0.0]}), "joints[0].translation_m"),
+    (lambda d: d["feet"][0].update(body="no_such_body"), "feet[0].body"),
+    (lambda d: d["feet"][1].update(locked_coordinates=["nope"]), "feet[1].locked_coordinates"),
+    (lambda d: d.update(contact={"body": "pelvis", "heel_x_m": 0, "toe_x_m": 1, "sole_y_m": 0}), "contact"),
+    (lambda d: d["frames"].append("pelvis"), "frames"),
+    (lambda d: d["joints"][0].pop("range_m"), "joints[0].range_m"),
+])
+def test_bad_3d_model_files_name_the_key(edit, key):
+    d = _doc()
+    edit(d)
+    with pytest.raises(ModelFileError) as exc:
+        model_from_dict(d, "m3d.yaml")
+    assert f"key '{key}'" in str(exc.value)
+
+
+def test_slider_joint_inverse_dynamics_is_newton():
+    """A 2 kg block on a slider along x on the moving platform: tau = m (qdd + ap), platform force equal."""
+    doc = {"format": "colloc_balance.model/1", "name": "block", "gravity_m_s2": [0, -9.81, 0], "root": "platform",
+           "frames": ["platform"], "platform_axis": [1, 0, 0], "root_offset_m": [0, 0, 0],
+           "bodies": [{"name": "block", "mass_kg": 2.0, "com_m": [0.1, 0.2, 0], "inertia_kg_m2": [1, 1, 1, 0, 0, 0]}],
+           "joints": [{"name": "s", "type": "slider", "parent": "platform", "child": "block", "coordinate": "x",
+                       "axis": [1, 0, 0], "parent_offset_m": [0, 0, 0], "child_offset_m": [0, 0, 0],
+                       "range_m": [-1, 1], "default_m": 0}],
+           "hat": {"body": "block", "forward_sign": 1}, "passive_moments": {"source": "-", "coordinates": []},
+           "muscles": [], "feet": [{"body": "block", "heel_x_m": 0, "toe_x_m": 0.2, "medial_z_m": -0.05,
+                                    "lateral_z_m": 0.05, "sole_y_m": 0}]}
+    m = model_from_dict(doc)
+    d = build_dynamics(m)
+    fp, tau = d.inverse_dynamics([0.3], [0.5], [1.5], 0.2, 0.1, -2.0)
+    assert float(tau) == pytest.approx(2.0 * (1.5 - 2.0), abs=1e-12)
+    assert float(fp) == pytest.approx(2.0 * (1.5 - 2.0), abs=1e-12)
+
+
+def test_feet_constraints_at_rest_and_jacobian(model3d, dyn3d):
+    q0 = np.array(model3d.default_posture_rad())
+    assert np.max(np.abs(np.array(dyn3d.constraints(q0)[0]))) < 1e-14
+    rng = np.random.default_rng(3)
+    q = q0 + rng.normal(0, 0.05, len(q0))
+    jac = np.array(dyn3d.constraints(q)[1])
+    h = 1e-6
+    for i in rng.choice(len(q), 6, replace=False):
+        e = np.zeros(len(q))
+        e[i] = h
+        fd = (np.array(dyn3d.constraints(q + e)[0]) - np.array(dyn3d.constraints(q - e)[0])).ravel() / (2 * h)
+        np.testing.assert_allclose(jac[:, i], fd, atol=1e-8)  # central differences: truncation ~h^2
+
+
+def test_orientation_rows_are_angular_velocity_at_rest(model3d, dyn3d):
+    """At phi = 0 the orientation rows' J qd is the foot's angular velocity: the multipliers are moments."""
+    s = multibody.tree_symbols(model3d)
+    omega = ca.Function("w", [s.q, s.qd], [s.omegas["calcn_r"], ca.jacobian(s.origins["calcn_r"], s.q) @ s.qd])
+    q0 = np.array(model3d.default_posture_rad())
+    qd = np.random.default_rng(1).normal(0, 1, len(q0))
+    w, v = (np.array(x).ravel() for x in omega(q0, qd))
+    jqd = np.array(dyn3d.constraints(q0)[1]).dot(qd)
+    np.testing.assert_allclose(jqd[:3], v, atol=1e-12)
+    np.testing.assert_allclose(jqd[3:6], w, atol=1e-12)
+
+
+def test_standing_3d_holds_both_feet(model3d, dyn3d):
+    st = solve_standing(model3d, dyn=dyn3d)
+    assert st.success, st.status
+    assert st.equilibrium_residual_N_m < 1e-6
+    lam = st.multipliers
+    weight = model3d.body_weight_N
+    fy = np.array([lam[1], lam[8]])
+    assert fy.sum() == pytest.approx(weight, rel=1e-6)  # static: the feet carry the body weight
+    assert fy[0] == pytest.approx(fy[1], rel=0.02)      # symmetric model, symmetric posture
+    assert np.all(np.array(dyn3d.foot_support(lam)) >= -1e-6 * weight)
+
+
+def test_constrained_forward_dynamics_match_the_collocation_residuals(model3d, dyn3d):
+    """The forward simulation's qdd satisfies the collocation's inverse-dynamics residual (with the
+    multipliers it implies) and the stabilised constraint rows, at a random state."""
+    from colloc_balance.simulate import constrained_accelerations
+
+    n = model3d.n_q
+    q, qd, tau = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("tau", n)
+    mass, bias = mass_matrix_and_bias(dyn3d)
+    rhs = tau - bias(q, qd, 0.0, 0.1, -1.0)
+    qdd_fn = ca.Function("qdd", [q, qd, tau], [constrained_accelerations(dyn3d, mass(q), rhs, q, qd)])
+    rng = np.random.default_rng(7)
+    q0 = np.array(model3d.default_posture_rad()) + rng.normal(0, 0.02, n)
+    qd0, tau0 = rng.normal(0, 0.5, n), rng.normal(0, 20, n)
+    qdd = np.array(qdd_fn(q0, qd0, tau0)).ravel()
+    acc = np.array(dyn3d.constraint_acceleration(q0, qd0, qdd)).ravel()
+    assert np.max(np.abs(acc)) < 1e-9
+    _, need = dyn3d.inverse_dynamics(q0, qd0, qdd, 0.0, 0.1, -1.0)
+    jac = np.array(dyn3d.constraints(q0)[1])
+    lam, *_ = np.linalg.lstsq(jac.T, np.array(need).ravel() - tau0, rcond=None)
+    np.testing.assert_allclose(jac.T @ lam, np.array(need).ravel() - tau0, atol=1e-8)
+
+
+def test_identical_legs_map_each_left_muscle_to_its_right_mate(model3d):
+    s = excitation_map(model3d, "identical")
+    names = [m.name for m in model3d.muscles]
+    assert s.shape == (92, 46) and np.all(s.sum(axis=1) == 1)
+    for i, n in enumerate(names):
+        j = names.index(n[:-2] + "_r")
+        assert np.argmax(s[i]) == np.argmax(s[j])
+    assert np.array_equal(excitation_map(model3d, "independent"), np.eye(92))
+
+
+def test_direction_turns_the_platform_axis(model3d):
+    assert directed_model(model3d, 0.0) is model3d
+    np.testing.assert_allclose(directed_model(model3d, 90.0).platform_axis, (0.0, 0.0, -1.0), atol=1e-15)
+
+
+def _write(tmp_path, name, text):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_sagittal_model_refuses_sideways_and_legs(tmp_path):
+    base = ROOT / "problems" / "base.yaml"
+    p = _write(tmp_path, "side.yaml", f"extends: {base}\ncase: side\nperturbation: {{direction_deg: 90}}\n")
+    with pytest.raises(ProblemFileError) as exc:
+        load_problem(p)
+    assert "perturbation.direction_deg" in str(exc.value) and "sagittal" in str(exc.value)
+    p = _write(tmp_path, "legs.yaml", f"extends: {base}\ncase: legs\nexcitation: {{legs: independent}}\n")
+    with pytest.raises(ProblemFileError) as exc:
+        load_problem(p)
+    assert "excitation.legs" in str(exc.value)
+    p = _write(tmp_path, "fwd.yaml", f"extends: {base}\ncase: fwd\nperturbation: {{direction_deg: 180}}\n")
+    prob = load_problem(p)
+    assert prob.direction_deg == 180.0 and prob.perturbation.direction == 1.0  # = direction: forward
+
+
+def test_3d_problem_files(model3d):
+    p = load_problem(ROOT / "problems" / "3d" / "sideways_right.yaml")
+    assert p.direction_deg == 90.0 and p.excitation.legs == "independent"
+    p = load_problem(ROOT / "problems" / "3d" / "set2_cond4.yaml")
+    assert p.excitation.legs == "identical" and p.weights["k_theta"] == 200.0 and p.effort_scale == 1350.0
+    cases = yaml.safe_load((ROOT / "problems" / "3d" / "table2.yaml").read_text())["cases"]
+    sag = yaml.safe_load((ROOT / "problems" / "table2.yaml").read_text())["cases"]
+    assert cases == sag  # the same 23 cases and warm starts
+    for c in cases:
+        a = load_problem(ROOT / "problems" / "3d" / c["problem"])
+        b = load_problem(ROOT / "problems" / c["problem"])
+        assert a.weights == b.weights and a.case == b.case
+
+
+@pytest.mark.slow
+def test_import_3d_reproduces_shipped_model(gait2392_osim, tmp_path):
+    out = tmp_path / "again3d.yaml"
+    proc = subprocess.run([sys.executable, "-m", "colloc_balance.cli", "import-osim", str(gait2392_osim),
+                           "--reduction", "3d", "--out", str(out)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "MISSES TARGET" not in proc.stdout
+    assert out.read_text() == MODEL_3D.read_text()
+
+
+@pytest.mark.slow
+def test_check_model_3d_passes(gait2392_osim, capsys):
+    from colloc_balance.validation import check_model
+
+    assert check_model.run(MODEL_3D, gait2392_osim, n_samples=30, seed=4)
+    out = capsys.readouterr().out
+    assert "PASS" in out and "inverse dynamics, generalised forces" in out
+
