@@ -83,7 +83,7 @@ def default_value(problem: Problem, doc: dict, param: str) -> float:
             return 1.0
         model = load_model(problem.model_file)
         if key == "cop_toe_limit_m":
-            return model.contact.toe_x_m
+            return model.feet[0].toe_x_m if model.is_3d else model.contact.toe_x_m
         return float(getattr(model.muscle_model, key))
     raise ValueError(f"--param {param!r}: not a numeric key of {problem.file} (nor one with a known default); "
                      "give a dotted key such as effort_scale, weights.k_theta, delay.duration_s, "

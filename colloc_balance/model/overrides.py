@@ -71,8 +71,9 @@ def validate_overrides(raw, model: Model) -> dict:
                                         + ", ".join(m.name for m in model.muscles[:3]) + " or 'glut_*'")
                 out[key][str(pat)] = _positive(f"{key}.{pat}", s)
         elif key == "cop_toe_limit_m":
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > model.contact.heel_x_m:
-                raise OverrideError(key, v, f"{KEYS[key]} (heel at {model.contact.heel_x_m:.3f} m)")
+            heel = max(f.heel_x_m for f in model.feet) if model.is_3d else model.contact.heel_x_m
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > heel:
+                raise OverrideError(key, v, f"{KEYS[key]} (heel at {heel:.3f} m)")
             out[key] = float(v)
         else:
             out[key] = _positive(key, v)
@@ -91,12 +92,15 @@ def apply_overrides(model: Model, overrides: dict) -> Model:
     mm = model.muscle_model
     mm = replace(mm, **{k: overrides[k] for k in ("activation_time_constant_s", "deactivation_time_constant_s",
                                                  "tendon_strain_at_one_norm_force") if k in overrides})
-    contact = model.contact
-    if "cop_toe_limit_m" in overrides:
-        contact = replace(contact, toe_x_m=overrides["cop_toe_limit_m"])
+    contact, feet = model.contact, model.feet
+    if "cop_toe_limit_m" in overrides:  # 3D models: every foot's sole, in its own body frame
+        if model.is_3d:
+            feet = tuple(replace(f, toe_x_m=overrides["cop_toe_limit_m"]) for f in feet)
+        else:
+            contact = replace(contact, toe_x_m=overrides["cop_toe_limit_m"])
     bodies = model.bodies
     if "body_mass_scale" in overrides:
         k = overrides["body_mass_scale"]
         bodies = tuple(replace(b, mass_kg=b.mass_kg * k, inertia_kg_m2=tuple(i * k for i in b.inertia_kg_m2))
                        for b in bodies)
-    return replace(model, muscles=muscles, muscle_model=mm, contact=contact, bodies=bodies)
+    return replace(model, muscles=muscles, muscle_model=mm, contact=contact, feet=feet, bodies=bodies)

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import math
 
+from pathlib import Path
+
 import numpy as np
 import yaml
 from scipy.integrate import solve_ivp
@@ -35,6 +37,9 @@ def initial_state(ocp) -> np.ndarray:
 
 def model_document(ocp) -> dict:
     """The parsed model file of the OCP (what the worker builds the OpenSim model from)."""
+    if ocp.model.is_3d:
+        raise ValueError(f"{ocp.problem.file}: key 'model': the Moco comparison covers the sagittal model; "
+                         f"{Path(ocp.problem.model_file).name} is a 3D model")
     if ocp.problem.model_overrides:
         raise ValueError(f"{ocp.problem.file}: key 'model_overrides': the Moco comparison builds its model from "
                          "the model file as it is; remove model_overrides to compare")

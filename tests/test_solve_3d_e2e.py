@@ -1,0 +1,78 @@
+"""The 3D model end to end on a coarse mesh (CI-sized): solve, the feet held, the per-foot support,
+identical legs symmetric, and every result file; a sideways perturbation with independent legs.
+
+Coarse meshes (8-10 intervals) converge but do not pass the forward verdict (their per-interval
+error is several degrees): the verdicts on the default mesh are measured by benchmarks/model_3d.py."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from colloc_balance.case import run_case
+from colloc_balance.problem import load_problem
+
+PROBLEMS = Path(__file__).resolve().parent.parent / "problems" / "3d"
+
+
+@pytest.fixture(scope="module")
+def backward(tmp_path_factory):
+    out = tmp_path_factory.mktemp("r3d")
+    problem = load_problem(PROBLEMS / "set1_com.yaml").with_intervals(10)
+    sol, summ = run_case(problem, out, print_level=0, log=lambda *_: None)
+    return sol, summ, out / "set1_com"
+
+
+@pytest.mark.slow
+def test_3d_backward_solves_with_the_feet_held(backward):
+    sol, summ, _ = backward
+    assert summ["solver"]["success"], summ["solver"]["status"]
+    assert summ["acceptance"]["collocation"]["accepted"]
+    # Baumgarte-stabilised constraints: on 10 intervals the feet drift by millimetres at most (9 um on 50)
+    assert summ["peaks_3d"]["constraint_residual_max"] < 1e-2
+    for foot, d in summ["cop"]["per_foot"].items():  # each CoP inside its sole, each foot loaded
+        assert d["heel_m"] - 1e-6 <= d["cop_u_min_m"] and d["cop_u_max_m"] <= d["toe_m"] + 1e-6, foot
+        assert d["sole_v_min_m"] - 1e-6 <= d["cop_v_min_m"] and d["cop_v_max_m"] <= d["sole_v_max_m"] + 1e-6, foot
+        assert d["fy_min_N"] >= -1e-3, foot
+
+
+@pytest.mark.slow
+def test_3d_identical_legs_move_alike(backward):
+    sol, summ, _ = backward
+    p = summ["peaks_3d"]
+    for c in ("hip_flexion", "knee_flexion", "ankle_dorsiflexion"):
+        assert p[f"{c}_r_deg"] == pytest.approx(p[f"{c}_l_deg"], abs=1.0), c  # small model asymmetries only
+    names = [m.name for m in sol.ocp.model.muscles]
+    e = sol.excitations
+    np.testing.assert_array_equal(e[names.index("soleus_r")], e[names.index("soleus_l")])
+
+
+@pytest.mark.slow
+def test_3d_result_files(backward):
+    sol, summ, folder = backward
+    on_disk = json.loads((folder / "summary.json").read_text())
+    assert on_disk["legs"] == "identical" and on_disk["direction_deg"] == 0.0
+    mot = (folder / "joint_angles.mot").read_text().splitlines()
+    header = mot[mot.index("endheader") + 1].split("\t")
+    for c in ("pelvis_tz", "pelvis_list", "hip_adduction_l", "knee_angle_r", "subtalar_angle_l", "mtp_angle_r"):
+        assert c in header, c
+    sto = (folder / "states.sto").read_text()
+    assert "/forceset/glut_med1_l/activation" in sto and "/jointset/hip_l/hip_rotation_l/value" in sto
+    csv_head = (folder / "trajectories.csv").read_text().splitlines()[0].split(",")
+    assert "pelvis_ty_m" in csv_head and "calcn_l_fy_N" in csv_head and "hip_rotation_r_deg" in csv_head
+    assert (folder / "trajectories.png").stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_3d_sideways_independent_legs(tmp_path):
+    problem = load_problem(PROBLEMS / "sideways_right.yaml").with_intervals(8)
+    sol, summ = run_case(problem, tmp_path, print_level=0, log=lambda *_: None)
+    assert summ["solver"]["success"], summ["solver"]["status"]
+    np.testing.assert_allclose(sol.ocp.model.platform_axis, (0.0, 0.0, -1.0), atol=1e-15)
+    # the floor moves toward +z (right): relative to it the body is thrown left, and the legs differ
+    p = summ["peaks_3d"]
+    assert p["hat_roll_deg"] > 1.0
+    assert abs(p["hip_adduction_r_deg"] - p["hip_adduction_l_deg"]) > 0.5 or \
+        abs(p["knee_flexion_r_deg"] - p["knee_flexion_l_deg"]) > 0.5
