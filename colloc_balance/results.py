@@ -66,15 +66,25 @@ def peaks_3d(sol) -> dict:
     return out
 
 
+#: A foot carrying less than this share of body weight is "unloaded": its CoP is not defined there.
+UNLOADED_SHARE = 0.01
+
+
 def feet_3d(sol) -> dict:
-    """Per foot: CoP range along (u) and across (v) the sole (m) against its rectangle, Fy range (N)."""
+    """Per foot: CoP range along (u) and across (v) the sole (m) against its rectangle, over the points
+    where the foot carries at least 1 % of body weight (the CoP of an unloaded foot is undefined), the
+    number of unloaded points, Fy range (N)."""
     out = {}
+    weight = sol.ocp.model.body_weight_N
     for f, plane in zip(sol.ocp.model.feet, sol.ocp.dyn.sole_planes):
         u, v, fy = (np.asarray(sol.extra[f"{f.body}_{k}"]) for k in ("cop_u_m", "cop_v_m", "fy_N"))
+        loaded = fy >= UNLOADED_SHARE * weight
+        u, v = (u[loaded], v[loaded]) if loaded.any() else (np.full(1, np.nan), np.full(1, np.nan))
         out[f.body] = {"cop_u_min_m": float(u.min()), "cop_u_max_m": float(u.max()), "heel_m": plane.heel_m,
                        "toe_m": plane.toe_m, "cop_v_min_m": float(v.min()), "cop_v_max_m": float(v.max()),
                        "sole_v_min_m": plane.v_min_m, "sole_v_max_m": plane.v_max_m,
-                       "fy_min_N": float(fy.min()), "fy_max_N": float(fy.max())}
+                       "fy_min_N": float(fy.min()), "fy_max_N": float(fy.max()),
+                       "unloaded_points": int((~loaded).sum())}
     return out
 
 
@@ -400,7 +410,9 @@ def _cop_line(summ: dict) -> str:
     parts = [f"{b}: CoP {d['cop_u_min_m'] * 100:.1f} .. {d['cop_u_max_m'] * 100:.1f} cm along the sole "
              f"({d['heel_m'] * 100:.0f} .. {d['toe_m'] * 100:.1f}), {d['cop_v_min_m'] * 100:+.1f} .. "
              f"{d['cop_v_max_m'] * 100:+.1f} cm across ({d['sole_v_min_m'] * 100:+.1f} .. {d['sole_v_max_m'] * 100:+.1f}),"
-             f" Fy {d['fy_min_N']:.0f} .. {d['fy_max_N']:.0f} N" for b, d in cop["per_foot"].items()]
+             f" Fy {d['fy_min_N']:.0f} .. {d['fy_max_N']:.0f} N"
+             + (f" (unloaded, < 1 % of body weight, at {d['unloaded_points']} points)" if d["unloaded_points"] else "")
+             for b, d in cop["per_foot"].items()]
     return "\n  ".join(parts)
 
 
