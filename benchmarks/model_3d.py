@@ -42,21 +42,22 @@ def one(problem_file: str, intervals: int | None, tendon: str | None, scheme: st
     if scheme:
         problem = replace(problem, mesh=replace(problem.mesh, scheme=scheme))
     ocp, solver, sol, secs = timed_solve(problem)
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # of the set-up and solve
     t = time.perf_counter()
     checks = run_checks(sol)
     t_checks = time.perf_counter() - t
-    import casadi as ca
-
-    jac = ca.Function("j", [ocp.nlp["x"], ocp.nlp["p"]], [ca.jacobian(ocp.nlp["g"], ocp.nlp["x"])])
+    jac_nnz = solver._solver.get_function("nlp_jac_g").sparsity_out(1).nnz()
+    hess_nnz = solver._solver.get_function("nlp_hess_l").sparsity_out(0).nnz()
     out = {"case": problem.case, "model": Path(problem.model_file).name, "status": sol.status,
            "iterations": sol.iterations, "objective": sol.objective, "build_s": secs["build"],
            "create_s": secs["create"], "solve_s": secs["solve"], "checks_s": t_checks,
-           "variables": ocp.layout.size, "constraints": len(ocp.lbg), "jacobian_nnz": jac.sparsity_out(0).nnz(),
+           "variables": ocp.layout.size, "constraints": len(ocp.lbg), "jacobian_nnz": jac_nnz,
+           "hessian_nnz": hess_nnz,
            "collocation": bool(collocation_verdict(sol)["accepted"]),
            "forward": bool(forward_verdict(sol, checks.stabilised)["accepted"]),
            "gap_deg": checks.stabilised.max_joint_gap_deg, "correction": checks.stabilised.max_correction,
            "evaluations_s": solver.eval_times_s(), "peaks": peaks(sol),
-           "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+           "peak_mb": peak_mb, "peak_with_checks_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
     if ocp.model.is_3d:
         out["peaks_3d"] = peaks_3d(sol)
     return out
@@ -75,8 +76,12 @@ def main() -> None:
         return
     import casadi as ca
 
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, CasADi "
-          f"{ca.__version__}; cold starts, one process per solve; mesh {args.intervals or 'of the problem file'}, "
+    env = dict(os.environ)  # as the command line does: a fixed thread count (reproducible iterations)
+    env.setdefault("OMP_NUM_THREADS", str(os.cpu_count() or 1))
+    env.setdefault("OMP_DYNAMIC", "FALSE")
+    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, OMP_NUM_THREADS={env['OMP_NUM_THREADS']}, Python "
+          f"{platform.python_version()}, CasADi {ca.__version__}; cold starts, one process per solve; mesh "
+          f"{args.intervals or 'of the problem file'}, "
           f"tendon {args.tendon or 'of the problem file'}, scheme {args.scheme or 'of the problem file'}")
     extra = sum([[f"--{k}", str(v)] for k, v in (("intervals", args.intervals), ("tendon", args.tendon),
                                                    ("scheme", args.scheme)) if v], [])
@@ -85,7 +90,8 @@ def main() -> None:
         for folder in ("problems/3d", "problems"):
             f = ROOT / folder / f"{case}.yaml"
             t = time.perf_counter()
-            proc = subprocess.run([sys.executable, __file__, "--one", str(f)] + extra, capture_output=True, text=True)
+            proc = subprocess.run([sys.executable, __file__, "--one", str(f)] + extra, capture_output=True, text=True,
+                                  env=env)
             if proc.returncode != 0:
                 print(f"{case} ({folder}): FAILED\n{proc.stderr[-1500:]}", flush=True)
                 continue
@@ -93,9 +99,10 @@ def main() -> None:
             r["wall_s"] = time.perf_counter() - t
             rows.append(r)
             print(f"{case:<12} {r['model']:<24} {r['variables']:>7} vars {r['constraints']:>7} constr "
-                  f"{r['jacobian_nnz']:>8} Jac nnz | set-up {r['build_s'] + r['create_s']:6.1f} s, Ipopt "
+                  f"{r['jacobian_nnz']:>8} Jac nnz {r['hessian_nnz']:>8} Hess nnz | set-up {r['build_s'] + r['create_s']:6.1f} s, Ipopt "
                   f"{r['solve_s']:7.1f} s ({r['iterations']} it, {r['solve_s'] / max(1, r['iterations']):.2f} s/it), "
-                  f"checks {r['checks_s']:6.1f} s, peak {r['peak_mb']:6.0f} MB | {r['status']}, colloc "
+                  f"checks {r['checks_s']:6.1f} s, peak {r['peak_mb']:6.0f} MB ({r['peak_with_checks_mb']:.0f} with the "
+                  f"checks) | {r['status']}, colloc "
                   f"{'ok' if r['collocation'] else 'REJ'}, forward {'ok' if r['forward'] else 'REJ'} "
                   f"(gap {r['gap_deg']:.3f} deg, correction {r['correction']:.4f})", flush=True)
             print("             evaluations: " + ", ".join(f"{k} {v:.1f} s" for k, v in r["evaluations_s"].items()))
