@@ -208,3 +208,22 @@ def test_check_model_3d_passes(gait2392_osim, capsys):
     out = capsys.readouterr().out
     assert "PASS" in out and "inverse dynamics, generalised forces" in out
 
+
+
+def test_unloaded_foot_has_no_cop_range(model3d, dyn3d):
+    """A foot that carries < 1 % of body weight has no defined CoP: those points are left out of its
+    CoP range (the sideways optimum unloads one foot for ~0.2 s) and counted."""
+    from types import SimpleNamespace
+
+    from colloc_balance.results import feet_3d
+
+    n = 5
+    extra = {}
+    for f in model3d.feet:
+        extra[f"{f.body}_cop_u_m"] = np.array([0.05, 0.06, 9.0, 0.07, 0.08])   # 9 m: a CoP of Fy ~ 0
+        extra[f"{f.body}_cop_v_m"] = np.array([0.0, 0.01, -7.0, 0.0, 0.0])
+        extra[f"{f.body}_fy_N"] = np.array([300.0, 200.0, 0.5, 250.0, 300.0])
+    sol = SimpleNamespace(ocp=SimpleNamespace(model=model3d, dyn=dyn3d), extra=extra)
+    out = feet_3d(sol)["calcn_r"]
+    assert out["unloaded_points"] == 1 and n - out["unloaded_points"] == 4
+    assert out["cop_u_max_m"] == 0.08 and out["cop_v_min_m"] == 0.0 and out["fy_min_N"] == 0.5
