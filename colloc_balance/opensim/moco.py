@@ -6,7 +6,6 @@ The OpenSim side (model, goals, solve) is ``moco_model``, run in the worker proc
 from __future__ import annotations
 
 import math
-
 from pathlib import Path
 
 import numpy as np
