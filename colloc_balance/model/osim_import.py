@@ -110,19 +110,22 @@ def _rl(xs, digits: int = 10) -> list[float]:
 
 
 class _Osim:
-    """Thin wrapper of a loaded OpenSim model at a controllable posture."""
+    """Thin wrapper of a loaded OpenSim model at a controllable posture. ``bodies`` and ``coordinates``:
+    the names the reduction needs (default: the sagittal reduction's); a missing one is an error."""
 
-    def __init__(self, path: Path):
+    def __init__(self, path: Path, bodies: list[str] | None = None, coordinates: list[str] | None = None):
         osim = _osim()
         self.osim = osim
         self.model = osim.Model(str(path))
         self.state = self.model.initSystem()
         self.coords = self.model.getCoordinateSet()
         self.bodies = self.model.getBodySet()
-        for name in sum(BODIES.values(), []) + ["femur_l", "tibia_l", "talus_l", "calcn_l", "toes_l"]:
+        if bodies is None:
+            bodies = sum(BODIES.values(), []) + ["femur_l", "tibia_l", "talus_l", "calcn_l", "toes_l"]
+        for name in bodies:
             if not self.bodies.contains(name):
                 raise OsimImportError(f"{path}: body '{name}' not found; expected a gait2392 model")
-        for c in LOCKED + [j[4] for j in JOINTS]:
+        for c in coordinates if coordinates is not None else LOCKED + [j[4] for j in JOINTS]:
             if not self.coords.contains(c):
                 raise OsimImportError(f"{path}: coordinate '{c}' not found; expected a gait2392 model")
         self.zero()
@@ -151,6 +154,13 @@ class _Osim:
         return _vec(self.bodies.get(body).findStationLocationInAnotherFrame(self.state, v, self.bodies.get(other)))
 
 
+def inertia_of(body) -> np.ndarray:
+    """An OpenSim body's inertia matrix about its CoM, body axes (kg m^2)."""
+    ib = body.getInertia()
+    mom, prod = _vec(ib.getMoments()), _vec(ib.getProducts())
+    return np.array([[mom[0], prod[0], prod[1]], [prod[0], mom[1], prod[2]], [prod[1], prod[2], mom[2]]])
+
+
 def _lumped_body(o: _Osim, name: str) -> dict:
     """Mass, CoM and inertia (about the CoM, ground axes at the default pose) of a lumped body."""
     frame = o.origin(FRAME_OF[name])
@@ -160,9 +170,7 @@ def _lumped_body(o: _Osim, name: str) -> dict:
         m = b.getMass()
         rot = o.rotation(bname)
         com = o.origin(bname) + rot @ _vec(b.getMassCenter()) - frame
-        ib = b.getInertia()
-        mom, prod = _vec(ib.getMoments()), _vec(ib.getProducts())
-        i_body = np.array([[mom[0], prod[0], prod[1]], [prod[0], mom[1], prod[2]], [prod[1], prod[2], mom[2]]])
+        i_body = inertia_of(b)
         parts.append((m, com, rot @ i_body @ rot.T))
         if name in BILATERAL:
             mirror = np.diag([1.0, 1.0, -1.0])

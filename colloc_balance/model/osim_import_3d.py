@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from . import path_fit
-from .osim_import import CREDITS, OsimImportError, _osim, _rl, _round, _vec
+from .osim_import import CREDITS, OsimImportError, _Osim, _osim, _rl, _round, _vec, inertia_of
 
 SIDES = ("r", "l")
 BODY_NAMES = ["pelvis", "femur_r", "tibia_r", "talus_r", "calcn_r", "toes_r",
@@ -89,49 +89,16 @@ def _rot(axis, angle: float) -> np.ndarray:
     return np.eye(3) + math.sin(angle) * kx + (1 - math.cos(angle)) * kx @ kx
 
 
-class _Osim3D:
+class _Osim3D(_Osim):
+    """The OpenSim model with the 3D reduction's bodies and coordinates, and its joint frames and axes."""
+
     def __init__(self, path: Path):
-        osim = _osim()
-        self.osim = osim
-        self.model = osim.Model(str(path))
-        self.state = self.model.initSystem()
-        self.coords = self.model.getCoordinateSet()
-        self.bodies = self.model.getBodySet()
-        for b in BODY_NAMES + ["torso"]:
-            if not self.bodies.contains(b):
-                raise OsimImportError(f"{path}: body '{b}' not found; expected a gait2392 model")
-        for c in self.opensim_coordinates():
-            if not self.coords.contains(c):
-                raise OsimImportError(f"{path}: coordinate '{c}' not found; expected a gait2392 model")
-        self.zero()
+        super().__init__(path, BODY_NAMES + ["torso"], self.opensim_coordinates())
 
     @staticmethod
     def opensim_coordinates() -> list[str]:
         return PELVIS_ROT + PELVIS_TRANS + [f"{o}_{s}" for s in SIDES for _, o, _ in LEG_COORDS] + \
             ["lumbar_extension", "lumbar_bending", "lumbar_rotation"]
-
-    def zero(self) -> None:
-        for i in range(self.coords.getSize()):
-            c = self.coords.get(i)
-            c.setLocked(self.state, False)
-            c.setValue(self.state, 0.0, False)
-        self.model.realizePosition(self.state)
-
-    def set(self, values: dict[str, float]) -> None:
-        for k, v in values.items():
-            self.coords.get(k).setValue(self.state, float(v), False)
-        self.model.realizePosition(self.state)
-
-    def origin(self, body: str) -> np.ndarray:
-        return _vec(self.bodies.get(body).getPositionInGround(self.state))
-
-    def rotation(self, body: str) -> np.ndarray:
-        r = self.bodies.get(body).getTransformInGround(self.state).R()
-        return np.array([[r.get(i, j) for j in range(3)] for i in range(3)])
-
-    def station_in(self, body: str, point, other: str) -> np.ndarray:
-        v = self.osim.Vec3(*[float(x) for x in point])
-        return _vec(self.bodies.get(body).findStationLocationInAnotherFrame(self.state, v, self.bodies.get(other)))
 
     def joint_frames(self, joint: str) -> tuple[np.ndarray, np.ndarray]:
         """(joint centre in the parent body frame, in the child body frame) (m); orientations must be zero."""
@@ -161,14 +128,8 @@ def _merged_pelvis(o: _Osim3D) -> dict:
         b = o.bodies.get(name)
         rot = r_p.T @ o.rotation(name)
         com = r_p.T @ (o.origin(name) - p_p) + rot @ _vec(b.getMassCenter())
-        parts.append((b.getMass(), com, rot @ _inertia_of(b) @ rot.T))
+        parts.append((b.getMass(), com, rot @ inertia_of(b) @ rot.T))
     return _combine("pelvis", parts, ["pelvis", "torso"])
-
-
-def _inertia_of(b) -> np.ndarray:
-    ib = b.getInertia()
-    mom, prod = _vec(ib.getMoments()), _vec(ib.getProducts())
-    return np.array([[mom[0], prod[0], prod[1]], [prod[0], mom[1], prod[2]], [prod[1], prod[2], mom[2]]])
 
 
 def _combine(name: str, parts, lumped: list[str]) -> dict:
@@ -188,7 +149,7 @@ def _combine(name: str, parts, lumped: list[str]) -> dict:
 
 def _body(o: _Osim3D, name: str) -> dict:
     b = o.bodies.get(name)
-    return _combine(name, [(b.getMass(), _vec(b.getMassCenter()), _inertia_of(b))], [name])
+    return _combine(name, [(b.getMass(), _vec(b.getMassCenter()), inertia_of(b))], [name])
 
 
 def _revolute(name, parent, child, coord, axis, p_off, c_off, rng_deg, default, ocoord, sign, translation=None):
