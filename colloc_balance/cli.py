@@ -61,7 +61,8 @@ def _cmd_sweep(args) -> int:
 
     _check_backend(args)
     summaries = run_sweep(args.sweep, args.out, workers=args.workers, intervals=args.intervals,
-                          backend=args.backend, scheduler=args.scheduler, overrides=_overrides(args))
+                          backend=args.backend, scheduler=args.scheduler, overrides=_overrides(args),
+                          starts=args.starts, multistart=args.multistart)
     ok = [s for s in summaries if s["solver"]["success"]]
     print(f"{len(ok)}/{len(summaries)} cases solved")
     return 0 if len(ok) == len(summaries) else 1
@@ -139,6 +140,19 @@ def _add_set(parser: argparse.ArgumentParser) -> None:
                              "delay.duration_s=0.12, model_overrides.strength_scale=0.7); repeatable")
 
 
+def _count(lowest: int):
+    """argparse type: an integer >= ``lowest`` (a bad number is refused like a bad key in a file)."""
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"found {text!r}; expected an integer >= {lowest}") from None
+        if v < lowest:
+            raise argparse.ArgumentTypeError(f"found {v}; expected an integer >= {lowest}")
+        return v
+    return parse
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="colloc-balance", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -168,7 +182,7 @@ def build_parser() -> argparse.ArgumentParser:
     so = sub.add_parser("solve", help="solve one problem file, re-check it by forward simulation, write results")
     so.add_argument("problem", help="problem YAML, e.g. problems/set1_com.yaml")
     so.add_argument("--out", default="results", help="output folder; the case goes to OUT/<case>/ (default results)")
-    so.add_argument("--intervals", type=int, default=None, help="override mesh.intervals")
+    so.add_argument("--intervals", type=_count(3), default=None, help="override mesh.intervals")
     so.add_argument("--print-level", type=int, default=None, help="Ipopt print level (default from the problem, 5)")
     _add_set(so)
     so.set_defaults(func=_cmd_solve)
@@ -176,11 +190,17 @@ def build_parser() -> argparse.ArgumentParser:
     sw = sub.add_parser("sweep", help="solve every case of a sweep file in continuation order (resumable)")
     sw.add_argument("sweep", help="sweep YAML, e.g. problems/table2.yaml")
     sw.add_argument("--out", default="results", help="output folder (default results)")
-    sw.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
-    sw.add_argument("--intervals", type=int, default=None, help="override mesh.intervals of every case")
+    sw.add_argument("--workers", type=_count(1), default=1, help="parallel worker processes (default 1)")
+    sw.add_argument("--intervals", type=_count(3), default=None, help="override mesh.intervals of every case")
     sw.add_argument("--backend", choices=("local", "dask"), default="local",
                     help="local worker processes (default) or a Dask distributed cluster")
     sw.add_argument("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786")
+    sw.add_argument("--starts", choices=("both", "continuation", "cold"), default="both",
+                    help="both (default): every case from its warm_start neighbour's optimum and from the default "
+                         "guess, the lower objective kept; continuation: the neighbour's, the default guess only "
+                         "when it fails; cold: the default guess only")
+    sw.add_argument("--multistart", type=_count(0), default=0, metavar="K",
+                    help="also K random starts per case (free excitations drawn in [lower bound, 0.5], seeds 1..K)")
     _add_set(sw)
     sw.set_defaults(func=_cmd_sweep)
 
@@ -192,7 +212,7 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--values", default=None, help="comma-separated values, e.g. 1000,3000,10000")
     se.add_argument("--range", default=None, help="LO:HI:N[:log], e.g. 1000:300000:8:log")
     se.add_argument("--out", default="results", help="output folder (default results)")
-    se.add_argument("--intervals", type=int, default=None, help="override mesh.intervals")
+    se.add_argument("--intervals", type=_count(3), default=None, help="override mesh.intervals")
     se.add_argument("--no-local-derivatives", action="store_true", help="skip the exact local derivatives at each "
                     "point (cost weights and effort scale only; ~20 s a point at 50 intervals)")
     _add_set(se)
@@ -201,8 +221,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "(resumable) and report the spread of the peaks")
     po.add_argument("population", help="population YAML, e.g. problems/population_example.yaml")
     po.add_argument("--out", default="results/population", help="output folder (default results/population)")
-    po.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
-    po.add_argument("--intervals", type=int, default=None, help="override mesh.intervals of every case")
+    po.add_argument("--workers", type=_count(1), default=1, help="parallel worker processes (default 1)")
+    po.add_argument("--intervals", type=_count(3), default=None, help="override mesh.intervals of every case")
     po.add_argument("--backend", choices=("local", "dask"), default="local", help="where cases run (default local)")
     po.add_argument("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786")
     po.set_defaults(func=_cmd_population)
@@ -211,7 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--param", required=True, help="weight to vary: k_x, k_theta or k_mu")
     co.add_argument("--values", required=True, help="comma-separated values, e.g. 10,50,100,200")
     co.add_argument("--out", default="results", help="output folder (default results)")
-    co.add_argument("--intervals", type=int, default=None, help="override mesh.intervals")
+    co.add_argument("--intervals", type=_count(3), default=None, help="override mesh.intervals")
     co.set_defaults(func=_cmd_continue)
 
     rp = sub.add_parser("report", help="figures (PNG, PDF) and a Markdown table of a sweep's results")

@@ -270,7 +270,14 @@ def _mesh(problem: Problem, scheme) -> _Mesh:
     breakpoints = sorted({t0, t_delay, problem.terminal_window_s[0], t1} | {t for a, b, _ in refine for t in (a, b)})
     mids = 0.5 * (np.array(breakpoints[:-1]) + np.array(breakpoints[1:]))
     density = [max([f for a, b, f in refine if a <= m <= b], default=1.0) for m in mids]
-    nodes = mesh_nodes(breakpoints, problem.mesh.intervals, density)
+    if problem.mesh.nodes_s is not None:
+        nodes = np.asarray(problem.mesh.nodes_s, float)
+        missing = [t for t in (t0, t_delay, problem.terminal_window_s[0], t1) if np.min(np.abs(nodes - t)) > 1e-9]
+        if missing or np.any(np.diff(nodes) <= 0) or abs(nodes[0] - t0) > 1e-12 or abs(nodes[-1] - t1) > 1e-12:
+            raise ValueError(f"{problem.file}: explicit mesh nodes must increase from {t0} to {t1} s and hold the "
+                             f"delay end and the terminal window start (missing {missing})")
+    else:
+        nodes = mesh_nodes(breakpoints, problem.mesh.intervals, density)
     times = scheme.point_times(nodes)
     return _Mesh(nodes, times, np.diff(nodes), np.vstack(problem.perturbation.evaluate(times)), t_delay)
 

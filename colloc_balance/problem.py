@@ -56,11 +56,34 @@ class ProblemFileError(ValueError):
 
 
 @dataclass(frozen=True)
+class Convergence:
+    """``mesh.convergence``: refine until two successive meshes agree (see the ``refinement`` module)."""
+
+    enabled: bool = False
+    objective_rel_tol: float = 0.005   # relative change of the objective between two meshes
+    peak_deg_tol: float = 0.1          # change of every angle peak (deg)
+    peak_cm_tol: float = 0.02          # change of the CoM peak (cm)
+    max_rounds: int = 6                # refinements after the first mesh
+    max_intervals: int = 600
+    split: int = 4                     # the worst intervals are split into this many parts a round
+    min_interval_s: float = 2.5e-4     # no interval shorter than this
+    state_tol_deg: float = 0.01        # per-interval integration error (deg) above which an interval is split
+    warm_mu_init: float = 1e-8         # Ipopt's initial barrier parameter on a refined mesh
+
+
+CONVERGENCE_KEYS = {"enabled", "objective_rel_tol", "peak_deg_tol", "peak_cm_tol", "max_rounds", "max_intervals",
+                    "split", "min_interval_s", "warm_mu_init", "state_tol_deg"}
+
+
+@dataclass(frozen=True)
 class Mesh:
     intervals: int
     scheme: str
     #: denser regions: ((from_s, to_s, factor), ...); a region's intervals are ``factor`` times shorter
     refine: tuple = ()
+    #: explicit node times (s), set by mesh refinement (``refinement``); None = from intervals and refine
+    nodes_s: tuple | None = None
+    convergence: Convergence = field(default_factory=Convergence)
 
 
 @dataclass(frozen=True)
@@ -156,6 +179,16 @@ class Problem:
             raise ValueError(f"mesh intervals {intervals}: expected >= 3")
         mesh = dict(self.resolved.get("mesh", {}), intervals=int(intervals))
         return replace(self, mesh=replace(self.mesh, intervals=int(intervals)), resolved={**self.resolved, "mesh": mesh})
+
+    def with_nodes(self, nodes_s) -> "Problem":
+        """Same problem on explicit mesh nodes (s, increasing, from the window start to its end; must
+        hold the delay end and the terminal window start). The configuration hash follows."""
+        from dataclasses import replace
+
+        nodes = tuple(float(t) for t in nodes_s)
+        mesh = dict(self.resolved.get("mesh", {}), intervals=len(nodes) - 1, nodes_s=list(nodes))
+        return replace(self, mesh=replace(self.mesh, intervals=len(nodes) - 1, nodes_s=nodes),
+                       resolved={**self.resolved, "mesh": mesh})
 
     @property
     def n_points(self) -> int:
@@ -285,6 +318,33 @@ def _mesh_refine(r: _R, raw, win) -> tuple:
     return tuple(out)
 
 
+def _convergence(r: _R, raw) -> Convergence:
+    """``mesh.convergence``: a mapping of the keys of ``Convergence`` (or false / true)."""
+    if isinstance(raw, bool):
+        return Convergence(enabled=raw)
+    if raw is None:
+        return Convergence()
+    if not isinstance(raw, dict):
+        raise r.err("mesh.convergence", raw, "a mapping such as {enabled: true, objective_rel_tol: 0.005}, or false")
+    r.unknown(raw, "mesh.convergence", CONVERGENCE_KEYS)
+    en = raw.get("enabled", True)
+    if not isinstance(en, bool):
+        raise r.err("mesh.convergence.enabled", en, "true or false")
+    d = Convergence()
+    key = "mesh.convergence"
+    return Convergence(
+        enabled=en,
+        objective_rel_tol=r.num(raw, "objective_rel_tol", key, d.objective_rel_tol, 0.0, 1.0, strict_lo=True),
+        peak_deg_tol=r.num(raw, "peak_deg_tol", key, d.peak_deg_tol, 0.0, 90.0, strict_lo=True),
+        peak_cm_tol=r.num(raw, "peak_cm_tol", key, d.peak_cm_tol, 0.0, 100.0, strict_lo=True),
+        max_rounds=r.num(raw, "max_rounds", key, d.max_rounds, 1, 50, integer=True),
+        max_intervals=r.num(raw, "max_intervals", key, d.max_intervals, 4, 20000, integer=True),
+        split=r.num(raw, "split", key, d.split, 2, 16, integer=True),
+        min_interval_s=r.num(raw, "min_interval_s", key, d.min_interval_s, 0.0, 1.0, strict_lo=True),
+        warm_mu_init=r.num(raw, "warm_mu_init", key, d.warm_mu_init, 0.0, 1.0, strict_lo=True),
+        state_tol_deg=r.num(raw, "state_tol_deg", key, d.state_tol_deg, 0.0, 90.0, strict_lo=True))
+
+
 def _direction_deg(r: _R, d: dict, model) -> float:
     """The floor's direction of motion (deg, 0 = backward, 90 = toward the right) from ``direction_deg``
     or else ``direction`` (backward = 0, forward = 180; ``direction_deg`` wins, so a case file can turn
@@ -356,10 +416,11 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
             and win[0] < win[1]):
         raise r.err("window_s", win, "[start, end] in s, finite numbers with start < end")
     mesh_d = r.section(doc, "mesh")
-    r.unknown(mesh_d, "mesh", {"intervals", "scheme", "refine"})
+    r.unknown(mesh_d, "mesh", {"intervals", "scheme", "refine", "convergence"})
     mesh = Mesh(r.num(mesh_d, "intervals", "mesh", 50, 3, 5000, integer=True),
                 r.choice(mesh_d, "scheme", "mesh", SCHEMES, "hermite-simpson"),
-                _mesh_refine(r, mesh_d.get("refine", []), win))
+                _mesh_refine(r, mesh_d.get("refine", []), win),
+                convergence=_convergence(r, mesh_d.get("convergence", {})))
     ex_d = r.section(doc, "excitation")
     r.unknown(ex_d, "excitation", {"parameterisation", "knots", "legs"})
     if "legs" in ex_d and not model.is_3d:

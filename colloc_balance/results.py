@@ -107,8 +107,7 @@ def summary(sol, checks: Checks, config_hash: str = "", attempts: list | None = 
         "effort_scale": problem.effort_scale,
         "model_overrides": dict(problem.model_overrides),
         "overrides": dict(problem.overrides),
-        "solver": {"status": sol.status, "success": sol.success, "iterations": sol.iterations,
-                   "wall_time_s": sol.wall_time_s, "objective": sol.objective, "terms": dict(sol.terms)},
+        "solver": _solver_summary(sol),
         "peaks": peaks(sol),
         **({"peaks_3d": peaks_3d(sol), "direction_deg": problem.direction_deg,
             "legs": problem.excitation.legs} if sol.ocp.model.is_3d else {}),
@@ -124,16 +123,59 @@ def summary(sol, checks: Checks, config_hash: str = "", attempts: list | None = 
         "support": {"vertical_force_band_N": problem.support.vertical_force_band_N,
                     "friction_coefficient": problem.support.friction_coefficient},
         "check_wall_time_s": dict(checks.wall_time_s),
-        "mesh": {"intervals": problem.mesh.intervals, "scheme": problem.mesh.scheme, "points": len(t)},
+        "mesh": mesh_summary(sol),
         "excitation": {"parameterisation": problem.excitation.parameterisation, "delay": problem.delay.excitation},
         "tendon": problem.tendon,
         "model": Path(problem.model_file).name,
         "problem_file": str(problem.file),
         "config_hash": config_hash,
         "attempts": attempts or [],
+        "starts": starts_summary(attempts or []),
         "versions": {"colloc_balance": __version__, "casadi": casadi.__version__, "numpy": np.__version__,
                      "python": platform.python_version()},
     }
+
+
+def starts_summary(attempts: list) -> dict:
+    """How the starts of a case compare: how many succeeded, which was kept, and the spread (largest minus
+    smallest) of the objective (relative to the kept one) and of every peak over the successful starts. A
+    spread beyond the mesh-convergence tolerances means the starts found different local optima."""
+    done = [a for a in attempts if a.get("success") and "objective" in a and "peaks" in a]
+    chosen = next((a["start"] for a in attempts if a.get("chosen")), attempts[-1]["start"] if attempts else None)
+    out = {"tried": len(attempts), "succeeded": len(done), "chosen": chosen}
+    if len(done) >= 2:
+        objs = [a["objective"] for a in done]
+        best = min(objs)
+        out["objective_spread_rel"] = float((max(objs) - best) / max(abs(best), 1e-12))
+        out["peak_spread"] = {k: float(max(a["peaks"][k] for a in done) - min(a["peaks"][k] for a in done))
+                              for k in done[0]["peaks"]}
+    return out
+
+
+def _solver_summary(sol) -> dict:
+    """Status, iterations and wall time (s; with mesh convergence: the sums over every mesh solved, the
+    final mesh's own as ``final_mesh_*``), objective and cost terms of the final mesh."""
+    out = {"status": sol.status, "success": sol.success, "iterations": sol.iterations,
+           "wall_time_s": sol.wall_time_s, "objective": sol.objective, "terms": dict(sol.terms)}
+    if sol.mesh_convergence is not None:
+        hist = sol.mesh_convergence["history"]
+        out.update(iterations=int(sum(r["iterations"] for r in hist)),
+                   wall_time_s=float(sum(r["wall_time_s"] for r in hist)),
+                   final_mesh_iterations=sol.iterations, final_mesh_wall_time_s=sol.wall_time_s)
+    return out
+
+
+def mesh_summary(sol) -> dict:
+    """summary.json's ``mesh``: the final mesh (intervals, points, shortest and longest interval) and, with
+    mesh convergence, every mesh solved (``history``) and the verdict with the estimated limits."""
+    h = np.diff(sol.ocp.nodes)
+    out = {"intervals": int(len(h)), "scheme": sol.problem.mesh.scheme, "points": int(len(sol.times)),
+           "min_interval_s": float(h.min()), "max_interval_s": float(h.max())}
+    if sol.mesh_convergence is not None:
+        mc = sol.mesh_convergence
+        out["history"] = mc["history"]
+        out["convergence"] = {k: v for k, v in mc.items() if k != "history"}
+    return out
 
 
 def _cop_summary(sol, cop) -> dict:
@@ -428,6 +470,27 @@ def _peaks_3d_line(summ: dict) -> str:
             f"{p['com_lateral_cm']:.2f} cm; feet constraint residual <= {p['constraint_residual_max']:.1e}")
 
 
+def _mesh_lines(summ: dict) -> list[str]:
+    """The mesh-convergence verdict and the estimated remaining error of the objective and the peaks."""
+    m = summ["mesh"]
+    conv = m.get("convergence")
+    if conv is None:
+        return [f"mesh: {m['intervals']} intervals, no convergence check (mesh.convergence off): the figures are "
+                "this mesh's"]
+    sizes = " -> ".join(str(r["intervals"]) for r in m["history"])
+    verdict = "CONVERGED" if conv["converged"] else f"NOT CONVERGED ({conv['reason']})"
+    rem = conv["remaining_error"]
+
+    def r(k, unit, scale=1.0, fmt=".3f"):
+        return "?" if rem.get(k) is None else f"{scale * rem[k]:{fmt}}{unit}"
+    obj = summ["solver"]["objective"]
+    return [f"mesh convergence: {verdict} over {sizes} intervals (shortest {1e3 * m['min_interval_s']:.2f} ms)",
+            f"    estimated remaining error: objective {r('objective', ' %', 100 / max(abs(obj), 1e-12), '.2f')}, "
+            f"CoM {r('com_cm', ' cm')}, trunk {r('trunk_deg', ' deg')}, hip {r('hip_flexion_deg', ' deg')}, "
+            f"knee {r('knee_flexion_deg', ' deg')}, ankle {r('ankle_dorsiflexion_deg', '')}/"
+            f"{r('ankle_plantarflexion_deg', ' deg')}"]
+
+
 def format_summary(summ: dict) -> str:
     """One screen for the terminal."""
     s, p, a = summ["solver"], summ["peaks"], summ["acceptance"]
@@ -452,6 +515,7 @@ def format_summary(summ: dict) -> str:
         f"{summ['effort']['mean_sum_sq_activation']:.4f};  " + _cop_line(summ),
         f"feet: vertical reaction {ft['fy_min_N']:.0f} .. {ft['fy_max_N']:.0f} N (body weight {ft['body_weight_N']:.0f} N),"
         f" largest |Fx|/Fy {_f(ft['max_friction_ratio'], '.3f')}",
+        *_mesh_lines(summ),
         f"collocation ({summ['mesh']['intervals']} intervals): {_decided(c)}",
         f"    end: {end_state(c)}",
         f"forward (stabilised replay): {_decided(f)}",

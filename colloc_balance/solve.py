@@ -43,7 +43,8 @@ def hsl_available() -> bool:
     return False
 
 
-def ipopt_options(ocp: OCP, warm: bool = False, print_level: int | None = None) -> dict:
+def ipopt_options(ocp: OCP, warm: bool = False, print_level: int | None = None,
+                  mu_init: float | None = None) -> dict:
     s = ocp.problem.solver
     if s.linear_solver != "mumps" and not hsl_available():
         raise SolverUnavailable(
@@ -67,10 +68,14 @@ def ipopt_options(ocp: OCP, warm: bool = False, print_level: int | None = None) 
     if warm:
         # measured on set1_com (12 intervals): mu_init 1e-6 -> 454 iterations, 1e-8 -> 2, 1e-9 with
         # 1e-12 pushes -> 1 (the barrier parameter a converged cold solve ends with is ~1e-9)
-        opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-12,
-                     "ipopt.warm_start_bound_frac": 1e-12, "ipopt.warm_start_slack_bound_push": 1e-12,
-                     "ipopt.warm_start_slack_bound_frac": 1e-12, "ipopt.warm_start_mult_bound_push": 1e-12,
-                     "ipopt.mu_init": 1e-9})
+        # a start carried over from another mesh is no optimum of this NLP: measured on set2_cond4 (68 -> 105
+        # intervals), mu_init 1e-8 with pushes of 1e-6 took 88 iterations; 1e-9 / 1e-9 99, 1e-4 / 1e-12 256,
+        # 1e-7 / 1e-6 173 (at mu 1e-4 the barrier term of 71k bounds outweighs the scaled objective)
+        push = 1e-12 if mu_init is None else 1e-6
+        opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": push,
+                     "ipopt.warm_start_bound_frac": push, "ipopt.warm_start_slack_bound_push": push,
+                     "ipopt.warm_start_slack_bound_frac": push, "ipopt.warm_start_mult_bound_push": push,
+                     "ipopt.mu_init": 1e-9 if mu_init is None else mu_init})
     if s.linear_solver != "mumps":
         opts.pop("ipopt.mumps_pivot_order", None)
     for k, v in {**DEFAULT_IPOPT, **s.extra}.items():
@@ -104,6 +109,8 @@ class Solution:
     attempts: list = field(default_factory=list)
     #: Ipopt's per-iteration record: obj (unscaled objective), inf_pr (constraint violation), inf_du
     history: dict = field(default_factory=dict)
+    #: mesh convergence (``refinement.solve_converged``): every mesh solved and the verdict; None when off
+    mesh_convergence: dict | None = None
 
     @property
     def q(self) -> np.ndarray:
@@ -118,10 +125,12 @@ class Solution:
 class Solver:
     """A compiled Ipopt solver for one OCP, reusable across weightings (weights are parameters)."""
 
-    def __init__(self, ocp: OCP, warm: bool = False, print_level: int | None = None):
+    def __init__(self, ocp: OCP, warm: bool = False, print_level: int | None = None, mu_init: float | None = None):
+        """``warm``: start from a guess's primal and dual vectors; ``mu_init`` then sets Ipopt's initial
+        barrier parameter (default 1e-9, right for a guess that is the optimum of the same NLP)."""
         self.ocp = ocp
         self.warm = warm
-        self._solver = ca.nlpsol("balance", "ipopt", ocp.nlp, ipopt_options(ocp, warm, print_level))
+        self._solver = ca.nlpsol("balance", "ipopt", ocp.nlp, ipopt_options(ocp, warm, print_level, mu_init))
 
     def eval_times_s(self) -> dict:
         """Wall time (s) of the last solve spent in each NLP function (f, g, grad_f, jac_g, hess_l)."""
@@ -185,11 +194,18 @@ def make_solution(ocp: OCP, problem: Problem, res: dict, stats: dict, wall: floa
         history={k: list(stats.get("iterations", {}).get(k, [])) for k in ("obj", "inf_pr", "inf_du")})
 
 
-def solve(problem: Problem, guess: Solution | None = None, print_level: int | None = None) -> Solution:
+def solve(problem: Problem, guess: Solution | None = None, print_level: int | None = None,
+          converge: bool | None = None, log=print) -> Solution:
     """Build and solve one problem (from the default guess, or warm-started from ``guess``).
 
+    With ``mesh.convergence`` on (or ``converge=True``) the mesh is refined until two successive meshes
+    agree (``refinement.solve_converged``); ``converge=False`` solves the problem's mesh only.
     The guess's NLP is reused when only the weights differ; a guess of another NLP (other mesh,
     model or options) cannot warm-start this one and is ignored, as the solver would reject it."""
+    if converge or (converge is None and problem.mesh.convergence.enabled):
+        from .refinement import solve_converged
+
+        return solve_converged(problem, guess=guess, print_level=print_level, log=log)
     same = guess is not None and guess.ocp.problem.resolved_without_weights() == problem.resolved_without_weights()
     ocp = guess.ocp if same else build_ocp(problem)
     warm = guess if same or (guess is not None and guess.w.shape == ocp.w0.shape) else None

@@ -109,7 +109,19 @@ def is_done(out: Path, problem: Problem) -> bool:
 
 
 def _attempt(label: str, sol) -> dict:
-    return {"start": label, "status": sol.status, "iterations": sol.iterations, "wall_time_s": sol.wall_time_s}
+    """One start of a case as recorded in summary.json ``attempts`` (with mesh convergence: summed over
+    its meshes, and its final mesh size)."""
+    from .results import peaks
+
+    rec = {"start": label, "status": sol.status, "success": bool(sol.success), "iterations": sol.iterations,
+           "wall_time_s": sol.wall_time_s, "objective": float(sol.objective), "peaks": peaks(sol),
+           "intervals": int(len(sol.ocp.nodes) - 1)}
+    if sol.mesh_convergence is not None:
+        hist = sol.mesh_convergence["history"]
+        rec.update(iterations=int(sum(r["iterations"] for r in hist)),
+                   wall_time_s=float(sum(r["wall_time_s"] for r in hist)),
+                   mesh_converged=bool(sol.mesh_convergence["converged"]))
+    return rec
 
 
 def solve_with_fallback(problem: Problem, cold, warm_factory, guess, label: str):
@@ -132,27 +144,91 @@ def write_checked_case(out, problem: Problem, sol, attempts: list) -> dict:
     from .verify.checks import run_checks
 
     return write_case(out, sol, run_checks(sol), problem.config_hash(), attempts,
-                      extra_files={"solution.npz": {"w": sol.w, "lam_g": sol.lam_g, "lam_x": sol.lam_x}})
+                      extra_files={"solution.npz": {"w": sol.w, "lam_g": sol.lam_g, "lam_x": sol.lam_x,
+                                                    "nodes_s": sol.ocp.nodes}})
 
 
-def _solve_case(problem: Problem, out: str, guess_dir: str | None) -> dict:
-    """Worker: solve one case (warm-started from ``guess_dir``'s solution when given), write it."""
+#: Which starts a sweep tries for each case: ``both`` (the continuation from the sweep file's
+#: warm_start case and the default guess, the lower objective kept), ``continuation`` (the warm start,
+#: the default guess only when it fails), ``cold`` (the default guess only).
+STARTS = ("both", "continuation", "cold")
+
+
+def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str = "both",
+                multistart: int = 0) -> dict:
+    """Worker: solve one case from its starts (module docstring), keep the lowest objective of the
+    successful ones, re-check it and write its folder with every attempt recorded."""
+    conv = problem.mesh.convergence.enabled
+    attempts, candidates = [], []
+    if guess_dir is not None and starts != "cold":
+        guess, nodes = load_guess(Path(guess_dir))
+        label = f"warm from {Path(guess_dir).name}"
+        sol = _solve_from(problem, guess, nodes, conv, label)
+        if sol is None:
+            attempts.append({"start": label, "status": "skipped: other NLP size", "success": False, "iterations": 0,
+                             "wall_time_s": 0.0})
+        else:
+            candidates.append(sol)
+            attempts.append(_attempt(label, sol))
+    if starts != "continuation" or not any(c.success for c in candidates):
+        sol = _solve_from(problem, None, None, conv, "default guess")
+        candidates.append(sol)
+        attempts.append(_attempt("default guess", sol))
+    for k in range(multistart):
+        label = f"random start {k + 1} (seed {k + 1})"
+        sol = _solve_from(problem, ("random", k + 1), None, conv, label)
+        candidates.append(sol)
+        attempts.append(_attempt(label, sol))
+    ok = [i for i, c in enumerate(candidates) if c.success]
+    best = min(ok, key=lambda i: candidates[i].objective) if ok else len(candidates) - 1
+    chosen = candidates[best]
+    for a in attempts:
+        a["chosen"] = False
+    [a for a in attempts if "objective" in a][best]["chosen"] = True
+    return write_checked_case(out, problem, chosen, attempts)
+
+
+def load_guess(folder: Path):
+    """(primal-dual solution, mesh nodes (s) or None) of a finished case folder."""
+    data = np.load(folder / "solution.npz")
+    nodes = data["nodes_s"] if "nodes_s" in data.files else None
+    return _GuessSolution(data["w"], data["lam_g"], data["lam_x"]), nodes
+
+
+def _solve_from(problem: Problem, guess, nodes, converge: bool, label: str):
+    """One start: ``guess`` None (default guess), a primal-dual solution on ``nodes`` (its own mesh, or the
+    problem's when None), or ("random", seed) (the default guess with every free excitation drawn
+    uniformly between the lower activation bound and 0.5). None when the guess fits no NLP of this problem."""
     from .ocp import build_ocp
+    from .refinement import GuessMismatch, solve_converged
     from .solve import Solver
 
+    if isinstance(guess, tuple):
+        ocp = build_ocp(problem)
+        w0 = random_start(ocp, guess[1])
+        primal = _GuessSolution(w0, np.zeros(len(ocp.lbg)), np.zeros(len(ocp.lbw)))
+        if converge:
+            return solve_converged(problem, primal, print_level=0, log=lambda *a: None, label=label, primal_only=True)
+        return Solver(ocp, print_level=0).solve(problem, primal)
+    if converge:
+        try:
+            return solve_converged(problem, guess, print_level=0, log=lambda *a: None, guess_nodes=nodes, label=label)
+        except GuessMismatch:
+            return None
     ocp = build_ocp(problem)
-    guess, label = None, "default guess"
-    if guess_dir is not None:
-        data = np.load(Path(guess_dir) / "solution.npz")
-        label = f"warm from {Path(guess_dir).name}"
-        if data["w"].shape == ocp.w0.shape:
-            guess = _GuessSolution(data["w"], data["lam_g"], data["lam_x"])
-    sol, attempts = solve_with_fallback(problem, lambda: Solver(ocp, print_level=0),
-                                        lambda: Solver(ocp, warm=True, print_level=0), guess, label)
-    if guess_dir is not None and guess is None:
-        attempts.insert(0, {"start": label, "status": "skipped: other NLP size", "iterations": 0,
-                            "wall_time_s": 0.0})
-    return write_checked_case(out, problem, sol, attempts)
+    if guess is None:
+        return Solver(ocp, print_level=0).solve(problem)
+    if guess.w.shape != ocp.w0.shape:
+        return None
+    return Solver(ocp, warm=True, print_level=0).solve(problem, guess)
+
+
+def random_start(ocp, seed: int) -> np.ndarray:
+    """The default guess with the free excitations drawn uniformly in [lower activation bound, 0.5]."""
+    rng = np.random.default_rng(seed)
+    x, u, e, ec = ocp.layout.split(ocp.w0.copy())
+    e = rng.uniform(ocp.problem.bounds.activation[0], 0.5, size=np.shape(e))
+    return ocp.layout.pack(x, u, e, ec if ocp.layout.free_constant else None)
 
 
 @dataclass
@@ -289,12 +365,17 @@ def select_cases(cases: list[SweepCase], only: list[str] | None, log=print) -> l
 
 def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: int | None = None,
               backend: str = "local", scheduler=None, log=print, overrides: dict | None = None,
-              only: list[str] | None = None) -> list[dict]:
+              only: list[str] | None = None, starts: str = "both", multistart: int = 0) -> list[dict]:
     """Solve every case of a sweep file in continuation order; returns the summaries.
 
     ``backend`` "local" (worker processes) or "dask" (``scheduler`` address or client); the order,
     the resume rule and the result folders are the same for both. ``overrides``: dotted problem
-    keys set on every case (see ``load_sweep``)."""
+    keys set on every case (see ``load_sweep``). ``starts`` (``STARTS``) and ``multistart`` (random
+    starts per case): which starts each case tries; the lowest successful objective is kept."""
+    if starts not in STARTS:
+        raise ValueError(f"starts {starts!r}: expected one of {STARTS}")
+    if multistart < 0:
+        raise ValueError(f"multistart {multistart}: expected an integer >= 0")
     cases = select_cases(load_sweep(path, intervals, overrides), only, log)
     out = check_output_folder(out, n_cases=len(cases), n_points=max(c.problem.n_points for c in cases))
     remove_partial_folders(out)
@@ -321,7 +402,7 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
                 if dep is not None and status.get(dep) not in ("done", "failed"):
                     continue  # wait for the case that warm-starts this one
                 guess = str(out / dep) if dep is not None and status.get(dep) == "done" else None
-                running[ex.submit(_solve_case, c.problem, str(out), guess)] = c.problem.case
+                running[ex.submit(_solve_case, c.problem, str(out), guess, starts, multistart)] = c.problem.case
                 pending.remove(c)
             if not running:
                 break

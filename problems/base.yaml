@@ -16,6 +16,20 @@ mesh:
   scheme: hermite-simpson  # or trapezoidal
   refine: []               # denser regions, e.g. [{from_s: 0.1, to_s: 0.5, factor: 3}]: the burst after the
                            # delay on 3x shorter intervals (same interval count)
+  # Mesh convergence: solve on the mesh above, split the intervals where the excitations change most
+  # (interval length x largest excitation change across it), re-solve from the previous optimum carried
+  # over, until two successive meshes agree; every mesh is recorded in summary.json (mesh.history).
+  convergence:
+    enabled: true          # false: the figures are those of the mesh above
+    objective_rel_tol: 0.005   # two meshes agree: objective within 0.5 % ...
+    peak_deg_tol: 0.1          # ... every angle peak within 0.1 deg ...
+    peak_cm_tol: 0.02          # ... and the CoM peak within 0.02 cm
+    max_rounds: 6              # refinements after the first mesh
+    max_intervals: 600         # never a mesh larger than this
+    split: 4                   # the worst intervals are split into up to 4 parts a round
+    min_interval_s: 0.00025    # no interval shorter than 0.25 ms
+    state_tol_deg: 0.01        # split an interval whose integration alone misses its end node by > 0.01 deg
+    warm_mu_init: 1.0e-8       # Ipopt's initial barrier parameter on a refined mesh
 excitation:
   parameterisation: mesh   # one value per mesh node (linear in between); or spline (cubic through knots)
   knots: 15                # spline only: equally spaced from the end of the delay to the window end

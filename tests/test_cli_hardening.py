@@ -16,6 +16,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 PROBLEMS = ROOT / "problems"
 INTERVALS = "12"
+FIXED_MESH = {"mesh.convergence": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
 
 
 def _cli(args: list[str], cwd: Path, timeout: float = 600) -> subprocess.CompletedProcess:
@@ -40,16 +41,16 @@ def test_every_command_works_from_another_directory_with_relative_paths(tmp_path
     r = _cli(["stand", model], work)
     assert r.returncode == 0, r.stderr
     r = _cli(["solve", rel(PROBLEMS / "set1_trunk.yaml"), "--out", "out", "--intervals", INTERVALS,
-              "--print-level", "0"], work)
+              "--print-level", "0", "--set", "mesh.convergence=false"], work)
     assert r.returncode in (0, 1), r.stderr  # 1: a verdict rejected the coarse optimum; it still ran
     assert (work / "out" / "set1_trunk" / "summary.json").is_file()
     r = _cli(["continue", rel(PROBLEMS / "set1_trunk.yaml"), "--param", "k_x", "--values", "0,10",
-              "--out", "path", "--intervals", INTERVALS], work)
+              "--out", "path", "--intervals", INTERVALS, "--set", "mesh.convergence=false"], work)
     assert r.returncode in (0, 1), r.stderr
     assert (work / "path" / "set1_trunk_k_x_10").is_dir()
     (work / "sweeps").mkdir()
     _mini_sweep(work / "sweeps", "set1_trunk")
-    r = _cli(["sweep", "sweeps/mini.yaml", "--out", "swept", "--intervals", INTERVALS], work)
+    r = _cli(["sweep", "sweeps/mini.yaml", "--out", "swept", "--intervals", INTERVALS, "--set", "mesh.convergence=false"], work)
     assert r.returncode in (0, 1), r.stderr
     assert (work / "swept" / "sweep.csv").is_file()
     r = _cli(["report", "swept"], work)
@@ -107,12 +108,12 @@ def test_full_disk_stops_the_sweep_and_keeps_finished_cases(tmp_path, monkeypatc
     f = _mini_sweep(tmp_path, "set1_trunk", "set2_cond7")
     out = tmp_path / "out"
     with pytest.raises(sweep.OutputFolderError, match="No space left.*resume"):
-        sweep.run_sweep(f, out, intervals=int(INTERVALS), log=lambda *_: None)
+        sweep.run_sweep(f, out, intervals=int(INTERVALS), log=lambda *_: None, overrides=FIXED_MESH)
     assert (out / "set1_trunk" / "summary.json").is_file() and not (out / "set2_cond7").exists()
     assert not list(out.glob(".set2_cond7.*"))
     monkeypatch.setattr(results, "write_case", real)
     logs = []
-    sweep.run_sweep(f, out, intervals=int(INTERVALS), log=logs.append)
+    sweep.run_sweep(f, out, intervals=int(INTERVALS), log=logs.append, overrides=FIXED_MESH)
     assert any("resuming: 1 case" in line for line in logs)
     assert (out / "set2_cond7" / "summary.json").is_file()
 
@@ -141,7 +142,7 @@ def test_ctrl_c_stops_solve_within_seconds(tmp_path):
 
 def test_ctrl_c_stops_a_sweep_and_its_workers_and_the_rerun_resumes(tmp_path):
     f = _mini_sweep(tmp_path, "set1_trunk", "set2_cond7", "set1_com")
-    proc = _start(["sweep", str(f), "--out", "out", "--intervals", "30", "--workers", "1"], tmp_path)
+    proc = _start(["sweep", str(f), "--out", "out", "--intervals", "30", "--workers", "1", "--set", "mesh.convergence=false"], tmp_path)
     deadline = time.time() + 300
     while time.time() < deadline and not (tmp_path / "out" / "set1_trunk" / "summary.json").is_file():
         time.sleep(0.2)
@@ -155,7 +156,7 @@ def test_ctrl_c_stops_a_sweep_and_its_workers_and_the_rerun_resumes(tmp_path):
     ps = subprocess.run(["pgrep", "-f", f"sweep {f}"], capture_output=True, text=True)
     assert ps.stdout.strip() == "", "worker processes outlived the sweep"
     done = json.loads((tmp_path / "out" / "set1_trunk" / "summary.json").read_text())
-    r = _cli(["sweep", str(f), "--out", "out", "--intervals", "30"], tmp_path)
+    r = _cli(["sweep", str(f), "--out", "out", "--intervals", "30", "--set", "mesh.convergence=false"], tmp_path)
     assert "resuming: 1 case(s)" in r.stdout, r.stdout[-2000:]
     assert json.loads((tmp_path / "out" / "set1_trunk" / "summary.json").read_text()) == done  # not re-solved
 
@@ -165,7 +166,7 @@ def test_two_runs_give_the_same_answer(tmp_path):
     summaries = []
     for k in range(2):
         r = _cli(["solve", str(PROBLEMS / "set1_trunk.yaml"), "--out", f"run{k}", "--intervals", INTERVALS,
-                  "--print-level", "0"], tmp_path)
+                  "--print-level", "0", "--set", "mesh.convergence=false"], tmp_path)
         assert r.returncode in (0, 1), r.stderr
         summaries.append(json.loads((tmp_path / f"run{k}" / "set1_trunk" / "summary.json").read_text()))
     a, b = summaries

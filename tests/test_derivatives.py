@@ -13,12 +13,13 @@ from colloc_balance.ocp import build_ocp
 from colloc_balance.problem import Delay, Excitation, Mesh, load_problem
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
+FIXED_MESH = {"mesh.convergence": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
 #: both sides are exact AD of the same expressions: they differ only by rounding (~1e-16 seen)
 AD_RTOL = 1e-11
 
 
 def _variant(name: str):
-    p = load_problem(PROBLEMS / "set1_trunk.yaml")
+    p = load_problem(PROBLEMS / "set1_trunk.yaml", FIXED_MESH)
     p = replace(p, mesh=Mesh(4, "hermite-simpson"))
     if name == "spline":
         p = replace(p, excitation=Excitation("spline", 5))

@@ -14,6 +14,7 @@ from colloc_balance.solve import Solver
 from colloc_balance.verify.checks import feet_report
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
+FIXED_MESH = {"mesh.convergence": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
 INTERVALS = 20
 
 
@@ -29,7 +30,7 @@ def test_volume_weights_sum_to_the_muscle_count(model):
                                             ("volume_weighted_activation_squared", 2)])
 def test_effort_signal_of_each_measure(measure, power):
     """The NLP's effort signal is the measure of the activations at every point."""
-    p = replace(load_problem(PROBLEMS / "set1_com.yaml").with_intervals(5), effort_measure=measure)
+    p = replace(load_problem(PROBLEMS / "set1_com.yaml", FIXED_MESH).with_intervals(5), effort_measure=measure)
     ocp = build_ocp(p)
     rng = np.random.default_rng(0)
     w = ocp.w0.copy()
@@ -47,7 +48,7 @@ def test_effort_signal_of_each_measure(measure, power):
 @pytest.fixture(scope="module")
 def free_and_constrained():
     """set1_com on a coarse mesh, without and with tight feet-in-place constraints."""
-    p = load_problem(PROBLEMS / "set1_com.yaml").with_intervals(INTERVALS)
+    p = load_problem(PROBLEMS / "set1_com.yaml", FIXED_MESH).with_intervals(INTERVALS)
     free = Solver(build_ocp(p), print_level=0).solve()
     tight = replace(p, support=Support(vertical_force_band_N=300.0, friction_coefficient=0.4))
     constrained = Solver(build_ocp(tight), print_level=0).solve()

@@ -54,16 +54,16 @@ def test_selected_cases_bring_their_warm_start_sources():
 def test_variants_and_population_run_and_report(tmp_path):
     sweep = _sweep_file(tmp_path)
     base, weak = tmp_path / "base", tmp_path / "weak"
-    r = _cli("sweep", str(sweep), "--out", str(base), "--intervals", INTERVALS)
+    r = _cli("sweep", str(sweep), "--out", str(base), "--intervals", INTERVALS, "--set", "mesh.convergence=false")
     assert r.returncode == 0, r.stdout + r.stderr
     r = _cli("sweep", str(sweep), "--out", str(weak), "--intervals", INTERVALS,
-             "--set", "model_overrides.strength_scale=0.8")
+             "--set", "model_overrides.strength_scale=0.8", "--set", "mesh.convergence=false")
     assert r.returncode == 0, r.stdout + r.stderr
     rows = {x["case"]: x for x in csv.DictReader((weak / "sweep.csv").open())}
     assert rows["set2_cond7"]["overrides.model_overrides.strength_scale"] == "0.8"
     # resumable: the same override again solves nothing
     r = _cli("sweep", str(sweep), "--out", str(weak), "--intervals", INTERVALS,
-             "--set", "model_overrides.strength_scale=0.8")
+             "--set", "model_overrides.strength_scale=0.8", "--set", "mesh.convergence=false")
     assert "resuming: 2 case(s)" in r.stdout
     r = _cli("report", str(base), str(weak), "--out", str(tmp_path / "cmp"))
     assert r.returncode == 0, r.stdout + r.stderr
@@ -73,7 +73,8 @@ def test_variants_and_population_run_and_report(tmp_path):
 
     pop = tmp_path / "pop.yaml"
     pop.write_text(f"format: colloc_balance.population/1\nsweep: {sweep}\ncases: [set1_trunk]\nsubjects:\n"
-                   "  - {name: ref}\n  - {name: slow, set: {delay.duration_s: 0.12}}\n")
+                   "  - {name: ref, set: {mesh.convergence: false}}\n"
+                   "  - {name: slow, set: {delay.duration_s: 0.12, mesh.convergence: false}}\n")
     r = _cli("population", str(pop), "--out", str(tmp_path / "popout"), "--intervals", INTERVALS)
     assert r.returncode == 0, r.stdout + r.stderr
     prow = [x for x in csv.DictReader((tmp_path / "popout" / "population.csv").open()) if x["peak"] == "com_cm"]

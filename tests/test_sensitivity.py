@@ -16,6 +16,7 @@ from colloc_balance.problem import ProblemFileError, load_problem, parse_assignm
 from colloc_balance.sensitivity import default_value, parse_values, plan
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
+FIXED_MESH = {"mesh.convergence": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
 INTERVALS = 20
 
 
@@ -76,8 +77,8 @@ def test_model_overrides(model):
 def test_build_uses_the_overridden_model():
     from colloc_balance.ocp import build_ocp
 
-    p = load_problem(PROBLEMS / "set1_trunk.yaml", {"model_overrides.strength_scale": 0.5}).with_intervals(5)
-    base = load_problem(PROBLEMS / "set1_trunk.yaml").with_intervals(5)
+    p = load_problem(PROBLEMS / "set1_trunk.yaml", {"model_overrides.strength_scale": 0.5, **FIXED_MESH}).with_intervals(5)
+    base = load_problem(PROBLEMS / "set1_trunk.yaml", FIXED_MESH).with_intervals(5)
     ocp, ocp0 = build_ocp(p), build_ocp(base)
     assert ocp.model.muscles[3].max_isometric_force_N == pytest.approx(0.5 * ocp0.model.muscles[3].max_isometric_force_N)
     # weaker muscles need more activation to stand
@@ -107,7 +108,7 @@ def coarse_optimum():
     from colloc_balance.ocp import build_ocp
     from colloc_balance.solve import Solver
 
-    p0 = load_problem(PROBLEMS / "set2_cond3.yaml").with_intervals(INTERVALS)
+    p0 = load_problem(PROBLEMS / "set2_cond3.yaml", FIXED_MESH).with_intervals(INTERVALS)
     sol0 = Solver(build_ocp(p0), print_level=0).solve()
     p = replace(p0, solver=replace(p0.solver, tolerance=1e-10, constraint_tolerance=1e-10))
     ocp = build_ocp(p)
@@ -174,7 +175,7 @@ def test_peak_derivative_says_when_a_peak_jumps():
 def test_sensitivity_command_writes_points_table_and_plot_and_resumes(tmp_path):
     out = tmp_path / "sens"
     cmd = [sys.executable, "-m", "colloc_balance.cli", "sensitivity", str(PROBLEMS / "set1_trunk.yaml"),
-           "--param", "effort_scale", "--values", "2000,4000", "--intervals", str(INTERVALS), "--out", str(out)]
+           "--param", "effort_scale", "--values", "2000,4000", "--intervals", str(INTERVALS), "--out", str(out), "--set", "mesh.convergence=false"]
     r = subprocess.run(cmd, capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
     rows = list(csv.DictReader((out / "sensitivity.csv").open()))

@@ -15,12 +15,13 @@ from colloc_balance.case import run_case
 from colloc_balance.problem import load_problem
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems" / "3d"
+FIXED_MESH = {"mesh.convergence": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
 
 
 @pytest.fixture(scope="module")
 def backward(tmp_path_factory):
     out = tmp_path_factory.mktemp("r3d")
-    problem = load_problem(PROBLEMS / "set1_com.yaml").with_intervals(10)
+    problem = load_problem(PROBLEMS / "set1_com.yaml", FIXED_MESH).with_intervals(10)
     sol, summ = run_case(problem, out, print_level=0, log=lambda *_: None)
     return sol, summ, out / "set1_com"
 
@@ -67,7 +68,7 @@ def test_3d_result_files(backward):
 
 @pytest.mark.slow
 def test_3d_sideways_independent_legs(tmp_path):
-    problem = load_problem(PROBLEMS / "sideways_right.yaml").with_intervals(8)
+    problem = load_problem(PROBLEMS / "sideways_right.yaml", FIXED_MESH).with_intervals(8)
     sol, summ = run_case(problem, tmp_path, print_level=0, log=lambda *_: None)
     assert summ["solver"]["success"], summ["solver"]["status"]
     np.testing.assert_allclose(sol.ocp.model.platform_axis, (0.0, 0.0, -1.0), atol=1e-15)

@@ -14,12 +14,13 @@ from colloc_balance.solve import Solver
 from colloc_balance.ocp import build_ocp
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
+FIXED_MESH = {"mesh.convergence": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
 COARSE_INTERVALS = 20  # 75 ms intervals: coarse, yet converges in ~150 iterations (12 needs ~850)
 
 
 @pytest.fixture(scope="module")
 def coarse():
-    p = load_problem(PROBLEMS / "set1_com.yaml")
+    p = load_problem(PROBLEMS / "set1_com.yaml", FIXED_MESH)
     p = replace(p, mesh=Mesh(COARSE_INTERVALS, "hermite-simpson"))
     ocp = build_ocp(p)
     sol = Solver(ocp, print_level=0).solve()
@@ -198,7 +199,7 @@ def test_problem_variants_solve(scheme, parameterisation, delay, tendon):
     """Every option of the problem file transcribes and converges on a coarse mesh."""
     from colloc_balance.problem import Delay, Excitation
 
-    p = load_problem(PROBLEMS / "set1_trunk.yaml")
+    p = load_problem(PROBLEMS / "set1_trunk.yaml", FIXED_MESH)
     p = replace(p, mesh=Mesh(COARSE_INTERVALS, scheme), excitation=Excitation(parameterisation, 15),
                 delay=Delay(0.1, delay), tendon=tendon)
     ocp = build_ocp(p)
@@ -278,7 +279,7 @@ def test_summary_formats_a_diverged_forward_check():
 def test_solve_cli_writes_the_case(tmp_path, capsys):
     from colloc_balance.cli import main
 
-    code = main(["solve", str(PROBLEMS / "set1_trunk.yaml"), "--out", str(tmp_path), "--intervals",
+    code = main(["solve", str(PROBLEMS / "set1_trunk.yaml"), "--out", str(tmp_path), "--set", "mesh.convergence=false", "--intervals",
                  str(COARSE_INTERVALS), "--print-level", "0"])
     out = capsys.readouterr().out
     summ = json.loads((tmp_path / "set1_trunk" / "summary.json").read_text())

@@ -16,6 +16,7 @@ from colloc_balance.sweep import flatten, load_sweep
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 INTERVALS = "20"
+FIXED_MESH = {"mesh.convergence": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
 
 
 def _sweep_file(tmp_path: Path) -> Path:
@@ -28,7 +29,7 @@ def _sweep_file(tmp_path: Path) -> Path:
 
 def _run(sweep: Path, out: Path) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "colloc_balance.cli", "sweep", str(sweep), "--out", str(out),
-                             "--intervals", INTERVALS], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                             "--intervals", INTERVALS, "--set", "mesh.convergence=false"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             start_new_session=True)
 
 
@@ -101,8 +102,9 @@ def test_dask_backend_on_local_cluster(tmp_path):
     f = tmp_path / "one.yaml"
     f.write_text(f"format: colloc_balance.sweep/1\ncases:\n  - {{problem: {PROBLEMS / 'set1_trunk.yaml'}}}\n")
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
-        dask_out = run_sweep(f, tmp_path / "dask", intervals=int(INTERVALS), backend="dask", scheduler=cl.scheduler_address)
-    local_out = run_sweep(f, tmp_path / "local", intervals=int(INTERVALS))
+        dask_out = run_sweep(f, tmp_path / "dask", intervals=int(INTERVALS), backend="dask", scheduler=cl.scheduler_address,
+                             overrides=FIXED_MESH)
+    local_out = run_sweep(f, tmp_path / "local", intervals=int(INTERVALS), overrides=FIXED_MESH)
     assert [s["case"] for s in dask_out] == ["set1_trunk"]
     # same optimum up to the summation order of MUMPS's multithreaded BLAS (measured 1e-13 relative)
     assert dask_out[0]["solver"]["objective"] == pytest.approx(local_out[0]["solver"]["objective"], rel=1e-9)

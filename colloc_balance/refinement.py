@@ -1,0 +1,381 @@
+"""Mesh convergence: solve, find the intervals that do not resolve the optimum, refine them, re-solve
+warm-started from the previous optimum carried onto the new mesh, until two successive meshes agree.
+
+Why not a GPOPS-style error estimate: the optimum is bang-bang right after the neural delay (effort is
+paid on activations, so excitation switches are nearly free), and what a coarse mesh gets wrong is
+*where the excitations switch*, not the integration of the dynamics under given excitations (each
+interval integrated alone is accurate to ~0.04 deg on the default mesh while the objective is 30 % off).
+The indicator is therefore the excitations' own resolution: on interval k,
+
+    I_k = h_k * max_m |e_m(t_{k+1}) - e_m(t_k)|        (s; e in [0, 1])
+
+which is ~h_k for an interval that holds a switch (first-order error there) and ~h_k^2 |de/dt| where
+the excitations are smooth. Each round splits every interval with I_k above ``max(I) / split`` into
+``ceil(I_k / (max(I) / split))`` equal parts (at most ``split``, never below ``min_interval_s``), so
+the worst intervals shrink ``split``-fold and the indicator is equidistributed over rounds. The
+states get their own test: each interval integrated alone from its first node under the collocated
+excitations (``simulate.interval_check``); where it misses the next node by more than
+``state_tol_deg``, the interval is split enough for the scheme's fourth order to bring it below.
+
+A round's start is the previous optimum on the new mesh: states by the scheme's own interpolant,
+controls linearly, excitations as the transcription holds them (linear between nodes), and the
+multipliers as densities (per unit time) carried over and re-weighted by the new quadrature weights.
+
+Convergence (``mesh.convergence`` in the problem file): two successive meshes agree when the
+objective differs by at most ``objective_rel_tol`` and every reported peak (the maxima over the
+collocation points, as reported) by at most ``peak_deg_tol`` (angles) / ``peak_cm_tol`` (CoM). The
+limit and the observed order are estimated from the last three meshes (Aitken's extrapolation of a
+geometric sequence of differences).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .problem import Problem
+
+PEAK_KEYS = ("com_cm", "trunk_deg", "hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg",
+             "ankle_plantarflexion_deg")
+
+
+@dataclass
+class Guess:
+    """A start for a solve: primal (scaled decision vector) and dual vectors."""
+
+    w: np.ndarray
+    lam_g: np.ndarray
+    lam_x: np.ndarray
+
+
+# ----------------------------------------------------------------------------- where to refine
+
+def free_node_columns(ocp) -> np.ndarray:
+    """Node indices whose excitation is free (after the delay)."""
+    t_delay = ocp.problem.t_start_s + ocp.problem.delay.duration_s
+    return np.flatnonzero(ocp.nodes > t_delay + 1e-12)
+
+
+def interval_indicator(sol) -> np.ndarray:
+    """I_k (s) of every mesh interval (module docstring): interval length times the largest change of
+    any excitation across it; 0 in the delay phase (the excitations are held constant there)."""
+    ocp = sol.ocp
+    cols = ocp.scheme.node_columns(len(ocp.nodes))
+    e_nodes = sol.excitations[:, cols]
+    h = np.diff(ocp.nodes)
+    jump = np.max(np.abs(np.diff(e_nodes, axis=1)), axis=0)
+    t_delay = ocp.problem.t_start_s + ocp.problem.delay.duration_s
+    jump[ocp.nodes[1:] <= t_delay + 1e-12] = 0.0
+    return h * jump
+
+
+def interval_parts(indicator: np.ndarray, state_error_deg: np.ndarray | None, split: int,
+                   state_tol_deg: float) -> np.ndarray:
+    """Parts (1..split) each interval is split into: ceil(I_k / (max I / split)) for the excitations'
+    resolution, and for the states, enough parts that the per-interval integration error (deg) falls below
+    ``state_tol_deg`` at the scheme's fourth order, ceil((err_k / tol)^(1/4)); the larger of the two."""
+    top = float(np.max(indicator)) if len(indicator) else 0.0
+    parts = np.ones(len(indicator), int)
+    if top > 0:
+        tau = top / split
+        parts = np.where(indicator > tau, np.ceil(indicator / tau - 1e-9), 1).astype(int)
+    if state_error_deg is not None:
+        err = np.nan_to_num(np.asarray(state_error_deg, float), nan=np.inf)  # a failed integration: refine
+        need = np.where(err > state_tol_deg, np.ceil(np.minimum(err / state_tol_deg, 1e12) ** 0.25), 1)
+        parts = np.maximum(parts, need.astype(int))
+    return np.clip(parts, 1, split)
+
+
+def refined_nodes(nodes: np.ndarray, indicator: np.ndarray, split: int, min_interval_s: float,
+                  state_error_deg: np.ndarray | None = None, state_tol_deg: float = np.inf) -> np.ndarray:
+    """New node times: every interval split into ``interval_parts`` equal parts, none shorter than
+    ``min_interval_s``; the old nodes stay nodes."""
+    parts = interval_parts(indicator, state_error_deg, split, state_tol_deg)
+    out = [nodes[0]]
+    for k in range(len(nodes) - 1):
+        a, b = nodes[k], nodes[k + 1]
+        n = max(1, min(int(parts[k]), int((b - a) / min_interval_s)))
+        out.extend(a + (b - a) * np.arange(1, n) / n)
+        out.append(b)
+    return np.array(out)
+
+
+# ----------------------------------------------------------------------------- carrying a solution over
+
+def _point_weights(ocp) -> np.ndarray:
+    """Quadrature weight (s) of every collocation point over the window."""
+    return ocp.scheme.quadrature_weights(ocp.nodes, ocp.problem.t_start_s, ocp.problem.t_end_s)
+
+
+def _node_weights(nodes: np.ndarray) -> np.ndarray:
+    h = np.diff(nodes)
+    return np.r_[h[0] / 2, (h[:-1] + h[1:]) / 2, h[-1] / 2]
+
+
+def _carry_density(t_old, v_old, w_old, t_new, w_new, keep_ends: bool = True) -> np.ndarray:
+    """Rows of point-wise multipliers ``v_old`` (rows x len(t_old)) at the new times: divided by their
+    quadrature weights, interpolated linearly in time, multiplied by the new weights. The first and last
+    column (initial state, end bounds) are not integrals and are carried as they are."""
+    dens = v_old / np.where(w_old > 0, w_old, 1.0)
+    out = np.vstack([np.interp(t_new, t_old, r) for r in dens]) * w_new
+    if keep_ends:
+        out[:, 0], out[:, -1] = v_old[:, 0], v_old[:, -1]
+    return out
+
+
+def carry_over(sol, new_ocp) -> Guess:
+    """The optimum ``sol`` as a primal-dual start of ``new_ocp`` (same problem, another mesh)."""
+    from .simulate import excitation_function
+    from .verify.stabilised import reference_interpolant
+
+    old = sol.ocp
+    if old.knot_times is not None:
+        raise ValueError("mesh convergence needs excitation.parameterisation: mesh (the spline's knots do not "
+                         "depend on the mesh)")
+    lay, t_new = new_ocp.layout, new_ocp.times
+    x = np.asarray(reference_interpolant(sol)(t_new))
+    u = np.vstack([np.interp(t_new, sol.times, row) for row in sol.controls])
+    e_of_t = excitation_function(sol)
+    free_new = free_node_columns(new_ocp)
+    e = np.column_stack([e_of_t(new_ocp.nodes[k]) for k in free_new])
+    if new_ocp.excitation_map is not None and new_ocp.excitation_map.shape[0] != new_ocp.excitation_map.shape[1]:
+        e = e[np.argmax(new_ocp.excitation_map, axis=0)]
+    _, _, _, e_const = old.layout.split(sol.w)
+    lo, hi = new_ocp.lbw, new_ocp.ubw
+    w = np.clip(lay.pack(x / new_ocp.x_scale[:, None], u / new_ocp.u_scale[:, None], e, np.asarray(e_const)), lo, hi)
+
+    # bound multipliers: X and U point-wise, E node-wise, e_const as it is
+    wp_old, wp_new = _point_weights(old), _point_weights(new_ocp)
+    lx, lu, le, lc = old.layout.split(sol.lam_x)
+    lx_new = _carry_density(sol.times, np.asarray(lx), wp_old, t_new, wp_new)
+    lu_new = _carry_density(sol.times, np.asarray(lu), wp_old, t_new, wp_new)
+    free_old = free_node_columns(old)
+    wn_old, wn_new = _node_weights(old.nodes)[free_old], _node_weights(new_ocp.nodes)[free_new]
+    le_new = _carry_density(old.nodes[free_old], np.asarray(le), wn_old, new_ocp.nodes[free_new], wn_new, False)
+    lam_x = lay.pack(lx_new, lu_new, le_new, np.asarray(lc))
+
+    # constraint multipliers: defects are costates (Simpson) or scale with h (Hermite); eq/ineq point-wise
+    lam_g = _carry_constraint_multipliers(sol, new_ocp, wp_old, wp_new)
+    return Guess(w, lam_g, lam_x)
+
+
+def _carry_constraint_multipliers(sol, new_ocp, wp_old, wp_new) -> np.ndarray:
+    old = sol.ocp
+    n_x = old.layout.n_x
+    n_int_old, n_int_new = len(old.nodes) - 1, len(new_ocp.nodes) - 1
+    mid_old = 0.5 * (old.nodes[:-1] + old.nodes[1:])
+    mid_new = 0.5 * (new_ocp.nodes[:-1] + new_ocp.nodes[1:])
+    h_old, h_new = np.diff(old.nodes), np.diff(new_ocp.nodes)
+    lg = sol.lam_g
+    pos = 0
+    parts = []
+    n_def = 2 if old.scheme.name == "hermite-simpson" else 1
+    for j in range(n_def):
+        block = lg[pos:pos + n_x * n_int_old].reshape(n_int_old, n_x).T
+        pos += n_x * n_int_old
+        if j == 0:
+            new = np.vstack([np.interp(mid_new, mid_old, r) for r in block])
+        else:
+            new = np.vstack([np.interp(mid_new, mid_old, r) for r in block / h_old]) * h_new
+        parts.append(new.T.ravel())
+    n_pts_old, n_pts_new = len(old.times), len(new_ocp.times)
+    rest = lg[pos:]
+    n_g_new = len(new_ocp.lbg) - sum(len(p) for p in parts)
+    # eq and ineq rows per point: their counts per point are the same on both meshes
+    per_point = len(rest) / n_pts_old
+    if per_point != int(per_point) or n_g_new != int(per_point) * n_pts_new:
+        return np.concatenate(parts + [np.zeros(n_g_new)])  # other blocks (spline bounds): start from zero
+    per_point = int(per_point)
+    n_eq = new_ocp.outputs.size1_out(6)
+    eq = rest[:n_eq * n_pts_old].reshape(n_pts_old, n_eq).T
+    ineq = rest[n_eq * n_pts_old:].reshape(n_pts_old, per_point - n_eq).T
+    for block in (eq, ineq):
+        parts.append(_carry_density(sol.times, block, wp_old, new_ocp.times, wp_new, False).T.ravel())
+    return np.concatenate(parts)
+
+
+# ----------------------------------------------------------------------------- the loop
+
+def agreement(prev: dict, cur: dict, conv) -> tuple[bool, dict]:
+    """(agree, differences) of two meshes' objective (relative) and peaks (deg | cm)."""
+    d_obj = abs(cur["objective"] - prev["objective"]) / max(abs(cur["objective"]), 1e-12)
+    d_peaks = {k: abs(cur["peaks"][k] - prev["peaks"][k]) for k in PEAK_KEYS}
+    ok = d_obj <= conv.objective_rel_tol and all(
+        v <= (conv.peak_cm_tol if k == "com_cm" else conv.peak_deg_tol) for k, v in d_peaks.items())
+    return ok, {"objective_rel": d_obj, **{f"{k}": v for k, v in d_peaks.items()}}
+
+
+def extrapolate(values: list[float], intervals: list[int]) -> dict:
+    """Estimated limit, observed order (in the interval count) and remaining error of the last value of
+    a sequence that converges geometrically: Aitken's extrapolation of the last three values. None where
+    the last differences do not shrink (not yet in the asymptotic range) or fewer than 3 values."""
+    if len(values) < 3:
+        return {"limit": None, "order": None, "remaining_error": None}
+    v0, v1, v2 = values[-3:]
+    d1, d2 = v1 - v0, v2 - v1
+    if d1 == 0 or d2 == 0:
+        return {"limit": float(v2), "order": None, "remaining_error": 0.0}
+    rho = d2 / d1
+    if not 0 < rho < 1:
+        return {"limit": None, "order": None, "remaining_error": None}
+    limit = v2 + d2 * rho / (1 - rho)
+    n0, n1, n2 = intervals[-3:]
+    order = math.log(rho) / math.log(n1 / n2) if n2 != n1 and n1 != n0 else None
+    return {"limit": float(limit), "order": None if order is None else float(order),
+            "remaining_error": float(abs(limit - v2))}
+
+
+def mesh_record(sol, peaks: dict, refined: list, wall_s: float, start: str) -> dict:
+    h = np.diff(sol.ocp.nodes)
+    return {"intervals": int(len(h)), "refined": refined, "objective": float(sol.objective), "peaks": peaks,
+            "iterations": int(sol.iterations), "wall_time_s": float(wall_s), "status": sol.status,
+            "success": bool(sol.success), "min_interval_s": float(h.min()), "max_interval_s": float(h.max()),
+            "start": start}
+
+
+def _refined_regions(old_nodes: np.ndarray, new_nodes: np.ndarray) -> list[dict]:
+    """Where a refinement split intervals: [{from_s, to_s, intervals_before, intervals_after}], merged runs."""
+    out: list[dict] = []
+    for k in range(len(old_nodes) - 1):
+        a, b = old_nodes[k], old_nodes[k + 1]
+        n = int(np.sum((new_nodes > a + 1e-12) & (new_nodes < b - 1e-12))) + 1
+        if n == 1:
+            continue
+        if out and abs(out[-1]["to_s"] - a) < 1e-12:
+            out[-1]["to_s"] = float(b)
+            out[-1]["intervals_before"] += 1
+            out[-1]["intervals_after"] += n
+        else:
+            out.append({"from_s": float(a), "to_s": float(b), "intervals_before": 1, "intervals_after": n})
+    return out
+
+
+class GuessMismatch(ValueError):
+    """A start's decision vector does not fit the NLP it was given to."""
+
+
+def solve_converged(problem: Problem, guess=None, print_level: int | None = None, log=print,
+                    guess_nodes: np.ndarray | None = None, label: str | None = None, primal_only: bool = False):
+    """Solve ``problem`` and refine its mesh until two successive meshes agree (``mesh.convergence``).
+
+    The first mesh is the problem's, or the guess's: a ``guess`` (a Solution, or any object with
+    w, lam_g, lam_x) on other mesh nodes (``guess_nodes``, or the Solution's own) warm-starts the
+    problem on exactly those nodes, so a neighbouring case's converged mesh is where a continuation
+    starts. Returns the final mesh's solution with ``mesh_convergence`` set (every mesh solved, the
+    verdict, the estimated limits). ``primal_only``: the guess's multipliers are not used (a guess that is
+    not an optimum, e.g. a random start)."""
+    from .ocp import build_ocp
+    from .solve import Solver, solve
+
+    conv = problem.mesh.convergence
+    t = time.perf_counter()
+    if guess_nodes is None and guess is not None and hasattr(guess, "ocp"):
+        guess_nodes = guess.ocp.nodes
+    first = problem
+    if guess_nodes is not None and (len(guess_nodes) != problem.mesh.intervals + 1 or problem.mesh.nodes_s is not None
+                                    or not np.allclose(guess_nodes, build_nodes(problem))):
+        first = problem.with_nodes(guess_nodes)
+    if guess is not None and not hasattr(guess, "ocp"):
+        ocp = build_ocp(first)
+        if guess.w.shape != ocp.w0.shape:
+            raise GuessMismatch(f"a start of {guess.w.shape[0]} variables for an NLP of {ocp.w0.shape[0]}")
+        sol = Solver(ocp, warm=not primal_only, print_level=print_level).solve(first, guess)
+    else:
+        sol = solve(first, guess=guess, print_level=print_level, converge=False)
+    label = label or ("default guess" if guess is None else "given guess")
+    history = [mesh_record(sol, peaks_of_solution(sol), [], time.perf_counter() - t, label)]
+    log(_round_line(history[-1], None))
+    converged, reason = False, ""
+    while True:
+        if not sol.success:
+            reason = f"the solve on {history[-1]['intervals']} intervals failed ({sol.status})"
+            break
+        if len(history) > conv.max_rounds:
+            reason = f"{conv.max_rounds} refinements (max_rounds) without agreement"
+            break
+        from .simulate import interval_check
+
+        nodes = refined_nodes(sol.ocp.nodes, interval_indicator(sol), conv.split, conv.min_interval_s,
+                              interval_check(sol), conv.state_tol_deg)
+        if len(nodes) - 1 > conv.max_intervals:
+            reason = f"the next mesh would have {len(nodes) - 1} intervals > max_intervals ({conv.max_intervals})"
+            break
+        if len(nodes) == len(sol.ocp.nodes):
+            reason = "no interval left to refine (min_interval_s reached where the indicator points)"
+            break
+        t = time.perf_counter()
+        new_problem = problem.with_nodes(nodes)
+        ocp = build_ocp(new_problem)
+        new = Solver(ocp, warm=True, print_level=print_level, mu_init=conv.warm_mu_init).solve(
+            new_problem, carry_over(sol, ocp))
+        record = mesh_record(new, peaks_of_solution(new), _refined_regions(sol.ocp.nodes, nodes),
+                             time.perf_counter() - t, "previous mesh")
+        if not new.success:  # a failed start from the previous mesh: once more from the default guess
+            t = time.perf_counter()
+            new = Solver(ocp, print_level=print_level).solve(new_problem)
+            record = {**mesh_record(new, peaks_of_solution(new), record["refined"], time.perf_counter() - t,
+                                    "default guess"), "failed_start": {"start": "previous mesh",
+                                                                       "status": record["status"],
+                                                                       "iterations": record["iterations"]}}
+        ok, diffs = agreement(history[-1], record, conv)
+        record["difference_to_previous"] = diffs
+        history.append(record)
+        log(_round_line(record, diffs))
+        sol = new
+        if ok and new.success:
+            converged = True
+            break
+    sol.mesh_convergence = {**convergence_record(problem, history, converged, reason), "history": history}
+    return sol
+
+
+def build_nodes(problem: Problem) -> np.ndarray:
+    """The node times (s) of a problem's own mesh."""
+    from .ocp import _mesh
+    from .transcription import SCHEMES
+
+    return _mesh(problem, SCHEMES[problem.mesh.scheme]).nodes
+
+
+def peaks_of_solution(sol) -> dict:
+    from .results import peaks
+
+    return peaks(sol)
+
+
+def convergence_record(problem: Problem, history: list[dict], converged: bool, reason: str) -> dict:
+    """summary.json's ``mesh.convergence``: the verdict, the tolerances, the estimated limits."""
+    conv = problem.mesh.convergence
+    ns = [h["intervals"] for h in history]
+    est = {"objective": extrapolate([h["objective"] for h in history], ns)}
+    for k in PEAK_KEYS:
+        est[k] = extrapolate([h["peaks"][k] for h in history], ns)
+    last_diff = history[-1].get("difference_to_previous") or {}
+    remaining = {}
+    for k in ("objective",) + PEAK_KEYS:
+        r = est[k]["remaining_error"]
+        # without an extrapolation, the last difference between meshes bounds what is left (order >= 1, the
+        # meshes' resolution at least doubling where it matters)
+        if r is None and last_diff:
+            r = last_diff["objective_rel"] * abs(history[-1]["objective"]) if k == "objective" else last_diff[k]
+        remaining[k] = r
+    return {"converged": converged, "reason": "" if converged else reason,
+            "tolerances": {"objective_rel": conv.objective_rel_tol, "peak_deg": conv.peak_deg_tol,
+                           "peak_cm": conv.peak_cm_tol},
+            "rounds": len(history), "estimate": est, "remaining_error": remaining}
+
+
+def _round_line(rec: dict, diffs: dict | None) -> str:
+    p = rec["peaks"]
+    s = (f"mesh {rec['intervals']} intervals (h {1e3 * rec['min_interval_s']:.2f}-{1e3 * rec['max_interval_s']:.1f} ms): "
+         f"{rec['status']}, {rec['iterations']} it, {rec['wall_time_s']:.1f} s, objective {rec['objective']:.6g}, "
+         f"CoM {p['com_cm']:.3f} cm, trunk {p['trunk_deg']:.2f}, hip {p['hip_flexion_deg']:.2f}, "
+         f"knee {p['knee_flexion_deg']:.2f} deg")
+    if diffs:
+        worst = max((v for k, v in diffs.items() if k not in ("objective_rel", "com_cm")), default=0.0)
+        s += (f"; change {100 * diffs['objective_rel']:.2f} %, peaks <= {worst:.3f} deg, "
+              f"CoM {diffs['com_cm']:.3f} cm")
+    return s

@@ -1,0 +1,129 @@
+"""Mesh convergence: where the mesh is refined, how a solution is carried to another mesh, the
+extrapolated limits, the problem-file keys, and a converged solve that a twice-as-fine mesh confirms."""
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from colloc_balance.problem import Convergence, ProblemFileError, load_problem
+from colloc_balance.refinement import (agreement, carry_over, extrapolate, interval_indicator, refined_nodes,
+                                       solve_converged)
+
+PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
+#: small enough for CI: set1_trunk on 12 intervals of a 1.5 s window (~3 s a solve)
+SMALL_INTERVALS = 12
+
+
+def test_refined_nodes_split_the_worst_intervals_and_keep_the_old_nodes():
+    nodes = np.linspace(0.0, 1.0, 6)  # 5 intervals of 0.2 s
+    ind = np.array([0.0, 0.8, 0.2, 0.4, 0.05])
+    new = refined_nodes(nodes, ind, split=4, min_interval_s=1e-3)
+    assert set(np.round(nodes, 12)) <= set(np.round(new, 12))
+    counts = [int(np.sum((new > a + 1e-12) & (new < b - 1e-12))) + 1 for a, b in zip(nodes[:-1], nodes[1:])]
+    # tau = 0.8 / 4 = 0.2: the worst interval into 4, 0.4 into 2, 0.2 and below left alone
+    assert counts == [1, 4, 1, 2, 1]
+    assert np.allclose(np.diff(new[1:6]), 0.05)
+
+
+def test_refined_nodes_respect_the_shortest_interval():
+    nodes = np.array([0.0, 0.002, 1.0])
+    new = refined_nodes(nodes, np.array([1.0, 1e-6]), split=8, min_interval_s=1e-3)
+    assert len(new) == 4 and np.isclose(new[1], 0.001)
+
+
+def test_extrapolate_recovers_the_limit_of_a_geometric_sequence():
+    limit, rho = 10.0, 0.25
+    values = [limit + 3.0 * rho ** k for k in range(4)]
+    est = extrapolate(values, [50, 100, 200, 400])
+    assert est["limit"] == pytest.approx(limit, rel=1e-12)
+    assert est["order"] == pytest.approx(2.0, rel=1e-12)  # rho = 2^-2 per doubling
+    assert est["remaining_error"] == pytest.approx(3.0 * rho ** 3, rel=1e-9)
+    assert extrapolate(values[:2], [50, 100])["limit"] is None
+    assert extrapolate([1.0, 2.0, 4.0], [1, 2, 3])["limit"] is None  # growing differences: no estimate
+
+
+def test_agreement_uses_each_tolerance():
+    conv = Convergence(enabled=True)
+    peaks = {k: 10.0 for k in ("com_cm", "trunk_deg", "hip_flexion_deg", "knee_flexion_deg",
+                               "ankle_dorsiflexion_deg", "ankle_plantarflexion_deg")}
+    a = {"objective": 1000.0, "peaks": peaks}
+    assert agreement(a, {"objective": 1004.0, "peaks": dict(peaks, hip_flexion_deg=10.09)}, conv)[0]
+    assert not agreement(a, {"objective": 1006.0, "peaks": peaks}, conv)[0]
+    assert not agreement(a, {"objective": 1000.0, "peaks": dict(peaks, com_cm=10.03)}, conv)[0]
+    assert not agreement(a, {"objective": 1000.0, "peaks": dict(peaks, knee_flexion_deg=9.85)}, conv)[0]
+
+
+def test_convergence_keys_are_validated(tmp_path):
+    f = tmp_path / "p.yaml"
+    f.write_text(f"extends: {PROBLEMS / 'set1_com.yaml'}\nmesh: {{convergence: {{enabled: true, split: 1}}}}\n")
+    with pytest.raises(ProblemFileError, match=r"mesh\.convergence\.split"):
+        load_problem(f)
+    f.write_text(f"extends: {PROBLEMS / 'set1_com.yaml'}\nmesh: {{convergence: {{peak_tol: 0.1}}}}\n")
+    with pytest.raises(ProblemFileError, match=r"mesh\.convergence\.peak_tol"):
+        load_problem(f)
+    f.write_text(f"extends: {PROBLEMS / 'set1_com.yaml'}\nmesh: {{convergence: false}}\n")
+    assert not load_problem(f).mesh.convergence.enabled
+
+
+def test_shipped_problems_converge_by_default():
+    assert load_problem(PROBLEMS / "set2_cond4.yaml").mesh.convergence.enabled
+
+
+@pytest.fixture(scope="module")
+def small():
+    from colloc_balance.solve import solve
+
+    p = load_problem(PROBLEMS / "set1_trunk.yaml").with_intervals(SMALL_INTERVALS)
+    p = replace(p, mesh=replace(p.mesh, convergence=Convergence(enabled=False)))
+    return p, solve(p, print_level=0)
+
+
+def test_carry_over_to_the_same_mesh_is_exact(small):
+    """The primal-dual start carried to the same mesh is the optimum itself: Ipopt accepts it at once."""
+    from colloc_balance.solve import Solver
+
+    p, sol = small
+    g = carry_over(sol, sol.ocp)
+    # node values are copied; a midpoint state is read off the Hermite interpolant, which it equals up to its
+    # defect's residual (Ipopt's constraint tolerance, 1e-6; measured 8e-8)
+    assert np.allclose(g.w, sol.w, rtol=0, atol=1e-6)
+    assert np.allclose(g.lam_g, sol.lam_g, rtol=1e-9, atol=1e-12)
+    assert np.allclose(g.lam_x, sol.lam_x, rtol=1e-9, atol=1e-12)
+    again = Solver(sol.ocp, warm=True, print_level=0).solve(p, g)
+    assert again.success and again.iterations <= 3
+    assert again.objective == pytest.approx(sol.objective, rel=1e-8)
+
+
+def test_indicator_is_zero_during_the_delay_and_points_at_the_burst(small):
+    _, sol = small
+    ind = interval_indicator(sol)
+    t_delay = sol.problem.delay.duration_s
+    assert np.all(ind[sol.ocp.nodes[1:] <= t_delay + 1e-12] == 0.0)
+    assert ind.max() > 0
+
+
+def test_converged_mesh_agrees_with_a_mesh_twice_as_fine(small):
+    """The verdict of the loop holds up: bisecting every interval of the final mesh changes the objective
+    and every peak by less than the tolerances."""
+    from colloc_balance.results import peaks
+    from colloc_balance.solve import solve
+
+    p, _ = small
+    # looser than the shipped tolerances (0.5 %, 0.1 deg, 0.02 cm) to stay within CI's time: the same loop and
+    # the same test, ending on ~34 intervals instead of ~69 (measured with the shipped ones: 12 -> 24 -> 34 -> 48
+    # -> 69 intervals in 64 s; against twice that mesh 0.07 %, 0.005 deg, 0.002 cm)
+    conv = Convergence(enabled=True, objective_rel_tol=0.02, peak_deg_tol=0.3, peak_cm_tol=0.05)
+    sol = solve_converged(replace(p, mesh=replace(p.mesh, convergence=conv)), print_level=0, log=lambda *a: None)
+    mc = sol.mesh_convergence
+    assert sol.success and mc["converged"], mc["reason"]
+    assert len(mc["history"]) >= 2 and mc["history"][-1]["intervals"] > SMALL_INTERVALS
+    nodes = sol.ocp.nodes
+    twice = np.sort(np.r_[nodes, 0.5 * (nodes[:-1] + nodes[1:])])
+    fine = solve(p.with_nodes(twice), print_level=0, converge=False)
+    assert fine.success
+    ok, diffs = agreement({"objective": sol.objective, "peaks": peaks(sol)},
+                          {"objective": fine.objective, "peaks": peaks(fine)}, conv)
+    assert ok, diffs
