@@ -7,7 +7,7 @@ from .output_folder import check_output_folder, remove_partial_folders
 from .problem import Problem, load_problem
 from .results import format_summary
 from .solve import Solution, solve
-from .sweep import write_checked_case
+from .sweep import _attempt, write_checked_case
 
 
 def run_case(problem: Problem | str | Path, out_dir: str | Path, guess: Solution | None = None,
@@ -18,11 +18,9 @@ def run_case(problem: Problem | str | Path, out_dir: str | Path, guess: Solution
         problem = load_problem(problem)
     out_dir = check_output_folder(out_dir, n_cases=1, n_points=problem.n_points)  # before a minute of solving
     remove_partial_folders(out_dir)
-    sol = solve(problem, guess=guess, print_level=print_level)
+    sol = solve(problem, guess=guess, print_level=print_level, log=log)
     start = "default guess" if guess is None else "warm from the given solution"
-    summ = write_checked_case(out_dir, problem, sol, [{"start": start, "status": sol.status,
-                                                       "iterations": sol.iterations,
-                                                       "wall_time_s": sol.wall_time_s}])
+    summ = write_checked_case(out_dir, problem, sol, [{**_attempt(start, sol), "chosen": True}])
     log(format_summary(summ))
     log(f"wrote {Path(out_dir) / problem.case}/")
     return sol, summ

@@ -127,7 +127,7 @@ def _cmd_continue(args) -> int:
     from .sweep import run_continuation
 
     values = parse_values(args.values, None)
-    problem = load_problem(args.problem)
+    problem = load_problem(args.problem, _overrides(args))
     if args.intervals:
         problem = problem.with_intervals(args.intervals)
     summaries = run_continuation(problem, args.param, values, args.out)
@@ -232,6 +232,7 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--values", required=True, help="comma-separated values, e.g. 10,50,100,200")
     co.add_argument("--out", default="results", help="output folder (default results)")
     co.add_argument("--intervals", type=_count(3), default=None, help="override mesh.intervals")
+    _add_set(co)
     co.set_defaults(func=_cmd_continue)
 
     rp = sub.add_parser("report", help="figures (PNG, PDF) and a Markdown table of a sweep's results")
@@ -297,7 +298,7 @@ def _kept(args) -> str:
         from .sweep import finished_cases, load_sweep
 
         try:
-            cases = load_sweep(args.sweep, args.intervals)
+            cases = load_sweep(args.sweep, args.intervals, _overrides(args))
             done = finished_cases(args.out, cases)
         except Exception:  # noqa: BLE001 - the message must not fail
             return f"finished cases are kept in {args.out}; run the same command to resume"

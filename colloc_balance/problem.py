@@ -190,6 +190,16 @@ class Problem:
         return replace(self, mesh=replace(self.mesh, intervals=len(nodes) - 1, nodes_s=nodes),
                        resolved={**self.resolved, "mesh": mesh})
 
+    def on_fixed_mesh(self, nodes_s) -> "Problem":
+        """Same problem on explicit mesh nodes (s) with mesh convergence off (e.g. every point of a walk on
+        the converged mesh of its first point)."""
+        from dataclasses import replace
+
+        p = self.with_nodes(nodes_s)
+        mesh = dict(p.resolved["mesh"], convergence={"enabled": False})
+        return replace(p, mesh=replace(p.mesh, convergence=Convergence(enabled=False)),
+                       resolved={**p.resolved, "mesh": mesh})
+
     @property
     def n_points(self) -> int:
         """Collocation points of the mesh (Hermite-Simpson: nodes and midpoints)."""

@@ -258,7 +258,8 @@ class GuessMismatch(ValueError):
 
 
 def solve_converged(problem: Problem, guess=None, print_level: int | None = None, log=print,
-                    guess_nodes: np.ndarray | None = None, label: str | None = None, primal_only: bool = False):
+                    guess_nodes: np.ndarray | None = None, label: str | None = None, primal_only: bool = False,
+                    start_solution=None):
     """Solve ``problem`` and refine its mesh until two successive meshes agree (``mesh.convergence``).
 
     The first mesh is the problem's, or the guess's: a ``guess`` (a Solution, or any object with
@@ -266,7 +267,8 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
     problem on exactly those nodes, so a neighbouring case's converged mesh is where a continuation
     starts. Returns the final mesh's solution with ``mesh_convergence`` set (every mesh solved, the
     verdict, the estimated limits). ``primal_only``: the guess's multipliers are not used (a guess that is
-    not an optimum, e.g. a random start)."""
+    not an optimum, e.g. a random start). ``start_solution``: an already solved first mesh (the best of a
+    sweep's starts): the loop goes on from it."""
     from .ocp import build_ocp
     from .solve import Solver, solve
 
@@ -275,10 +277,14 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
     if guess_nodes is None and guess is not None and hasattr(guess, "ocp"):
         guess_nodes = guess.ocp.nodes
     first = problem
-    if guess_nodes is not None and (len(guess_nodes) != problem.mesh.intervals + 1 or problem.mesh.nodes_s is not None
+    if start_solution is not None:
+        sol = start_solution
+    elif guess_nodes is not None and (len(guess_nodes) != problem.mesh.intervals + 1 or problem.mesh.nodes_s is not None
                                     or not np.allclose(guess_nodes, build_nodes(problem))):
         first = problem.with_nodes(guess_nodes)
-    if guess is not None and not hasattr(guess, "ocp"):
+    if start_solution is not None:
+        pass
+    elif guess is not None and not hasattr(guess, "ocp"):
         ocp = build_ocp(first)
         if guess.w.shape != ocp.w0.shape:
             raise GuessMismatch(f"a start of {guess.w.shape[0]} variables for an NLP of {ocp.w0.shape[0]}")
@@ -286,7 +292,8 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
     else:
         sol = solve(first, guess=guess, print_level=print_level, converge=False)
     label = label or ("default guess" if guess is None else "given guess")
-    history = [mesh_record(sol, peaks_of_solution(sol), [], time.perf_counter() - t, label)]
+    history = [mesh_record(sol, peaks_of_solution(sol), [], sol.wall_time_s if start_solution is not None
+                           else time.perf_counter() - t, label)]
     log(_round_line(history[-1], None))
     converged, reason = False, ""
     while True:

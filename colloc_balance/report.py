@@ -135,6 +135,38 @@ def markdown_table(summaries: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def convergence_table(summaries: dict) -> str:
+    """Per case: the mesh convergence (meshes solved, final mesh, verdict, estimated remaining error of the
+    objective and the peaks) and how its starts compare (the kept one, the spread over the successful ones)."""
+    head = ("| case | meshes (intervals) | shortest ms | converged | objective | remaining: objective % | CoM cm | "
+            "trunk deg | hip deg | knee deg | ankle +/- deg | starts ok/tried | kept | objective spread % | "
+            "largest peak spread |")
+    lines = [head, "|" + "---|" * 15]
+
+    def f(v, fmt):
+        return "?" if v is None else format(v, fmt)
+    for name, s in summaries.items():
+        m, st = s.get("mesh", {}), s.get("starts", {})
+        conv = m.get("convergence")
+        obj = s["solver"]["objective"]
+        if conv is None:
+            meshes, verdict, rem = str(m.get("intervals", "?")), "off", {}
+        else:
+            meshes = " > ".join(str(r["intervals"]) for r in m["history"])
+            verdict, rem = ("yes" if conv["converged"] else "NO"), conv["remaining_error"]
+        spread = st.get("peak_spread") or {}
+        worst = max(spread.items(), key=lambda kv: kv[1] / (0.02 if kv[0] == "com_cm" else 0.1), default=None)
+        lines.append(
+            f"| {name} | {meshes} | {f(1e3 * m['min_interval_s'] if 'min_interval_s' in m else None, '.2f')} | "
+            f"{verdict} | {obj:.6g} | {f(None if rem.get('objective') is None else 100 * rem['objective'] / abs(obj), '.2f')} | "
+            f"{f(rem.get('com_cm'), '.3f')} | {f(rem.get('trunk_deg'), '.3f')} | {f(rem.get('hip_flexion_deg'), '.3f')} | "
+            f"{f(rem.get('knee_flexion_deg'), '.3f')} | {f(rem.get('ankle_dorsiflexion_deg'), '.3f')}/"
+            f"{f(rem.get('ankle_plantarflexion_deg'), '.3f')} | {st.get('succeeded', '?')}/{st.get('tried', '?')} | "
+            f"{st.get('chosen', '?')} | {f(None if 'objective_spread_rel' not in st else 100 * st['objective_spread_rel'], '.2f')} | "
+            + ("" if worst is None else f"{worst[0]} {worst[1]:.3f}") + " |")
+    return "\n".join(lines) + "\n"
+
+
 def make_report(folder: str | Path, log=print) -> list[Path]:
     import matplotlib
 
@@ -149,7 +181,8 @@ def make_report(folder: str | Path, log=print) -> list[Path]:
     out.mkdir(exist_ok=True)
     paths = figure_set1(folder, out, plt) + figure_set2(summaries, out, plt) + figure_set3(summaries, out, plt)
     table = out / "cases.md"
-    table.write_text(f"# Cases in {folder}\n\n" + markdown_table(summaries))
+    table.write_text(f"# Cases in {folder}\n\n" + markdown_table(summaries)
+                     + "\n## Mesh convergence and starts\n\n" + convergence_table(summaries))
     paths.append(table)
     for p in paths:
         log(f"wrote {p}")

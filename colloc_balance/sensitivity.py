@@ -121,7 +121,7 @@ def run_sensitivity(problem_file: str | Path, param: str, values: list[float], o
     from .ocp import build_ocp
     from .results import format_summary, summary_json
     from .solve import Solver
-    from .sweep import _GuessSolution, is_done, solve_with_fallback, write_checked_case
+    from .sweep import _attempt, _GuessSolution, is_done, solve_with_fallback, write_checked_case
 
     points = plan(problem_file, param, values, overrides)
     if intervals:
@@ -147,26 +147,45 @@ def run_sensitivity(problem_file: str | Path, param: str, values: list[float], o
 
     rows: list[dict] = []
     by_value: dict[float, object] = {}
+    mesh_of: dict[int, np.ndarray] = {}  # the converged mesh nodes of the problem's own value (point 0)
     default_value_ = points[0].value
-    for k, pt in enumerate(points):
+    for k in range(len(points)):
+        pt = points[k]
         # neighbour towards the default: the previous point of the same direction, or the default
         neighbour = points[k - 1].value if k > 0 and (pt.value > default_value_) == (points[k - 1].value > default_value_) \
             and points[k - 1].value != default_value_ else default_value_
         guess = by_value.get(neighbour) if k > 0 else None
+        if k == 1 and points[0].problem.mesh.convergence.enabled and 0 in mesh_of:
+            # the walk runs on the converged mesh of the problem's own value: one mesh for every point, so
+            # the curves and the finite differences do not mix mesh changes into the parameter's effect
+            points = points[:1] + [Point(q.value, q.problem.on_fixed_mesh(mesh_of[0]), q.is_default) for q in points[1:]]
+            pt = points[k]
+            log(f"the other points are solved on its converged mesh ({len(mesh_of[0]) - 1} intervals)")
         folder = out / pt.problem.case
         if is_done(out, pt.problem):
             summ = json.loads((folder / "summary.json").read_text())
             data = np.load(folder / "solution.npz")
             by_value[pt.value] = _GuessSolution(data["w"], data["lam_g"], data["lam_x"])
+            if k == 0 and "nodes_s" in data.files:
+                mesh_of[0] = data["nodes_s"]
             log(f"[{k + 1}/{len(points)}] {param} = {pt.value:.6g}: finished before, kept")
         else:
             log(f"[{k + 1}/{len(points)}] {param} = {pt.value:.6g}" + (" (the problem's own value)" if pt.is_default
                 else f", warm from {neighbour:.6g}") + ": solving ...")
-            ocp, cache = solvers_for(pt.problem)
-            if guess is not None and np.shape(guess.w) != ocp.w0.shape:
-                guess = None
-            sol, attempts = solve_with_fallback(pt.problem, lambda: solver(cache, False), lambda: solver(cache, True),
-                                                guess, f"warm from {param} = {neighbour:.6g}")
+            if k == 0 and pt.problem.mesh.convergence.enabled:
+                from .refinement import solve_converged
+
+                sol = solve_converged(pt.problem, print_level=0, log=lambda line: log("    " + line))
+                attempts = [_attempt("default guess", sol)]
+                mesh_of[0] = sol.ocp.nodes
+                shared.clear()
+            else:
+                ocp, cache = solvers_for(pt.problem)
+                if guess is not None and np.shape(guess.w) != ocp.w0.shape:
+                    guess = None
+                sol, attempts = solve_with_fallback(pt.problem, lambda: solver(cache, False),
+                                                    lambda: solver(cache, True), guess,
+                                                    f"warm from {param} = {neighbour:.6g}")
             summ = write_checked_case(out, pt.problem, sol, attempts)
             if local and nlp_param and sol.success:
                 from .local_sensitivity import parametric_sensitivity

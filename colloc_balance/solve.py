@@ -194,6 +194,14 @@ def make_solution(ocp: OCP, problem: Problem, res: dict, stats: dict, wall: floa
         history={k: list(stats.get("iterations", {}).get(k, [])) for k in ("obj", "inf_pr", "inf_du")})
 
 
+def solution_from_vectors(ocp: OCP, problem: Problem, w, lam_g, lam_x, status: str = "Solve_Succeeded") -> Solution:
+    """A Solution of ``ocp`` read from stored primal-dual vectors (e.g. a finished case's solution.npz), to be
+    carried to another mesh; its objective is re-evaluated, its iterations and time are 0."""
+    terms = np.array(ocp.outputs(w, ocp.parameters(problem))[5]).ravel()
+    res = {"x": w, "lam_g": lam_g, "lam_x": lam_x, "f": float(np.sum(terms))}
+    return make_solution(ocp, problem, res, {"return_status": status, "success": True, "iter_count": 0}, 0.0)
+
+
 def solve(problem: Problem, guess: Solution | None = None, print_level: int | None = None,
           converge: bool | None = None, log=print) -> Solution:
     """Build and solve one problem (from the default guess, or warm-started from ``guess``).

@@ -156,14 +156,18 @@ STARTS = ("both", "continuation", "cold")
 
 def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str = "both",
                 multistart: int = 0) -> dict:
-    """Worker: solve one case from its starts (module docstring), keep the lowest objective of the
-    successful ones, re-check it and write its folder with every attempt recorded."""
-    conv = problem.mesh.convergence.enabled
+    """Worker: solve one case from each of its starts on its first mesh (the continuation from the
+    ``warm_start`` case's optimum carried onto it, the default guess, random starts), keep the lowest
+    objective of the successful ones, converge its mesh (when on), re-check it and write its folder with
+    every attempt recorded."""
+    from .ocp import build_ocp
+    from .refinement import solve_converged
+
+    ocp = build_ocp(problem)
     attempts, candidates = [], []
     if guess_dir is not None and starts != "cold":
-        guess, nodes = load_guess(Path(guess_dir))
         label = f"warm from {Path(guess_dir).name}"
-        sol = _solve_from(problem, guess, nodes, conv, label)
+        sol = _continuation_start(problem, ocp, Path(guess_dir))
         if sol is None:
             attempts.append({"start": label, "status": "skipped: other NLP size", "success": False, "iterations": 0,
                              "wall_time_s": 0.0})
@@ -171,21 +175,30 @@ def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str =
             candidates.append(sol)
             attempts.append(_attempt(label, sol))
     if starts != "continuation" or not any(c.success for c in candidates):
-        sol = _solve_from(problem, None, None, conv, "default guess")
+        sol = _cold_solver(ocp).solve(problem)
         candidates.append(sol)
         attempts.append(_attempt("default guess", sol))
     for k in range(multistart):
-        label = f"random start {k + 1} (seed {k + 1})"
-        sol = _solve_from(problem, ("random", k + 1), None, conv, label)
+        w0 = random_start(ocp, k + 1)
+        sol = _cold_solver(ocp).solve(problem, _GuessSolution(w0, np.zeros(len(ocp.lbg)), np.zeros(len(ocp.lbw))))
         candidates.append(sol)
-        attempts.append(_attempt(label, sol))
+        attempts.append(_attempt(f"random start {k + 1} (seed {k + 1})", sol))
     ok = [i for i, c in enumerate(candidates) if c.success]
     best = min(ok, key=lambda i: candidates[i].objective) if ok else len(candidates) - 1
+    tried = [a for a in attempts if "objective" in a]
+    for i, a in enumerate(tried):
+        a["chosen"] = i == best
     chosen = candidates[best]
-    for a in attempts:
-        a["chosen"] = False
-    [a for a in attempts if "objective" in a][best]["chosen"] = True
+    if problem.mesh.convergence.enabled and chosen.success:
+        chosen = solve_converged(problem, print_level=0, log=lambda *a: None, start_solution=chosen,
+                                 label=tried[best]["start"])
     return write_checked_case(out, problem, chosen, attempts)
+
+
+def _cold_solver(ocp):
+    from .solve import Solver
+
+    return Solver(ocp, print_level=0)
 
 
 def load_guess(folder: Path):
@@ -195,32 +208,26 @@ def load_guess(folder: Path):
     return _GuessSolution(data["w"], data["lam_g"], data["lam_x"]), nodes
 
 
-def _solve_from(problem: Problem, guess, nodes, converge: bool, label: str):
-    """One start: ``guess`` None (default guess), a primal-dual solution on ``nodes`` (its own mesh, or the
-    problem's when None), or ("random", seed) (the default guess with every free excitation drawn
-    uniformly between the lower activation bound and 0.5). None when the guess fits no NLP of this problem."""
+def _continuation_start(problem: Problem, ocp, folder: Path):
+    """The case solved on its first mesh from the optimum in ``folder`` (a neighbouring case): used as it is
+    when it is of the same mesh, carried over (primal and dual) from its own mesh otherwise. None when it
+    fits no NLP of this problem (another model or formulation)."""
     from .ocp import build_ocp
-    from .refinement import GuessMismatch, solve_converged
-    from .solve import Solver
+    from .refinement import carry_over
+    from .solve import Solver, solution_from_vectors
 
-    if isinstance(guess, tuple):
-        ocp = build_ocp(problem)
-        w0 = random_start(ocp, guess[1])
-        primal = _GuessSolution(w0, np.zeros(len(ocp.lbg)), np.zeros(len(ocp.lbw)))
-        if converge:
-            return solve_converged(problem, primal, print_level=0, log=lambda *a: None, label=label, primal_only=True)
-        return Solver(ocp, print_level=0).solve(problem, primal)
-    if converge:
-        try:
-            return solve_converged(problem, guess, print_level=0, log=lambda *a: None, guess_nodes=nodes, label=label)
-        except GuessMismatch:
+    guess, nodes = load_guess(folder)
+    if nodes is None or (len(nodes) == len(ocp.nodes) and np.allclose(nodes, ocp.nodes)):
+        if guess.w.shape != ocp.w0.shape:
             return None
-    ocp = build_ocp(problem)
-    if guess is None:
-        return Solver(ocp, print_level=0).solve(problem)
-    if guess.w.shape != ocp.w0.shape:
+        return Solver(ocp, warm=True, print_level=0).solve(problem, guess)
+    own = problem.with_nodes(nodes)
+    own_ocp = build_ocp(own)
+    if guess.w.shape != own_ocp.w0.shape:
         return None
-    return Solver(ocp, warm=True, print_level=0).solve(problem, guess)
+    neighbour = solution_from_vectors(own_ocp, own, guess.w, guess.lam_g, guess.lam_x)
+    mu = problem.mesh.convergence.warm_mu_init
+    return Solver(ocp, warm=True, print_level=0, mu_init=mu).solve(problem, carry_over(neighbour, ocp))
 
 
 def random_start(ocp, seed: int) -> np.ndarray:
@@ -456,29 +463,37 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
 
 def run_continuation(problem: Problem, param: str, values: list[float], out: str | Path, log=print) -> list[dict]:
     """Walk ``param`` (a cost weight) through ``values`` with one built NLP, each point warm-started
-    from the previous solution; writes ``OUT/<case>_<param>_<value>/`` per point."""
+    from the previous solution; writes ``OUT/<case>_<param>_<value>/`` per point. With mesh convergence
+    on, the first point converges its mesh and the walk runs on that mesh (one NLP for the whole path)."""
     from .ocp import build_ocp
+    from .refinement import solve_converged
     from .results import format_summary
     from .solve import Solver
 
     if param not in problem.weights:
         raise ValueError(f"--param {param!r}: expected one of {sorted(problem.weights)}")
     out = check_output_folder(out, n_cases=len(values), n_points=problem.n_points)
-    ocp = build_ocp(problem)
     solvers: dict = {}
-
-    def solver(warm: bool):  # one compiled solver of each kind for the whole path
-        if warm not in solvers:
-            solvers[warm] = Solver(ocp, warm=warm, print_level=0)
-        return solvers[warm]
-
     prev = None
     summaries = []
-    for v in values:
+    for k, v in enumerate(values):
         name = f"{problem.case}_{param}_{v:g}"
         p = replace(problem.with_weights(**{param: v}), case=name)
-        sol, attempts = solve_with_fallback(p, lambda: solver(False), lambda: solver(True), prev,
-                                            "warm from previous point")
+        if k == 0 and problem.mesh.convergence.enabled:
+            sol = solve_converged(p, print_level=0, log=lambda line: log("    " + line))
+            attempts = [_attempt("default guess", sol)]
+            problem = problem.on_fixed_mesh(sol.ocp.nodes)
+            log(f"the walk goes on on the converged mesh of {name} ({len(sol.ocp.nodes) - 1} intervals)")
+        else:
+            if "ocp" not in solvers:
+                solvers["ocp"] = build_ocp(p)
+
+            def solver(warm: bool):  # one compiled solver of each kind for the whole path
+                if warm not in solvers:
+                    solvers[warm] = Solver(solvers["ocp"], warm=warm, print_level=0)
+                return solvers[warm]
+            sol, attempts = solve_with_fallback(p, lambda: solver(False), lambda: solver(True), prev,
+                                                "warm from previous point")
         summ = write_checked_case(out, p, sol, attempts)
         log(format_summary(summ))
         summaries.append(summ)

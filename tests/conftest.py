@@ -1,12 +1,7 @@
 """Shared fixtures: the shipped model, and the gait2392 .osim from ../shared (skipped when absent)."""
 from __future__ import annotations
 
-import os
 from pathlib import Path
-
-if os.environ.get("PYTEST_XDIST_WORKER"):  # one test per core: one OpenMP/BLAS thread each (before CasADi loads)
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    os.environ.setdefault("OMP_DYNAMIC", "FALSE")
 
 import pytest
 

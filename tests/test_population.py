@@ -68,7 +68,7 @@ def test_variants_and_population_run_and_report(tmp_path):
     r = _cli("report", str(base), str(weak), "--out", str(tmp_path / "cmp"))
     assert r.returncode == 0, r.stdout + r.stderr
     table = (tmp_path / "cmp" / "variants.md").read_text()
-    assert "weak (model_overrides.strength_scale=0.8)" in table and table.count("| set2_cond7 |") == 2
+    assert "weak (" in table and "model_overrides.strength_scale=0.8" in table and table.count("| set2_cond7 |") == 2
     assert (tmp_path / "cmp" / "variants_peaks.png").is_file()
 
     pop = tmp_path / "pop.yaml"

@@ -1,0 +1,93 @@
+"""Mesh convergence per case: every mesh the loop solved (intervals, shortest interval, iterations, time,
+objective, peaks), the verdict and the estimated remaining error; optionally the check against a solve on
+twice the final mesh (every interval bisected, from the default guess) and uniform meshes for contrast.
+
+    python benchmarks/mesh_convergence.py [--cases set2_cond4,set3_high_cond4] [--twice] [--uniform 100,200]
+        [--set KEY=VALUE ...] [--json OUT.json]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from colloc_balance.problem import load_problem, parse_assignment
+from colloc_balance.refinement import PEAK_KEYS, agreement
+from colloc_balance.results import peaks
+from colloc_balance.solve import solve
+
+ROOT = Path(__file__).resolve().parent.parent
+SHORT = {"com_cm": "CoM cm", "trunk_deg": "trunk", "hip_flexion_deg": "hip", "knee_flexion_deg": "knee",
+         "ankle_dorsiflexion_deg": "ankle+", "ankle_plantarflexion_deg": "ankle-"}
+
+
+def row(label: str, intervals: int, h_min_ms: float, it: int, wall: float, obj: float, pk: dict) -> str:
+    return (f"| {label} | {intervals} | {h_min_ms:.2f} | {it} | {wall:.1f} | {obj:,.1f} | "
+            + " | ".join(f"{pk[k]:.3f}" for k in PEAK_KEYS) + " |")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", default="set2_cond4,set3_high_cond4")
+    ap.add_argument("--twice", action="store_true", help="also solve on twice the final mesh and compare")
+    ap.add_argument("--uniform", default="", help="also solve uniform meshes of these interval counts")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--json", default=None, help="write every figure to this file")
+    args = ap.parse_args()
+    overrides = dict(parse_assignment(a) for a in args.set)
+    out = {}
+    head = ("| mesh | intervals | shortest ms | iterations | Ipopt s | objective | "
+            + " | ".join(SHORT[k] for k in PEAK_KEYS) + " |")
+    for case in args.cases.split(","):
+        problem = load_problem(ROOT / "problems" / f"{case}.yaml", overrides)
+        t = time.perf_counter()
+        sol = solve(problem, print_level=0, converge=True, log=lambda line: print("   ", line, flush=True))
+        total = time.perf_counter() - t
+        mc = sol.mesh_convergence
+        print(f"\n{case}: {'converged' if mc['converged'] else 'NOT converged: ' + mc['reason']} in {total:.1f} s "
+              f"({sum(r['iterations'] for r in mc['history'])} iterations over {len(mc['history'])} meshes)")
+        print(head)
+        print("|" + "---|" * (6 + len(PEAK_KEYS)))
+        for k, r in enumerate(mc["history"]):
+            print(row(f"round {k}", r["intervals"], 1e3 * r["min_interval_s"], r["iterations"], r["wall_time_s"],
+                      r["objective"], r["peaks"]))
+        est = mc["estimate"]
+        print("estimated limit: objective " + ("?" if est["objective"]["limit"] is None else
+                                                f"{est['objective']['limit']:,.1f}")
+              + ", remaining error " + ", ".join(f"{SHORT.get(k, k)} {'?' if v is None else f'{v:.4g}'}"
+                                                for k, v in mc["remaining_error"].items()))
+        rec = {"history": mc["history"], "converged": mc["converged"], "total_s": total,
+               "estimate": est, "remaining_error": mc["remaining_error"]}
+        if args.twice:
+            nodes = sol.ocp.nodes
+            twice = np.sort(np.r_[nodes, 0.5 * (nodes[:-1] + nodes[1:])])
+            t = time.perf_counter()
+            fine = solve(problem.with_nodes(twice), print_level=0, converge=False)
+            wall = time.perf_counter() - t
+            ok, diffs = agreement({"objective": sol.objective, "peaks": peaks(sol)},
+                                  {"objective": fine.objective, "peaks": peaks(fine)}, problem.mesh.convergence)
+            print(row("twice the final", len(twice) - 1, 1e3 * np.diff(twice).min(), fine.iterations, wall,
+                      fine.objective, peaks(fine)))
+            print(f"final mesh against twice it: {'within' if ok else 'OUTSIDE'} the tolerances; objective "
+                  f"{100 * diffs['objective_rel']:.3f} %, peaks " +
+                  ", ".join(f"{SHORT[k]} {diffs[k]:.3f}" for k in PEAK_KEYS))
+            rec["twice"] = {"objective": fine.objective, "peaks": peaks(fine), "iterations": fine.iterations,
+                            "wall_time_s": wall, "within_tolerances": ok, "differences": diffs}
+        for n in [int(v) for v in args.uniform.split(",") if v]:
+            p = problem.with_intervals(n)
+            u = solve(p, print_level=0, converge=False)
+            print(row(f"uniform {n}", n, 1e3 * np.diff(u.ocp.nodes).min(), u.iterations, u.wall_time_s,
+                      u.objective, peaks(u)))
+            rec[f"uniform_{n}"] = {"objective": u.objective, "peaks": peaks(u), "iterations": u.iterations,
+                                   "wall_time_s": u.wall_time_s}
+        out[case] = rec
+        print(flush=True)
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=1, default=float))
+
+
+if __name__ == "__main__":
+    main()
