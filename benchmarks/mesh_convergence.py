@@ -1,6 +1,6 @@
 """Mesh convergence per case: every mesh the loop solved (intervals, shortest interval, iterations, time,
 objective, peaks), the verdict and the estimated remaining error; optionally the check against a solve on
-twice the final mesh (every interval bisected, from the default guess) and uniform meshes for contrast.
+twice the final mesh (every interval bisected, started from the final optimum carried over) and uniform meshes for contrast.
 
     python benchmarks/mesh_convergence.py [--cases set2_cond4,set3_high_cond4] [--twice] [--uniform 100,200]
         [--set KEY=VALUE ...] [--json OUT.json]
@@ -14,10 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
+from colloc_balance.ocp import build_ocp
 from colloc_balance.problem import load_problem, parse_assignment
-from colloc_balance.refinement import PEAK_KEYS, agreement
+from colloc_balance.refinement import PEAK_KEYS, agreement, carry_over
 from colloc_balance.results import peaks
-from colloc_balance.solve import solve
+from colloc_balance.solve import Solver, solve
 
 ROOT = Path(__file__).resolve().parent.parent
 SHORT = {"com_cm": "CoM cm", "trunk_deg": "trunk", "hip_flexion_deg": "hip", "knee_flexion_deg": "knee",
@@ -65,7 +66,10 @@ def main() -> None:
             nodes = sol.ocp.nodes
             twice = np.sort(np.r_[nodes, 0.5 * (nodes[:-1] + nodes[1:])])
             t = time.perf_counter()
-            fine = solve(problem.with_nodes(twice), print_level=0, converge=False)
+            fp = problem.with_nodes(twice)
+            focp = build_ocp(fp)
+            fine = Solver(focp, warm=True, print_level=0, mu_init=problem.mesh.convergence.warm_mu_init).solve(
+                fp, carry_over(sol, focp))
             wall = time.perf_counter() - t
             ok, diffs = agreement({"objective": sol.objective, "peaks": peaks(sol)},
                                   {"objective": fine.objective, "peaks": peaks(fine)}, problem.mesh.convergence)

@@ -114,8 +114,8 @@ def _cmd_population(args) -> int:
 def _cmd_report(args) -> int:
     from .report import make_report, make_variants_report
 
-    if len(args.folder) == 1 and args.out is None:
-        make_report(args.folder[0])
+    if len(args.folder) == 1:  # --out only says where the report goes
+        make_report(args.folder[0], out=args.out)
     else:
         make_variants_report(args.folder, args.out or str(Path(args.folder[0]).parent / "variants_report"))
     return 0
@@ -238,8 +238,8 @@ def build_parser() -> argparse.ArgumentParser:
     rp = sub.add_parser("report", help="figures (PNG, PDF) and a Markdown table of a sweep's results")
     rp.add_argument("folder", nargs="+", help="the --out folder of a sweep; several folders (variants of the same "
                     "cases, e.g. sweeps under different --set overrides) are put side by side")
-    rp.add_argument("--out", default=None, help="where the side-by-side report goes (default: "
-                    "variants_report beside the first folder)")
+    rp.add_argument("--out", default=None, help="where the report goes (default: FOLDER/report for one folder, "
+                    "variants_report beside the first folder for several)")
     rp.set_defaults(func=_cmd_report)
 
     st = sub.add_parser("stand", help="quiet-standing static optimisation (least sum of squared activations)")

@@ -167,7 +167,7 @@ def convergence_table(summaries: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def make_report(folder: str | Path, log=print) -> list[Path]:
+def make_report(folder: str | Path, log=print, out: str | Path | None = None) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -177,8 +177,8 @@ def make_report(folder: str | Path, log=print) -> list[Path]:
     summaries = load_summaries(folder)
     if not summaries:
         raise FileNotFoundError(f"{folder}: no <case>/summary.json found; run `colloc-balance sweep` first")
-    out = folder / "report"
-    out.mkdir(exist_ok=True)
+    out = Path(out) if out is not None else folder / "report"
+    out.mkdir(parents=True, exist_ok=True)
     paths = figure_set1(folder, out, plt) + figure_set2(summaries, out, plt) + figure_set3(summaries, out, plt)
     table = out / "cases.md"
     table.write_text(f"# Cases in {folder}\n\n" + markdown_table(summaries)

@@ -284,11 +284,38 @@ def _progress(done: int, running: int, failed: int, total: int, t0: float, log) 
         f"ETA {'?' if eta != eta else f'{eta:.0f} s'}")
 
 
+def _end_with_parent(parent_pid: int) -> None:
+    """Worker initialiser: the worker ends when the sweep's main process dies, even by SIGKILL or the OOM
+    killer, which give it no chance to stop its workers (Linux: the kernel sends SIGKILL on the parent's
+    death; elsewhere a watchdog thread notices that the parent has gone within a second)."""
+    import signal
+    import sys
+    import threading
+
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent_pid:  # the parent died before the line above took effect
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(1.0)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+    threading.Thread(target=watch, daemon=True, name="parent-watchdog").start()
+
+
 class _LocalBackend:
     """Worker processes on this machine."""
 
     def __init__(self, workers: int):
-        self.pool = ProcessPoolExecutor(max_workers=max(1, workers))
+        self.pool = ProcessPoolExecutor(max_workers=max(1, workers), initializer=_end_with_parent,
+                                        initargs=(os.getpid(),))
         self.slots = max(1, workers)
 
     def submit(self, fn, *args):

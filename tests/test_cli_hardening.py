@@ -180,3 +180,46 @@ def test_two_runs_give_the_same_answer(tmp_path):
             att.pop("wall_time_s")
         return s
     assert strip(a) == strip(b)
+
+
+def _children(pid: int) -> list[int]:
+    r = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True)
+    return [int(x) for x in r.stdout.split()]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:  # a zombie (dead, not yet reaped by its new parent) counts as gone
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+def test_sigkilled_sweep_takes_its_workers_with_it_and_the_rerun_resumes(tmp_path):
+    """SIGKILL (as the OOM killer sends) gives the main process no chance to stop its workers: they must
+    notice and end by themselves within a few seconds, and the same command then resumes."""
+    f = _mini_sweep(tmp_path, "set1_trunk", "set1_com", "set2_cond7")
+    args = ["sweep", str(f), "--out", "out", "--intervals", INTERVALS, "--workers", "2", "--set",
+            "mesh.convergence=false"]
+    proc = _start(args, tmp_path)
+    deadline = time.time() + 120
+    workers: list[int] = []
+    while time.time() < deadline and len(workers) < 2:
+        time.sleep(0.2)
+        workers = _children(proc.pid)
+    assert len(workers) >= 2, "the sweep never started its workers"
+    time.sleep(2.0)  # both are solving
+    proc.kill()
+    proc.wait(timeout=10)
+    t = time.perf_counter()
+    while time.perf_counter() - t < 10 and any(_alive(w) for w in workers):
+        time.sleep(0.1)
+    assert not any(_alive(w) for w in workers), f"workers {workers} outlived their killed sweep"
+    assert time.perf_counter() - t < 5.0
+    r = _cli(args, tmp_path)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    for case in ("set1_trunk", "set1_com", "set2_cond7"):
+        assert (tmp_path / "out" / case / "summary.json").is_file()
