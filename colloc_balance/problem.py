@@ -68,11 +68,13 @@ class Convergence:
     split: int = 4                     # the worst intervals are split into this many parts a round
     min_interval_s: float = 2.5e-4     # no interval shorter than this
     state_tol_deg: float = 0.01        # per-interval integration error (deg) above which an interval is split
+    min_refined_fraction: float = 0.25  # each round splits at least this share of the intervals
     warm_mu_init: float = 1e-8         # Ipopt's initial barrier parameter on a refined mesh
 
 
 CONVERGENCE_KEYS = {"enabled", "objective_rel_tol", "peak_deg_tol", "peak_cm_tol", "max_rounds", "max_intervals",
-                    "split", "min_interval_s", "warm_mu_init", "state_tol_deg"}
+                    "split", "min_interval_s", "warm_mu_init", "state_tol_deg",
+                    "min_refined_fraction"}
 
 
 @dataclass(frozen=True)
@@ -352,7 +354,8 @@ def _convergence(r: _R, raw) -> Convergence:
         split=r.num(raw, "split", key, d.split, 2, 16, integer=True),
         min_interval_s=r.num(raw, "min_interval_s", key, d.min_interval_s, 0.0, 1.0, strict_lo=True),
         warm_mu_init=r.num(raw, "warm_mu_init", key, d.warm_mu_init, 0.0, 1.0, strict_lo=True),
-        state_tol_deg=r.num(raw, "state_tol_deg", key, d.state_tol_deg, 0.0, 90.0, strict_lo=True))
+        state_tol_deg=r.num(raw, "state_tol_deg", key, d.state_tol_deg, 0.0, 90.0, strict_lo=True),
+        min_refined_fraction=r.num(raw, "min_refined_fraction", key, d.min_refined_fraction, 0.0, 1.0))
 
 
 def _direction_deg(r: _R, d: dict, model) -> float:

@@ -12,7 +12,9 @@ The indicator is therefore the excitations' own resolution: on interval k,
 which is ~h_k for an interval that holds a switch (first-order error there) and ~h_k^2 |de/dt| where
 the excitations are smooth. Each round splits every interval with I_k above ``max(I) / split`` into
 ``ceil(I_k / (max(I) / split))`` equal parts (at most ``split``, never below ``min_interval_s``), so
-the worst intervals shrink ``split``-fold and the indicator is equidistributed over rounds. The
+the worst intervals shrink ``split``-fold and the indicator is equidistributed over rounds; the threshold
+is lowered where needed so that each round splits at least ``min_refined_fraction`` (25 %) of the
+intervals, so that two successive meshes differ over a good part of the window, not in one interval. The
 states get their own test: each interval integrated alone from its first node under the collocated
 excitations (``simulate.interval_check``); where it misses the next node by more than
 ``state_tol_deg``, the interval is split enough for the scheme's fourth order to bring it below.
@@ -73,15 +75,21 @@ def interval_indicator(sol) -> np.ndarray:
 
 
 def interval_parts(indicator: np.ndarray, state_error_deg: np.ndarray | None, split: int,
-                   state_tol_deg: float) -> np.ndarray:
-    """Parts (1..split) each interval is split into: ceil(I_k / (max I / split)) for the excitations'
-    resolution, and for the states, enough parts that the per-interval integration error (deg) falls below
-    ``state_tol_deg`` at the scheme's fourth order, ceil((err_k / tol)^(1/4)); the larger of the two."""
+                   state_tol_deg: float, min_fraction: float = 0.25) -> np.ndarray:
+    """Parts (1..split) each interval is split into: ceil(I_k / tau) for the excitations' resolution, with
+    tau = max I / split, lowered so that at least ``min_fraction`` of the intervals with I_k > 0 are split
+    (a round that splits only the one worst interval would make two successive meshes agree while the
+    rest of the mesh is never put to the test); and for the states, enough parts that the per-interval
+    integration error (deg) falls below ``state_tol_deg`` at the scheme's fourth order,
+    ceil((err_k / tol)^(1/4)). The larger of the two."""
     top = float(np.max(indicator)) if len(indicator) else 0.0
     parts = np.ones(len(indicator), int)
     if top > 0:
         tau = top / split
-        parts = np.where(indicator > tau, np.ceil(indicator / tau - 1e-9), 1).astype(int)
+        positive = indicator[indicator > 0]
+        if min_fraction > 0 and len(positive):
+            tau = min(tau, float(np.quantile(positive, 1.0 - min_fraction)) * (1 - 1e-12))
+        parts = np.where(indicator > tau, np.maximum(2, np.ceil(indicator / tau - 1e-9)), 1).astype(int)
     if state_error_deg is not None:
         err = np.nan_to_num(np.asarray(state_error_deg, float), nan=np.inf)  # a failed integration: refine
         need = np.where(err > state_tol_deg, np.ceil(np.minimum(err / state_tol_deg, 1e12) ** 0.25), 1)
@@ -90,10 +98,11 @@ def interval_parts(indicator: np.ndarray, state_error_deg: np.ndarray | None, sp
 
 
 def refined_nodes(nodes: np.ndarray, indicator: np.ndarray, split: int, min_interval_s: float,
-                  state_error_deg: np.ndarray | None = None, state_tol_deg: float = np.inf) -> np.ndarray:
+                  state_error_deg: np.ndarray | None = None, state_tol_deg: float = np.inf,
+                  min_fraction: float = 0.0) -> np.ndarray:
     """New node times: every interval split into ``interval_parts`` equal parts, none shorter than
     ``min_interval_s``; the old nodes stay nodes."""
-    parts = interval_parts(indicator, state_error_deg, split, state_tol_deg)
+    parts = interval_parts(indicator, state_error_deg, split, state_tol_deg, min_fraction)
     out = [nodes[0]]
     for k in range(len(nodes) - 1):
         a, b = nodes[k], nodes[k + 1]
@@ -306,7 +315,7 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
         from .simulate import interval_check
 
         nodes = refined_nodes(sol.ocp.nodes, interval_indicator(sol), conv.split, conv.min_interval_s,
-                              interval_check(sol), conv.state_tol_deg)
+                              interval_check(sol), conv.state_tol_deg, conv.min_refined_fraction)
         if len(nodes) - 1 > conv.max_intervals:
             reason = f"the next mesh would have {len(nodes) - 1} intervals > max_intervals ({conv.max_intervals})"
             break

@@ -28,6 +28,18 @@ def test_refined_nodes_split_the_worst_intervals_and_keep_the_old_nodes():
     assert np.allclose(np.diff(new[1:6]), 0.05)
 
 
+def test_each_round_splits_at_least_the_asked_share_of_the_intervals():
+    """One dominant interval must not be the only one split: a quarter of the intervals are split."""
+    nodes = np.linspace(0.0, 1.0, 9)  # 8 intervals
+    ind = np.array([1.0, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.0])
+    only_worst = refined_nodes(nodes, ind, split=4, min_interval_s=1e-3)
+    assert len(only_worst) - len(nodes) == 3  # the worst into 4, nothing else
+    broad = refined_nodes(nodes, ind, split=4, min_interval_s=1e-3, min_fraction=0.25)
+    counts = [int(np.sum((broad > a + 1e-12) & (broad < b - 1e-12))) + 1 for a, b in zip(nodes[:-1], nodes[1:])]
+    assert counts[0] == 4 and sum(c > 1 for c in counts) >= 2 and counts[-1] == 1  # 7 positive -> >= 2 split
+    assert counts[6] >= 2 and counts[1] == 1
+
+
 def test_refined_nodes_respect_the_shortest_interval():
     nodes = np.array([0.0, 0.002, 1.0])
     new = refined_nodes(nodes, np.array([1.0, 1e-6]), split=8, min_interval_s=1e-3)

@@ -91,6 +91,15 @@ def test_killed_sweep_resumes_without_loss(tmp_path):
         assert a["peaks"] == pytest.approx(b["peaks"], rel=1e-6, abs=1e-9)
     rows = (out / "sweep.csv").read_text().splitlines()
     assert len(rows) == 3
+    # both starts of the warm-started case are recorded; the lower objective is the one kept
+    summ = json.loads((out / "set2_cond7" / "summary.json").read_text())
+    starts = [a for a in summ["attempts"] if "objective" in a]
+    assert [a["start"] for a in starts] == ["warm from set1_trunk", "default guess"]
+    kept = [a for a in starts if a["chosen"]]
+    assert len(kept) == 1 and kept[0]["objective"] == min(a["objective"] for a in starts if a["success"])
+    assert summ["solver"]["objective"] == pytest.approx(kept[0]["objective"], rel=1e-12)
+    assert summ["starts"]["tried"] == 2 and summ["starts"]["chosen"] == kept[0]["start"]
+    assert summ["starts"]["objective_spread_rel"] >= 0 and set(summ["starts"]["peak_spread"]) == set(summ["peaks"])
 
 
 @pytest.mark.slow
