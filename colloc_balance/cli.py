@@ -53,7 +53,10 @@ def _cmd_solve(args) -> int:
         problem = problem.with_intervals(args.intervals)
     _, summ = run_case(problem, args.out, print_level=args.print_level)
     a = summ["acceptance"]
-    return 0 if summ["solver"]["success"] and a["collocation"]["accepted"] and a["forward"]["accepted"] else 1
+    conv = summ["mesh"].get("convergence")
+    converged = conv is None or conv["converged"]  # asked for and not reached: the figures are the mesh's
+    return 0 if summ["solver"]["success"] and a["collocation"]["accepted"] and a["forward"]["accepted"] \
+        and converged else 1
 
 
 def _cmd_sweep(args) -> int:

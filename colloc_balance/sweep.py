@@ -465,8 +465,11 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
                     status[name] = "done"
                     if not summ["solver"]["success"]:
                         failed += 1
+                    conv = summ["mesh"].get("convergence")
+                    mesh = f"{summ['mesh']['intervals']} intervals" + (
+                        "" if conv is None else (", converged" if conv["converged"] else ", mesh NOT converged"))
                     log(f"  {name}: {summ['solver']['status']}, {summ['solver']['iterations']} iterations, "
-                        f"{summ['solver']['wall_time_s']:.1f} s; collocation "
+                        f"{summ['solver']['wall_time_s']:.1f} s, {mesh}; collocation "
                         f"{'accepted' if summ['acceptance']['collocation']['accepted'] else 'REJECTED'}, forward "
                         f"{'accepted' if summ['acceptance']['forward']['accepted'] else 'REJECTED'}")
                 write_sweep_csv(out, cases)

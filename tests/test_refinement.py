@@ -139,3 +139,24 @@ def test_converged_mesh_agrees_with_a_mesh_twice_as_fine(small):
     ok, diffs = agreement({"objective": sol.objective, "peaks": peaks(sol)},
                           {"objective": fine.objective, "peaks": peaks(fine)}, conv)
     assert ok, diffs
+
+
+def test_report_table_shows_meshes_remaining_errors_and_starts():
+    from colloc_balance.report import convergence_table
+
+    peaks = {"com_cm": 1.8, "trunk_deg": 28.7, "hip_flexion_deg": 37.3, "knee_flexion_deg": 5.0,
+             "ankle_dorsiflexion_deg": 2.1, "ankle_plantarflexion_deg": 9.1}
+    summ = {"solver": {"objective": 32900.0},
+            "mesh": {"intervals": 246, "min_interval_s": 3.1e-4,
+                     "history": [{"intervals": n} for n in (50, 68, 105, 187, 246)],
+                     "convergence": {"converged": True, "remaining_error": {"objective": 24.5, "com_cm": 0.001,
+                                                                              **{k: 0.02 for k in peaks if k != "com_cm"}}}},
+            "starts": {"tried": 2, "succeeded": 2, "chosen": "default guess", "objective_spread_rel": 0.004,
+                       "peak_spread": {**{k: 0.0 for k in peaks}, "hip_flexion_deg": 0.6}}}
+    fixed = {"solver": {"objective": 100.0}, "mesh": {"intervals": 50, "min_interval_s": 0.03}, "starts": {}}
+    table = convergence_table({"set2_cond4": summ, "plain": fixed})
+    row = next(line for line in table.splitlines() if line.startswith("| set2_cond4"))
+    assert "50 > 68 > 105 > 187 > 246" in row and "| 0.31 |" in row and "| yes |" in row
+    assert "| 0.07 |" in row  # 24.5 / 32900 = 0.074 % of the objective remaining
+    assert "| 2/2 | default guess | 0.40 | hip_flexion_deg 0.600 |" in row
+    assert "| off |" in next(line for line in table.splitlines() if line.startswith("| plain"))
