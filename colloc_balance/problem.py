@@ -66,7 +66,7 @@ class Convergence:
     max_rounds: int = 6                # refinements after the first mesh
     max_intervals: int = 600
     split: int = 4                     # the worst intervals are split into this many parts a round
-    min_interval_s: float = 2.5e-4     # no interval shorter than this
+    min_interval_s: float = 1e-4       # no interval shorter than this
     state_tol_deg: float = 0.01        # per-interval integration error (deg) above which an interval is split
     min_refined_fraction: float = 0.25  # each round splits at least this share of the intervals
     warm_mu_init: float = 1e-8         # Ipopt's initial barrier parameter on a refined mesh

@@ -23,6 +23,9 @@ A round's start is the previous optimum on the new mesh: states by the scheme's 
 controls linearly, excitations as the transcription holds them (linear between nodes), and the
 multipliers as densities (per unit time) carried over and re-weighted by the new quadrature weights.
 
+An interval already shorter than twice ``min_interval_s`` cannot be split; when the indicator asks for it,
+two agreeing meshes say nothing about it, and the loop ends *not converged*, saying so.
+
 Convergence (``mesh.convergence`` in the problem file): two successive meshes agree when the
 objective differs by at most ``objective_rel_tol`` and every reported peak (the maxima over the
 collocation points, as reported) by at most ``peak_deg_tol`` (angles) / ``peak_cm_tol`` (CoM). The
@@ -102,14 +105,24 @@ def refined_nodes(nodes: np.ndarray, indicator: np.ndarray, split: int, min_inte
                   min_fraction: float = 0.0) -> np.ndarray:
     """New node times: every interval split into ``interval_parts`` equal parts, none shorter than
     ``min_interval_s``; the old nodes stay nodes."""
+    return split_nodes(nodes, indicator, split, min_interval_s, state_error_deg, state_tol_deg, min_fraction)[0]
+
+
+def split_nodes(nodes: np.ndarray, indicator: np.ndarray, split: int, min_interval_s: float,
+                state_error_deg: np.ndarray | None = None, state_tol_deg: float = np.inf,
+                min_fraction: float = 0.0) -> tuple[np.ndarray, int]:
+    """(new node times, number of intervals that asked to be split but are already too short to be
+    split at all). While any is blocked, two agreeing meshes prove nothing about those intervals."""
     parts = interval_parts(indicator, state_error_deg, split, state_tol_deg, min_fraction)
     out = [nodes[0]]
+    blocked = 0
     for k in range(len(nodes) - 1):
         a, b = nodes[k], nodes[k + 1]
-        n = max(1, min(int(parts[k]), int((b - a) / min_interval_s)))
+        n = max(1, min(int(parts[k]), int((b - a) / min_interval_s + 1e-9)))
+        blocked += int(parts[k] > 1 and n == 1)
         out.extend(a + (b - a) * np.arange(1, n) / n)
         out.append(b)
-    return np.array(out)
+    return np.array(out), blocked
 
 
 # ----------------------------------------------------------------------------- carrying a solution over
@@ -314,8 +327,8 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
             break
         from .simulate import interval_check
 
-        nodes = refined_nodes(sol.ocp.nodes, interval_indicator(sol), conv.split, conv.min_interval_s,
-                              interval_check(sol), conv.state_tol_deg, conv.min_refined_fraction)
+        nodes, blocked = split_nodes(sol.ocp.nodes, interval_indicator(sol), conv.split, conv.min_interval_s,
+                                     interval_check(sol), conv.state_tol_deg, conv.min_refined_fraction)
         if len(nodes) - 1 > conv.max_intervals:
             reason = f"the next mesh would have {len(nodes) - 1} intervals > max_intervals ({conv.max_intervals})"
             break
@@ -338,10 +351,15 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
                                                                        "iterations": record["iterations"]}}
         ok, diffs = agreement(history[-1], record, conv)
         record["difference_to_previous"] = diffs
+        record["blocked_intervals"] = blocked
         history.append(record)
-        log(_round_line(record, diffs))
+        log(_round_line(record, diffs) + (f"; {blocked} interval(s) at min_interval_s not split" if blocked else ""))
         sol = new
         if ok and new.success:
+            if blocked:  # the agreement says nothing about the intervals that could not be split
+                reason = (f"the last two meshes agree, but {blocked} interval(s) that the indicator points at are "
+                          f"already at min_interval_s ({1e3 * conv.min_interval_s:g} ms) and could not be tested")
+                break
             converged = True
             break
     sol.mesh_convergence = {**convergence_record(problem, history, converged, reason), "history": history}

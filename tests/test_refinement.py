@@ -41,9 +41,14 @@ def test_each_round_splits_at_least_the_asked_share_of_the_intervals():
 
 
 def test_refined_nodes_respect_the_shortest_interval():
+    from colloc_balance.refinement import split_nodes
+
     nodes = np.array([0.0, 0.002, 1.0])
     new = refined_nodes(nodes, np.array([1.0, 1e-6]), split=8, min_interval_s=1e-3)
     assert len(new) == 4 and np.isclose(new[1], 0.001)
+    # an interval the indicator points at that cannot be split any more is counted as blocked
+    same, blocked = split_nodes(np.array([0.0, 0.0015, 1.0]), np.array([1.0, 1e-6]), split=4, min_interval_s=1e-3)
+    assert len(same) == 3 and blocked == 1
 
 
 def test_extrapolate_recovers_the_limit_of_a_geometric_sequence():
