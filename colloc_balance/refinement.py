@@ -154,18 +154,19 @@ def carry_over(sol, new_ocp) -> Guess:
     from .verify.stabilised import reference_interpolant
 
     old = sol.ocp
-    if old.knot_times is not None:
-        raise ValueError("mesh convergence needs excitation.parameterisation: mesh (the spline's knots do not "
-                         "depend on the mesh)")
+    spline = old.knot_times is not None  # the knots do not depend on the mesh: carried as they are
     lay, t_new = new_ocp.layout, new_ocp.times
     x = np.asarray(reference_interpolant(sol)(t_new))
     u = np.vstack([np.interp(t_new, sol.times, row) for row in sol.controls])
-    e_of_t = excitation_function(sol)
     free_new = free_node_columns(new_ocp)
-    e = np.column_stack([e_of_t(new_ocp.nodes[k]) for k in free_new])
-    if new_ocp.excitation_map is not None and new_ocp.excitation_map.shape[0] != new_ocp.excitation_map.shape[1]:
-        e = e[np.argmax(new_ocp.excitation_map, axis=0)]
-    _, _, _, e_const = old.layout.split(sol.w)
+    _, _, e_old, e_const = old.layout.split(sol.w)
+    if spline:
+        e = np.asarray(e_old)
+    else:
+        e_of_t = excitation_function(sol)
+        e = np.column_stack([e_of_t(new_ocp.nodes[k]) for k in free_new])
+        if new_ocp.excitation_map is not None and new_ocp.excitation_map.shape[0] != new_ocp.excitation_map.shape[1]:
+            e = e[np.argmax(new_ocp.excitation_map, axis=0)]
     lo, hi = new_ocp.lbw, new_ocp.ubw
     w = np.clip(lay.pack(x / new_ocp.x_scale[:, None], u / new_ocp.u_scale[:, None], e, np.asarray(e_const)), lo, hi)
 
@@ -174,9 +175,12 @@ def carry_over(sol, new_ocp) -> Guess:
     lx, lu, le, lc = old.layout.split(sol.lam_x)
     lx_new = _carry_density(sol.times, np.asarray(lx), wp_old, t_new, wp_new)
     lu_new = _carry_density(sol.times, np.asarray(lu), wp_old, t_new, wp_new)
-    free_old = free_node_columns(old)
-    wn_old, wn_new = _node_weights(old.nodes)[free_old], _node_weights(new_ocp.nodes)[free_new]
-    le_new = _carry_density(old.nodes[free_old], np.asarray(le), wn_old, new_ocp.nodes[free_new], wn_new, False)
+    if spline:
+        le_new = np.asarray(le)
+    else:
+        free_old = free_node_columns(old)
+        wn_old, wn_new = _node_weights(old.nodes)[free_old], _node_weights(new_ocp.nodes)[free_new]
+        le_new = _carry_density(old.nodes[free_old], np.asarray(le), wn_old, new_ocp.nodes[free_new], wn_new, False)
     lam_x = lay.pack(lx_new, lu_new, le_new, np.asarray(lc))
 
     # constraint multipliers: defects are costates (Simpson) or scale with h (Hermite); eq/ineq point-wise
