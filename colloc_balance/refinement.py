@@ -303,13 +303,12 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
     if guess_nodes is None and guess is not None and hasattr(guess, "ocp"):
         guess_nodes = guess.ocp.nodes
     first = problem
+    if start_solution is None and guess_nodes is not None and (
+            len(guess_nodes) != problem.mesh.intervals + 1 or problem.mesh.nodes_s is not None
+            or not np.allclose(guess_nodes, build_nodes(problem))):
+        first = problem.with_nodes(guess_nodes)  # start on the guess's own mesh
     if start_solution is not None:
         sol = start_solution
-    elif guess_nodes is not None and (len(guess_nodes) != problem.mesh.intervals + 1 or problem.mesh.nodes_s is not None
-                                    or not np.allclose(guess_nodes, build_nodes(problem))):
-        first = problem.with_nodes(guess_nodes)
-    if start_solution is not None:
-        pass
     elif guess is not None and not hasattr(guess, "ocp"):
         ocp = build_ocp(first)
         if guess.w.shape != ocp.w0.shape:
@@ -349,10 +348,12 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
         if not new.success:  # a failed start from the previous mesh: once more from the default guess
             t = time.perf_counter()
             new = Solver(ocp, print_level=print_level).solve(new_problem)
+            failed = {"start": "previous mesh", "status": record["status"], "iterations": record["iterations"],
+                      "wall_time_s": record["wall_time_s"]}
             record = {**mesh_record(new, peaks_of_solution(new), record["refined"], time.perf_counter() - t,
-                                    "default guess"), "failed_start": {"start": "previous mesh",
-                                                                       "status": record["status"],
-                                                                       "iterations": record["iterations"]}}
+                                    "default guess"), "failed_start": failed}
+            record["iterations"] += failed["iterations"]  # the mesh cost both solves
+            record["wall_time_s"] += failed["wall_time_s"]
         ok, diffs = agreement(history[-1], record, conv)
         record["difference_to_previous"] = diffs
         record["blocked_intervals"] = blocked
