@@ -17,6 +17,10 @@ mesh:
   scheme: hermite-simpson  # or trapezoidal
   refine: []               # denser regions, e.g. [{from_s: 0.1, to_s: 0.5, factor: 3}]: the burst after the
                            # delay on 3x shorter intervals (same interval count)
+  # 3D: mesh convergence off (one 3D mesh costs 7-10 minutes on 2 cores; converging would take hours): the
+  # figures are this mesh's. --set mesh.convergence.enabled=true turns it on (keys as in ../base.yaml).
+  convergence:
+    enabled: false
 excitation:
   parameterisation: mesh   # one value per mesh node (linear in between); or spline (cubic through knots)
   knots: 15                # spline only: equally spaced from the end of the delay to the window end
