@@ -1,4 +1,4 @@
-"""Effort scale of each effort measure by the study's calibration rule (SPEC section 6).
+"""Effort scale of each effort measure by the study's calibration rule (formulation section 6).
 
 The shipped scale (``effort_scale`` in problems/base.yaml, for ``activation_squared``) makes the
 effort term of the k_x = 20, k_theta = 100 case (set2_cond3) of the same order as its CoM + trunk

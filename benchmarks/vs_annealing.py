@@ -6,8 +6,8 @@ our collocation on the same case.
 Shooting: excitations constant (quiet standing) for the 100 ms delay, then a not-a-knot cubic
 spline through 15 equally spaced knots per muscle from 0.1 s to 1.5 s (the first knot equals the
 delay value, as in our ``spline`` parameterisation, so 14 x 46 free values). Each candidate is
-simulated with scipy's Radau (rtol 1e-6) and scored with the SPEC section 6 cost on 1 ms samples,
-plus a penalty 1e6 x (violation of the SPEC section 8 criteria)^2; a diverged simulation scores
+simulated with scipy's Radau (rtol 1e-6) and scored with the formulation section 6 cost on 1 ms samples,
+plus a penalty 1e6 x (violation of the formulation section 8 criteria)^2; a diverged simulation scores
 1e12. scipy's ``dual_annealing`` runs until the time budget. Ours: the same case with the same
 spline parameterisation, solved by Ipopt. Prints best cost against time for both.
 """

@@ -6,7 +6,7 @@
 For each case: solve ours (CasADi + Ipopt, exact derivatives), then pose the same problem in Moco
 (``colloc_balance.opensim.moco_model``, run in an OpenSim worker process because OpenSim and CasADi cannot
 share one) and solve it with ``MocoCasADiSolver`` on the same mesh nodes. Both trajectories are
-re-scored by our SPEC section 6 cost on 1 ms samples. Per-case results are written to
+re-scored by our formulation section 6 cost on 1 ms samples. Per-case results are written to
 ``<out>/<case>.json`` as soon as the case finishes; the table is printed at the end.
 """
 from __future__ import annotations
@@ -178,7 +178,7 @@ def main() -> None:
         print(table([row]), flush=True)
     print(f"\n{machine()}\n")
     print(table(rows))
-    print("\nre-scored = our SPEC section 6 cost of each trajectory on 1 ms samples; own objective = what each "
+    print("\nre-scored = our formulation section 6 cost of each trajectory on 1 ms samples; own objective = what each "
           "solver minimised (Moco's lumps the terminal window, see the differences).")
 
 

@@ -1,4 +1,4 @@
-"""The SPEC section 6 cost, term by term, for CasADi expressions or numpy arrays alike.
+"""The formulation section 6 cost, term by term, for CasADi expressions or numpy arrays alike.
 
     J = k_x S[x^2] + k_theta S[theta^2] + k_mu s_mu S[E(mu)]
         + S_terminal[k_xf x^2 + k_vf xdot^2 + k_af xddot^2 + k_thetaf theta^2 + k_omegaf omega^2]

@@ -24,7 +24,7 @@ the feet constraints are imposed at every collocation point at acceleration leve
 stabilisation (J qdd + dJ/dt qd + 2 b J qd + b^2 phi = 0, ``dynamics.constraints``) from the
 standing start (phi = 0, qd = 0): drift decays at the rate b, and the largest |phi| over the
 points is reported (``constraint_residual``). Per foot: CoP inside its sole rectangle, Fy >= 0.
-NLP parameters p: the SPEC section 6 weights in ``cost.PARAMETER_NAMES`` order, so a new
+NLP parameters p: the formulation section 6 weights in ``cost.PARAMETER_NAMES`` order, so a new
 weighting never rebuilds the NLP.
 """
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Support-surface translation (SPEC section 2): analytic ramp-and-hold or a measured trace.
+"""Support-surface translation (formulation section 2): analytic ramp-and-hold or a measured trace.
 
 Ramp and hold: a sin^2 acceleration pulse up to the peak velocity, a constant-velocity
 cruise, a mirrored sin^2 deceleration pulse, then hold. The acceleration is continuous

@@ -33,18 +33,18 @@ LINEAR_SOLVERS = ("mumps", "ma27", "ma57", "ma77", "ma86", "ma97")
 #: Effort measures (``effort.measure``): sum_j a_j^2, sum_j a_j^3, or sum_j w_j a_j^2 with w_j the
 #: muscle volume (max isometric force x optimal fibre length) normalised to sum to the muscle count.
 EFFORT_MEASURES = ("activation_squared", "activation_cubed", "volume_weighted_activation_squared")
-#: Default effort scale s_mu of each measure (SPEC section 6): for activation_squared the effort term
+#: Default effort scale s_mu of each measure (formulation section 6): for activation_squared the effort term
 #: of set2_cond3 (k_x 20, k_theta 100, k_mu 0.005) is 0.34 x its CoM + trunk terms; the others give
 #: the same effort term along that optimum (benchmarks/effort_scale.py, 50 intervals).
 CALIBRATED_EFFORT_SCALE = {"activation_squared": 2700.0, "activation_cubed": 5040.0,
                            "volume_weighted_activation_squared": 1790.0}
-#: SPEC section 8 acceptance limits (problem-file units) and their defaults.
+#: formulation section 8 acceptance limits (problem-file units) and their defaults.
 DEFAULT_ACCEPTANCE = {"com_cm": 0.5, "com_vel_cm_s": 1.0, "trunk_deg": 1.0, "joint_speed_deg_s": 2.0,
                       "max_joint_gap_deg": 1.0, "max_feedback_correction": 0.05}
 
 WEIGHT_KEYS = ("k_x", "k_theta", "k_mu")
 TERMINAL_KEYS = ("k_xf", "k_vf", "k_af", "k_thetaf", "k_omegaf")
-#: SPEC section 6: terminal weights for every case.
+#: formulation section 6: terminal weights for every case.
 DEFAULT_TERMINAL = {"k_xf": 1e4, "k_vf": 1e5, "k_af": 1.0, "k_thetaf": 2e4, "k_omegaf": 1e8}
 
 

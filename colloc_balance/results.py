@@ -1,4 +1,4 @@
-"""A solved case's folder (SPEC section 9): summary.json, trajectories CSV, OpenSim .sto/.mot, a figure.
+"""A solved case's folder (formulation section 9): summary.json, trajectories CSV, OpenSim .sto/.mot, a figure.
 
 Folders are written atomically: everything goes to a temporary sibling that is renamed
 into place at the end, so a killed run never leaves a half-written case.
@@ -35,7 +35,7 @@ def sides_of(coordinates, name: str) -> list[int]:
 
 
 def peaks_of(coordinates: list[str], q: np.ndarray, x_cm: np.ndarray, theta_rad: np.ndarray) -> dict:
-    """SPEC section 9 peaks of joint angles ``q`` (rad, n_q x n), CoM ``x_cm`` (cm) and HAT angle (rad);
+    """formulation section 9 peaks of joint angles ``q`` (rad, n_q x n), CoM ``x_cm`` (cm) and HAT angle (rad);
     3D models: the larger of the two legs."""
     dq = np.degrees(q - q[:, [0]])
     th = np.degrees(theta_rad - theta_rad[0])
@@ -89,7 +89,7 @@ def feet_3d(sol) -> dict:
 
 
 def summary(sol, checks: Checks, config_hash: str = "", attempts: list | None = None) -> dict:
-    """SPEC section 9 summary of a solved and re-checked case."""
+    """formulation section 9 summary of a solved and re-checked case."""
     problem = sol.problem
     s = sol.signals
     t = sol.times

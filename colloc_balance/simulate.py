@@ -1,4 +1,4 @@
-"""Forward-simulation re-check of an optimum and the acceptance verdicts (SPEC section 8).
+"""Forward-simulation re-check of an optimum and the acceptance verdicts (formulation section 8).
 
 The optimised excitations are replayed exactly as the transcription represents them
 (linear between mesh nodes, or the cubic spline through the knots after the delay), from

@@ -1,4 +1,4 @@
-"""Quiet standing (SPEC section 5): least sum of squared activations that hold a posture still.
+"""Quiet standing (formulation section 5): least sum of squared activations that hold a posture still.
 
 Static optimisation at the posture q0 (rad) with zero velocities and accelerations on a
 still platform:

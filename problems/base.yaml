@@ -1,5 +1,5 @@
-# Shared settings of the 23 cases of the study (SPEC sections 2, 5-8). Case files `extends` this file.
-# Units at this edge follow the key names: cm, cm/s, g, s, deg; the cost's own units (SPEC section 6).
+# Shared settings of the 23 cases of the study (formulation sections 2, 5-8). Case files `extends` this file.
+# Units at this edge follow the key names: cm, cm/s, g, s, deg; the cost's own units (formulation section 6).
 format: colloc_balance.problem/1
 case: base
 model: ../models/gait2392_sagittal.yaml

@@ -1,4 +1,4 @@
-# Set 1, CoM only (SPEC section 7)
+# Set 1, CoM only (formulation section 7)
 extends: base.yaml
 case: set1_com
 weights: {k_x: 20.0, k_theta: 0.0, k_mu: 0.005}

@@ -1,4 +1,4 @@
-# Set 2, Cond6: k_theta = 400, medium effort priority (SPEC section 7)
+# Set 2, Cond6: k_theta = 400, medium effort priority (formulation section 7)
 extends: base.yaml
 case: set2_cond6
 weights: {k_x: 20.0, k_theta: 400.0, k_mu: 0.005}

@@ -1,4 +1,4 @@
-"""Re-scoring of a trajectory by the SPEC cost on 1 ms samples (used to compare ours and Moco's)."""
+"""Re-scoring of a trajectory by the formulation cost on 1 ms samples (used to compare ours and Moco's)."""
 from __future__ import annotations
 
 from dataclasses import replace

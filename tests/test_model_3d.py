@@ -37,7 +37,7 @@ def test_shipped_3d_model_shape(model3d):
     assert model3d.n_q == 20 and model3d.n_muscles == 92
     assert [f.body for f in model3d.feet] == ["calcn_r", "calcn_l"]
     assert [f.locked_coordinates for f in model3d.feet] == [("mtp_angle_r",), ("mtp_angle_l",)]
-    assert abs(model3d.total_mass_kg - 75.1646) < 1e-3  # gait2392's mass (SPEC section 3)
+    assert abs(model3d.total_mass_kg - 75.1646) < 1e-3  # gait2392's mass (formulation section 3)
     for m in model3d.muscles:  # the importer's own validation errors (per muscle, worst coordinate)
         assert m.path.rms_length_error_mm < 1.0 and m.path.rms_moment_arm_error_mm < 2.0, m.name
 

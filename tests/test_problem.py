@@ -98,7 +98,7 @@ def test_mesh_override_changes_the_hash():
 
 
 def test_verdict_and_support_keys(tmp_path):
-    """The acceptance limits default to SPEC section 8, the support constraints to off."""
+    """The acceptance limits default to formulation section 8, the support constraints to off."""
     p = load_problem(PROBLEMS / "set1_com.yaml")
     assert p.acceptance == {"com_cm": 0.5, "com_vel_cm_s": 1.0, "trunk_deg": 1.0, "joint_speed_deg_s": 2.0,
                             "max_joint_gap_deg": 1.0, "max_feedback_correction": 0.05}

@@ -19,7 +19,7 @@ def doc():
 def test_shipped_model_loads(model):
     assert model.coordinates == ("ankle_dorsiflexion", "knee_flexion", "hip_flexion")
     assert model.n_muscles == 46
-    assert model.total_mass_kg == pytest.approx(75.1646, abs=1e-4)  # gait2392 total mass (SPEC section 3)
+    assert model.total_mass_kg == pytest.approx(75.1646, abs=1e-4)  # gait2392 total mass (formulation section 3)
     assert model.contact.heel_x_m < 0 < model.contact.toe_x_m
 
 

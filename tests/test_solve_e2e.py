@@ -30,7 +30,7 @@ def coarse():
 def test_coarse_solve_succeeds(coarse):
     _, _, sol = coarse
     assert sol.success, sol.status
-    # the terminal conditions of SPEC section 8 hold on the collocation trajectory
+    # the terminal conditions of formulation section 8 hold on the collocation trajectory
     assert abs(sol.signals["x_cm"][-1]) <= 0.5 and abs(sol.signals["xdot_cm_s"][-1]) <= 1.0
     assert abs(np.degrees(sol.signals["theta_rad"][-1])) <= 1.0
 

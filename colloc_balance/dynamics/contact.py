@@ -1,4 +1,4 @@
-"""Feet-in-place support: centre of pressure and the support constraints (SPEC section 3)."""
+"""Feet-in-place support: centre of pressure and the support constraints (formulation section 3)."""
 from __future__ import annotations
 
 import casadi as ca
@@ -28,7 +28,7 @@ def support_margins(model: Model, force, moment_about_root):
 
 def vertical_force_band(force, body_weight_N: float, band_N: float):
     """>= 0 when the vertical reaction stays within +-``band_N`` of body weight (N):
-    Fy - (W - band) >= 0 and (W + band) - Fy >= 0 (SPEC section 8, feet in place)."""
+    Fy - (W - band) >= 0 and (W + band) - Fy >= 0 (formulation section 8, feet in place)."""
     return ca.vertcat(force[1] - (body_weight_N - band_N), (body_weight_N + band_N) - force[1])
 
 

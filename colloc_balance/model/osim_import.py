@@ -1,4 +1,4 @@
-"""OpenSim gait2392 -> sagittal model file (SPEC section 3).
+"""OpenSim gait2392 -> sagittal model file (formulation section 3).
 
 Runs with the optional ``opensim`` package and must never import CasADi (the
 two libraries cannot share a process). Everything is measured on the OpenSim

@@ -1,5 +1,5 @@
 """Our side of the OpenSim Moco comparison: the worker's inputs for a built OCP, and the re-scoring
-of any state trajectory (ours or Moco's) by the SPEC section 6 cost on 1 ms samples.
+of any state trajectory (ours or Moco's) by the formulation section 6 cost on 1 ms samples.
 
 The OpenSim side (model, goals, solve) is ``moco_model``, run in the worker process.
 """
@@ -143,5 +143,5 @@ def rescore(ocp, times: np.ndarray, states: np.ndarray, f=None) -> tuple[dict, d
 
 
 def trajectory_peaks(ocp, sig: dict) -> dict:
-    """SPEC section 9 peaks of a re-sampled trajectory (``rescore``'s signals)."""
+    """formulation section 9 peaks of a re-sampled trajectory (``rescore``'s signals)."""
     return peaks_of(ocp.model.coordinates, sig["q"], sig["x_cm"], sig["theta_rad"])

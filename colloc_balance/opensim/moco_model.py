@@ -5,7 +5,7 @@ the inertial (d'Alembert) force -m_i a_p(t) x at its mass centre (``PrescribedFo
 same mechanics as a platform body with prescribed translation. (Moco turns a prescribed coordinate
 into a kinematic constraint; on a one-link pendulum on such a platform MocoCasADiSolver did not
 converge in 500 iterations, so the inertial-force form is used.) The weld sits at the ground origin
-offset so that the whole-body CoM starts at x = 0: Moco's ``com_position`` x is then the SPEC's x.
+offset so that the whole-body CoM starts at x = 0: Moco's ``com_position`` x is then the formulation's x.
 
 Muscles: ``DeGrooteFregly2016Muscle`` on a ``FunctionBasedPath`` whose length is the model file's
 polynomial as a ``MultivariatePolynomialFunction`` (moment arms are its derivatives, as ours).
@@ -382,7 +382,7 @@ def _vector_double(osim, values):
 
 
 def _goals(osim, inp: dict):
-    """(name, weight, goal) for the SPEC section 6 cost as Moco goals (see the module docstring of
+    """(name, weight, goal) for the formulation section 6 cost as Moco goals (see the module docstring of
     benchmarks/vs_moco.py for the differences)."""
     w = inp["weights"]
     per_sample = 1000.0  # samples per second

@@ -1,4 +1,4 @@
-"""The three forward checks of an optimum and the SPEC section 8 verdicts.
+"""The three forward checks of an optimum and the formulation section 8 verdicts.
 
 1. stabilised replay (``stabilised``): the forward verdict;
 2. open-loop replay (``simulate.forward_simulate``): reported, never the verdict (the body is
@@ -18,7 +18,7 @@ from ..simulate import ForwardResult, forward_simulate, interval_check
 from .stabilised import StabilisedResult, stabilised_replay
 
 #: The stabilised replay may end faster than the collocation bound by this much (deg/s): the NLP
-#: holds the optimum exactly at its bound, the replay only near it (SPEC section 8).
+#: holds the optimum exactly at its bound, the replay only near it (formulation section 8).
 FORWARD_SPEED_SLACK_DEG_S = 1.0
 #: Collocation end speeds are checked against the bound with Ipopt's bound relaxation (1e-8
 #: relative) and more to spare.
@@ -72,14 +72,14 @@ def verdict(figures: dict, limits: dict) -> dict:
 
 
 def end_figures(x_cm: float, xdot_cm_s: float, theta_rad: float, joint_speeds_rad_s: np.ndarray) -> dict:
-    """The end-of-window figures of SPEC section 8 (cm, cm/s, deg, deg/s)."""
+    """The end-of-window figures of formulation section 8 (cm, cm/s, deg, deg/s)."""
     speeds = np.degrees(np.abs(np.asarray(joint_speeds_rad_s, float)))
     return {"com_cm": float(x_cm), "com_vel_cm_s": float(xdot_cm_s), "trunk_deg": float(np.degrees(theta_rad)),
             "max_joint_speed_deg_s": float(np.max(speeds)) if np.all(np.isfinite(speeds)) else math.nan}
 
 
 def collocation_verdict(sol) -> dict:
-    """SPEC section 8 on the collocation trajectory's last point."""
+    """formulation section 8 on the collocation trajectory's last point."""
     n_q = sol.ocp.model.n_q
     s = sol.signals
     figs = end_figures(s["x_cm"][-1], s["xdot_cm_s"][-1], s["theta_rad"][-1], sol.states[n_q:2 * n_q, -1])
@@ -87,7 +87,7 @@ def collocation_verdict(sol) -> dict:
 
 
 def forward_verdict(sol, stab: StabilisedResult) -> dict:
-    """SPEC section 8 on the stabilised replay: end state, largest joint gap, largest correction."""
+    """formulation section 8 on the stabilised replay: end state, largest joint gap, largest correction."""
     ocp, n_q = sol.ocp, sol.ocp.model.n_q
     sig = stab.signals
     figs = end_figures(sig["x_cm"][-1], sig["xdot_cm_s"][-1], sig["theta_rad"][-1], stab.states[n_q:2 * n_q, -1])
@@ -115,7 +115,7 @@ def forward_verdict(sol, stab: StabilisedResult) -> dict:
 
 
 def open_loop_report(sol, open_loop: ForwardResult, stab: StabilisedResult) -> dict:
-    """SPEC section 8 part 2: when the pure replay leaves the optimum, and how fast it can."""
+    """formulation section 8 part 2: when the pure replay leaves the optimum, and how fast it can."""
     first = np.where(~(open_loop.gap_deg <= LEAVE_GAP_DEG))[0]
     return {"leaves_optimum_at_s": float(open_loop.times[first[0]]) if len(first) else None,
             "growth_rate_1_s": stab.growth_rate_1_s,
@@ -125,7 +125,7 @@ def open_loop_report(sol, open_loop: ForwardResult, stab: StabilisedResult) -> d
 
 
 def feet_report(sol) -> dict:
-    """Feet in place (SPEC section 8): vertical reaction against body weight, friction ratio."""
+    """Feet in place (formulation section 8): vertical reaction against body weight, friction ratio."""
     model = sol.ocp.model
     fx, fy = np.asarray(sol.extra["reaction_x_N"]), np.asarray(sol.extra["reaction_y_N"])
     weight = model.body_weight_N

@@ -1,4 +1,4 @@
-"""SPEC section 8, part 1: the stabilised replay of an optimum, the forward verdict.
+"""formulation section 8, part 1: the stabilised replay of an optimum, the forward verdict.
 
 The explicit dynamics are replayed from the optimum's initial state with the optimised
 excitations plus a small time-varying linear feedback to the collocation trajectory,

@@ -1,6 +1,6 @@
 # Shared settings of the 23 cases on the 3D model (both legs, 92 muscles, feet held on the platform).
 # Case files in this folder `extend` this file; it repeats the sagittal base.yaml except where marked 3D.
-# Units at this edge follow the key names: cm, cm/s, g, s, deg; the cost's own units (SPEC section 6).
+# Units at this edge follow the key names: cm, cm/s, g, s, deg; the cost's own units (formulation section 6).
 format: colloc_balance.problem/1
 case: base
 model: ../../models/gait2392_3d.yaml   # 3D

@@ -1,4 +1,4 @@
-# Set 1, trunk only on the 3D model (SPEC section 7)
+# Set 1, trunk only on the 3D model (formulation section 7)
 extends: base.yaml
 case: set1_trunk
 weights: {k_x: 0.0, k_theta: 500.0, k_mu: 0.005}

@@ -1,4 +1,4 @@
-# Set 3, high effort priority, Cond6: k_theta = 400 on the 3D model (SPEC section 7)
+# Set 3, high effort priority, Cond6: k_theta = 400 on the 3D model (formulation section 7)
 extends: base.yaml
 case: set3_high_cond6
 weights: {k_x: 20.0, k_theta: 400.0, k_mu: 0.05}

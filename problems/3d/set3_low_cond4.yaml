@@ -1,4 +1,4 @@
-# Set 3, low effort priority, Cond4: k_theta = 200 on the 3D model (SPEC section 7)
+# Set 3, low effort priority, Cond4: k_theta = 200 on the 3D model (formulation section 7)
 extends: base.yaml
 case: set3_low_cond4
 weights: {k_x: 20.0, k_theta: 200.0, k_mu: 0.0005}

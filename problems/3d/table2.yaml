@@ -1,4 +1,4 @@
-# The study's Table 2 on the 3D model: 23 cases and their warm-start continuation (SPEC section 7).
+# The study's Table 2 on the 3D model: 23 cases and their warm-start continuation (formulation section 7).
 # `warm_start` names the case whose solution initialises this one; none = default guess.
 format: colloc_balance.sweep/1
 cases:
