@@ -223,3 +223,15 @@ def test_sigkilled_sweep_takes_its_workers_with_it_and_the_rerun_resumes(tmp_pat
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     for case in ("set1_trunk", "set1_com", "set2_cond7"):
         assert (tmp_path / "out" / case / "summary.json").is_file()
+
+
+@pytest.mark.parametrize("flag, value", [("--workers", "0"), ("--workers", "-1"), ("--workers", "two"),
+                                         ("--intervals", "2"), ("--multistart", "-1")])
+def test_numbers_on_the_command_line_are_validated(flag, value, capsys):
+    from colloc_balance.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["sweep", str(PROBLEMS / "table2.yaml"), flag, value])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert flag in err and "expected an integer >=" in err
