@@ -171,6 +171,8 @@ def mesh_summary(sol) -> dict:
     h = np.diff(sol.ocp.nodes)
     out = {"intervals": int(len(h)), "scheme": sol.problem.mesh.scheme, "points": int(len(sol.times)),
            "min_interval_s": float(h.min()), "max_interval_s": float(h.max())}
+    if sol.mesh_convergence is None and sol.problem.mesh.nodes_s is not None:
+        out["given_nodes"] = True  # explicit nodes (e.g. a walk on its first point's converged mesh)
     if sol.mesh_convergence is not None:
         mc = sol.mesh_convergence
         out["history"] = mc["history"]
@@ -475,6 +477,9 @@ def _mesh_lines(summ: dict) -> list[str]:
     m = summ["mesh"]
     conv = m.get("convergence")
     if conv is None:
+        if m.get("given_nodes"):
+            return [f"mesh: {m['intervals']} given intervals (a walk's: the converged mesh of its first point), "
+                    "not re-checked for this point"]
         return [f"mesh: {m['intervals']} intervals, no convergence check (mesh.convergence off): the figures are "
                 "this mesh's"]
     sizes = " -> ".join(str(r["intervals"]) for r in m["history"])
