@@ -38,7 +38,6 @@ import math
 import time
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 
 from .problem import Problem
@@ -191,7 +190,7 @@ def carry_over(sol, new_ocp) -> Guess:
 def _carry_constraint_multipliers(sol, new_ocp, wp_old, wp_new) -> np.ndarray:
     old = sol.ocp
     n_x = old.layout.n_x
-    n_int_old, n_int_new = len(old.nodes) - 1, len(new_ocp.nodes) - 1
+    n_int_old = len(old.nodes) - 1
     mid_old = 0.5 * (old.nodes[:-1] + old.nodes[1:])
     mid_new = 0.5 * (new_ocp.nodes[:-1] + new_ocp.nodes[1:])
     h_old, h_new = np.diff(old.nodes), np.diff(new_ocp.nodes)
@@ -254,6 +253,15 @@ def extrapolate(values: list[float], intervals: list[int]) -> dict:
             "remaining_error": float(abs(limit - v2))}
 
 
+def mesh_totals(sol) -> tuple[int, float]:
+    """(iterations, wall time s) of a solution summed over every mesh its convergence loop solved (its
+    own when there was none)."""
+    if sol.mesh_convergence is None:
+        return sol.iterations, sol.wall_time_s
+    hist = sol.mesh_convergence["history"]
+    return int(sum(r["iterations"] for r in hist)), float(sum(r["wall_time_s"] for r in hist))
+
+
 def mesh_record(sol, peaks: dict, refined: list, wall_s: float, start: str) -> dict:
     h = np.diff(sol.ocp.nodes)
     return {"intervals": int(len(h)), "refined": refined, "objective": float(sol.objective), "peaks": peaks,
@@ -279,45 +287,30 @@ def _refined_regions(old_nodes: np.ndarray, new_nodes: np.ndarray) -> list[dict]
     return out
 
 
-class GuessMismatch(ValueError):
-    """A start's decision vector does not fit the NLP it was given to."""
-
-
 def solve_converged(problem: Problem, guess=None, print_level: int | None = None, log=print,
-                    guess_nodes: np.ndarray | None = None, label: str | None = None, primal_only: bool = False,
-                    start_solution=None):
+                    label: str | None = None, start_solution=None):
     """Solve ``problem`` and refine its mesh until two successive meshes agree (``mesh.convergence``).
 
-    The first mesh is the problem's, or the guess's: a ``guess`` (a Solution, or any object with
-    w, lam_g, lam_x) on other mesh nodes (``guess_nodes``, or the Solution's own) warm-starts the
-    problem on exactly those nodes, so a neighbouring case's converged mesh is where a continuation
-    starts. Returns the final mesh's solution with ``mesh_convergence`` set (every mesh solved, the
-    verdict, the estimated limits). ``primal_only``: the guess's multipliers are not used (a guess that is
-    not an optimum, e.g. a random start). ``start_solution``: an already solved first mesh (the best of a
-    sweep's starts): the loop goes on from it."""
+    The first mesh is the problem's, or that of ``guess`` (a Solution of the same problem, e.g. another
+    weighting's converged optimum), which then warm-starts it on exactly its nodes; or ``start_solution``,
+    an already solved first mesh (the best of a sweep's starts) from which the loop goes on. Returns the
+    final mesh's solution with ``mesh_convergence`` set (every mesh solved, the verdict, the estimated
+    limits)."""
     from .ocp import build_ocp
+    from .results import peaks
     from .solve import Solver, solve
 
     conv = problem.mesh.convergence
     t = time.perf_counter()
-    if guess_nodes is None and guess is not None and hasattr(guess, "ocp"):
-        guess_nodes = guess.ocp.nodes
-    first = problem
-    if start_solution is None and guess_nodes is not None and (
-            len(guess_nodes) != problem.mesh.intervals + 1 or problem.mesh.nodes_s is not None
-            or not np.allclose(guess_nodes, build_nodes(problem))):
-        first = problem.with_nodes(guess_nodes)  # start on the guess's own mesh
     if start_solution is not None:
         sol = start_solution
-    elif guess is not None and not hasattr(guess, "ocp"):
-        ocp = build_ocp(first)
-        if guess.w.shape != ocp.w0.shape:
-            raise GuessMismatch(f"a start of {guess.w.shape[0]} variables for an NLP of {ocp.w0.shape[0]}")
-        sol = Solver(ocp, warm=not primal_only, print_level=print_level).solve(first, guess)
     else:
+        first = problem
+        if guess is not None and not np.array_equal(guess.ocp.nodes, own_nodes(problem)):
+            first = problem.with_nodes(guess.ocp.nodes)  # start on the guess's own mesh
         sol = solve(first, guess=guess, print_level=print_level, converge=False)
     label = label or ("default guess" if guess is None else "given guess")
-    history = [mesh_record(sol, peaks_of_solution(sol), [], sol.wall_time_s if start_solution is not None
+    history = [mesh_record(sol, peaks(sol), [], sol.wall_time_s if start_solution is not None
                            else time.perf_counter() - t, label)]
     log(_round_line(history[-1], None))
     converged, reason = False, ""
@@ -343,14 +336,14 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
         ocp = build_ocp(new_problem)
         new = Solver(ocp, warm=True, print_level=print_level, mu_init=conv.warm_mu_init).solve(
             new_problem, carry_over(sol, ocp))
-        record = mesh_record(new, peaks_of_solution(new), _refined_regions(sol.ocp.nodes, nodes),
+        record = mesh_record(new, peaks(new), _refined_regions(sol.ocp.nodes, nodes),
                              time.perf_counter() - t, "previous mesh")
         if not new.success:  # a failed start from the previous mesh: once more from the default guess
             t = time.perf_counter()
             new = Solver(ocp, print_level=print_level).solve(new_problem)
             failed = {"start": "previous mesh", "status": record["status"], "iterations": record["iterations"],
                       "wall_time_s": record["wall_time_s"]}
-            record = {**mesh_record(new, peaks_of_solution(new), record["refined"], time.perf_counter() - t,
+            record = {**mesh_record(new, peaks(new), record["refined"], time.perf_counter() - t,
                                     "default guess"), "failed_start": failed}
             record["iterations"] += failed["iterations"]  # the mesh cost both solves
             record["wall_time_s"] += failed["wall_time_s"]
@@ -371,18 +364,12 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
     return sol
 
 
-def build_nodes(problem: Problem) -> np.ndarray:
+def own_nodes(problem: Problem) -> np.ndarray:
     """The node times (s) of a problem's own mesh."""
     from .ocp import _mesh
     from .transcription import SCHEMES
 
     return _mesh(problem, SCHEMES[problem.mesh.scheme]).nodes
-
-
-def peaks_of_solution(sol) -> dict:
-    from .results import peaks
-
-    return peaks(sol)
 
 
 def convergence_record(problem: Problem, history: list[dict], converged: bool, reason: str) -> dict:

@@ -158,10 +158,11 @@ def _solver_summary(sol) -> dict:
     out = {"status": sol.status, "success": sol.success, "iterations": sol.iterations,
            "wall_time_s": sol.wall_time_s, "objective": sol.objective, "terms": dict(sol.terms)}
     if sol.mesh_convergence is not None:
-        hist = sol.mesh_convergence["history"]
-        out.update(iterations=int(sum(r["iterations"] for r in hist)),
-                   wall_time_s=float(sum(r["wall_time_s"] for r in hist)),
-                   final_mesh_iterations=sol.iterations, final_mesh_wall_time_s=sol.wall_time_s)
+        from .refinement import mesh_totals
+
+        iterations, wall = mesh_totals(sol)
+        out.update(iterations=iterations, wall_time_s=wall, final_mesh_iterations=sol.iterations,
+                   final_mesh_wall_time_s=sol.wall_time_s)
     return out
 
 

@@ -121,7 +121,7 @@ def run_sensitivity(problem_file: str | Path, param: str, values: list[float], o
     from .ocp import build_ocp
     from .results import format_summary, summary_json
     from .solve import Solver
-    from .sweep import _attempt, _GuessSolution, is_done, solve_with_fallback, write_checked_case
+    from .sweep import _attempt, is_done, load_guess, solve_with_fallback, write_checked_case
 
     points = plan(problem_file, param, values, overrides)
     if intervals:
@@ -164,10 +164,9 @@ def run_sensitivity(problem_file: str | Path, param: str, values: list[float], o
         folder = out / pt.problem.case
         if is_done(out, pt.problem):
             summ = json.loads((folder / "summary.json").read_text())
-            data = np.load(folder / "solution.npz")
-            by_value[pt.value] = _GuessSolution(data["w"], data["lam_g"], data["lam_x"])
-            if k == 0 and "nodes_s" in data.files:
-                mesh_of[0] = data["nodes_s"]
+            by_value[pt.value], nodes = load_guess(folder)
+            if k == 0 and nodes is not None:
+                mesh_of[0] = nodes
             log(f"[{k + 1}/{len(points)}] {param} = {pt.value:.6g}: finished before, kept")
         else:
             log(f"[{k + 1}/{len(points)}] {param} = {pt.value:.6g}" + (" (the problem's own value)" if pt.is_default

@@ -111,16 +111,15 @@ def is_done(out: Path, problem: Problem) -> bool:
 def _attempt(label: str, sol) -> dict:
     """One start of a case as recorded in summary.json ``attempts`` (with mesh convergence: summed over
     its meshes, and its final mesh size)."""
+    from .refinement import mesh_totals
     from .results import peaks
 
-    rec = {"start": label, "status": sol.status, "success": bool(sol.success), "iterations": sol.iterations,
-           "wall_time_s": sol.wall_time_s, "objective": float(sol.objective), "peaks": peaks(sol),
+    iterations, wall = mesh_totals(sol)
+    rec = {"start": label, "status": sol.status, "success": bool(sol.success), "iterations": iterations,
+           "wall_time_s": wall, "objective": float(sol.objective), "peaks": peaks(sol),
            "intervals": int(len(sol.ocp.nodes) - 1)}
     if sol.mesh_convergence is not None:
-        hist = sol.mesh_convergence["history"]
-        rec.update(iterations=int(sum(r["iterations"] for r in hist)),
-                   wall_time_s=float(sum(r["wall_time_s"] for r in hist)),
-                   mesh_converged=bool(sol.mesh_convergence["converged"]))
+        rec["mesh_converged"] = bool(sol.mesh_convergence["converged"])
     return rec
 
 
@@ -162,6 +161,7 @@ def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str =
     every attempt recorded."""
     from .ocp import build_ocp
     from .refinement import solve_converged
+    from .solve import Solver
 
     ocp = build_ocp(problem)
     attempts, candidates = [], []
@@ -175,12 +175,12 @@ def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str =
             candidates.append(sol)
             attempts.append(_attempt(label, sol))
     if starts != "continuation" or not any(c.success for c in candidates):
-        sol = _cold_solver(ocp).solve(problem)
+        sol = Solver(ocp, print_level=0).solve(problem)
         candidates.append(sol)
         attempts.append(_attempt("default guess", sol))
     for k in range(multistart):
         w0 = random_start(ocp, k + 1)
-        sol = _cold_solver(ocp).solve(problem, _GuessSolution(w0, np.zeros(len(ocp.lbg)), np.zeros(len(ocp.lbw))))
+        sol = Solver(ocp, print_level=0).solve(problem, _GuessSolution(w0, np.zeros(len(ocp.lbg)), np.zeros(len(ocp.lbw))))
         candidates.append(sol)
         attempts.append(_attempt(f"random start {k + 1} (seed {k + 1})", sol))
     ok = [i for i, c in enumerate(candidates) if c.success]
@@ -193,12 +193,6 @@ def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str =
         chosen = solve_converged(problem, print_level=0, log=lambda *a: None, start_solution=chosen,
                                  label=tried[best]["start"])
     return write_checked_case(out, problem, chosen, attempts)
-
-
-def _cold_solver(ocp):
-    from .solve import Solver
-
-    return Solver(ocp, print_level=0)
 
 
 def load_guess(folder: Path):
