@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from colloc_balance import cost as cost_mod
-from colloc_balance.problem import EFFORT_MEASURES, load_problem
-from colloc_balance.solve import solve
+from colloc_balance.problem import cost as cost_mod
+from colloc_balance.problem.problem_file import EFFORT_MEASURES, load_problem
+from colloc_balance.solver.solve import solve
 
 ROOT = Path(__file__).resolve().parent.parent
 

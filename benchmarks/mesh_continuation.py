@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from colloc_balance.ocp import build_ocp
-from colloc_balance.problem import load_problem
-from colloc_balance.simulate import excitation_function
-from colloc_balance.solve import Solver, ipopt_options
+from colloc_balance.transcription.ocp import build_ocp
+from colloc_balance.problem.problem_file import load_problem
+from colloc_balance.verify.simulate import excitation_function
+from colloc_balance.solver.ipopt import Solver, ipopt_options
 from colloc_balance.verify.stabilised import reference_interpolant
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -14,11 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
-from colloc_balance.ocp import build_ocp
-from colloc_balance.problem import load_problem, parse_assignment
-from colloc_balance.refinement import PEAK_KEYS, agreement, carry_over
-from colloc_balance.results import peaks
-from colloc_balance.solve import Solver, solve
+from colloc_balance.transcription.ocp import build_ocp
+from colloc_balance.problem.problem_file import load_problem, parse_assignment
+from colloc_balance.solver.refinement import PEAK_KEYS, agreement, carry_over
+from colloc_balance.transcription.outcomes import peaks
+from colloc_balance.solver.ipopt import Solver
+from colloc_balance.solver.solve import solve
 
 ROOT = Path(__file__).resolve().parent.parent
 SHORT = {"com_cm": "CoM cm", "trunk_deg": "trunk", "hip_flexion_deg": "hip", "knee_flexion_deg": "knee",

@@ -30,8 +30,8 @@ def one(problem_file: str, intervals: int | None, tendon: str | None, scheme: st
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from timed import timed_solve
 
-    from colloc_balance.problem import load_problem
-    from colloc_balance.results import peaks, peaks_3d
+    from colloc_balance.problem.problem_file import load_problem
+    from colloc_balance.transcription.outcomes import peaks, peaks_3d
     from colloc_balance.verify.checks import collocation_verdict, forward_verdict, run_checks
 
     problem = load_problem(problem_file)

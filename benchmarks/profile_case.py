@@ -20,7 +20,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from colloc_balance.problem import load_problem
+from colloc_balance.problem.problem_file import load_problem
 from timed import timed_solve
 
 ROOT = Path(__file__).resolve().parent.parent

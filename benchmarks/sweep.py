@@ -17,7 +17,7 @@ from pathlib import Path
 
 import yaml
 
-from colloc_balance.sweep import run_sweep
+from colloc_balance.studies.sweep import run_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import time
 
-from colloc_balance.ocp import build_ocp
-from colloc_balance.solve import Solver
+from colloc_balance.transcription.ocp import build_ocp
+from colloc_balance.solver.ipopt import Solver
 
 
 def timed_solve(problem):

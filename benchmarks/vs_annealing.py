@@ -23,11 +23,11 @@ from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 from scipy.optimize import dual_annealing
 
-from colloc_balance import cost as cost_mod
-from colloc_balance.ocp import build_ocp
-from colloc_balance.problem import Excitation, load_problem
-from colloc_balance.simulate import explicit_dynamics, ode_closures
-from colloc_balance.solve import Solver
+from colloc_balance.problem import cost as cost_mod
+from colloc_balance.transcription.ocp import build_ocp
+from colloc_balance.problem.problem_file import Excitation, load_problem
+from colloc_balance.verify.simulate import explicit_dynamics, ode_closures
+from colloc_balance.solver.ipopt import Solver
 
 ROOT = Path(__file__).resolve().parent.parent
 PENALTY = 1e6

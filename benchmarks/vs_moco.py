@@ -21,11 +21,11 @@ from pathlib import Path
 import numpy as np
 
 from colloc_balance.opensim import moco
-from colloc_balance.ocp import build_ocp
+from colloc_balance.transcription.ocp import build_ocp
 from colloc_balance.opensim.bridge import run_task
-from colloc_balance.problem import load_problem
-from colloc_balance.simulate import explicit_dynamics
-from colloc_balance.solve import DEFAULT_IPOPT, Solver
+from colloc_balance.problem.problem_file import load_problem
+from colloc_balance.verify.simulate import explicit_dynamics
+from colloc_balance.solver.ipopt import DEFAULT_IPOPT, Solver
 
 ROOT = Path(__file__).resolve().parent.parent
 

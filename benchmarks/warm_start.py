@@ -25,10 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from colloc_balance.ocp import build_ocp
-from colloc_balance.problem import load_problem
-from colloc_balance.solve import Solver
-from colloc_balance.sweep import _GuessSolution
+from colloc_balance.transcription.ocp import build_ocp
+from colloc_balance.problem.problem_file import load_problem
+from colloc_balance.solver.ipopt import Solver
+from colloc_balance.studies.sweep import _GuessSolution
 from profile_case import _option_value
 
 ROOT = Path(__file__).resolve().parent.parent

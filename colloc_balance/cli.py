@@ -10,10 +10,10 @@ DEFAULT_MODEL = Path(__file__).resolve().parent.parent / "models" / "gait2392_sa
 
 
 def _cmd_import_osim(args) -> int:
-    from .model import osim_import  # opensim only: never import casadi here
+    from colloc_balance.model import osim_import  # opensim only: never import casadi here
 
     if args.reduction == "3d":
-        from .model import osim_import_3d
+        from colloc_balance.opensim import osim_import_3d
 
         doc = osim_import_3d.import_osim_3d(args.osim, lean_deg=args.lean_deg, toe_length_m=args.toe_length_m,
                                             name=args.name)
@@ -28,15 +28,15 @@ def _cmd_import_osim(args) -> int:
 
 
 def _cmd_check_model(args) -> int:
-    from .validation import check_model
+    from colloc_balance.opensim import check_model
 
     ok = check_model.run(args.model, args.osim, n_samples=args.samples, seed=args.seed, sagittal=args.sagittal)
     return 0 if ok else 1
 
 
 def _cmd_stand(args) -> int:
-    from .model.schema import load_model
-    from . import standing
+    from colloc_balance.model.schema import load_model
+    from colloc_balance.transcription import standing
 
     model = load_model(args.model)
     sol = standing.solve_standing(model)
@@ -45,8 +45,8 @@ def _cmd_stand(args) -> int:
 
 
 def _cmd_solve(args) -> int:
-    from .case import run_case
-    from .problem import load_problem
+    from colloc_balance.studies.case import run_case
+    from colloc_balance.problem.problem_file import load_problem
 
     problem = load_problem(args.problem, _overrides(args))
     if args.intervals:
@@ -60,7 +60,7 @@ def _cmd_solve(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from .sweep import run_sweep
+    from colloc_balance.studies.sweep import run_sweep
 
     _check_backend(args)
     summaries = run_sweep(args.sweep, args.out, workers=args.workers, intervals=args.intervals,
@@ -78,7 +78,7 @@ def _check_backend(args) -> None:
 
 def _overrides(args) -> dict:
     """``--set KEY=VALUE`` flags -> {dotted key: value}."""
-    from .problem import parse_assignment
+    from colloc_balance.problem.problem_file import parse_assignment
 
     out = {}
     for a in getattr(args, "set", None) or []:
@@ -91,7 +91,7 @@ def _overrides(args) -> dict:
 
 
 def _cmd_sensitivity(args) -> int:
-    from .sensitivity import parse_values, run_sensitivity
+    from colloc_balance.studies.sensitivity import parse_values, run_sensitivity
 
     values = parse_values(args.values, args.range)
     rows = run_sensitivity(args.problem, args.param, values, args.out, overrides=_overrides(args),
@@ -103,7 +103,7 @@ def _cmd_sensitivity(args) -> int:
 
 
 def _cmd_population(args) -> int:
-    from .population import run_population
+    from colloc_balance.studies.population import run_population
 
     _check_backend(args)
     results = run_population(args.population, args.out, workers=args.workers, intervals=args.intervals,
@@ -115,7 +115,7 @@ def _cmd_population(args) -> int:
 
 
 def _cmd_report(args) -> int:
-    from .report import make_report, make_variants_report
+    from colloc_balance.output.report import make_report, make_variants_report
 
     if len(args.folder) == 1:  # --out only says where the report goes
         make_report(args.folder[0], out=args.out)
@@ -125,9 +125,9 @@ def _cmd_report(args) -> int:
 
 
 def _cmd_continue(args) -> int:
-    from .problem import load_problem
-    from .sensitivity import parse_values
-    from .sweep import run_continuation
+    from colloc_balance.problem.problem_file import load_problem
+    from colloc_balance.studies.sensitivity import parse_values
+    from colloc_balance.studies.continuation import run_continuation
 
     values = parse_values(args.values, None)
     problem = load_problem(args.problem, _overrides(args))
@@ -298,7 +298,7 @@ def main(argv: list[str] | None = None) -> int:
 def _kept(args) -> str:
     """What an interrupted command kept, for the user."""
     if args.command == "sweep":
-        from .sweep import finished_cases, load_sweep
+        from colloc_balance.studies.sweep import finished_cases, load_sweep
 
         try:
             cases = load_sweep(args.sweep, args.intervals, _overrides(args))

@@ -81,8 +81,8 @@ def test_unwritable_output_fails_before_solving(tmp_path):
 def test_too_little_space_fails_before_solving(tmp_path, monkeypatch):
     from collections import namedtuple
 
-    from colloc_balance import output_folder
-    from colloc_balance.case import run_case
+    from colloc_balance.output import folders as output_folder
+    from colloc_balance.studies.case import run_case
 
     usage = namedtuple("usage", "total used free")
     monkeypatch.setattr(output_folder.shutil, "disk_usage", lambda p: usage(10**9, 10**9 - 1000, 1000))
@@ -93,7 +93,8 @@ def test_too_little_space_fails_before_solving(tmp_path, monkeypatch):
 def test_full_disk_stops_the_sweep_and_keeps_finished_cases(tmp_path, monkeypatch):
     """The second case's write meets a full disk: the sweep stops with an error naming the folder
     and the first case stays, resumable."""
-    from colloc_balance import results, sweep
+    from colloc_balance.output import results
+    from colloc_balance.studies import sweep
 
     real = results.write_case
     calls = []

@@ -9,8 +9,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from colloc_balance.ocp import build_ocp
-from colloc_balance.problem import Delay, Excitation, Mesh, load_problem
+from colloc_balance.transcription.ocp import build_ocp
+from colloc_balance.problem.problem_file import Delay, Excitation, Mesh, load_problem
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 FIXED_MESH = {"mesh.convergence": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
@@ -119,7 +119,7 @@ def test_structured_jacobian_and_hessian_match_finite_differences():
 def test_both_derivative_modes_take_the_same_ipopt_iterates():
     """Also catches any output Ipopt reads beyond what a Function writes (a sparse gradient once
     made the iterates differ from run to run)."""
-    from colloc_balance.solve import Solver
+    from colloc_balance.solver.ipopt import Solver
 
     p = _variant("default")
     p = replace(p, solver=replace(p.solver, max_iterations=5))

@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from colloc_balance import cost as cost_mod
-from colloc_balance.ocp import build_ocp
-from colloc_balance.problem import Support, load_problem
-from colloc_balance.solve import Solver
+from colloc_balance.problem import cost as cost_mod
+from colloc_balance.transcription.ocp import build_ocp
+from colloc_balance.problem.problem_file import Support, load_problem
+from colloc_balance.solver.ipopt import Solver
 from colloc_balance.verify.checks import feet_report
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"

@@ -18,10 +18,10 @@ import numpy as np
 import pytest
 
 from colloc_balance.opensim import moco
-from colloc_balance.ocp import build_ocp
+from colloc_balance.transcription.ocp import build_ocp
 from colloc_balance.opensim.bridge import opensim_available, run_task
-from colloc_balance.problem import load_problem
-from colloc_balance.simulate import explicit_dynamics
+from colloc_balance.problem.problem_file import load_problem
+from colloc_balance.verify.simulate import explicit_dynamics
 
 pytestmark = pytest.mark.skipif(not opensim_available(), reason="needs the optional 'opensim' package")
 ROOT = Path(__file__).resolve().parent.parent

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from colloc_balance.opensim import moco
-from colloc_balance.ocp import build_ocp
-from colloc_balance.problem import Excitation, load_problem
+from colloc_balance.transcription.ocp import build_ocp
+from colloc_balance.problem.problem_file import Excitation, load_problem
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -42,7 +42,7 @@ def test_constant_posture_scores_analytically(ocp):
 def test_rescoring_our_optimum_agrees_with_its_objective():
     """On the collocation points the transcription's quadrature and the 1 ms re-sampling must agree
     to the interpolation error of a cubic through the points; 3 % on this 12-interval mesh."""
-    from colloc_balance.solve import Solver
+    from colloc_balance.solver.ipopt import Solver
 
     ocp = build_ocp(load_problem(ROOT / "problems" / "set1_trunk.yaml").with_intervals(12))
     sol = Solver(ocp, print_level=0).solve()

@@ -13,9 +13,9 @@ import yaml
 from colloc_balance.dynamics import multibody
 from colloc_balance.dynamics.system import build_dynamics, mass_matrix_and_bias
 from colloc_balance.model.schema import ModelFileError, load_model, model_from_dict
-from colloc_balance.ocp import directed_model, excitation_map
-from colloc_balance.problem import ProblemFileError, load_problem
-from colloc_balance.standing import solve_standing
+from colloc_balance.transcription.ocp import directed_model, excitation_map
+from colloc_balance.problem.problem_file import ProblemFileError, load_problem
+from colloc_balance.transcription.standing import solve_standing
 
 from conftest import ROOT
 
@@ -121,7 +121,7 @@ def test_standing_3d_holds_both_feet(model3d, dyn3d):
 def test_constrained_forward_dynamics_match_the_collocation_residuals(model3d, dyn3d):
     """The forward simulation's qdd satisfies the collocation's inverse-dynamics residual (with the
     multipliers it implies) and the stabilised constraint rows, at a random state."""
-    from colloc_balance.simulate import constrained_accelerations
+    from colloc_balance.verify.simulate import constrained_accelerations
 
     n = model3d.n_q
     q, qd, tau = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("tau", n)
@@ -202,7 +202,7 @@ def test_import_3d_reproduces_shipped_model(gait2392_osim, tmp_path):
 
 @pytest.mark.slow
 def test_check_model_3d_passes(gait2392_osim, capsys):
-    from colloc_balance.validation import check_model
+    from colloc_balance.opensim import check_model
 
     assert check_model.run(MODEL_3D, gait2392_osim, n_samples=30, seed=4)
     out = capsys.readouterr().out
@@ -215,7 +215,7 @@ def test_unloaded_foot_has_no_cop_range(model3d, dyn3d):
     CoP range (the sideways optimum unloads one foot for ~0.2 s) and counted."""
     from types import SimpleNamespace
 
-    from colloc_balance.results import feet_3d
+    from colloc_balance.transcription.outcomes import feet_3d
 
     n = 5
     extra = {}

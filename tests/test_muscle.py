@@ -91,7 +91,7 @@ def test_passive_moments_resist_range_limits(dyn):
 
 def test_collocation_point_function_jacobian_matches_finite_differences(model, dyn):
     """Every derivative the NLP uses at a collocation point (dynamics, residuals, support, cost signals)."""
-    from colloc_balance.ocp import _point_function
+    from colloc_balance.transcription.ocp import _point_function
 
     f = _point_function(model, dyn, True, 0.02)
     n_x, n_u, n_m = f.size1_in(0), f.size1_in(1), f.size1_in(2)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from colloc_balance.opensim import bridge as opensim_bridge
-from colloc_balance.validation import check_model
+from colloc_balance.opensim import check_model
 
 from conftest import SHIPPED_MODEL
 

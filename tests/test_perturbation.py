@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from colloc_balance import perturbation as pert
+from colloc_balance.problem import perturbation as pert
 
 
 @pytest.fixture

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from colloc_balance.population import load_population
-from colloc_balance.problem import ProblemFileError
+from colloc_balance.studies.population import load_population
+from colloc_balance.problem.problem_file import ProblemFileError
 from test_sweep import _sweep_file  # the same two-case sweep (set1_trunk -> set2_cond7)
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
@@ -42,7 +42,7 @@ def test_bad_population_files_name_the_key(tmp_path, body, key):
 
 
 def test_selected_cases_bring_their_warm_start_sources():
-    from colloc_balance.sweep import load_sweep, select_cases
+    from colloc_balance.studies.sweep import load_sweep, select_cases
 
     cases = select_cases(load_sweep(PROBLEMS / "table2.yaml"), ["set3_low_cond2"], log=lambda *a: None)
     assert [c.problem.case for c in cases] == ["set1_com", "set2_cond1", "set2_cond2", "set3_low_cond2"]

@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from colloc_balance.problem import ProblemFileError, load_problem
+from colloc_balance.problem.problem_file import ProblemFileError, load_problem
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 CASES = (["set1_com", "set1_trunk"] + [f"set2_cond{i}" for i in range(1, 8)]
@@ -119,8 +119,8 @@ def test_mesh_refinement_concentrates_the_intervals(tmp_path):
     interval count is kept, and the hash follows."""
     import numpy as np
 
-    from colloc_balance.ocp import _mesh
-    from colloc_balance.transcription import SCHEMES
+    from colloc_balance.transcription.ocp import _mesh
+    from colloc_balance.transcription.schemes import SCHEMES
 
     plain = load_problem(PROBLEMS / "set1_com.yaml")
     p = load_problem(_write(tmp_path, "mesh: {refine: [{from_s: 0.1, to_s: 0.5, factor: 3}]}\n"))

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from colloc_balance.problem import Convergence, ProblemFileError, load_problem
-from colloc_balance.refinement import (agreement, carry_over, extrapolate, interval_indicator, refined_nodes,
+from colloc_balance.problem.problem_file import Convergence, ProblemFileError, load_problem
+from colloc_balance.solver.refinement import (agreement, carry_over, extrapolate, interval_indicator, refined_nodes,
                                        solve_converged)
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
@@ -41,7 +41,7 @@ def test_each_round_splits_at_least_the_asked_share_of_the_intervals():
 
 
 def test_refined_nodes_respect_the_shortest_interval():
-    from colloc_balance.refinement import split_nodes
+    from colloc_balance.solver.refinement import split_nodes
 
     nodes = np.array([0.0, 0.002, 1.0])
     new = refined_nodes(nodes, np.array([1.0, 1e-6]), split=8, min_interval_s=1e-3)
@@ -91,7 +91,7 @@ def test_shipped_problems_converge_by_default():
 
 @pytest.fixture(scope="module")
 def small():
-    from colloc_balance.solve import solve
+    from colloc_balance.solver.solve import solve
 
     p = load_problem(PROBLEMS / "set1_trunk.yaml").with_intervals(SMALL_INTERVALS)
     p = replace(p, mesh=replace(p.mesh, convergence=Convergence(enabled=False)))
@@ -100,7 +100,7 @@ def small():
 
 def test_carry_over_to_the_same_mesh_is_exact(small):
     """The primal-dual start carried to the same mesh is the optimum itself: Ipopt accepts it at once."""
-    from colloc_balance.solve import Solver
+    from colloc_balance.solver.ipopt import Solver
 
     p, sol = small
     g = carry_over(sol, sol.ocp)
@@ -125,8 +125,8 @@ def test_indicator_is_zero_during_the_delay_and_points_at_the_burst(small):
 def test_converged_mesh_agrees_with_a_mesh_twice_as_fine(small):
     """The verdict of the loop holds up: bisecting every interval of the final mesh changes the objective
     and every peak by less than the tolerances."""
-    from colloc_balance.results import peaks
-    from colloc_balance.solve import solve
+    from colloc_balance.transcription.outcomes import peaks
+    from colloc_balance.solver.solve import solve
 
     p, _ = small
     # looser than the shipped tolerances (0.5 %, 0.1 deg, 0.02 cm) to stay within CI's time: the same loop and
@@ -147,7 +147,7 @@ def test_converged_mesh_agrees_with_a_mesh_twice_as_fine(small):
 
 
 def test_report_table_shows_meshes_remaining_errors_and_starts():
-    from colloc_balance.report import convergence_table
+    from colloc_balance.output.report import convergence_table
 
     peaks = {"com_cm": 1.8, "trunk_deg": 28.7, "hip_flexion_deg": 37.3, "knee_flexion_deg": 5.0,
              "ankle_dorsiflexion_deg": 2.1, "ankle_plantarflexion_deg": 9.1}

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from colloc_balance.model.overrides import OverrideError, apply_overrides, validate_overrides
-from colloc_balance.problem import ProblemFileError, load_problem, parse_assignment, read_raw, set_dotted
-from colloc_balance.sensitivity import default_value, parse_values, plan
+from colloc_balance.problem.problem_file import ProblemFileError, load_problem, parse_assignment, read_raw, set_dotted
+from colloc_balance.studies.sensitivity import default_value, parse_values, plan
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 FIXED_MESH = {"mesh.convergence": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
@@ -75,7 +75,7 @@ def test_model_overrides(model):
 
 
 def test_build_uses_the_overridden_model():
-    from colloc_balance.ocp import build_ocp
+    from colloc_balance.transcription.ocp import build_ocp
 
     p = load_problem(PROBLEMS / "set1_trunk.yaml", {"model_overrides.strength_scale": 0.5, **FIXED_MESH}).with_intervals(5)
     base = load_problem(PROBLEMS / "set1_trunk.yaml", FIXED_MESH).with_intervals(5)
@@ -105,8 +105,8 @@ def test_defaults_and_walk_order():
 def coarse_optimum():
     """set2_cond3 on 20 intervals, re-solved to 1e-10 so that finite differences of re-solves are
     accurate to ~1e-6 relative (the default 1e-6 tolerance would swamp a 1e-3 step)."""
-    from colloc_balance.ocp import build_ocp
-    from colloc_balance.solve import Solver
+    from colloc_balance.transcription.ocp import build_ocp
+    from colloc_balance.solver.ipopt import Solver
 
     p0 = load_problem(PROBLEMS / "set2_cond3.yaml", FIXED_MESH).with_intervals(INTERVALS)
     sol0 = Solver(build_ocp(p0), print_level=0).solve()
@@ -123,8 +123,8 @@ def test_exact_sensitivities_match_finite_differences(coarse_optimum, param):
     """d(objective, cost terms, peaks)/dp from the KKT system against central differences of warm
     re-solves at p (1 +- 1e-3). Measured agreement: 3e-7 (objective), 2e-5 (terms), 3e-4 (knee peak);
     the finite difference itself carries O(h^2) ~ 1e-6 relative and re-solve noise ~1e-6 / 1e-3."""
-    from colloc_balance.local_sensitivity import parametric_sensitivity
-    from colloc_balance.results import peaks
+    from colloc_balance.solver.local_sensitivity import parametric_sensitivity
+    from colloc_balance.transcription.outcomes import peaks
 
     p, sol, warm = coarse_optimum
     ls = parametric_sensitivity(sol, param)
@@ -159,7 +159,7 @@ def test_exact_sensitivities_match_finite_differences(coarse_optimum, param):
 
 
 def test_peak_derivative_says_when_a_peak_jumps():
-    from colloc_balance.local_sensitivity import _peak_derivative
+    from colloc_balance.solver.local_sensitivity import _peak_derivative
 
     d, note = _peak_derivative(np.array([0, 1.0, 0.2, 0.99995, 0]), np.array([0, 1, 0, 2.0, 0]))
     assert np.isnan(d) and "jumps" in note

@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from colloc_balance.case import run_case
-from colloc_balance.problem import load_problem
+from colloc_balance.studies.case import run_case
+from colloc_balance.problem.problem_file import load_problem
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems" / "3d"
 FIXED_MESH = {"mesh.convergence": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)

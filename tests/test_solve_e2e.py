@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from colloc_balance.problem import Mesh, load_problem
-from colloc_balance.simulate import forward_simulate
-from colloc_balance.solve import Solver
-from colloc_balance.ocp import build_ocp
+from colloc_balance.problem.problem_file import Mesh, load_problem
+from colloc_balance.verify.simulate import forward_simulate
+from colloc_balance.solver.ipopt import Solver
+from colloc_balance.transcription.ocp import build_ocp
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 FIXED_MESH = {"mesh.convergence": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
@@ -75,7 +75,7 @@ def test_forward_check_detects_corrupted_excitation(coarse):
     _, _, sol = coarse
     nominal = forward_simulate(sol)
     t_delay = 0.1
-    base = __import__("colloc_balance.simulate", fromlist=["excitation_function"]).excitation_function(sol)
+    base = __import__("colloc_balance.verify.simulate", fromlist=["excitation_function"]).excitation_function(sol)
     soleus = [m.name for m in sol.ocp.model.muscles].index("soleus")
 
     def corrupted(t):
@@ -150,7 +150,7 @@ def test_stabilised_replay_rejects_a_corrupted_optimum(coarse):
 
 
 def test_run_case_writes_spec_folder(tmp_path, coarse, coarse_checks):
-    from colloc_balance.results import write_case
+    from colloc_balance.output.results import write_case
 
     p, _, sol = coarse
     summ = write_case(tmp_path, sol, coarse_checks, p.config_hash())
@@ -180,7 +180,7 @@ def test_run_case_writes_spec_folder(tmp_path, coarse, coarse_checks):
     assert "feedback_max_abs" in header_csv and "feedback_soleus" in header_csv
     assert "forward_knee_flexion_deg" in header_csv and "open_loop_knee_flexion_deg" in header_csv
     assert data["cop"]["min_m"] >= sol.ocp.model.contact.heel_x_m - 1e-6
-    from colloc_balance.report import markdown_table
+    from colloc_balance.output.report import markdown_table
 
     row = markdown_table({"set1_com": data}).splitlines()[2].split("|")
     assert row[-3].strip() == f"{acc['forward']['max_feedback_correction']:.3f}"
@@ -197,7 +197,7 @@ def test_run_case_writes_spec_folder(tmp_path, coarse, coarse_checks):
 ])
 def test_problem_variants_solve(scheme, parameterisation, delay, tendon):
     """Every option of the problem file transcribes and converges on a coarse mesh."""
-    from colloc_balance.problem import Delay, Excitation
+    from colloc_balance.problem.problem_file import Delay, Excitation
 
     p = load_problem(PROBLEMS / "set1_trunk.yaml", FIXED_MESH)
     p = replace(p, mesh=Mesh(COARSE_INTERVALS, scheme), excitation=Excitation(parameterisation, 15),
@@ -237,7 +237,7 @@ def test_problem_variants_solve(scheme, parameterisation, delay, tendon):
 
 
 def test_missing_hsl_gives_clear_error(coarse, monkeypatch):
-    from colloc_balance import solve as solve_mod
+    from colloc_balance.solver import ipopt as solve_mod
 
     p, ocp, _ = coarse
     monkeypatch.setattr(solve_mod, "hsl_available", lambda: False)
@@ -247,7 +247,7 @@ def test_missing_hsl_gives_clear_error(coarse, monkeypatch):
 
 
 def test_summary_formats_a_diverged_forward_check():
-    from colloc_balance.results import format_summary
+    from colloc_balance.output.results import format_summary
     from colloc_balance.verify.checks import verdict
 
     limits = {"com_cm": 0.5, "com_vel_cm_s": 1.0, "trunk_deg": 1.0, "max_joint_speed_deg_s": 3.0,

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from colloc_balance import standing
+from colloc_balance.transcription import standing
 from colloc_balance.cli import main
 
 

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from colloc_balance.problem import ProblemFileError
-from colloc_balance.sweep import flatten, load_sweep
+from colloc_balance.problem.problem_file import ProblemFileError
+from colloc_balance.studies.sweep import flatten, load_sweep
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 INTERVALS = "20"
@@ -106,7 +106,7 @@ def test_killed_sweep_resumes_without_loss(tmp_path):
 def test_dask_backend_on_local_cluster(tmp_path):
     """The same sweep on a distributed.LocalCluster: same folders, same optimum as local processes."""
     distributed = pytest.importorskip("distributed")
-    from colloc_balance.sweep import run_sweep
+    from colloc_balance.studies.sweep import run_sweep
 
     f = tmp_path / "one.yaml"
     f.write_text(f"format: colloc_balance.sweep/1\ncases:\n  - {{problem: {PROBLEMS / 'set1_trunk.yaml'}}}\n")
@@ -124,8 +124,8 @@ def test_dask_backend_on_local_cluster(tmp_path):
 def test_continuation_walks_one_nlp(tmp_path):
     from dataclasses import replace as dc_replace
 
-    from colloc_balance.problem import Mesh, load_problem
-    from colloc_balance.sweep import run_continuation
+    from colloc_balance.problem.problem_file import Mesh, load_problem
+    from colloc_balance.studies.continuation import run_continuation
 
     p = load_problem(PROBLEMS / "set2_cond1.yaml")
     p = dc_replace(p, mesh=Mesh(int(INTERVALS), "hermite-simpson"))

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm, solve_discrete_are
 
-from colloc_balance.transcription import SCHEMES
+from colloc_balance.transcription.schemes import SCHEMES
 from colloc_balance.verify.checks import verdict
 from colloc_balance.verify.lqr import growth_rates, half_step_discretise, riccati_gains, zoh_discretise
 from colloc_balance.verify.tracking import Gains, discretise_along, lqr_gains, replay, time_weighted_rms

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ..model.schema import Model
+from colloc_balance.model.schema import Model
 
 
 def center_of_pressure_x(model: Model, force, moment_about_root):

@@ -10,8 +10,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..model.schema import Model
-from . import activation, constraints, contact, multibody, muscle, passive
+from colloc_balance.model.schema import Model
+from colloc_balance.dynamics import activation, constraints, contact, multibody, muscle, passive
 
 
 @dataclass

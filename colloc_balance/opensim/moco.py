@@ -13,10 +13,10 @@ import yaml
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
-from .. import cost as cost_mod
-from ..ocp import DEFAULT_JOINT_BOUNDS_DEG, SPEED_BOUND_RAD_S, TENDON_FORCE_BOUNDS
-from ..results import peaks_of
-from ..simulate import ATOL, RTOL, explicit_dynamics, ode_closures
+from colloc_balance.problem import cost as cost_mod
+from colloc_balance.transcription.ocp import DEFAULT_JOINT_BOUNDS_DEG, SPEED_BOUND_RAD_S, TENDON_FORCE_BOUNDS
+from colloc_balance.transcription.outcomes import peaks_of
+from colloc_balance.verify.simulate import ATOL, RTOL, explicit_dynamics, ode_closures
 
 #: Platform-acceleration samples per second handed to OpenSim (linear interpolation between them).
 ACCEL_SAMPLE_HZ = 10000

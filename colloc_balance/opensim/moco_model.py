@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from . import import_opensim as _osim  # imports opensim only when called
+from colloc_balance.opensim import import_opensim as _osim  # imports opensim only when called
 
 PRIMES = (2, 3, 5, 7)
 

@@ -25,7 +25,7 @@ import sys
 
 import numpy as np
 
-from . import import_opensim as _osim  # imports opensim only when called
+from colloc_balance.opensim import import_opensim as _osim  # imports opensim only when called
 
 JOINT_COORDS = [("ankle_angle", 1.0), ("knee_angle", -1.0), ("hip_flexion", 1.0)]
 
@@ -78,7 +78,7 @@ def build_reduced_model(model_yaml: str):
     on a 1 kg platform driven by a slider along x (independent implementation of the tree)."""
     import yaml
 
-    from .moco_model import add_bodies, add_joint
+    from colloc_balance.opensim.moco_model import add_bodies, add_joint
 
     osim = _osim()
     doc = yaml.safe_load(open(model_yaml))
@@ -167,7 +167,7 @@ def task_paths_3d(inp: dict) -> dict:
             for c, (_, osn, sign) in enumerate(cmap):
                 if osn.endswith(side) and not osn.startswith("pelvis"):
                     arms[i, k, c] = sign * m.computeMomentArm(state, cs.get(osn))
-    from ..model.osim_import_3d import conditional_switches
+    from colloc_balance.opensim.osim_import_3d import conditional_switches
 
     switches = np.array(conditional_switches(model, inp["muscles"], cmap), float).reshape(-1, 3)
     return {"lengths": lengths, "moment_arms": arms, "switches": switches}
@@ -243,13 +243,13 @@ def task_curves(inp: dict) -> dict:
 
 
 def task_moco_dynamics(inp: dict) -> dict:
-    from .moco_model import dynamics_at
+    from colloc_balance.opensim.moco_model import dynamics_at
 
     return dynamics_at(inp["doc"], inp["com0_x_m"], inp["accel_t"], inp["accel_v"], inp["points"])
 
 
 def task_moco_solve(inp: dict) -> dict:
-    from .moco_model import solve_study
+    from colloc_balance.opensim.moco_model import solve_study
 
     return solve_study(inp)
 

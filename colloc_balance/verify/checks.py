@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from ..simulate import ForwardResult, forward_simulate, interval_check
-from .stabilised import StabilisedResult, stabilised_replay
+from colloc_balance.verify.simulate import ForwardResult, forward_simulate, interval_check
+from colloc_balance.verify.stabilised import StabilisedResult, stabilised_replay
 
 #: The stabilised replay may end faster than the collocation bound by this much (deg/s): the NLP
 #: holds the optimum exactly at its bound, the replay only near it (formulation section 8).

@@ -38,9 +38,9 @@ import numpy as np
 
 from threadpoolctl import threadpool_limits
 
-from ..simulate import DIVERGED_RAD, excitation_function, explicit_dynamics, forward_signals, numeric
-from .lqr import growth_rates
-from .tracking import Gains, TrackingResult, discretise_along, lqr_gains, replay, time_weighted_rms
+from colloc_balance.verify.simulate import DIVERGED_RAD, excitation_function, explicit_dynamics, forward_signals, numeric
+from colloc_balance.verify.lqr import growth_rates
+from colloc_balance.verify.tracking import Gains, TrackingResult, discretise_along, lqr_gains, replay, time_weighted_rms
 
 #: Radau tolerances of the replay. Its figures do not move with them (set2_cond2: largest correction
 #: 0.02972 / 0.02969 / 0.02970, largest gap 0.1068 deg at rtol 1e-8 / 1e-6 / 1e-5), while the time

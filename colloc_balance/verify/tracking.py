@@ -16,7 +16,7 @@ from typing import Callable
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .lqr import compose_steps, riccati_gains, zoh_discretise
+from colloc_balance.verify.lqr import compose_steps, riccati_gains, zoh_discretise
 
 Vector = np.ndarray
 

@@ -24,7 +24,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .problem import ProblemFileError
+from colloc_balance.output.html import write_study_page
+from colloc_balance.problem.problem_file import ProblemFileError
 
 FORMAT_ID = "colloc_balance.population/1"
 PEAKS = ("com_cm", "trunk_deg", "hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg",
@@ -48,8 +49,8 @@ class Population:
 def load_population(path: str | Path) -> Population:
     """Read and check a population file (each error names the file and the key); every subject's
     overrides are validated on the sweep's first case before anything is solved."""
-    from .problem import load_problem
-    from .sweep import load_sweep
+    from colloc_balance.problem.problem_file import load_problem
+    from colloc_balance.studies.sweep import load_sweep
 
     path = Path(path)
     if not path.is_file():
@@ -98,8 +99,8 @@ def load_population(path: str | Path) -> Population:
 def run_population(path: str | Path, out: str | Path, workers: int = 1, intervals: int | None = None,
                    backend: str = "local", scheduler=None, log=print) -> dict[str, list[dict]]:
     """Every subject's sweep, then population.csv and the side-by-side report."""
-    from .report import make_variants_report
-    from .sweep import run_sweep
+    from colloc_balance.output.report import make_variants_report
+    from colloc_balance.studies.sweep import run_sweep
 
     pop = load_population(path)
     out = Path(out)
@@ -111,7 +112,11 @@ def run_population(path: str | Path, out: str | Path, workers: int = 1, interval
                                     scheduler=scheduler, log=log, overrides=s.overrides, only=pop.cases)
     csv_path = write_population_csv(out / "population.csv", pop, results)
     log(f"wrote {csv_path}")
-    make_variants_report([out / s.name for s in pop.subjects], out / "report", log=log)
+    figures = make_variants_report([out / s.name for s in pop.subjects], out / "report", log=log)
+    cases = {f"{s.name}/{c}": out / s.name / c for s in pop.subjects for c in sorted(
+        p.name for p in (out / s.name).iterdir() if (p / "summary.json").is_file())} if out.is_dir() else {}
+    page = write_study_page(out, f"Population {Path(path).name}", cases=cases, figures=figures)
+    log(f"wrote {page}")
     return results
 
 

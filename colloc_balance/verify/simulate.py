@@ -19,7 +19,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
-from .dynamics.system import mass_matrix_and_bias
+from colloc_balance.dynamics.system import mass_matrix_and_bias
 
 #: Radau tolerances of the open-loop replay and the per-interval check: their figures (leave time,
 #: per-interval error) are the same to 4 digits at 1e-8 / 1e-6 / 1e-5 on set2_cond2 and set1_trunk,
@@ -101,7 +101,7 @@ def constrained_accelerations(dyn, mass, rhs, q, qd):
         [ J   0   ] [ lambda ] = [ -dJ/dt qd - 2 b J qd - b^2 phi(q) ],   b = BAUMGARTE_RATE,
 
     solved symbolically (CasADi's ``solve``); returns qdd."""
-    from .dynamics.constraints import BAUMGARTE_RATE
+    from colloc_balance.dynamics.constraints import BAUMGARTE_RATE
 
     phi, jac = dyn.constraints(q)
     n_q, n_c = mass.shape[0], jac.shape[0]

@@ -29,8 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from . import path_fit
-from .osim_import import CREDITS, OsimImportError, _Osim, _osim, _rl, _round, _vec, inertia_of
+from colloc_balance.model import path_fit
+from colloc_balance.opensim.osim_import import CREDITS, OsimImportError, _Osim, _osim, _rl, _round, _vec, inertia_of
 
 SIDES = ("r", "l")
 BODY_NAMES = ["pelvis", "femur_r", "tibia_r", "talus_r", "calcn_r", "toes_r",

@@ -1,7 +1,7 @@
 """``colloc-balance report DIR``: the study's figures and a Markdown table from a sweep's folders.
 
 Reads ``DIR/<case>/summary.json`` and ``trajectories.csv`` only, so it works on any finished or
-partly finished sweep. Writes ``DIR/report/`` with PNG and PDF figures and ``cases.md``.
+partly finished sweep. Writes ``DIR/report/`` with PNG and PDF figures, ``cases.md`` and ``index.html``.
 """
 from __future__ import annotations
 
@@ -10,6 +10,8 @@ import json
 from pathlib import Path
 
 import numpy as np
+
+from colloc_balance.output.html import write_study_page
 
 PEAKS = [("com_cm", "CoM (cm)"), ("trunk_deg", "trunk (deg)"), ("hip_flexion_deg", "hip (deg)"),
          ("knee_flexion_deg", "knee (deg)"), ("ankle_dorsiflexion_deg", "ankle dorsiflexion (deg)")]
@@ -106,6 +108,35 @@ def figure_set3(summaries: dict, out: Path, plt) -> list[Path]:
     return _save(fig, out / "set3_effort", plt)
 
 
+def figure_peaks(summaries: dict, path: Path) -> Path:
+    """One bar group per case: every peak, cases in the order given (a sweep's overview, ``peaks.png``)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(summaries)
+    fig, axes = plt.subplots(1, len(PEAKS), figsize=(16, 0.8 + 0.28 * max(len(names), 4)), sharey=True)
+    y = np.arange(len(names))
+    for ax, (key, label) in zip(axes, PEAKS):
+        vals = [summaries[n]["peaks"][key] if summaries[n]["solver"]["success"] else np.nan for n in names]
+        ax.barh(y, vals, color=["tab:blue" if _accepted(summaries[n]) else "tab:red" for n in names])
+        ax.set_title(label, fontsize=9)
+        ax.grid(axis="x", alpha=0.3)
+    axes[0].set_yticks(y, names, fontsize=7)
+    axes[0].invert_yaxis()
+    fig.suptitle("Peaks of every case (red: a verdict rejected it)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def _accepted(s: dict) -> bool:
+    a = s["acceptance"]
+    return bool(a["collocation"]["accepted"] and a["forward"]["accepted"])
+
+
 def _save(fig, stem: Path, plt) -> list[Path]:
     paths = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
     for p in paths:
@@ -184,6 +215,8 @@ def make_report(folder: str | Path, log=print, out: str | Path | None = None) ->
     table.write_text(f"# Cases in {folder}\n\n" + markdown_table(summaries)
                      + "\n## Mesh convergence and starts\n\n" + convergence_table(summaries))
     paths.append(table)
+    paths.append(write_study_page(out, f"Report of {folder.name}", cases={n: folder / n for n in summaries},
+                                  figures=[p for p in paths if p.suffix == ".png"]))
     for p in paths:
         log(f"wrote {p}")
     return paths
@@ -270,6 +303,9 @@ def make_variants_report(folders: list[str | Path], out: str | Path, log=print) 
     table.write_text("# Variants\n\n" + "\n".join(f"- {label}: {f}" for (label, _), f in zip(variants, folders))
                      + "\n\n" + variants_table(variants))
     paths.append(table)
+    paths.append(write_study_page(out, "Variants side by side", cases={
+        f"{Path(f).name}/{case}": Path(f) / case for f, (_, summaries) in zip(folders, variants) for case in summaries},
+        figures=[p for p in paths if p.suffix == ".png"]))
     for p in paths:
         log(f"wrote {p}")
     return paths

@@ -35,16 +35,16 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from . import cost as cost_mod
-from .dynamics.system import Dynamics, build_dynamics
-from .model.overrides import apply_overrides
-from .model.schema import Model, load_model
-from .dynamics import constraints as constraints_mod
-from .dynamics import contact
-from .problem import Problem, Support
-from .standing import StandingSolution, solve_standing
-from .derivatives import NLPDerivatives, structured_derivatives
-from .transcription import SCHEMES, mesh_nodes, spline_basis
+from colloc_balance.problem import cost as cost_mod
+from colloc_balance.dynamics.system import Dynamics, build_dynamics
+from colloc_balance.model.overrides import apply_overrides
+from colloc_balance.model.schema import Model, load_model
+from colloc_balance.dynamics import constraints as constraints_mod
+from colloc_balance.dynamics import contact
+from colloc_balance.problem.problem_file import Problem, Support
+from colloc_balance.transcription.standing import StandingSolution, solve_standing
+from colloc_balance.transcription.derivatives import NLPDerivatives, structured_derivatives
+from colloc_balance.transcription.schemes import SCHEMES, mesh_nodes, spline_basis
 
 #: Default joint bounds (deg): the path-fit box (knee 5 deg past straight for hyperextension).
 DEFAULT_JOINT_BOUNDS_DEG = {"ankle_dorsiflexion": (-40.0, 30.0), "knee_flexion": (-5.0, 90.0),

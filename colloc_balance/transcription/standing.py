@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from .dynamics.system import Dynamics, build_dynamics
-from .model.schema import Model
+from colloc_balance.dynamics.system import Dynamics, build_dynamics
+from colloc_balance.model.schema import Model
 
 #: Lower bound of activation (-): keeps the explicit contraction dynamics defined (a fL > 0).
 MIN_ACTIVATION = 0.01

@@ -24,8 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .output_folder import check_output_folder, remove_partial_folders
-from .problem import Problem, get_dotted, load_problem, read_raw
+from colloc_balance.output.html import write_study_page
+from colloc_balance.output.folders import check_output_folder, remove_partial_folders
+from colloc_balance.problem.problem_file import Problem, get_dotted, load_problem, read_raw
 
 #: Dotted keys that are parameters of the NLP (no rebuild between points).
 NLP_PARAMETERS = {"effort_scale"} | {f"weights.{k}" for k in ("k_x", "k_theta", "k_mu")} | {
@@ -65,8 +66,8 @@ def parse_values(values: str | None, range_: str | None) -> list[float]:
 
 def default_value(problem: Problem, doc: dict, param: str) -> float:
     """The value ``param`` has in ``problem`` (its file, or the default the file leaves implicit)."""
-    from .model.overrides import KEYS
-    from .model.schema import load_model
+    from colloc_balance.model.overrides import KEYS
+    from colloc_balance.model.schema import load_model
 
     node = get_dotted(doc, param)
     if isinstance(node, (int, float)) and not isinstance(node, bool):
@@ -118,10 +119,11 @@ def run_sensitivity(problem_file: str | Path, param: str, values: list[float], o
                     overrides: dict | None = None, intervals: int | None = None, local: bool = True,
                     log=print) -> list[dict]:
     """Solve, verify and write every point (see the module docstring); returns the table rows."""
-    from .ocp import build_ocp
-    from .results import format_summary, summary_json
-    from .solve import Solver
-    from .sweep import _attempt, is_done, load_guess, solve_with_fallback, write_checked_case
+    from colloc_balance.transcription.ocp import build_ocp
+    from colloc_balance.output.results import format_summary, summary_json
+    from colloc_balance.solver.ipopt import Solver
+    from colloc_balance.studies.case import attempt_record, solve_with_fallback, write_checked_case
+    from colloc_balance.studies.sweep import is_done, load_guess
 
     points = plan(problem_file, param, values, overrides)
     if intervals:
@@ -172,10 +174,10 @@ def run_sensitivity(problem_file: str | Path, param: str, values: list[float], o
             log(f"[{k + 1}/{len(points)}] {param} = {pt.value:.6g}" + (" (the problem's own value)" if pt.is_default
                 else f", warm from {neighbour:.6g}") + ": solving ...")
             if k == 0 and pt.problem.mesh.convergence.enabled:
-                from .refinement import solve_converged
+                from colloc_balance.solver.refinement import solve_converged
 
                 sol = solve_converged(pt.problem, print_level=0, log=lambda line: log("    " + line))
-                attempts = [_attempt("default guess", sol)]
+                attempts = [attempt_record("default guess", sol)]
                 mesh_of[0] = sol.ocp.nodes
                 shared.clear()
             else:
@@ -187,7 +189,7 @@ def run_sensitivity(problem_file: str | Path, param: str, values: list[float], o
                                                     f"warm from {param} = {neighbour:.6g}")
             summ = write_checked_case(out, pt.problem, sol, attempts)
             if local and nlp_param and sol.success:
-                from .local_sensitivity import parametric_sensitivity
+                from colloc_balance.solver.local_sensitivity import parametric_sensitivity
 
                 summ["local_sensitivity"] = parametric_sensitivity(sol, param)
                 tmp = folder / "summary.json.tmp"
@@ -201,7 +203,8 @@ def run_sensitivity(problem_file: str | Path, param: str, values: list[float], o
     csv_path = write_table(out / "sensitivity.csv", rows)
     base_case = load_problem(problem_file, overrides).case
     png = plot_sensitivity(rows, param, out / "sensitivity.png", base_case, log_x=_log_spaced([r["value"] for r in rows]))
-    log(f"wrote {csv_path} and {png}")
+    page = write_study_page(out, f"Sensitivity of {base_case} to {param}", figures=[png])
+    log(f"wrote {csv_path}, {png} and {page}")
     return rows
 
 

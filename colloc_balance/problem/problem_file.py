@@ -17,7 +17,7 @@ from typing import Any
 
 import yaml
 
-from . import perturbation as pert
+from colloc_balance.problem import perturbation as pert
 
 FORMAT_ID = "colloc_balance.problem/1"
 SCHEMES = ("hermite-simpson", "trapezoidal")
@@ -524,7 +524,7 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
 
 def _model_overrides(r: _R, raw, model) -> dict:
     """``model_overrides`` checked against the model (see ``model.overrides``)."""
-    from .model.overrides import OverrideError, validate_overrides
+    from colloc_balance.model.overrides import OverrideError, validate_overrides
 
     try:
         return validate_overrides(raw, model)
@@ -534,7 +534,7 @@ def _model_overrides(r: _R, raw, model) -> dict:
 
 def _validated_model(r: _R, model_file: str):
     """Validate the model file now (a bad model must not reach the solver)."""
-    from .model.schema import ModelFileError
+    from colloc_balance.model.schema import ModelFileError
 
     st = Path(model_file).stat()
     try:
@@ -547,7 +547,7 @@ def _validated_model(r: _R, model_file: str):
 def _model_of(model_file: str, mtime_ns: int, size: int):
     """The validated model of a file; cached while the file is unchanged (a sweep's 23 problem
     files name the same model)."""
-    from .model.schema import load_model
+    from colloc_balance.model.schema import load_model
 
     return load_model(model_file)
 

@@ -6,31 +6,16 @@ in a subprocess (``opensim.bridge``).
 """
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..opensim import bridge as opensim_bridge
-from ..dynamics import muscle as mus
-from ..dynamics.system import build_dynamics
-from ..model.schema import Model, load_model
-from ..model.osim_import import FIT_RANGE_DEG
-
-
-@dataclass
-class Row:
-    name: str
-    error: float
-    tolerance: float
-    unit: str
-    why: str
-    detail: str = ""
-
-    @property
-    def ok(self) -> bool:
-        return bool(np.isfinite(self.error)) and self.error <= self.tolerance
+from colloc_balance.opensim import bridge as opensim_bridge
+from colloc_balance.dynamics import muscle as mus
+from colloc_balance.dynamics.system import build_dynamics
+from colloc_balance.model.schema import Model, load_model
+from colloc_balance.opensim.check_rows import Row
+from colloc_balance.opensim.osim_import import FIT_RANGE_DEG
 
 
 def random_postures(n: int, rng: np.random.Generator) -> np.ndarray:
@@ -204,7 +189,7 @@ def run(model_path: str | Path, osim: str | Path, n_samples: int = 50, seed: int
     if not Path(osim).is_file():
         raise FileNotFoundError(f"{osim}: no such .osim file (give the file the model was imported from)")
     if model.is_3d:
-        from .check_model_3d import run_3d
+        from colloc_balance.opensim.check_model_3d import run_3d
 
         rows = run_3d(model, osim, n_samples, seed, log, sagittal) + check_curves(model)
     else:

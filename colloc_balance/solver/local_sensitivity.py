@@ -13,7 +13,7 @@ multiplier over its distance (so strongly active ones hold, inactive ones are fr
 degenerate active set does not make the matrix singular); ``solve_kkt`` solves it. The objective's derivative is the envelope theorem's df/dp (f is
 linear in every parameter, so the partial derivatives are exact differences). Reported
 derivatives follow dw through the trajectory (CasADi forward mode of the outputs), then the
-peaks' definition (the sampled maxima of ``results.peaks_of``).
+peaks' definition (the sampled maxima of ``transcription.outcomes.peaks_of``).
 
 Where the derivative does not exist, it is said, not printed as a number: a bound or an inequality
 that is *weakly* active (at the bound with a near-zero multiplier: the active set changes under a
@@ -28,8 +28,8 @@ import scipy.sparse as sp
 
 import scipy.sparse.linalg as spla
 
-from . import cost as cost_mod
-from .solve import DEFAULT_IPOPT
+from colloc_balance.problem import cost as cost_mod
+from colloc_balance.solver.ipopt import DEFAULT_IPOPT
 
 OBJ_SCALE = DEFAULT_IPOPT["obj_scaling_factor"]
 

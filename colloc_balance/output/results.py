@@ -1,4 +1,5 @@
-"""A solved case's folder (formulation section 9): summary.json, trajectories CSV, OpenSim .sto/.mot, a figure.
+"""A solved case's folder (formulation section 9): summary.json, trajectories CSV, OpenSim .sto/.mot, a figure,
+the animation of the motion (motion.gif) and a page to look at it all (index.html).
 
 Folders are written atomically: everything goes to a temporary sibling that is renamed
 into place at the end, so a killed run never leaves a half-written case.
@@ -16,76 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-
-from .verify.checks import Checks, collocation_verdict, feet_report, forward_verdict, open_loop_report
-
-
-def peaks(sol) -> dict:
-    """Largest excursions from the initial posture over the window (all >= 0)."""
-    return peaks_of(sol.ocp.model.coordinates, sol.q, sol.signals["x_cm"], sol.signals["theta_rad"])
-
-
-def sides_of(coordinates, name: str) -> list[int]:
-    """Rows of a sagittal joint angle: ``name`` itself (sagittal model) or ``name_r`` and ``name_l`` (3D)."""
-    idx = {c: i for i, c in enumerate(coordinates)}
-    if name in idx:
-        return [idx[name]]
-    return [idx[f"{name}_{s}"] for s in ("r", "l") if f"{name}_{s}" in idx]
-
-
-def peaks_of(coordinates: list[str], q: np.ndarray, x_cm: np.ndarray, theta_rad: np.ndarray) -> dict:
-    """formulation section 9 peaks of joint angles ``q`` (rad, n_q x n), CoM ``x_cm`` (cm) and HAT angle (rad);
-    3D models: the larger of the two legs."""
-    dq = np.degrees(q - q[:, [0]])
-    th = np.degrees(theta_rad - theta_rad[0])
-    ankle = dq[sides_of(coordinates, "ankle_dorsiflexion")]
-    return {
-        "com_cm": float(np.max(np.abs(x_cm))),
-        "trunk_deg": float(np.max(np.abs(th))),
-        "hip_flexion_deg": float(np.max(np.abs(dq[sides_of(coordinates, "hip_flexion")]))),
-        "knee_flexion_deg": float(np.max(np.abs(dq[sides_of(coordinates, "knee_flexion")]))),
-        "ankle_dorsiflexion_deg": float(max(0.0, np.max(ankle))),
-        "ankle_plantarflexion_deg": float(max(0.0, -np.min(ankle))),
-    }
-
-
-def peaks_3d(sol) -> dict:
-    """3D models: per-leg peaks of every leg coordinate's excursion (deg), the HAT's forward lean and
-    roll, the CoM's lateral excursion (cm) and the largest feet-constraint residual."""
-    model = sol.ocp.model
-    dq = np.degrees(sol.q - sol.q[:, [0]])
-    out = {f"{c}_deg": float(np.max(np.abs(dq[i]))) for i, (c, j) in enumerate(zip(model.coordinates, model.joints))
-           if j.type == "revolute"}
-    for k in ("hat_pitch_rad", "hat_roll_rad"):
-        v = np.asarray(sol.extra[k])
-        out[k.replace("_rad", "_deg")] = float(np.degrees(np.max(np.abs(v - v[0]))))
-    lat = np.asarray(sol.extra["com_lateral_m"])
-    out["com_lateral_cm"] = float(100 * np.max(np.abs(lat - lat[0])))
-    out["constraint_residual_max"] = float(np.max(sol.extra["constraint_residual"]))
-    return out
-
-
-#: A foot carrying less than this share of body weight is "unloaded": its CoP is not defined there.
-UNLOADED_SHARE = 0.01
-
-
-def feet_3d(sol) -> dict:
-    """Per foot: CoP range along (u) and across (v) the sole (m) against its rectangle, over the points
-    where the foot carries at least 1 % of body weight (the CoP of an unloaded foot is undefined), the
-    number of unloaded points, Fy range (N)."""
-    out = {}
-    weight = sol.ocp.model.body_weight_N
-    for f, plane in zip(sol.ocp.model.feet, sol.ocp.dyn.sole_planes):
-        u, v, fy = (np.asarray(sol.extra[f"{f.body}_{k}"]) for k in ("cop_u_m", "cop_v_m", "fy_N"))
-        loaded = fy >= UNLOADED_SHARE * weight
-        u, v = (u[loaded], v[loaded]) if loaded.any() else (np.full(1, np.nan), np.full(1, np.nan))
-        out[f.body] = {"cop_u_min_m": float(u.min()), "cop_u_max_m": float(u.max()), "heel_m": plane.heel_m,
-                       "toe_m": plane.toe_m, "cop_v_min_m": float(v.min()), "cop_v_max_m": float(v.max()),
-                       "sole_v_min_m": plane.v_min_m, "sole_v_max_m": plane.v_max_m,
-                       "fy_min_N": float(fy.min()), "fy_max_N": float(fy.max()),
-                       "unloaded_points": int((~loaded).sum())}
-    return out
+from colloc_balance.output.animation import write_animation
+from colloc_balance.output.html import write_case_page
+from colloc_balance.version import __version__
+from colloc_balance.transcription.outcomes import feet_3d, peaks, peaks_3d
+from colloc_balance.verify.checks import Checks, collocation_verdict, feet_report, forward_verdict, open_loop_report
 
 
 def summary(sol, checks: Checks, config_hash: str = "", attempts: list | None = None) -> dict:
@@ -158,7 +94,7 @@ def _solver_summary(sol) -> dict:
     out = {"status": sol.status, "success": sol.success, "iterations": sol.iterations,
            "wall_time_s": sol.wall_time_s, "objective": sol.objective, "terms": dict(sol.terms)}
     if sol.mesh_convergence is not None:
-        from .refinement import mesh_totals
+        from colloc_balance.solver.refinement import mesh_totals
 
         iterations, wall = mesh_totals(sol)
         out.update(iterations=iterations, wall_time_s=wall, final_mesh_iterations=sol.iterations,
@@ -366,6 +302,7 @@ def write_case(out_dir: str | Path, sol, checks: Checks, config_hash: str = "",
     tmp = Path(tempfile.mkdtemp(prefix=f".{sol.problem.case}.", dir=out_dir))
     try:
         summ = summary(sol, checks, config_hash, attempts)
+        summ["animation"] = _animate(sol, tmp / "motion.gif")
         (tmp / "summary.json").write_text(summary_json(summ))
         names, data = _columns(sol, checks)
         write_csv(tmp / "trajectories.csv", names, data)
@@ -388,6 +325,7 @@ def write_case(out_dir: str | Path, sol, checks: Checks, config_hash: str = "",
         plot(sol, checks, tmp / "trajectories.png")
         for name, arrays in (extra_files or {}).items():
             np.savez(tmp / name, **arrays)
+        write_case_page(tmp, _finite(summ))
         if final.exists():
             shutil.rmtree(final)
         os.replace(tmp, final)
@@ -395,6 +333,15 @@ def write_case(out_dir: str | Path, sol, checks: Checks, config_hash: str = "",
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return _finite(summ)
+
+
+def _animate(sol, path: Path) -> dict:
+    """Write the motion's GIF; a failure to draw it is recorded, never the loss of a solved case."""
+    try:
+        write_animation(sol, path)
+        return {"file": path.name, "written": True}
+    except Exception as exc:  # noqa: BLE001 - any drawing failure
+        return {"file": path.name, "written": False, "error": f"{type(exc).__name__}: {exc}"}
 
 
 _JOINT_OF = {"pelvis": "ground_pelvis", "hip_": "hip", "knee_angle": "knee", "ankle_angle": "ankle",

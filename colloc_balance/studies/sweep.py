@@ -21,14 +21,17 @@ import json
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import yaml
 
-from .problem import Problem, ProblemFileError, load_problem
-from .output_folder import OutputFolderError, check_output_folder, remove_partial_folders
+from colloc_balance.problem.problem_file import Problem, ProblemFileError, load_problem
+from colloc_balance.output.folders import OutputFolderError, check_output_folder, remove_partial_folders
+from colloc_balance.output.html import write_study_page
+from colloc_balance.output.report import figure_peaks
+from colloc_balance.studies.case import attempt_record, write_checked_case
 
 FORMAT_ID = "colloc_balance.sweep/1"
 
@@ -108,45 +111,6 @@ def is_done(out: Path, problem: Problem) -> bool:
         return False
 
 
-def _attempt(label: str, sol) -> dict:
-    """One start of a case as recorded in summary.json ``attempts`` (with mesh convergence: summed over
-    its meshes, and its final mesh size)."""
-    from .refinement import mesh_totals
-    from .results import peaks
-
-    iterations, wall = mesh_totals(sol)
-    rec = {"start": label, "status": sol.status, "success": bool(sol.success), "iterations": iterations,
-           "wall_time_s": wall, "objective": float(sol.objective), "peaks": peaks(sol),
-           "intervals": int(len(sol.ocp.nodes) - 1)}
-    if sol.mesh_convergence is not None:
-        rec["mesh_converged"] = bool(sol.mesh_convergence["converged"])
-    return rec
-
-
-def solve_with_fallback(problem: Problem, cold, warm_factory, guess, label: str):
-    """Warm start from ``guess`` (when given); on failure retry from the default guess.
-    Returns (solution, attempts); ``cold()`` and ``warm_factory()`` give the solvers on demand."""
-    attempts = []
-    if guess is not None:
-        sol = warm_factory().solve(problem, guess)
-        attempts.append(_attempt(label, sol))
-        if sol.success:
-            return sol, attempts
-    sol = cold().solve(problem)
-    attempts.append(_attempt("default guess", sol))
-    return sol, attempts
-
-
-def write_checked_case(out, problem: Problem, sol, attempts: list) -> dict:
-    """Forward re-check and the atomic case folder, with the primal-dual solution for warm starts."""
-    from .results import write_case
-    from .verify.checks import run_checks
-
-    return write_case(out, sol, run_checks(sol), problem.config_hash(), attempts,
-                      extra_files={"solution.npz": {"w": sol.w, "lam_g": sol.lam_g, "lam_x": sol.lam_x,
-                                                    "nodes_s": sol.ocp.nodes}})
-
-
 #: Which starts a sweep tries for each case: ``both`` (the continuation from the sweep file's
 #: warm_start case and the default guess, the lower objective kept), ``continuation`` (the warm start,
 #: the default guess only when it fails), ``cold`` (the default guess only).
@@ -159,9 +123,9 @@ def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str =
     ``warm_start`` case's optimum carried onto it, the default guess, random starts), keep the lowest
     objective of the successful ones, converge its mesh (when on), re-check it and write its folder with
     every attempt recorded."""
-    from .ocp import build_ocp
-    from .refinement import solve_converged
-    from .solve import Solver
+    from colloc_balance.transcription.ocp import build_ocp
+    from colloc_balance.solver.refinement import solve_converged
+    from colloc_balance.solver.ipopt import Solver
 
     ocp = build_ocp(problem)
     attempts, candidates = [], []
@@ -173,16 +137,16 @@ def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str =
                              "wall_time_s": 0.0})
         else:
             candidates.append(sol)
-            attempts.append(_attempt(label, sol))
+            attempts.append(attempt_record(label, sol))
     if starts != "continuation" or not any(c.success for c in candidates):
         sol = Solver(ocp, print_level=0).solve(problem)
         candidates.append(sol)
-        attempts.append(_attempt("default guess", sol))
+        attempts.append(attempt_record("default guess", sol))
     for k in range(multistart):
         w0 = random_start(ocp, k + 1)
         sol = Solver(ocp, print_level=0).solve(problem, _GuessSolution(w0, np.zeros(len(ocp.lbg)), np.zeros(len(ocp.lbw))))
         candidates.append(sol)
-        attempts.append(_attempt(f"random start {k + 1} (seed {k + 1})", sol))
+        attempts.append(attempt_record(f"random start {k + 1} (seed {k + 1})", sol))
     ok = [i for i, c in enumerate(candidates) if c.success]
     best = min(ok, key=lambda i: candidates[i].objective) if ok else len(candidates) - 1
     tried = [a for a in attempts if "objective" in a]
@@ -206,9 +170,9 @@ def _continuation_start(problem: Problem, ocp, folder: Path):
     """The case solved on its first mesh from the optimum in ``folder`` (a neighbouring case): used as it is
     when it is of the same mesh, carried over (primal and dual) from its own mesh otherwise. None when it
     fits no NLP of this problem (another model or formulation)."""
-    from .ocp import build_ocp
-    from .refinement import carry_over
-    from .solve import Solver, solution_from_vectors
+    from colloc_balance.transcription.ocp import build_ocp
+    from colloc_balance.solver.refinement import carry_over
+    from colloc_balance.solver.ipopt import Solver, solution_from_vectors
 
     guess, nodes = load_guess(folder)
     if nodes is None or (len(nodes) == len(ocp.nodes) and np.allclose(nodes, ocp.nodes)):
@@ -480,46 +444,9 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
                 pass
     _progress(sum(v == "done" for v in status.values()), 0, failed, len(cases), t0, log)
     csv_path = write_sweep_csv(out, cases)
-    log(f"wrote {csv_path}")
-    return [json.loads((out / n / "summary.json").read_text()) for n in by_name
-            if (out / n / "summary.json").is_file()]
-
-
-def run_continuation(problem: Problem, param: str, values: list[float], out: str | Path, log=print) -> list[dict]:
-    """Walk ``param`` (a cost weight) through ``values`` with one built NLP, each point warm-started
-    from the previous solution; writes ``OUT/<case>_<param>_<value>/`` per point. With mesh convergence
-    on, the first point converges its mesh and the walk runs on that mesh (one NLP for the whole path)."""
-    from .ocp import build_ocp
-    from .refinement import solve_converged
-    from .results import format_summary
-    from .solve import Solver
-
-    if param not in problem.weights:
-        raise ValueError(f"--param {param!r}: expected one of {sorted(problem.weights)}")
-    out = check_output_folder(out, n_cases=len(values), n_points=problem.n_points)
-    solvers: dict = {}
-    prev = None
-    summaries = []
-    for k, v in enumerate(values):
-        name = f"{problem.case}_{param}_{v:g}"
-        p = replace(problem.with_weights(**{param: v}), case=name)
-        if k == 0 and problem.mesh.convergence.enabled:
-            sol = solve_converged(p, print_level=0, log=lambda line: log("    " + line))
-            attempts = [_attempt("default guess", sol)]
-            problem = problem.on_fixed_mesh(sol.ocp.nodes)
-            log(f"the walk goes on on the converged mesh of {name} ({len(sol.ocp.nodes) - 1} intervals)")
-        else:
-            if "ocp" not in solvers:
-                solvers["ocp"] = build_ocp(p)
-
-            def solver(warm: bool):  # one compiled solver of each kind for the whole path
-                if warm not in solvers:
-                    solvers[warm] = Solver(solvers["ocp"], warm=warm, print_level=0)
-                return solvers[warm]
-            sol, attempts = solve_with_fallback(p, lambda: solver(False), lambda: solver(True), prev,
-                                                "warm from previous point")
-        summ = write_checked_case(out, p, sol, attempts)
-        log(format_summary(summ))
-        summaries.append(summ)
-        prev = sol if sol.success else prev
-    return summaries
+    done = {n: json.loads((out / n / "summary.json").read_text()) for n in by_name
+            if (out / n / "summary.json").is_file()}
+    figures = [figure_peaks(done, out / "peaks.png")] if done else []
+    page = write_study_page(out, f"Sweep {Path(path).name}", cases={n: out / n for n in done}, figures=figures)
+    log(f"wrote {csv_path} and {page}")
+    return list(done.values())

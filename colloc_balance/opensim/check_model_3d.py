@@ -14,12 +14,12 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from ..dynamics import multibody
-from ..dynamics.system import build_dynamics
-from ..model.osim_import_3d import SWITCH_BAND_RAD, away_from_switches
-from ..model.schema import Model, load_model
-from ..opensim import bridge as opensim_bridge
-from .check_model import Row
+from colloc_balance.dynamics import multibody
+from colloc_balance.dynamics.system import build_dynamics
+from colloc_balance.opensim.osim_import_3d import SWITCH_BAND_RAD, away_from_switches
+from colloc_balance.model.schema import Model, load_model
+from colloc_balance.opensim import bridge as opensim_bridge
+from colloc_balance.opensim.check_rows import Row
 
 #: Pelvis sampling around the default posture: rotations (rad), translations (m).
 PELVIS_ROTATION_RAD = 0.5

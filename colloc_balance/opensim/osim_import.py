@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from . import path_fit
+from colloc_balance.model import path_fit
 
 # gait2392 names used by the reduction
 BODIES = {
@@ -84,7 +84,7 @@ def _osim():
     if "casadi" in sys.modules:
         raise OsimImportError("opensim cannot be imported in a process that has imported casadi (both bundle "
                            "libcasadi); run the importer in its own process (colloc-balance import-osim)")
-    from ..opensim import import_opensim
+    from colloc_balance.opensim import import_opensim
 
     try:
         return import_opensim()

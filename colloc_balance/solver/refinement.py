@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .problem import Problem
+from colloc_balance.problem.problem_file import Problem
 
 PEAK_KEYS = ("com_cm", "trunk_deg", "hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg",
              "ankle_plantarflexion_deg")
@@ -149,8 +149,8 @@ def _carry_density(t_old, v_old, w_old, t_new, w_new, keep_ends: bool = True) ->
 
 def carry_over(sol, new_ocp) -> Guess:
     """The optimum ``sol`` as a primal-dual start of ``new_ocp`` (same problem, another mesh)."""
-    from .simulate import excitation_function
-    from .verify.stabilised import reference_interpolant
+    from colloc_balance.verify.simulate import excitation_function
+    from colloc_balance.verify.stabilised import reference_interpolant
 
     old = sol.ocp
     spline = old.knot_times is not None  # the knots do not depend on the mesh: carried as they are
@@ -296,9 +296,9 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
     an already solved first mesh (the best of a sweep's starts) from which the loop goes on. Returns the
     final mesh's solution with ``mesh_convergence`` set (every mesh solved, the verdict, the estimated
     limits)."""
-    from .ocp import build_ocp
-    from .results import peaks
-    from .solve import Solver, solve
+    from colloc_balance.transcription.ocp import build_ocp
+    from colloc_balance.transcription.outcomes import peaks
+    from colloc_balance.solver.ipopt import Solver, solve_on_mesh
 
     conv = problem.mesh.convergence
     t = time.perf_counter()
@@ -308,7 +308,7 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
         first = problem
         if guess is not None and not np.array_equal(guess.ocp.nodes, own_nodes(problem)):
             first = problem.with_nodes(guess.ocp.nodes)  # start on the guess's own mesh
-        sol = solve(first, guess=guess, print_level=print_level, converge=False)
+        sol = solve_on_mesh(first, guess=guess, print_level=print_level)
     label = label or ("default guess" if guess is None else "given guess")
     history = [mesh_record(sol, peaks(sol), [], sol.wall_time_s if start_solution is not None
                            else time.perf_counter() - t, label)]
@@ -321,7 +321,7 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
         if len(history) > conv.max_rounds:
             reason = f"{conv.max_rounds} refinements (max_rounds) without agreement"
             break
-        from .simulate import interval_check
+        from colloc_balance.verify.simulate import interval_check
 
         nodes, blocked = split_nodes(sol.ocp.nodes, interval_indicator(sol), conv.split, conv.min_interval_s,
                                      interval_check(sol), conv.state_tol_deg, conv.min_refined_fraction)
@@ -366,8 +366,8 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
 
 def own_nodes(problem: Problem) -> np.ndarray:
     """The node times (s) of a problem's own mesh."""
-    from .ocp import _mesh
-    from .transcription import SCHEMES
+    from colloc_balance.transcription.ocp import _mesh
+    from colloc_balance.transcription.schemes import SCHEMES
 
     return _mesh(problem, SCHEMES[problem.mesh.scheme]).nodes
 

@@ -1,4 +1,4 @@
-"""Ipopt on a built OCP: options, HSL detection, warm start, status mapping -> ``Solution``."""
+"""Ipopt on one mesh: options, HSL detection, warm start, status mapping -> ``Solution``."""
 from __future__ import annotations
 
 import ctypes.util
@@ -12,9 +12,9 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from . import cost as cost_mod
-from .ocp import OCP, build_ocp
-from .problem import Problem
+from colloc_balance.problem import cost as cost_mod
+from colloc_balance.transcription.ocp import OCP, build_ocp
+from colloc_balance.problem.problem_file import Problem
 
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 #: Ipopt defaults chosen by measurement (benchmarks/single_case.py, figures in benchmarks/README.md):
@@ -202,18 +202,11 @@ def solution_from_vectors(ocp: OCP, problem: Problem, w, lam_g, lam_x, status: s
     return make_solution(ocp, problem, res, {"return_status": status, "success": True, "iter_count": 0}, 0.0)
 
 
-def solve(problem: Problem, guess: Solution | None = None, print_level: int | None = None,
-          converge: bool | None = None, log=print) -> Solution:
-    """Build and solve one problem (from the default guess, or warm-started from ``guess``).
+def solve_on_mesh(problem: Problem, guess: Solution | None = None, print_level: int | None = None) -> Solution:
+    """Build and solve one problem on its own mesh (from the default guess, or warm-started from ``guess``).
 
-    With ``mesh.convergence`` on (or ``converge=True``) the mesh is refined until two successive meshes
-    agree (``refinement.solve_converged``); ``converge=False`` solves the problem's mesh only.
     The guess's NLP is reused when only the weights differ; a guess of another NLP (other mesh,
     model or options) cannot warm-start this one and is ignored, as the solver would reject it."""
-    if converge or (converge is None and problem.mesh.convergence.enabled):
-        from .refinement import solve_converged
-
-        return solve_converged(problem, guess=guess, print_level=print_level, log=log)
     same = guess is not None and guess.ocp.problem.resolved_without_weights() == problem.resolved_without_weights()
     ocp = guess.ocp if same else build_ocp(problem)
     warm = guess if same or (guess is not None and guess.w.shape == ocp.w0.shape) else None

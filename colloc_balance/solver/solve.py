@@ -1,0 +1,19 @@
+"""The one entry point for solving a problem: its own mesh, refined until converged when asked."""
+from __future__ import annotations
+
+from colloc_balance.problem.problem_file import Problem
+from colloc_balance.solver.ipopt import Solution, solve_on_mesh
+from colloc_balance.solver.refinement import solve_converged
+
+
+def solve(problem: Problem, guess: Solution | None = None, print_level: int | None = None,
+          converge: bool | None = None, log=print) -> Solution:
+    """Build and solve one problem (from the default guess, or warm-started from ``guess``).
+
+    With ``mesh.convergence`` on (or ``converge=True``) the mesh is refined until two successive meshes
+    agree (``refinement.solve_converged``); ``converge=False`` solves the problem's mesh only
+    (``ipopt.solve_on_mesh``: the guess's NLP is reused when only the weights differ; a guess of another
+    NLP cannot warm-start it and is ignored)."""
+    if converge or (converge is None and problem.mesh.convergence.enabled):
+        return solve_converged(problem, guess=guess, print_level=print_level, log=log)
+    return solve_on_mesh(problem, guess, print_level)
