@@ -27,12 +27,9 @@ VARIANTS = [
 
 
 def _imports():
-    try:  # the layout with one folder per concept
-        from colloc_balance.problem.problem_file import load_problem
-        from colloc_balance.transcription.ocp import build_ocp
-    except ImportError:  # the flat layout before it
-        from colloc_balance.problem import load_problem  # type: ignore[no-redef]
-        from colloc_balance.ocp import build_ocp  # type: ignore[no-redef]
+    from colloc_balance.problem.problem_file import load_problem
+    from colloc_balance.transcription.ocp import build_ocp
+
     return load_problem, build_ocp
 
 

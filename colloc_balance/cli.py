@@ -10,7 +10,7 @@ DEFAULT_MODEL = Path(__file__).resolve().parent.parent / "models" / "gait2392_sa
 
 
 def _cmd_import_osim(args) -> int:
-    from colloc_balance.model import osim_import  # opensim only: never import casadi here
+    from colloc_balance.opensim import osim_import  # opensim only: never import casadi here
 
     if args.reduction == "3d":
         from colloc_balance.opensim import osim_import_3d

@@ -108,6 +108,47 @@ def test_the_graph_reader_sees_imports_and_violations():
     assert upward_imports({"colloc_balance.dynamics.muscle": {"colloc_balance.studies.sweep"}})
 
 
+def _top_level_names(module: str) -> set[str]:
+    p = PKG.parent / module.replace(".", "/")
+    path = p / "__init__.py" if (p / "__init__.py").is_file() else p.with_suffix(".py")
+    names = set()
+    for node in ast.parse(path.read_text()).body:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            names.add(node.name)
+        elif isinstance(node, (ast.Assign, ast.AnnAssign)):
+            for t in (node.targets if isinstance(node, ast.Assign) else [node.target]):
+                names.update(n.id for n in ast.walk(t) if isinstance(n, ast.Name))
+        elif isinstance(node, (ast.Import, ast.ImportFrom)):
+            names.update((a.asname or a.name).split(".")[0] for a in node.names)
+        elif isinstance(node, (ast.If, ast.Try)):
+            for sub in ast.walk(node):
+                if isinstance(sub, (ast.FunctionDef, ast.ClassDef)):
+                    names.add(sub.name)
+                elif isinstance(sub, (ast.Import, ast.ImportFrom)):
+                    names.update((a.asname or a.name).split(".")[0] for a in sub.names)
+    if module == "colloc_balance":
+        names.update(ast.literal_eval(next(n.value for n in ast.parse(path.read_text()).body
+                                           if isinstance(n, ast.AnnAssign | ast.Assign) and "_API" in ast.dump(n))))
+    return names
+
+
+def test_every_imported_name_exists():
+    """Every ``from colloc_balance.X import name`` (code, tests, benchmarks; also inside functions) names a
+    module or a top-level name of X: a stale import after a move fails here, not when a user reaches it."""
+    root = PKG.parent
+    missing = []
+    for path in [*PKG.rglob("*.py"), *(root / "tests").rglob("*.py"), *(root / "benchmarks").rglob("*.py")]:
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level == 0 and (node.module or "").split(".")[0] == "colloc_balance":
+                if not _is_module(node.module):
+                    missing.append(f"{path.relative_to(root)}: no module {node.module}")
+                    continue
+                defined = _top_level_names(node.module)
+                missing += [f"{path.relative_to(root)}: {node.module} has no {a.name}" for a in node.names
+                            if a.name not in defined and not _is_module(f"{node.module}.{a.name}")]
+    assert not missing, "\n".join(missing)
+
+
 def test_public_api_from_the_top_without_casadi():
     code = ("import sys, colloc_balance as cb; assert 'casadi' not in sys.modules; "
             "names = [n for n in cb.__all__ if n != '__version__']; "
