@@ -155,9 +155,21 @@ def test_run_case_writes_spec_folder(tmp_path, coarse, coarse_checks):
     p, _, sol = coarse
     summ = write_case(tmp_path, sol, coarse_checks, p.config_hash())
     folder = tmp_path / "set1_com"
-    for f in ("summary.json", "trajectories.csv", "states.sto", "joint_angles.mot", "trajectories.png"):
+    for f in ("summary.json", "trajectories.csv", "states.sto", "joint_angles.mot", "trajectories.png",
+              "motion.gif", "index.html"):
         assert (folder / f).is_file(), f
     data = json.loads((folder / "summary.json").read_text())
+    # the page (the browser test opens it; here its content): verdicts in words, every file linked
+    import re
+
+    page = (folder / "index.html").read_text()
+    links = set(re.findall(r'href="([^"]+)"', page))
+    assert links == {f.name for f in folder.iterdir() if f.name != "index.html"}
+    for verdict, d in (("Collocation", data["acceptance"]["collocation"]), ("Forward re-check", data["acceptance"]["forward"])):
+        sentence = re.search(rf"<b>{verdict}[^<]*</b>: (.*?)</p>", page).group(1)
+        assert ("accepted" in sentence) == d["accepted"] and ("REJECTED" in sentence) == (not d["accepted"])
+    assert data["animation"] == {"file": "motion.gif", "written": True}
+    assert f"{data['peaks']['trunk_deg']:.2f}" in page
     assert data == json.loads(json.dumps(summ, default=float))
     json.loads((folder / "summary.json").read_text(), parse_constant=lambda c: pytest.fail(f"non-strict JSON {c}"))
     for key in ("case", "weights", "solver", "peaks", "effort", "acceptance", "feet", "cop"):
@@ -288,3 +300,17 @@ def test_solve_cli_writes_the_case(tmp_path, capsys):
     assert "collocation (20 intervals): " in out and "forward (stabilised replay): " in out and "wrote" in out
     assert summ["mesh"]["intervals"] == COARSE_INTERVALS
     assert (tmp_path / "set1_trunk" / "solution.npz").is_file()
+
+
+def test_a_failed_animation_is_recorded_and_the_case_kept(tmp_path, coarse, coarse_checks, monkeypatch):
+    from colloc_balance.output import results
+
+    def broken(sol, path):
+        raise RuntimeError("no drawing today")
+    monkeypatch.setattr(results, "write_animation", broken)
+    p, _, sol = coarse
+    results.write_case(tmp_path, sol, coarse_checks, p.config_hash())
+    data = json.loads((tmp_path / "set1_com" / "summary.json").read_text())
+    assert data["animation"] == {"file": "motion.gif", "written": False, "error": "RuntimeError: no drawing today"}
+    assert not (tmp_path / "set1_com" / "motion.gif").exists()
+    assert "motion.gif" not in (tmp_path / "set1_com" / "index.html").read_text()

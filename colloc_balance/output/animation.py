@@ -20,6 +20,8 @@ from colloc_balance.model.schema import Model
 
 #: frames per second of the GIF; the motion plays in real time
 FPS = 25
+#: pixels per inch of the GIF's frames
+DPI = 90
 
 
 @dataclass
@@ -29,6 +31,7 @@ class StickFigure:
     points: ca.Function
     segments: list[tuple[int, int]]
     com_index: int  # the column of the whole-body CoM
+    names: list[str]  # what each column is: a body's origin (its name), "<body>_tip", "_heel", "_toe", "com"
 
 
 def _child_bodies(model: Model) -> dict[str, list[str]]:
@@ -81,7 +84,8 @@ def stick_figure(model: Model) -> StickFigure:
         segments += [(h, t), (index[body], h), (index[body], t)]
     mass = sum(b.mass_kg for b in model.bodies)
     com = add("com", sum(b.mass_kg * coms[b.name] for b in model.bodies) / mass)
-    return StickFigure(ca.Function("stick_points", [q, xp], [ca.horzcat(*cols)]), segments, com)
+    names = sorted(index, key=index.get)
+    return StickFigure(ca.Function("stick_points", [q, xp], [ca.horzcat(*cols)]), segments, com, names)
 
 
 def centre_of_pressure(sol) -> np.ndarray:
@@ -103,7 +107,9 @@ def frames(sol, fps: int = FPS) -> dict[str, np.ndarray]:
     """The figure's points (n_frames x 3 x n_points, m), CoP (n_frames x 3), platform x (m) and time (s)
     at ``fps`` frames per second, interpolated linearly between collocation points."""
     t = np.asarray(sol.times)
-    tf = np.arange(t[0], t[-1] + 0.5 / fps, 1.0 / fps)
+    tf = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * fps + 1e-9)) + 1) / fps
+    if t[-1] - tf[-1] > 1e-9:  # the last frame shows the end of the window
+        tf = np.append(tf, t[-1])
     fig = stick_figure(sol.ocp.model)
     q = np.vstack([np.interp(tf, t, row) for row in sol.q])
     xp = np.interp(tf, t, sol.ocp.platform[0])
@@ -124,13 +130,12 @@ def write_animation(sol, path: str | Path, fps: int = FPS) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.animation import FuncAnimation, PillowWriter
     from matplotlib.patches import Rectangle
 
     f = frames(sol, fps)
     pts, cop, xp, tf, fig_geo = f["points"], f["cop"], f["platform_x"], f["time"], f["figure"]
     views = [("sagittal view", 0, 1.0)] + ([("frontal view (from the front)", 2, -1.0)] if sol.ocp.model.is_3d else [])
-    fig, axes = plt.subplots(1, len(views), figsize=(4.2 * len(views), 4.6), squeeze=False)
+    fig, axes = plt.subplots(1, len(views), figsize=(4.2 * len(views), 4.6), squeeze=False, dpi=DPI)
     artists = []
     y_lo, y_hi = -0.08, float(np.nanmax(pts[:, 1])) + 0.1
     for ax, (title, h, sign) in zip(axes[0], views):
@@ -172,8 +177,29 @@ def write_animation(sol, path: str | Path, fps: int = FPS) -> Path:
             clock.set_text(f"t = {tf[k]:.2f} s")
             out += [platform, *segs, com_drop, com, cop_mark, clock]
         return out
-    anim = FuncAnimation(fig, draw, frames=len(tf), blit=False)
     path = Path(path)
-    anim.save(path, writer=PillowWriter(fps=fps), dpi=90)
+    _save_gif(fig, draw, len(tf), path, fps)
     plt.close(fig)
     return path
+
+
+def _save_gif(fig, draw, n_frames: int, path: Path, fps: int) -> None:
+    """Render the moving artists over a background drawn once (blitting) and write the frames as a
+    looping GIF with Pillow (one adaptive palette per frame)."""
+    from PIL import Image
+
+    moving = draw(0)
+    for a in moving:
+        a.set_animated(True)
+    canvas = fig.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    images = []
+    for k in range(n_frames):
+        canvas.restore_region(background)
+        for a in draw(k):
+            a.axes.draw_artist(a)
+        rgb = np.asarray(canvas.buffer_rgba())[..., :3]
+        images.append(Image.fromarray(rgb.copy()).convert("P", palette=Image.Palette.ADAPTIVE, colors=64))
+    images[0].save(path, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0,
+                   optimize=False)
