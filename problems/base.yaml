@@ -32,6 +32,8 @@ mesh:
                                # already this short ends the loop NOT converged)
     state_tol_deg: 0.01        # split an interval whose integration alone misses its end node by > 0.01 deg
     warm_mu_init: 1.0e-8       # Ipopt's initial barrier parameter on a refined mesh
+    retry_on_rise: true        # a refined mesh whose objective rose above the previous mesh's by more than
+                               # objective_rel_tol is solved from the default guess too; the lower optimum is kept
 excitation:
   parameterisation: mesh   # one value per mesh node (linear in between); or spline (cubic through knots)
   knots: 15                # spline only: equally spaced from the end of the delay to the window end

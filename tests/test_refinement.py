@@ -165,3 +165,31 @@ def test_report_table_shows_meshes_remaining_errors_and_starts():
     assert "| 0.07 |" in row  # 24.5 / 32900 = 0.074 % of the objective remaining
     assert "| 2/2 | default guess | 0.40 | hip_flexion_deg 0.600 |" in row
     assert "| off |" in next(line for line in table.splitlines() if line.startswith("| plain"))
+
+
+def test_a_mesh_whose_objective_rose_is_also_solved_cold_and_the_lower_kept(monkeypatch):
+    """retry_on_rise: the cold solve of the same mesh replaces the carried start's optimum when lower;
+    both are recorded and the mesh's cost is the sum of both solves."""
+    from types import SimpleNamespace
+
+    from colloc_balance.solver import ipopt, refinement
+    from colloc_balance.transcription import outcomes
+
+    nodes = np.linspace(0.0, 1.5, 11)
+
+    def fake(objective, iterations, success=True):
+        return SimpleNamespace(ocp=SimpleNamespace(nodes=nodes), objective=objective, iterations=iterations,
+                               status="Solve_Succeeded" if success else "Infeasible_Problem_Detected",
+                               success=success)
+    monkeypatch.setattr(outcomes, "peaks", lambda sol: {"com_cm": sol.objective / 100})
+    for cold_objective, cold_ok, keeps in ((90.0, True, "default guess"), (120.0, True, "previous mesh"),
+                                           (80.0, False, "previous mesh")):
+        monkeypatch.setattr(ipopt, "Solver", lambda ocp, print_level=None, c=(cold_objective, cold_ok): SimpleNamespace(
+            solve=lambda problem: fake(c[0], 30, c[1])))
+        carried = fake(100.0, 12)
+        record = refinement.mesh_record(carried, {"com_cm": 1.0}, [], 2.0, "previous mesh")
+        sol, rec = refinement._cold_if_lower(carried, record, None, None, 0, 95.0, log=lambda *_: None)
+        assert rec["start"] == keeps
+        assert sol.objective == (cold_objective if keeps == "default guess" else 100.0)
+        assert rec["other_start"]["start"] == ("previous mesh" if keeps == "default guess" else "default guess")
+        assert rec["iterations"] == 42

@@ -70,11 +70,12 @@ class Convergence:
     state_tol_deg: float = 0.01        # per-interval integration error (deg) above which an interval is split
     min_refined_fraction: float = 0.25  # each round splits at least this share of the intervals
     warm_mu_init: float = 1e-8         # Ipopt's initial barrier parameter on a refined mesh
+    retry_on_rise: bool = True         # a refined mesh whose objective rose beyond the tolerance: also cold
 
 
 CONVERGENCE_KEYS = {"enabled", "objective_rel_tol", "peak_deg_tol", "peak_cm_tol", "max_rounds", "max_intervals",
                     "split", "min_interval_s", "warm_mu_init", "state_tol_deg",
-                    "min_refined_fraction"}
+                    "min_refined_fraction", "retry_on_rise"}
 
 
 @dataclass(frozen=True)
@@ -344,7 +345,11 @@ def _convergence(r: _R, raw) -> Convergence:
         raise r.err("mesh.convergence.enabled", en, "true or false")
     d = Convergence()
     key = "mesh.convergence"
+    retry = raw.get("retry_on_rise", d.retry_on_rise)
+    if not isinstance(retry, bool):
+        raise r.err("mesh.convergence.retry_on_rise", retry, "true or false")
     return Convergence(
+        retry_on_rise=retry,
         enabled=en,
         objective_rel_tol=r.num(raw, "objective_rel_tol", key, d.objective_rel_tol, 0.0, 1.0, strict_lo=True),
         peak_deg_tol=r.num(raw, "peak_deg_tol", key, d.peak_deg_tol, 0.0, 90.0, strict_lo=True),

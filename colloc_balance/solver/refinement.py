@@ -347,6 +347,8 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
                                     "default guess"), "failed_start": failed}
             record["iterations"] += failed["iterations"]  # the mesh cost both solves
             record["wall_time_s"] += failed["wall_time_s"]
+        if new.success and conv.retry_on_rise and new.objective > history[-1]["objective"] * (1 + conv.objective_rel_tol):
+            new, record = _cold_if_lower(new, record, ocp, new_problem, print_level, history[-1]["objective"], log)
         ok, diffs = agreement(history[-1], record, conv)
         record["difference_to_previous"] = diffs
         record["blocked_intervals"] = blocked
@@ -362,6 +364,28 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
             break
     sol.mesh_convergence = {**convergence_record(problem, history, converged, reason), "history": history}
     return sol
+
+
+def _cold_if_lower(new, record: dict, ocp, new_problem: Problem, print_level, previous_objective: float, log):
+    """A refined mesh whose optimum from the previous mesh's start lies above the previous mesh's objective
+    (beyond the tolerance) most likely slid into another basin: solve the same mesh from the default guess
+    too and keep the lower optimum. Both starts are recorded (``other_start``) and their cost summed."""
+    from colloc_balance.solver.ipopt import Solver
+    from colloc_balance.transcription.outcomes import peaks
+
+    log(f"    the objective rose {100 * (new.objective / previous_objective - 1):.2f} % above the previous mesh's: "
+        "solving this mesh from the default guess too")
+    t = time.perf_counter()
+    cold = Solver(ocp, print_level=print_level).solve(new_problem)
+    wall = time.perf_counter() - t
+    cold_rec = mesh_record(cold, peaks(cold), record["refined"], wall, "default guess")
+    keep_cold = cold.success and cold.objective < new.objective
+    kept, other = (cold_rec, record) if keep_cold else (record, cold_rec)
+    kept = {**kept, "other_start": {k: other[k] for k in ("start", "status", "objective", "peaks", "iterations",
+                                                          "wall_time_s")}}
+    kept["iterations"] = record["iterations"] + cold_rec["iterations"]  # the mesh cost both solves
+    kept["wall_time_s"] = record["wall_time_s"] + cold_rec["wall_time_s"]
+    return (cold if keep_cold else new), kept
 
 
 def own_nodes(problem: Problem) -> np.ndarray:
