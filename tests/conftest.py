@@ -38,3 +38,19 @@ def gait2392_osim(requires_opensim) -> Path:
     if not SHARED_OSIM.is_file():
         pytest.skip(f"{SHARED_OSIM} is absent (only developer machines and CI have ../shared)")
     return SHARED_OSIM
+
+
+def assert_page_resolves(page) -> str:
+    """Every link and image of a generated ``index.html`` points to an existing file (the static half of
+    the browser test, for the pages it does not open); returns the page's text."""
+    import re
+    from pathlib import Path
+    from urllib.parse import unquote
+
+    page = Path(page)
+    text = page.read_text()
+    targets = re.findall(r'(?:href|src)="([^"]+)"', text)
+    assert targets, f"{page}: no link or image"
+    missing = [t for t in targets if not (page.parent / unquote(t)).exists()]
+    assert not missing, f"{page}: links to missing files {missing}"
+    return text

@@ -81,3 +81,8 @@ def test_variants_and_population_run_and_report(tmp_path):
     assert len(prow) == 1 and prow[0]["subjects_solved"] == "2"
     assert float(prow[0]["min"]) <= float(prow[0]["mean"]) <= float(prow[0]["max"])
     assert (tmp_path / "popout" / "report" / "variants.md").is_file()
+    from conftest import assert_page_resolves
+
+    page = assert_page_resolves(tmp_path / "popout" / "index.html")
+    assert page.count("/set2_cond7/index.html") == 2  # both subjects' case pages
+    assert_page_resolves(tmp_path / "cmp" / "index.html")

@@ -186,6 +186,13 @@ def test_sensitivity_command_writes_points_table_and_plot_and_resumes(tmp_path):
     eff = [float(x["term_effort"]) / float(x["value"]) for x in rows]
     assert eff[0] >= eff[1] >= eff[2]
     assert (out / "sensitivity.png").stat().st_size > 10_000
+    from conftest import assert_page_resolves
+
+    page = assert_page_resolves(out / "index.html")
+    import re
+
+    assert 'src="sensitivity.png"' in page
+    assert len(set(re.findall(r'href="([^"]+/index.html)"', page))) == 3  # every point's page
     summ = json.loads((out / "set1_trunk_effort_scale_4000" / "summary.json").read_text())
     assert summ["attempts"][0]["start"] == "warm from effort_scale = 2700"
     assert summ["local_sensitivity"]["parameter"] == "effort_scale"
