@@ -84,5 +84,5 @@ def test_variants_and_population_run_and_report(tmp_path):
     from conftest import assert_page_resolves
 
     page = assert_page_resolves(tmp_path / "popout" / "index.html")
-    assert page.count("/set2_cond7/index.html") == 2  # both subjects' case pages
+    assert page.count("/set1_trunk/index.html") == 2  # both subjects' case pages
     assert_page_resolves(tmp_path / "cmp" / "index.html")
