@@ -54,15 +54,16 @@ def test_selected_cases_bring_their_warm_start_sources():
 def test_variants_and_population_run_and_report(tmp_path):
     sweep = _sweep_file(tmp_path)
     base, weak = tmp_path / "base", tmp_path / "weak"
-    r = _cli("sweep", str(sweep), "--out", str(base), "--intervals", INTERVALS, "--set", "mesh.convergence=false")
+    r = _cli("sweep", str(sweep), "--out", str(base), "--intervals", INTERVALS, "--set", "mesh.convergence=false",
+             "--starts", "cold")  # one start a case: variants and populations are under test here, not starts
     assert r.returncode == 0, r.stdout + r.stderr
-    r = _cli("sweep", str(sweep), "--out", str(weak), "--intervals", INTERVALS,
+    r = _cli("sweep", str(sweep), "--out", str(weak), "--intervals", INTERVALS, "--starts", "cold",
              "--set", "model_overrides.strength_scale=0.8", "--set", "mesh.convergence=false")
     assert r.returncode == 0, r.stdout + r.stderr
     rows = {x["case"]: x for x in csv.DictReader((weak / "sweep.csv").open())}
     assert rows["set2_cond7"]["overrides.model_overrides.strength_scale"] == "0.8"
     # resumable: the same override again solves nothing
-    r = _cli("sweep", str(sweep), "--out", str(weak), "--intervals", INTERVALS,
+    r = _cli("sweep", str(sweep), "--out", str(weak), "--intervals", INTERVALS, "--starts", "cold",
              "--set", "model_overrides.strength_scale=0.8", "--set", "mesh.convergence=false")
     assert "resuming: 2 case(s)" in r.stdout
     r = _cli("report", str(base), str(weak), "--out", str(tmp_path / "cmp"))

@@ -68,7 +68,16 @@ def excitation_function(sol):
 
 
 def explicit_dynamics(ocp) -> tuple[ca.Function, ca.Function]:
-    """(f, df/dy): ydot = f(y, e, plat) for y = [q, qd, a(, ft)]."""
+    """(f, df/dy): ydot = f(y, e, plat) for y = [q, qd, a(, ft)]. Built once per OCP and kept on it (the
+    three forward checks share it; its symbolic Jacobian is most of the 3D checks' set-up)."""
+    cached = getattr(ocp, "_explicit_dynamics", None)
+    if cached is None:
+        cached = _build_explicit_dynamics(ocp)
+        ocp._explicit_dynamics = cached
+    return cached
+
+
+def _build_explicit_dynamics(ocp) -> tuple[ca.Function, ca.Function]:
     dyn, model = ocp.dyn, ocp.model
     n_q, n_m = model.n_q, model.n_muscles
     elastic = ocp.elastic

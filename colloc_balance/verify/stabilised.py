@@ -97,10 +97,9 @@ def reference_interpolant(sol):
 
 def explicit_jacobians(ocp) -> tuple[ca.Function, ca.Function]:
     """(f, AB): the explicit dynamics ydot = f(y, e, plat) and AB(y, e, plat) -> (df/dy, df/de)."""
-    f_fn, _ = explicit_dynamics(ocp)
+    f_fn, a_fn = explicit_dynamics(ocp)
     y, e, p = ca.SX.sym("y", f_fn.size1_in(0)), ca.SX.sym("e", f_fn.size1_in(1)), ca.SX.sym("p", 3)
-    ydot = f_fn(y, e, p)
-    return f_fn, ca.Function("explicit_ab", [y, e, p], [ca.jacobian(ydot, y), ca.jacobian(ydot, e)])
+    return f_fn, ca.Function("explicit_ab", [y, e, p], [a_fn(y, e, p), ca.jacobian(f_fn(y, e, p), e)])
 
 
 def linearise_at_points(sol, ab: ca.Function, columns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
