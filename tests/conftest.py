@@ -1,9 +1,20 @@
 """Shared fixtures: the shipped model, and the gait2392 .osim from ../shared (skipped when absent)."""
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
+
+#: The environment as the test run found it (before the pinning below), for subprocesses whose output
+#: must match files generated outside the tests (the model importer's path fits depend on BLAS's threads).
+UNPINNED_ENV = dict(os.environ)
+# Each xdist worker gets its share of the cores for OpenMP/BLAS (MUMPS), set before CasADi loads and
+# inherited by the command-line subprocesses: two workers of two threads each on two cores spin-wait
+# on each other (sweeps measured 502 s oversubscribed against 373 s with one thread per process).
+_workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+os.environ.setdefault("OMP_NUM_THREADS", str(max(1, (os.cpu_count() or 1) // _workers)))
+os.environ.setdefault("OMP_DYNAMIC", "FALSE")
 
 from colloc_balance.opensim.bridge import opensim_available
 

@@ -17,7 +17,7 @@ from colloc_balance.transcription.ocp import directed_model, excitation_map
 from colloc_balance.problem.problem_file import ProblemFileError, load_problem
 from colloc_balance.transcription.standing import solve_standing
 
-from conftest import ROOT
+from conftest import ROOT, UNPINNED_ENV
 
 MODEL_3D = ROOT / "models" / "gait2392_3d.yaml"
 
@@ -194,7 +194,7 @@ def test_3d_problem_files(model3d):
 def test_import_3d_reproduces_shipped_model(gait2392_osim, tmp_path):
     out = tmp_path / "again3d.yaml"
     proc = subprocess.run([sys.executable, "-m", "colloc_balance.cli", "import-osim", str(gait2392_osim),
-                           "--reduction", "3d", "--out", str(out)], capture_output=True, text=True)
+                           "--reduction", "3d", "--out", str(out)], capture_output=True, text=True, env=UNPINNED_ENV)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "MISSES TARGET" not in proc.stdout
     assert out.read_text() == MODEL_3D.read_text()

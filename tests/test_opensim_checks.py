@@ -7,7 +7,7 @@ import pytest
 from colloc_balance.opensim import bridge as opensim_bridge
 from colloc_balance.opensim import check_model
 
-from conftest import SHIPPED_MODEL
+from conftest import SHIPPED_MODEL, UNPINNED_ENV
 
 
 def test_curves_and_reduced_dynamics_match_opensim(requires_opensim, model, dyn):
@@ -55,7 +55,7 @@ def test_import_reproduces_shipped_model(gait2392_osim, tmp_path):
     out = tmp_path / "again.yaml"
     # own process: opensim and casadi cannot share one
     proc = subprocess.run([sys.executable, "-m", "colloc_balance.cli", "import-osim", str(gait2392_osim),
-                           "--out", str(out)], capture_output=True, text=True)
+                           "--out", str(out)], capture_output=True, text=True, env=UNPINNED_ENV)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "MISSES TARGET" not in proc.stdout
     assert out.read_text() == SHIPPED_MODEL.read_text()
