@@ -67,13 +67,17 @@ def test_3d_result_files(backward):
 
 
 @pytest.mark.slow
-def test_3d_sideways_independent_legs(tmp_path):
+def test_3d_sideways_independent_legs():
+    # solved without the forward checks and the case folder (the backward case above runs those on 3D)
+    from colloc_balance.solver.solve import solve
+    from colloc_balance.transcription.outcomes import peaks_3d
+
     problem = load_problem(PROBLEMS / "sideways_right.yaml", FIXED_MESH).with_intervals(8)
-    sol, summ = run_case(problem, tmp_path, print_level=0, log=lambda *_: None)
-    assert summ["solver"]["success"], summ["solver"]["status"]
+    sol = solve(problem, print_level=0)
+    assert sol.success, sol.status
     np.testing.assert_allclose(sol.ocp.model.platform_axis, (0.0, 0.0, -1.0), atol=1e-15)
     # the floor moves toward +z (right): relative to it the body is thrown left, and the legs differ
-    p = summ["peaks_3d"]
+    p = peaks_3d(sol)
     assert p["hat_roll_deg"] > 1.0
     assert abs(p["hip_adduction_r_deg"] - p["hip_adduction_l_deg"]) > 0.5 or \
         abs(p["knee_flexion_r_deg"] - p["knee_flexion_l_deg"]) > 0.5
