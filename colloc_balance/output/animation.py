@@ -4,7 +4,7 @@ models get a second, frontal view. Written with matplotlib's Pillow writer (no o
 
 Geometry comes from the model's own forward kinematics (``dynamics.multibody``): a segment joins
 each body's origin to the origins of its child bodies; a body with no child body (the trunk, the toes)
-is drawn from its origin through its centre of mass to twice that distance; a foot is drawn along its
+(and the HAT, which carries the trunk) is drawn from its origin through its centre of mass to twice that distance; a foot is drawn along its
 sole from heel to toe. Positions in metres in the ground frame: x forward, y up, z to the right.
 """
 from __future__ import annotations
@@ -75,7 +75,7 @@ def stick_figure(model: Model) -> StickFigure:
     for b, kids in _child_bodies(model).items():
         for k in kids:
             segments.append((index[b], index[k]))
-        if not kids:
+        if not kids or b == model.hat_body:  # the trunk (HAT) is drawn even where the legs hang from it
             tip = add(f"{b}_tip", 2 * coms[b] - org[b])
             segments.append((index[b], tip))
     for body, heel, toe, sole in _soles(model):
@@ -145,11 +145,10 @@ def write_animation(sol, path: str | Path, fps: int = FPS) -> Path:
         ax.set_ylim(y_lo, y_hi)
         ax.set_aspect("equal")
         ax.set_title(title, fontsize=9)
-        ax.set_xlabel("forward (m)" if h == 0 else "subject's left <- (m) -> right", fontsize=8)
+        ax.set_xlabel("forward (m)" if h == 0 else "<- subject's right (m) subject's left ->", fontsize=8)
         ax.set_ylabel("up (m)", fontsize=8)
         ax.axhline(-0.04, color="0.3", lw=0.8)  # the laboratory floor under the platform
-        if h == 0:
-            ax.plot([0.0], [-0.04], marker="^", color="0.3", ms=6)  # where the platform started
+        ax.plot([0.0], [-0.04], marker="^", color="0.3", ms=6)  # where the platform started
         platform = ax.add_patch(Rectangle((0.0, -0.04), 0.8 if h == 0 else 0.7, 0.04, color="0.55"))
         segs = [ax.plot([], [], color="tab:blue", lw=2.5, solid_capstyle="round")[0] for _ in fig_geo.segments]
         com_drop, = ax.plot([], [], color="tab:red", lw=0.8, ls="--")
@@ -159,15 +158,18 @@ def write_animation(sol, path: str | Path, fps: int = FPS) -> Path:
         artists.append((h, sign, platform, segs, com_drop, com, cop_mark, clock))
     handles, labels = axes[0][0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=7, frameon=False)
-    fig.suptitle(f"{sol.problem.case}: platform moves {100 * (xp[-1] - xp[0]):+.1f} cm", fontsize=10)
+    axis = np.asarray(sol.ocp.model.platform_axis, dtype=float)
+    moved = 100 * (xp[-1] - xp[0]) * axis + 0.0  # + 0.0: no "-0.0" for an axis it does not move along
+    fig.suptitle(f"{sol.problem.case}: the platform moves {moved[0]:+.1f} cm forward"
+                 + (f", {moved[2]:+.1f} cm to the right" if sol.ocp.model.is_3d else ""), fontsize=10)
     fig.tight_layout(rect=(0, 0.05, 1, 1))
 
     def draw(k: int):
         out = []
         for h, sign, platform, segs, com_drop, com, cop_mark, clock in artists:
             p = pts[k]
-            centre = sign * (xp[k] if h == 0 else 0.0)
-            platform.set_x(centre - 0.3 if h == 0 else -0.35)
+            centre = sign * axis[h] * xp[k]  # the platform's displacement seen in this view
+            platform.set_x(centre - (0.3 if h == 0 else 0.35))
             for line, (a, b) in zip(segs, fig_geo.segments):
                 line.set_data([sign * p[h, a], sign * p[h, b]], [p[1, a], p[1, b]])
             c = p[:, fig_geo.com_index]
