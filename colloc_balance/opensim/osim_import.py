@@ -339,28 +339,38 @@ def _muscle_entries(o: _Osim, report: list[str]) -> list[dict]:
         coef = _rl(fit.coefficients, 12)
         # recompute the errors with the rounded coefficients that go into the file
         errs = path_fit.errors_mm(q_val[:, spanned], l_val[:, k], r_val[:, k][:, spanned], fit.exponents, coef)
-        flag = "" if (errs[0] < path_fit.LENGTH_RMS_TARGET_MM and errs[2] < path_fit.MOMENT_ARM_RMS_TARGET_MM) \
-            else "  MISSES TARGET"
         spanned_names = [coord_names[c] for c in spanned]
         report.append(f"  {name[:-2]:<12} {','.join(spanned_names) or '-':<32} {fit.degree:>3}  "
-                      f"{errs[0]:6.3f}/{errs[1]:6.3f}   {errs[2]:6.3f}/{errs[3]:6.3f}{flag}")
-        out.append({
-            "name": name[:-2],
-            "max_isometric_force_N": _round(2 * m.getMaxIsometricForce()),
-            "optimal_fiber_length_m": _round(m.getOptimalFiberLength()),
-            "tendon_slack_length_m": _round(m.getTendonSlackLength()),
-            "pennation_angle_rad": _round(m.getPennationAngleAtOptimalFiberLength()),
-            "max_contraction_velocity_lopt_per_s": _round(m.getMaxContractionVelocity()),
-            "coordinates": spanned_names,
-            "path": {
-                "exponents": [list(e) for e in fit.exponents],
-                "coefficients_m": coef,
-                "rms_length_error_mm": _round(errs[0], 4), "max_length_error_mm": _round(errs[1], 4),
-                "rms_moment_arm_error_mm": _round(errs[2], 4), "max_moment_arm_error_mm": _round(errs[3], 4),
-            },
-            "lumped_from": [name, name[:-2] + "_l"],
-        })
+                      f"{errs[0]:6.3f}/{errs[1]:6.3f}   {errs[2]:6.3f}/{errs[3]:6.3f}{misses_target(errs)}")
+        out.append({**muscle_entry(name[:-2], m, 2.0, spanned_names, fit, coef, errs),
+                    "lumped_from": [name, name[:-2] + "_l"]})
     return out
+
+
+def misses_target(errs) -> str:
+    """The report's flag for a path fit whose length or moment-arm RMS (mm) misses its target."""
+    ok = errs[0] < path_fit.LENGTH_RMS_TARGET_MM and errs[2] < path_fit.MOMENT_ARM_RMS_TARGET_MM
+    return "" if ok else "  MISSES TARGET"
+
+
+def muscle_entry(name: str, muscle, force_scale: float, coordinates: list[str], fit, coef, errs) -> dict:
+    """A muscle of the model file: OpenSim's constants (the maximum force times ``force_scale``: 2 for a
+    lumped left-right pair) and its path fit with the errors (mm) of the rounded coefficients ``coef``."""
+    return {
+        "name": name,
+        "max_isometric_force_N": _round(force_scale * muscle.getMaxIsometricForce()),
+        "optimal_fiber_length_m": _round(muscle.getOptimalFiberLength()),
+        "tendon_slack_length_m": _round(muscle.getTendonSlackLength()),
+        "pennation_angle_rad": _round(muscle.getPennationAngleAtOptimalFiberLength()),
+        "max_contraction_velocity_lopt_per_s": _round(muscle.getMaxContractionVelocity()),
+        "coordinates": coordinates,
+        "path": {
+            "exponents": [list(e) for e in fit.exponents],
+            "coefficients_m": coef,
+            "rms_length_error_mm": _round(errs[0], 4), "max_length_error_mm": _round(errs[1], 4),
+            "rms_moment_arm_error_mm": _round(errs[2], 4), "max_moment_arm_error_mm": _round(errs[3], 4),
+        },
+    }
 
 
 def _contact(o: _Osim, toe_length_m: float) -> dict:

@@ -30,7 +30,8 @@ from typing import Any
 import numpy as np
 
 from colloc_balance.model import path_fit
-from colloc_balance.opensim.osim_import import CREDITS, OsimImportError, _Osim, _osim, _rl, _round, _vec, inertia_of
+from colloc_balance.opensim.osim_import import (CREDITS, OsimImportError, _Osim, _osim, _rl, _round, _vec, inertia_of,
+                                                misses_target, muscle_entry)
 
 SIDES = ("r", "l")
 BODY_NAMES = ["pelvis", "femur_r", "tibia_r", "talus_r", "calcn_r", "toes_r",
@@ -403,29 +404,12 @@ def _muscle_entries(o: _Osim3D, report: list[str], log) -> tuple[list[dict], dic
         for key, v in zip(("length_rms_mm", "length_max_mm", "arm_rms_mm", "arm_max_mm"), errs):
             if v > worst[key][0]:
                 worst[key] = (v, name)
-        flag = "" if (errs[0] < path_fit.LENGTH_RMS_TARGET_MM and errs[2] < path_fit.MOMENT_ARM_RMS_TARGET_MM) \
-            else "  MISSES TARGET"
         sp_names = [coords[c] for c in spanned]
         near = f"  (all postures: arm RMS {all_rms:.3f}; {int((~keep).sum())} within 3 deg of a switch)" \
             if not keep.all() else ""
         report.append(f"  {name:<14} {','.join(sp_names) or '-':<72} {fit.degree:>3}  "
-                      f"{errs[0]:6.3f}/{errs[1]:6.3f}   {errs[2]:6.3f}/{errs[3]:6.3f}{flag}{near}")
-        m = objs[k]
-        out.append({
-            "name": name,
-            "max_isometric_force_N": _round(m.getMaxIsometricForce()),
-            "optimal_fiber_length_m": _round(m.getOptimalFiberLength()),
-            "tendon_slack_length_m": _round(m.getTendonSlackLength()),
-            "pennation_angle_rad": _round(m.getPennationAngleAtOptimalFiberLength()),
-            "max_contraction_velocity_lopt_per_s": _round(m.getMaxContractionVelocity()),
-            "coordinates": sp_names,
-            "path": {
-                "exponents": [list(e) for e in fit.exponents],
-                "coefficients_m": coef,
-                "rms_length_error_mm": _round(errs[0], 4), "max_length_error_mm": _round(errs[1], 4),
-                "rms_moment_arm_error_mm": _round(errs[2], 4), "max_moment_arm_error_mm": _round(errs[3], 4),
-            },
-        })
+                      f"{errs[0]:6.3f}/{errs[1]:6.3f}   {errs[2]:6.3f}/{errs[3]:6.3f}{misses_target(errs)}{near}")
+        out.append(muscle_entry(name, objs[k], 1.0, sp_names, fit, coef, errs))
     return out, worst
 
 

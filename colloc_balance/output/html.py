@@ -46,6 +46,12 @@ def _page(title: str, body: list[str]) -> str:
             + "\n</body></html>\n")
 
 
+def accepted_by_both(summ: dict) -> bool:
+    """A case both verdicts accept (collocation and the forward re-check)."""
+    a = summ["acceptance"]
+    return bool(a["collocation"]["accepted"] and a["forward"]["accepted"])
+
+
 def _mark(accepted: bool) -> str:
     return '<span class="ok">accepted</span>' if accepted else '<span class="bad">REJECTED</span>'
 
@@ -179,7 +185,7 @@ def write_study_page(folder: str | Path, title: str, cases: dict[str, Path] | No
         link = os.path.relpath(Path(case_dir) / PAGE, folder) if (Path(case_dir) / PAGE).is_file() else \
             os.path.relpath(Path(case_dir) / "summary.json", folder)
         rows.append(_case_row(link.replace(os.sep, "/"), summ))
-        accepted += summ["acceptance"]["collocation"]["accepted"] and summ["acceptance"]["forward"]["accepted"]
+        accepted += accepted_by_both(summ)
     rows.append("</table>")
     body = [f"<h1>{_e(title)}</h1>", f"<p>{len(cases)} cases, {accepted} accepted by both verdicts. "
             "Intervals: the final mesh (✓ converged, ✗ not converged, blank: not checked).</p>"]

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from colloc_balance.output.html import write_study_page
+from colloc_balance.output.html import accepted_by_both, write_study_page
 
 PEAKS = [("com_cm", "CoM (cm)"), ("trunk_deg", "trunk (deg)"), ("hip_flexion_deg", "hip (deg)"),
          ("knee_flexion_deg", "knee (deg)"), ("ankle_dorsiflexion_deg", "ankle dorsiflexion (deg)")]
@@ -120,7 +120,7 @@ def figure_peaks(summaries: dict, path: Path) -> Path:
     y = np.arange(len(names))
     for ax, (key, label) in zip(axes, PEAKS):
         vals = [summaries[n]["peaks"][key] if summaries[n]["solver"]["success"] else np.nan for n in names]
-        ax.barh(y, vals, color=["tab:blue" if _accepted(summaries[n]) else "tab:red" for n in names])
+        ax.barh(y, vals, color=["tab:blue" if accepted_by_both(summaries[n]) else "tab:red" for n in names])
         ax.set_title(label, fontsize=9)
         ax.grid(axis="x", alpha=0.3)
     axes[0].set_yticks(y, names, fontsize=7)
@@ -130,11 +130,6 @@ def figure_peaks(summaries: dict, path: Path) -> Path:
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
-
-
-def _accepted(s: dict) -> bool:
-    a = s["acceptance"]
-    return bool(a["collocation"]["accepted"] and a["forward"]["accepted"])
 
 
 def _save(fig, stem: Path, plt) -> list[Path]:
