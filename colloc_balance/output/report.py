@@ -18,13 +18,29 @@ PEAKS = [("com_cm", "CoM (cm)"), ("trunk_deg", "trunk (deg)"), ("hip_flexion_deg
 EFFORT_LEVELS = [("set3_low", "low k_mu = 0.0005"), ("set2", "medium k_mu = 0.005"), ("set3_high", "high k_mu = 0.05")]
 
 
-def load_summaries(folder: Path) -> dict[str, dict]:
+#: Folder-name suffix of a study case solved under another control mode (problems/feedback/: set1_com_feedback).
+VARIANT_SUFFIXES = ("_feedback",)
+
+
+def study_case(name: str) -> str:
+    """The study's case a folder name stands for (set2_cond4_feedback -> set2_cond4)."""
+    for suffix in VARIANT_SUFFIXES:
+        if name.endswith(suffix):
+            return name[:-len(suffix)]
+    return name
+
+
+def load_summaries(folder: Path, by_study_case: bool = False) -> dict[str, dict]:
+    """summary.json of every case folder, keyed by folder name (or by the study case it stands for); each
+    summary carries its folder name as ``_folder``."""
     out = {}
     for f in sorted(folder.glob("*/summary.json")):
         try:
-            out[f.parent.name] = json.loads(f.read_text())
+            s = json.loads(f.read_text())
         except json.JSONDecodeError:
             continue
+        s["_folder"] = f.parent.name
+        out[study_case(f.parent.name) if by_study_case else f.parent.name] = s
     return out
 
 
@@ -287,7 +303,7 @@ def make_variants_report(folders: list[str | Path], out: str | Path, log=print) 
 
     variants = []
     for f in map(Path, folders):
-        summaries = load_summaries(f)
+        summaries = load_summaries(f, by_study_case=True)  # open-loop and feedback folders side by side
         if not summaries:
             raise FileNotFoundError(f"{f}: no <case>/summary.json found; run `colloc-balance sweep` into it first")
         variants.append((variant_label(f, summaries), summaries))
@@ -299,7 +315,8 @@ def make_variants_report(folders: list[str | Path], out: str | Path, log=print) 
                      + "\n\n" + variants_table(variants))
     paths.append(table)
     paths.append(write_study_page(out, "Variants side by side", cases={
-        f"{Path(f).name}/{case}": Path(f) / case for f, (_, summaries) in zip(folders, variants) for case in summaries},
+        f"{Path(f).name}/{s['_folder']}": Path(f) / s["_folder"] for f, (_, summaries) in zip(folders, variants)
+        for s in summaries.values()},
         figures=[p for p in paths if p.suffix == ".png"]))
     for p in paths:
         log(f"wrote {p}")

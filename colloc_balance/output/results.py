@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from colloc_balance.output.animation import write_animation
+from colloc_balance.output.feedback import control_summary
 from colloc_balance.output.html import write_case_page
 from colloc_balance.version import __version__
 from colloc_balance.transcription.outcomes import feet_3d, peaks, peaks_3d
@@ -61,6 +62,7 @@ def summary(sol, checks: Checks, config_hash: str = "", attempts: list | None = 
         "check_wall_time_s": dict(checks.wall_time_s),
         "mesh": mesh_summary(sol),
         "excitation": {"parameterisation": problem.excitation.parameterisation, "delay": problem.delay.excitation},
+        "control": control_summary(sol),
         "tendon": problem.tendon,
         "model": Path(problem.model_file).name,
         "problem_file": str(problem.file),
@@ -236,7 +238,8 @@ def plot(sol, checks: Checks | None, path: Path) -> None:
     model = sol.ocp.model
     t = sol.times
     idx = {c: i for i, c in enumerate(model.coordinates)}
-    runs = [] if checks is None else [("stabilised replay", checks.stabilised, "r--"),
+    replay = "policy replay" if sol.ocp.feedback is not None else "stabilised replay"
+    runs = [] if checks is None else [(replay, checks.stabilised, "r--"),
                                       ("open-loop replay", checks.open_loop, "c:")]
     fig, axes = plt.subplots(4, 2, figsize=(11, 11.5), sharex=True)
     panels = [("CoM rel. platform, x (cm)", sol.signals["x_cm"], lambda r: r.signals["x_cm"]),
@@ -323,6 +326,10 @@ def write_case(out_dir: str | Path, sol, checks: Checks, config_hash: str = "",
         write_sto(tmp / "states.sto", ["time"] + snames + acts,
                   np.vstack([sol.times, odata, np.vstack(act_rows)]), False, "states")
         plot(sol, checks, tmp / "trajectories.png")
+        if sol.ocp.feedback is not None:
+            from colloc_balance.output.feedback import write_feedback_files
+
+            write_feedback_files(tmp, sol)
         for name, arrays in (extra_files or {}).items():
             np.savez(tmp / name, **arrays)
         write_case_page(tmp, _finite(summ))

@@ -18,6 +18,7 @@ from typing import Any
 import yaml
 
 from colloc_balance.problem import perturbation as pert
+from colloc_balance.problem.control import Control, parse_control
 
 FORMAT_ID = "colloc_balance.problem/1"
 SCHEMES = ("hermite-simpson", "trapezoidal")
@@ -162,6 +163,8 @@ class Problem:
     overrides: dict = field(default_factory=dict)
     #: direction of the floor's motion (deg): 0 backward, 90 toward the right, 180 forward, 270 left
     direction_deg: float = 0.0
+    #: how the excitations after the delay are chosen (``control`` module): open loop or a delayed feedback law
+    control: Control = field(default_factory=Control)
 
     def with_weights(self, **weights: float) -> "Problem":
         """Same problem, other cost weights (k_x, k_theta, k_mu)."""
@@ -411,7 +414,7 @@ def _perturbation(r: _R, d: dict, direction_deg: float = 0.0):
 
 TOP_KEYS = {"format", "case", "model", "perturbation", "window_s", "mesh", "excitation", "delay", "weights",
             "terminal_weights", "terminal_window_s", "effort_scale", "muscle", "bounds", "solver", "acceptance",
-            "support", "effort", "model_overrides", "description"}
+            "support", "effort", "model_overrides", "description", "control"}
 
 
 def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
@@ -510,6 +513,7 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     t0, t1 = float(win[0]), float(win[1])
     if not t0 <= delay.duration_s + t0 < tws[0]:
         raise r.err("delay.duration_s", delay.duration_s, f"a delay ending before the terminal window {tws}")
+    control = parse_control(r, doc.get("control", {}), delay.duration_s, (t0, t1), excitation, delay.excitation)
     resolved = {k: v for k, v in doc.items() if k not in ("description",)}
     resolved["model"] = Path(model_file).name
     if isinstance(resolved.get("perturbation"), dict) and "file" in resolved["perturbation"]:
@@ -524,7 +528,7 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     return Problem(case, str(file), model_file, perturbation, dict(p_d), t0, t1, mesh, excitation, delay, weights,
                    terminal, (float(tws[0]), float(tws[1])), effort_scale, tendon, Bounds(joints_rad, tuple(act)),
                    solver, acceptance, resolved, support, effort_measure, model_overrides,
-                   direction_deg=direction_deg)
+                   direction_deg=direction_deg, control=control)
 
 
 def _model_overrides(r: _R, raw, model) -> dict:

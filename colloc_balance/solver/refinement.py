@@ -167,7 +167,9 @@ def carry_over(sol, new_ocp) -> Guess:
         if new_ocp.excitation_map is not None and new_ocp.excitation_map.shape[0] != new_ocp.excitation_map.shape[1]:
             e = e[np.argmax(new_ocp.excitation_map, axis=0)]
     lo, hi = new_ocp.lbw, new_ocp.ubw
-    w = np.clip(lay.pack(x / new_ocp.x_scale[:, None], u / new_ocp.u_scale[:, None], e, np.asarray(e_const)), lo, hi)
+    gains = np.asarray(old.layout.gains(sol.w))  # feedback gains: constant in time, carried as they are
+    w = np.clip(lay.pack(x / new_ocp.x_scale[:, None], u / new_ocp.u_scale[:, None], e, np.asarray(e_const), gains),
+                lo, hi)
 
     # bound multipliers: X and U point-wise, E node-wise, e_const as it is
     wp_old, wp_new = _point_weights(old), _point_weights(new_ocp)
@@ -180,7 +182,7 @@ def carry_over(sol, new_ocp) -> Guess:
         free_old = free_node_columns(old)
         wn_old, wn_new = _node_weights(old.nodes)[free_old], _node_weights(new_ocp.nodes)[free_new]
         le_new = _carry_density(old.nodes[free_old], np.asarray(le), wn_old, new_ocp.nodes[free_new], wn_new, False)
-    lam_x = lay.pack(lx_new, lu_new, le_new, np.asarray(lc))
+    lam_x = lay.pack(lx_new, lu_new, le_new, np.asarray(lc), np.asarray(old.layout.gains(sol.lam_x)))
 
     # constraint multipliers: defects are costates (Simpson) or scale with h (Hermite); eq/ineq point-wise
     lam_g = _carry_constraint_multipliers(sol, new_ocp, wp_old, wp_new)
@@ -194,7 +196,16 @@ def _carry_constraint_multipliers(sol, new_ocp, wp_old, wp_new) -> np.ndarray:
     mid_old = 0.5 * (old.nodes[:-1] + old.nodes[1:])
     mid_new = 0.5 * (new_ocp.nodes[:-1] + new_ocp.nodes[1:])
     h_old, h_new = np.diff(old.nodes), np.diff(new_ocp.nodes)
-    lg = sol.lam_g
+    n_law_old, n_law_new = old.n_law_rows, new_ocp.n_law_rows
+    lg = sol.lam_g[:len(sol.lam_g) - n_law_old]
+    law_parts = []
+    if n_law_old and n_law_new:  # the feedback law's rows: one per free excitation and free node, node densities
+        free_old, free_new = free_node_columns(old), free_node_columns(new_ocp)
+        block = sol.lam_g[len(sol.lam_g) - n_law_old:].reshape(len(free_old), -1).T
+        law_parts = [_carry_density(old.nodes[free_old], block, _node_weights(old.nodes)[free_old],
+                                    new_ocp.nodes[free_new], _node_weights(new_ocp.nodes)[free_new], False).T.ravel()]
+    elif n_law_new:
+        law_parts = [np.zeros(n_law_new)]
     pos = 0
     parts = []
     n_def = 2 if old.scheme.name == "hermite-simpson" else 1
@@ -208,18 +219,18 @@ def _carry_constraint_multipliers(sol, new_ocp, wp_old, wp_new) -> np.ndarray:
         parts.append(new.T.ravel())
     n_pts_old, n_pts_new = len(old.times), len(new_ocp.times)
     rest = lg[pos:]
-    n_g_new = len(new_ocp.lbg) - sum(len(p) for p in parts)
+    n_g_new = len(new_ocp.lbg) - n_law_new - sum(len(p) for p in parts)
     # eq and ineq rows per point: their counts per point are the same on both meshes
     per_point = len(rest) / n_pts_old
     if per_point != int(per_point) or n_g_new != int(per_point) * n_pts_new:
-        return np.concatenate(parts + [np.zeros(n_g_new)])  # other blocks (spline bounds): start from zero
+        return np.concatenate(parts + [np.zeros(n_g_new)] + law_parts)  # other blocks (spline bounds): from zero
     per_point = int(per_point)
     n_eq = new_ocp.outputs.size1_out(6)
     eq = rest[:n_eq * n_pts_old].reshape(n_pts_old, n_eq).T
     ineq = rest[n_eq * n_pts_old:].reshape(n_pts_old, per_point - n_eq).T
     for block in (eq, ineq):
         parts.append(_carry_density(sol.times, block, wp_old, new_ocp.times, wp_new, False).T.ravel())
-    return np.concatenate(parts)
+    return np.concatenate(parts + law_parts)
 
 
 # ----------------------------------------------------------------------------- the loop

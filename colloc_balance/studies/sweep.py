@@ -189,11 +189,16 @@ def _continuation_start(problem: Problem, ocp, folder: Path):
 
 
 def random_start(ocp, seed: int) -> np.ndarray:
-    """The default guess with the free excitations drawn uniformly in [lower activation bound, 0.5]."""
+    """The default guess with the free excitations drawn uniformly in [lower activation bound, 0.5]; a feedback
+    law's gains drawn uniformly in [0, 1] per signal scale instead (its excitations follow from them)."""
     rng = np.random.default_rng(seed)
     x, u, e, ec = ocp.layout.split(ocp.w0.copy())
-    e = rng.uniform(ocp.problem.bounds.activation[0], 0.5, size=np.shape(e))
-    return ocp.layout.pack(x, u, e, ec if ocp.layout.free_constant else None)
+    gains = np.asarray(ocp.layout.gains(ocp.w0))
+    if ocp.layout.n_gains:
+        gains = rng.uniform(0.0, 1.0, size=gains.shape)
+    else:
+        e = rng.uniform(ocp.problem.bounds.activation[0], 0.5, size=np.shape(e))
+    return ocp.layout.pack(x, u, e, ec if ocp.layout.free_constant else None, gains)
 
 
 @dataclass

@@ -63,11 +63,12 @@ class Layout:
     n_m: int  # rows of E: the free excitations (n_m, or fewer with identical legs)
     n_e_cols: int
     free_constant: bool
+    n_gains: int = 0  # feedback gains (control.mode delayed_feedback), after e_const
 
     @property
     def sizes(self) -> list[int]:
         return [self.n_x * self.n_pts, self.n_u * self.n_pts, self.n_m * self.n_e_cols,
-                self.n_m if self.free_constant else 0]
+                self.n_m if self.free_constant else 0, self.n_gains]
 
     @property
     def size(self) -> int:
@@ -81,10 +82,16 @@ class Layout:
         return (rs(blocks[0], self.n_x, self.n_pts), rs(blocks[1], self.n_u, self.n_pts),
                 rs(blocks[2], self.n_m, self.n_e_cols), blocks[3])
 
-    def pack(self, x, u, e, e_const=None) -> np.ndarray:
+    def gains(self, w):
+        """The feedback gain variables of a decision vector (empty in open loop)."""
+        return w[self.size - self.n_gains:]
+
+    def pack(self, x, u, e, e_const=None, gains=None) -> np.ndarray:
         parts = [np.ravel(x, "F"), np.ravel(u, "F"), np.ravel(e, "F")]
         if self.free_constant:
             parts.append(np.ravel(e_const))
+        if self.n_gains:
+            parts.append(np.ravel(gains))
         return np.concatenate(parts)
 
 
@@ -125,6 +132,10 @@ class OCP:
     excitation_map: np.ndarray | None = None
     #: names of the ``extra`` outputs (``extra_names``)
     extra_names: tuple = ()
+    #: the delayed feedback law (``transcription.feedback``); None in open loop
+    feedback: object = None
+    #: constraint rows of the law, the last rows of g (0 in open loop)
+    n_law_rows: int = 0
 
     @property
     def elastic(self) -> bool:
@@ -464,7 +475,14 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     emap = excitation_map(model, problem.excitation.legs)
     n_e = emap.shape[1]
     representative = np.argmax(emap, axis=0)  # one muscle per free excitation row
-    layout = Layout(len(x_scale), len(u_scale), n_pts, n_e, n_e_cols, free_constant)
+    law = None
+    if problem.control.feedback:
+        from colloc_balance.transcription.feedback import build_law
+
+        theta0 = float(np.array(dyn.hat(standing.posture_rad, np.zeros(n_q))[0]).ravel()[0])
+        law = build_law(problem.control, problem, scheme.name, mesh.nodes, n_e, standing.excitation[representative],
+                        theta0)
+    layout = Layout(len(x_scale), len(u_scale), n_pts, n_e, n_e_cols, free_constant, law.n_gains if law else 0)
 
     # ---- decision vector and the point arguments (affine in w)
     w = ca.MX.sym("w", layout.size)
@@ -487,6 +505,11 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     P = ca.MX.sym("P", stacked.size1_out(0), n_pts)
     rows = np.cumsum([0] + [point.size1_out(i) for i in range(4)])
     xdot, eq, ineq, signals = (P[rows[i]:rows[i + 1], :] for i in range(4))
+    n_law = 0
+    if law is not None:  # the free excitations follow the law (last rows of g)
+        law_rows = ca.vec(es - law.excitation(layout.gains(w), signals))
+        n_law = law_rows.numel()
+        extra.append((law_rows, np.zeros(n_law), np.zeros(n_law)))
     g, lbg, ubg = _constraints(scheme, mesh, X, x_scale, xdot, eq, ineq, extra)
     w_all = scheme.quadrature_weights(mesh.nodes, problem.t_start_s, problem.t_end_s)
     w_term = scheme.quadrature_weights(mesh.nodes, *problem.terminal_window_s)
@@ -508,20 +531,22 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     lo_u, hi_u = _control_bounds(model, elastic, len(u_scale), n_pts, free_constant)
     lo_e, hi_e, lo_ec, hi_ec = _excitation_bounds(problem, n_e, n_e_cols, knot_times is not None)
     sx, su = x_scale[:, None], u_scale[:, None]
-    lbw = layout.pack(lo_x / sx, lo_u / su, lo_e, lo_ec)
-    ubw = layout.pack(hi_x / sx, hi_u / su, hi_e, hi_ec)
+    lo_g, hi_g = law.gain_bounds() if law else (None, None)
+    lbw = layout.pack(lo_x / sx, lo_u / su, lo_e, lo_ec, lo_g)
+    ubw = layout.pack(hi_x / sx, hi_u / su, hi_e, hi_ec, hi_g)
     u_stand = np.zeros(len(u_scale))
     if model.is_3d:  # the standing feet reactions
         k = n_m if elastic else 0
         u_stand[k:k + dyn.n_c] = standing.multipliers
     w0 = layout.pack(np.tile(x_stand[:, None], (1, n_pts)) / sx, np.tile(u_stand[:, None], (1, n_pts)) / su,
-                     np.tile(e_stand[:, None], (1, n_e_cols)), e_stand)
+                     np.tile(e_stand[:, None], (1, n_e_cols)), e_stand, law.gain_guess() if law else None)
 
     outputs = _outputs_function(point, w, X, U, E, mesh.platform, P, params, terms)
     nlp = {"x": w, "p": params, "f": objective, "g": g_of_w}
     return OCP(problem, model, dyn, scheme, mesh.nodes, mesh.times, mesh.platform, standing, layout, x_scale, u_scale,
                nlp, lbw, ubw, lbg, ubg, w0, outputs, w_all, w_term, knot_times, com0_x, state_names, control_names,
-               derivatives, cost_mod.effort_weights(model, problem.effort_measure), emap, extra_names(model))
+               derivatives, cost_mod.effort_weights(model, problem.effort_measure), emap, extra_names(model), law,
+               n_law)
 
 
 def _outputs_function(point: ca.Function, w, X, U, E, platform: np.ndarray, P, params, terms: dict) -> ca.Function:

@@ -1,6 +1,7 @@
 """The three forward checks of an optimum and the formulation section 8 verdicts.
 
-1. stabilised replay (``stabilised``): the forward verdict;
+1. stabilised replay (``stabilised``): the forward verdict; for a delayed-feedback optimum the replay of
+   the policy itself (``policy``) instead;
 2. open-loop replay (``simulate.forward_simulate``): reported, never the verdict (the body is
    open-loop unstable, so any replay error grows like e^(growth rate x time));
 3. per-interval check (``simulate.interval_check``): each mesh interval integrated alone.
@@ -40,7 +41,12 @@ def run_checks(sol) -> Checks:
     times = {}
     with threadpool_limits(1):
         t = time.perf_counter()
-        stab = stabilised_replay(sol)
+        if sol.ocp.feedback is not None:  # the policy itself is the forward verdict: no controller added
+            from colloc_balance.verify.policy import policy_replay
+
+            stab = policy_replay(sol)
+        else:
+            stab = stabilised_replay(sol)
         times["stabilised_replay"] = time.perf_counter() - t
         t = time.perf_counter()
         open_loop = forward_simulate(sol)
@@ -100,6 +106,7 @@ def forward_verdict(sol, stab: StabilisedResult) -> dict:
     if not stab.tracking.success:
         out.update(accepted=False, failed=["integration"] + out["failed"])
     out.update({
+        "replay": "policy" if sol.ocp.feedback is not None else "stabilised",
         "completed": bool(stab.tracking.success), "message": stab.tracking.message,
         "max_feedback_correction_time_s": stab.max_correction_time_s,
         "max_feedback_correction_muscle": stab.max_correction_muscle,

@@ -1,0 +1,162 @@
+"""What a delayed-feedback case adds to its folder: the gains (gains.csv, gains.png: muscle by signal
+direction), each excitation split into the contributions of the sensed signals over time
+(feedback_contributions.png, and columns of feedback_contributions.csv), and summary.json's ``control``.
+
+Gains are reported per signal scale (the NLP's own units: excitation per 1 cm, 10 cm/s, 100 cm/s^2,
+5 deg, 50 deg/s) and in problem-file units (excitation per cm, cm/s, cm/s^2, deg, deg/s)."""
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from colloc_balance.problem import cost as cost_mod
+from colloc_balance.problem.control import EDGE_UNITS, SIGNAL_SCALES
+
+
+def gain_matrix(sol) -> np.ndarray:
+    """G (n_e x directions), excitation per signal scale."""
+    law = sol.ocp.feedback
+    return np.asarray(law.gain_matrix(np.asarray(sol.ocp.layout.gains(sol.w), float)))
+
+
+def row_names(sol) -> list[str]:
+    """The muscle (or muscle pair, identical legs) of each free excitation row."""
+    ocp = sol.ocp
+    emap = ocp.excitation_map if ocp.excitation_map is not None else np.eye(ocp.model.n_muscles)
+    return [ocp.model.muscles[int(j)].name for j in np.argmax(emap, axis=0)]
+
+
+def per_edge_unit(direction: str) -> tuple[str, float]:
+    """(unit text, factor) turning a gain per signal scale into a gain per problem-file unit."""
+    signal = direction[:-1]
+    unit, si_to_edge = EDGE_UNITS[signal]
+    return f"1/({unit})", 1.0 / (SIGNAL_SCALES[signal] * si_to_edge)
+
+
+def contributions(sol) -> tuple[np.ndarray, np.ndarray]:
+    """(node times s, n_e x n_signals x nodes): each signal's part of the excitation above quiet standing."""
+    law = sol.ocp.feedback
+    sig = np.vstack([sol.signals[k] for k in cost_mod.SIGNALS[:5]])
+    return law.node_times_s, law.contributions(np.asarray(sol.ocp.layout.gains(sol.w), float), sig)
+
+
+def control_summary(sol) -> dict:
+    """summary.json's ``control`` block."""
+    ocp = sol.ocp
+    law = ocp.feedback
+    if law is None:
+        return {"mode": "open_loop"}
+    c = law.control
+    g = gain_matrix(sol)
+    names = row_names(sol)
+    dirs = c.directions
+    lo, hi = ocp.problem.bounds.activation
+    t_delay = ocp.problem.t_start_s + ocp.problem.delay.duration_s
+    e_nodes = sol.excitations[:, ocp.scheme.node_columns(len(ocp.nodes))][:, ocp.nodes > t_delay + 1e-12]
+    t, parts = contributions(sol)
+    share = np.sum(np.abs(parts), axis=(0, 2))
+    out = {
+        "mode": c.mode, "feedback_delay_s": law.tau_s, "signals": list(c.signals), "gains": c.gains,
+        "synergies": c.synergies, "rectification_width": c.rectification_width, "max_gain": c.max_gain,
+        "signal_scales_si": {s: SIGNAL_SCALES[s] for s in c.signals},
+        "n_gain_variables": int(law.n_gains),
+        "gains_per_scale": {n: dict(zip(dirs, map(float, row))) for n, row in zip(names, g)},
+        "largest_gains": [{"muscle": names[i], "direction": dirs[j], "per_scale": float(g[i, j]),
+                           "per_unit": float(g[i, j] * per_edge_unit(dirs[j])[1]), "unit": per_edge_unit(dirs[j])[0]}
+                          for i, j in zip(*np.unravel_index(np.argsort(-g, axis=None)[:10], g.shape)) if g[i, j] > 0],
+        "gains_at_upper_bound": int(np.sum(g >= c.max_gain * (1 - 1e-6))) if c.gains == "per_muscle" else None,
+        "nonzero_gains": int(np.sum(g > 1e-4)),
+        "signal_share": {s: float(v / max(share.sum(), 1e-300)) for s, v in zip(c.signals, share)},
+        "excitation_nodes_at_lower_bound": float(np.mean(e_nodes <= lo + 1e-6)),
+        "excitation_nodes_at_upper_bound": float(np.mean(e_nodes >= hi - 1e-6)),
+    }
+    return out
+
+
+def write_gains_csv(path: Path, sol) -> None:
+    """gains.csv: one row per muscle, per-scale and per-unit columns for every signal direction."""
+    g = gain_matrix(sol)
+    dirs = sol.ocp.feedback.control.directions
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["muscle"] + [f"{d}_per_scale" for d in dirs]
+                   + [f"{d}_per_{per_edge_unit(d)[0][2:-1].replace('/', '_per_').replace('^', '')}" for d in dirs])
+        for name, row in zip(row_names(sol), g):
+            w.writerow([name] + [f"{v:.6g}" for v in row] + [f"{v * per_edge_unit(d)[1]:.6g}" for v, d in zip(row, dirs)])
+
+
+def contribution_columns(sol) -> tuple[list[str], np.ndarray]:
+    """(names, rows) of feedback_contributions.csv: time, then each muscle's part from each signal."""
+    t, parts = contributions(sol)
+    names, rows = ["time_s"], [t]
+    for i, m in enumerate(row_names(sol)):
+        for j, s in enumerate(sol.ocp.feedback.control.signals):
+            names.append(f"{m}_{s}"), rows.append(parts[i, j])
+    return names, np.vstack(rows)
+
+
+def figure_gains(path: Path, sol) -> None:
+    """Heat map of the gains, muscle by signal direction (per signal scale)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    g = gain_matrix(sol)
+    names = row_names(sol)
+    dirs = sol.ocp.feedback.control.directions
+    fig, ax = plt.subplots(figsize=(2.0 + 0.55 * len(dirs), 2.0 + 0.2 * len(names)))
+    im = ax.imshow(g, aspect="auto", cmap="viridis", vmin=0.0)
+    ax.set_xticks(range(len(dirs)), dirs, rotation=60, ha="right", fontsize=7)
+    ax.set_yticks(range(len(names)), names, fontsize=6)
+    fig.colorbar(im, ax=ax, label="gain (excitation per signal scale)")
+    ax.set_title(f"{sol.problem.case}: feedback gains (delay {1e3 * sol.ocp.feedback.tau_s:.0f} ms)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def figure_contributions(path: Path, sol, muscles: int = 8) -> None:
+    """The excitations of the most active muscles, each split into its signals' contributions (stacked)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t, parts = contributions(sol)
+    names = row_names(sol)
+    signals = sol.ocp.feedback.control.signals
+    order = np.argsort(-np.max(np.sum(parts, axis=1), axis=1))[:muscles]
+    cols = 2
+    rows = int(np.ceil(len(order) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(11, 2.2 * rows + 0.6), sharex=True, squeeze=False)
+    law = sol.ocp.feedback
+    for ax, i in zip(axes.flat, order):
+        ax.stackplot(t, parts[i], labels=signals, alpha=0.8)
+        ax.plot(t, np.sum(parts[i], axis=0), "k-", lw=0.8)
+        ax.set_title(f"{names[i]} (standing {law.e_stand[i]:.3f})", fontsize=8)
+        ax.grid(alpha=0.3)
+    for ax in axes.flat[len(order):]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize=7, loc="upper right")
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)")
+    fig.suptitle(f"{sol.problem.case}: excitation above quiet standing by sensed signal", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_feedback_files(folder: Path, sol) -> list[str]:
+    """All of the above into ``folder``; returns the file names written."""
+    write_gains_csv(folder / "gains.csv", sol)
+    names, data = contribution_columns(sol)
+    with (folder / "feedback_contributions.csv").open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(names)
+        w.writerows(np.asarray(data).T.tolist())
+    figure_gains(folder / "gains.png", sol)
+    figure_contributions(folder / "feedback_contributions.png", sol)
+    return ["gains.csv", "gains.png", "feedback_contributions.csv", "feedback_contributions.png"]

@@ -1,0 +1,98 @@
+"""``control:`` in a problem file: how the excitations after the neural delay are chosen.
+
+``open_loop`` (default): every excitation is free at every mesh node (the study's formulation).
+``delayed_feedback``: each excitation is a law of what was sensed ``feedback_delay_s`` earlier,
+
+    e_m(t) = e_m,stand + sum_s ( k+_ms r( y_s(t - tau) / Y_s) + k-_ms r(-y_s(t - tau) / Y_s) ),
+
+with the sensed signals y_s relative to quiet standing (``SIGNALS``: CoM displacement, velocity and
+acceleration relative to the feet, trunk angle and angular velocity), Y_s their scales
+(``SIGNAL_SCALES``, SI), r a smooth ramp (0 below 0, linear above ``rectification_width``) and
+non-negative gains constant in time: one per muscle, signal and direction (``gains: per_muscle``) or
+``synergies: N`` non-negative muscle weights (0..1) times non-negative per-synergy gains. The law is
+the transcription's (``transcription.feedback``); the forward verdict replays the same law
+(``verify.policy``). Formulation section 12.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+#: Sensed signals, their SI units and the scale each is divided by in the law (a gain of 1 on a
+#: scaled signal adds an excitation of 1 per scale): 1 cm, 10 cm/s, 100 cm/s^2, 5 deg, 50 deg/s.
+SIGNALS = ("com_displacement", "com_velocity", "com_acceleration", "trunk_angle", "trunk_velocity")
+SIGNAL_UNITS = {"com_displacement": "m", "com_velocity": "m/s", "com_acceleration": "m/s^2",
+                "trunk_angle": "rad", "trunk_velocity": "rad/s"}
+SIGNAL_SCALES = {"com_displacement": 0.01, "com_velocity": 0.1, "com_acceleration": 1.0,
+                 "trunk_angle": math.radians(5.0), "trunk_velocity": math.radians(50.0)}
+#: Problem-file units of each signal (reports): cm, cm/s, cm/s^2, deg, deg/s, and SI -> those units.
+EDGE_UNITS = {"com_displacement": ("cm", 100.0), "com_velocity": ("cm/s", 100.0),
+              "com_acceleration": ("cm/s^2", 100.0), "trunk_angle": ("deg", math.degrees(1.0)),
+              "trunk_velocity": ("deg/s", math.degrees(1.0))}
+MODES = ("open_loop", "delayed_feedback")
+GAIN_MODES = ("per_muscle", "synergies")
+KEYS = {"mode", "feedback_delay_s", "signals", "gains", "synergies", "rectification_width", "max_gain"}
+
+
+@dataclass(frozen=True)
+class Control:
+    """The ``control`` block (SI). ``feedback_delay_s`` None: the neural delay (``delay.duration_s``)."""
+
+    mode: str = "open_loop"
+    feedback_delay_s: float | None = None
+    signals: tuple[str, ...] = SIGNALS
+    gains: str = "per_muscle"
+    synergies: int = 0
+    #: width of the ramp r in units of the signal's scale: r(z) = z^2 / (2 w) on [0, w], z - w/2 above
+    rectification_width: float = 0.1
+    #: upper bound of every gain (excitation per signal scale); the synergy weights are bounded by 1
+    max_gain: float = 10.0
+
+    @property
+    def feedback(self) -> bool:
+        return self.mode == "delayed_feedback"
+
+    def delay_s(self, neural_delay_s: float) -> float:
+        """The feedback delay tau (s)."""
+        return neural_delay_s if self.feedback_delay_s is None else self.feedback_delay_s
+
+    @property
+    def directions(self) -> list[str]:
+        """Names of the rectified signal directions, the columns of the gain matrix: s+ then s- per signal."""
+        return [f"{s}{d}" for s in self.signals for d in ("+", "-")]
+
+
+def parse_control(r, raw, delay_s: float, window_s: tuple[float, float], excitation, delay_mode: str) -> Control:
+    """Validate the ``control`` mapping (``r``: the problem file's reader, naming file and key)."""
+    if not isinstance(raw, dict):
+        raise r.err("control", raw, "a mapping (mode: open_loop | delayed_feedback, ...)")
+    r.unknown(raw, "control", KEYS)
+    mode = r.choice(raw, "mode", "control", MODES, "open_loop")
+    if mode == "open_loop":
+        extra = sorted(set(raw) - {"mode"})
+        if extra:
+            raise r.err(f"control.{extra[0]}", raw[extra[0]], "no feedback keys with mode: open_loop (set mode: "
+                        "delayed_feedback to use them)")
+        return Control()
+    span = window_s[1] - window_s[0]
+    tau = r.num(raw, "feedback_delay_s", "control", None, 0.0, span, strict_lo=True) \
+        if raw.get("feedback_delay_s") is not None else None
+    signals = raw.get("signals", list(SIGNALS))
+    if not (isinstance(signals, list) and signals and all(s in SIGNALS for s in signals)
+            and len(set(signals)) == len(signals)):
+        raise r.err("control.signals", signals, f"a non-empty list of distinct names from {list(SIGNALS)}")
+    gains = r.choice(raw, "gains", "control", GAIN_MODES, "per_muscle")
+    syn = r.num(raw, "synergies", "control", 0 if gains == "per_muscle" else ..., 0, 50, integer=True)
+    if gains == "synergies" and syn < 1:
+        raise r.err("control.synergies", syn, "an integer >= 1 with gains: synergies")
+    if gains == "per_muscle" and syn:
+        raise r.err("control.synergies", syn, "no synergies with gains: per_muscle (set gains: synergies)")
+    if excitation.parameterisation != "mesh":
+        raise r.err("excitation.parameterisation", excitation.parameterisation,
+                    "mesh with control.mode delayed_feedback (the law gives the excitation at every mesh node)")
+    if delay_mode != "quiet_standing":
+        raise r.err("delay.excitation", delay_mode, "quiet_standing with control.mode delayed_feedback (nothing "
+                    "was sensed before the platform moved)")
+    return Control(mode, tau, tuple(signals), gains, syn,
+                   r.num(raw, "rectification_width", "control", 0.1, 0.0, 10.0, strict_lo=True),
+                   r.num(raw, "max_gain", "control", 10.0, 0.0, strict_lo=True))

@@ -1,0 +1,204 @@
+"""The forward verdict of a delayed-feedback optimum: the policy itself replayed (formulation section 12).
+
+No reference trajectory and no added controller: the explicit dynamics are integrated under the
+optimised law, e(t) = law(y(t - tau)), reading the signals the replay itself sensed tau earlier. A
+delay differential equation, integrated by the method of steps: the window is cut at t0 + j tau
+(where the solution's derivatives may jump) and at the given breakpoints; on each piece, no longer
+than tau, the delayed signals are already known, so the piece is an ordinary initial-value problem
+(Radau IIA, stiff), and its sensed signals are then sampled on a fine grid and kept, per piece, as
+a cubic spline (``SAMPLES_PER_PIECE``) for the pieces that follow. Before t0 the body stood still:
+the history is the sensed value at the start.
+
+The verdict is the open-loop one's: the same end criteria on the replay's last point and the same
+largest joint-angle gap to the collocation trajectory (there is no correction to bound: 0).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.interpolate import CubicSpline
+
+#: Samples of the sensed signals per piece of the method of steps (pieces are <= tau long: 100 ms ->
+#: one sample every 0.5 ms, where a cubic spline is exact to ~1e-9 of the signals' scale).
+SAMPLES_PER_PIECE = 201
+RTOL, ATOL = 1e-6, 1e-8
+
+
+@dataclass
+class DelayedResult:
+    success: bool
+    message: str
+    t_report: np.ndarray
+    y_report: np.ndarray   # n x len(t_report), nan after a failure
+    t_samples: np.ndarray  # the sensed-signal samples (s)
+    y_samples: np.ndarray  # n x len(t_samples): the states there
+    s_samples: np.ndarray  # n_s x len(t_samples)
+    e_samples: np.ndarray  # n_e x len(t_samples): the controls applied there
+    n_rhs: int
+
+
+class _History:
+    """Sensed signals s(t): the constant history before t0, then one cubic spline per finished piece."""
+
+    def __init__(self, t0: float, s0: np.ndarray):
+        self.t0, self.s0 = t0, np.asarray(s0, float)
+        self.starts: list[float] = []
+        self.splines: list[CubicSpline] = []
+
+    def add(self, t: np.ndarray, s: np.ndarray) -> None:
+        self.starts.append(float(t[0]))
+        self.splines.append(CubicSpline(t, s, axis=1))
+
+    def __call__(self, t: float) -> np.ndarray:
+        if t <= self.t0 or not self.splines:
+            return self.s0
+        k = int(np.searchsorted(self.starts, t, side="right") - 1)
+        return self.splines[max(k, 0)](t)
+
+
+def integrate_delayed(f: Callable, jac: Callable, sense: Callable, control: Callable, y0: np.ndarray,
+                      t_span: tuple[float, float], tau: float, t_report: np.ndarray,
+                      breakpoints: np.ndarray | None = None, s_before: np.ndarray | None = None,
+                      rtol: float = RTOL, atol: float = ATOL,
+                      diverged: Callable[[np.ndarray], bool] | None = None) -> DelayedResult:
+    """Integrate dy/dt = f(t, y, e), e = control(t, s(t - tau)), s(t) = sense(t, y, dy/dt).
+
+    ``jac(t, y, e)``: df/dy (the control does not depend on the current state); ``s_before``: the
+    sensed value before t0 (default: sensed at the start under the control of that value)."""
+    t0, t1 = t_span
+    y0 = np.asarray(y0, float)
+    if s_before is None:
+        s_guess = sense(t0, y0, np.zeros_like(y0))
+        s_before = sense(t0, y0, f(t0, y0, control(t0, s_guess)))
+    hist = _History(t0, s_before)
+    calls = [0]
+
+    def e_at(t):
+        return control(t, hist(t - tau))
+
+    def rhs(t, y):
+        calls[0] += 1
+        return f(t, y, e_at(t))
+
+    def jacobian(t, y):
+        return jac(t, y, e_at(t))
+
+    cuts = set(np.arange(t0, t1, tau).tolist()) | {t1}
+    if breakpoints is not None:
+        cuts |= {float(b) for b in breakpoints if t0 < b < t1}
+    cuts = np.array(sorted(c for c in cuts if c >= t0))
+    cuts = cuts[np.r_[True, np.diff(cuts) > 1e-12]]
+    y_rep = np.full((len(y0), len(t_report)), np.nan)
+    ts, ys, ss, es = [], [], [], []
+    y, ok, msg = y0, True, "ok"
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        with np.errstate(over="ignore"):
+            res = solve_ivp(rhs, (a, b), y, method="Radau", jac=jacobian, rtol=rtol, atol=atol, dense_output=True)
+        if not res.success:
+            ok, msg = False, f"integration failed at t = {a:.3f} s: {res.message}"
+            break
+        inside = (t_report >= a - 1e-12) & (t_report <= b + 1e-12)
+        if np.any(inside):
+            y_rep[:, inside] = res.sol(t_report[inside])
+        t_s = np.linspace(a, b, SAMPLES_PER_PIECE)
+        y_s = res.sol(t_s)
+        e_s = [e_at(t) for t in t_s]
+        s_s = np.column_stack([sense(t, y_s[:, j], f(t, y_s[:, j], e_s[j])) for j, t in enumerate(t_s)])
+        hist.add(t_s, s_s)
+        ts.append(t_s), ys.append(y_s), ss.append(s_s), es.append(np.column_stack(e_s))
+        y = res.y[:, -1]
+        if diverged is not None and diverged(y):
+            ok, msg = False, f"diverged at t = {b:.3f} s"
+            break
+    cat = (lambda parts, rows: np.hstack(parts) if parts else np.zeros((rows, 0)))
+    return DelayedResult(ok, msg, np.asarray(t_report, float), y_rep, np.concatenate(ts) if ts else np.zeros(0),
+                         cat(ys, len(y0)), cat(ss, len(s_before)), cat(es, 0), calls[0])
+
+
+# ----------------------------------------------------------------------------- the balance model's policy
+
+def sense_function(ocp):
+    """CasADi (y, ydot, plat) -> the cost-signal rows the law reads (x cm, xdot cm/s, xddot cm/s^2 relative to
+    the platform, theta rad, omega rad/s), as the transcription's point function computes them."""
+    import casadi as ca
+
+    dyn, model = ocp.dyn, ocp.model
+    n_q = model.n_q
+    y, yd, plat = ca.SX.sym("y", len(ocp.x_scale)), ca.SX.sym("yd", len(ocp.x_scale)), ca.SX.sym("plat", 3)
+    q, qd, qdd = y[:n_q], y[n_q:2 * n_q], yd[n_q:2 * n_q]
+    xp, vp, ap = plat[0], plat[1], plat[2]
+    com_p, com_v, com_a = dyn.com(q, qd, qdd, xp, vp, ap)
+    axis = ca.DM(list(model.platform_axis))
+    rel = com_p - axis * xp
+    sig = ca.vertcat(ca.dot(rel, axis) - ocp.com0_x_m, ca.dot(com_v, axis) - vp, ca.dot(com_a, axis) - ap)
+    theta, omega = dyn.hat(q, qd)
+    return ca.Function("sense", [y, yd, plat], [ca.vertcat(100 * sig, theta, omega)])
+
+
+def policy_control(sol):
+    """control(t, s_delayed) -> e (n_m): the optimised law after the delay, quiet standing before it, clipped to
+    the activation bounds (the NLP holds it inside them at the mesh nodes)."""
+    ocp = sol.ocp
+    law = ocp.feedback
+    gains = np.asarray(ocp.layout.gains(sol.w), float)
+    g = np.asarray(law.gain_matrix(gains))
+    emap = ocp.excitation_map if ocp.excitation_map is not None else np.eye(law.n_e)
+    t_delay = ocp.problem.t_start_s + ocp.problem.delay.duration_s
+    lo, hi = ocp.problem.bounds.activation
+    e_stand = emap @ law.e_stand
+
+    def control(t: float, s_delayed: np.ndarray) -> np.ndarray:
+        if t <= t_delay + 1e-12:
+            return e_stand
+        z = law.delayed_scaled_point(s_delayed)
+        return np.clip(emap @ (law.e_stand + g @ law.directions(z[:, None])[:, 0]), lo, hi)
+    return control
+
+
+@dataclass
+class PolicyReplay:
+    result: DelayedResult
+    gap_deg: np.ndarray        # largest joint-angle gap to the collocation at each point (deg)
+    max_joint_gap_deg: float
+    wall_time_s: float
+
+
+def policy_replay(sol):
+    """Replay ``sol``'s feedback law (module docstring); returns a ``stabilised.StabilisedResult`` whose
+    correction is 0 (no controller is added), so the forward verdict reads it as it reads the stabilised replay."""
+    from threadpoolctl import threadpool_limits
+
+    from colloc_balance.verify.simulate import DIVERGED_RAD, explicit_dynamics, forward_signals, numeric
+    from colloc_balance.verify.stabilised import StabilisedResult
+    from colloc_balance.verify.tracking import Gains, TrackingResult
+
+    start = time.perf_counter()
+    ocp = sol.ocp
+    n_q, n_m = ocp.model.n_q, ocp.model.n_muscles
+    with threadpool_limits(1):
+        f_fn, jac_fn = (numeric(fn) for fn in explicit_dynamics(ocp))
+        sense_fn = numeric(sense_function(ocp))
+        plat = ocp.problem.perturbation.at
+        res = integrate_delayed(
+            lambda t, y, e: f_fn(y, e, plat(t))[0].copy(), lambda t, y, e: jac_fn(y, e, plat(t))[0].copy(),
+            lambda t, y, yd: sense_fn(y, yd, plat(t))[0].copy(), policy_control(sol), sol.states[:, 0],
+            (ocp.times[0], ocp.times[-1]), ocp.feedback.tau_s, ocp.times,
+            breakpoints=np.array([ocp.problem.t_start_s + ocp.problem.delay.duration_s]),
+            diverged=lambda y: bool(np.max(np.abs(y[:n_q])) > DIVERGED_RAD))
+    gap_t = np.degrees(np.max(np.abs(res.y_report[:n_q] - sol.states[:n_q]), axis=0))
+    gap = float(np.nanmax(gap_t)) if np.any(np.isfinite(gap_t)) else float("nan")
+    names = [m.name for m in ocp.model.muscles]
+    k = len(res.t_samples)
+    tracking = TrackingResult(res.success, res.message, res.t_samples, res.y_samples, np.zeros((n_m, k)), res.y_report,
+                              np.zeros((n_m, len(ocp.times))), res.n_rhs)
+    zeros = dict.fromkeys(names, 0.0)
+    stab = StabilisedResult(tracking, Gains(np.array([ocp.times[0], ocp.times[-1]]), np.zeros((2, n_m, len(ocp.x_scale)))),
+                            ocp.times.copy(), res.y_report, np.zeros((n_m, len(ocp.times))),
+                            forward_signals(ocp, res.y_report), gap, 0.0, float(ocp.times[0]), names[0], zeros,
+                            dict(zeros), float("nan"), float("nan"), time.perf_counter() - start)
+    stab.policy = PolicyReplay(res, gap_t, gap, stab.wall_time_s)
+    return stab

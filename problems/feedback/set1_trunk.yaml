@@ -1,0 +1,9 @@
+# Set 1, trunk only, under delayed sensorimotor feedback (formulation section 12): the same weights as ../set1_trunk.yaml,
+# the excitations after the delay a law of the CoM and trunk signals sensed 100 ms earlier.
+extends: ../set1_trunk.yaml
+case: set1_trunk_feedback
+control:
+  mode: delayed_feedback
+  feedback_delay_s: 0.1      # the neural delay
+  signals: [com_displacement, com_velocity, com_acceleration, trunk_angle, trunk_velocity]
+  gains: per_muscle          # or: gains: synergies, synergies: 4

@@ -1,0 +1,180 @@
+"""Delayed feedback: the delay map, the ramp, the method-of-steps replay against analytic solutions, a delayed PD
+controller optimised by collocation on a linearised inverted pendulum (its stable gain region is known), and
+the problem-file block."""
+from __future__ import annotations
+
+import math
+
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from colloc_balance.problem.problem_file import ProblemFileError, load_problem
+from colloc_balance.transcription.feedback import delay_weights, ramp
+from colloc_balance.transcription.schemes import SCHEMES
+from colloc_balance.verify.policy import integrate_delayed
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_delay_weights_are_exact_for_the_schemes_polynomials():
+    nodes = np.array([0.0, 0.1, 0.25, 0.3, 0.5])
+    hs = SCHEMES["hermite-simpson"].point_times(nodes)
+    q = np.linspace(-0.05, 0.5, 23)
+    w = delay_weights("hermite-simpson", nodes, q)
+    for f in (lambda t: 1 + 0 * t, lambda t: t, lambda t: 3 * t ** 2 - t):  # quadratics: exact per interval
+        expect = np.where(q < 0, 0.0, f(q))
+        assert np.allclose(w @ f(hs), expect, atol=1e-12)
+    wt = delay_weights("trapezoidal", nodes, q)
+    assert np.allclose(wt @ (2 * nodes - 1), np.where(q < 0, 0.0, 2 * q - 1), atol=1e-12)
+    assert np.allclose(w[q >= 0].sum(axis=1), 1.0)  # a partition of unity where anything was sensed
+
+
+def test_ramp_is_c1_non_negative_and_zero_at_standing():
+    width = 0.1
+    z = np.linspace(-1, 1, 2001)
+    r = ramp(z, width)
+    assert r.min() >= 0 and ramp(np.array(0.0), width) == 0
+    assert np.allclose(r[z > width], z[z > width] - width / 2)
+    zs = ca.SX.sym("z")
+    d = ca.Function("d", [zs], [ca.jacobian(ramp(zs, width), zs)])
+    for z0 in (0.0, width):  # continuous slope at both joints
+        left, right = float(d(z0 - 1e-9)), float(d(z0 + 1e-9))
+        assert abs(left - right) < 1e-7
+    h = 1e-6  # the symbolic slope against a central difference, inside each piece
+    for z0 in (-0.3, 0.04, 0.5):
+        fd = (float(ramp(ca.DM(z0 + h), width)) - float(ramp(ca.DM(z0 - h), width))) / (2 * h)
+        assert abs(fd - float(d(z0))) < 1e-6
+
+
+def _analytic_delayed_decay(t: float, k: float, tau: float) -> float:
+    """x' = -k x(t - tau), x = 1 for t <= 0, by the method of steps in closed form."""
+    return sum((-k) ** n * (t - (n - 1) * tau) ** n / math.factorial(n)
+               for n in range(int(t // tau) + 2) if t - (n - 1) * tau > 0)
+
+
+def test_method_of_steps_matches_the_analytic_solution_of_a_linear_delayed_system():
+    k, tau = 2.0, 0.3
+    t = np.linspace(0, 2.4, 49)
+    res = integrate_delayed(lambda t, y, e: np.array([e[0]]), lambda t, y, e: np.zeros((1, 1)),
+                            lambda t, y, yd: np.array([y[0]]), lambda t, s: np.array([-k * s[0]]),
+                            np.array([1.0]), (0.0, 2.4), tau, t, s_before=np.array([1.0]), rtol=1e-10, atol=1e-12)
+    assert res.success
+    exact = np.array([_analytic_delayed_decay(x, k, tau) for x in t])
+    # the spline of the sensed history is the only approximation beyond the integrator's tolerance
+    assert np.max(np.abs(res.y_report[0] - exact)) < 1e-7
+
+
+def test_method_of_steps_reads_derivatives_of_the_sensed_signal():
+    # x'' = -k x'(t - tau) (a delayed damper fed by the sensed speed): compared with a fine explicit Euler
+    # integration with the exact delay line
+    k, tau = 1.5, 0.2
+    f = lambda t, y, e: np.array([y[1], e[0]])  # noqa: E731
+    res = integrate_delayed(f, lambda t, y, e: np.array([[0.0, 1.0], [0.0, 0.0]]),
+                            lambda t, y, yd: np.array([y[1]]), lambda t, s: np.array([-k * s[0]]),
+                            np.array([0.0, 1.0]), (0.0, 1.0), tau, np.array([1.0]), s_before=np.array([1.0]),
+                            rtol=1e-10, atol=1e-12)
+    h = 1e-5
+    n_d = int(round(tau / h))
+    v = [1.0] * (n_d + 1)
+    x = 0.0
+    for _ in range(int(round(1.0 / h))):
+        x += h * v[-1]
+        v.append(v[-1] + h * (-k * v[-1 - n_d]))
+    assert abs(res.y_report[0, 0] - x) < 1e-4 and abs(res.y_report[1, 0] - v[-1]) < 1e-4
+
+
+# ---------------------------------------------------------------------------------------- inverted pendulum
+
+A_PEND = 9.81 / 1.0  # g / l (1/s^2)
+TAU = 0.1
+
+
+def pd_stable(kp: float, kd: float, a: float = A_PEND, tau: float = TAU) -> bool:
+    """theta'' = a theta - kp theta(t - tau) - kd theta'(t - tau) is asymptotically stable iff kp > a and the
+    point lies left of the D-subdivision curve kp = (w^2 + a) cos(w tau), kd = (w^2 + a) sin(w tau) / w at the
+    first w with that kd (Stepan, Retarded dynamical systems, 1989)."""
+    if kp <= a:
+        return False
+    w = np.linspace(1e-6, math.pi / tau, 200001)
+    kd_w = (w ** 2 + a) * np.sin(w * tau) / w
+    crossing = np.flatnonzero(kd_w >= kd)
+    if len(crossing) == 0 or kd <= a * tau:
+        return False
+    w0 = w[crossing[0]]
+    return kp < (w0 ** 2 + a) * math.cos(w0 * tau)
+
+
+def _optimise_pd(n: int = 60, t_end: float = 3.0, theta0: float = 0.05):
+    """Collocate the pendulum (Hermite-Simpson, the product's delay map) with u at each node = the delayed PD law
+    of the states at t - tau; minimise the integral of theta^2 + 0.01 u^2 over the PD gains and trajectory."""
+    nodes = np.linspace(0.0, t_end, n + 1)
+    scheme = SCHEMES["hermite-simpson"]
+    pts = scheme.point_times(nodes)
+    wmap = delay_weights("hermite-simpson", nodes, nodes - TAU)
+    before = (nodes - TAU) < 0  # the history: held at theta0, at rest
+    X = ca.MX.sym("X", 2, len(pts))
+    gains = ca.MX.sym("k", 2)
+    delayed = ca.mtimes(X, ca.DM(wmap.T)) + ca.DM(np.vstack([theta0 * before, 0 * before]))
+    u_nodes = -gains[0] * delayed[0, :] - gains[1] * delayed[1, :]
+    u = scheme.midpoint_average(u_nodes)
+    xdot = ca.vertcat(X[1, :], A_PEND * X[0, :] + u)
+    wq = scheme.quadrature_weights(nodes, 0.0, t_end)
+    cost = ca.dot(ca.DM(wq), (X[0, :] ** 2 + 0.01 * u ** 2).T)
+    g = ca.vertcat(scheme.defects(X, xdot, np.diff(nodes)), X[:, 0] - ca.DM([theta0, 0.0]))
+    w = ca.vertcat(ca.vec(X), gains)
+    lbx = np.r_[np.full(X.numel(), -1.0), 0.0, 0.0]
+    ubx = np.r_[np.full(X.numel(), 1.0), 100.0, 30.0]
+    solver = ca.nlpsol("pd", "ipopt", {"x": w, "f": cost, "g": g}, {"ipopt.print_level": 0, "print_time": False})
+    x0 = np.r_[np.tile([theta0, 0.0], len(pts)), 15.0, 3.0]
+    res = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=0, ubg=0)
+    assert solver.stats()["success"]
+    sol = np.array(res["x"]).ravel()
+    return pts, sol[:-2].reshape(len(pts), 2).T, sol[-2:]
+
+
+def test_optimised_delayed_pd_gains_are_stabilising_and_the_replay_matches_the_collocation():
+    pts, x, (kp, kd) = _optimise_pd()
+    assert pd_stable(kp, kd), (kp, kd)
+    assert not pd_stable(kp, 0.0) and not pd_stable(0.5 * A_PEND, kd)  # the test can fail: both gains matter
+    theta0 = 0.05
+    res = integrate_delayed(lambda t, y, e: np.array([y[1], A_PEND * y[0] + e[0]]),
+                            lambda t, y, e: np.array([[0.0, 1.0], [A_PEND, 0.0]]),
+                            lambda t, y, yd: y.copy(), lambda t, s: np.array([-kp * s[0] - kd * s[1]]),
+                            np.array([theta0, 0.0]), (0.0, pts[-1]), TAU, pts, s_before=np.array([theta0, 0.0]),
+                            rtol=1e-9, atol=1e-11)
+    assert res.success
+    # 60 intervals of 50 ms: the collocation holds u linear between nodes, the replay the law itself; the gap is
+    # the transcription's error (a few 1e-4 of the 0.05 rad push)
+    assert np.max(np.abs(res.y_report[0] - x[0])) < 1e-3
+    assert abs(res.y_report[0, -1]) < 0.1 * theta0  # and it decays
+
+
+# ---------------------------------------------------------------------------------------- problem files
+
+def test_feedback_problem_files_load_with_the_weights_of_their_open_loop_case():
+    repo = ROOT
+    for case in ("set1_com", "set2_cond4", "set3_high_cond7"):
+        fb = load_problem(repo / "problems" / "feedback" / f"{case}.yaml")
+        ol = load_problem(repo / "problems" / f"{case}.yaml")
+        assert fb.control.feedback and not ol.control.feedback
+        assert fb.weights == ol.weights and fb.case == f"{case}_feedback"
+        assert fb.control.delay_s(fb.delay.duration_s) == pytest.approx(0.1)
+    assert ol.config_hash() != load_problem(repo / "problems" / "feedback" / "set3_high_cond7.yaml").config_hash()
+
+
+@pytest.mark.parametrize("override, key", [
+    ({"control.mode": "closed"}, "control.mode"),
+    ({"control.mode": "delayed_feedback", "control.signals": ["com_jerk"]}, "control.signals"),
+    ({"control.mode": "delayed_feedback", "control.gains": "synergies"}, "control.synergies"),
+    ({"control.mode": "delayed_feedback", "excitation.parameterisation": "spline"}, "excitation.parameterisation"),
+    ({"control.mode": "delayed_feedback", "delay.excitation": "free_constant"}, "delay.excitation"),
+    ({"control.signals": ["com_velocity"]}, "control.signals"),
+    ({"control.mode": "delayed_feedback", "control.feedback_delay_s": -0.1}, "control.feedback_delay_s"),
+])
+def test_bad_control_blocks_name_the_key(override, key):
+    with pytest.raises(ProblemFileError) as err:
+        load_problem(ROOT / "problems" / "set1_com.yaml", override)
+    assert err.value.key == key and "set1_com.yaml" in str(err.value)
