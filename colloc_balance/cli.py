@@ -51,6 +51,12 @@ def _cmd_solve(args) -> int:
     problem = load_problem(args.problem, _overrides(args))
     if args.intervals:
         problem = problem.with_intervals(args.intervals)
+    if problem.family:  # several platform profiles, one feedback law
+        from colloc_balance.studies.family import run_family
+
+        fam = run_family(problem, args.out, print_level=args.print_level)
+        return 0 if fam["success"] and all(r["collocation_accepted"] and r["forward_accepted"]
+                                           for r in fam["profiles"]) else 1
     _, summ = run_case(problem, args.out, print_level=args.print_level)
     a = summ["acceptance"]
     conv = summ["mesh"].get("convergence")
@@ -69,6 +75,15 @@ def _cmd_sweep(args) -> int:
     ok = [s for s in summaries if s["solver"]["success"]]
     print(f"{len(ok)}/{len(summaries)} cases solved")
     return 0 if len(ok) == len(summaries) else 1
+
+
+def _cmd_robustness(args) -> int:
+    from colloc_balance.studies.case import write_robustness
+
+    for folder in args.case:
+        print(f"{folder}:")
+        write_robustness(folder, args.variation)
+    return 0
 
 
 def _check_backend(args) -> None:
@@ -238,6 +253,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_set(co)
     co.set_defaults(func=_cmd_continue)
 
+    rb = sub.add_parser("robustness", help="replay finished cases on platform profiles they were not optimised for "
+                        "(peak acceleration and velocity -/+ VARIATION): a feedback law through itself, an open-loop "
+                        "optimum as it is and stabilised")
+    rb.add_argument("case", nargs="+", help="case folders, e.g. results/set1_com results/set1_com_feedback")
+    rb.add_argument("--variation", type=float, default=0.2, help="relative change of each profile peak (default 0.2)")
+    rb.set_defaults(func=_cmd_robustness)
     rp = sub.add_parser("report", help="figures (PNG, PDF) and a Markdown table of a sweep's results")
     rp.add_argument("folder", nargs="+", help="the --out folder of a sweep; several folders (variants of the same "
                     "cases, e.g. sweeps under different --set overrides) are put side by side")

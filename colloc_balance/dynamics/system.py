@@ -108,7 +108,7 @@ def path_lengths(model: Model, q) -> ca.SX:
 
 def build_dynamics(model: Model) -> Dynamics:
     s = multibody.tree_symbols(model)
-    n_q, n_m = model.n_q, model.n_muscles
+    n_m = model.n_muscles
     args = [s.q, s.qd, s.qdd, s.xp, s.vp, s.ap]
     names = ["q", "qd", "qdd", "xp", "vp", "ap"]
 

@@ -138,7 +138,8 @@ def write_case_page(folder: str | Path, summ: dict) -> Path:
             f"<p>Solver: {_e(s['status'])}, {s['iterations']} iterations, {s['wall_time_s']:.1f} s, "
             f"objective {s['objective']:.6g}.</p>",
             verdict_words(f"Collocation ({summ['mesh']['intervals']} intervals)", a["collocation"]),
-            verdict_words("Forward re-check (stabilised replay)", a["forward"]),
+            verdict_words("Forward re-check (" + ("replay of the feedback policy itself" if a["forward"].get("replay")
+                                                  == "policy" else "stabilised replay") + ")", a["forward"]),
             "<p class=\"small\">Open-loop replay (reported, not a verdict): "
             + (_e(f"leaves the optimum by more than 1 deg at {leave:.3f} s") if leave is not None
                else "stays within 1 deg of the optimum") + ".</p>",

@@ -393,6 +393,18 @@ def _f(v, spec: str) -> str:
     return "n/a" if v is None else format(v, spec)
 
 
+def _control_lines(summ: dict) -> list[str]:
+    c = summ.get("control") or {}
+    if c.get("mode") != "delayed_feedback":
+        return []
+    top = c["largest_gains"][0] if c["largest_gains"] else None
+    return [f"control: delayed feedback, tau {1e3 * c['feedback_delay_s']:.0f} ms, {c['n_gain_variables']} gain "
+            f"variables ({c['gains']}), {c['nonzero_gains']} gains > 1e-4"
+            + (f", largest {top['muscle']} {top['direction']} {top['per_unit']:.3g} {top['unit']}" if top else "")
+            + "; share of the response by signal: " + ", ".join(f"{k} {100 * v:.0f} %"
+                                                               for k, v in c["signal_share"].items())]
+
+
 def _decided(d: dict) -> str:
     """'ACCEPTED'/'REJECTED' with the figure that decided it (the worst failure, or the closest call)."""
     fig = d["decided_by"]
@@ -478,13 +490,16 @@ def format_summary(summ: dict) -> str:
         *_mesh_lines(summ),
         f"collocation ({summ['mesh']['intervals']} intervals): {_decided(c)}",
         f"    end: {end_state(c)}",
-        f"forward (stabilised replay): {_decided(f)}",
+        f"forward ({'policy replay' if f.get('replay') == 'policy' else 'stabilised replay'}): {_decided(f)}",
         f"    end: {end_state(f)}",
-        f"    largest joint gap {_f(f['max_joint_gap_deg'], '.3f')} deg; feedback correction largest "
-        f"{_f(f['max_feedback_correction'], '.4f')} ({f['max_feedback_correction_muscle']} at "
-        f"{f['max_feedback_correction_time_s']:.3f} s), median {_f(f['median_feedback_correction'], '.2e')}"
+        (f"    largest joint gap {_f(f['max_joint_gap_deg'], '.3f')} deg (the law alone, no controller added)"
+         if f.get("replay") == "policy" else
+         f"    largest joint gap {_f(f['max_joint_gap_deg'], '.3f')} deg; feedback correction largest "
+         f"{_f(f['max_feedback_correction'], '.4f')} ({f['max_feedback_correction_muscle']} at "
+         f"{f['max_feedback_correction_time_s']:.3f} s), median {_f(f['median_feedback_correction'], '.2e')}")
         + ("" if f["completed"] else f"; {f['message']}"),
-        f"open-loop replay (reported): " + (f"leaves the optimum by > 1 deg at {leave:.3f} s" if leave is not None
+        *_control_lines(summ),
+        "open-loop replay (reported): " + (f"leaves the optimum by > 1 deg at {leave:.3f} s" if leave is not None
                                              else "stays within 1 deg of the optimum")
         + f"; unstable mode up to {_f(o['growth_rate_1_s'], '.1f')} /s (mean growth {_f(o['mean_growth_rate_1_s'], '.1f')} /s)",
         f"per-interval check (reported): largest joint error {_f(a['per_interval']['max_joint_error_deg'], '.2e')} deg",

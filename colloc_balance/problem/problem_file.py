@@ -165,6 +165,20 @@ class Problem:
     direction_deg: float = 0.0
     #: how the excitations after the delay are chosen (``control`` module): open loop or a delayed feedback law
     control: Control = field(default_factory=Control)
+    #: a family of platform profiles solved with one shared feedback law (``perturbations:``): ((name,
+    #: perturbation, spec), ...); empty for a single profile (``perturbation``)
+    family: tuple = ()
+
+    def profile(self, index: int) -> "Problem":
+        """The problem of one profile of a family: its own perturbation, case ``<case>_<name>``, no family."""
+        from dataclasses import replace
+
+        name, pert_obj, spec = self.family[index]
+        case = f"{self.case}_{name}"
+        resolved = {k: v for k, v in self.resolved.items() if k != "perturbations"}
+        resolved.update(case=case, perturbation=dict(spec))
+        return replace(self, case=case, perturbation=pert_obj, perturbation_spec=dict(spec), family=(),
+                       resolved=resolved)
 
     def with_weights(self, **weights: float) -> "Problem":
         """Same problem, other cost weights (k_x, k_theta, k_mu)."""
@@ -412,9 +426,35 @@ def _perturbation(r: _R, d: dict, direction_deg: float = 0.0):
         raise r.err("perturbation", d, str(exc)) from exc
 
 
+def _family(r: _R, raw, base: dict, direction_deg: float, control: Control) -> tuple:
+    """``perturbations``: a list of {name, ...keys of ``perturbation`` that differ}, each merged onto
+    ``perturbation``; solved together with one feedback law (delayed_feedback only)."""
+    if raw is None:
+        return ()
+    if not control.feedback:
+        raise r.err("perturbations", "<list>", "control.mode: delayed_feedback (a family of profiles shares one "
+                    "feedback law; open-loop profiles are independent problems: give each its own file)")
+    if not isinstance(raw, list) or len(raw) < 2:
+        raise r.err("perturbations", raw, "a list of at least two {name: ..., <perturbation keys>} mappings")
+    out, names = [], set()
+    for i, item in enumerate(raw):
+        key = f"perturbations[{i}]"
+        if not isinstance(item, dict) or not isinstance(item.get("name"), str) or not item["name"] \
+                or "/" in item["name"] or item["name"] in names:
+            raise r.err(f"{key}.name", item if not isinstance(item, dict) else item.get("name"),
+                        "a unique profile name (no slashes) and the perturbation keys that differ")
+        names.add(item["name"])
+        spec = _merge(base, {k: v for k, v in item.items() if k != "name"})
+        sub = _R(r.file)
+        sub.err = lambda k, found, expected, key=key: ProblemFileError(  # name the list entry, not perturbation
+            r.file, k.replace("perturbation", key, 1), found, expected)
+        out.append((item["name"], _perturbation(sub, spec, direction_deg), spec))
+    return tuple(out)
+
+
 TOP_KEYS = {"format", "case", "model", "perturbation", "window_s", "mesh", "excitation", "delay", "weights",
             "terminal_weights", "terminal_window_s", "effort_scale", "muscle", "bounds", "solver", "acceptance",
-            "support", "effort", "model_overrides", "description", "control"}
+            "support", "effort", "model_overrides", "description", "control", "perturbations"}
 
 
 def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
@@ -514,6 +554,7 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     if not t0 <= delay.duration_s + t0 < tws[0]:
         raise r.err("delay.duration_s", delay.duration_s, f"a delay ending before the terminal window {tws}")
     control = parse_control(r, doc.get("control", {}), delay.duration_s, (t0, t1), excitation, delay.excitation)
+    family = _family(r, doc.get("perturbations"), p_d, direction_deg, control)
     resolved = {k: v for k, v in doc.items() if k not in ("description",)}
     resolved["model"] = Path(model_file).name
     if isinstance(resolved.get("perturbation"), dict) and "file" in resolved["perturbation"]:
@@ -528,7 +569,7 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     return Problem(case, str(file), model_file, perturbation, dict(p_d), t0, t1, mesh, excitation, delay, weights,
                    terminal, (float(tws[0]), float(tws[1])), effort_scale, tendon, Bounds(joints_rad, tuple(act)),
                    solver, acceptance, resolved, support, effort_measure, model_overrides,
-                   direction_deg=direction_deg, control=control)
+                   direction_deg=direction_deg, control=control, family=family)
 
 
 def _model_overrides(r: _R, raw, model) -> dict:

@@ -64,3 +64,63 @@ def run_case(problem: Problem | str | Path, out_dir: str | Path, guess: Solution
     log(format_summary(summ))
     log(f"wrote {Path(out_dir) / problem.case}/")
     return sol, summ
+
+
+def load_case(folder: str | Path) -> Solution:
+    """The Solution written to a case folder (its problem file and overrides from summary.json, the
+    primal-dual vectors and mesh from solution.npz), re-transcribed, for replays and comparisons."""
+    import json
+
+    import numpy as np
+
+    from colloc_balance.solver.ipopt import solution_from_vectors
+    from colloc_balance.transcription.ocp import build_ocp
+
+    folder = Path(folder)
+    try:
+        summ = json.loads((folder / "summary.json").read_text())
+        data = np.load(folder / "solution.npz")
+    except FileNotFoundError as exc:
+        raise FileNotFoundError(f"{folder}: not a finished case folder (no {Path(exc.filename).name}); give a "
+                                "folder written by `colloc-balance solve` or `sweep`") from exc
+    problem = load_problem(summ["problem_file"], summ.get("overrides") or None)
+    if problem.family:
+        names = [problem.profile(i).case for i in range(len(problem.family))]
+        problem = problem.profile(names.index(summ["case"]))
+    if "nodes_s" in data.files:
+        problem = problem.with_nodes(data["nodes_s"])
+    ocp = build_ocp(problem)
+    return solution_from_vectors(ocp, problem, data["w"], data["lam_g"], data["lam_x"], summ["solver"]["status"])
+
+
+def write_robustness(folder: str | Path, variation: float = 0.2, log=print) -> list[dict]:
+    """``robustness.json`` and ``robustness.csv`` in a case folder: its optimum replayed on profiles it was
+    not optimised for (``verify.robustness``)."""
+    import csv
+    import json
+
+    from colloc_balance.verify.robustness import robustness
+
+    folder = Path(folder)
+    sol = load_case(folder)
+    rows = robustness(sol, variation)
+    (folder / "robustness.json").write_text(json.dumps({"case": sol.problem.case, "variation": variation,
+                                                        "replays": rows}, indent=2, default=float) + "\n")
+    keys = ["com_cm", "trunk_deg", "hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg",
+            "ankle_plantarflexion_deg"]
+    with (folder / "robustness.csv").open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["replay", "profile", "completed", "standing", "failed", *[f"peak_{k}" for k in keys]])
+        for r in rows:
+            pk = r.get("peaks") or {}
+            w.writerow([r["replay"], r["profile"], r.get("completed"), r.get("standing"),
+                        ";".join(r.get("failed", [])) or r.get("skipped", ""), *[pk.get(k) for k in keys]])
+    for r in rows:
+        if "skipped" in r:
+            log(f"  {r['replay']:<10} {r['profile']:<16} skipped: {r['skipped']}")
+            continue
+        p = r["peaks"]
+        log(f"  {r['replay']:<10} {r['profile']:<16} {'stands' if r['standing'] else 'FALLS/fails ' + ','.join(r['failed'])}"
+            f"; CoM {p['com_cm']:.2f} cm, trunk {p['trunk_deg']:.2f}, hip {p['hip_flexion_deg']:.2f} deg")
+    log(f"wrote {folder / 'robustness.json'}")
+    return rows

@@ -94,7 +94,7 @@ def collocation_verdict(sol) -> dict:
 
 def forward_verdict(sol, stab: StabilisedResult) -> dict:
     """formulation section 8 on the stabilised replay: end state, largest joint gap, largest correction."""
-    ocp, n_q = sol.ocp, sol.ocp.model.n_q
+    n_q = sol.ocp.model.n_q
     sig = stab.signals
     figs = end_figures(sig["x_cm"][-1], sig["xdot_cm_s"][-1], sig["theta_rad"][-1], stab.states[n_q:2 * n_q, -1])
     figs["max_joint_gap_deg"] = stab.max_joint_gap_deg

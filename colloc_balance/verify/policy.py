@@ -167,12 +167,13 @@ class PolicyReplay:
     wall_time_s: float
 
 
-def policy_replay(sol):
-    """Replay ``sol``'s feedback law (module docstring); returns a ``stabilised.StabilisedResult`` whose
-    correction is 0 (no controller is added), so the forward verdict reads it as it reads the stabilised replay."""
+def policy_replay(sol, perturbation=None):
+    """Replay ``sol``'s feedback law (module docstring) under the problem's platform motion (or ``perturbation``,
+    one it was not optimised for); returns a ``stabilised.StabilisedResult`` whose correction is 0 (no
+    controller is added), so the forward verdict reads it as it reads the stabilised replay."""
     from threadpoolctl import threadpool_limits
 
-    from colloc_balance.verify.simulate import DIVERGED_RAD, explicit_dynamics, forward_signals, numeric
+    from colloc_balance.verify.simulate import DIVERGED_RAD, explicit_dynamics, forward_signals, numeric, platform_at
     from colloc_balance.verify.stabilised import StabilisedResult
     from colloc_balance.verify.tracking import Gains, TrackingResult
 
@@ -182,7 +183,8 @@ def policy_replay(sol):
     with threadpool_limits(1):
         f_fn, jac_fn = (numeric(fn) for fn in explicit_dynamics(ocp))
         sense_fn = numeric(sense_function(ocp))
-        plat = ocp.problem.perturbation.at
+        pert = perturbation or ocp.problem.perturbation
+        plat = pert.at
         res = integrate_delayed(
             lambda t, y, e: f_fn(y, e, plat(t))[0].copy(), lambda t, y, e: jac_fn(y, e, plat(t))[0].copy(),
             lambda t, y, yd: sense_fn(y, yd, plat(t))[0].copy(), policy_control(sol), sol.states[:, 0],
@@ -198,7 +200,7 @@ def policy_replay(sol):
     zeros = dict.fromkeys(names, 0.0)
     stab = StabilisedResult(tracking, Gains(np.array([ocp.times[0], ocp.times[-1]]), np.zeros((2, n_m, len(ocp.x_scale)))),
                             ocp.times.copy(), res.y_report, np.zeros((n_m, len(ocp.times))),
-                            forward_signals(ocp, res.y_report), gap, 0.0, float(ocp.times[0]), names[0], zeros,
+                            forward_signals(ocp, res.y_report, platform_at(pert, ocp.times)), gap, 0.0, float(ocp.times[0]), names[0], zeros,
                             dict(zeros), float("nan"), float("nan"), time.perf_counter() - start)
     stab.policy = PolicyReplay(res, gap_t, gap, stab.wall_time_s)
     return stab

@@ -155,11 +155,12 @@ def numeric(fn: ca.Function):
     return call
 
 
-def ode_closures(ocp, e_of_t, functions=None):
-    """(rhs(t, y), jacobian(t, y), call counter) of the explicit dynamics under e(t) and the platform;
-    ``functions`` = a prebuilt ``explicit_dynamics(ocp)`` pair for callers that simulate many times."""
+def ode_closures(ocp, e_of_t, functions=None, perturbation=None):
+    """(rhs(t, y), jacobian(t, y), call counter) of the explicit dynamics under e(t) and the platform
+    (the problem's, or ``perturbation``); ``functions`` = a prebuilt ``explicit_dynamics(ocp)`` pair for
+    callers that simulate many times."""
     f, jac = (numeric(fn) for fn in (functions or explicit_dynamics(ocp)))
-    plat = ocp.problem.perturbation.at
+    plat = (perturbation or ocp.problem.perturbation).at
     calls = [0]
 
     def rhs(t, y):
@@ -172,10 +173,11 @@ def ode_closures(ocp, e_of_t, functions=None):
     return rhs, jacobian, calls
 
 
-def forward_simulate(sol, excitation=None) -> ForwardResult:
-    """Integrate the explicit dynamics with the solution's excitations (or ``excitation(t)``)."""
+def forward_simulate(sol, excitation=None, perturbation=None) -> ForwardResult:
+    """Integrate the explicit dynamics with the solution's excitations (or ``excitation(t)``), under the
+    problem's platform motion (or ``perturbation``)."""
     ocp = sol.ocp
-    rhs, jacobian, n_calls = ode_closures(ocp, excitation or excitation_function(sol))
+    rhs, jacobian, n_calls = ode_closures(ocp, excitation or excitation_function(sol), perturbation=perturbation)
     y0 = sol.states[:, 0].copy()
     times = ocp.times
     out = np.full((len(y0), len(times)), np.nan)
@@ -198,7 +200,7 @@ def forward_simulate(sol, excitation=None) -> ForwardResult:
             break
         out[:, idx] = res.y
         y = res.y[:, -1]
-    signals = forward_signals(ocp, out)
+    signals = forward_signals(ocp, out, None if perturbation is None else platform_at(perturbation, times))
     n_q = ocp.model.n_q
     gap_t = np.degrees(np.max(np.abs(out[:n_q] - sol.states[:n_q]), axis=0))
     gap = float(np.nanmax(gap_t))  # up to the failure, if the integration stopped
@@ -223,9 +225,16 @@ def interval_check(sol) -> np.ndarray:
     return np.array(errs)
 
 
-def forward_signals(ocp, states: np.ndarray) -> dict:
-    """x (cm), xdot (cm/s), theta (rad) of state columns (qdd not needed for these)."""
+def platform_at(perturbation, times: np.ndarray) -> np.ndarray:
+    """3 x len(times): platform position (m), velocity (m/s), acceleration (m/s^2)."""
+    return np.vstack(perturbation.evaluate(times))
+
+
+def forward_signals(ocp, states: np.ndarray, platform: np.ndarray | None = None) -> dict:
+    """x (cm), xdot (cm/s), theta (rad) of state columns (qdd not needed for these), relative to the
+    problem's platform at the points (or ``platform``, 3 x columns)."""
     dyn, n_q = ocp.dyn, ocp.model.n_q
+    platform = ocp.platform if platform is None else platform
     x_cm, xd_cm, th = [], [], []
     z = np.zeros(n_q)
     for j in range(states.shape[1]):
@@ -233,7 +242,7 @@ def forward_signals(ocp, states: np.ndarray) -> dict:
         if np.any(np.isnan(q)):
             x_cm.append(np.nan), xd_cm.append(np.nan), th.append(np.nan)
             continue
-        xp, vp, _ = ocp.platform[:, j]
+        xp, vp, _ = platform[:, j]
         c, cv, _ = dyn.com(q, qd, z, xp, vp, 0.0)
         c, cv = np.array(c).ravel(), np.array(cv).ravel()
         axis = np.asarray(ocp.model.platform_axis)

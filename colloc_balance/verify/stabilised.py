@@ -38,7 +38,8 @@ import numpy as np
 
 from threadpoolctl import threadpool_limits
 
-from colloc_balance.verify.simulate import DIVERGED_RAD, excitation_function, explicit_dynamics, forward_signals, numeric
+from colloc_balance.verify.simulate import (DIVERGED_RAD, excitation_function, explicit_dynamics, forward_signals,
+                                            numeric, platform_at)
 from colloc_balance.verify.lqr import growth_rates
 from colloc_balance.verify.tracking import Gains, TrackingResult, discretise_along, lqr_gains, replay, time_weighted_rms
 
@@ -133,21 +134,23 @@ def weights(n_q: int, n_y: int, n_m: int, criteria: dict) -> tuple[np.ndarray, n
     return q, r, q * TERMINAL_HOLD_S
 
 
-def stabilised_replay(sol) -> StabilisedResult:
-    """Replay ``sol`` under LQR feedback; see the module docstring. BLAS runs on one thread: the
-    matrices are small (~100 x 100), where a second thread costs more than it brings (3x on expm)."""
+def stabilised_replay(sol, perturbation=None) -> StabilisedResult:
+    """Replay ``sol`` under LQR feedback; see the module docstring. ``perturbation``: replay under another
+    platform motion than the one optimised for (the gains and the reference stay the optimum's). BLAS runs
+    on one thread: the matrices are small (~100 x 100), where a second thread costs more than it brings
+    (3x on expm)."""
     with threadpool_limits(1):
-        return _stabilised_replay(sol)
+        return _stabilised_replay(sol, perturbation)
 
 
-def _stabilised_replay(sol) -> StabilisedResult:
+def _stabilised_replay(sol, perturbation=None) -> StabilisedResult:
     start = time.perf_counter()
     ocp = sol.ocp
     problem = ocp.problem
     n_q, n_m = ocp.model.n_q, ocp.model.n_muscles
     f_sym, ab_sym = explicit_jacobians(ocp)
     f_num, ab_num = numeric(f_sym), numeric(ab_sym)
-    plat = problem.perturbation.at
+    plat = (perturbation or problem.perturbation).at
 
     def f(t, y, e):
         return f_num(y, e, plat(t))[0].copy()
@@ -186,7 +189,8 @@ def _stabilised_replay(sol) -> StabilisedResult:
     names = [m.name for m in ocp.model.muscles]
     rms = time_weighted_rms(res.t_accepted, res.correction_accepted)
     return StabilisedResult(
-        res, gains, ocp.times.copy(), res.y_report, res.correction_report, forward_signals(ocp, res.y_report),
+        res, gains, ocp.times.copy(), res.y_report, res.correction_report,
+        forward_signals(ocp, res.y_report, None if perturbation is None else platform_at(perturbation, ocp.times)),
         gap, float(abs_c[j, k]),
         float(res.t_accepted[k]), names[j], dict(zip(names, np.max(abs_c, axis=1).tolist())),
         dict(zip(names, rms.tolist())), largest, mean_rate, time.perf_counter() - start)

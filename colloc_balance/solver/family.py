@@ -1,0 +1,116 @@
+"""A family of platform profiles solved with one shared feedback law (``perturbations:`` in a problem file).
+
+Each profile is its own transcription (``build_ocp`` of ``Problem.profile(i)``), with its own
+trajectory, and all of them share one block of gain variables. The family's NLP stacks them:
+
+    W = [ v_1 ; ... ; v_P ; k ],   w_i = [ v_i ; k ] = S_i W,
+    f(W) = sum_i f_i(S_i W),   g(W) = [ g_1(S_1 W) ; ... ; g_P(S_P W) ],
+
+with the exact derivatives of each profile composed through the constant selections S_i
+(grad f = sum S_i^T grad f_i, jac g = [J_i S_i], hess L = sum S_i^T H_i S_i, upper triangles kept
+because every S_i keeps the order of the variables). The costs are summed with equal weights.
+"""
+from __future__ import annotations
+
+import time
+
+import casadi as ca
+import numpy as np
+
+from colloc_balance.problem.problem_file import Problem
+from colloc_balance.solver.ipopt import Solution, ipopt_options, make_solution, _interruptible
+from colloc_balance.transcription.ocp import OCP, build_ocp
+
+
+def _selection(n_own: int, offset: int, n_total: int, n_gains: int) -> ca.DM:
+    """S_i: w_i = [v_i ; k] from W (v_i at ``offset``, k the last ``n_gains``)."""
+    rows = list(range(n_own + n_gains))
+    cols = list(range(offset, offset + n_own)) + list(range(n_total - n_gains, n_total))
+    return ca.DM(ca.Sparsity.triplet(n_own + n_gains, n_total, rows, cols), 1.0)
+
+
+class FamilySolver:
+    """Ipopt on the stacked NLP of several profiles' OCPs that share their gain variables."""
+
+    def __init__(self, ocps: list[OCP], print_level: int | None = None, warm: bool = False,
+                 mu_init: float | None = None):
+        if any(o.layout.n_gains == 0 for o in ocps) or len({o.layout.n_gains for o in ocps}) != 1:
+            raise ValueError("a family needs the same feedback law (gain variables) in every profile")
+        self.ocps = ocps
+        self.n_gains = ocps[0].layout.n_gains
+        own = [o.layout.size - self.n_gains for o in ocps]
+        self.offsets = np.cumsum([0] + own)
+        n = int(self.offsets[-1] + self.n_gains)
+        self.sel = [_selection(m, int(o), n, self.n_gains) for m, o in zip(own, self.offsets[:-1])]
+        self.g_offsets = np.cumsum([0] + [len(o.lbg) for o in ocps])
+        W, p = ca.MX.sym("W", n), ca.MX.sym("p", ocps[0].nlp["p"].numel())
+        lf, lg = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", int(self.g_offsets[-1]))
+        fs, gs, grads, jacs, hess = [], [], [], [], []
+        for i, (o, S) in enumerate(zip(ocps, self.sel)):
+            w_i = ca.mtimes(S, W)
+            d = o.derivatives
+            if d is None:
+                raise ValueError(f"{o.problem.file}: a family needs solver.derivatives: structured")
+            f_i, gr = d.grad_f(w_i, p)
+            g_i, J = d.jac_g(w_i, p)
+            H = d.hess_lag(w_i, p, lf, lg[int(self.g_offsets[i]):int(self.g_offsets[i + 1])])
+            fs.append(f_i), gs.append(g_i), grads.append(ca.mtimes(S.T, gr)), jacs.append(ca.mtimes(J, S))
+            hess.append(ca.mtimes([S.T, H, S]))
+        f, g = sum(fs), ca.vertcat(*gs)
+        opts = ipopt_options(ocps[0], warm, print_level, mu_init)
+        opts.update({"grad_f": ca.Function("fam_grad_f", [W, p], [f, ca.densify(sum(grads))], ["x", "p"],
+                                           ["f", "grad_f_x"]),
+                     "jac_g": ca.Function("fam_jac_g", [W, p], [ca.densify(g), ca.vertcat(*jacs)], ["x", "p"],
+                                          ["g", "jac_g_x"]),
+                     "hess_lag": ca.Function("fam_hess_l", [W, p, lf, lg], [ca.triu(sum(hess))],
+                                             ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])})
+        self.warm = warm
+        self._solver = ca.nlpsol("family", "ipopt", {"x": W, "p": p, "f": f, "g": g}, opts)
+        self.lbw = self.stack([o.lbw for o in ocps])
+        self.ubw = self.stack([o.ubw for o in ocps])
+        self.w0 = self.stack([o.w0 for o in ocps])
+
+    def stack(self, vectors: list[np.ndarray]) -> np.ndarray:
+        """W from per-profile vectors (the gains of the first)."""
+        own = [np.asarray(v)[:len(v) - self.n_gains] for v in vectors]
+        return np.concatenate(own + [np.asarray(vectors[0])[len(vectors[0]) - self.n_gains:]])
+
+    def split(self, W: np.ndarray) -> list[np.ndarray]:
+        return [np.asarray(S @ W).ravel() for S in self.sel]
+
+    def solve(self, problems: list[Problem], guesses: list | None = None) -> list[Solution]:
+        """One Solution per profile (same status, iterations and time: one solve)."""
+        lbg = np.concatenate([o.lbg for o in self.ocps])
+        ubg = np.concatenate([o.ubg for o in self.ocps])
+        args = dict(x0=self.w0, p=self.ocps[0].parameters(problems[0]), lbx=self.lbw, ubx=self.ubw, lbg=lbg, ubg=ubg)
+        if guesses is not None:
+            args["x0"] = self.stack([g.w for g in guesses])
+            if self.warm:
+                args["lam_g0"] = np.concatenate([g.lam_g for g in guesses])
+                args["lam_x0"] = self.stack([g.lam_x for g in guesses])
+        t = time.perf_counter()
+        res = _interruptible(self._solver, args)
+        wall = time.perf_counter() - t
+        stats = self._solver.stats()
+        W, LX = np.array(res["x"]).ravel(), np.array(res["lam_x"]).ravel()
+        LG = np.array(res["lam_g"]).ravel()
+        out = []
+        for i, (o, pr, w_i, lx_i) in enumerate(zip(self.ocps, problems, self.split(W), self.split(LX))):
+            lg_i = LG[int(self.g_offsets[i]):int(self.g_offsets[i + 1])]
+            f_i = float(o.derivatives.grad_f(w_i, o.parameters(pr))[0])
+            out.append(make_solution(o, pr, {"x": w_i, "lam_g": lg_i, "lam_x": lx_i, "f": f_i}, stats, wall))
+        return out
+
+
+def solve_family(problem: Problem, print_level: int | None = None, log=print) -> list[Solution]:
+    """Every profile of ``problem``'s family on the problem's mesh, one shared law (see the module docstring)."""
+    problems = [problem.profile(i) for i in range(len(problem.family))]
+    t = time.perf_counter()
+    ocps = [build_ocp(p) for p in problems]
+    log(f"family {problem.case}: {len(ocps)} profiles, {sum(o.layout.size for o in ocps)} variables "
+        f"({ocps[0].layout.n_gains} shared gains), built in {time.perf_counter() - t:.1f} s")
+    sols = FamilySolver(ocps, print_level=print_level).solve(problems)
+    log(f"family {problem.case}: {sols[0].status}, {sols[0].iterations} iterations, {sols[0].wall_time_s:.1f} s, "
+        f"objective {sum(s.objective for s in sols):.6g} (" + ", ".join(f"{p.case} {s.objective:.6g}"
+                                                                     for p, s in zip(problems, sols)) + ")")
+    return sols

@@ -1,0 +1,90 @@
+"""Robustness: an optimum replayed on platform profiles it was not optimised for.
+
+A feedback optimum is replayed through its own law (``policy``); an open-loop optimum, for contrast,
+both as it is (its excitations in time, ``simulate.forward_simulate``) and stabilised (the same LQR
+tracking of its own trajectory as the forward verdict, ``stabilised``). The profiles are the
+optimised one with its peak acceleration, and separately its peak velocity, scaled by 1 -/+
+``variation`` (ramp-and-hold perturbations; the displacement is kept). Each replay reports whether it
+completed and stayed standing (the formulation section 8 end criteria on its last point), its end
+figures and its peaks (formulation section 9, over the collocation points).
+"""
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from colloc_balance.problem import perturbation as pert
+from colloc_balance.transcription.outcomes import peaks_of
+
+REPLAYS = {"policy": "the feedback law itself", "open_loop": "the optimised excitations in time",
+           "stabilised": "the optimised excitations with LQR tracking of the optimum's trajectory"}
+
+
+def variant_profiles(perturbation, variation: float = 0.2) -> list[tuple[str, object]]:
+    """(label, perturbation) for peak acceleration and peak velocity each scaled by 1 -/+ ``variation``; a
+    profile that cannot reach its displacement is left out (it is reported by the caller as skipped)."""
+    if not isinstance(perturbation, pert.RampHold):
+        raise ValueError("robustness profiles are built from a ramp_hold perturbation (a measured trace has no "
+                         "peak acceleration or velocity to vary)")
+    out = []
+    pct = round(100 * variation)
+    for key, field_name in (("acceleration", "peak_acceleration_m_s2"), ("velocity", "peak_velocity_m_s")):
+        for sign in (-1, 1):
+            label = f"{key} {'+' if sign > 0 else '-'}{pct} %"
+            try:
+                p = replace(perturbation, **{field_name: getattr(perturbation, field_name) * (1 + sign * variation)})
+                p.at(0.0)
+            except pert.PerturbationError as exc:
+                out.append((label, exc))
+                continue
+            out.append((label, p))
+    return out
+
+
+def _outcome(sol, kind: str, label: str, perturbation, run) -> dict:
+    from colloc_balance.verify.checks import _limits, end_figures, verdict
+
+    ocp, n_q = sol.ocp, sol.ocp.model.n_q
+    sig, states = run.signals, run.states
+    completed = bool(run.tracking.success if hasattr(run, "tracking") else run.success)
+    finite = np.isfinite(states[0])
+    if not np.any(finite):
+        return {"replay": kind, "profile": label, "completed": False, "standing": False}
+    last = int(np.flatnonzero(finite)[-1])
+    figs = end_figures(sig["x_cm"][last], sig["xdot_cm_s"][last], sig["theta_rad"][last],
+                       states[n_q:2 * n_q, last])
+    v = verdict(figs, _limits(sol.problem.acceptance, 1.0))
+    keep = finite
+    pk = peaks_of(ocp.model.coordinates, states[:n_q, keep], sig["x_cm"][keep], sig["theta_rad"][keep])
+    return {"replay": kind, "profile": label, "completed": completed and last == len(finite) - 1,
+            "standing": bool(completed and v["accepted"] and last == len(finite) - 1), "failed": v["failed"],
+            "end": {k: figs[k] for k in ("com_cm", "com_vel_cm_s", "trunk_deg", "max_joint_speed_deg_s")},
+            "peaks": pk, "profile_peak_acceleration_g": float(perturbation.peak_acceleration_m_s2 / pert.G0),
+            "profile_peak_velocity_cm_s": float(100 * perturbation.peak_velocity_m_s)}
+
+
+def robustness(sol, variation: float = 0.2, include_nominal: bool = True) -> list[dict]:
+    """Every replay of ``sol`` (policy for a feedback optimum; open loop and stabilised otherwise) on every
+    profile (``variant_profiles``, and the optimised one first when ``include_nominal``)."""
+    from colloc_balance.verify.policy import policy_replay
+    from colloc_balance.verify.simulate import forward_simulate
+    from colloc_balance.verify.stabilised import stabilised_replay
+
+    profiles = ([("optimised", sol.problem.perturbation)] if include_nominal else []) + \
+        variant_profiles(sol.problem.perturbation, variation)
+    kinds = ["policy"] if sol.ocp.feedback is not None else ["open_loop", "stabilised"]
+    rows = []
+    for label, p in profiles:
+        for kind in kinds:
+            if isinstance(p, Exception):
+                rows.append({"replay": kind, "profile": label, "skipped": str(p)})
+                continue
+            if kind == "policy":
+                run = policy_replay(sol, p)
+            elif kind == "stabilised":
+                run = stabilised_replay(sol, p)
+            else:
+                run = forward_simulate(sol, perturbation=p)
+            rows.append(_outcome(sol, kind, label, p, run))
+    return rows
