@@ -178,3 +178,94 @@ def test_bad_control_blocks_name_the_key(override, key):
     with pytest.raises(ProblemFileError) as err:
         load_problem(ROOT / "problems" / "set1_com.yaml", override)
     assert err.value.key == key and "set1_com.yaml" in str(err.value)
+
+
+# ---------------------------------------------------------------------------------------- small solves
+
+SMALL = {"control.mode": "delayed_feedback", "control.signals": ["com_velocity", "trunk_angle"],
+         "mesh.convergence.enabled": False, "mesh.intervals": 6, "solver.print_level": 0}
+
+
+def _law_residual_and_bounds(sol) -> tuple[float, float, float]:
+    """(largest |E - law| at the law's nodes, lowest and highest node excitation after the delay)."""
+    from colloc_balance.problem import cost as cost_mod
+
+    ocp = sol.ocp
+    law = ocp.feedback
+    sig = np.vstack([sol.signals[k] for k in cost_mod.SIGNALS[:5]])
+    e_law = law.excitation(np.asarray(ocp.layout.gains(sol.w)), sig)
+    cols = ocp.scheme.node_columns(len(ocp.nodes))[ocp.nodes > ocp.nodes[0] + ocp.problem.delay.duration_s + 1e-12]
+    e = sol.excitations[:, cols]
+    return float(np.max(np.abs(e - e_law))), float(e.min()), float(e.max())
+
+
+def test_a_small_feedback_solve_holds_the_law_inside_the_bounds_and_replays_the_policy():
+    from colloc_balance.solver.ipopt import solve_on_mesh
+    from colloc_balance.verify.policy import policy_control, policy_replay
+
+    problem = load_problem(ROOT / "problems" / "set1_trunk.yaml", SMALL)
+    sol = solve_on_mesh(problem)
+    assert sol.success, sol.status
+    gains = np.asarray(sol.ocp.layout.gains(sol.w))
+    assert gains.size == 46 * 4 and gains.min() >= -1e-8 and np.max(gains) > 1e-3  # a law, not quiet standing
+    residual, lo, hi = _law_residual_and_bounds(sol)
+    bounds = problem.bounds.activation
+    assert residual < 1e-6  # the excitations are the law (Ipopt's constraint tolerance)
+    assert lo >= bounds[0] - 1e-8 and hi <= bounds[1] + 1e-8
+    # the replay's law is the transcription's: fed the collocation's own delayed signals, it gives its excitations
+    from colloc_balance.problem import cost as cost_mod
+
+    law = sol.ocp.feedback
+    sig = np.vstack([sol.signals[k] for k in cost_mod.SIGNALS[:5]]) @ law.delay_map.T
+    control = policy_control(sol)
+    e_replay = np.column_stack([control(t, sig[:, i]) for i, t in enumerate(law.node_times_s)])
+    cols = sol.ocp.scheme.node_columns(len(sol.ocp.nodes))[sol.ocp.nodes > 0.1 + 1e-12]
+    assert np.max(np.abs(e_replay - sol.excitations[:, cols])) < 1e-6
+    stab = policy_replay(sol)
+    assert stab.max_correction == 0.0 and np.all(stab.correction == 0.0)  # nothing is added to the law
+    # on 6 intervals the law does not hold the body up in continuous time (it falls after ~0.4 s): the
+    # replay says where it stopped, and up to the delay end (quiet standing in both) it follows the collocation
+    early = sol.times <= 0.1 + 1e-9
+    assert np.nanmax(stab.policy.gap_deg[early]) < 0.5
+    if not stab.tracking.success:
+        assert stab.tracking.message.startswith(("integration failed at t =", "diverged at t ="))
+        assert np.isnan(stab.states[0, -1])
+
+
+def test_a_family_of_two_profiles_shares_exactly_one_set_of_gains(tmp_path):
+    """The stacked NLP has one gain block, both profiles read it, and its composed exact derivatives agree with
+    finite differences in the gain directions (a few Ipopt iterations: the full family solve takes minutes)."""
+    import yaml
+
+    from colloc_balance.solver.family import FamilySolver
+    from colloc_balance.transcription.ocp import build_ocp
+
+    doc = {"extends": str(ROOT / "problems" / "set1_trunk.yaml"), "case": "fam",
+           "perturbations": [{"name": "slow", "peak_acceleration_g": 0.3, "peak_velocity_cm_s": 30.0},
+                             {"name": "fast", "peak_acceleration_g": 0.4, "peak_velocity_cm_s": 40.0}]}
+    f = tmp_path / "fam.yaml"
+    f.write_text(yaml.safe_dump(doc))
+    problem = load_problem(f, {**SMALL, "solver.max_iterations": 3})
+    problems = [problem.profile(i) for i in range(2)]
+    assert [p.case for p in problems] == ["fam_slow", "fam_fast"]
+    assert problems[0].perturbation.peak_velocity_m_s == pytest.approx(0.30)
+    ocps = [build_ocp(p) for p in problems]
+    fam = FamilySolver(ocps, print_level=0)
+    n_g = ocps[0].layout.n_gains
+    assert len(fam.w0) == sum(o.layout.size for o in ocps) - n_g  # one gain block, not two
+    sols = fam.solve(problems)
+    g0, g1 = (np.asarray(s.ocp.layout.gains(s.w)) for s in sols)
+    assert np.array_equal(g0, g1) and not np.allclose(sols[0].states, sols[1].states)
+    # the stacked constraints' Jacobian in the gain columns against central differences
+    W = fam.stack([s.w for s in sols])
+    p = ocps[0].parameters(problems[0])
+    jac = fam._solver.get_function("nlp_jac_g")
+    J = np.array(jac(W, p)[1].full())
+    g_fn = fam._solver.get_function("nlp_g")
+    for k in (len(W) - n_g, len(W) - 1, len(W) - n_g // 2):
+        e = np.zeros(len(W))
+        e[k] = 1e-6
+        fd = (np.array(g_fn(W + e, p)).ravel() - np.array(g_fn(W - e, p)).ravel()) / 2e-6
+        assert np.max(np.abs(fd - J[:, k])) < 1e-5 * max(1.0, np.max(np.abs(fd)))
+    rows_a = len(ocps[0].lbg)
+    assert np.any(J[:rows_a, len(W) - n_g:] != 0) and np.any(J[rows_a:, len(W) - n_g:] != 0)  # both read them
