@@ -168,8 +168,10 @@ def carry_over(sol, new_ocp) -> Guess:
             e = e[np.argmax(new_ocp.excitation_map, axis=0)]
     lo, hi = new_ocp.lbw, new_ocp.ubw
     gains = np.asarray(old.layout.gains(sol.w))  # feedback gains: constant in time, carried as they are
-    w = np.clip(lay.pack(x / new_ocp.x_scale[:, None], u / new_ocp.u_scale[:, None], e, np.asarray(e_const), gains),
-                lo, hi)
+    sensed = np.vstack([np.interp(t_new, sol.times, r) for r in np.asarray(old.layout.sensed(sol.w))]) \
+        if lay.n_sensed else None
+    w = np.clip(lay.pack(x / new_ocp.x_scale[:, None], u / new_ocp.u_scale[:, None], e, np.asarray(e_const), gains,
+                         sensed), lo, hi)
 
     # bound multipliers: X and U point-wise, E node-wise, e_const as it is
     wp_old, wp_new = _point_weights(old), _point_weights(new_ocp)
@@ -182,7 +184,8 @@ def carry_over(sol, new_ocp) -> Guess:
         free_old = free_node_columns(old)
         wn_old, wn_new = _node_weights(old.nodes)[free_old], _node_weights(new_ocp.nodes)[free_new]
         le_new = _carry_density(old.nodes[free_old], np.asarray(le), wn_old, new_ocp.nodes[free_new], wn_new, False)
-    lam_x = lay.pack(lx_new, lu_new, le_new, np.asarray(lc), np.asarray(old.layout.gains(sol.lam_x)))
+    lam_x = lay.pack(lx_new, lu_new, le_new, np.asarray(lc), np.asarray(old.layout.gains(sol.lam_x)),
+                     np.zeros(lay.n_sensed))  # the sensed signals have no bounds
 
     # constraint multipliers: defects are costates (Simpson) or scale with h (Hermite); eq/ineq point-wise
     lam_g = _carry_constraint_multipliers(sol, new_ocp, wp_old, wp_new)
@@ -196,14 +199,18 @@ def _carry_constraint_multipliers(sol, new_ocp, wp_old, wp_new) -> np.ndarray:
     mid_old = 0.5 * (old.nodes[:-1] + old.nodes[1:])
     mid_new = 0.5 * (new_ocp.nodes[:-1] + new_ocp.nodes[1:])
     h_old, h_new = np.diff(old.nodes), np.diff(new_ocp.nodes)
-    n_law_old, n_law_new = old.n_law_rows, new_ocp.n_law_rows
+    n_law_old, n_law_new = old.n_law_rows + old.n_sense_rows, new_ocp.n_law_rows + new_ocp.n_sense_rows
     lg = sol.lam_g[:len(sol.lam_g) - n_law_old]
     law_parts = []
-    if n_law_old and n_law_new:  # the feedback law's rows: one per free excitation and free node, node densities
+    if n_law_old and n_law_new:  # the feedback rows: the sensed signals per point, the law per free node
+        tail = sol.lam_g[len(sol.lam_g) - n_law_old:]
+        sense = tail[:old.n_sense_rows].reshape(len(sol.times), -1).T
+        law_parts = [_carry_density(sol.times, sense, wp_old, new_ocp.times, wp_new, False).T.ravel()]
         free_old, free_new = free_node_columns(old), free_node_columns(new_ocp)
-        block = sol.lam_g[len(sol.lam_g) - n_law_old:].reshape(len(free_old), -1).T
-        law_parts = [_carry_density(old.nodes[free_old], block, _node_weights(old.nodes)[free_old],
-                                    new_ocp.nodes[free_new], _node_weights(new_ocp.nodes)[free_new], False).T.ravel()]
+        block = tail[old.n_sense_rows:].reshape(len(free_old), -1).T
+        law_parts.append(_carry_density(old.nodes[free_old], block, _node_weights(old.nodes)[free_old],
+                                        new_ocp.nodes[free_new], _node_weights(new_ocp.nodes)[free_new],
+                                        False).T.ravel())
     elif n_law_new:
         law_parts = [np.zeros(n_law_new)]
     pos = 0

@@ -136,6 +136,22 @@ class FeedbackLaw:
         """z = y / Y (n_s,) of one column of cost-signal values (the replay's sensed signals)."""
         return self.sensed(np.asarray(signals_now, float)[:, None])[:, 0] / self.scales()
 
+    def sense_scaled(self, signals):
+        """z = y / Y at every point (n_s x points): what the sensed-signal variables are set to."""
+        y = self.sensed(signals)
+        if isinstance(y, (ca.MX, ca.SX, ca.DM)):
+            return y / ca.repmat(ca.DM(self.scales()), 1, y.shape[1])
+        return y / self.scales()[:, None]
+
+    def excitation_from_sensed(self, gains_v, sensed_scaled):
+        """The law's excitations at its nodes (n_e x nodes) from the sensed-signal variables at the points: the
+        delay map then reads only these n_s rows, so the KKT couples each node to the signals tau earlier, not
+        to the whole state there (a thin delay line in the factorisation)."""
+        g = self.gain_matrix(gains_v)
+        z = ca.mtimes(sensed_scaled, ca.DM(self.delay_map.T))
+        r = self.directions(z)
+        return ca.repmat(ca.DM(self.e_stand), 1, r.shape[1]) + ca.mtimes(g, r)
+
     def excitation(self, gains_v, signals):
         """The law's excitations at its nodes (n_e x nodes)."""
         g = self.gain_matrix(gains_v)

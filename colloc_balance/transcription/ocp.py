@@ -63,12 +63,13 @@ class Layout:
     n_m: int  # rows of E: the free excitations (n_m, or fewer with identical legs)
     n_e_cols: int
     free_constant: bool
-    n_gains: int = 0  # feedback gains (control.mode delayed_feedback), after e_const
+    n_gains: int = 0  # feedback gains (control.mode delayed_feedback), the last block
+    n_sensed: int = 0  # feedback: the sensed signals at every point (scaled), before the gains
 
     @property
     def sizes(self) -> list[int]:
         return [self.n_x * self.n_pts, self.n_u * self.n_pts, self.n_m * self.n_e_cols,
-                self.n_m if self.free_constant else 0, self.n_gains]
+                self.n_m if self.free_constant else 0, self.n_sensed, self.n_gains]
 
     @property
     def size(self) -> int:
@@ -86,10 +87,20 @@ class Layout:
         """The feedback gain variables of a decision vector (empty in open loop)."""
         return w[self.size - self.n_gains:]
 
-    def pack(self, x, u, e, e_const=None, gains=None) -> np.ndarray:
+    def sensed(self, w):
+        """The sensed-signal variables (n_s x n_pts, scaled by their signal scales; empty in open loop)."""
+        block = w[self.size - self.n_gains - self.n_sensed:self.size - self.n_gains]
+        n_s = self.n_sensed // self.n_pts if self.n_sensed else 0
+        if isinstance(w, (ca.MX, ca.SX, ca.DM)):
+            return ca.reshape(block, n_s, self.n_pts)
+        return np.reshape(block, (n_s, self.n_pts), "F")
+
+    def pack(self, x, u, e, e_const=None, gains=None, sensed=None) -> np.ndarray:
         parts = [np.ravel(x, "F"), np.ravel(u, "F"), np.ravel(e, "F")]
         if self.free_constant:
             parts.append(np.ravel(e_const))
+        if self.n_sensed:
+            parts.append(np.ravel(sensed, "F"))
         if self.n_gains:
             parts.append(np.ravel(gains))
         return np.concatenate(parts)
@@ -136,6 +147,8 @@ class OCP:
     feedback: object = None
     #: constraint rows of the law, the last rows of g (0 in open loop)
     n_law_rows: int = 0
+    #: constraint rows defining the sensed-signal variables, just before the law's (0 in open loop)
+    n_sense_rows: int = 0
 
     @property
     def elastic(self) -> bool:
@@ -482,7 +495,8 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
         theta0 = float(np.array(dyn.hat(standing.posture_rad, np.zeros(n_q))[0]).ravel()[0])
         law = build_law(problem.control, problem, scheme.name, mesh.nodes, n_e, standing.excitation[representative],
                         theta0)
-    layout = Layout(len(x_scale), len(u_scale), n_pts, n_e, n_e_cols, free_constant, law.n_gains if law else 0)
+    layout = Layout(len(x_scale), len(u_scale), n_pts, n_e, n_e_cols, free_constant, law.n_gains if law else 0,
+                    len(law.control.signals) * n_pts if law else 0)
 
     # ---- decision vector and the point arguments (affine in w)
     w = ca.MX.sym("w", layout.size)
@@ -505,11 +519,13 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     P = ca.MX.sym("P", stacked.size1_out(0), n_pts)
     rows = np.cumsum([0] + [point.size1_out(i) for i in range(4)])
     xdot, eq, ineq, signals = (P[rows[i]:rows[i + 1], :] for i in range(4))
-    n_law = 0
-    if law is not None:  # the free excitations follow the law (last rows of g)
-        law_rows = ca.vec(es - law.excitation(layout.gains(w), signals))
-        n_law = law_rows.numel()
-        extra.append((law_rows, np.zeros(n_law), np.zeros(n_law)))
+    n_law = n_sense = 0
+    if law is not None:  # sensed-signal variables, then the free excitations follow the law (last rows of g)
+        sensed = layout.sensed(w)
+        sense_rows = ca.vec(sensed - law.sense_scaled(signals))
+        law_rows = ca.vec(es - law.excitation_from_sensed(layout.gains(w), sensed))
+        n_sense, n_law = sense_rows.numel(), law_rows.numel()
+        extra += [(sense_rows, np.zeros(n_sense), np.zeros(n_sense)), (law_rows, np.zeros(n_law), np.zeros(n_law))]
     g, lbg, ubg = _constraints(scheme, mesh, X, x_scale, xdot, eq, ineq, extra)
     w_all = scheme.quadrature_weights(mesh.nodes, problem.t_start_s, problem.t_end_s)
     w_term = scheme.quadrature_weights(mesh.nodes, *problem.terminal_window_s)
@@ -532,21 +548,23 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     lo_e, hi_e, lo_ec, hi_ec = _excitation_bounds(problem, n_e, n_e_cols, knot_times is not None)
     sx, su = x_scale[:, None], u_scale[:, None]
     lo_g, hi_g = law.gain_bounds() if law else (None, None)
-    lbw = layout.pack(lo_x / sx, lo_u / su, lo_e, lo_ec, lo_g)
-    ubw = layout.pack(hi_x / sx, hi_u / su, hi_e, hi_ec, hi_g)
+    big = np.full(layout.n_sensed, np.inf)  # the sensed signals are free (defined by their rows)
+    lbw = layout.pack(lo_x / sx, lo_u / su, lo_e, lo_ec, lo_g, -big)
+    ubw = layout.pack(hi_x / sx, hi_u / su, hi_e, hi_ec, hi_g, big)
     u_stand = np.zeros(len(u_scale))
     if model.is_3d:  # the standing feet reactions
         k = n_m if elastic else 0
         u_stand[k:k + dyn.n_c] = standing.multipliers
     w0 = layout.pack(np.tile(x_stand[:, None], (1, n_pts)) / sx, np.tile(u_stand[:, None], (1, n_pts)) / su,
-                     np.tile(e_stand[:, None], (1, n_e_cols)), e_stand, law.gain_guess() if law else None)
+                     np.tile(e_stand[:, None], (1, n_e_cols)), e_stand, law.gain_guess() if law else None,
+                     np.zeros(layout.n_sensed))
 
     outputs = _outputs_function(point, w, X, U, E, mesh.platform, P, params, terms)
     nlp = {"x": w, "p": params, "f": objective, "g": g_of_w}
     return OCP(problem, model, dyn, scheme, mesh.nodes, mesh.times, mesh.platform, standing, layout, x_scale, u_scale,
                nlp, lbw, ubw, lbg, ubg, w0, outputs, w_all, w_term, knot_times, com0_x, state_names, control_names,
                derivatives, cost_mod.effort_weights(model, problem.effort_measure), emap, extra_names(model), law,
-               n_law)
+               n_law, n_sense)
 
 
 def _outputs_function(point: ca.Function, w, X, U, E, platform: np.ndarray, P, params, terms: dict) -> ca.Function:
