@@ -71,6 +71,7 @@ def control_summary(sol) -> dict:
         "signal_share": {s: float(v / max(share.sum(), 1e-300)) for s, v in zip(c.signals, share)},
         "excitation_nodes_at_lower_bound": float(np.mean(e_nodes <= lo + 1e-6)),
         "excitation_nodes_at_upper_bound": float(np.mean(e_nodes >= hi - 1e-6)),
+        "start": dict(getattr(sol, "start", {}) or {}) or c.start,
     }
     return out
 

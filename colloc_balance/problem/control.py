@@ -31,7 +31,10 @@ EDGE_UNITS = {"com_displacement": ("cm", 100.0), "com_velocity": ("cm/s", 100.0)
               "trunk_velocity": ("deg/s", math.degrees(1.0))}
 MODES = ("open_loop", "delayed_feedback")
 GAIN_MODES = ("per_muscle", "synergies")
-KEYS = {"mode", "feedback_delay_s", "signals", "gains", "synergies", "rectification_width", "max_gain"}
+KEYS = {"mode", "feedback_delay_s", "signals", "gains", "synergies", "rectification_width", "max_gain", "start"}
+#: Where a feedback solve without a given guess starts (``solver.feedback_start``): the law fitted to the
+#: open-loop optimum on the same mesh, or quiet standing held with equal gains.
+STARTS = ("open_loop_fit", "standing")
 
 
 @dataclass(frozen=True)
@@ -47,6 +50,8 @@ class Control:
     rectification_width: float = 0.1
     #: upper bound of every gain (excitation per signal scale); the synergy weights are bounded by 1
     max_gain: float = 10.0
+    #: the start of a solve without a given guess (``STARTS``)
+    start: str = "open_loop_fit"
 
     @property
     def feedback(self) -> bool:
@@ -95,4 +100,5 @@ def parse_control(r, raw, delay_s: float, window_s: tuple[float, float], excitat
                     "was sensed before the platform moved)")
     return Control(mode, tau, tuple(signals), gains, syn,
                    r.num(raw, "rectification_width", "control", 0.1, 0.0, 10.0, strict_lo=True),
-                   r.num(raw, "max_gain", "control", 10.0, 0.0, strict_lo=True))
+                   r.num(raw, "max_gain", "control", 10.0, 0.0, strict_lo=True),
+                   r.choice(raw, "start", "control", STARTS, "open_loop_fit"))

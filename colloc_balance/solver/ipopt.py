@@ -111,6 +111,8 @@ class Solution:
     history: dict = field(default_factory=dict)
     #: mesh convergence (``refinement.solve_converged``): every mesh solved and the verdict; None when off
     mesh_convergence: dict | None = None
+    #: a feedback solve's own start (``feedback_start``): the open-loop solve it was fitted to
+    start: dict = field(default_factory=dict)
 
     @property
     def q(self) -> np.ndarray:
@@ -142,15 +144,25 @@ class Solver:
         problem = problem or ocp.problem
         p = ocp.parameters(problem)
         args = dict(x0=ocp.w0, p=p, lbx=ocp.lbw, ubx=ocp.ubw, lbg=ocp.lbg, ubg=ocp.ubg)
+        start, t_start = {}, time.perf_counter()
         if guess is not None:
             args["x0"] = guess.w
             if self.warm:
                 args["lam_g0"], args["lam_x0"] = guess.lam_g, guess.lam_x
+        elif ocp.feedback is not None and problem.control.start == "open_loop_fit":
+            from colloc_balance.solver.feedback_start import open_loop_fit_start
+
+            args["x0"], ol = open_loop_fit_start(ocp, print_level=0)
+            start = {"from": "open-loop optimum on the same mesh, gains fitted by non-negative least squares",
+                     "open_loop_status": ol.status, "open_loop_iterations": ol.iterations,
+                     "open_loop_objective": ol.objective, "wall_time_s": time.perf_counter() - t_start}
         t = time.perf_counter()
         res = _interruptible(self._solver, args)
         wall = time.perf_counter() - t
         stats = self._solver.stats()
-        return make_solution(ocp, problem, res, stats, wall)
+        sol = make_solution(ocp, problem, res, stats, wall + start.get("wall_time_s", 0.0))
+        sol.start = start
+        return sol
 
 
 def _interruptible(solver, args: dict) -> dict:
