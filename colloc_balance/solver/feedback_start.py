@@ -52,19 +52,18 @@ def _nmf(g: np.ndarray, k: int, max_gain: float, iterations: int = 200) -> np.nd
     return np.r_[w.ravel(order="F"), np.minimum(h, max_gain).ravel(order="F")]
 
 
-def open_loop_fit_start(ocp, print_level: int | None = None):
-    """(start vector of the feedback ``ocp``, the open-loop Solution it came from)."""
+def open_loop_problem(problem):
+    """The same problem with ``control.mode: open_loop`` (the study's formulation), on the same mesh."""
     from dataclasses import replace
 
     from colloc_balance.problem.control import Control
-    from colloc_balance.solver.ipopt import Solver
-    from colloc_balance.transcription.ocp import build_ocp
 
-    problem = ocp.problem
-    open_problem = replace(problem, control=Control(), resolved={k: v for k, v in problem.resolved.items()
-                                                                 if k != "control"})
-    open_ocp = build_ocp(open_problem)
-    ol = Solver(open_ocp, print_level=print_level).solve(open_problem)
+    return replace(problem, control=Control(), resolved={k: v for k, v in problem.resolved.items() if k != "control"})
+
+
+def start_from_open_loop(ocp, ol) -> np.ndarray:
+    """The start vector of the feedback ``ocp`` from ``ol``, the open-loop optimum on the same mesh."""
+    open_ocp = ol.ocp
     law = ocp.feedback
     sig = np.vstack([ol.signals[k] for k in cost_mod.SIGNALS[:5]])
     x, u, e_free, e_const = open_ocp.layout.split(ol.w)
@@ -72,4 +71,4 @@ def open_loop_fit_start(ocp, print_level: int | None = None):
     lo, hi = problem.bounds.activation
     e_law = np.clip(law.excitation(gains, sig), lo, hi)
     w = ocp.layout.pack(np.asarray(x), np.asarray(u), e_law, np.asarray(e_const), gains, law.sense_scaled(sig))
-    return np.clip(w, ocp.lbw, ocp.ubw), ol
+    return np.clip(w, ocp.lbw, ocp.ubw)

@@ -150,9 +150,11 @@ class Solver:
             if self.warm:
                 args["lam_g0"], args["lam_x0"] = guess.lam_g, guess.lam_x
         elif ocp.feedback is not None and problem.control.start == "open_loop_fit":
-            from colloc_balance.solver.feedback_start import open_loop_fit_start
+            from colloc_balance.solver.feedback_start import open_loop_problem, start_from_open_loop
 
-            args["x0"], ol = open_loop_fit_start(ocp, print_level=0)
+            open_problem = open_loop_problem(problem)
+            ol = Solver(build_ocp(open_problem), print_level=0).solve(open_problem)
+            args["x0"] = start_from_open_loop(ocp, ol)
             start = {"from": "open-loop optimum on the same mesh, gains fitted by non-negative least squares",
                      "open_loop_status": ol.status, "open_loop_iterations": ol.iterations,
                      "open_loop_objective": ol.objective, "wall_time_s": time.perf_counter() - t_start}
