@@ -68,7 +68,7 @@ def start_from_open_loop(ocp, ol) -> np.ndarray:
     sig = np.vstack([ol.signals[k] for k in cost_mod.SIGNALS[:5]])
     x, u, e_free, e_const = open_ocp.layout.split(ol.w)
     gains = fitted_gains(law, sig, np.asarray(e_free))
-    lo, hi = problem.bounds.activation
+    lo, hi = ocp.problem.bounds.activation
     e_law = np.clip(law.excitation(gains, sig), lo, hi)
     w = ocp.layout.pack(np.asarray(x), np.asarray(u), e_law, np.asarray(e_const), gains, law.sense_scaled(sig))
     return np.clip(w, ocp.lbw, ocp.ubw)
