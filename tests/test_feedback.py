@@ -269,3 +269,18 @@ def test_a_family_of_two_profiles_shares_exactly_one_set_of_gains(tmp_path):
         assert np.max(np.abs(fd - J[:, k])) < 1e-5 * max(1.0, np.max(np.abs(fd)))
     rows_a = len(ocps[0].lbg)
     assert np.any(J[:rows_a, len(W) - n_g:] != 0) and np.any(J[rows_a:, len(W) - n_g:] != 0)  # both read them
+
+
+def test_robustness_profiles_vary_one_peak_at_a_time_and_report_what_cannot_be_driven():
+    from colloc_balance.problem import perturbation as pert
+    from colloc_balance.verify.robustness import variant_profiles
+
+    base = load_problem(ROOT / "problems" / "set1_com.yaml").perturbation  # 0.4 g, 35 cm/s, 10 cm
+    out = dict(variant_profiles(base, 0.2))
+    assert list(out) == ["acceleration -20 %", "acceleration +20 %", "velocity -20 %", "velocity +20 %"]
+    assert out["acceleration +20 %"].peak_acceleration_m_s2 == pytest.approx(1.2 * base.peak_acceleration_m_s2)
+    assert out["acceleration +20 %"].peak_velocity_m_s == base.peak_velocity_m_s
+    assert out["velocity -20 %"].peak_velocity_m_s == pytest.approx(0.8 * base.peak_velocity_m_s)
+    assert all(p.displacement_m == base.displacement_m for p in out.values())
+    slow = pert.RampHold(0.3 * pert.G0, 0.35, 0.1, 0.0, -1.0)  # -20 % acceleration cannot reach 10 cm at 35 cm/s
+    assert isinstance(dict(variant_profiles(slow, 0.2))["acceleration -20 %"], pert.PerturbationError)
