@@ -13,6 +13,7 @@ import numpy as np
 
 from colloc_balance.problem import cost as cost_mod
 from colloc_balance.problem.control import EDGE_UNITS, SIGNAL_SCALES
+from colloc_balance.solver.refinement import free_node_columns
 
 
 def gain_matrix(sol) -> np.ndarray:
@@ -53,8 +54,7 @@ def control_summary(sol) -> dict:
     names = row_names(sol)
     dirs = c.directions
     lo, hi = ocp.problem.bounds.activation
-    t_delay = ocp.problem.t_start_s + ocp.problem.delay.duration_s
-    e_nodes = sol.excitations[:, ocp.scheme.node_columns(len(ocp.nodes))][:, ocp.nodes > t_delay + 1e-12]
+    e_nodes = sol.excitations[:, ocp.scheme.node_columns(len(ocp.nodes))[free_node_columns(ocp)]]
     t, parts = contributions(sol)
     share = np.sum(np.abs(parts), axis=(0, 2))
     out = {

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from colloc_balance.problem.control import SIGNAL_SCALES, SIGNALS, Control
+from colloc_balance.problem.control import SIGNAL_SCALES, Control
 
 
 def delay_weights(scheme_name: str, nodes: np.ndarray, t_query: np.ndarray) -> np.ndarray:
@@ -67,7 +67,6 @@ class FeedbackLaw:
     theta_stand_rad: float
     node_times_s: np.ndarray     # the free nodes (after the delay), where the law is imposed
     delay_map: np.ndarray        # len(node_times_s) x n_pts (``delay_weights`` at node_times_s - tau)
-    signal_rows: list[int]       # rows of the cost signals (``cost.SIGNALS``) that the sensed signals are read from
 
     @property
     def n_dir(self) -> int:
@@ -125,12 +124,15 @@ class FeedbackLaw:
     def scales(self) -> np.ndarray:
         return np.array([SIGNAL_SCALES[s] for s in self.control.signals])
 
+    def delayed(self, at_points):
+        """Rows sampled at the points (n x points) read tau earlier at the law's nodes (n x nodes)."""
+        if isinstance(at_points, (ca.MX, ca.SX, ca.DM)):
+            return ca.mtimes(at_points, ca.DM(self.delay_map.T))
+        return at_points @ self.delay_map.T
+
     def delayed_scaled(self, signals):
         """z = y(t_k - tau) / Y at the law's nodes (n_s x nodes) from the signals at the points."""
-        y = self.sensed(signals)
-        if isinstance(y, (ca.MX, ca.SX, ca.DM)):
-            return ca.mtimes(y, ca.DM(self.delay_map.T)) / ca.repmat(ca.DM(self.scales()), 1, self.delay_map.shape[0])
-        return (y @ self.delay_map.T) / self.scales()[:, None]
+        return self.delayed(self.sense_scaled(signals))
 
     def delayed_scaled_point(self, signals_now: np.ndarray) -> np.ndarray:
         """z = y / Y (n_s,) of one column of cost-signal values (the replay's sensed signals)."""
@@ -148,17 +150,14 @@ class FeedbackLaw:
         delay map then reads only these n_s rows, so the KKT couples each node to the signals tau earlier, not
         to the whole state there (a thin delay line in the factorisation)."""
         g = self.gain_matrix(gains_v)
-        z = ca.mtimes(sensed_scaled, ca.DM(self.delay_map.T))
-        r = self.directions(z)
-        return ca.repmat(ca.DM(self.e_stand), 1, r.shape[1]) + ca.mtimes(g, r)
-
-    def excitation(self, gains_v, signals):
-        """The law's excitations at its nodes (n_e x nodes)."""
-        g = self.gain_matrix(gains_v)
-        r = self.directions(self.delayed_scaled(signals))
+        r = self.directions(self.delayed(sensed_scaled))
         if isinstance(r, (ca.MX, ca.SX, ca.DM)):
             return ca.repmat(ca.DM(self.e_stand), 1, r.shape[1]) + ca.mtimes(g, r)
         return self.e_stand[:, None] + g @ r
+
+    def excitation(self, gains_v, signals):
+        """The law's excitations at its nodes (n_e x nodes) from the cost signals at the points."""
+        return self.excitation_from_sensed(gains_v, self.sense_scaled(signals))
 
     def contributions(self, gains_v, signals) -> np.ndarray:
         """n_e x n_s x nodes: each signal's share of the excitation above quiet standing (both directions)."""
@@ -175,4 +174,4 @@ def build_law(control: Control, problem, scheme_name: str, nodes: np.ndarray, n_
     tau = control.delay_s(problem.delay.duration_s)
     free = nodes[nodes > t_delay + 1e-12]
     return FeedbackLaw(control, tau, n_e, np.asarray(e_stand, float), float(theta_stand_rad), free,
-                       delay_weights(scheme_name, nodes, free - tau), list(range(len(SIGNALS))))
+                       delay_weights(scheme_name, nodes, free - tau))

@@ -163,8 +163,6 @@ def policy_control(sol):
 class PolicyReplay:
     result: DelayedResult
     gap_deg: np.ndarray        # largest joint-angle gap to the collocation at each point (deg)
-    max_joint_gap_deg: float
-    wall_time_s: float
 
 
 def policy_replay(sol, perturbation=None):
@@ -201,6 +199,6 @@ def policy_replay(sol, perturbation=None):
     stab = StabilisedResult(tracking, Gains(np.array([ocp.times[0], ocp.times[-1]]), np.zeros((2, n_m, len(ocp.x_scale)))),
                             ocp.times.copy(), res.y_report, np.zeros((n_m, len(ocp.times))),
                             forward_signals(ocp, res.y_report, platform_at(pert, ocp.times)), gap, 0.0, float(ocp.times[0]), names[0], zeros,
-                            dict(zeros), float("nan"), float("nan"), time.perf_counter() - start)
-    stab.policy = PolicyReplay(res, gap_t, gap, stab.wall_time_s)
+                            dict(zeros), float("nan"), float("nan"), time.perf_counter() - start,
+                            PolicyReplay(res, gap_t))
     return stab

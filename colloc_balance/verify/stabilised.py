@@ -74,6 +74,8 @@ class StabilisedResult:
     growth_rate_1_s: float       # largest real eigenvalue of A(t) after the delay
     mean_growth_rate_1_s: float  # ln(sigma_max of the open-loop transition matrix) / span
     wall_time_s: float
+    #: a feedback law's own replay (``policy.PolicyReplay``) when this result stands for it; None otherwise
+    policy: object = None
 
 
 def state_derivatives(sol) -> np.ndarray:
