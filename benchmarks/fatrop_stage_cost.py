@@ -13,10 +13,12 @@ of both) as its controls, so per stage
 
 (Radau IIA with three points has about the same sizes.) FATROP factorises each stage with dense
 linear algebra (BLASFEO), whatever the sparsity inside it, so its cost per iteration depends on these
-sizes alone. This script builds a stand-in NLP with exactly these sizes, dense random coupling, a mildly
-nonlinear gap and bounded controls, and runs FATROP and Ipopt (MUMPS) for a fixed number of iterations;
-the per-iteration times are then set beside the measured per-iteration times of the real NLP (benchmarks
-README). The stand-in's function evaluations are cheap, so the FATROP figure is its linear algebra.
+sizes alone. This script builds a stand-in NLP with exactly these sizes (taken from the shipped models'
+transcriptions), dense random coupling, linear gaps and path equalities, a nonconvex objective and bounded
+controls, and runs FATROP (and, for reference, Ipopt with MUMPS on the same dense stand-in) for at most a
+given number of iterations; the per-iteration times are then set beside the measured per-iteration times
+of the real NLP with Ipopt (benchmarks README). The evaluation times are subtracted, so the figure is the
+solver's own work, its linear algebra.
 """
 from __future__ import annotations
 
