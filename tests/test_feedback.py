@@ -284,3 +284,65 @@ def test_robustness_profiles_vary_one_peak_at_a_time_and_report_what_cannot_be_d
     assert all(p.displacement_m == base.displacement_m for p in out.values())
     slow = pert.RampHold(0.3 * pert.G0, 0.35, 0.1, 0.0, -1.0)  # -20 % acceleration cannot reach 10 cm at 35 cm/s
     assert isinstance(dict(variant_profiles(slow, 0.2))["acceleration -20 %"], pert.PerturbationError)
+
+
+def test_a_feedforward_term_is_added_to_the_law_priced_by_its_own_effort_and_replayed():
+    """feedforward: free: E = law + f at the nodes, the feedforward effort term is weight x k_mu x s_mu x S[sum f^2]
+    on the scheme's quadrature, the replay adds the same f, the contributions add up to E; the start from the
+    open-loop optimum is that optimum itself (feasible, and at weight 0 the same objective)."""
+    from colloc_balance.output.feedback import contributions, part_names
+    from colloc_balance.problem import cost as cost_mod
+    from colloc_balance.solver.feedback_start import open_loop_problem, start_from_open_loop
+    from colloc_balance.solver.ipopt import solve_on_mesh
+    from colloc_balance.transcription.ocp import build_ocp
+    from colloc_balance.verify.policy import policy_control
+
+    ff = {**SMALL, "control.feedforward": "free", "control.feedforward_weight": 2.0}
+    problem = load_problem(ROOT / "problems" / "set1_trunk.yaml", ff)
+    ol = solve_on_mesh(open_loop_problem(problem))
+    assert ol.success
+    # the start: the open-loop trajectory, the feedforward taking what the fitted law leaves
+    ocp0 = build_ocp(load_problem(ROOT / "problems" / "set1_trunk.yaml", {**ff, "control.feedforward_weight": 0.0}))
+    w0 = start_from_open_loop(ocp0, ol)
+    fg = ca.Function("fg", [ocp0.nlp["x"], ocp0.nlp["p"]], [ocp0.nlp["f"], ocp0.nlp["g"]])
+    f0, g0 = (np.array(v).ravel() for v in fg(w0, ocp0.parameters()))
+    violation = np.maximum(ocp0.lbg - g0, 0) + np.maximum(g0 - ocp0.ubg, 0)
+    assert np.max(violation) < 1e-6  # the open loop's own feasibility (Ipopt's tolerance)
+    assert f0[0] == pytest.approx(ol.objective, rel=1e-9)
+
+    sol = solve_on_mesh(problem)
+    assert sol.success, sol.status
+    ocp, law = sol.ocp, sol.ocp.feedback
+    f = np.asarray(ocp.layout.feedforward(sol.w))
+    assert f.shape == (law.n_e, len(law.node_times_s)) and np.max(np.abs(f)) > 1e-3
+    sig = np.vstack([sol.signals[k] for k in cost_mod.SIGNALS[:5]])
+    cols = ocp.scheme.node_columns(len(ocp.nodes))[ocp.nodes > 0.1 + 1e-12]
+    e_nodes = sol.excitations[:, cols]
+    assert np.max(np.abs(e_nodes - law.excitation(np.asarray(ocp.layout.gains(sol.w)), sig) - f)) < 1e-6
+    # the term by hand: f at the points as the scheme holds excitations (midpoint average), the quadrature
+    n_delay = int(np.sum(ocp.nodes <= 0.1 + 1e-12))
+    f_nodes = np.hstack([np.zeros((law.n_e, n_delay)), f])
+    f_pts = np.array(ocp.scheme.midpoint_average(ca.DM(f_nodes)))
+    p = dict(zip(cost_mod.PARAMETER_NAMES, ocp.parameters()))
+    expect = 2.0 * p["k_mu"] * p["s_mu"] / cost_mod.SAMPLE_PERIOD_S * float(np.sum(f_pts ** 2, axis=0) @ ocp.w_all)
+    assert sol.terms["feedforward"] == pytest.approx(expect, rel=1e-9)
+    assert sum(sol.terms.values()) == pytest.approx(sol.objective, rel=1e-9)
+    # the replay's control adds the same feedforward; the reported parts add up to the excitation
+    delayed = sig @ law.delay_map.T
+    control = policy_control(sol)
+    e_replay = np.column_stack([control(t, delayed[:, i]) for i, t in enumerate(law.node_times_s)])
+    assert np.max(np.abs(e_replay - e_nodes)) < 1e-6
+    _, parts = contributions(sol)
+    assert part_names(sol)[-1] == "feedforward"
+    assert np.max(np.abs(law.e_stand[:, None] + parts.sum(axis=1) - e_nodes)) < 1e-6
+
+
+def test_feedforward_keys_are_checked():
+    bad = [({"control.mode": "delayed_feedback", "control.feedforward": "yes"}, "control.feedforward"),
+           ({"control.mode": "delayed_feedback", "control.feedforward_weight": 1.0}, "control.feedforward_weight"),
+           ({"control.mode": "delayed_feedback", "control.feedforward": "free", "control.feedforward_weight": -1},
+            "control.feedforward_weight")]
+    for overrides, key in bad:
+        with pytest.raises(ProblemFileError) as err:
+            load_problem(ROOT / "problems" / "set1_com.yaml", overrides)
+        assert err.value.key == key and "set1_com.yaml" in str(err.value)

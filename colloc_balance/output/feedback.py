@@ -1,6 +1,7 @@
 """What a delayed-feedback case adds to its folder: the gains (gains.csv, gains.png: muscle by signal
-direction), each excitation split into the contributions of the sensed signals over time
-(feedback_contributions.png, and columns of feedback_contributions.csv), and summary.json's ``control``.
+direction), each excitation split into the contributions of the sensed signals (and of the feedforward
+term, when the problem has one) over time (feedback_contributions.png, and columns of
+feedback_contributions.csv), and summary.json's ``control``.
 
 Gains are reported per signal scale (the NLP's own units: excitation per 1 cm, 10 cm/s, 100 cm/s^2,
 5 deg, 50 deg/s) and in problem-file units (excitation per cm, cm/s, cm/s^2, deg, deg/s)."""
@@ -36,11 +37,24 @@ def per_edge_unit(direction: str) -> tuple[str, float]:
     return f"1/({unit})", 1.0 / (SIGNAL_SCALES[signal] * si_to_edge)
 
 
+def part_names(sol) -> list[str]:
+    """Names of the parts of an excitation above quiet standing: the sensed signals, then ``feedforward`` when
+    the problem has a feedforward term."""
+    ocp = sol.ocp
+    return list(ocp.feedback.control.signals) + (["feedforward"] if ocp.layout.n_feedforward else [])
+
+
 def contributions(sol) -> tuple[np.ndarray, np.ndarray]:
-    """(node times s, n_e x n_signals x nodes): each signal's part of the excitation above quiet standing."""
-    law = sol.ocp.feedback
+    """(node times s, n_e x n_parts x nodes): each signal's part of the excitation above quiet standing, and
+    the feedforward term's as the last part when there is one (``part_names``)."""
+    ocp = sol.ocp
+    law = ocp.feedback
     sig = np.vstack([sol.signals[k] for k in cost_mod.SIGNALS[:5]])
-    return law.node_times_s, law.contributions(np.asarray(sol.ocp.layout.gains(sol.w), float), sig)
+    parts = law.contributions(np.asarray(ocp.layout.gains(sol.w), float), sig)
+    if ocp.layout.n_feedforward:
+        ff = np.asarray(ocp.layout.feedforward(np.asarray(sol.w, float)), float)
+        parts = np.concatenate([parts, ff[:, None, :]], axis=1)
+    return law.node_times_s, parts
 
 
 def control_summary(sol) -> dict:
@@ -57,6 +71,7 @@ def control_summary(sol) -> dict:
     e_nodes = sol.excitations[:, ocp.scheme.node_columns(len(ocp.nodes))[free_node_columns(ocp)]]
     t, parts = contributions(sol)
     share = np.sum(np.abs(parts), axis=(0, 2))
+    parts_named = part_names(sol)
     out = {
         "mode": c.mode, "feedback_delay_s": law.tau_s, "signals": list(c.signals), "gains": c.gains,
         "synergies": c.synergies, "rectification_width": c.rectification_width, "max_gain": c.max_gain,
@@ -68,11 +83,15 @@ def control_summary(sol) -> dict:
                           for i, j in zip(*np.unravel_index(np.argsort(-g, axis=None)[:10], g.shape)) if g[i, j] > 0],
         "gains_at_upper_bound": int(np.sum(g >= c.max_gain * (1 - 1e-6))) if c.gains == "per_muscle" else None,
         "nonzero_gains": int(np.sum(g > 1e-4)),
-        "signal_share": {s: float(v / max(share.sum(), 1e-300)) for s, v in zip(c.signals, share)},
+        "signal_share": {s: float(v / max(share.sum(), 1e-300)) for s, v in zip(parts_named, share)},
         "excitation_nodes_at_lower_bound": float(np.mean(e_nodes <= lo + 1e-6)),
         "excitation_nodes_at_upper_bound": float(np.mean(e_nodes >= hi - 1e-6)),
         "start": dict(getattr(sol, "start", {}) or {}) or c.start,
+        "feedforward": c.feedforward,
     }
+    if ocp.layout.n_feedforward:
+        out["feedforward_weight"] = c.feedforward_weight
+        out["feedforward_effort_term"] = float(sol.terms.get("feedforward", float("nan")))
     return out
 
 
@@ -93,7 +112,7 @@ def contribution_columns(sol) -> tuple[list[str], np.ndarray]:
     t, parts = contributions(sol)
     names, rows = ["time_s"], [t]
     for i, m in enumerate(row_names(sol)):
-        for j, s in enumerate(sol.ocp.feedback.control.signals):
+        for j, s in enumerate(part_names(sol)):
             names.append(f"{m}_{s}"), rows.append(parts[i, j])
     return names, np.vstack(rows)
 
@@ -128,7 +147,7 @@ def figure_contributions(path: Path, sol, muscles: int = 8) -> None:
 
     t, parts = contributions(sol)
     names = row_names(sol)
-    signals = sol.ocp.feedback.control.signals
+    signals = part_names(sol)
     order = np.argsort(-np.max(np.sum(parts, axis=1), axis=1))[:muscles]
     cols = 2
     rows = int(np.ceil(len(order) / cols))
@@ -144,7 +163,8 @@ def figure_contributions(path: Path, sol, muscles: int = 8) -> None:
     axes.flat[0].legend(fontsize=7, loc="upper right")
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
-    fig.suptitle(f"{sol.problem.case}: excitation above quiet standing by sensed signal", fontsize=10)
+    what = "sensed signal and feedforward" if sol.ocp.layout.n_feedforward else "sensed signal"
+    fig.suptitle(f"{sol.problem.case}: excitation above quiet standing by {what}", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

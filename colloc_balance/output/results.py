@@ -402,7 +402,9 @@ def _control_lines(summ: dict) -> list[str]:
             f"variables ({c['gains']}), {c['nonzero_gains']} gains > 1e-4"
             + (f", largest {top['muscle']} {top['direction']} {top['per_unit']:.3g} {top['unit']}" if top else "")
             + "; share of the response by signal: " + ", ".join(f"{k} {100 * v:.0f} %"
-                                                               for k, v in c["signal_share"].items())]
+                                                               for k, v in c["signal_share"].items())
+            + (f"; feedforward effort term {c['feedforward_effort_term']:.4g} (weight {c['feedforward_weight']:g})"
+               if c.get("feedforward") == "free" else "")]
 
 
 def _decided(d: dict) -> str:

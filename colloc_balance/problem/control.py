@@ -12,6 +12,12 @@ non-negative gains constant in time: one per muscle, signal and direction (``gai
 ``synergies: N`` non-negative muscle weights (0..1) times non-negative per-synergy gains. The law is
 the transcription's (``transcription.feedback``); the forward verdict replays the same law
 (``verify.policy``). Formulation section 12.
+
+``feedforward: free`` adds an open-loop term to the law, e_m(t) = law_m(t) + f_m(t), one free value per
+muscle and mesh node after the delay (linear between nodes, 0 at the delay's end), paid for by its own
+effort term ``feedforward_weight`` x k_mu x s_mu x S[sum_m f_m^2] (the activation effort's weight and
+scale), so that a response can be split into a feedback and a feedforward part. ``none`` (default): pure
+feedback.
 """
 from __future__ import annotations
 
@@ -31,7 +37,9 @@ EDGE_UNITS = {"com_displacement": ("cm", 100.0), "com_velocity": ("cm/s", 100.0)
               "trunk_velocity": ("deg/s", math.degrees(1.0))}
 MODES = ("open_loop", "delayed_feedback")
 GAIN_MODES = ("per_muscle", "synergies")
-KEYS = {"mode", "feedback_delay_s", "signals", "gains", "synergies", "rectification_width", "max_gain", "start"}
+KEYS = {"mode", "feedback_delay_s", "signals", "gains", "synergies", "rectification_width", "max_gain", "start",
+        "feedforward", "feedforward_weight"}
+FEEDFORWARD = ("none", "free")
 #: Where a feedback solve without a given guess starts (``solver.feedback_start``): the law fitted to the
 #: open-loop optimum on the same mesh, or quiet standing held with equal gains.
 STARTS = ("open_loop_fit", "standing")
@@ -52,6 +60,14 @@ class Control:
     max_gain: float = 10.0
     #: the start of a solve without a given guess (``STARTS``)
     start: str = "open_loop_fit"
+    #: ``none`` (pure feedback) or ``free`` (an open-loop term added to the law, module docstring)
+    feedforward: str = "none"
+    #: price of the feedforward term relative to the activation effort (-)
+    feedforward_weight: float = 1.0
+
+    @property
+    def has_feedforward(self) -> bool:
+        return self.feedback and self.feedforward == "free"
 
     @property
     def feedback(self) -> bool:
@@ -98,7 +114,12 @@ def parse_control(r, raw, delay_s: float, window_s: tuple[float, float], excitat
     if delay_mode != "quiet_standing":
         raise r.err("delay.excitation", delay_mode, "quiet_standing with control.mode delayed_feedback (nothing "
                     "was sensed before the platform moved)")
+    if "feedforward_weight" in raw and raw.get("feedforward", "none") != "free":
+        raise r.err("control.feedforward_weight", raw["feedforward_weight"], "no feedforward_weight without "
+                    "feedforward: free (it prices the feedforward term)")
     return Control(mode, tau, tuple(signals), gains, syn,
                    r.num(raw, "rectification_width", "control", 0.1, 0.0, 10.0, strict_lo=True),
                    r.num(raw, "max_gain", "control", 10.0, 0.0, strict_lo=True),
-                   r.choice(raw, "start", "control", STARTS, "open_loop_fit"))
+                   r.choice(raw, "start", "control", STARTS, "open_loop_fit"),
+                   r.choice(raw, "feedforward", "control", FEEDFORWARD, "none"),
+                   r.num(raw, "feedforward_weight", "control", 1.0, 0.0))

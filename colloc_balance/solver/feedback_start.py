@@ -62,7 +62,9 @@ def open_loop_problem(problem):
 
 
 def start_from_open_loop(ocp, ol) -> np.ndarray:
-    """The start vector of the feedback ``ocp`` from ``ol``, the open-loop optimum on the same mesh."""
+    """The start vector of the feedback ``ocp`` from ``ol``, the open-loop optimum on the same mesh: the fitted
+    law's excitations; with a feedforward term, the open-loop excitations themselves, the feedforward taking
+    what the fitted law leaves (so the start is the open-loop optimum, feasible)."""
     open_ocp = ol.ocp
     law = ocp.feedback
     sig = np.vstack([ol.signals[k] for k in cost_mod.SIGNALS[:5]])
@@ -70,5 +72,10 @@ def start_from_open_loop(ocp, ol) -> np.ndarray:
     gains = fitted_gains(law, sig, np.asarray(e_free))
     lo, hi = ocp.problem.bounds.activation
     e_law = np.clip(law.excitation(gains, sig), lo, hi)
-    w = ocp.layout.pack(np.asarray(x), np.asarray(u), e_law, np.asarray(e_const), gains, law.sense_scaled(sig))
+    feedforward = None
+    if ocp.layout.n_feedforward:
+        feedforward = np.asarray(e_free) - law.excitation(gains, sig)
+        e_law = np.asarray(e_free)
+    w = ocp.layout.pack(np.asarray(x), np.asarray(u), e_law, np.asarray(e_const), gains, law.sense_scaled(sig),
+                        feedforward)
     return np.clip(w, ocp.lbw, ocp.ubw)

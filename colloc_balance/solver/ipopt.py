@@ -201,7 +201,7 @@ def make_solution(ocp: OCP, problem: Problem, res: dict, stats: dict, wall: floa
         ocp=ocp, problem=problem, w=w, lam_g=np.array(res["lam_g"]).ravel(), lam_x=np.array(res["lam_x"]).ravel(),
         status=status, success=bool(stats.get("success", False)) and status in SUCCESS_STATUSES,
         iterations=int(stats.get("iter_count", -1)), wall_time_s=wall, objective=float(res["f"]),
-        terms={k: float(v) for k, v in zip(cost_mod.TERM_NAMES, np.array(terms).ravel())},
+        terms={k: float(v) for k, v in zip(ocp.term_names, np.array(terms).ravel())},
         times=ocp.times.copy(), states=np.array(X), controls=np.array(U), excitations=np.array(E),
         signals={k: sig[i] for i, k in enumerate(cost_mod.SIGNALS)},
         extra={k: extra[i] for i, k in enumerate(ocp.extra_names)},

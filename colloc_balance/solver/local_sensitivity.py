@@ -234,7 +234,7 @@ def parametric_sensitivity(sol, param: str) -> dict:
     dX, dsig, dterms = np.array(seeds[0]), np.array(seeds[3]), np.array(seeds[5]).ravel()
     if not d["ok"]:
         dX[:], dsig[:], dterms[:] = np.nan, np.nan, np.nan
-    out["terms"] = {k: float(dterms[j]) for j, k in enumerate(cost_mod.TERM_NAMES)}
+    out["terms"] = {k: float(dterms[j]) for j, k in enumerate(ocp.term_names)}
     X, sig = np.array(nominal[0]), np.array(nominal[3])
     coords = list(ocp.model.coordinates)
     ix, ith = cost_mod.SIGNALS.index("x_cm"), cost_mod.SIGNALS.index("theta_rad")

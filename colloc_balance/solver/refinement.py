@@ -170,8 +170,14 @@ def carry_over(sol, new_ocp) -> Guess:
     gains = np.asarray(old.layout.gains(sol.w))  # feedback gains: constant in time, carried as they are
     sensed = np.vstack([np.interp(t_new, sol.times, r) for r in np.asarray(old.layout.sensed(sol.w))]) \
         if lay.n_sensed else None
+    feedforward = None
+    if lay.n_feedforward:  # linear between nodes, 0 at the delay's end: its values at the new nodes
+        from colloc_balance.verify.policy import feedforward_at
+
+        f_of_t = feedforward_at(sol)
+        feedforward = np.column_stack([f_of_t(new_ocp.nodes[k]) for k in free_new])
     w = np.clip(lay.pack(x / new_ocp.x_scale[:, None], u / new_ocp.u_scale[:, None], e, np.asarray(e_const), gains,
-                         sensed), lo, hi)
+                         sensed, feedforward), lo, hi)
 
     # bound multipliers: X and U point-wise, E node-wise, e_const as it is
     wp_old, wp_new = _point_weights(old), _point_weights(new_ocp)
@@ -184,8 +190,12 @@ def carry_over(sol, new_ocp) -> Guess:
         free_old = free_node_columns(old)
         wn_old, wn_new = _node_weights(old.nodes)[free_old], _node_weights(new_ocp.nodes)[free_new]
         le_new = _carry_density(old.nodes[free_old], np.asarray(le), wn_old, new_ocp.nodes[free_new], wn_new, False)
+    lf_new = None
+    if lay.n_feedforward:
+        lf_new = _carry_density(old.nodes[free_old], np.asarray(old.layout.feedforward(sol.lam_x)), wn_old,
+                                new_ocp.nodes[free_new], wn_new, False)
     lam_x = lay.pack(lx_new, lu_new, le_new, np.asarray(lc), np.asarray(old.layout.gains(sol.lam_x)),
-                     np.zeros(lay.n_sensed))  # the sensed signals have no bounds
+                     np.zeros(lay.n_sensed), lf_new)  # the sensed signals have no bounds
 
     # constraint multipliers: defects are costates (Simpson) or scale with h (Hermite); eq/ineq point-wise
     lam_g = _carry_constraint_multipliers(sol, new_ocp, wp_old, wp_new)

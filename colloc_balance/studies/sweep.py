@@ -198,7 +198,8 @@ def random_start(ocp, seed: int) -> np.ndarray:
         gains = rng.uniform(0.0, 1.0, size=gains.shape)
     else:
         e = rng.uniform(ocp.problem.bounds.activation[0], 0.5, size=np.shape(e))
-    return ocp.layout.pack(x, u, e, ec if ocp.layout.free_constant else None, gains, ocp.layout.sensed(ocp.w0))
+    return ocp.layout.pack(x, u, e, ec if ocp.layout.free_constant else None, gains, ocp.layout.sensed(ocp.w0),
+                           ocp.layout.feedforward(ocp.w0))
 
 
 @dataclass

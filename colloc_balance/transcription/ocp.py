@@ -65,11 +65,12 @@ class Layout:
     free_constant: bool
     n_gains: int = 0  # feedback gains (control.mode delayed_feedback), the last block
     n_sensed: int = 0  # feedback: the sensed signals at every point (scaled), before the gains
+    n_feedforward: int = 0  # feedback with feedforward: free: n_m x n_e_cols open-loop terms, before the sensed
 
     @property
     def sizes(self) -> list[int]:
         return [self.n_x * self.n_pts, self.n_u * self.n_pts, self.n_m * self.n_e_cols,
-                self.n_m if self.free_constant else 0, self.n_sensed, self.n_gains]
+                self.n_m if self.free_constant else 0, self.n_feedforward, self.n_sensed, self.n_gains]
 
     @property
     def size(self) -> int:
@@ -95,10 +96,21 @@ class Layout:
             return ca.reshape(block, n_s, self.n_pts)
         return np.reshape(block, (n_s, self.n_pts), "F")
 
-    def pack(self, x, u, e, e_const=None, gains=None, sensed=None) -> np.ndarray:
+    def feedforward(self, w):
+        """The feedforward terms (n_m x n_e_cols, at the free nodes; empty without feedforward)."""
+        start = self.size - self.n_gains - self.n_sensed - self.n_feedforward
+        block = w[start:start + self.n_feedforward]
+        cols = self.n_e_cols if self.n_feedforward else 0
+        if isinstance(w, (ca.MX, ca.SX, ca.DM)):
+            return ca.reshape(block, self.n_m if cols else 0, cols)
+        return np.reshape(block, (self.n_m if cols else 0, cols), "F")
+
+    def pack(self, x, u, e, e_const=None, gains=None, sensed=None, feedforward=None) -> np.ndarray:
         parts = [np.ravel(x, "F"), np.ravel(u, "F"), np.ravel(e, "F")]
         if self.free_constant:
             parts.append(np.ravel(e_const))
+        if self.n_feedforward:
+            parts.append(np.ravel(feedforward, "F"))
         if self.n_sensed:
             parts.append(np.ravel(sensed, "F"))
         if self.n_gains:
@@ -149,6 +161,9 @@ class OCP:
     n_law_rows: int = 0
     #: constraint rows defining the sensed-signal variables, just before the law's (0 in open loop)
     n_sense_rows: int = 0
+    #: names of the cost terms in the order of the outputs' ``terms`` (``cost.TERM_NAMES``, then
+    #: ``feedforward`` with a feedforward term)
+    term_names: tuple = cost_mod.TERM_NAMES
 
     @property
     def elastic(self) -> bool:
@@ -495,8 +510,9 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
         theta0 = float(np.array(dyn.hat(standing.posture_rad, np.zeros(n_q))[0]).ravel()[0])
         law = build_law(problem.control, problem, scheme.name, mesh.nodes, n_e, standing.excitation[representative],
                         theta0)
+    feedforward = law is not None and law.control.has_feedforward
     layout = Layout(len(x_scale), len(u_scale), n_pts, n_e, n_e_cols, free_constant, law.n_gains if law else 0,
-                    len(law.control.signals) * n_pts if law else 0)
+                    len(law.control.signals) * n_pts if law else 0, n_e * n_e_cols if feedforward else 0)
 
     # ---- decision vector and the point arguments (affine in w)
     w = ca.MX.sym("w", layout.size)
@@ -523,7 +539,8 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     if law is not None:  # sensed-signal variables, then the free excitations follow the law (last rows of g)
         sensed = layout.sensed(w)
         sense_rows = ca.vec(sensed - law.sense_scaled(signals))
-        law_rows = ca.vec(es - law.excitation_from_sensed(layout.gains(w), sensed))
+        e_law = law.excitation_from_sensed(layout.gains(w), sensed)
+        law_rows = ca.vec(es - e_law - layout.feedforward(w) if feedforward else es - e_law)
         n_sense, n_law = sense_rows.numel(), law_rows.numel()
         extra += [(sense_rows, np.zeros(n_sense), np.zeros(n_sense)), (law_rows, np.zeros(n_law), np.zeros(n_law))]
     g, lbg, ubg = _constraints(scheme, mesh, X, x_scale, xdot, eq, ineq, extra)
@@ -532,6 +549,9 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     params = ca.MX.sym("p", len(cost_mod.PARAMETER_NAMES))
     terms = cost_mod.cost_terms({name: signals[i, :] for i, name in enumerate(cost_mod.SIGNALS)}, w_all, w_term,
                                 params)
+    if feedforward:
+        terms["feedforward"] = _feedforward_effort(layout.feedforward(w), scheme, mesh, w_all, params,
+                                                   law.control.feedforward_weight)
     glue = ca.Function("glue", [w, P, params], [sum(terms.values()), g])
     derivatives = None
     if problem.solver.derivatives == "structured":
@@ -549,29 +569,45 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     sx, su = x_scale[:, None], u_scale[:, None]
     lo_g, hi_g = law.gain_bounds() if law else (None, None)
     big = np.full(layout.n_sensed, np.inf)  # the sensed signals are free (defined by their rows)
-    lbw = layout.pack(lo_x / sx, lo_u / su, lo_e, lo_ec, lo_g, -big)
-    ubw = layout.pack(hi_x / sx, hi_u / su, hi_e, hi_ec, hi_g, big)
+    ff_bound = np.full(layout.n_feedforward, FEEDFORWARD_BOUND)
+    lbw = layout.pack(lo_x / sx, lo_u / su, lo_e, lo_ec, lo_g, -big, -ff_bound)
+    ubw = layout.pack(hi_x / sx, hi_u / su, hi_e, hi_ec, hi_g, big, ff_bound)
     u_stand = np.zeros(len(u_scale))
     if model.is_3d:  # the standing feet reactions
         k = n_m if elastic else 0
         u_stand[k:k + dyn.n_c] = standing.multipliers
     w0 = layout.pack(np.tile(x_stand[:, None], (1, n_pts)) / sx, np.tile(u_stand[:, None], (1, n_pts)) / su,
                      np.tile(e_stand[:, None], (1, n_e_cols)), e_stand, law.gain_guess() if law else None,
-                     np.zeros(layout.n_sensed))
+                     np.zeros(layout.n_sensed), np.zeros(layout.n_feedforward))
 
     outputs = _outputs_function(point, w, X, U, E, mesh.platform, P, params, terms)
     nlp = {"x": w, "p": params, "f": objective, "g": g_of_w}
     return OCP(problem, model, dyn, scheme, mesh.nodes, mesh.times, mesh.platform, standing, layout, x_scale, u_scale,
                nlp, lbw, ubw, lbg, ubg, w0, outputs, w_all, w_term, knot_times, com0_x, state_names, control_names,
                derivatives, cost_mod.effort_weights(model, problem.effort_measure), emap, extra_names(model), law,
-               n_law, n_sense)
+               n_law, n_sense, tuple(terms))
+
+
+#: Bound of every feedforward term (excitation units): a term can take an excitation anywhere in [0, 1].
+FEEDFORWARD_BOUND = 1.0
+
+
+def _feedforward_effort(ff_free, scheme, mesh: _Mesh, w_all: np.ndarray, params, weight: float):
+    """The feedforward's effort term, ``weight`` x k_mu x s_mu x S[sum_m f_m^2] (``problem.control``): f 0 up to the
+    delay's end, the free values at the nodes after it, at the points as the scheme holds excitations."""
+    n_delay_nodes = int(np.sum(mesh.nodes <= mesh.t_delay + 1e-12))
+    f_nodes = ca.horzcat(ca.MX.zeros(ff_free.shape[0], n_delay_nodes), ff_free)
+    f_points = scheme.midpoint_average(f_nodes)
+    k_mu, s_mu = (params[cost_mod.PARAMETER_NAMES.index(k)] for k in ("k_mu", "s_mu"))
+    per_sample = 1.0 / cost_mod.SAMPLE_PERIOD_S
+    return weight * k_mu * s_mu * per_sample * ca.mtimes(ca.sum1(f_points ** 2), ca.DM(w_all))
 
 
 def _outputs_function(point: ca.Function, w, X, U, E, platform: np.ndarray, P, params, terms: dict) -> ca.Function:
     """w, p -> X, U, E, signals, extra, terms, eq: what a solution reports (the point function
     evaluated once on every point)."""
     *blocks, extra_of_w = point.map(X.shape[1])(X, U, E, ca.DM(platform))
-    term_vec = ca.vertcat(*[terms[k] for k in cost_mod.TERM_NAMES])
+    term_vec = ca.vertcat(*terms.values())
     terms_of_w = ca.Function("terms", [w, P, params], [term_vec])(w, ca.vertcat(*blocks), params)
     return ca.Function("outputs", [w, params], [X, U, E, blocks[3], extra_of_w, terms_of_w, blocks[1]],
                        ["w", "p"], ["X", "U", "E", "signals", "extra", "terms", "eq"])

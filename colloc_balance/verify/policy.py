@@ -140,8 +140,9 @@ def sense_function(ocp):
 
 
 def policy_control(sol):
-    """control(t, s_delayed) -> e (n_m): the optimised law after the delay, quiet standing before it, clipped to
-    the activation bounds (the NLP holds it inside them at the mesh nodes)."""
+    """control(t, s_delayed) -> e (n_m): the optimised law after the delay (plus its feedforward term, linear
+    between the nodes from 0 at the delay's end, when the problem has one), quiet standing before it, clipped
+    to the activation bounds (the NLP holds it inside them at the mesh nodes)."""
     ocp = sol.ocp
     law = ocp.feedback
     gains = np.asarray(ocp.layout.gains(sol.w), float)
@@ -150,13 +151,34 @@ def policy_control(sol):
     t_delay = ocp.problem.t_start_s + ocp.problem.delay.duration_s
     lo, hi = ocp.problem.bounds.activation
     e_stand = emap @ law.e_stand
+    feedforward = feedforward_at(sol)
 
     def control(t: float, s_delayed: np.ndarray) -> np.ndarray:
         if t <= t_delay + 1e-12:
             return e_stand
         z = law.delayed_scaled_point(s_delayed)
-        return np.clip(emap @ (law.e_stand + g @ law.directions(z[:, None])[:, 0]), lo, hi)
+        return np.clip(emap @ (law.e_stand + g @ law.directions(z[:, None])[:, 0] + feedforward(t)), lo, hi)
     return control
+
+
+def feedforward_at(sol):
+    """f(t) (n_e): the solution's feedforward term, linear between the mesh nodes, 0 up to the delay's end; 0
+    everywhere without one."""
+    ocp = sol.ocp
+    law = ocp.feedback
+    ff = np.asarray(ocp.layout.feedforward(np.asarray(sol.w, float)), float)
+    if ff.size == 0:
+        zero = np.zeros(law.n_e)
+        return lambda t: zero
+    t_delay = ocp.problem.t_start_s + ocp.problem.delay.duration_s
+    t_nodes = np.r_[t_delay, law.node_times_s]
+    values = np.hstack([np.zeros((law.n_e, 1)), ff])
+
+    def at(t: float) -> np.ndarray:
+        k = int(np.clip(np.searchsorted(t_nodes, t, side="right") - 1, 0, len(t_nodes) - 2))
+        s = float(np.clip((t - t_nodes[k]) / (t_nodes[k + 1] - t_nodes[k]), 0.0, 1.0))
+        return (1 - s) * values[:, k] + s * values[:, k + 1]
+    return at
 
 
 @dataclass
