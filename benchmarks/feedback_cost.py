@@ -7,7 +7,8 @@ Each variant is solved from the default guess on the problem's own mesh (converg
 Ipopt time, time per iteration, the time in the NLP functions (the rest is MUMPS), the objective, the
 peaks and both verdicts. Variants: ``open`` (the study's open loop), ``per_muscle`` (all five signals, a
 gain per muscle, signal and direction), ``synergies4`` (four synergies), ``com3`` (per muscle, the CoM's
-displacement, velocity and acceleration only).
+displacement, velocity and acceleration only), ``feedforward`` (``per_muscle`` with ``feedforward: free`` at
+weight 1), ``feedforward0.1`` (at weight 0.1). The feedforward variants also print the feedforward's effort term.
 """
 from __future__ import annotations
 
@@ -25,6 +26,9 @@ VARIANTS = {
     "synergies4": {"control.mode": "delayed_feedback", "control.gains": "synergies", "control.synergies": 4},
     "com3": {"control.mode": "delayed_feedback",
              "control.signals": ["com_displacement", "com_velocity", "com_acceleration"]},
+    "feedforward": {"control.mode": "delayed_feedback", "control.feedforward": "free"},
+    "feedforward0.1": {"control.mode": "delayed_feedback", "control.feedforward": "free",
+                       "control.feedforward_weight": 0.1},
 }
 
 
@@ -50,7 +54,8 @@ def one(problem_file: str, variant: str, intervals: int) -> dict:
             "iterations": sol.iterations, "solve_s": sol.wall_time_s, "eval_s": evals, "build_s": build,
             "checks_s": time.perf_counter() - t, "objective": sol.objective, "status": sol.status,
             "peaks": peaks(sol), "collocation": collocation_verdict(sol)["accepted"], "forward": fwd["accepted"],
-            "forward_failed": fwd["failed"], "gap_deg": fwd["max_joint_gap_deg"]}
+            "forward_failed": fwd["failed"], "gap_deg": fwd["max_joint_gap_deg"],
+            "feedforward_term": sol.terms.get("feedforward")}
 
 
 def main() -> None:
@@ -80,7 +85,9 @@ def main() -> None:
               f"{r['solve_s'] / max(r['iterations'], 1):>6.2f} {r['eval_s']:>8.1f} {r['objective']:>10.1f} "
               f"{p['com_cm']:>6.2f} {p['trunk_deg']:>6.2f} {p['hip_flexion_deg']:>6.2f}  "
               f"colloc {'ok' if r['collocation'] else 'REJECTED'}, forward {'ok' if r['forward'] else 'REJECTED'} "
-              f"({r['gap_deg']:.2f}) {r['status']}", flush=True)
+              f"({r['gap_deg']:.2f}) {r['status']}"
+              + (f", feedforward term {r['feedforward_term']:.1f}" if r.get("feedforward_term") is not None else ""),
+              flush=True)
     base = next((r for r in rows if r["variant"] == "open"), None)
     if base:
         for r in rows:

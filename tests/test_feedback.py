@@ -310,9 +310,15 @@ def test_a_feedforward_term_is_added_to_the_law_priced_by_its_own_effort_and_rep
     assert np.max(violation) < 1e-6  # the open loop's own feasibility (Ipopt's tolerance)
     assert f0[0] == pytest.approx(ol.objective, rel=1e-9)
 
-    sol = solve_on_mesh(problem)
+    from types import SimpleNamespace
+
+    from colloc_balance.solver.ipopt import Solver
+
+    ocp = build_ocp(problem)
+    start = SimpleNamespace(w=start_from_open_loop(ocp, ol))  # the start the solver itself would build
+    sol = Solver(ocp, print_level=0).solve(problem, start)
     assert sol.success, sol.status
-    ocp, law = sol.ocp, sol.ocp.feedback
+    law = ocp.feedback
     f = np.asarray(ocp.layout.feedforward(sol.w))
     assert f.shape == (law.n_e, len(law.node_times_s)) and np.max(np.abs(f)) > 1e-3
     sig = np.vstack([sol.signals[k] for k in cost_mod.SIGNALS[:5]])
