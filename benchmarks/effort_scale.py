@@ -19,7 +19,6 @@ import argparse
 from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
 
 from colloc_balance.problem import cost as cost_mod
 from colloc_balance.problem.problem_file import EFFORT_MEASURES, load_problem
