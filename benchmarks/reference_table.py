@@ -1,0 +1,122 @@
+"""The reference summary of a converged sweep: one row per finished case (final mesh, whether it converged,
+objective, peaks, estimated remaining errors, chosen start and the spread across starts, iterations, time,
+verdicts), as CSV for other tools and as a Markdown table for notes.
+
+    python benchmarks/reference_table.py SWEEP_DIR [--sweep problems/table2.yaml] [--csv FILE] [--markdown]
+
+SWEEP_DIR is the output folder of ``colloc-balance sweep`` (a case folder per case with its summary.json);
+with ``--sweep`` the cases are taken in the sweep file's order and the unfinished ones are named, so a
+partial sweep gives a partial table that says so.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from pathlib import Path
+
+PEAKS = ("com_cm", "trunk_deg", "hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg",
+         "ankle_plantarflexion_deg")
+COLUMNS = (["case", "final_intervals", "shortest_interval_ms", "converged", "reason", "objective"]
+           + [f"peak_{k}" for k in PEAKS] + ["remaining_error_objective"] + [f"remaining_error_{k}" for k in PEAKS]
+           + ["chosen_start", "starts_tried", "objective_spread_rel"] + [f"peak_spread_{k}" for k in PEAKS]
+           + ["iterations", "wall_time_s", "collocation_accepted", "forward_accepted", "versions"])
+
+
+def case_row(summary: dict) -> dict:
+    """One row of the table from a case's summary.json."""
+    mesh = summary["mesh"]
+    conv = mesh.get("convergence", {}) or {}
+    rem = conv.get("remaining_error", {}) or {}
+    starts = summary.get("starts", {}) or {}
+    spread = starts.get("peak_spread", {}) or {}
+    acc = summary["acceptance"]
+    row = {"case": summary["case"], "final_intervals": mesh["intervals"],
+           "shortest_interval_ms": 1e3 * mesh["min_interval_s"], "converged": bool(conv.get("converged", False)),
+           "reason": conv.get("reason", ""), "objective": summary["solver"]["objective"],
+           "remaining_error_objective": rem.get("objective"), "chosen_start": starts.get("chosen", ""),
+           "starts_tried": starts.get("tried", 1), "objective_spread_rel": starts.get("objective_spread_rel"),
+           "iterations": summary["solver"]["iterations"], "wall_time_s": summary["solver"]["wall_time_s"],
+           "collocation_accepted": bool(acc["collocation"]["accepted"]),
+           "forward_accepted": bool(acc["forward"]["accepted"]),
+           "versions": json.dumps(summary.get("versions", {}), sort_keys=True)}
+    for k in PEAKS:
+        row[f"peak_{k}"] = summary["peaks"][k]
+        row[f"remaining_error_{k}"] = rem.get(k)
+        row[f"peak_spread_{k}"] = spread.get(k)
+    return row
+
+
+def sweep_rows(folder: Path, sweep_file: Path | None = None) -> tuple[list[dict], list[str]]:
+    """(rows of the finished cases, in the sweep file's order or else sweep.csv's, names of the cases without
+    a summary)."""
+    rows, missing = [], []
+    order = []
+    if sweep_file is not None:
+        from colloc_balance.studies.sweep import load_sweep
+
+        order = [c.problem.case for c in load_sweep(sweep_file)]
+    elif (folder / "sweep.csv").exists():
+        with (folder / "sweep.csv").open() as fh:
+            order = [r["case"] for r in csv.DictReader(fh)]
+    names = order or sorted(p.name for p in folder.iterdir() if p.is_dir())
+    for name in names:
+        f = folder / name / "summary.json"
+        if f.exists():
+            rows.append(case_row(json.loads(f.read_text())))
+        else:
+            missing.append(name)
+    return rows, missing
+
+
+def _fmt(v, spec: str) -> str:
+    return "-" if v is None else format(v, spec)
+
+
+def markdown(rows: list[dict]) -> str:
+    head = ("| case | intervals | converged | objective | CoM cm | trunk | hip | knee | ankle + | ankle - | remaining "
+            "error: objective; largest peak | chosen start | spread: objective %; largest peak | iterations | s | "
+            "verdicts |\n" + "|---" * 16 + "|\n")
+    lines = []
+    for r in rows:
+        rem = [(k, r[f"remaining_error_{k}"]) for k in PEAKS if r[f"remaining_error_{k}"] is not None]
+        worst = max(rem, key=lambda kv: kv[1], default=(None, None))
+        spr = [(k, r[f"peak_spread_{k}"]) for k in PEAKS if r[f"peak_spread_{k}"] is not None]
+        widest = max(spr, key=lambda kv: kv[1], default=(None, None))
+        verdicts = ("ok" if r["collocation_accepted"] else "REJECTED") + " / " + \
+            ("ok" if r["forward_accepted"] else "REJECTED")
+        lines.append(
+            f"| {r['case']} | {r['final_intervals']} | {'yes' if r['converged'] else 'no'} | {r['objective']:,.1f} | "
+            + " | ".join(_fmt(r[f"peak_{k}"], ".3f" if k == "com_cm" else ".2f") for k in PEAKS)
+            + f" | {_fmt(r['remaining_error_objective'], '.1f')}; "
+            + (f"{worst[1]:.3f} ({worst[0]})" if worst[0] else "-")
+            + f" | {r['chosen_start']} | {_fmt(None if r['objective_spread_rel'] is None else 100 * r['objective_spread_rel'], '.2f')}; "
+            + (f"{widest[1]:.2f} ({widest[0]})" if widest[0] else "-")
+            + f" | {r['iterations']} | {r['wall_time_s']:,.0f} | {verdicts} |")
+    return head + "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("sweep_dir", type=Path)
+    ap.add_argument("--sweep", type=Path, default=None, help="the sweep file (names the unfinished cases)")
+    ap.add_argument("--csv", type=Path, default=None, help="write the table here (CSV)")
+    ap.add_argument("--markdown", action="store_true", help="print the Markdown table")
+    a = ap.parse_args()
+    if not a.sweep_dir.is_dir():
+        sys.exit(f"error: {a.sweep_dir}: not a sweep output folder")
+    rows, missing = sweep_rows(a.sweep_dir, a.sweep)
+    if a.csv:
+        a.csv.parent.mkdir(parents=True, exist_ok=True)
+        with a.csv.open("w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=COLUMNS)
+            w.writeheader()
+            w.writerows(rows)
+    if a.markdown or not a.csv:
+        print(markdown(rows), end="")
+    print(f"{len(rows)} cases finished" + (f"; not finished: {', '.join(missing)}" if missing else ""))
+
+
+if __name__ == "__main__":
+    main()
