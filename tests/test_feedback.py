@@ -163,6 +163,9 @@ def test_feedback_problem_files_load_with_the_weights_of_their_open_loop_case():
         assert fb.weights == ol.weights and fb.case == f"{case}_feedback"
         assert fb.control.delay_s(fb.delay.duration_s) == pytest.approx(0.1)
     assert ol.config_hash() != load_problem(repo / "problems" / "feedback" / "set3_high_cond7.yaml").config_hash()
+    ff = load_problem(repo / "problems" / "feedback" / "set1_com_feedforward.yaml")
+    base = load_problem(repo / "problems" / "feedback" / "set1_com.yaml")
+    assert ff.control.has_feedforward and ff.control.signals == base.control.signals and ff.weights == base.weights
 
 
 @pytest.mark.parametrize("override, key", [
