@@ -355,3 +355,48 @@ def test_feedforward_keys_are_checked():
         with pytest.raises(ProblemFileError) as err:
             load_problem(ROOT / "problems" / "set1_com.yaml", overrides)
         assert err.value.key == key and "set1_com.yaml" in str(err.value)
+
+
+def test_a_family_member_can_start_off_balance_on_a_still_platform(tmp_path):
+    """A family entry of another perturbation type replaces the base profile (``type: none``: the platform stands
+    still) and ``start_offset_deg`` starts that member leaning: its first state is quiet standing plus the offset,
+    every other member starts from quiet standing, and the offset enters the member's configuration hash."""
+    import yaml
+
+    from colloc_balance.problem import perturbation as pert
+    from colloc_balance.transcription.ocp import build_ocp
+
+    doc = {"extends": str(ROOT / "problems" / "feedback" / "set1_trunk.yaml"), "case": "fam",
+           "perturbations": [{"name": "ramp"},
+                             {"name": "lean", "type": "none", "start_offset_deg": {"ankle_dorsiflexion": 2.0}}]}
+    f = tmp_path / "fam.yaml"
+    f.write_text(yaml.safe_dump(doc))
+    problem = load_problem(f, {"mesh.intervals": 4, "mesh.convergence.enabled": False})
+    ramp, lean = problem.profile(0), problem.profile(1)
+    assert isinstance(ramp.perturbation, pert.RampHold) and isinstance(lean.perturbation, pert.Still)
+    assert ramp.start_offset_rad == {} and lean.start_offset_rad == {"ankle_dorsiflexion": pytest.approx(math.radians(2))}
+    assert ramp.config_hash() != lean.config_hash()
+    o_ramp, o_lean = build_ocp(ramp), build_ocp(lean)
+    x_ramp, x_lean = (np.asarray(o.layout.split(o.lbw)[0]) for o in (o_ramp, o_lean))
+    i = list(o_lean.model.coordinates).index("ankle_dorsiflexion")
+    assert x_lean[i, 0] - x_ramp[i, 0] == pytest.approx(math.radians(2.0), abs=1e-12)
+    assert np.array_equal(np.delete(x_lean[:, 0], i), np.delete(x_ramp[:, 0], i))  # at rest, muscles as standing
+    assert np.array_equal(o_lean.layout.split(o_lean.ubw)[0][:, 0], x_lean[:, 0])  # fixed, not free
+    assert np.all(o_lean.platform == 0.0) and np.max(np.abs(o_ramp.platform)) > 0.1
+
+
+def test_start_offsets_and_a_still_platform_are_checked():
+    bad = [({"start_offset_deg": {"elbow": 1.0}}, "start_offset_deg.elbow"),
+           ({"start_offset_deg": {"ankle_dorsiflexion": 45.0}}, "start_offset_deg.ankle_dorsiflexion"),
+           ({"start_offset_deg": 2.0}, "start_offset_deg"),
+           ({"perturbation.type": "none"}, "perturbation.displacement_cm")]  # the motion keys of base.yaml
+    for overrides, key in bad:
+        with pytest.raises(ProblemFileError) as err:
+            load_problem(ROOT / "problems" / "set1_com.yaml", overrides)
+        assert err.value.key == key and "set1_com.yaml" in str(err.value)
+    with pytest.raises(ProblemFileError) as err:
+        load_problem(ROOT / "problems" / "3d" / "set1_com.yaml", {"start_offset_deg": {"knee_angle_r": 1.0}})
+    assert err.value.key == "start_offset_deg" and "sagittal" in str(err.value)
+    still = load_problem(ROOT / "problems" / "set1_trunk.yaml", {"perturbation": {"type": "none"},
+                                                                 "start_offset_deg": {"hip_flexion": -3.0}})
+    assert still.start_offset_rad == {"hip_flexion": pytest.approx(math.radians(-3.0))}

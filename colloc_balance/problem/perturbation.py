@@ -89,6 +89,19 @@ class RampHold:
 
 
 @dataclass(frozen=True)
+class Still:
+    """No platform motion (``type: none``): a start off balance (``start_offset_deg``) is then the whole
+    perturbation."""
+
+    def evaluate(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        z = np.zeros(np.atleast_1d(np.asarray(t, float)).shape)
+        return z, z.copy(), z.copy()
+
+    def at(self, t: float) -> np.ndarray:
+        return np.zeros(3)
+
+
+@dataclass(frozen=True)
 class Trace:
     """A measured displacement trace, interpolated by a C^2 cubic spline (m, s)."""
 

@@ -166,19 +166,23 @@ class Problem:
     #: how the excitations after the delay are chosen (``control`` module): open loop or a delayed feedback law
     control: Control = field(default_factory=Control)
     #: a family of platform profiles solved with one shared feedback law (``perturbations:``): ((name,
-    #: perturbation, spec), ...); empty for a single profile (``perturbation``)
+    #: perturbation, spec, start offset), ...); empty for a single profile (``perturbation``)
     family: tuple = ()
+    #: the start off balance (``start_offset_deg``): {coordinate: rad} added to the quiet-standing posture
+    start_offset_rad: dict = field(default_factory=dict)
 
     def profile(self, index: int) -> "Problem":
         """The problem of one profile of a family: its own perturbation, case ``<case>_<name>``, no family."""
         from dataclasses import replace
 
-        name, pert_obj, spec = self.family[index]
+        name, pert_obj, spec, offset = self.family[index]
         case = f"{self.case}_{name}"
-        resolved = {k: v for k, v in self.resolved.items() if k != "perturbations"}
+        resolved = {k: v for k, v in self.resolved.items() if k not in ("perturbations", "start_offset_deg")}
         resolved.update(case=case, perturbation=dict(spec))
+        if offset:
+            resolved["start_offset_deg"] = {c: math.degrees(v) for c, v in offset.items()}
         return replace(self, case=case, perturbation=pert_obj, perturbation_spec=dict(spec), family=(),
-                       resolved=resolved)
+                       resolved=resolved, start_offset_rad=dict(offset))
 
     def with_weights(self, **weights: float) -> "Problem":
         """Same problem, other cost weights (k_x, k_theta, k_mu)."""
@@ -401,8 +405,14 @@ def _direction_deg(r: _R, d: dict, model) -> float:
 def _perturbation(r: _R, d: dict, direction_deg: float = 0.0):
     """The platform's motion along its axis; backward (-1) except for 180 deg (forward, +1): other
     directions turn the platform axis instead (``ocp.directed_model``)."""
-    kind = r.choice(d, "type", "perturbation", ("ramp_hold", "trace"))
+    kind = r.choice(d, "type", "perturbation", ("ramp_hold", "trace", "none"))
     sign = 1.0 if direction_deg == 180.0 else -1.0
+    if kind == "none":
+        extra = sorted(set(d) - {"type", "direction", "direction_deg"})
+        if extra:
+            raise r.err(f"perturbation.{extra[0]}", d[extra[0]], "no motion keys with type: none (the platform stands "
+                        "still; on the command line replace the whole mapping: --set 'perturbation={type: none}')")
+        return pert.Still()
     if kind == "trace":
         r.unknown(d, "perturbation", {"type", "direction", "direction_deg", "file"})
         f = d.get("file")
@@ -426,9 +436,28 @@ def _perturbation(r: _R, d: dict, direction_deg: float = 0.0):
         raise r.err("perturbation", d, str(exc)) from exc
 
 
-def _family(r: _R, raw, base: dict, direction_deg: float, control: Control) -> tuple:
-    """``perturbations``: a list of {name, ...keys of ``perturbation`` that differ}, each merged onto
-    ``perturbation``; solved together with one feedback law (delayed_feedback only)."""
+def _start_offset(r: _R, raw, key: str, model) -> dict:
+    """``start_offset_deg``: {coordinate: deg} added to the quiet-standing posture at the window start (the
+    body starts off balance, at rest; its muscles as in quiet standing) -> {coordinate: rad}."""
+    if raw is None:
+        return {}
+    if not isinstance(raw, dict) or not raw:
+        raise r.err(key, raw, "a mapping {coordinate: degrees}, e.g. {ankle_dorsiflexion: 2.0}")
+    if model.is_3d:
+        raise r.err(key, raw, "a sagittal model (a 3D start off balance would also have to keep the feet on the "
+                    "platform)")
+    out = {}
+    for c, v in raw.items():
+        if c not in model.coordinates:
+            raise r.err(f"{key}.{c}", c, f"a coordinate of the model ({', '.join(model.coordinates)})")
+        out[c] = math.radians(r.num(raw, c, key, lo=-20.0, hi=20.0))
+    return out
+
+
+def _family(r: _R, raw, base: dict, direction_deg: float, control: Control, model) -> tuple:
+    """``perturbations``: a list of {name, ...keys of ``perturbation`` that differ, start_offset_deg}, each
+    merged onto ``perturbation`` (an entry of another ``type`` replaces it); solved together with one
+    feedback law (delayed_feedback only). Entries: (name, perturbation, spec, start offset {coordinate: rad})."""
     if raw is None:
         return ()
     if not control.feedback:
@@ -444,17 +473,20 @@ def _family(r: _R, raw, base: dict, direction_deg: float, control: Control) -> t
             raise r.err(f"{key}.name", item if not isinstance(item, dict) else item.get("name"),
                         "a unique profile name (no slashes) and the perturbation keys that differ")
         names.add(item["name"])
-        spec = _merge(base, {k: v for k, v in item.items() if k != "name"})
+        own = {k: v for k, v in item.items() if k not in ("name", "start_offset_deg")}
+        same_type = own.get("type", base.get("type", "ramp_hold")) == base.get("type", "ramp_hold")
+        spec = _merge(base, own) if same_type else own
         sub = _R(r.file)
         sub.err = lambda k, found, expected, key=key: ProblemFileError(  # name the list entry, not perturbation
             r.file, k.replace("perturbation", key, 1), found, expected)
-        out.append((item["name"], _perturbation(sub, spec, direction_deg), spec))
+        offset = _start_offset(r, item.get("start_offset_deg"), f"{key}.start_offset_deg", model)
+        out.append((item["name"], _perturbation(sub, spec, direction_deg), spec, offset))
     return tuple(out)
 
 
 TOP_KEYS = {"format", "case", "model", "perturbation", "window_s", "mesh", "excitation", "delay", "weights",
             "terminal_weights", "terminal_window_s", "effort_scale", "muscle", "bounds", "solver", "acceptance",
-            "support", "effort", "model_overrides", "description", "control", "perturbations"}
+            "support", "effort", "model_overrides", "description", "control", "perturbations", "start_offset_deg"}
 
 
 def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
@@ -554,7 +586,8 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     if not t0 <= delay.duration_s + t0 < tws[0]:
         raise r.err("delay.duration_s", delay.duration_s, f"a delay ending before the terminal window {tws}")
     control = parse_control(r, doc.get("control", {}), delay.duration_s, (t0, t1), excitation, delay.excitation)
-    family = _family(r, doc.get("perturbations"), p_d, direction_deg, control)
+    family = _family(r, doc.get("perturbations"), p_d, direction_deg, control, model)
+    start_offset = _start_offset(r, doc.get("start_offset_deg"), "start_offset_deg", model)
     resolved = {k: v for k, v in doc.items() if k not in ("description",)}
     resolved["model"] = Path(model_file).name
     if isinstance(resolved.get("perturbation"), dict) and "file" in resolved["perturbation"]:
@@ -569,7 +602,7 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     return Problem(case, str(file), model_file, perturbation, dict(p_d), t0, t1, mesh, excitation, delay, weights,
                    terminal, (float(tws[0]), float(tws[1])), effort_scale, tendon, Bounds(joints_rad, tuple(act)),
                    solver, acceptance, resolved, support, effort_measure, model_overrides,
-                   direction_deg=direction_deg, control=control, family=family)
+                   direction_deg=direction_deg, control=control, family=family, start_offset_rad=start_offset)
 
 
 def _model_overrides(r: _R, raw, model) -> dict:

@@ -428,14 +428,14 @@ def _constraints(scheme, mesh: _Mesh, X, x_scale: np.ndarray, xdot, eq, ineq, ex
         np.concatenate([b[2] for b in blocks])
 
 
-def _state_bounds(problem: Problem, model: Model, elastic: bool, x_stand: np.ndarray, n_pts: int,
+def _state_bounds(problem: Problem, model: Model, elastic: bool, x_start: np.ndarray, n_pts: int,
                   free_constant: bool) -> tuple[np.ndarray, np.ndarray]:
     """(lower, upper) physical bounds of X (n_x x n_pts): joint ranges (3D models: the model's
     ranges, the path-fit box; m for translations), speeds, activations, tendon forces; the initial
-    state; the semi-static end (every joint speed within ``acceptance.joint_speed_deg_s`` at the last
+    state (``x_start``: quiet standing, or off balance with ``start_offset_deg``); the semi-static end (every joint speed within ``acceptance.joint_speed_deg_s`` at the last
     point; m/s for the pelvis translations, the same number)."""
     n_q, n_m = model.n_q, model.n_muscles
-    n_x = len(x_stand)
+    n_x = len(x_start)
     lo_x, hi_x = np.zeros((n_x, n_pts)), np.zeros((n_x, n_pts))
     for i, (c, j) in enumerate(zip(model.coordinates, model.joints)):
         default = j.range_rad if model.is_3d else \
@@ -449,7 +449,7 @@ def _state_bounds(problem: Problem, model: Model, elastic: bool, x_stand: np.nda
     end_speed = math.radians(problem.acceptance["joint_speed_deg_s"])
     lo_x[n_q:2 * n_q, -1], hi_x[n_q:2 * n_q, -1] = -end_speed, end_speed
     fixed = slice(0, 2 * n_q) if free_constant else slice(None)  # free_constant: activations free at t0
-    lo_x[fixed, 0] = hi_x[fixed, 0] = x_stand[fixed]
+    lo_x[fixed, 0] = hi_x[fixed, 0] = x_start[fixed]
     return lo_x, hi_x
 
 
@@ -563,7 +563,12 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     # ---- bounds and the initial guess (quiet standing held)
     x_stand = np.concatenate([standing.posture_rad, np.zeros(n_q), standing.activation]
                              + ([standing.tendon_force_n] if elastic else []))
-    lo_x, hi_x = _state_bounds(problem, model, elastic, x_stand, n_pts, free_constant)
+    x_start = _start_state(problem, model, x_stand)
+    lo_x, hi_x = _state_bounds(problem, model, elastic, x_start, n_pts, free_constant)
+    outside = (x_start < lo_x[:, 1]) | (x_start > hi_x[:, 1])
+    if np.any(outside[:n_q]):
+        raise ValueError(f"{problem.file}: start_offset_deg puts {model.coordinates[int(np.argmax(outside))]} "
+                         "outside its joint bounds; choose a smaller offset")
     lo_u, hi_u = _control_bounds(model, elastic, len(u_scale), n_pts, free_constant)
     lo_e, hi_e, lo_ec, hi_ec = _excitation_bounds(problem, n_e, n_e_cols, knot_times is not None)
     sx, su = x_scale[:, None], u_scale[:, None]
@@ -576,7 +581,9 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     if model.is_3d:  # the standing feet reactions
         k = n_m if elastic else 0
         u_stand[k:k + dyn.n_c] = standing.multipliers
-    w0 = layout.pack(np.tile(x_stand[:, None], (1, n_pts)) / sx, np.tile(u_stand[:, None], (1, n_pts)) / su,
+    x_guess = np.tile(x_stand[:, None], (1, n_pts))
+    x_guess[:, 0] = x_start
+    w0 = layout.pack(x_guess / sx, np.tile(u_stand[:, None], (1, n_pts)) / su,
                      np.tile(e_stand[:, None], (1, n_e_cols)), e_stand, law.gain_guess() if law else None,
                      np.zeros(layout.n_sensed), np.zeros(layout.n_feedforward))
 
@@ -586,6 +593,15 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
                nlp, lbw, ubw, lbg, ubg, w0, outputs, w_all, w_term, knot_times, com0_x, state_names, control_names,
                derivatives, cost_mod.effort_weights(model, problem.effort_measure), emap, extra_names(model), law,
                n_law, n_sense, tuple(terms))
+
+
+def _start_state(problem: Problem, model: Model, x_stand: np.ndarray) -> np.ndarray:
+    """The state at the window start: quiet standing, with ``start_offset_deg`` added to the posture (at rest,
+    the muscles' activations and tendon forces as in quiet standing)."""
+    x = x_stand.copy()
+    for c, v in problem.start_offset_rad.items():
+        x[list(model.coordinates).index(c)] += v
+    return x
 
 
 #: Bound of every feedforward term (excitation units): a term can take an excitation anywhere in [0, 1].
