@@ -432,8 +432,9 @@ def _state_bounds(problem: Problem, model: Model, elastic: bool, x_start: np.nda
                   free_constant: bool) -> tuple[np.ndarray, np.ndarray]:
     """(lower, upper) physical bounds of X (n_x x n_pts): joint ranges (3D models: the model's
     ranges, the path-fit box; m for translations), speeds, activations, tendon forces; the initial
-    state (``x_start``: quiet standing, or off balance with ``start_offset_deg``); the semi-static end (every joint speed within ``acceptance.joint_speed_deg_s`` at the last
-    point; m/s for the pelvis translations, the same number)."""
+    state (``x_start``: quiet standing, or off balance with ``start_offset_deg``); the semi-static end
+    (every joint speed within ``acceptance.joint_speed_deg_s`` at the last point; m/s for the pelvis
+    translations, the same number)."""
     n_q, n_m = model.n_q, model.n_muscles
     n_x = len(x_start)
     lo_x, hi_x = np.zeros((n_x, n_pts)), np.zeros((n_x, n_pts))
