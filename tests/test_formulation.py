@@ -70,3 +70,31 @@ def test_feet_constraints_bind_when_set_tight(free_and_constrained):
     assert f1["max_vertical_deviation_N"] == pytest.approx(300.0, abs=1.0)
     assert f1["max_friction_ratio"] == pytest.approx(0.4, abs=1e-3)
     assert constrained.objective > free.objective
+
+
+def test_excitation_regularisation_is_an_explicit_term_of_its_own():
+    """effort.excitation_weight r adds r x k_mu x s_mu x S[sum_m e_m^2] (excitations at the points, the scheme's
+    quadrature) as the term ``excitation_effort``; at r = 0 (the default) there is no such term and the
+    configuration hash is the study's; a negative r is refused naming the key."""
+    from colloc_balance.problem.problem_file import ProblemFileError
+
+    plain = load_problem(PROBLEMS / "set1_com.yaml", FIXED_MESH).with_intervals(5)
+    zero = load_problem(PROBLEMS / "set1_com.yaml", {**FIXED_MESH, "effort.excitation_weight": 0.0}).with_intervals(5)
+    assert zero.config_hash() == plain.config_hash() and "excitation_effort" not in build_ocp(zero).term_names
+    r = 0.3
+    p = load_problem(PROBLEMS / "set1_com.yaml", {**FIXED_MESH, "effort.excitation_weight": r}).with_intervals(5)
+    assert p.config_hash() != plain.config_hash()
+    ocp = build_ocp(p)
+    rng = np.random.default_rng(1)
+    w = ocp.w0.copy()
+    x, u, e, ec = ocp.layout.split(w)
+    w = ocp.layout.pack(np.array(x), np.array(u), rng.uniform(0.01, 1.0, size=np.shape(e)), np.array(ec))
+    out = ocp.outputs(w, ocp.parameters())
+    E, terms = np.array(out[2]), np.array(out[5]).ravel()
+    prm = dict(zip(cost_mod.PARAMETER_NAMES, ocp.parameters()))
+    expected = r * prm["k_mu"] * prm["s_mu"] / cost_mod.SAMPLE_PERIOD_S * float(np.sum(E ** 2, axis=0) @ ocp.w_all)
+    assert terms[list(ocp.term_names).index("excitation_effort")] == pytest.approx(expected, rel=1e-12)
+    assert np.ptp(E[:, -1]) > 0  # the random excitations reached the points (the check is not of a constant)
+    with pytest.raises(ProblemFileError) as err:
+        load_problem(PROBLEMS / "set1_com.yaml", {"effort.excitation_weight": -0.1})
+    assert err.value.key == "effort.excitation_weight" and "set1_com.yaml" in str(err.value)

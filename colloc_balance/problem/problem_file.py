@@ -170,6 +170,9 @@ class Problem:
     family: tuple = ()
     #: the start off balance (``start_offset_deg``): {coordinate: rad} added to the quiet-standing posture
     start_offset_rad: dict = field(default_factory=dict)
+    #: r of the optional excitation regularisation (``effort.excitation_weight``, -): adds
+    #: r x k_mu x s_mu x S[sum_m e_m^2] to the cost; 0 (the default) is the study's cost
+    excitation_effort_weight: float = 0.0
 
     def profile(self, index: int) -> "Problem":
         """The problem of one profile of a family: its own perturbation, case ``<case>_<name>``, no family."""
@@ -576,8 +579,9 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     support = Support(*(None if sup_d.get(k) is None else r.num(sup_d, k, "support", lo=0.0, strict_lo=True)
                         for k in ("vertical_force_band_N", "friction_coefficient")))
     eff_d = r.section(doc, "effort")
-    r.unknown(eff_d, "effort", {"measure"})
+    r.unknown(eff_d, "effort", {"measure", "excitation_weight"})
     effort_measure = r.choice(eff_d, "measure", "effort", EFFORT_MEASURES, "activation_squared")
+    excitation_weight = r.num(eff_d, "excitation_weight", "effort", 0.0, lo=0.0)
     effort_scale = r.num(doc, "effort_scale", "", CALIBRATED_EFFORT_SCALE[effort_measure], lo=0.0, strict_lo=True)
     p_d = r.section(doc, "perturbation")
     direction_deg = _direction_deg(r, p_d, model)
@@ -596,13 +600,16 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
         resolved["perturbation"]["file"] = Path(p_d["file"]).name
     resolved["weights"] = weights
     resolved["effort"] = {"measure": effort_measure}
+    if excitation_weight > 0:  # absent at 0, so the study's problems keep their configuration hashes
+        resolved["effort"]["excitation_weight"] = excitation_weight
     resolved["effort_scale"] = effort_scale
     if model_overrides:
         resolved["model_overrides"] = model_overrides
     return Problem(case, str(file), model_file, perturbation, dict(p_d), t0, t1, mesh, excitation, delay, weights,
                    terminal, (float(tws[0]), float(tws[1])), effort_scale, tendon, Bounds(joints_rad, tuple(act)),
                    solver, acceptance, resolved, support, effort_measure, model_overrides,
-                   direction_deg=direction_deg, control=control, family=family, start_offset_rad=start_offset)
+                   direction_deg=direction_deg, control=control, family=family, start_offset_rad=start_offset,
+                   excitation_effort_weight=excitation_weight)
 
 
 def _model_overrides(r: _R, raw, model) -> dict:

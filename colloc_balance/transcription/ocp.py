@@ -553,6 +553,8 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     if feedforward:
         terms["feedforward"] = _feedforward_effort(layout.feedforward(w), scheme, mesh, w_all, params,
                                                    law.control.feedforward_weight)
+    if problem.excitation_effort_weight > 0:
+        terms["excitation_effort"] = _excitation_effort(E, w_all, params, problem.excitation_effort_weight)
     glue = ca.Function("glue", [w, P, params], [sum(terms.values()), g])
     derivatives = None
     if problem.solver.derivatives == "structured":
@@ -618,6 +620,16 @@ def _feedforward_effort(ff_free, scheme, mesh: _Mesh, w_all: np.ndarray, params,
     k_mu, s_mu = (params[cost_mod.PARAMETER_NAMES.index(k)] for k in ("k_mu", "s_mu"))
     per_sample = 1.0 / cost_mod.SAMPLE_PERIOD_S
     return weight * k_mu * s_mu * per_sample * ca.mtimes(ca.sum1(f_points ** 2), ca.DM(w_all))
+
+
+def _excitation_effort(E, w_all: np.ndarray, params, weight: float):
+    """The optional excitation regularisation, ``weight`` x k_mu x s_mu x S[sum_m e_m^2] over the window
+    (``effort.excitation_weight``): the excitations of every muscle at the points. It makes excitation switches
+    cost something, so the optimum is no longer bang-bang; before the delay's end the excitations are those of
+    quiet standing (a constant of the cost) unless ``delay.excitation: free_constant``."""
+    k_mu, s_mu = (params[cost_mod.PARAMETER_NAMES.index(k)] for k in ("k_mu", "s_mu"))
+    per_sample = 1.0 / cost_mod.SAMPLE_PERIOD_S
+    return weight * k_mu * s_mu * per_sample * ca.mtimes(ca.sum1(E ** 2), ca.DM(w_all))
 
 
 def _outputs_function(point: ca.Function, w, X, U, E, platform: np.ndarray, P, params, terms: dict) -> ca.Function:
