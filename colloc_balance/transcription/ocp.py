@@ -625,8 +625,9 @@ def _feedforward_effort(ff_free, scheme, mesh: _Mesh, w_all: np.ndarray, params,
 def _excitation_effort(E, w_all: np.ndarray, params, weight: float):
     """The optional excitation regularisation, ``weight`` x k_mu x s_mu x S[sum_m e_m^2] over the window
     (``effort.excitation_weight``): the excitations of every muscle at the points. It makes excitation switches
-    cost something, so the optimum is no longer bang-bang; before the delay's end the excitations are those of
-    quiet standing (a constant of the cost) unless ``delay.excitation: free_constant``."""
+    cost something (measured: it does not make the mesh converge sooner, see benchmarks/README.md); before the
+    delay's end the excitations are those of quiet standing (a constant of the cost) unless
+    ``delay.excitation: free_constant``."""
     k_mu, s_mu = (params[cost_mod.PARAMETER_NAMES.index(k)] for k in ("k_mu", "s_mu"))
     per_sample = 1.0 / cost_mod.SAMPLE_PERIOD_S
     return weight * k_mu * s_mu * per_sample * ca.mtimes(ca.sum1(E ** 2), ca.DM(w_all))
