@@ -616,10 +616,7 @@ def _feedforward_effort(ff_free, scheme, mesh: _Mesh, w_all: np.ndarray, params,
     delay's end, the free values at the nodes after it, at the points as the scheme holds excitations."""
     n_delay_nodes = int(np.sum(mesh.nodes <= mesh.t_delay + 1e-12))
     f_nodes = ca.horzcat(ca.MX.zeros(ff_free.shape[0], n_delay_nodes), ff_free)
-    f_points = scheme.midpoint_average(f_nodes)
-    k_mu, s_mu = (params[cost_mod.PARAMETER_NAMES.index(k)] for k in ("k_mu", "s_mu"))
-    per_sample = 1.0 / cost_mod.SAMPLE_PERIOD_S
-    return weight * k_mu * s_mu * per_sample * ca.mtimes(ca.sum1(f_points ** 2), ca.DM(w_all))
+    return _priced_squares(scheme.midpoint_average(f_nodes), w_all, params, weight)
 
 
 def _excitation_effort(E, w_all: np.ndarray, params, weight: float):
@@ -628,9 +625,15 @@ def _excitation_effort(E, w_all: np.ndarray, params, weight: float):
     cost something (measured: it does not make the mesh converge sooner, see benchmarks/README.md); before the
     delay's end the excitations are those of quiet standing (a constant of the cost) unless
     ``delay.excitation: free_constant``."""
+    return _priced_squares(E, w_all, params, weight)
+
+
+def _priced_squares(values, w_all: np.ndarray, params, weight: float):
+    """``weight`` x k_mu x s_mu x S[sum_rows values^2]: a sum of squares at the points (one column a point) priced
+    like the effort, on the scheme's quadrature weights ``w_all`` (s) over the window."""
     k_mu, s_mu = (params[cost_mod.PARAMETER_NAMES.index(k)] for k in ("k_mu", "s_mu"))
     per_sample = 1.0 / cost_mod.SAMPLE_PERIOD_S
-    return weight * k_mu * s_mu * per_sample * ca.mtimes(ca.sum1(E ** 2), ca.DM(w_all))
+    return weight * k_mu * s_mu * per_sample * ca.mtimes(ca.sum1(values ** 2), ca.DM(w_all))
 
 
 def _outputs_function(point: ca.Function, w, X, U, E, platform: np.ndarray, P, params, terms: dict) -> ca.Function:
