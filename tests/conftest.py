@@ -18,6 +18,43 @@ os.environ.setdefault("OMP_DYNAMIC", "FALSE")
 
 from colloc_balance.opensim.bridge import opensim_available
 
+#: Relative tolerance for a re-imported model file against the shipped one. The importer writes 12
+#: significant digits, and its path fits are least-squares solves whose last bits depend on the CPU and
+#: on BLAS's threads: such a bit can flip the last written digit (seen between two machines: one unit in
+#: the 12th digit of a path coefficient and of a knee translation), which is at most 1e-11 relative. Far
+#: below anything the model checks resolve (their tolerances are 1e-6 and looser). A fit coefficient that is
+#: zero but for round-off (seen: 1.8e-16 against 2.8e-16) needs an absolute floor: 1e-12 in the file's SI
+#: units, which moves a path length (a sum of ~30 such terms times powers of angles under 2 rad) by < 1e-9 m.
+REIMPORT_RTOL = 1e-11
+REIMPORT_ATOL = 1e-12
+
+
+def assert_same_model_file(new_text: str, shipped_text: str, rtol: float = REIMPORT_RTOL,
+                           atol: float = REIMPORT_ATOL) -> None:
+    """The two model files say the same: identical comments and keys, identical strings, numbers within
+    ``rtol`` relative plus ``atol`` absolute (SI units of the file)."""
+    import yaml
+
+    comments = [[ln for ln in t.splitlines() if ln.lstrip().startswith("#")] for t in (new_text, shipped_text)]
+    assert comments[0] == comments[1], "the header comments differ"
+
+    def same(a, b, where: str) -> None:
+        if isinstance(a, dict) and isinstance(b, dict):
+            assert list(a) == list(b), f"{where}: keys {list(a)} != {list(b)}"
+            for k in a:
+                same(a[k], b[k], f"{where}.{k}")
+        elif isinstance(a, list) and isinstance(b, list):
+            assert len(a) == len(b), f"{where}: {len(a)} != {len(b)} entries"
+            for i, (x, y) in enumerate(zip(a, b)):
+                same(x, y, f"{where}[{i}]")
+        elif isinstance(a, float) or isinstance(b, float):
+            assert not isinstance(a, (bool, str)) and not isinstance(b, (bool, str)), f"{where}: {a!r} != {b!r}"
+            assert abs(a - b) <= rtol * max(abs(a), abs(b)) + atol, f"{where}: {a!r} != {b!r}"
+        else:
+            assert a == b, f"{where}: {a!r} != {b!r}"
+
+    same(yaml.safe_load(new_text), yaml.safe_load(shipped_text), "model")
+
 ROOT = Path(__file__).resolve().parent.parent
 SHIPPED_MODEL = ROOT / "models" / "gait2392_sagittal.yaml"
 SHARED_OSIM = ROOT.parent / "shared" / "data" / "osim" / "gait2392_thelen2003muscle.osim"

@@ -17,7 +17,7 @@ from colloc_balance.transcription.ocp import directed_model, excitation_map
 from colloc_balance.problem.problem_file import ProblemFileError, load_problem
 from colloc_balance.transcription.standing import solve_standing
 
-from conftest import ROOT, UNPINNED_ENV
+from conftest import ROOT, UNPINNED_ENV, assert_same_model_file
 
 MODEL_3D = ROOT / "models" / "gait2392_3d.yaml"
 
@@ -197,7 +197,7 @@ def test_import_3d_reproduces_shipped_model(gait2392_osim, tmp_path):
                            "--reduction", "3d", "--out", str(out)], capture_output=True, text=True, env=UNPINNED_ENV)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "MISSES TARGET" not in proc.stdout
-    assert out.read_text() == MODEL_3D.read_text()
+    assert_same_model_file(out.read_text(), MODEL_3D.read_text())
 
 
 @pytest.mark.slow

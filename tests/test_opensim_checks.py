@@ -7,7 +7,7 @@ import pytest
 from colloc_balance.opensim import bridge as opensim_bridge
 from colloc_balance.opensim import check_model
 
-from conftest import SHIPPED_MODEL, UNPINNED_ENV
+from conftest import SHIPPED_MODEL, UNPINNED_ENV, assert_same_model_file
 
 
 def test_curves_and_reduced_dynamics_match_opensim(requires_opensim, model, dyn):
@@ -58,4 +58,4 @@ def test_import_reproduces_shipped_model(gait2392_osim, tmp_path):
                            "--out", str(out)], capture_output=True, text=True, env=UNPINNED_ENV)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "MISSES TARGET" not in proc.stdout
-    assert out.read_text() == SHIPPED_MODEL.read_text()
+    assert_same_model_file(out.read_text(), SHIPPED_MODEL.read_text())
