@@ -142,8 +142,10 @@ def test_ctrl_c_stops_solve_within_seconds(tmp_path):
 
 
 def test_ctrl_c_stops_a_sweep_and_its_workers_and_the_rerun_resumes(tmp_path):
-    f = _mini_sweep(tmp_path, "set1_trunk", "set2_cond7", "set1_com")
-    proc = _start(["sweep", str(f), "--out", "out", "--intervals", "30", "--workers", "1", "--set", "mesh.convergence=false"], tmp_path)
+    # two cases on 16 intervals: the second (set1_com, ~8 s of Ipopt) is still being solved 1 s after the first
+    # is written, and the rerun has one case left to solve
+    f = _mini_sweep(tmp_path, "set1_trunk", "set1_com")
+    proc = _start(["sweep", str(f), "--out", "out", "--intervals", "16", "--workers", "1", "--set", "mesh.convergence=false"], tmp_path)
     deadline = time.time() + 300
     while time.time() < deadline and not (tmp_path / "out" / "set1_trunk" / "summary.json").is_file():
         time.sleep(0.2)
@@ -152,12 +154,12 @@ def test_ctrl_c_stops_a_sweep_and_its_workers_and_the_rerun_resumes(tmp_path):
     proc.send_signal(signal.SIGINT)  # to the main process only: it must stop its workers itself
     _, err = proc.communicate(timeout=60)
     assert time.perf_counter() - t < 10.0
-    assert proc.returncode == 130 and "1/3 cases finished and kept" in err and "Traceback" not in err, err
+    assert proc.returncode == 130 and "1/2 cases finished and kept" in err and "Traceback" not in err, err
     time.sleep(1.0)
     ps = subprocess.run(["pgrep", "-f", f"sweep {f}"], capture_output=True, text=True)
     assert ps.stdout.strip() == "", "worker processes outlived the sweep"
     done = json.loads((tmp_path / "out" / "set1_trunk" / "summary.json").read_text())
-    r = _cli(["sweep", str(f), "--out", "out", "--intervals", "30", "--set", "mesh.convergence=false"], tmp_path)
+    r = _cli(["sweep", str(f), "--out", "out", "--intervals", "16", "--set", "mesh.convergence=false"], tmp_path)
     assert "resuming: 1 case(s)" in r.stdout, r.stdout[-2000:]
     assert json.loads((tmp_path / "out" / "set1_trunk" / "summary.json").read_text()) == done  # not re-solved
 
