@@ -26,6 +26,10 @@ FORWARD_SPEED_SLACK_DEG_S = 1.0
 COLLOCATION_SPEED_SLACK_DEG_S = 1e-4
 #: The open-loop replay "leaves the optimum" when a joint angle is this far from it (deg).
 LEAVE_GAP_DEG = 1.0
+#: The open-loop replay stops once a joint angle is this far from the optimum (deg): the body has fallen, and
+#: integrating the fall to the window's end is what the replay cost most (the stiff last part: set1_trunk on 12
+#: intervals 1.82 s -> 0.52 s, the 3D set1_com on 10 intervals 15.6 s -> 10.2 s; when it leaves by 1 deg is unchanged).
+OPEN_LOOP_STOP_GAP_DEG = 30.0
 
 
 @dataclass
@@ -49,7 +53,7 @@ def run_checks(sol) -> Checks:
             stab = stabilised_replay(sol)
         times["stabilised_replay"] = time.perf_counter() - t
         t = time.perf_counter()
-        open_loop = forward_simulate(sol)
+        open_loop = forward_simulate(sol, stop_gap_deg=OPEN_LOOP_STOP_GAP_DEG)
         times["open_loop_replay"] = time.perf_counter() - t
         t = time.perf_counter()
         intervals = interval_check(sol)

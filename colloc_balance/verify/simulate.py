@@ -173,9 +173,10 @@ def ode_closures(ocp, e_of_t, functions=None, perturbation=None):
     return rhs, jacobian, calls
 
 
-def forward_simulate(sol, excitation=None, perturbation=None) -> ForwardResult:
+def forward_simulate(sol, excitation=None, perturbation=None, stop_gap_deg: float | None = None) -> ForwardResult:
     """Integrate the explicit dynamics with the solution's excitations (or ``excitation(t)``), under the
-    problem's platform motion (or ``perturbation``)."""
+    problem's platform motion (or ``perturbation``); ``stop_gap_deg``: stop at the first node where a joint
+    angle is further than this from the collocation trajectory (the rest is left nan)."""
     ocp = sol.ocp
     rhs, jacobian, n_calls = ode_closures(ocp, excitation or excitation_function(sol), perturbation=perturbation)
     y0 = sol.states[:, 0].copy()
@@ -200,6 +201,12 @@ def forward_simulate(sol, excitation=None, perturbation=None) -> ForwardResult:
             break
         out[:, idx] = res.y
         y = res.y[:, -1]
+        if stop_gap_deg is not None:
+            gap_k = np.degrees(np.max(np.abs(res.y[:ocp.model.n_q] - sol.states[:ocp.model.n_q, idx])))
+            if gap_k > stop_gap_deg:
+                ok, msg = False, (f"stopped at t = {nodes[k + 1]:.3f} s: a joint angle is {gap_k:.0f} deg from the "
+                                  f"optimum (more than {stop_gap_deg:g} deg: fallen)")
+                break
     signals = forward_signals(ocp, out, None if perturbation is None else platform_at(perturbation, times))
     n_q = ocp.model.n_q
     gap_t = np.degrees(np.max(np.abs(out[:n_q] - sol.states[:n_q]), axis=0))
