@@ -400,3 +400,33 @@ def test_start_offsets_and_a_still_platform_are_checked():
     still = load_problem(ROOT / "problems" / "set1_trunk.yaml", {"perturbation": {"type": "none"},
                                                                  "start_offset_deg": {"hip_flexion": -3.0}})
     assert still.start_offset_rad == {"hip_flexion": pytest.approx(math.radians(-3.0))}
+
+
+def test_standing_stability_is_the_largest_eigenvalue_of_the_standing_linearisation():
+    """The growth rate of quiet standing equals the largest real eigenvalue of a central-difference Jacobian
+    of the explicit dynamics at the standing state (an independent path to the same number), and the
+    critical delays are the classical sqrt(2)/lambda (PD) and 2/lambda (PDA)."""
+    from colloc_balance.transcription.ocp import build_ocp
+    from colloc_balance.verify.policy import standing_stability
+    from colloc_balance.verify.simulate import explicit_dynamics, numeric
+
+    problem = load_problem(ROOT / "problems" / "feedback" / "set1_trunk.yaml", {"mesh.convergence": False}).with_intervals(4)
+    ocp = build_ocp(problem)
+    st = standing_stability(ocp, 0.1)
+    f = numeric(explicit_dynamics(ocp)[0])
+    s = ocp.standing
+    y0 = np.concatenate([s.posture_rad, np.zeros(ocp.model.n_q), s.activation, s.tendon_force_n])
+    plat = np.array([ocp.platform[0, 0], 0.0, 0.0])
+    assert np.max(np.abs(f(y0, s.activation, plat)[0])) < 1e-6  # an equilibrium: the linearisation is about rest
+    # steps of 1e-6 relative (states span rad, rad/s, activations, tendon forces in N): truncation ~1e-12,
+    # round-off ~1e-10 relative of the largest derivative; the eigenvalue agrees to 1e-4 /s
+    steps = 1e-6 * np.maximum(1.0, np.abs(y0))
+    a = np.column_stack([(f(y0 + d, s.activation, plat)[0].copy() - f(y0 - d, s.activation, plat)[0].copy()) / (2 * h)
+                         for d, h in ((np.eye(len(y0))[i] * steps[i], steps[i]) for i in range(len(y0)))])
+    lam = float(np.max(np.linalg.eigvals(a).real))
+    assert st["growth_rate_1_s"] == pytest.approx(lam, abs=1e-4)
+    assert lam > 1.0  # quiet standing is unstable under its own excitations
+    assert st["pd_critical_delay_s"] == pytest.approx(math.sqrt(2) / lam, rel=1e-5)
+    assert st["pda_critical_delay_s"] == pytest.approx(2 / lam, rel=1e-5)
+    assert st["delay_beyond_pd_limit"] == (0.1 > math.sqrt(2) / lam)
+    assert max(st["mode"].values()) == pytest.approx(1.0)

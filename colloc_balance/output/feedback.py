@@ -15,6 +15,7 @@ import numpy as np
 from colloc_balance.problem import cost as cost_mod
 from colloc_balance.problem.control import EDGE_UNITS, SIGNAL_SCALES
 from colloc_balance.solver.refinement import free_node_columns
+from colloc_balance.verify.policy import standing_stability
 
 
 def gain_matrix(sol) -> np.ndarray:
@@ -88,6 +89,7 @@ def control_summary(sol) -> dict:
         "excitation_nodes_at_upper_bound": float(np.mean(e_nodes >= hi - 1e-6)),
         "start": dict(getattr(sol, "start", {}) or {}) or c.start,
         "feedforward": c.feedforward,
+        "standing_stability": standing_stability(ocp, law.tau_s),
     }
     if ocp.layout.n_feedforward:
         out["feedforward_weight"] = c.feedforward_weight

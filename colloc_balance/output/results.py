@@ -404,7 +404,18 @@ def _control_lines(summ: dict) -> list[str]:
             + "; share of the response by signal: " + ", ".join(f"{k} {100 * v:.0f} %"
                                                                for k, v in c["signal_share"].items())
             + (f"; feedforward effort term {c['feedforward_effort_term']:.4g} (weight {c['feedforward_weight']:g})"
-               if c.get("feedforward") == "free" else "")]
+               if c.get("feedforward") == "free" else "")] + _standing_stability_lines(c.get("standing_stability"))
+
+
+def _standing_stability_lines(st: dict | None) -> list[str]:
+    if not st or st["growth_rate_1_s"] <= 0:
+        return []
+    tau, pd, pda = (1e3 * st[k] for k in ("feedback_delay_s", "pd_critical_delay_s", "pda_critical_delay_s"))
+    verdict = ("beyond both: no law of these signals can be expected to hold quiet standing" if st["delay_beyond_pda_limit"]
+               else "beyond the PD limit, within the PDA limit by {:.0f} ms, before any activation or tendon lag".format(pda - tau)
+               if st["delay_beyond_pd_limit"] else "within both")
+    return [f"    quiet standing unstable at {st['growth_rate_1_s']:.1f} /s: a delayed PD law holds such a mode only below "
+            f"{pd:.0f} ms, PDA below {pda:.0f} ms (idealised); this law's delay {tau:.0f} ms is {verdict}"]
 
 
 def _decided(d: dict) -> str:

@@ -14,6 +14,7 @@ largest joint-angle gap to the collocation trajectory (there is no correction to
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -224,3 +225,37 @@ def policy_replay(sol, perturbation=None):
                             dict(zeros), float("nan"), float("nan"), time.perf_counter() - start,
                             PolicyReplay(res, gap_t))
     return stab
+
+
+def standing_stability(ocp, feedback_delay_s: float) -> dict:
+    """How unstable quiet standing is under its own excitations, against what a delayed law can hold.
+
+    The explicit dynamics linearised at the quiet-standing state (excitations at their standing values,
+    platform still): the largest real part lambda (1/s) of the eigenvalues of df/dy, its mode (the
+    coordinates' share, largest 1), and the classical limits for one such mode, x'' = lambda^2 x, under
+    delayed feedback of the mode itself: a PD law can hold it only for delays below sqrt(2)/lambda, a
+    PD law plus acceleration feedback (PDA) for delays below 2/lambda, about 40 % more (Stepan,
+    Retarded Dynamical Systems, 1989; Insperger, Milton & Stepan, J R Soc Interface 10:20120763, 2013).
+    These limits are idealised (force applied directly, no activation or tendon lag, which only lower
+    them): a delay above the PDA limit means no law of the sensed signals can be expected to hold quiet
+    standing, so its replay falls however the gains are chosen."""
+    from colloc_balance.verify.stabilised import explicit_jacobians
+
+    st = ocp.standing
+    n_q = ocp.model.n_q
+    y = np.concatenate([st.posture_rad, np.zeros(n_q), st.activation] + ([st.tendon_force_n] if ocp.elastic else []))
+    _, ab = explicit_jacobians(ocp)
+    a = np.array(ab(y, st.activation, np.array([ocp.platform[0, 0], 0.0, 0.0]))[0])
+    w, v = np.linalg.eig(a)
+    i = int(np.argmax(w.real))
+    lam = float(w[i].real)
+    mode = np.abs(v[:n_q, i])
+    mode = mode / mode.max() if mode.max() > 0 else mode
+    names = ocp.model.coordinates
+    pd = math.sqrt(2.0) / lam if lam > 0 else None
+    pda = 2.0 / lam if lam > 0 else None
+    return {"growth_rate_1_s": lam, "oscillatory": bool(abs(w[i].imag) > 1e-9),
+            "mode": {str(n): float(m) for n, m in zip(names, mode)},
+            "pd_critical_delay_s": pd, "pda_critical_delay_s": pda, "feedback_delay_s": float(feedback_delay_s),
+            "delay_beyond_pd_limit": bool(pd is not None and feedback_delay_s > pd),
+            "delay_beyond_pda_limit": bool(pda is not None and feedback_delay_s > pda)}
