@@ -564,8 +564,7 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
         objective, g_of_w = glue(w, stacked.map(n_pts)(Z, ca.DM(mesh.platform)), params)
 
     # ---- bounds and the initial guess (quiet standing held)
-    x_stand = np.concatenate([standing.posture_rad, np.zeros(n_q), standing.activation]
-                             + ([standing.tendon_force_n] if elastic else []))
+    x_stand = standing.state(elastic)
     x_start = _start_state(problem, model, x_stand)
     lo_x, hi_x = _state_bounds(problem, model, elastic, x_start, n_pts, free_constant)
     outside = (x_start < lo_x[:, 1]) | (x_start > hi_x[:, 1])

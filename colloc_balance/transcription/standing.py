@@ -50,6 +50,12 @@ class StandingSolution:
     def excitation(self) -> np.ndarray:
         return self.activation
 
+    def state(self, elastic: bool) -> np.ndarray:
+        """The state vector [q (rad), qd = 0, a (, tendon force N)] of quiet standing, as the transcription
+        and the explicit dynamics order it."""
+        return np.concatenate([self.posture_rad, np.zeros(len(self.posture_rad)), self.activation]
+                              + ([self.tendon_force_n] if elastic else []))
+
     def active_muscles(self, threshold: float = 0.02) -> list[tuple[str, float]]:
         """(name, activation) of muscles above ``threshold``, most active first."""
         idx = np.argsort(-self.activation)

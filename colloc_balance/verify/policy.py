@@ -239,13 +239,12 @@ def standing_stability(ocp, feedback_delay_s: float) -> dict:
     These limits are idealised (force applied directly, no activation or tendon lag, which only lower
     them): a delay above the PDA limit means no law of the sensed signals can be expected to hold quiet
     standing, so its replay falls however the gains are chosen."""
-    from colloc_balance.verify.stabilised import explicit_jacobians
+    from colloc_balance.verify.simulate import explicit_dynamics
 
     st = ocp.standing
     n_q = ocp.model.n_q
-    y = np.concatenate([st.posture_rad, np.zeros(n_q), st.activation] + ([st.tendon_force_n] if ocp.elastic else []))
-    _, ab = explicit_jacobians(ocp)
-    a = np.array(ab(y, st.activation, np.array([ocp.platform[0, 0], 0.0, 0.0]))[0])
+    _, df_dy = explicit_dynamics(ocp)
+    a = np.array(df_dy(st.state(ocp.elastic), st.activation, np.array([ocp.platform[0, 0], 0.0, 0.0])))
     w, v = np.linalg.eig(a)
     i = int(np.argmax(w.real))
     lam = float(w[i].real)
