@@ -176,11 +176,40 @@ def test_feedback_problem_files_load_with_the_weights_of_their_open_loop_case():
     ({"control.mode": "delayed_feedback", "delay.excitation": "free_constant"}, "delay.excitation"),
     ({"control.signals": ["com_velocity"]}, "control.signals"),
     ({"control.mode": "delayed_feedback", "control.feedback_delay_s": -0.1}, "control.feedback_delay_s"),
+    ({"control.mode": "delayed_feedback", "control.rectification": "relu"}, "control.rectification"),
+    ({"control.mode": "delayed_feedback", "control.rectification": "none", "control.rectification_width": 0.2},
+     "control.rectification_width"),
 ])
 def test_bad_control_blocks_name_the_key(override, key):
     with pytest.raises(ProblemFileError) as err:
         load_problem(ROOT / "problems" / "set1_com.yaml", override)
     assert err.value.key == key and "set1_com.yaml" in str(err.value)
+
+
+def test_the_linear_law_is_signed_and_acts_at_standing_where_the_ramp_law_is_flat():
+    from dataclasses import replace
+
+    from colloc_balance.problem.control import Control
+    from colloc_balance.transcription.feedback import FeedbackLaw
+
+    base = Control(mode="delayed_feedback", signals=("com_velocity", "trunk_angle"))
+    e_stand = np.array([0.05, 0.2])
+    laws = {r: FeedbackLaw(replace(base, rectification=r), 0.1, 2, e_stand, 0.0, np.zeros(3), np.eye(3))
+            for r in ("ramp", "none")}
+    rng = np.random.default_rng(3)
+    g = rng.uniform(0, 2, laws["none"].n_gains)
+    z = rng.normal(0, 1, (2, 3))
+    G = laws["none"].gain_matrix(g)
+    signed = G[:, 0::2] - G[:, 1::2]  # k+ - k-: one signed gain per muscle and signal
+    assert np.allclose(laws["none"].excitation_from_sensed(g, z), e_stand[:, None] + signed @ z, atol=1e-14)
+    assert np.any(laws["none"].excitation_from_sensed(g, -np.abs(z)) < e_stand[:, None])  # below standing
+    # the slope at quiet standing (z = 0), by central differences: the ramp's is 0, the linear law's is k+ - k-
+    h = 1e-7
+    for r, slope in (("ramp", np.zeros_like(signed)), ("none", signed)):
+        for j in range(2):
+            dz = np.zeros((2, 3)); dz[j] = h
+            d = (laws[r].excitation_from_sensed(g, dz) - laws[r].excitation_from_sensed(g, -dz))[:, 0] / (2 * h)
+            assert np.allclose(d, slope[:, j], atol=1e-6), (r, j)
 
 
 # ---------------------------------------------------------------------------------------- small solves
@@ -430,3 +459,57 @@ def test_standing_stability_is_the_largest_eigenvalue_of_the_standing_linearisat
     assert st["pda_critical_delay_s"] == pytest.approx(2 / lam, rel=1e-5)
     assert st["delay_beyond_pd_limit"] == (0.1 > math.sqrt(2) / lam)
     assert max(st["mode"].values()) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("a, b, tau", [(0.0, -2.0, 0.3), (1.5, -4.0, 0.2), (-1.0, 3.0, 0.1), (17.75, -40.0, 0.1)])
+def test_delayed_generator_finds_the_rightmost_root_of_a_scalar_delayed_system(a, b, tau):
+    """x' = a x + b x(t - tau): its roots are a + W_k(b tau e^(-a tau)) / tau, the rightmost on the principal
+    branch of Lambert's W (Asl & Ulsoy, J Dyn Sys Meas Control 125:215, 2003)."""
+    from scipy.special import lambertw
+
+    from colloc_balance.verify.policy import delayed_generator
+
+    exact = a + lambertw(b * tau * math.exp(-a * tau), 0) / tau
+    roots = np.linalg.eigvals(delayed_generator(np.array([[a]]), np.array([[b]]), tau))
+    got = roots[np.argmax(roots.real)]
+    assert got.real == pytest.approx(exact.real, abs=1e-8) and abs(got.imag) == pytest.approx(abs(exact.imag), abs=1e-8)
+
+
+def test_closed_loop_standing_of_the_ramp_law_is_the_open_loop_and_a_linear_law_root_solves_its_equation():
+    """The ramp law is flat at standing, so its loop's rightmost root is the open-loop growth rate; with a linear
+    law the root found by the generator solves det(s I - A - B L C e^(-s tau)) = 0 (smallest singular value ~0)."""
+    from dataclasses import replace
+
+    from colloc_balance.transcription.ocp import build_ocp
+    from colloc_balance.verify.policy import closed_loop_standing, standing_stability
+
+    problem = load_problem(ROOT / "problems" / "feedback" / "set1_trunk.yaml", {"mesh.convergence": False}).with_intervals(4)
+    ocp = build_ocp(problem)
+    gains = np.random.default_rng(5).uniform(0, 0.05, ocp.feedback.n_gains)
+    flat = closed_loop_standing(ocp, gains)
+    assert flat["abscissa_1_s"] == pytest.approx(standing_stability(ocp, 0.1)["growth_rate_1_s"], abs=1e-6)
+    assert not flat["holds_standing"] and flat["feedthrough"] == 0.0
+    linear = build_ocp(replace(problem, control=replace(problem.control, rectification="none")))
+    got = closed_loop_standing(linear, gains)
+    assert abs(got["abscissa_1_s"] - flat["abscissa_1_s"]) > 0.05  # the law acts at standing (measured: -0.12 /s)
+    # the characteristic matrix at the root, from the same A, B, C built independently here
+    import casadi as ca
+
+    from colloc_balance.verify.policy import sense_function
+    from colloc_balance.verify.stabilised import explicit_jacobians
+
+    st = linear.standing
+    y0 = st.state(True)
+    plat = np.array([linear.platform[0, 0], 0.0, 0.0])
+    a, b = (np.array(v) for v in explicit_jacobians(linear)[1](y0, st.activation, plat))
+    y, yd = ca.SX.sym("y", len(y0)), ca.SX.sym("yd", len(y0))
+    rows = sense_function(linear)(y, yd, plat)
+    s_y, s_yd = (np.array(v) for v in ca.Function("j", [y, yd], [ca.jacobian(rows, y), ca.jacobian(rows, yd)])(y0, 0 * y0))
+    law = linear.feedback
+    to_si = np.array([0.01, 0.01, 0.01, 1.0, 1.0])
+    c = (s_y + s_yd @ a) * (to_si / law.scales())[:, None]
+    g = law.gain_matrix(gains)
+    bl_c = b @ linear.excitation_map @ (g[:, 0::2] - g[:, 1::2]) @ c
+    s = got["abscissa_1_s"] + 2j * np.pi * got["frequency_hz"]
+    sv = np.linalg.svd(s * np.eye(len(y0)) - a - bl_c * np.exp(-s * law.tau_s), compute_uv=False)
+    assert sv[-1] / sv[0] < 1e-10

@@ -15,7 +15,7 @@ import numpy as np
 from colloc_balance.problem import cost as cost_mod
 from colloc_balance.problem.control import EDGE_UNITS, SIGNAL_SCALES
 from colloc_balance.solver.refinement import free_node_columns
-from colloc_balance.verify.policy import standing_stability
+from colloc_balance.verify.policy import closed_loop_standing, standing_stability
 
 
 def gain_matrix(sol) -> np.ndarray:
@@ -75,7 +75,7 @@ def control_summary(sol) -> dict:
     parts_named = part_names(sol)
     out = {
         "mode": c.mode, "feedback_delay_s": law.tau_s, "signals": list(c.signals), "gains": c.gains,
-        "synergies": c.synergies, "rectification_width": c.rectification_width, "max_gain": c.max_gain,
+        "synergies": c.synergies, "rectification": c.rectification, "rectification_width": c.rectification_width, "max_gain": c.max_gain,
         "signal_scales_si": {s: SIGNAL_SCALES[s] for s in c.signals},
         "n_gain_variables": int(law.n_gains),
         "gains_per_scale": {n: dict(zip(dirs, map(float, row))) for n, row in zip(names, g)},
@@ -89,7 +89,8 @@ def control_summary(sol) -> dict:
         "excitation_nodes_at_upper_bound": float(np.mean(e_nodes >= hi - 1e-6)),
         "start": dict(getattr(sol, "start", {}) or {}) or c.start,
         "feedforward": c.feedforward,
-        "standing_stability": standing_stability(ocp, law.tau_s),
+        "standing_stability": {**standing_stability(ocp, law.tau_s),
+                               "closed_loop": closed_loop_standing(ocp, np.asarray(ocp.layout.gains(sol.w)))},
     }
     if ocp.layout.n_feedforward:
         out["feedforward_weight"] = c.feedforward_weight

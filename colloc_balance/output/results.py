@@ -414,8 +414,14 @@ def _standing_stability_lines(st: dict | None) -> list[str]:
     verdict = ("beyond both: no law of these signals can be expected to hold quiet standing" if st["delay_beyond_pda_limit"]
                else "beyond the PD limit, within the PDA limit by {:.0f} ms, before any activation or tendon lag".format(pda - tau)
                if st["delay_beyond_pd_limit"] else "within both")
-    return [f"    quiet standing unstable at {st['growth_rate_1_s']:.1f} /s: a delayed PD law holds such a mode only below "
-            f"{pd:.0f} ms, PDA below {pda:.0f} ms (idealised); this law's delay {tau:.0f} ms is {verdict}"]
+    lines = [f"    quiet standing unstable at {st['growth_rate_1_s']:.1f} /s: a delayed PD law holds such a mode only below "
+             f"{pd:.0f} ms, PDA below {pda:.0f} ms (idealised); this law's delay {tau:.0f} ms is {verdict}"]
+    cl = st.get("closed_loop")
+    if cl:
+        lines.append(f"    the optimised law at quiet standing (linearised, delayed): rightmost root {cl['abscissa_1_s']:+.2f} /s, "
+                     + ("it holds standing" if cl["holds_standing"] else "it does not hold standing")
+                     + ("" if cl["law_slope_at_standing"] == "signed gains" else " (the ramp law is flat there)"))
+    return lines
 
 
 def _decided(d: dict) -> str:

@@ -9,7 +9,11 @@ with the sensed signals y_s relative to quiet standing (``SIGNALS``: CoM displac
 acceleration relative to the feet, trunk angle and angular velocity), Y_s their scales
 (``SIGNAL_SCALES``, SI), r a smooth ramp (0 below 0, linear above ``rectification_width``) and
 non-negative gains constant in time: one per muscle, signal and direction (``gains: per_muscle``) or
-``synergies: N`` non-negative muscle weights (0..1) times non-negative per-synergy gains. The law is
+``synergies: N`` non-negative muscle weights (0..1) times non-negative per-synergy gains.
+``rectification: none`` replaces r by the identity: the law is then linear, e_m = e_m,stand + sum_s (k+_ms -
+k-_ms) y_s / Y_s, it can lower an excitation below quiet standing, and the excitation bounds hold it (path
+constraints at every node; the replay clips to them). The ramp law is flat at quiet standing, so there no
+gain acts on a small deviation; the linear one does. The law is
 the transcription's (``transcription.feedback``); the forward verdict replays the same law
 (``verify.policy``). Formulation section 12.
 
@@ -37,8 +41,11 @@ EDGE_UNITS = {"com_displacement": ("cm", 100.0), "com_velocity": ("cm/s", 100.0)
               "trunk_velocity": ("deg/s", math.degrees(1.0))}
 MODES = ("open_loop", "delayed_feedback")
 GAIN_MODES = ("per_muscle", "synergies")
-KEYS = {"mode", "feedback_delay_s", "signals", "gains", "synergies", "rectification_width", "max_gain", "start",
-        "feedforward", "feedforward_weight"}
+KEYS = {"mode", "feedback_delay_s", "signals", "gains", "synergies", "rectification", "rectification_width",
+        "max_gain", "start", "feedforward", "feedforward_weight"}
+#: ``ramp``: each signal direction through the smooth ramp r (the law is flat at quiet standing);
+#: ``none``: r(z) = z, so k+ - k- is one signed gain and the law is linear (it acts on the smallest deviation)
+RECTIFICATIONS = ("ramp", "none")
 FEEDFORWARD = ("none", "free")
 #: Where a feedback solve without a given guess starts (``solver.feedback_start``): the law fitted to the
 #: open-loop optimum on the same mesh, or quiet standing held with equal gains.
@@ -64,6 +71,8 @@ class Control:
     feedforward: str = "none"
     #: price of the feedforward term relative to the activation effort (-)
     feedforward_weight: float = 1.0
+    #: ``RECTIFICATIONS``: the ramp (default) or none (a linear law, held inside the excitation bounds by them)
+    rectification: str = "ramp"
 
     @property
     def has_feedforward(self) -> bool:
@@ -117,9 +126,13 @@ def parse_control(r, raw, delay_s: float, window_s: tuple[float, float], excitat
     if "feedforward_weight" in raw and raw.get("feedforward", "none") != "free":
         raise r.err("control.feedforward_weight", raw["feedforward_weight"], "no feedforward_weight without "
                     "feedforward: free (it prices the feedforward term)")
+    rectification = r.choice(raw, "rectification", "control", RECTIFICATIONS, "ramp")
+    if rectification == "none" and "rectification_width" in raw:
+        raise r.err("control.rectification_width", raw["rectification_width"], "no rectification_width with "
+                    "rectification: none (there is no ramp)")
     return Control(mode, tau, tuple(signals), gains, syn,
                    r.num(raw, "rectification_width", "control", 0.1, 0.0, 10.0, strict_lo=True),
                    r.num(raw, "max_gain", "control", 10.0, 0.0, strict_lo=True),
                    r.choice(raw, "start", "control", STARTS, "open_loop_fit"),
                    r.choice(raw, "feedforward", "control", FEEDFORWARD, "none"),
-                   r.num(raw, "feedforward_weight", "control", 1.0, 0.0))
+                   r.num(raw, "feedforward_weight", "control", 1.0, 0.0), rectification)

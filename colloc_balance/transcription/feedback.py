@@ -18,6 +18,8 @@ law's derivatives are exact like the rest (the glue of ``derivatives``).
 
 The ramp r(z) = 0 (z <= 0), z^2 / (2 w) (0 < z < w), z - w / 2 (z >= w) is C^1 with r(0) = 0 and
 r >= 0: quiet standing stays quiet standing and no gain can push an excitation below e_stand.
+With ``rectification: none`` r is the identity: the law is linear in the delayed signals, with a slope
+at quiet standing (the ramp's is 0), and only the excitation bounds keep it in range.
 """
 from __future__ import annotations
 
@@ -114,11 +116,13 @@ class FeedbackLaw:
         return ca.vertcat(*parts) if isinstance(signals, (ca.MX, ca.SX, ca.DM)) else np.vstack(parts)
 
     def directions(self, y_scaled):
-        """[r(+z); r(-z)] interleaved per signal (the columns of G), z = y / Y."""
+        """[r(+z); r(-z)] interleaved per signal (the columns of G), z = y / Y; [+z; -z] with rectification: none."""
         w = self.control.rectification_width
+        linear = self.control.rectification == "none"
         parts = []
         for i in range(len(self.control.signals)):
-            parts += [ramp(y_scaled[i, :], w), ramp(-y_scaled[i, :], w)]
+            z = y_scaled[i, :]
+            parts += [z, -z] if linear else [ramp(z, w), ramp(-z, w)]
         return ca.vertcat(*parts) if isinstance(y_scaled, (ca.MX, ca.SX, ca.DM)) else np.vstack(parts)
 
     def scales(self) -> np.ndarray:

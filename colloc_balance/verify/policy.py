@@ -258,3 +258,60 @@ def standing_stability(ocp, feedback_delay_s: float) -> dict:
             "pd_critical_delay_s": pd, "pda_critical_delay_s": pda, "feedback_delay_s": float(feedback_delay_s),
             "delay_beyond_pd_limit": bool(pd is not None and feedback_delay_s > pd),
             "delay_beyond_pda_limit": bool(pda is not None and feedback_delay_s > pda)}
+
+
+#: Chebyshev nodes on the delay interval for the closed-loop spectrum (Breda, Maset & Vermiglio, SIAM J Sci
+#: Comput 27:482, 2005): the rightmost root of the sagittal model's loop agrees to 1e-6 /s between 12 and 24.
+CLOSED_LOOP_NODES = 12
+
+
+def delayed_generator(a: np.ndarray, a_delayed: np.ndarray, tau_s: float, nodes: int = CLOSED_LOOP_NODES) -> np.ndarray:
+    """The pseudo-spectral discretisation of y' = a y(t) + a_delayed y(t - tau) on the delay interval (N + 1
+    Chebyshev nodes): its eigenvalues approximate the rightmost roots of the delayed system (1/s)."""
+    n, k = a.shape[0], nodes
+    x = np.cos(np.pi * np.arange(k + 1) / k)
+    c = np.r_[2.0, np.ones(k - 1), 2.0] * (-1.0) ** np.arange(k + 1)
+    dx = x[:, None] - x[None, :]
+    d = np.outer(c, 1.0 / c) / (dx + np.eye(k + 1))
+    d = (d - np.diag(d.sum(axis=1))) * (2.0 / tau_s)  # theta = tau (x - 1) / 2 in [-tau, 0]
+    m = np.kron(d, np.eye(n))
+    m[:n, :] = 0.0
+    m[:n, :n] = a
+    m[:n, k * n:] += a_delayed
+    return m
+
+
+def closed_loop_standing(ocp, gains_v: np.ndarray, nodes: int = CLOSED_LOOP_NODES) -> dict:
+    """The optimised law's loop linearised at quiet standing: y' = A y + B L C y(t - tau), with A, B the
+    explicit dynamics' df/dy and df/de, C the sensed signals' (scaled) derivative and L the law's slope at
+    standing (0 for the ramp law: it is flat there, so its loop is the open one). Its rightmost root (1/s,
+    ``delayed_generator``): below 0 the policy holds quiet standing against small deviations."""
+    import casadi as ca
+
+    from colloc_balance.verify.stabilised import explicit_jacobians
+
+    law, st = ocp.feedback, ocp.standing
+    y0 = st.state(ocp.elastic)
+    plat = np.array([ocp.platform[0, 0], 0.0, 0.0])
+    _, ab = explicit_jacobians(ocp)
+    a, b = (np.array(v) for v in ab(y0, st.activation, plat))
+    sense = sense_function(ocp)
+    y, yd = ca.SX.sym("y", len(y0)), ca.SX.sym("yd", len(y0))
+    rows = sense(y, yd, plat)
+    s_y, s_yd = (np.array(v) for v in ca.Function("j", [y, yd], [ca.jacobian(rows, y), ca.jacobian(rows, yd)])(
+        y0, np.zeros(len(y0))))
+    pick = {"com_displacement": (0, 0.01), "com_velocity": (1, 0.01), "com_acceleration": (2, 0.01),
+            "trunk_angle": (3, 1.0), "trunk_velocity": (4, 1.0)}
+    idx = [pick[s][0] for s in law.control.signals]
+    to_si = np.array([pick[s][1] for s in law.control.signals])
+    c = (s_y[idx] + s_yd[idx] @ a) * (to_si / law.scales())[:, None]
+    feedthrough = float(np.max(np.abs(s_yd[idx] @ b))) if b.size else 0.0  # 0: no excitation reaches y at once
+    g = np.asarray(law.gain_matrix(np.asarray(gains_v, float)))
+    slope = g[:, 0::2] - g[:, 1::2] if law.control.rectification == "none" else np.zeros((g.shape[0], len(idx)))
+    slope_m = ocp.excitation_map @ slope  # n_m x n_s
+    roots = np.linalg.eigvals(delayed_generator(a, b @ slope_m @ c, law.tau_s, nodes))
+    i = int(np.argmax(roots.real))
+    return {"abscissa_1_s": float(roots[i].real), "frequency_hz": float(abs(roots[i].imag) / (2 * np.pi)),
+            "holds_standing": bool(roots[i].real < 0), "law_slope_at_standing": "signed gains"
+            if law.control.rectification == "none" else "0 (the ramp is flat at standing)",
+            "chebyshev_nodes": int(nodes), "feedthrough": feedthrough}
