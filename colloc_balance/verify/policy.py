@@ -274,7 +274,7 @@ def delayed_generator(a: np.ndarray, a_delayed: np.ndarray, tau_s: float, nodes:
     dx = x[:, None] - x[None, :]
     d = np.outer(c, 1.0 / c) / (dx + np.eye(k + 1))
     d = (d - np.diag(d.sum(axis=1))) * (2.0 / tau_s)  # theta = tau (x - 1) / 2 in [-tau, 0]
-    m = np.kron(d, np.eye(n))
+    m = np.kron(d, np.eye(n)).astype(np.result_type(a, a_delayed))  # complex for a modal (diagonal) a
     m[:n, :] = 0.0
     m[:n, :n] = a
     m[:n, k * n:] += a_delayed
