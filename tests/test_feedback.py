@@ -461,7 +461,8 @@ def test_standing_stability_is_the_largest_eigenvalue_of_the_standing_linearisat
     assert max(st["mode"].values()) == pytest.approx(1.0)
 
 
-@pytest.mark.parametrize("a, b, tau", [(0.0, -2.0, 0.3), (1.5, -4.0, 0.2), (-1.0, 3.0, 0.1), (17.75, -40.0, 0.1)])
+@pytest.mark.parametrize("a, b, tau", [(0.0, -2.0, 0.3), (1.5, -4.0, 0.2), (-1.0, 3.0, 0.1), (17.75, -40.0, 0.1),
+                                       (1.0 + 2.0j, -3.0, 0.2)])  # the last: a complex (modal) plant
 def test_delayed_generator_finds_the_rightmost_root_of_a_scalar_delayed_system(a, b, tau):
     """x' = a x + b x(t - tau): its roots are a + W_k(b tau e^(-a tau)) / tau, the rightmost on the principal
     branch of Lambert's W (Asl & Ulsoy, J Dyn Sys Meas Control 125:215, 2003)."""
@@ -469,10 +470,11 @@ def test_delayed_generator_finds_the_rightmost_root_of_a_scalar_delayed_system(a
 
     from colloc_balance.verify.policy import delayed_generator
 
-    exact = a + lambertw(b * tau * math.exp(-a * tau), 0) / tau
+    exact = a + lambertw(b * tau * np.exp(-a * tau), 0) / tau
     roots = np.linalg.eigvals(delayed_generator(np.array([[a]]), np.array([[b]]), tau))
     got = roots[np.argmax(roots.real)]
-    assert got.real == pytest.approx(exact.real, abs=1e-8) and abs(got.imag) == pytest.approx(abs(exact.imag), abs=1e-8)
+    assert got.real == pytest.approx(exact.real, abs=1e-8)
+    assert (abs(got.imag) if np.isrealobj(a) else got.imag) == pytest.approx(abs(exact.imag) if np.isrealobj(a) else exact.imag, abs=1e-8)
 
 
 def test_closed_loop_standing_of_the_ramp_law_is_the_open_loop_and_a_linear_law_root_solves_its_equation():
