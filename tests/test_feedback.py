@@ -196,20 +196,62 @@ def test_the_linear_law_is_signed_and_acts_at_standing_where_the_ramp_law_is_fla
     e_stand = np.array([0.05, 0.2])
     laws = {r: FeedbackLaw(replace(base, rectification=r), 0.1, 2, e_stand, 0.0, np.zeros(3), np.eye(3))
             for r in ("ramp", "none")}
+    assert laws["none"].n_gains == 4 and laws["ramp"].n_gains == 8  # one signed gain per muscle and signal
+    assert replace(base, rectification="none").directions == ["com_velocity", "trunk_angle"]
+    lo, hi = laws["none"].gain_bounds()
+    assert np.all(lo == -base.max_gain) and np.all(hi == base.max_gain)
     rng = np.random.default_rng(3)
-    g = rng.uniform(0, 2, laws["none"].n_gains)
+    g = {"none": rng.uniform(-2, 2, 4), "ramp": rng.uniform(0, 2, 8)}
     z = rng.normal(0, 1, (2, 3))
-    G = laws["none"].gain_matrix(g)
-    signed = G[:, 0::2] - G[:, 1::2]  # k+ - k-: one signed gain per muscle and signal
-    assert np.allclose(laws["none"].excitation_from_sensed(g, z), e_stand[:, None] + signed @ z, atol=1e-14)
-    assert np.any(laws["none"].excitation_from_sensed(g, -np.abs(z)) < e_stand[:, None])  # below standing
-    # the slope at quiet standing (z = 0), by central differences: the ramp's is 0, the linear law's is k+ - k-
+    K = laws["none"].gain_matrix(g["none"])
+    assert np.allclose(laws["none"].excitation_from_sensed(g["none"], z), e_stand[:, None] + K @ z, atol=1e-14)
+    assert np.any(laws["none"].excitation_from_sensed(g["none"], z) < e_stand[:, None])  # below standing
+    # the slope at quiet standing (z = 0), by central differences: the ramp's is 0, the linear law's is K
     h = 1e-7
-    for r, slope in (("ramp", np.zeros_like(signed)), ("none", signed)):
+    for r in ("ramp", "none"):
+        slope = laws[r].slope_at_standing(g[r])
+        assert np.allclose(slope, K if r == "none" else 0.0)
         for j in range(2):
             dz = np.zeros((2, 3)); dz[j] = h
-            d = (laws[r].excitation_from_sensed(g, dz) - laws[r].excitation_from_sensed(g, -dz))[:, 0] / (2 * h)
+            d = (laws[r].excitation_from_sensed(g[r], dz) - laws[r].excitation_from_sensed(g[r], -dz))[:, 0] / (2 * h)
             assert np.allclose(d, slope[:, j], atol=1e-6), (r, j)
+
+
+def test_gains_csv_names_each_column_with_its_unit():
+    from colloc_balance.output.feedback import gains_csv_header
+
+    assert gains_csv_header(["com_velocity+", "com_acceleration-", "trunk_angle+"]) == [
+        "muscle", "com_velocity+_per_scale", "com_acceleration-_per_scale", "trunk_angle+_per_scale",
+        "com_velocity+_per_cm_per_s", "com_acceleration-_per_cm_per_s2", "trunk_angle+_per_deg"]
+    assert gains_csv_header(["com_displacement", "trunk_velocity"])[3:] == ["com_displacement_per_cm",
+                                                                             "trunk_velocity_per_deg_per_s"]
+
+
+def test_the_start_fit_recovers_signed_gains_of_a_linear_law():
+    from colloc_balance.problem.control import Control
+    from colloc_balance.solver.feedback_start import fitted_gains
+    from colloc_balance.transcription.feedback import FeedbackLaw
+
+    c = Control(mode="delayed_feedback", signals=("com_velocity", "trunk_angle"), rectification="none")
+    n_pts = 40
+    law = FeedbackLaw(c, 0.1, 3, np.array([0.05, 0.2, 0.1]), 0.0, np.zeros(n_pts), np.eye(n_pts))
+    rng = np.random.default_rng(6)
+    signals = rng.normal(0, 1, (5, n_pts))  # x cm, xdot cm/s, xddot cm/s^2, theta rad, omega rad/s
+    k = rng.uniform(-3, 3, law.n_gains)
+    e = law.excitation(k, signals)
+    assert np.any(e < law.e_stand[:, None])  # the target goes below standing: a ramp fit could not follow
+    assert np.allclose(fitted_gains(law, signals, e), k, atol=1e-8)
+
+
+def test_the_signed_synergy_fit_factorises_signed_gains():
+    from colloc_balance.solver.feedback_start import _semi_nmf
+
+    rng = np.random.default_rng(4)
+    w, h = rng.uniform(0, 1, (12, 2)), rng.normal(0, 1, (2, 5))
+    v = _semi_nmf(w @ h, 2, 10.0)
+    w2, h2 = v[:24].reshape(12, 2, order="F"), v[24:].reshape(2, 5, order="F")
+    assert w2.min() >= 0 and w2.max() <= 1 + 1e-12
+    assert np.allclose(w2 @ h2, w @ h, atol=1e-6)  # an exact rank-2 product is recovered
 
 
 # ---------------------------------------------------------------------------------------- small solves
@@ -492,7 +534,8 @@ def test_closed_loop_standing_of_the_ramp_law_is_the_open_loop_and_a_linear_law_
     assert flat["abscissa_1_s"] == pytest.approx(standing_stability(ocp, 0.1)["growth_rate_1_s"], abs=1e-6)
     assert not flat["holds_standing"] and flat["feedthrough"] == 0.0
     linear = build_ocp(replace(problem, control=replace(problem.control, rectification="none")))
-    got = closed_loop_standing(linear, gains)
+    signed = np.random.default_rng(5).uniform(-0.05, 0.05, linear.feedback.n_gains)
+    got = closed_loop_standing(linear, signed)
     assert abs(got["abscissa_1_s"] - flat["abscissa_1_s"]) > 0.05  # the law acts at standing (measured: -0.12 /s)
     # the characteristic matrix at the root, from the same A, B, C built independently here
     import casadi as ca
@@ -510,8 +553,7 @@ def test_closed_loop_standing_of_the_ramp_law_is_the_open_loop_and_a_linear_law_
     law = linear.feedback
     to_si = np.array([0.01, 0.01, 0.01, 1.0, 1.0])
     c = (s_y + s_yd @ a) * (to_si / law.scales())[:, None]
-    g = law.gain_matrix(gains)
-    bl_c = b @ linear.excitation_map @ (g[:, 0::2] - g[:, 1::2]) @ c
+    bl_c = b @ linear.excitation_map @ law.gain_matrix(signed) @ c
     s = got["abscissa_1_s"] + 2j * np.pi * got["frequency_hz"]
     sv = np.linalg.svd(s * np.eye(len(y0)) - a - bl_c * np.exp(-s * law.tau_s), compute_uv=False)
     assert sv[-1] / sv[0] < 1e-10

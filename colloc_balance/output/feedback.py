@@ -33,7 +33,7 @@ def row_names(sol) -> list[str]:
 
 def per_edge_unit(direction: str) -> tuple[str, float]:
     """(unit text, factor) turning a gain per signal scale into a gain per problem-file unit."""
-    signal = direction[:-1]
+    signal = direction.rstrip("+-")
     unit, si_to_edge = EDGE_UNITS[signal]
     return f"1/({unit})", 1.0 / (SIGNAL_SCALES[signal] * si_to_edge)
 
@@ -81,9 +81,10 @@ def control_summary(sol) -> dict:
         "gains_per_scale": {n: dict(zip(dirs, map(float, row))) for n, row in zip(names, g)},
         "largest_gains": [{"muscle": names[i], "direction": dirs[j], "per_scale": float(g[i, j]),
                            "per_unit": float(g[i, j] * per_edge_unit(dirs[j])[1]), "unit": per_edge_unit(dirs[j])[0]}
-                          for i, j in zip(*np.unravel_index(np.argsort(-g, axis=None)[:10], g.shape)) if g[i, j] > 0],
-        "gains_at_upper_bound": int(np.sum(g >= c.max_gain * (1 - 1e-6))) if c.gains == "per_muscle" else None,
-        "nonzero_gains": int(np.sum(g > 1e-4)),
+                          for i, j in zip(*np.unravel_index(np.argsort(-np.abs(g), axis=None)[:10], g.shape))
+                          if g[i, j] != 0],
+        "gains_at_upper_bound": int(np.sum(np.abs(g) >= c.max_gain * (1 - 1e-6))) if c.gains == "per_muscle" else None,
+        "nonzero_gains": int(np.sum(np.abs(g) > 1e-4)),
         "signal_share": {s: float(v / max(share.sum(), 1e-300)) for s, v in zip(parts_named, share)},
         "excitation_nodes_at_lower_bound": float(np.mean(e_nodes <= lo + 1e-6)),
         "excitation_nodes_at_upper_bound": float(np.mean(e_nodes >= hi - 1e-6)),
@@ -98,14 +99,22 @@ def control_summary(sol) -> dict:
     return out
 
 
+def gains_csv_header(dirs: list[str]) -> list[str]:
+    """Columns of gains.csv: muscle, each direction per signal scale, then per problem-file unit
+    (e.g. ``com_velocity+_per_cm_per_s``: excitation per cm/s)."""
+    def unit(d: str) -> str:
+        return per_edge_unit(d)[0][3:-1].replace("/", "_per_").replace("^", "")  # "1/(cm/s^2)" -> "cm_per_s2"
+
+    return ["muscle"] + [f"{d}_per_scale" for d in dirs] + [f"{d}_per_{unit(d)}" for d in dirs]
+
+
 def write_gains_csv(path: Path, sol) -> None:
     """gains.csv: one row per muscle, per-scale and per-unit columns for every signal direction."""
     g = gain_matrix(sol)
     dirs = sol.ocp.feedback.control.directions
     with path.open("w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["muscle"] + [f"{d}_per_scale" for d in dirs]
-                   + [f"{d}_per_{per_edge_unit(d)[0][2:-1].replace('/', '_per_').replace('^', '')}" for d in dirs])
+        w.writerow(gains_csv_header(dirs))
         for name, row in zip(row_names(sol), g):
             w.writerow([name] + [f"{v:.6g}" for v in row] + [f"{v * per_edge_unit(d)[1]:.6g}" for v, d in zip(row, dirs)])
 
@@ -121,7 +130,7 @@ def contribution_columns(sol) -> tuple[list[str], np.ndarray]:
 
 
 def figure_gains(path: Path, sol) -> None:
-    """Heat map of the gains, muscle by signal direction (per signal scale)."""
+    """Heat map of the gains, muscle by signal direction (per signal scale; signed gains on a diverging map)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -131,7 +140,11 @@ def figure_gains(path: Path, sol) -> None:
     names = row_names(sol)
     dirs = sol.ocp.feedback.control.directions
     fig, ax = plt.subplots(figsize=(2.0 + 0.55 * len(dirs), 2.0 + 0.2 * len(names)))
-    im = ax.imshow(g, aspect="auto", cmap="viridis", vmin=0.0)
+    if sol.ocp.feedback.linear:  # signed gains: a diverging map centred on 0
+        top = max(float(np.max(np.abs(g))), 1e-12)
+        im = ax.imshow(g, aspect="auto", cmap="RdBu_r", vmin=-top, vmax=top)
+    else:
+        im = ax.imshow(g, aspect="auto", cmap="viridis", vmin=0.0)
     ax.set_xticks(range(len(dirs)), dirs, rotation=60, ha="right", fontsize=7)
     ax.set_yticks(range(len(names)), names, fontsize=6)
     fig.colorbar(im, ax=ax, label="gain (excitation per signal scale)")

@@ -10,8 +10,9 @@ acceleration relative to the feet, trunk angle and angular velocity), Y_s their 
 (``SIGNAL_SCALES``, SI), r a smooth ramp (0 below 0, linear above ``rectification_width``) and
 non-negative gains constant in time: one per muscle, signal and direction (``gains: per_muscle``) or
 ``synergies: N`` non-negative muscle weights (0..1) times non-negative per-synergy gains.
-``rectification: none`` replaces r by the identity: the law is then linear, e_m = e_m,stand + sum_s (k+_ms -
-k-_ms) y_s / Y_s, it can lower an excitation below quiet standing, and the excitation bounds hold it (path
+``rectification: none`` drops the ramp: the law is then linear, e_m = e_m,stand + sum_s k_ms y_s / Y_s with one
+signed gain per muscle and signal (in [-max_gain, max_gain]; synergies: non-negative weights times signed
+per-synergy gains), it can lower an excitation below quiet standing, and the excitation bounds hold it (path
 constraints at every node; the replay clips to them). The ramp law is flat at quiet standing, so there no
 gain acts on a small deviation; the linear one does. The law is
 the transcription's (``transcription.feedback``); the forward verdict replays the same law
@@ -44,7 +45,7 @@ GAIN_MODES = ("per_muscle", "synergies")
 KEYS = {"mode", "feedback_delay_s", "signals", "gains", "synergies", "rectification", "rectification_width",
         "max_gain", "start", "feedforward", "feedforward_weight"}
 #: ``ramp``: each signal direction through the smooth ramp r (the law is flat at quiet standing);
-#: ``none``: r(z) = z, so k+ - k- is one signed gain and the law is linear (it acts on the smallest deviation)
+#: ``none``: no ramp, one signed gain per muscle and signal: the law is linear (it acts on the smallest deviation)
 RECTIFICATIONS = ("ramp", "none")
 FEEDFORWARD = ("none", "free")
 #: Where a feedback solve without a given guess starts (``solver.feedback_start``): the law fitted to the
@@ -88,7 +89,10 @@ class Control:
 
     @property
     def directions(self) -> list[str]:
-        """Names of the rectified signal directions, the columns of the gain matrix: s+ then s- per signal."""
+        """Names of the columns of the gain matrix: the rectified signal directions, s+ then s- per signal; with
+        ``rectification: none`` the signals themselves (one signed gain each)."""
+        if self.rectification == "none":
+            return list(self.signals)
         return [f"{s}{d}" for s in self.signals for d in ("+", "-")]
 
 

@@ -25,17 +25,39 @@ from colloc_balance.problem import cost as cost_mod
 def fitted_gains(law, signals_at_points: np.ndarray, e_nodes: np.ndarray) -> np.ndarray:
     """The gain variables (``law``'s layout) whose law best explains free-node excitations ``e_nodes``
     (n_e x nodes) given the trajectory's cost signals at the points (non-negative least squares)."""
-    from scipy.optimize import nnls
+    from scipy.optimize import lsq_linear, nnls
 
     r = law.directions(law.delayed_scaled(signals_at_points))  # n_dir x nodes
     target = e_nodes - law.e_stand[:, None]
     g = np.zeros((law.n_e, law.n_dir))
+    top = law.control.max_gain
     for m in range(law.n_e):
-        g[m] = nnls(r.T, np.maximum(target[m], 0.0))[0]
-    g = np.minimum(g, law.control.max_gain)
+        if law.linear:  # signed gains: bounded least squares; the law may go below standing
+            g[m] = lsq_linear(r.T, target[m], bounds=(-top, top)).x
+        else:
+            g[m] = nnls(r.T, np.maximum(target[m], 0.0))[0]
+    g = np.clip(g, -top if law.linear else 0.0, top)
     if law.control.gains == "per_muscle":
         return g.ravel(order="F")
-    return _nmf(g, law.control.synergies, law.control.max_gain).astype(float)
+    if law.linear:
+        return _semi_nmf(g, law.control.synergies, top)
+    return _nmf(g, law.control.synergies, top).astype(float)
+
+
+def _semi_nmf(g: np.ndarray, k: int, max_gain: float, iterations: int = 100) -> np.ndarray:
+    """Synergy variables [vec(W) ; vec(H)] with W (n_e x k, in [0, 1]) and H (k x n_dir) signed so that W H ~ g:
+    alternating least squares, W by non-negative least squares row by row, H by least squares."""
+    from scipy.optimize import nnls
+
+    rng = np.random.default_rng(0)
+    w = rng.uniform(0.1, 1.0, (g.shape[0], k))
+    h = np.zeros((k, g.shape[1]))
+    for _ in range(iterations):
+        h = np.linalg.lstsq(w, g, rcond=None)[0]
+        w = np.vstack([nnls(h.T, row)[0] for row in g])
+    scale = np.maximum(w.max(axis=0), 1e-12)  # weights at most 1, the rest in H
+    w, h = w / scale, h * scale[:, None]
+    return np.r_[w.ravel(order="F"), np.clip(h, -max_gain, max_gain).ravel(order="F")]
 
 
 def _nmf(g: np.ndarray, k: int, max_gain: float, iterations: int = 200) -> np.ndarray:

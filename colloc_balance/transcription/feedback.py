@@ -18,8 +18,9 @@ law's derivatives are exact like the rest (the glue of ``derivatives``).
 
 The ramp r(z) = 0 (z <= 0), z^2 / (2 w) (0 < z < w), z - w / 2 (z >= w) is C^1 with r(0) = 0 and
 r >= 0: quiet standing stays quiet standing and no gain can push an excitation below e_stand.
-With ``rectification: none`` r is the identity: the law is linear in the delayed signals, with a slope
-at quiet standing (the ramp's is 0), and only the excitation bounds keep it in range.
+With ``rectification: none`` there is no ramp: E = e_stand + K @ (y(t_k - tau) / Y) with K signed (one gain per
+row and signal), a law linear in the delayed signals with a slope at quiet standing (the ramp's is 0); only the
+excitation bounds keep it in range.
 """
 from __future__ import annotations
 
@@ -72,7 +73,13 @@ class FeedbackLaw:
 
     @property
     def n_dir(self) -> int:
-        return 2 * len(self.control.signals)
+        """Columns of G: two directions per signal (ramp), one signed column per signal (no rectification)."""
+        return len(self.control.signals) * (1 if self.linear else 2)
+
+    @property
+    def linear(self) -> bool:
+        """``rectification: none``: signed gains, no ramp."""
+        return self.control.rectification == "none"
 
     @property
     def n_gains(self) -> int:
@@ -80,13 +87,15 @@ class FeedbackLaw:
         return self.n_e * self.n_dir if c.gains == "per_muscle" else c.synergies * (self.n_e + self.n_dir)
 
     def gain_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """(lower, upper) of the gain variables: G in [0, max_gain]; synergies: weights in [0, 1], gains
-        in [0, max_gain]."""
+        """(lower, upper) of the gain variables: G in [0, max_gain] ([-max_gain, max_gain] without rectification);
+        synergies: weights in [0, 1], gains as G."""
         c = self.control
+        low_gain = -c.max_gain if self.linear else 0.0
         if c.gains == "per_muscle":
-            return np.zeros(self.n_gains), np.full(self.n_gains, c.max_gain)
+            return np.full(self.n_gains, low_gain), np.full(self.n_gains, c.max_gain)
         n_w = c.synergies * self.n_e
-        return np.zeros(self.n_gains), np.r_[np.ones(n_w), np.full(self.n_gains - n_w, c.max_gain)]
+        return (np.r_[np.zeros(n_w), np.full(self.n_gains - n_w, low_gain)],
+                np.r_[np.ones(n_w), np.full(self.n_gains - n_w, c.max_gain)])
 
     def gain_guess(self) -> np.ndarray:
         """A start inside the bounds (the law is e_stand for any gains at quiet standing)."""
@@ -116,14 +125,19 @@ class FeedbackLaw:
         return ca.vertcat(*parts) if isinstance(signals, (ca.MX, ca.SX, ca.DM)) else np.vstack(parts)
 
     def directions(self, y_scaled):
-        """[r(+z); r(-z)] interleaved per signal (the columns of G), z = y / Y; [+z; -z] with rectification: none."""
+        """[r(+z); r(-z)] interleaved per signal (the columns of G), z = y / Y; z itself without rectification."""
+        if self.linear:
+            return y_scaled
         w = self.control.rectification_width
-        linear = self.control.rectification == "none"
         parts = []
         for i in range(len(self.control.signals)):
-            z = y_scaled[i, :]
-            parts += [z, -z] if linear else [ramp(z, w), ramp(-z, w)]
+            parts += [ramp(y_scaled[i, :], w), ramp(-y_scaled[i, :], w)]
         return ca.vertcat(*parts) if isinstance(y_scaled, (ca.MX, ca.SX, ca.DM)) else np.vstack(parts)
+
+    def slope_at_standing(self, gains_v) -> np.ndarray:
+        """d e / d z at z = 0 (n_e x n_s): the signed gains without rectification, 0 for the ramp (flat there)."""
+        g = np.asarray(self.gain_matrix(np.asarray(gains_v, float)))
+        return g if self.linear else np.zeros((self.n_e, len(self.control.signals)))
 
     def scales(self) -> np.ndarray:
         return np.array([SIGNAL_SCALES[s] for s in self.control.signals])
@@ -168,7 +182,8 @@ class FeedbackLaw:
         g = np.asarray(self.gain_matrix(np.asarray(gains_v, float)))
         r = self.directions(self.delayed_scaled(np.asarray(signals, float)))
         n_s = len(self.control.signals)
-        return np.stack([g[:, 2 * i:2 * i + 2] @ r[2 * i:2 * i + 2] for i in range(n_s)], axis=1)
+        k = self.n_dir // n_s
+        return np.stack([g[:, k * i:k * i + k] @ r[k * i:k * i + k] for i in range(n_s)], axis=1)
 
 
 def build_law(control: Control, problem, scheme_name: str, nodes: np.ndarray, n_e: int, e_stand: np.ndarray,

@@ -306,9 +306,7 @@ def closed_loop_standing(ocp, gains_v: np.ndarray, nodes: int = CLOSED_LOOP_NODE
     to_si = np.array([pick[s][1] for s in law.control.signals])
     c = (s_y[idx] + s_yd[idx] @ a) * (to_si / law.scales())[:, None]
     feedthrough = float(np.max(np.abs(s_yd[idx] @ b))) if b.size else 0.0  # 0: no excitation reaches y at once
-    g = np.asarray(law.gain_matrix(np.asarray(gains_v, float)))
-    slope = g[:, 0::2] - g[:, 1::2] if law.control.rectification == "none" else np.zeros((g.shape[0], len(idx)))
-    slope_m = ocp.excitation_map @ slope  # n_m x n_s
+    slope_m = ocp.excitation_map @ law.slope_at_standing(gains_v)  # n_m x n_s
     roots = np.linalg.eigvals(delayed_generator(a, b @ slope_m @ c, law.tau_s, nodes))
     i = int(np.argmax(roots.real))
     return {"abscissa_1_s": float(roots[i].real), "frequency_hz": float(abs(roots[i].imag) / (2 * np.pi)),
