@@ -243,6 +243,20 @@ def test_the_start_fit_recovers_signed_gains_of_a_linear_law():
     assert np.allclose(fitted_gains(law, signals, e), k, atol=1e-8)
 
 
+def test_directions_a_trajectory_never_senses_are_reported_inactive():
+    from colloc_balance.output.feedback import active_directions
+    from colloc_balance.problem.control import Control
+    from colloc_balance.transcription.feedback import FeedbackLaw
+
+    c = Control(mode="delayed_feedback", signals=("com_velocity", "trunk_angle"))
+    law = FeedbackLaw(c, 0.1, 2, np.array([0.05, 0.2]), 0.0, np.zeros(4), np.eye(4))
+    signals = np.zeros((5, 4))
+    signals[1] = [0.0, 2.0, 5.0, 1.0]  # CoM velocity only ever forward (cm/s); trunk still
+    assert active_directions(law, signals).tolist() == [True, False, False, False]
+    signals[3] = [0.0, -0.01, 0.02, 0.0]  # the trunk both ways (rad)
+    assert active_directions(law, signals).tolist() == [True, False, True, True]
+
+
 def test_the_signed_synergy_fit_factorises_signed_gains():
     from colloc_balance.solver.feedback_start import _semi_nmf
 

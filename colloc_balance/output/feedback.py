@@ -58,6 +58,14 @@ def contributions(sol) -> tuple[np.ndarray, np.ndarray]:
     return law.node_times_s, parts
 
 
+def active_directions(law, signals_at_points: np.ndarray) -> np.ndarray:
+    """Mask (n_dir) of the gain columns whose delayed, rectified signal is nonzero at some law node of this
+    trajectory. A gain on any other column never acts on it, so the optimum does not determine it (Ipopt's
+    barrier leaves it near the middle of its bounds), though a replay on another profile could use it."""
+    r = law.directions(law.delayed_scaled(np.asarray(signals_at_points, float)))
+    return np.any(np.abs(r) > 0.0, axis=1)
+
+
 def control_summary(sol) -> dict:
     """summary.json's ``control`` block."""
     ocp = sol.ocp
@@ -73,6 +81,8 @@ def control_summary(sol) -> dict:
     t, parts = contributions(sol)
     share = np.sum(np.abs(parts), axis=(0, 2))
     parts_named = part_names(sol)
+    active = active_directions(law, np.vstack([sol.signals[k] for k in cost_mod.SIGNALS[:5]]))
+    shown = np.where(active[None, :], np.abs(g), -1.0)  # the largest gains among the columns that acted
     out = {
         "mode": c.mode, "feedback_delay_s": law.tau_s, "signals": list(c.signals), "gains": c.gains,
         "synergies": c.synergies, "rectification": c.rectification, "rectification_width": c.rectification_width, "max_gain": c.max_gain,
@@ -81,8 +91,10 @@ def control_summary(sol) -> dict:
         "gains_per_scale": {n: dict(zip(dirs, map(float, row))) for n, row in zip(names, g)},
         "largest_gains": [{"muscle": names[i], "direction": dirs[j], "per_scale": float(g[i, j]),
                            "per_unit": float(g[i, j] * per_edge_unit(dirs[j])[1]), "unit": per_edge_unit(dirs[j])[0]}
-                          for i, j in zip(*np.unravel_index(np.argsort(-np.abs(g), axis=None)[:10], g.shape))
-                          if g[i, j] != 0],
+                          for i, j in zip(*np.unravel_index(np.argsort(-shown, axis=None)[:10], g.shape))
+                          if shown[i, j] > 0],
+        "inactive_directions": [d for d, a in zip(dirs, active) if not a],
+        "undetermined_gains": int(np.sum(~active)) * g.shape[0] if c.gains == "per_muscle" else None,
         "gains_at_upper_bound": int(np.sum(np.abs(g) >= c.max_gain * (1 - 1e-6))) if c.gains == "per_muscle" else None,
         "nonzero_gains": int(np.sum(np.abs(g) > 1e-4)),
         "signal_share": {s: float(v / max(share.sum(), 1e-300)) for s, v in zip(parts_named, share)},

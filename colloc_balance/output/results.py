@@ -401,6 +401,8 @@ def _control_lines(summ: dict) -> list[str]:
     return [f"control: delayed feedback, tau {1e3 * c['feedback_delay_s']:.0f} ms, {c['n_gain_variables']} gain "
             f"variables ({c['gains']}), {c['nonzero_gains']} gains > 1e-4"
             + (f", largest {top['muscle']} {top['direction']} {top['per_unit']:.3g} {top['unit']}" if top else "")
+            + (f"; {len(c['inactive_directions'])} direction(s) never sensed on this trajectory, their gains "
+               f"undetermined ({', '.join(c['inactive_directions'])})" if c.get("inactive_directions") else "")
             + "; share of the response by signal: " + ", ".join(f"{k} {100 * v:.0f} %"
                                                                for k, v in c["signal_share"].items())
             + (f"; feedforward effort term {c['feedforward_effort_term']:.4g} (weight {c['feedforward_weight']:g})"
