@@ -312,4 +312,4 @@ def closed_loop_standing(ocp, gains_v: np.ndarray, nodes: int = CLOSED_LOOP_NODE
     return {"abscissa_1_s": float(roots[i].real), "frequency_hz": float(abs(roots[i].imag) / (2 * np.pi)),
             "holds_standing": bool(roots[i].real < 0), "law_slope_at_standing": "signed gains"
             if law.control.rectification == "none" else "0 (the ramp is flat at standing)",
-            "chebyshev_nodes": int(nodes), "feedthrough": feedthrough}
+            "chebyshev_nodes": int(nodes) + 1, "feedthrough": feedthrough}  # N + 1 points on [-tau, 0]
