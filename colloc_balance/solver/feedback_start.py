@@ -36,7 +36,7 @@ def fitted_gains(law, signals_at_points: np.ndarray, e_nodes: np.ndarray) -> np.
             g[m] = lsq_linear(r.T, target[m], bounds=(-top, top)).x
         else:
             g[m] = nnls(r.T, np.maximum(target[m], 0.0))[0]
-    g = np.clip(g, -top if law.linear else 0.0, top)
+    g = np.minimum(g, top)
     if law.control.gains == "per_muscle":
         return g.ravel(order="F")
     if law.linear:

@@ -295,21 +295,19 @@ def closed_loop_standing(ocp, gains_v: np.ndarray, nodes: int = CLOSED_LOOP_NODE
     plat = np.array([ocp.platform[0, 0], 0.0, 0.0])
     _, ab = explicit_jacobians(ocp)
     a, b = (np.array(v) for v in ab(y0, st.activation, plat))
-    sense = sense_function(ocp)
     y, yd = ca.SX.sym("y", len(y0)), ca.SX.sym("yd", len(y0))
-    rows = sense(y, yd, plat)
-    s_y, s_yd = (np.array(v) for v in ca.Function("j", [y, yd], [ca.jacobian(rows, y), ca.jacobian(rows, yd)])(
+    z = law.sense_scaled(sense_function(ocp)(y, yd, plat))  # the law's scaled signals, as the NLP reads them
+    z_y, z_yd = (np.array(v) for v in ca.Function("j", [y, yd], [ca.jacobian(z, y), ca.jacobian(z, yd)])(
         y0, np.zeros(len(y0))))
-    pick = {"com_displacement": (0, 0.01), "com_velocity": (1, 0.01), "com_acceleration": (2, 0.01),
-            "trunk_angle": (3, 1.0), "trunk_velocity": (4, 1.0)}
-    idx = [pick[s][0] for s in law.control.signals]
-    to_si = np.array([pick[s][1] for s in law.control.signals])
-    c = (s_y[idx] + s_yd[idx] @ a) * (to_si / law.scales())[:, None]
-    feedthrough = float(np.max(np.abs(s_yd[idx] @ b))) if b.size else 0.0  # 0: no excitation reaches y at once
+    c = z_y + z_yd @ a
+    feedthrough = float(np.max(np.abs(z_yd @ b))) if b.size else 0.0  # 0: no excitation reaches z at once
     slope_m = ocp.excitation_map @ law.slope_at_standing(gains_v)  # n_m x n_s
-    roots = np.linalg.eigvals(delayed_generator(a, b @ slope_m @ c, law.tau_s, nodes))
+    # a law flat at standing leaves y' = A y, whose roots are A's own eigenvalues
+    roots = (np.linalg.eigvals(delayed_generator(a, b @ slope_m @ c, law.tau_s, nodes)) if np.any(slope_m)
+             else np.linalg.eigvals(a))
     i = int(np.argmax(roots.real))
     return {"abscissa_1_s": float(roots[i].real), "frequency_hz": float(abs(roots[i].imag) / (2 * np.pi)),
             "holds_standing": bool(roots[i].real < 0), "law_slope_at_standing": "signed gains"
             if law.control.rectification == "none" else "0 (the ramp is flat at standing)",
-            "chebyshev_nodes": int(nodes) + 1, "feedthrough": feedthrough}  # N + 1 points on [-tau, 0]
+            "chebyshev_nodes": int(nodes) + 1 if np.any(slope_m) else None,  # N + 1 points on [-tau, 0]; none needed
+            "feedthrough": feedthrough}
