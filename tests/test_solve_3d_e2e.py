@@ -18,17 +18,23 @@ PROBLEMS = Path(__file__).resolve().parent.parent / "problems" / "3d"
 FIXED_MESH = {"mesh.convergence": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
 
 
-@pytest.fixture(scope="module")
-def backward(tmp_path_factory):
-    out = tmp_path_factory.mktemp("r3d")
+def _backward_case(tmp_path):
     problem = load_problem(PROBLEMS / "set1_com.yaml", FIXED_MESH).with_intervals(10)
-    sol, summ = run_case(problem, out, print_level=0, log=lambda *_: None)
-    return sol, summ, out / "set1_com"
+    sol, summ = run_case(problem, tmp_path, print_level=0, log=lambda *_: None)
+    return sol, summ, tmp_path / "set1_com"
 
 
+# One test for the one backward solve (~150 s alone): a module fixture shared by several tests is built once
+# per test worker, so split tests would pay for this solve twice.
 @pytest.mark.slow
-def test_3d_backward_solves_with_the_feet_held(backward):
-    sol, summ, _ = backward
+def test_3d_backward_case(tmp_path):
+    sol, summ, folder = _backward_case(tmp_path)
+    _feet_are_held(summ)
+    _identical_legs_move_alike(sol, summ)
+    _result_files(folder)
+
+
+def _feet_are_held(summ):
     assert summ["solver"]["success"], summ["solver"]["status"]
     assert summ["acceptance"]["collocation"]["accepted"]
     # Baumgarte-stabilised constraints: on 10 intervals the feet drift by millimetres at most (9 um on 50)
@@ -39,9 +45,7 @@ def test_3d_backward_solves_with_the_feet_held(backward):
         assert d["fy_min_N"] >= -1e-3, foot
 
 
-@pytest.mark.slow
-def test_3d_identical_legs_move_alike(backward):
-    sol, summ, _ = backward
+def _identical_legs_move_alike(sol, summ):
     p = summ["peaks_3d"]
     for c in ("hip_flexion", "knee_flexion", "ankle_dorsiflexion"):
         assert p[f"{c}_r_deg"] == pytest.approx(p[f"{c}_l_deg"], abs=1.0), c  # small model asymmetries only
@@ -50,9 +54,7 @@ def test_3d_identical_legs_move_alike(backward):
     np.testing.assert_array_equal(e[names.index("soleus_r")], e[names.index("soleus_l")])
 
 
-@pytest.mark.slow
-def test_3d_result_files(backward):
-    sol, summ, folder = backward
+def _result_files(folder):
     on_disk = json.loads((folder / "summary.json").read_text())
     assert on_disk["legs"] == "identical" and on_disk["direction_deg"] == 0.0
     mot = (folder / "joint_angles.mot").read_text().splitlines()

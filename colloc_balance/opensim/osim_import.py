@@ -294,8 +294,10 @@ def _sample_postures(rng: np.random.Generator | None) -> np.ndarray:
     return lo + (hi - lo) * rng.random((N_VALIDATION, 3))
 
 
-def sample_paths(o: _Osim, muscles: list[str], postures: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """OpenSim lengths (N, M) m and moment arms (N, M, 3) m in our coordinates (ankle, knee, hip)."""
+def sample_paths(o: _Osim, muscles: list[str], postures: np.ndarray,
+                 spans: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """OpenSim lengths (N, M) m and moment arms (N, M, 3) m in our coordinates (ankle, knee, hip).
+    ``spans`` (M x 3, optional): the coordinates to ask about per muscle; the others' arms are left 0."""
     ms = o.model.getMuscles()
     objs = [ms.get(n) for n in muscles]
     cobjs = [o.coords.get(j[4]) for j in JOINTS]
@@ -307,8 +309,9 @@ def sample_paths(o: _Osim, muscles: list[str], postures: np.ndarray) -> tuple[np
         for k, m in enumerate(objs):
             lengths[i, k] = m.getLength(o.state)
             for c in range(3):
-                # OpenSim's moment arm is -dl/dq_os; ours is -dl/dq = sign * (-dl/dq_os)
-                arms[i, k, c] = signs[c] * m.computeMomentArm(o.state, cobjs[c])
+                if spans is None or spans[k, c]:
+                    # OpenSim's moment arm is -dl/dq_os; ours is -dl/dq = sign * (-dl/dq_os)
+                    arms[i, k, c] = signs[c] * m.computeMomentArm(o.state, cobjs[c])
     o.zero()
     return lengths, arms
 
@@ -320,8 +323,10 @@ def _muscle_entries(o: _Osim, report: list[str]) -> list[dict]:
     leg = [n for n in right if n[:-2] not in TRUNK_MUSCLES] + [t + "_r" for t in TRUNK_MUSCLES if t + "_r" in right]
     q_fit = _sample_postures(None)
     q_val = _sample_postures(np.random.default_rng(2392))
-    l_fit, r_fit = sample_paths(o, leg, q_fit)
+    # the random validation postures first: the fit grid then asks OpenSim only about the coordinates they show
+    # a muscle to span (a coordinate it does not cross has no moment arm; asking was half the import's time)
     l_val, r_val = sample_paths(o, leg, q_val)
+    l_fit, r_fit = sample_paths(o, leg, q_fit, np.max(np.abs(r_val), axis=0) > SPAN_TOL_M)
     coord_names = [j[3] for j in JOINTS]
     out = []
     report.append(f"  {'muscle':<12} {'coords':<32} deg  len RMS/max mm   arm RMS/max mm")

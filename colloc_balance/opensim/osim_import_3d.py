@@ -306,41 +306,51 @@ def _set_leg_posture(o: _Osim3D, q: np.ndarray) -> None:
 
 
 def sample_lengths_and_fd_arms(o: _Osim3D, muscles: list, postures: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Lengths (N, M) m and moment arms -dl/dq (N, M, 14) m by central differences of OpenSim's lengths."""
+    """Lengths (N, M) m and moment arms -dl/dq (N, M, 14) m by central differences of OpenSim's lengths.
+
+    A leg's coordinate moves only that leg's muscles (their names end in the side), so only those are
+    re-measured when it is perturbed; the other leg's arms about it are 0."""
     n, m, nc = len(postures), len(muscles), postures.shape[1]
     lengths, arms = np.zeros((n, m)), np.zeros((n, m, nc))
+    coord_side = [s for s in SIDES for _ in LEG_COORDS]
+    on_side = {s: [k for k, mu in enumerate(muscles) if mu.getName()[-1] == s] for s in SIDES}
 
-    def lens():
-        return np.array([mu.getLength(o.state) for mu in muscles])
+    def lens(idx):
+        return np.array([muscles[k].getLength(o.state) for k in idx])
 
     for i, q in enumerate(postures):
         _set_leg_posture(o, q)
-        lengths[i] = lens()
+        lengths[i] = lens(range(m))
         for c in range(nc):
+            idx = on_side[coord_side[c]]
             qp, qm = q.copy(), q.copy()
             qp[c] += FD_STEP_RAD
             qm[c] -= FD_STEP_RAD
             _set_leg_posture(o, qp)
-            lp = lens()
+            lp = lens(idx)
             _set_leg_posture(o, qm)
-            arms[i, :, c] = -(lp - lens()) / (2 * FD_STEP_RAD)
+            arms[i, idx, c] = -(lp - lens(idx)) / (2 * FD_STEP_RAD)
     o.zero()
     return lengths, arms
 
 
-def sample_opensim_arms(o: _Osim3D, muscles: list, postures: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Lengths and OpenSim's own computeMomentArm (N, M, 14), in our coordinate signs."""
+def sample_opensim_arms(o: _Osim3D, muscles: list, postures: np.ndarray,
+                        spans: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Lengths and OpenSim's own computeMomentArm (N, M, 14), in our coordinate signs. ``spans`` (M x 14,
+    optional): the coordinates to ask about per muscle (the rest are left 0); default: its leg's."""
     cobjs = [(o.coords.get(f"{osn}_{s}"), sign) for s in SIDES for _, osn, sign in LEG_COORDS]
     n, m = len(postures), len(muscles)
+    if spans is None:
+        spans = np.array([[co.getName().endswith("_" + mu.getName()[-1]) for co, _ in cobjs] for mu in muscles])
+    asked = [np.flatnonzero(spans[k]) for k in range(m)]
     lengths, arms = np.zeros((n, m)), np.zeros((n, m, len(cobjs)))
     for i, q in enumerate(postures):
         _set_leg_posture(o, q)
         for k, mu in enumerate(muscles):
             lengths[i, k] = mu.getLength(o.state)
-            side = mu.getName()[-1]
-            for c, (co, sign) in enumerate(cobjs):
-                if co.getName().endswith("_" + side):
-                    arms[i, k, c] = sign * mu.computeMomentArm(o.state, co)
+            for c in asked[k]:
+                co, sign = cobjs[c]
+                arms[i, k, c] = sign * mu.computeMomentArm(o.state, co)
     o.zero()
     return lengths, arms
 
@@ -382,7 +392,9 @@ def _muscle_entries(o: _Osim3D, report: list[str], log) -> tuple[list[dict], dic
     log(f"  sampling OpenSim: {N_FIT} fit postures (lengths, central-difference moment arms) ...")
     l_fit, r_fit = sample_lengths_and_fd_arms(o, objs, q_fit)
     log(f"  sampling OpenSim: {N_VALIDATION} validation postures (lengths, computeMomentArm) ...")
-    l_val, r_val = sample_opensim_arms(o, objs, q_val)
+    # only the coordinates the fit postures show a muscle to span (OpenSim's moment arm of a coordinate a
+    # muscle does not cross is 0, and asking for it was 80 % of the validation's cost)
+    l_val, r_val = sample_opensim_arms(o, objs, q_val, np.max(np.abs(r_fit), axis=0) > SPAN_TOL_M)
     cmap = [[f"{c}_{s}", f"{osn}_{s}", sign] for s in SIDES for c, osn, sign in LEG_COORDS]
     switches = conditional_switches(o.model, names, cmap)
     out, worst = [], {"length_rms_mm": (0.0, ""), "arm_rms_mm": (0.0, ""), "length_max_mm": (0.0, ""),
