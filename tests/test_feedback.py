@@ -179,6 +179,9 @@ def test_feedback_problem_files_load_with_the_weights_of_their_open_loop_case():
     ({"control.mode": "delayed_feedback", "control.rectification": "relu"}, "control.rectification"),
     ({"control.mode": "delayed_feedback", "control.rectification": "none", "control.rectification_width": 0.2},
      "control.rectification_width"),
+    ({"delay.standing_min_activation": 0.005}, "delay.standing_min_activation"),  # below the activation bound
+    ({"delay.standing_min_activation": 1.0}, "delay.standing_min_activation"),    # at the upper bound
+    ({"delay.standing_min_activation": 0.1, "delay.excitation": "free_constant"}, "delay.standing_min_activation"),
 ])
 def test_bad_control_blocks_name_the_key(override, key):
     with pytest.raises(ProblemFileError) as err:
@@ -515,6 +518,30 @@ def test_standing_stability_is_the_largest_eigenvalue_of_the_standing_linearisat
     assert st["pda_critical_delay_s"] == pytest.approx(2 / lam, rel=1e-5)
     assert st["delay_beyond_pd_limit"] == (0.1 > math.sqrt(2) / lam)
     assert max(st["mode"].values()) == pytest.approx(1.0)
+
+
+def test_standing_co_contraction_raises_every_activation_and_slows_the_standing_instability():
+    """delay.standing_min_activation solves quiet standing with every activation at least that high: still an
+    equilibrium of the same posture (the balance is the muscles' net moments), every activation on or above the
+    floor, and the posture stiffer: its growth rate falls (measured 17.75 /s at the 0.01 bound, 11.46 /s at
+    0.1; a margin of 2 /s keeps the test about the direction, not the digits)."""
+    from colloc_balance.transcription.ocp import build_ocp
+    from colloc_balance.verify.policy import standing_stability
+    from colloc_balance.verify.simulate import explicit_dynamics, numeric
+
+    f_ = ROOT / "problems" / "feedback" / "set1_trunk.yaml"
+    base = build_ocp(load_problem(f_, {"mesh.convergence": False}).with_intervals(4))
+    stiff = build_ocp(load_problem(f_, {"mesh.convergence": False, "delay.standing_min_activation": 0.1})
+                      .with_intervals(4))
+    s = stiff.standing
+    assert np.min(s.activation) >= 0.1 - 1e-8 and np.min(base.standing.activation) < 0.05
+    np.testing.assert_allclose(s.posture_rad, base.standing.posture_rad, atol=0)
+    f = numeric(explicit_dynamics(stiff)[0])
+    y0 = np.concatenate([s.posture_rad, np.zeros(stiff.model.n_q), s.activation, s.tendon_force_n])
+    assert np.max(np.abs(f(y0, s.activation, np.array([stiff.platform[0, 0], 0.0, 0.0]))[0])) < 1e-6
+    fast, slow = standing_stability(base, 0.1), standing_stability(stiff, 0.1)
+    assert slow["growth_rate_1_s"] < fast["growth_rate_1_s"] - 2.0
+    assert slow["standing_min_activation"] == 0.1 and fast["standing_min_activation"] is None
 
 
 @pytest.mark.parametrize("a, b, tau", [(0.0, -2.0, 0.3), (1.5, -4.0, 0.2), (-1.0, 3.0, 0.1), (17.75, -40.0, 0.1),

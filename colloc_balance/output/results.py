@@ -416,7 +416,9 @@ def _standing_stability_lines(st: dict | None) -> list[str]:
     verdict = ("beyond both: no law of these signals can be expected to hold quiet standing" if st["delay_beyond_pda_limit"]
                else "beyond the PD limit, within the PDA limit by {:.0f} ms, before any activation or tendon lag".format(pda - tau)
                if st["delay_beyond_pd_limit"] else "within both")
-    lines = [f"    quiet standing unstable at {st['growth_rate_1_s']:.1f} /s: a delayed PD law holds such a mode only below "
+    floor = st.get("standing_min_activation")
+    cocontraction = f" (co-contracting: every activation >= {floor:.2f})" if floor is not None else ""
+    lines = [f"    quiet standing{cocontraction} unstable at {st['growth_rate_1_s']:.1f} /s: a delayed PD law holds such a mode only below "
              f"{pd:.0f} ms, PDA below {pda:.0f} ms (idealised); this law's delay {tau:.0f} ms is {verdict}"]
     cl = st.get("closed_loop")
     if cl:

@@ -11,7 +11,7 @@ import functools
 import hashlib
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -103,6 +103,10 @@ class Excitation:
 class Delay:
     duration_s: float
     excitation: str  # quiet_standing | free_constant
+    #: the smallest activation of the quiet standing the body starts from (None: the lower activation bound).
+    #: Above that bound every muscle co-contracts at least this much, which stiffens the standing posture
+    #: (formulation section 12).
+    standing_min_activation: float | None = None
 
 
 @dataclass(frozen=True)
@@ -526,7 +530,7 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
                             r.num(ex_d, "knots", "excitation", 15, 4, 200, integer=True),
                             r.choice(ex_d, "legs", "excitation", LEGS, "identical") if model.is_3d else None)
     de_d = r.section(doc, "delay")
-    r.unknown(de_d, "delay", {"duration_s", "excitation"})
+    r.unknown(de_d, "delay", {"duration_s", "excitation", "standing_min_activation"})
     delay = Delay(r.num(de_d, "duration_s", "delay", 0.1, 0.0, win[1] - win[0]),
                   r.choice(de_d, "excitation", "delay", DELAY_MODES, "quiet_standing"))
     w_d = r.section(doc, "weights")
@@ -556,6 +560,15 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     act = b_d.get("activation", [0.01, 1.0])
     if not (isinstance(act, list) and len(act) == 2 and 0 < act[0] < act[1] <= 1):
         raise r.err("bounds.activation", act, "[lower, upper] with 0 < lower < upper <= 1")
+    if de_d.get("standing_min_activation") is not None:
+        if delay.excitation != "quiet_standing":
+            raise r.err("delay.standing_min_activation", de_d["standing_min_activation"],
+                        "no standing_min_activation with delay.excitation: free_constant (it sets the floor of the "
+                        "quiet-standing solution, which free_constant does not use)")
+        floor = r.num(de_d, "standing_min_activation", "delay", lo=float(act[0]), hi=float(act[1]))
+        if floor >= act[1]:
+            raise r.err("delay.standing_min_activation", floor, f"a value below the upper activation bound {act[1]}")
+        delay = replace(delay, standing_min_activation=floor)
     s_d = r.section(doc, "solver")
     r.unknown(s_d, "solver", {"max_iterations", "tolerance", "constraint_tolerance", "linear_solver", "hessian",
                               "print_level", "ipopt", "derivatives"})

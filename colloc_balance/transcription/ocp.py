@@ -324,10 +324,14 @@ def _mesh(problem: Problem, scheme) -> _Mesh:
 def _quiet_standing(problem: Problem, model: Model, dyn: Dynamics, elastic: bool,
                     platform_x0_m: float) -> tuple[StandingSolution, float]:
     """The initial state (static optimisation) and the initial CoM x relative to the platform (m)."""
-    standing = solve_standing(model, dyn=dyn, rigid_tendon=not elastic, min_activation=problem.bounds.activation[0])
+    floor = problem.delay.standing_min_activation
+    standing = solve_standing(model, dyn=dyn, rigid_tendon=not elastic,
+                              min_activation=problem.bounds.activation[0] if floor is None else floor)
     if not standing.success:
+        hint = ("lower delay.standing_min_activation (every muscle at least that active cannot balance the "
+                "posture)" if floor is not None else "change the model's default posture")
         raise RuntimeError(f"{problem.file}: quiet standing has no solution at the model's posture "
-                           f"({standing.status}); change the model's default posture")
+                           f"({standing.status}); {hint}")
     z = np.zeros(model.n_q)
     com = np.array(dyn.com(standing.posture_rad, z, z, platform_x0_m, 0, 0)[0]).ravel()
     if model.is_3d:

@@ -254,6 +254,8 @@ def standing_stability(ocp, feedback_delay_s: float) -> dict:
     pd = math.sqrt(2.0) / lam if lam > 0 else None
     pda = 2.0 / lam if lam > 0 else None
     return {"growth_rate_1_s": lam, "oscillatory": bool(abs(w[i].imag) > 1e-9),
+            # the co-contraction floor quiet standing was solved at (None: the lower activation bound)
+            "standing_min_activation": ocp.problem.delay.standing_min_activation,
             "mode": {str(n): float(m) for n, m in zip(names, mode)},
             "pd_critical_delay_s": pd, "pda_critical_delay_s": pda, "feedback_delay_s": float(feedback_delay_s),
             "delay_beyond_pd_limit": bool(pd is not None and feedback_delay_s > pd),
