@@ -518,6 +518,26 @@ def test_standing_stability_is_the_largest_eigenvalue_of_the_standing_linearisat
     assert st["pda_critical_delay_s"] == pytest.approx(2 / lam, rel=1e-5)
     assert st["delay_beyond_pd_limit"] == (0.1 > math.sqrt(2) / lam)
     assert max(st["mode"].values()) == pytest.approx(1.0)
+    # what the law's signals see of each unstable mode, against central differences of the sensed signals
+    # along the mode (the state moved by 1 deg of its largest coordinate, its rate y' = A y on that mode)
+    from colloc_balance.verify.policy import sense_function
+
+    modes = st["unstable_modes"]
+    assert modes[0]["growth_rate_1_s"] == pytest.approx(lam, abs=1e-4) and all(m["growth_rate_1_s"] > 0 for m in modes)
+    w, v = np.linalg.eig(a)
+    sense = sense_function(ocp)
+    for m in modes:
+        i = int(np.argmin(np.abs(w - m["growth_rate_1_s"])))
+        n_q = ocp.model.n_q
+        vec = v[:, i].real / v[:n_q, i].real[np.argmax(np.abs(v[:n_q, i]))] * math.radians(1.0)
+        z = [ocp.feedback.sense_scaled(np.array(sense(y0 + e * vec, e * w[i].real * vec, plat)))[:, 0] for e in (1e-4, -1e-4)]
+        fd = np.abs((z[0] - z[1]) / 2e-4)
+        np.testing.assert_allclose([m["sensed_scales_per_deg"][sg] for sg in ocp.feedback.control.signals], fd,
+                                   rtol=1e-4, atol=1e-9)
+    # measured: the fast knee-buckling mode moves the sensed signals ~25x less per degree than the slow ankle mode
+    knee, ankle = modes[0], max(modes, key=lambda m: m["mode"]["ankle_dorsiflexion"])
+    assert knee["largest_coordinate"] == "knee_flexion" and ankle["largest_coordinate"] == "ankle_dorsiflexion"
+    assert max(knee["sensed_scales_per_deg"].values()) < 0.1 * max(ankle["sensed_scales_per_deg"].values())
 
 
 def test_standing_co_contraction_raises_every_activation_and_slows_the_standing_instability():

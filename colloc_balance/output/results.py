@@ -420,6 +420,12 @@ def _standing_stability_lines(st: dict | None) -> list[str]:
     cocontraction = f" (co-contracting: every activation >= {floor:.2f})" if floor is not None else ""
     lines = [f"    quiet standing{cocontraction} unstable at {st['growth_rate_1_s']:.1f} /s: a delayed PD law holds such a mode only below "
              f"{pd:.0f} ms, PDA below {pda:.0f} ms (idealised); this law's delay {tau:.0f} ms is {verdict}"]
+    modes = st.get("unstable_modes") or []
+    if modes:
+        seen = [f"{m['growth_rate_1_s']:.1f} /s ({m['largest_coordinate']}): {max(m['sensed_scales_per_deg'].values()):.3f}"
+                for m in modes]
+        lines.append("    how much the sensed signals see of each unstable mode (signal scales per deg, largest signal): "
+                     + "; ".join(seen))
     cl = st.get("closed_loop")
     if cl:
         lines.append(f"    the optimised law at quiet standing (linearised, delayed): rightmost root {cl['abscissa_1_s']:+.2f} /s, "

@@ -253,13 +253,47 @@ def standing_stability(ocp, feedback_delay_s: float) -> dict:
     names = ocp.model.coordinates
     pd = math.sqrt(2.0) / lam if lam > 0 else None
     pda = 2.0 / lam if lam > 0 else None
+    seen = unstable_modes_seen(ocp, a) if ocp.feedback is not None else []
     return {"growth_rate_1_s": lam, "oscillatory": bool(abs(w[i].imag) > 1e-9),
+            "unstable_modes": seen,
             # the co-contraction floor quiet standing was solved at (None: the lower activation bound)
             "standing_min_activation": ocp.problem.delay.standing_min_activation,
             "mode": {str(n): float(m) for n, m in zip(names, mode)},
             "pd_critical_delay_s": pd, "pda_critical_delay_s": pda, "feedback_delay_s": float(feedback_delay_s),
             "delay_beyond_pd_limit": bool(pd is not None and feedback_delay_s > pd),
             "delay_beyond_pda_limit": bool(pda is not None and feedback_delay_s > pda)}
+
+
+def unstable_modes_seen(ocp, a: np.ndarray) -> list[dict]:
+    """Every unstable mode of quiet standing (eigenvalues of ``a`` = df/dy with Re > 0, fastest first) and how
+    much of it the law's sensed signals see: the amplitude of each scaled signal z = y / Y (1 = one signal
+    scale, e.g. 1 cm or 5 deg) per degree of the mode's largest coordinate. A mode the signals barely see
+    needs large gains to be held, and those gains act on every other mode as well."""
+    import casadi as ca
+
+    law, st, n_q = ocp.feedback, ocp.standing, ocp.model.n_q
+    y0 = st.state(ocp.elastic)
+    plat = np.array([ocp.platform[0, 0], 0.0, 0.0])
+    y, yd = ca.SX.sym("y", len(y0)), ca.SX.sym("yd", len(y0))
+    z = law.sense_scaled(sense_function(ocp)(y, yd, plat))
+    z_y, z_yd = (np.array(v) for v in ca.Function("j", [y, yd], [ca.jacobian(z, y), ca.jacobian(z, yd)])(
+        y0, np.zeros(len(y0))))
+    c = z_y + z_yd @ a  # y' = a y near standing, so the acceleration signal reads through a
+    w, v = np.linalg.eig(a)
+    out = []
+    for i in np.argsort(-w.real):
+        if w[i].real <= 0:
+            break
+        if w[i].imag < 0:  # one entry per complex pair
+            continue
+        q = v[:n_q, i]
+        j = int(np.argmax(np.abs(q)))
+        per_deg = v[:, i] / q[j] * np.radians(1.0)  # the mode scaled to 1 deg of its largest coordinate
+        out.append({"growth_rate_1_s": float(w[i].real), "frequency_hz": float(abs(w[i].imag) / (2 * np.pi)),
+                    "largest_coordinate": str(ocp.model.coordinates[j]),
+                    "mode": {str(n): float(abs(x / q[j])) for n, x in zip(ocp.model.coordinates, q)},
+                    "sensed_scales_per_deg": {str(sg): float(abs(x)) for sg, x in zip(law.control.signals, c @ per_deg)}})
+    return out
 
 
 #: Chebyshev nodes on the delay interval for the closed-loop spectrum (Breda, Maset & Vermiglio, SIAM J Sci
