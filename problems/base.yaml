@@ -40,6 +40,8 @@ excitation:
 delay:
   duration_s: 0.1
   excitation: quiet_standing   # or free_constant (constant, static equilibrium at t = 0)
+  # standing_min_activation: 0.1  # quiet standing with every activation >= 0.1 (co-contraction: a stiffer
+                                 # start, slower standing instability; default the lower activation bound)
 weights: {k_x: 20.0, k_theta: 0.0, k_mu: 0.005}
 terminal_weights: {k_xf: 1.0e4, k_vf: 1.0e5, k_af: 1.0, k_thetaf: 2.0e4, k_omegaf: 1.0e8}
 terminal_window_s: [1.485, 1.5]
