@@ -253,7 +253,7 @@ def standing_stability(ocp, feedback_delay_s: float) -> dict:
     names = ocp.model.coordinates
     pd = math.sqrt(2.0) / lam if lam > 0 else None
     pda = 2.0 / lam if lam > 0 else None
-    seen = unstable_modes_seen(ocp, a) if ocp.feedback is not None else []
+    seen = unstable_modes_seen(ocp) if ocp.feedback is not None else []
     return {"growth_rate_1_s": lam, "oscillatory": bool(abs(w[i].imag) > 1e-9),
             "unstable_modes": seen,
             # the co-contraction floor quiet standing was solved at (None: the lower activation bound)
@@ -264,21 +264,13 @@ def standing_stability(ocp, feedback_delay_s: float) -> dict:
             "delay_beyond_pda_limit": bool(pda is not None and feedback_delay_s > pda)}
 
 
-def unstable_modes_seen(ocp, a: np.ndarray) -> list[dict]:
-    """Every unstable mode of quiet standing (eigenvalues of ``a`` = df/dy with Re > 0, fastest first) and how
+def unstable_modes_seen(ocp) -> list[dict]:
+    """Every unstable mode of quiet standing (eigenvalues of A = df/dy with Re > 0, fastest first) and how
     much of it the law's sensed signals see: the amplitude of each scaled signal z = y / Y (1 = one signal
     scale, e.g. 1 cm or 5 deg) per degree of the mode's largest coordinate. A mode the signals barely see
     needs large gains to be held, and those gains act on every other mode as well."""
-    import casadi as ca
-
-    law, st, n_q = ocp.feedback, ocp.standing, ocp.model.n_q
-    y0 = st.state(ocp.elastic)
-    plat = np.array([ocp.platform[0, 0], 0.0, 0.0])
-    y, yd = ca.SX.sym("y", len(y0)), ca.SX.sym("yd", len(y0))
-    z = law.sense_scaled(sense_function(ocp)(y, yd, plat))
-    z_y, z_yd = (np.array(v) for v in ca.Function("j", [y, yd], [ca.jacobian(z, y), ca.jacobian(z, yd)])(
-        y0, np.zeros(len(y0))))
-    c = z_y + z_yd @ a  # y' = a y near standing, so the acceleration signal reads through a
+    law, n_q = ocp.feedback, ocp.model.n_q
+    a, _, c, _ = standing_loop(ocp)
     w, v = np.linalg.eig(a)
     out = []
     for i in np.argsort(-w.real):
@@ -317,11 +309,11 @@ def delayed_generator(a: np.ndarray, a_delayed: np.ndarray, tau_s: float, nodes:
     return m
 
 
-def closed_loop_standing(ocp, gains_v: np.ndarray, nodes: int = CLOSED_LOOP_NODES) -> dict:
-    """The optimised law's loop linearised at quiet standing: y' = A y + B L C y(t - tau), with A, B the
-    explicit dynamics' df/dy and df/de, C the sensed signals' (scaled) derivative and L the law's slope at
-    standing (0 for the ramp law: it is flat there, so its loop is the open one). Its rightmost root (1/s,
-    ``delayed_generator``): below 0 the policy holds quiet standing against small deviations."""
+def standing_loop(ocp) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The loop's parts linearised at quiet standing: A = df/dy and B = df/de of the explicit dynamics (the
+    standing excitations, platform still), C = dz/dy of the law's scaled sensed signals with the
+    acceleration read through y' = A y, and D = dz/dydot (C's part through the derivative, for the
+    feedthrough check). y' = A y + B L C y(t - tau) for a law of slope L at standing."""
     import casadi as ca
 
     from colloc_balance.verify.stabilised import explicit_jacobians
@@ -335,7 +327,16 @@ def closed_loop_standing(ocp, gains_v: np.ndarray, nodes: int = CLOSED_LOOP_NODE
     z = law.sense_scaled(sense_function(ocp)(y, yd, plat))  # the law's scaled signals, as the NLP reads them
     z_y, z_yd = (np.array(v) for v in ca.Function("j", [y, yd], [ca.jacobian(z, y), ca.jacobian(z, yd)])(
         y0, np.zeros(len(y0))))
-    c = z_y + z_yd @ a
+    return a, b, z_y + z_yd @ a, z_yd
+
+
+def closed_loop_standing(ocp, gains_v: np.ndarray, nodes: int = CLOSED_LOOP_NODES) -> dict:
+    """The optimised law's loop linearised at quiet standing: y' = A y + B L C y(t - tau), with A, B the
+    explicit dynamics' df/dy and df/de, C the sensed signals' (scaled) derivative and L the law's slope at
+    standing (0 for the ramp law: it is flat there, so its loop is the open one). Its rightmost root (1/s,
+    ``delayed_generator``): below 0 the policy holds quiet standing against small deviations."""
+    law = ocp.feedback
+    a, b, c, z_yd = standing_loop(ocp)
     feedthrough = float(np.max(np.abs(z_yd @ b))) if b.size else 0.0  # 0: no excitation reaches z at once
     slope_m = ocp.excitation_map @ law.slope_at_standing(gains_v)  # n_m x n_s
     # a law flat at standing leaves y' = A y, whose roots are A's own eigenvalues

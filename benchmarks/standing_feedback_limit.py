@@ -1,0 +1,143 @@
+"""Can any linear delayed law of the sensed signals hold quiet standing? Per standing co-contraction level
+(``delay.standing_min_activation``): the growth rate of quiet standing, how much the law's signals see of
+its fastest mode, and the lowest rightmost root of the loop y' = A y + B K C y(t - tau) found over the signed
+gains K (one per muscle and signal, |K| <= max_gain), by minimising the smoothed spectral abscissa
+(Vanbiervliet, Vandereycken, Michiels, Vandewalle & Diehl, SIAM J Control Optim 48:2009): for a shift s above
+the rightmost root, J(K; s) = trace(P) with (M - s I) P + P (M - s I)^T = -I, M the pseudo-spectral generator of
+the delayed loop (formulation section 12). J is smooth where it is finite (the spectral abscissa is not), so a
+quasi-Newton method can follow it; s is lowered to just above the current root after each round.
+
+This is a search, not a proof: a root above 0 says only that none was found. The roots are re-checked on 24
+Chebyshev nodes. Minutes per level (one Lyapunov pair of size 7 x 98 per evaluation on 6 nodes).
+
+    python benchmarks/standing_feedback_limit.py [--problem problems/feedback/set1_trunk.yaml]
+        [--floors 0.01,0.1,0.2] [--delay-s 0.1] [--rounds 20] [--nodes 6]
+"""
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+import scipy.linalg as sl
+
+from colloc_balance.problem.problem_file import load_problem
+from colloc_balance.transcription.ocp import build_ocp
+from colloc_balance.verify.policy import delayed_generator, standing_loop, unstable_modes_seen
+
+
+def rightmost_root(a, bk, c, tau_s: float, gains: np.ndarray, nodes: int) -> float:
+    """Largest real part (1/s) of the delayed loop's roots for gains (n_e x n_s)."""
+    return float(np.max(np.linalg.eigvals(delayed_generator(a, bk @ gains @ c, tau_s, nodes)).real))
+
+
+def smoothed_abscissa(a, bk, c, tau_s: float, nodes: int, shift: float):
+    """(log J, dlogJ/dK) of the smoothed spectral abscissa at shift ``shift`` (1/s); (inf, 0) where J is not
+    finite (a root at or right of the shift)."""
+    n = a.shape[0]
+
+    def value(k_flat: np.ndarray):
+        gains = k_flat.reshape(bk.shape[1], c.shape[0])
+        m = delayed_generator(a, bk @ gains @ c, tau_s, nodes)
+        if np.max(np.linalg.eigvals(m).real) >= shift:
+            return np.inf, np.zeros_like(k_flat)
+        ms = m - shift * np.eye(len(m))
+        p = sl.solve_continuous_lyapunov(ms, -np.eye(len(m)))
+        q = sl.solve_continuous_lyapunov(ms.T, -np.eye(len(m)))
+        j = float(np.trace(p))
+        d_m = 2.0 * q @ p  # dJ/dM; K enters M only in the first block row, last block column: B K C
+        grad = bk.T @ d_m[:n, nodes * n:] @ c.T
+        return np.log(j), (grad / j).ravel()
+    return value
+
+
+def quasi_newton(value, k0: np.ndarray, bound: float, iterations: int, memory: int = 10) -> np.ndarray:
+    """L-BFGS with a backtracking line search that halves any step into the region where J is infinite; the
+    gains are clipped to [-bound, bound]."""
+    k, (f, g) = k0.copy(), value(k0)
+    s_hist, y_hist = [], []
+    for _ in range(iterations):
+        d = -g.copy()
+        alphas = []
+        for s_, y_ in reversed(list(zip(s_hist, y_hist))):
+            rho = 1.0 / (y_ @ s_)
+            alpha = rho * (s_ @ d)
+            d -= alpha * y_
+            alphas.append((rho, alpha, s_, y_))
+        d *= (s_hist[-1] @ y_hist[-1]) / (y_hist[-1] @ y_hist[-1]) if s_hist else 0.01 / max(np.abs(d).max(), 1e-12)
+        for rho, alpha, s_, y_ in reversed(alphas):
+            d += s_ * (alpha - rho * (y_ @ d))
+        if g @ d >= 0:  # not a descent direction: restart from a short gradient step
+            d, s_hist, y_hist = -g * 0.01 / max(np.abs(g).max(), 1e-12), [], []
+        t = 1.0
+        while True:
+            k_new = np.clip(k + t * d, -bound, bound)
+            f_new, g_new = value(k_new)
+            if f_new < f + 1e-4 * t * (g @ d):
+                break
+            t *= 0.5
+            if t < 1e-8:
+                return k
+        s_, y_ = k_new - k, g_new - g
+        if s_ @ y_ > 1e-12:
+            s_hist, y_hist = (s_hist + [s_])[-memory:], (y_hist + [y_])[-memory:]
+        k, f, g = k_new, f_new, g_new
+    return k
+
+
+def search(problem_file: Path, floor: float | None, delay_s: float, rounds: int, nodes: int) -> dict:
+    over = {"mesh.convergence": False, "control.rectification": "none", "control.feedback_delay_s": delay_s}
+    if floor is not None:
+        over["delay.standing_min_activation"] = floor
+    problem = load_problem(problem_file, over).with_intervals(4)
+    ocp = build_ocp(problem)
+    a, b, c, _ = standing_loop(ocp)
+    bk = b @ ocp.excitation_map
+    bound = problem.control.max_gain
+    modes = unstable_modes_seen(ocp)
+    k = np.zeros(bk.shape[1] * c.shape[0])
+    start = time.perf_counter()
+    root = rightmost_root(a, bk, c, delay_s, k.reshape(bk.shape[1], -1), nodes)
+    # the gradient against a central difference along a random direction, at the first shift
+    value = smoothed_abscissa(a, bk, c, delay_s, nodes, root + 1.0)
+    d = np.random.default_rng(0).normal(size=k.size) * 1e-3
+    fd = (value(k + d)[0] - value(k - d)[0]) / 2.0
+    print(f"    gradient check: analytic {value(k)[1] @ d:.6e}, central difference {fd:.6e}", flush=True)
+    for r in range(rounds):
+        shift = root + max(0.5, 0.2 * abs(root))
+        k = quasi_newton(smoothed_abscissa(a, bk, c, delay_s, nodes, shift), k, bound, 20)
+        root = rightmost_root(a, bk, c, delay_s, k.reshape(bk.shape[1], -1), nodes)
+        print(f"    round {r + 1:2d}: rightmost root {root:+.3f} /s, largest |gain| {np.max(np.abs(k)):.3f}, "
+              f"{time.perf_counter() - start:.0f} s", flush=True)
+    check = rightmost_root(a, bk, c, delay_s, k.reshape(bk.shape[1], -1), 24)
+    return {"floor": floor if floor is not None else problem.bounds.activation[0], "growth_rate_1_s": modes[0]["growth_rate_1_s"] if modes else 0.0, "modes": modes,
+            "best_root_1_s": check, "largest_gain": float(np.max(np.abs(k))), "time_s": time.perf_counter() - start}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--problem", type=Path, default=Path("problems/feedback/set1_trunk.yaml"))
+    ap.add_argument("--floors", default="0.01,0.1,0.2",
+                    help="standing co-contraction levels (the first, 0.01, is the lower activation bound)")
+    ap.add_argument("--delay-s", type=float, default=0.1, help="the law's delay (s)")
+    ap.add_argument("--rounds", type=int, default=20, help="shift reductions, 20 quasi-Newton steps each")
+    ap.add_argument("--nodes", type=int, default=6, help="Chebyshev nodes of the search (checked on 24)")
+    args = ap.parse_args()
+    rows = []
+    for f in (float(x) for x in args.floors.split(",")):
+        print(f"standing_min_activation {f}:", flush=True)
+        rows.append(search(args.problem, None if f <= 0.01 else f, args.delay_s, args.rounds, args.nodes))
+    print(f"\n{args.problem.name}, delay {1e3 * args.delay_s:.0f} ms, {args.rounds} rounds on {args.nodes} nodes\n")
+    print("| standing_min_activation | growth rate 1/s | fastest mode | seen (scales per deg) | best rightmost root "
+          "1/s (24 nodes) | largest gain | time s |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        m = r["modes"][0] if r["modes"] else None
+        seen = f"{max(m['sensed_scales_per_deg'].values()):.3f}" if m else "-"
+        print(f"| {r['floor']} | {r['growth_rate_1_s']:.2f} | {m['largest_coordinate'] if m else '-'} | {seen} | "
+              f"{r['best_root_1_s']:+.3f} | {r['largest_gain']:.3f} | {r['time_s']:.0f} |")
+
+
+if __name__ == "__main__":
+    main()
