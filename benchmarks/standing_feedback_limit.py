@@ -86,13 +86,28 @@ def quasi_newton(value, k0: np.ndarray, bound: float, iterations: int, memory: i
     return k
 
 
-def search(problem_file: Path, floor: float | None, delay_s: float, rounds: int, nodes: int) -> dict:
+#: scales of the joint signals the --joint-signals option adds (as the trunk's): 5 deg and 50 deg/s
+JOINT_SCALES_RAD = (np.radians(5.0), np.radians(50.0))
+
+
+def joint_rows(n_q: int, n_y: int) -> np.ndarray:
+    """Rows of the scaled joint angles and angular velocities (relative to standing) in y = (q, qdot, ...)."""
+    rows = np.zeros((2 * n_q, n_y))
+    rows[:n_q, :n_q] = np.eye(n_q) / JOINT_SCALES_RAD[0]
+    rows[n_q:, n_q:2 * n_q] = np.eye(n_q) / JOINT_SCALES_RAD[1]
+    return rows
+
+
+def search(problem_file: Path, floor: float | None, delay_s: float, rounds: int, nodes: int,
+           joint_signals: bool = False) -> dict:
     over = {"mesh.convergence": False, "control.rectification": "none", "control.feedback_delay_s": delay_s}
     if floor is not None:
         over["delay.standing_min_activation"] = floor
     problem = load_problem(problem_file, over).with_intervals(4)
     ocp = build_ocp(problem)
     a, b, c, _ = standing_loop(ocp)
+    if joint_signals:  # what-if: a law that also senses every joint angle and velocity (not a product option)
+        c = np.vstack([c, joint_rows(ocp.model.n_q, a.shape[0])])
     bk = b @ ocp.excitation_map
     bound = problem.control.max_gain
     modes = unstable_modes_seen(ocp)
@@ -123,12 +138,16 @@ def main() -> None:
     ap.add_argument("--delay-s", type=float, default=0.1, help="the law's delay (s)")
     ap.add_argument("--rounds", type=int, default=20, help="shift reductions, 20 quasi-Newton steps each")
     ap.add_argument("--nodes", type=int, default=6, help="Chebyshev nodes of the search (checked on 24)")
+    ap.add_argument("--joint-signals", action="store_true",
+                    help="what-if: the law also senses every joint angle and velocity (scales 5 deg, 50 deg/s)")
     args = ap.parse_args()
     rows = []
     for f in (float(x) for x in args.floors.split(",")):
         print(f"standing_min_activation {f}:", flush=True)
-        rows.append(search(args.problem, None if f <= 0.01 else f, args.delay_s, args.rounds, args.nodes))
-    print(f"\n{args.problem.name}, delay {1e3 * args.delay_s:.0f} ms, {args.rounds} rounds on {args.nodes} nodes\n")
+        rows.append(search(args.problem, None if f <= 0.01 else f, args.delay_s, args.rounds, args.nodes,
+                           args.joint_signals))
+    sensed = "the problem's signals" + (" and every joint angle and velocity" if args.joint_signals else "")
+    print(f"\n{args.problem.name}, {sensed}, delay {1e3 * args.delay_s:.0f} ms, {args.rounds} rounds on {args.nodes} nodes\n")
     print("| standing_min_activation | growth rate 1/s | fastest mode | seen (scales per deg) | best rightmost root "
           "1/s (24 nodes) | largest gain | time s |")
     print("|---|---|---|---|---|---|---|")
