@@ -39,7 +39,12 @@ def _cmd_stand(args) -> int:
     from colloc_balance.transcription import standing
 
     model = load_model(args.model)
-    sol = standing.solve_standing(model)
+    floor = standing.MIN_ACTIVATION if args.min_activation is None else args.min_activation
+    if not 0.0 < floor < 1.0:
+        print(f"error: --min-activation {floor}: give a value between 0 and 1 (default {standing.MIN_ACTIVATION})",
+              file=sys.stderr)
+        return 2
+    sol = standing.solve_standing(model, min_activation=floor)
     print(standing.format_standing(model, sol))
     return 0 if sol.success else 1
 
@@ -268,6 +273,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     st = sub.add_parser("stand", help="quiet-standing static optimisation (least sum of squared activations)")
     st.add_argument("model", nargs="?", default=str(DEFAULT_MODEL), help="model YAML (default: shipped model)")
+    st.add_argument("--min-activation", type=float, default=None,
+                    help="the smallest activation of every muscle (default 0.01); higher is co-contraction, as "
+                         "the problem key delay.standing_min_activation")
     st.set_defaults(func=_cmd_stand)
     return p
 

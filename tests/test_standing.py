@@ -39,6 +39,13 @@ def test_stand_cli_prints_summary(capsys):
     assert "CoM ahead of the ankle" in out and "active muscles" in out
 
 
+def test_stand_cli_takes_a_co_contraction_floor_and_reports_an_infeasible_one(capsys):
+    assert main(["stand", "--min-activation", "0.1"]) == 0
+    assert main(["stand", "--min-activation", "0.3"]) == 1  # measured: no standing solution from 0.25 on
+    assert main(["stand", "--min-activation", "1.5"]) == 2
+    assert "--min-activation 1.5" in capsys.readouterr().err
+
+
 def test_import_osim_missing_file_is_a_clear_error(tmp_path):
     import subprocess
     import sys
