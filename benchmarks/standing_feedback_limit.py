@@ -98,11 +98,11 @@ def joint_rows(n_q: int, n_y: int) -> np.ndarray:
     return rows
 
 
-def search(problem_file: Path, floor: float | None, delay_s: float, rounds: int, nodes: int,
+def search(problem_file: Path, floor: float, delay_s: float, rounds: int, nodes: int,
            joint_signals: bool = False) -> dict:
-    over = {"mesh.convergence": False, "control.rectification": "none", "control.feedback_delay_s": delay_s}
-    if floor is not None:
-        over["delay.standing_min_activation"] = floor
+    # a floor equal to the lower activation bound is the plain quiet standing
+    over = {"mesh.convergence": False, "control.rectification": "none", "control.feedback_delay_s": delay_s,
+            "delay.standing_min_activation": floor}
     problem = load_problem(problem_file, over).with_intervals(4)
     ocp = build_ocp(problem)
     a, b, c, _ = standing_loop(ocp)
@@ -126,7 +126,7 @@ def search(problem_file: Path, floor: float | None, delay_s: float, rounds: int,
         print(f"    round {r + 1:2d}: rightmost root {root:+.3f} /s, largest |gain| {np.max(np.abs(k)):.3f}, "
               f"{time.perf_counter() - start:.0f} s", flush=True)
     check = rightmost_root(a, bk, c, delay_s, k.reshape(bk.shape[1], -1), 24)
-    return {"floor": floor if floor is not None else problem.bounds.activation[0], "growth_rate_1_s": modes[0]["growth_rate_1_s"] if modes else 0.0, "modes": modes,
+    return {"floor": floor, "growth_rate_1_s": modes[0]["growth_rate_1_s"] if modes else 0.0, "modes": modes,
             "best_root_1_s": check, "largest_gain": float(np.max(np.abs(k))), "time_s": time.perf_counter() - start}
 
 
@@ -144,8 +144,7 @@ def main() -> None:
     rows = []
     for f in (float(x) for x in args.floors.split(",")):
         print(f"standing_min_activation {f}:", flush=True)
-        rows.append(search(args.problem, None if f <= 0.01 else f, args.delay_s, args.rounds, args.nodes,
-                           args.joint_signals))
+        rows.append(search(args.problem, f, args.delay_s, args.rounds, args.nodes, args.joint_signals))
     sensed = "the problem's signals" + (" and every joint angle and velocity" if args.joint_signals else "")
     print(f"\n{args.problem.name}, {sensed}, delay {1e3 * args.delay_s:.0f} ms, {args.rounds} rounds on {args.nodes} nodes\n")
     print("| standing_min_activation | growth rate 1/s | fastest mode | seen (scales per deg) | best rightmost root "

@@ -335,13 +335,11 @@ def sample_lengths_and_fd_arms(o: _Osim3D, muscles: list, postures: np.ndarray) 
 
 
 def sample_opensim_arms(o: _Osim3D, muscles: list, postures: np.ndarray,
-                        spans: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Lengths and OpenSim's own computeMomentArm (N, M, 14), in our coordinate signs. ``spans`` (M x 14,
-    optional): the coordinates to ask about per muscle (the rest are left 0); default: its leg's."""
+                        spans: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Lengths and OpenSim's own computeMomentArm (N, M, 14), in our coordinate signs. ``spans`` (M x 14):
+    the coordinates to ask about per muscle (the rest are left 0)."""
     cobjs = [(o.coords.get(f"{osn}_{s}"), sign) for s in SIDES for _, osn, sign in LEG_COORDS]
     n, m = len(postures), len(muscles)
-    if spans is None:
-        spans = np.array([[co.getName().endswith("_" + mu.getName()[-1]) for co, _ in cobjs] for mu in muscles])
     asked = [np.flatnonzero(spans[k]) for k in range(m)]
     lengths, arms = np.zeros((n, m)), np.zeros((n, m, len(cobjs)))
     for i, q in enumerate(postures):
