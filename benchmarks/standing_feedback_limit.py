@@ -86,28 +86,17 @@ def quasi_newton(value, k0: np.ndarray, bound: float, iterations: int, memory: i
     return k
 
 
-#: scales of the joint signals the --joint-signals option adds (as the trunk's): 5 deg and 50 deg/s
-JOINT_SCALES_RAD = (np.radians(5.0), np.radians(50.0))
-
-
-def joint_rows(n_q: int, n_y: int) -> np.ndarray:
-    """Rows of the scaled joint angles and angular velocities (relative to standing) in y = (q, qdot, ...)."""
-    rows = np.zeros((2 * n_q, n_y))
-    rows[:n_q, :n_q] = np.eye(n_q) / JOINT_SCALES_RAD[0]
-    rows[n_q:, n_q:2 * n_q] = np.eye(n_q) / JOINT_SCALES_RAD[1]
-    return rows
-
-
 def search(problem_file: Path, floor: float, delay_s: float, rounds: int, nodes: int,
-           joint_signals: bool = False) -> dict:
+           joint_signals: bool = False, save: Path | None = None) -> dict:
     # a floor equal to the lower activation bound is the plain quiet standing
     over = {"mesh.convergence": False, "control.rectification": "none", "control.feedback_delay_s": delay_s,
             "delay.standing_min_activation": floor}
+    if joint_signals:  # the problem's signals and every joint angle and angular velocity (control.signals)
+        signals = list(load_problem(problem_file, over).control.signals)
+        over["control.signals"] = signals + [s for s in ("joint_angles", "joint_velocities") if s not in signals]
     problem = load_problem(problem_file, over).with_intervals(4)
     ocp = build_ocp(problem)
     a, b, c, _ = standing_loop(ocp)
-    if joint_signals:  # what-if: a law that also senses every joint angle and velocity (not a product option)
-        c = np.vstack([c, joint_rows(ocp.model.n_q, a.shape[0])])
     bk = b @ ocp.excitation_map
     bound = problem.control.max_gain
     modes = unstable_modes_seen(ocp)
@@ -126,6 +115,10 @@ def search(problem_file: Path, floor: float, delay_s: float, rounds: int, nodes:
         print(f"    round {r + 1:2d}: rightmost root {root:+.3f} /s, largest |gain| {np.max(np.abs(k)):.3f}, "
               f"{time.perf_counter() - start:.0f} s", flush=True)
     check = rightmost_root(a, bk, c, delay_s, k.reshape(bk.shape[1], -1), 24)
+    if save is not None:  # the gains (n_e x signals, excitation per signal scale) and what they were found for
+        np.savez(save, gains=k.reshape(bk.shape[1], -1), signals=np.array(ocp.feedback.signal_names),
+                 standing_min_activation=floor, feedback_delay_s=delay_s, rightmost_root_1_s=check)
+        print(f"    gains written to {save}", flush=True)
     return {"floor": floor, "growth_rate_1_s": modes[0]["growth_rate_1_s"] if modes else 0.0, "modes": modes,
             "best_root_1_s": check, "largest_gain": float(np.max(np.abs(k))), "time_s": time.perf_counter() - start}
 
@@ -139,12 +132,16 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=20, help="shift reductions, 20 quasi-Newton steps each")
     ap.add_argument("--nodes", type=int, default=6, help="Chebyshev nodes of the search (checked on 24)")
     ap.add_argument("--joint-signals", action="store_true",
-                    help="what-if: the law also senses every joint angle and velocity (scales 5 deg, 50 deg/s)")
+                    help="the law also senses every joint angle and angular velocity (control.signals joint_angles, "
+                         "joint_velocities; scales 5 deg, 50 deg/s)")
+    ap.add_argument("--save", type=Path, default=None,
+                    help="write the best gains of each floor to SAVE_<floor>.npz (n_e x signals, per signal scale)")
     args = ap.parse_args()
     rows = []
     for f in (float(x) for x in args.floors.split(",")):
         print(f"standing_min_activation {f}:", flush=True)
-        rows.append(search(args.problem, f, args.delay_s, args.rounds, args.nodes, args.joint_signals))
+        save = None if args.save is None else args.save.with_name(f"{args.save.stem}_{f:g}.npz")
+        rows.append(search(args.problem, f, args.delay_s, args.rounds, args.nodes, args.joint_signals, save))
     sensed = "the problem's signals" + (" and every joint angle and velocity" if args.joint_signals else "")
     print(f"\n{args.problem.name}, {sensed}, delay {1e3 * args.delay_s:.0f} ms, {args.rounds} rounds on {args.nodes} nodes\n")
     print("| standing_min_activation | growth rate 1/s | fastest mode | seen (scales per deg) | best rightmost root "

@@ -200,7 +200,7 @@ def test_the_linear_law_is_signed_and_acts_at_standing_where_the_ramp_law_is_fla
     laws = {r: FeedbackLaw(replace(base, rectification=r), 0.1, 2, e_stand, 0.0, np.zeros(3), np.eye(3))
             for r in ("ramp", "none")}
     assert laws["none"].n_gains == 4 and laws["ramp"].n_gains == 8  # one signed gain per muscle and signal
-    assert replace(base, rectification="none").directions == ["com_velocity", "trunk_angle"]
+    assert replace(base, rectification="none").directions() == ["com_velocity", "trunk_angle"]
     lo, hi = laws["none"].gain_bounds()
     assert np.all(lo == -base.max_gain) and np.all(hi == base.max_gain)
     rng = np.random.default_rng(3)
@@ -281,10 +281,11 @@ def _law_residual_and_bounds(sol) -> tuple[float, float, float]:
     """(largest |E - law| at the law's nodes, lowest and highest node excitation after the delay)."""
     from colloc_balance.problem import cost as cost_mod
 
+    from colloc_balance.transcription.feedback import solution_source
+
     ocp = sol.ocp
     law = ocp.feedback
-    sig = np.vstack([sol.signals[k] for k in cost_mod.SIGNALS[:5]])
-    e_law = law.excitation(np.asarray(ocp.layout.gains(sol.w)), sig)
+    e_law = law.excitation(np.asarray(ocp.layout.gains(sol.w)), solution_source(sol))
     cols = ocp.scheme.node_columns(len(ocp.nodes))[ocp.nodes > ocp.nodes[0] + ocp.problem.delay.duration_s + 1e-12]
     e = sol.excitations[:, cols]
     return float(np.max(np.abs(e - e_law))), float(e.min()), float(e.max())
@@ -609,7 +610,7 @@ def test_closed_loop_standing_of_the_ramp_law_is_the_open_loop_and_a_linear_law_
     plat = np.array([linear.platform[0, 0], 0.0, 0.0])
     a, b = (np.array(v) for v in explicit_jacobians(linear)[1](y0, st.activation, plat))
     y, yd = ca.SX.sym("y", len(y0)), ca.SX.sym("yd", len(y0))
-    rows = sense_function(linear)(y, yd, plat)
+    rows = sense_function(linear)(y, yd, plat)[:5, :]  # the five task-level rows (then q and qdot)
     s_y, s_yd = (np.array(v) for v in ca.Function("j", [y, yd], [ca.jacobian(rows, y), ca.jacobian(rows, yd)])(y0, 0 * y0))
     law = linear.feedback
     to_si = np.array([0.01, 0.01, 0.01, 1.0, 1.0])
@@ -618,3 +619,64 @@ def test_closed_loop_standing_of_the_ramp_law_is_the_open_loop_and_a_linear_law_
     s = got["abscissa_1_s"] + 2j * np.pi * got["frequency_hz"]
     sv = np.linalg.svd(s * np.eye(len(y0)) - a - bl_c * np.exp(-s * law.tau_s), compute_uv=False)
     assert sv[-1] / sv[0] < 1e-10
+
+
+# ---------------------------------------------------------------------------------------- joint signals
+
+JOINTS = {"mesh.convergence": False, "control.rectification": "none",
+          "control.signals": ["com_velocity", "joint_angles", "joint_velocities"]}
+
+
+def test_joint_signals_expand_over_the_rotational_coordinates_and_sense_the_joints_relative_to_standing():
+    """``joint_angles`` / ``joint_velocities`` are one signal per rotational coordinate (the sagittal model's
+    three), sensed as the angle relative to quiet standing over 5 deg and the angular velocity over 50 deg/s:
+    exact linear reads of the state, so the check is to round-off (1e-12)."""
+    from colloc_balance.model.schema import load_model
+    from colloc_balance.transcription.feedback import rotational_coordinates
+    from colloc_balance.transcription.ocp import build_ocp
+    from colloc_balance.verify.policy import sense_function
+
+    ocp = build_ocp(load_problem(ROOT / "problems" / "feedback" / "set1_trunk.yaml", JOINTS).with_intervals(4))
+    law = ocp.feedback
+    coords = ("ankle_dorsiflexion", "knee_flexion", "hip_flexion")
+    assert law.signal_names == ("com_velocity",) + tuple(c + "_angle" for c in coords) + tuple(
+        c + "_velocity" for c in coords)
+    assert law.column_names == list(law.signal_names)  # signed gains: one column per signal
+    assert ocp.layout.n_gains == 46 * 7 and ocp.layout.n_sensed == 7 * len(ocp.times)
+    # the 3D model's translations are not joint angles; its pelvis orientation and every joint angle are
+    rot3d = rotational_coordinates(load_model(ROOT / "models" / "gait2392_3d.yaml"))
+    assert len(rot3d) == 17 and not {"pelvis_tx", "pelvis_ty", "pelvis_tz"} & set(rot3d)
+    s = ocp.standing
+    y = np.concatenate([s.posture_rad, np.zeros(3), s.activation, s.tendon_force_n])
+    dq, dv = np.radians([1.0, -2.0, 3.0]), np.radians([10.0, 20.0, -40.0])
+    y[:3] += dq
+    y[3:6] = dv
+    z = ocp.feedback.sense_scaled(np.array(sense_function(ocp)(y, np.zeros_like(y), np.array([ocp.platform[0, 0], 0, 0]))))
+    np.testing.assert_allclose(z[1:4, 0], dq / math.radians(5.0), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(z[4:7, 0], dv / math.radians(50.0), rtol=0, atol=1e-12)
+    # the fast knee mode, nearly invisible to task-level signals, is seen by the knee angle at 1 deg per 5 deg
+    from colloc_balance.verify.policy import unstable_modes_seen
+
+    fast = unstable_modes_seen(ocp)[0]
+    assert fast["largest_coordinate"] == "knee_flexion"
+    assert fast["sensed_scales_per_deg"]["knee_flexion_angle"] == pytest.approx(0.2, rel=1e-9)
+
+
+def test_a_small_solve_with_joint_signals_holds_its_law_and_the_replay_reads_the_same_signals():
+    """A 6-interval solve of a law of the CoM velocity and the joints: the excitations are the law at every
+    node, and the replay's law, fed the collocation's own delayed source rows, gives the same excitations."""
+    from colloc_balance.solver.ipopt import solve_on_mesh
+    from colloc_balance.transcription.feedback import solution_source
+    from colloc_balance.verify.policy import policy_control
+
+    problem = load_problem(ROOT / "problems" / "set1_trunk.yaml", {**SMALL, **JOINTS, "control.mode": "delayed_feedback"})
+    sol = solve_on_mesh(problem)
+    assert sol.success, sol.status
+    residual, lo, hi = _law_residual_and_bounds(sol)
+    assert residual < 1e-6 and lo >= problem.bounds.activation[0] - 1e-8 and hi <= problem.bounds.activation[1] + 1e-8
+    law = sol.ocp.feedback
+    src = solution_source(sol) @ law.delay_map.T
+    control = policy_control(sol)
+    e_replay = np.column_stack([control(t, src[:, i]) for i, t in enumerate(law.node_times_s)])
+    cols = sol.ocp.scheme.node_columns(len(sol.ocp.nodes))[sol.ocp.nodes > 0.1 + 1e-12]
+    assert np.max(np.abs(e_replay - sol.excitations[:, cols])) < 1e-6

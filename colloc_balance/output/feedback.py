@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from colloc_balance.problem import cost as cost_mod
-from colloc_balance.problem.control import EDGE_UNITS, SIGNAL_SCALES
+from colloc_balance.problem.control import edge_unit, signal_scale
 from colloc_balance.solver.refinement import free_node_columns
+from colloc_balance.transcription.feedback import solution_source
 from colloc_balance.verify.policy import closed_loop_standing, standing_stability
 
 
@@ -34,15 +34,15 @@ def row_names(sol) -> list[str]:
 def per_edge_unit(direction: str) -> tuple[str, float]:
     """(unit text, factor) turning a gain per signal scale into a gain per problem-file unit."""
     signal = direction.rstrip("+-")
-    unit, si_to_edge = EDGE_UNITS[signal]
-    return f"1/({unit})", 1.0 / (SIGNAL_SCALES[signal] * si_to_edge)
+    unit, si_to_edge = edge_unit(signal)
+    return f"1/({unit})", 1.0 / (signal_scale(signal) * si_to_edge)
 
 
 def part_names(sol) -> list[str]:
     """Names of the parts of an excitation above quiet standing: the sensed signals, then ``feedforward`` when
     the problem has a feedforward term."""
     ocp = sol.ocp
-    return list(ocp.feedback.control.signals) + (["feedforward"] if ocp.layout.n_feedforward else [])
+    return list(ocp.feedback.signal_names) + (["feedforward"] if ocp.layout.n_feedforward else [])
 
 
 def contributions(sol) -> tuple[np.ndarray, np.ndarray]:
@@ -50,8 +50,7 @@ def contributions(sol) -> tuple[np.ndarray, np.ndarray]:
     the feedforward term's as the last part when there is one (``part_names``)."""
     ocp = sol.ocp
     law = ocp.feedback
-    sig = np.vstack([sol.signals[k] for k in cost_mod.SIGNALS[:5]])
-    parts = law.contributions(np.asarray(ocp.layout.gains(sol.w), float), sig)
+    parts = law.contributions(np.asarray(ocp.layout.gains(sol.w), float), solution_source(sol))
     if ocp.layout.n_feedforward:
         ff = np.asarray(ocp.layout.feedforward(np.asarray(sol.w, float)), float)
         parts = np.concatenate([parts, ff[:, None, :]], axis=1)
@@ -75,18 +74,19 @@ def control_summary(sol) -> dict:
     c = law.control
     g = gain_matrix(sol)
     names = row_names(sol)
-    dirs = c.directions
+    dirs = law.column_names
     lo, hi = ocp.problem.bounds.activation
     e_nodes = sol.excitations[:, ocp.scheme.node_columns(len(ocp.nodes))[free_node_columns(ocp)]]
     t, parts = contributions(sol)
     share = np.sum(np.abs(parts), axis=(0, 2))
     parts_named = part_names(sol)
-    active = active_directions(law, np.vstack([sol.signals[k] for k in cost_mod.SIGNALS[:5]]))
+    active = active_directions(law, solution_source(sol))
     shown = np.where(active[None, :], np.abs(g), -1.0)  # the largest gains among the columns that acted
     out = {
         "mode": c.mode, "feedback_delay_s": law.tau_s, "signals": list(c.signals), "gains": c.gains,
         "synergies": c.synergies, "rectification": c.rectification, "rectification_width": c.rectification_width, "max_gain": c.max_gain,
-        "signal_scales_si": {s: SIGNAL_SCALES[s] for s in c.signals},
+        "sensed_signals": list(law.signal_names),
+        "signal_scales_si": {s: signal_scale(s) for s in law.signal_names},
         "n_gain_variables": int(law.n_gains),
         "gains_per_scale": {n: dict(zip(dirs, map(float, row))) for n, row in zip(names, g)},
         "largest_gains": [{"muscle": names[i], "direction": dirs[j], "per_scale": float(g[i, j]),
@@ -123,7 +123,7 @@ def gains_csv_header(dirs: list[str]) -> list[str]:
 def write_gains_csv(path: Path, sol) -> None:
     """gains.csv: one row per muscle, per-scale and per-unit columns for every signal direction."""
     g = gain_matrix(sol)
-    dirs = sol.ocp.feedback.control.directions
+    dirs = sol.ocp.feedback.column_names
     with path.open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(gains_csv_header(dirs))
@@ -150,7 +150,7 @@ def figure_gains(path: Path, sol) -> None:
 
     g = gain_matrix(sol)
     names = row_names(sol)
-    dirs = sol.ocp.feedback.control.directions
+    dirs = sol.ocp.feedback.column_names
     fig, ax = plt.subplots(figsize=(2.0 + 0.55 * len(dirs), 2.0 + 0.2 * len(names)))
     if sol.ocp.feedback.linear:  # signed gains: a diverging map centred on 0
         top = max(float(np.max(np.abs(g))), 1e-12)

@@ -6,7 +6,8 @@
     e_m(t) = e_m,stand + sum_s ( k+_ms r( y_s(t - tau) / Y_s) + k-_ms r(-y_s(t - tau) / Y_s) ),
 
 with the sensed signals y_s relative to quiet standing (``SIGNALS``: CoM displacement, velocity and
-acceleration relative to the feet, trunk angle and angular velocity), Y_s their scales
+acceleration relative to the feet, trunk angle and angular velocity; and, by ``JOINT_SIGNALS``, every joint
+angle and every joint angular velocity of the model), Y_s their scales
 (``SIGNAL_SCALES``, SI), r a smooth ramp (0 below 0, linear above ``rectification_width``) and
 non-negative gains constant in time: one per muscle, signal and direction (``gains: per_muscle``) or
 ``synergies: N`` non-negative muscle weights (0..1) times non-negative per-synergy gains.
@@ -40,6 +41,12 @@ SIGNAL_SCALES = {"com_displacement": 0.01, "com_velocity": 0.1, "com_acceleratio
 EDGE_UNITS = {"com_displacement": ("cm", 100.0), "com_velocity": ("cm/s", 100.0),
               "com_acceleration": ("cm/s^2", 100.0), "trunk_angle": ("deg", math.degrees(1.0)),
               "trunk_velocity": ("deg/s", math.degrees(1.0))}
+#: Joint-level signals: ``joint_angles`` senses every rotational coordinate of the model (its angle relative to
+#: quiet standing, one signal ``<coordinate>_angle`` each), ``joint_velocities`` their angular velocities
+#: (``<coordinate>_velocity``); scales 5 deg and 50 deg/s, as the trunk's. On the 3D model the pelvis's three
+#: orientation angles relative to the floor count as rotational coordinates; its translations do not.
+JOINT_SIGNALS = ("joint_angles", "joint_velocities")
+JOINT_SUFFIX = {"joint_angles": "_angle", "joint_velocities": "_velocity"}
 MODES = ("open_loop", "delayed_feedback")
 GAIN_MODES = ("per_muscle", "synergies")
 KEYS = {"mode", "feedback_delay_s", "signals", "gains", "synergies", "rectification", "rectification_width",
@@ -51,6 +58,21 @@ FEEDFORWARD = ("none", "free")
 #: Where a feedback solve without a given guess starts (``solver.feedback_start``): the law fitted to the
 #: open-loop optimum on the same mesh, or quiet standing held with equal gains.
 STARTS = ("open_loop_fit", "standing")
+
+
+def signal_scale(name: str) -> float:
+    """Y_s (SI) of a sensed signal, task-level or an expanded joint signal (``<coordinate>_angle`` rad,
+    ``<coordinate>_velocity`` rad/s)."""
+    if name in SIGNAL_SCALES:
+        return SIGNAL_SCALES[name]
+    return SIGNAL_SCALES["trunk_angle"] if name.endswith("_angle") else SIGNAL_SCALES["trunk_velocity"]
+
+
+def edge_unit(name: str) -> tuple[str, float]:
+    """(problem-file unit, factor SI -> that unit) of a sensed signal (``signal_scale``'s names)."""
+    if name in EDGE_UNITS:
+        return EDGE_UNITS[name]
+    return EDGE_UNITS["trunk_angle"] if name.endswith("_angle") else EDGE_UNITS["trunk_velocity"]
 
 
 @dataclass(frozen=True)
@@ -87,13 +109,22 @@ class Control:
         """The feedback delay tau (s)."""
         return neural_delay_s if self.feedback_delay_s is None else self.feedback_delay_s
 
-    @property
-    def directions(self) -> list[str]:
+    def signal_names(self, rotational: tuple[str, ...] = ()) -> list[str]:
+        """The sensed signals one by one: the task-level names as given, each joint group expanded over the
+        model's rotational coordinates ``rotational`` (``<coordinate>_angle``, ``<coordinate>_velocity``)."""
+        out: list[str] = []
+        for s in self.signals:
+            out += [c + JOINT_SUFFIX[s] for c in rotational] if s in JOINT_SIGNALS else [s]
+        return out
+
+    def directions(self, rotational: tuple[str, ...] = ()) -> list[str]:
         """Names of the columns of the gain matrix: the rectified signal directions, s+ then s- per signal; with
-        ``rectification: none`` the signals themselves (one signed gain each)."""
+        ``rectification: none`` the signals themselves (one signed gain each). ``rotational``: as
+        ``signal_names``."""
+        names = self.signal_names(rotational)
         if self.rectification == "none":
-            return list(self.signals)
-        return [f"{s}{d}" for s in self.signals for d in ("+", "-")]
+            return names
+        return [f"{s}{d}" for s in names for d in ("+", "-")]
 
 
 def parse_control(r, raw, delay_s: float, window_s: tuple[float, float], excitation, delay_mode: str) -> Control:
@@ -112,9 +143,10 @@ def parse_control(r, raw, delay_s: float, window_s: tuple[float, float], excitat
     tau = r.num(raw, "feedback_delay_s", "control", None, 0.0, span, strict_lo=True) \
         if raw.get("feedback_delay_s") is not None else None
     signals = raw.get("signals", list(SIGNALS))
-    if not (isinstance(signals, list) and signals and all(s in SIGNALS for s in signals)
+    if not (isinstance(signals, list) and signals and all(s in SIGNALS + JOINT_SIGNALS for s in signals)
             and len(set(signals)) == len(signals)):
-        raise r.err("control.signals", signals, f"a non-empty list of distinct names from {list(SIGNALS)}")
+        raise r.err("control.signals", signals,
+                    f"a non-empty list of distinct names from {list(SIGNALS + JOINT_SIGNALS)}")
     gains = r.choice(raw, "gains", "control", GAIN_MODES, "per_muscle")
     syn = r.num(raw, "synergies", "control", 0 if gains == "per_muscle" else ..., 0, 50, integer=True)
     if gains == "synergies" and syn < 1:

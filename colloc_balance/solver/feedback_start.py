@@ -19,12 +19,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from colloc_balance.problem import cost as cost_mod
+from colloc_balance.transcription.feedback import solution_source
 
 
 def fitted_gains(law, signals_at_points: np.ndarray, e_nodes: np.ndarray) -> np.ndarray:
     """The gain variables (``law``'s layout) whose law best explains free-node excitations ``e_nodes``
-    (n_e x nodes) given the trajectory's cost signals at the points (non-negative least squares)."""
+    (n_e x nodes) given the trajectory's sensed source at the points (``feedback.sense_source``; non-negative
+    least squares)."""
     from scipy.optimize import lsq_linear, nnls
 
     r = law.directions(law.delayed_scaled(signals_at_points))  # n_dir x nodes
@@ -89,7 +90,7 @@ def start_from_open_loop(ocp, ol) -> np.ndarray:
     what the fitted law leaves (so the start is the open-loop optimum, feasible)."""
     open_ocp = ol.ocp
     law = ocp.feedback
-    sig = np.vstack([ol.signals[k] for k in cost_mod.SIGNALS[:5]])
+    sig = solution_source(ol)
     x, u, e_free, e_const = open_ocp.layout.split(ol.w)
     gains = fitted_gains(law, sig, np.asarray(e_free))
     lo, hi = ocp.problem.bounds.activation

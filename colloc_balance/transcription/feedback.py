@@ -29,7 +29,36 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from colloc_balance.problem.control import SIGNAL_SCALES, Control
+from colloc_balance.problem.control import Control, signal_scale
+
+#: Rows of the law's sensed source (``sense_source``): the five cost signals (x cm, xdot cm/s, xddot cm/s^2
+#: relative to the platform, theta rad, omega rad/s), then the coordinates q (rad or m) and their speeds qdot.
+TASK_ROWS = {"com_displacement": (0, 0.01), "com_velocity": (1, 0.01), "com_acceleration": (2, 0.01),
+             "trunk_angle": (3, 1.0), "trunk_velocity": (4, 1.0)}
+N_TASK_ROWS = 5
+
+
+def sense_source(signals, q, qd):
+    """The rows the law reads at each point (columns): the five cost signals, then q, then qdot (CasADi or
+    numpy, one column per point)."""
+    if isinstance(signals, (ca.MX, ca.SX, ca.DM)) or isinstance(q, (ca.MX, ca.SX, ca.DM)):
+        return ca.vertcat(signals[:N_TASK_ROWS, :], q, qd)
+    return np.vstack([np.asarray(signals, float)[:N_TASK_ROWS], np.asarray(q, float), np.asarray(qd, float)])
+
+
+def solution_source(sol) -> np.ndarray:
+    """``sense_source`` of a solution at its collocation points."""
+    from colloc_balance.problem import cost as cost_mod
+
+    n_q = sol.ocp.model.n_q
+    sig = np.vstack([sol.signals[k] for k in cost_mod.SIGNALS[:N_TASK_ROWS]])
+    return sense_source(sig, sol.states[:n_q], sol.states[n_q:2 * n_q])
+
+
+def rotational_coordinates(model) -> tuple[str, ...]:
+    """The coordinates whose joint rotates (sliders excluded): what ``joint_angles`` senses."""
+    kind = {j.coordinate: j.type for j in model.joints if getattr(j, "coordinate", None)}
+    return tuple(c for c in model.coordinates if kind.get(c) != "slider")
 
 
 def delay_weights(scheme_name: str, nodes: np.ndarray, t_query: np.ndarray) -> np.ndarray:
@@ -70,11 +99,34 @@ class FeedbackLaw:
     theta_stand_rad: float
     node_times_s: np.ndarray     # the free nodes (after the delay), where the law is imposed
     delay_map: np.ndarray        # len(node_times_s) x n_pts (``delay_weights`` at node_times_s - tau)
+    #: the sensed signals one by one (joint groups expanded, ``Control.signal_names``)
+    signal_names: tuple[str, ...] = ()
+    #: per signal: its row in ``sense_source``, the factor to SI and the quiet-standing value subtracted (SI)
+    source_rows: tuple[tuple[int, float, float], ...] = ()
+    #: the rotational coordinates the joint signals expand over
+    rotational: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        if not self.signal_names:  # task-level signals only (no model given): as named in the control block
+            if any(s not in TASK_ROWS for s in self.control.signals):
+                raise ValueError("joint signals need the model's coordinates (build_law with model)")
+            self.signal_names = tuple(self.control.signals)
+            self.source_rows = source_rows(list(self.signal_names), (), np.zeros(0), self.theta_stand_rad)
+
+    @property
+    def n_s(self) -> int:
+        """Sensed signals (joint groups expanded)."""
+        return len(self.signal_names)
+
+    @property
+    def column_names(self) -> list[str]:
+        """Names of the columns of G (``Control.directions``)."""
+        return self.control.directions(self.rotational)
 
     @property
     def n_dir(self) -> int:
         """Columns of G: two directions per signal (ramp), one signed column per signal (no rectification)."""
-        return len(self.control.signals) * (1 if self.linear else 2)
+        return self.n_s * (1 if self.linear else 2)
 
     @property
     def linear(self) -> bool:
@@ -115,14 +167,11 @@ class FeedbackLaw:
         w_m, h = reshape(v[:n_w], self.n_e, c.synergies), reshape(v[n_w:], c.synergies, self.n_dir)
         return ca.mtimes(w_m, h) if isinstance(v, (ca.MX, ca.SX, ca.DM)) else w_m @ h
 
-    def sensed(self, signals):
-        """y (n_s x points, SI, relative to quiet standing) from the cost signal rows (x cm, xdot cm/s, xddot
-        cm/s^2, theta rad, omega rad/s; ``cost.SIGNALS``)."""
-        rows = {"com_displacement": (0, 0.01, 0.0), "com_velocity": (1, 0.01, 0.0),
-                "com_acceleration": (2, 0.01, 0.0), "trunk_angle": (3, 1.0, self.theta_stand_rad),
-                "trunk_velocity": (4, 1.0, 0.0)}
-        parts = [signals[rows[s][0], :] * rows[s][1] - rows[s][2] for s in self.control.signals]
-        return ca.vertcat(*parts) if isinstance(signals, (ca.MX, ca.SX, ca.DM)) else np.vstack(parts)
+    def sensed(self, source):
+        """y (n_s x points, SI, relative to quiet standing) from the ``sense_source`` rows (the five cost signals,
+        then q and qdot; a law of task-level signals only needs the first five)."""
+        parts = [source[row, :] * factor - offset for row, factor, offset in self.source_rows]
+        return ca.vertcat(*parts) if isinstance(source, (ca.MX, ca.SX, ca.DM)) else np.vstack(parts)
 
     def directions(self, y_scaled):
         """[r(+z); r(-z)] interleaved per signal (the columns of G), z = y / Y; z itself without rectification."""
@@ -130,17 +179,18 @@ class FeedbackLaw:
             return y_scaled
         w = self.control.rectification_width
         parts = []
-        for i in range(len(self.control.signals)):
+        for i in range(self.n_s):
             parts += [ramp(y_scaled[i, :], w), ramp(-y_scaled[i, :], w)]
         return ca.vertcat(*parts) if isinstance(y_scaled, (ca.MX, ca.SX, ca.DM)) else np.vstack(parts)
 
     def slope_at_standing(self, gains_v) -> np.ndarray:
         """d e / d z at z = 0 (n_e x n_s): the signed gains without rectification, 0 for the ramp (flat there)."""
         g = np.asarray(self.gain_matrix(np.asarray(gains_v, float)))
-        return g if self.linear else np.zeros((self.n_e, len(self.control.signals)))
+        return g if self.linear else np.zeros((self.n_e, self.n_s))
 
     def scales(self) -> np.ndarray:
-        return np.array([SIGNAL_SCALES[s] for s in self.control.signals])
+        """Y_s (SI) of every sensed signal."""
+        return np.array([signal_scale(s) for s in self.signal_names])
 
     def delayed(self, at_points):
         """Rows sampled at the points (n x points) read tau earlier at the law's nodes (n x nodes)."""
@@ -152,9 +202,9 @@ class FeedbackLaw:
         """z = y(t_k - tau) / Y at the law's nodes (n_s x nodes) from the signals at the points."""
         return self.delayed(self.sense_scaled(signals))
 
-    def delayed_scaled_point(self, signals_now: np.ndarray) -> np.ndarray:
-        """z = y / Y (n_s,) of one column of cost-signal values (the replay's sensed signals)."""
-        return self.sensed(np.asarray(signals_now, float)[:, None])[:, 0] / self.scales()
+    def delayed_scaled_point(self, source_now: np.ndarray) -> np.ndarray:
+        """z = y / Y (n_s,) of one column of ``sense_source`` values (the replay's sensed signals)."""
+        return self.sensed(np.asarray(source_now, float)[:, None])[:, 0] / self.scales()
 
     def sense_scaled(self, signals):
         """z = y / Y at every point (n_s x points): what the sensed-signal variables are set to."""
@@ -181,16 +231,43 @@ class FeedbackLaw:
         """n_e x n_s x nodes: each signal's share of the excitation above quiet standing (both directions)."""
         g = np.asarray(self.gain_matrix(np.asarray(gains_v, float)))
         r = self.directions(self.delayed_scaled(np.asarray(signals, float)))
-        n_s = len(self.control.signals)
+        n_s = self.n_s
         k = self.n_dir // n_s
         return np.stack([g[:, k * i:k * i + k] @ r[k * i:k * i + k] for i in range(n_s)], axis=1)
 
 
+def source_rows(names: list[str], coordinates: tuple[str, ...], q_stand_rad: np.ndarray,
+                theta_stand_rad: float) -> tuple[tuple[int, float, float], ...]:
+    """(row in ``sense_source``, factor to SI, standing value SI) of every sensed signal name."""
+    n_q = len(coordinates)
+    out = []
+    for name in names:
+        if name in TASK_ROWS:
+            row, factor = TASK_ROWS[name]
+            out.append((row, factor, theta_stand_rad if name == "trunk_angle" else 0.0))
+        elif name.endswith("_angle"):
+            j = coordinates.index(name[:-len("_angle")])
+            out.append((N_TASK_ROWS + j, 1.0, float(q_stand_rad[j])))
+        else:
+            j = coordinates.index(name[:-len("_velocity")])
+            out.append((N_TASK_ROWS + n_q + j, 1.0, 0.0))
+    return tuple(out)
+
+
 def build_law(control: Control, problem, scheme_name: str, nodes: np.ndarray, n_e: int, e_stand: np.ndarray,
-              theta_stand_rad: float) -> FeedbackLaw:
-    """The law of ``control`` on a mesh (``nodes``, s)."""
+              theta_stand_rad: float, model=None, q_stand_rad: np.ndarray | None = None) -> FeedbackLaw:
+    """The law of ``control`` on a mesh (``nodes``, s); ``model`` and the standing posture ``q_stand_rad``
+    are needed for joint signals."""
     t_delay = problem.t_start_s + problem.delay.duration_s
     tau = control.delay_s(problem.delay.duration_s)
     free = nodes[nodes > t_delay + 1e-12]
+    rotational = rotational_coordinates(model) if model is not None else ()
+    names = control.signal_names(rotational)
+    if len(set(names)) != len(names):
+        raise ValueError(f"{problem.file}: control.signals: a joint signal's name repeats another signal "
+                         f"({names}); rename the coordinate or drop the task-level signal")
+    coords = tuple(model.coordinates) if model is not None else ()
+    q0 = np.zeros(len(coords)) if q_stand_rad is None else np.asarray(q_stand_rad, float)
     return FeedbackLaw(control, tau, n_e, np.asarray(e_stand, float), float(theta_stand_rad), free,
-                       delay_weights(scheme_name, nodes, free - tau))
+                       delay_weights(scheme_name, nodes, free - tau), tuple(names),
+                       source_rows(names, coords, q0, theta_stand_rad), rotational)

@@ -514,10 +514,10 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
 
         theta0 = float(np.array(dyn.hat(standing.posture_rad, np.zeros(n_q))[0]).ravel()[0])
         law = build_law(problem.control, problem, scheme.name, mesh.nodes, n_e, standing.excitation[representative],
-                        theta0)
+                        theta0, model, standing.posture_rad)
     feedforward = law is not None and law.control.has_feedforward
     layout = Layout(len(x_scale), len(u_scale), n_pts, n_e, n_e_cols, free_constant, law.n_gains if law else 0,
-                    len(law.control.signals) * n_pts if law else 0, n_e * n_e_cols if feedforward else 0)
+                    law.n_s * n_pts if law else 0, n_e * n_e_cols if feedforward else 0)
 
     # ---- decision vector and the point arguments (affine in w)
     w = ca.MX.sym("w", layout.size)
@@ -543,7 +543,9 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     n_law = n_sense = 0
     if law is not None:  # sensed-signal variables, then the free excitations follow the law (last rows of g)
         sensed = layout.sensed(w)
-        sense_rows = ca.vec(sensed - law.sense_scaled(signals))
+        from colloc_balance.transcription.feedback import sense_source
+
+        sense_rows = ca.vec(sensed - law.sense_scaled(sense_source(signals, X[:n_q, :], X[n_q:2 * n_q, :])))
         e_law = law.excitation_from_sensed(layout.gains(w), sensed)
         law_rows = ca.vec(es - e_law - layout.feedforward(w) if feedforward else es - e_law)
         n_sense, n_law = sense_rows.numel(), law_rows.numel()

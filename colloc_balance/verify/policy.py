@@ -123,8 +123,9 @@ def integrate_delayed(f: Callable, jac: Callable, sense: Callable, control: Call
 # ----------------------------------------------------------------------------- the balance model's policy
 
 def sense_function(ocp):
-    """CasADi (y, ydot, plat) -> the cost-signal rows the law reads (x cm, xdot cm/s, xddot cm/s^2 relative to
-    the platform, theta rad, omega rad/s), as the transcription's point function computes them."""
+    """CasADi (y, ydot, plat) -> the rows the law reads (``feedback.sense_source``: x cm, xdot cm/s, xddot
+    cm/s^2 relative to the platform, theta rad, omega rad/s, as the transcription's point function computes
+    them, then q and qdot)."""
     import casadi as ca
 
     dyn, model = ocp.dyn, ocp.model
@@ -137,7 +138,7 @@ def sense_function(ocp):
     rel = com_p - axis * xp
     sig = ca.vertcat(ca.dot(rel, axis) - ocp.com0_x_m, ca.dot(com_v, axis) - vp, ca.dot(com_a, axis) - ap)
     theta, omega = dyn.hat(q, qd)
-    return ca.Function("sense", [y, yd, plat], [ca.vertcat(100 * sig, theta, omega)])
+    return ca.Function("sense", [y, yd, plat], [ca.vertcat(100 * sig, theta, omega, q, qd)])
 
 
 def policy_control(sol):
@@ -284,7 +285,7 @@ def unstable_modes_seen(ocp) -> list[dict]:
         out.append({"growth_rate_1_s": float(w[i].real), "frequency_hz": float(abs(w[i].imag) / (2 * np.pi)),
                     "largest_coordinate": str(ocp.model.coordinates[j]),
                     "mode": {str(n): float(abs(x / q[j])) for n, x in zip(ocp.model.coordinates, q)},
-                    "sensed_scales_per_deg": {str(sg): float(abs(x)) for sg, x in zip(law.control.signals, c @ per_deg)}})
+                    "sensed_scales_per_deg": {str(sg): float(abs(x)) for sg, x in zip(law.signal_names, c @ per_deg)}})
     return out
 
 
