@@ -20,70 +20,11 @@ import time
 from pathlib import Path
 
 import numpy as np
-import scipy.linalg as sl
 
 from colloc_balance.problem.problem_file import load_problem
 from colloc_balance.transcription.ocp import build_ocp
-from colloc_balance.verify.policy import delayed_generator, standing_loop, unstable_modes_seen
-
-
-def rightmost_root(a, bk, c, tau_s: float, gains: np.ndarray, nodes: int) -> float:
-    """Largest real part (1/s) of the delayed loop's roots for gains (n_e x n_s)."""
-    return float(np.max(np.linalg.eigvals(delayed_generator(a, bk @ gains @ c, tau_s, nodes)).real))
-
-
-def smoothed_abscissa(a, bk, c, tau_s: float, nodes: int, shift: float):
-    """(log J, dlogJ/dK) of the smoothed spectral abscissa at shift ``shift`` (1/s); (inf, 0) where J is not
-    finite (a root at or right of the shift)."""
-    n = a.shape[0]
-
-    def value(k_flat: np.ndarray):
-        gains = k_flat.reshape(bk.shape[1], c.shape[0])
-        m = delayed_generator(a, bk @ gains @ c, tau_s, nodes)
-        if np.max(np.linalg.eigvals(m).real) >= shift:
-            return np.inf, np.zeros_like(k_flat)
-        ms = m - shift * np.eye(len(m))
-        p = sl.solve_continuous_lyapunov(ms, -np.eye(len(m)))
-        q = sl.solve_continuous_lyapunov(ms.T, -np.eye(len(m)))
-        j = float(np.trace(p))
-        d_m = 2.0 * q @ p  # dJ/dM; K enters M only in the first block row, last block column: B K C
-        grad = bk.T @ d_m[:n, nodes * n:] @ c.T
-        return np.log(j), (grad / j).ravel()
-    return value
-
-
-def quasi_newton(value, k0: np.ndarray, bound: float, iterations: int, memory: int = 10) -> np.ndarray:
-    """L-BFGS with a backtracking line search that halves any step into the region where J is infinite; the
-    gains are clipped to [-bound, bound]."""
-    k, (f, g) = k0.copy(), value(k0)
-    s_hist, y_hist = [], []
-    for _ in range(iterations):
-        d = -g.copy()
-        alphas = []
-        for s_, y_ in reversed(list(zip(s_hist, y_hist))):
-            rho = 1.0 / (y_ @ s_)
-            alpha = rho * (s_ @ d)
-            d -= alpha * y_
-            alphas.append((rho, alpha, s_, y_))
-        d *= (s_hist[-1] @ y_hist[-1]) / (y_hist[-1] @ y_hist[-1]) if s_hist else 0.01 / max(np.abs(d).max(), 1e-12)
-        for rho, alpha, s_, y_ in reversed(alphas):
-            d += s_ * (alpha - rho * (y_ @ d))
-        if g @ d >= 0:  # not a descent direction: restart from a short gradient step
-            d, s_hist, y_hist = -g * 0.01 / max(np.abs(g).max(), 1e-12), [], []
-        t = 1.0
-        while True:
-            k_new = np.clip(k + t * d, -bound, bound)
-            f_new, g_new = value(k_new)
-            if f_new < f + 1e-4 * t * (g @ d):
-                break
-            t *= 0.5
-            if t < 1e-8:
-                return k
-        s_, y_ = k_new - k, g_new - g
-        if s_ @ y_ > 1e-12:
-            s_hist, y_hist = (s_hist + [s_])[-memory:], (y_hist + [y_])[-memory:]
-        k, f, g = k_new, f_new, g_new
-    return k
+from colloc_balance.verify.policy import standing_loop, unstable_modes_seen
+from colloc_balance.verify.standing_law import quasi_newton, rightmost_root, smoothed_abscissa
 
 
 def search(problem_file: Path, floor: float, delay_s: float, rounds: int, nodes: int,

@@ -49,6 +49,28 @@ def _cmd_stand(args) -> int:
     return 0 if sol.success else 1
 
 
+def _cmd_stabilise(args) -> int:
+    from colloc_balance.problem.problem_file import load_problem
+    from colloc_balance.verify.standing_law import CHECK_NODES, find_standing_law
+
+    problem = load_problem(args.problem, _overrides(args))
+    out = Path(args.out)
+    if out.suffix != ".npz":
+        print(f"error: --out {out}: give a file name ending in .npz", file=sys.stderr)
+        return 2
+    out.parent.mkdir(parents=True, exist_ok=True)
+    import numpy as np
+
+    law = find_standing_law(problem, rounds=args.rounds, nodes=args.nodes)
+    law.save(out)
+    verdict = "holds quiet standing" if law.holds_standing else "does NOT hold quiet standing (none found)"
+    print(f"standing law of {len(law.signals)} signals x {law.gains.shape[0]} excitations: rightmost root "
+          f"{law.rightmost_root_1_s:+.3f} /s on {CHECK_NODES} Chebyshev nodes (quiet standing alone {law.open_loop_root_1_s:.3f} "
+          f"/s), largest |gain| {np.max(np.abs(law.gains)):.3f} per signal scale: {verdict}; {law.time_s:.0f} s")
+    print(f"wrote {out} (use it as control.standing_law)")
+    return 0 if law.holds_standing else 1
+
+
 def _cmd_solve(args) -> int:
     from colloc_balance.studies.case import run_case
     from colloc_balance.problem.problem_file import load_problem
@@ -270,6 +292,16 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--out", default=None, help="where the report goes (default: FOLDER/report for one folder, "
                     "variants_report beside the first folder for several)")
     rp.set_defaults(func=_cmd_report)
+
+    sl = sub.add_parser("stabilise", help="search a linear delayed law of a feedback problem's signals that holds "
+                        "quiet standing (its rightmost root left of 0) and write it for control.standing_law")
+    sl.add_argument("problem", help="a delayed-feedback problem YAML (its signals, delay and standing are used)")
+    sl.add_argument("--out", required=True, help="the law's file, e.g. results/standing_law.npz")
+    sl.add_argument("--rounds", type=_count(1), default=10, help="shift reductions of 20 quasi-Newton steps (default 10)")
+    sl.add_argument("--nodes", type=_count(2), default=6, help="Chebyshev nodes of the search (default 6; the "
+                    "root is re-checked on 24)")
+    _add_set(sl)
+    sl.set_defaults(func=_cmd_stabilise)
 
     st = sub.add_parser("stand", help="quiet-standing static optimisation (least sum of squared activations)")
     st.add_argument("model", nargs="?", default=str(DEFAULT_MODEL), help="model YAML (default: shipped model)")

@@ -680,3 +680,73 @@ def test_a_small_solve_with_joint_signals_holds_its_law_and_the_replay_reads_the
     e_replay = np.column_stack([control(t, src[:, i]) for i, t in enumerate(law.node_times_s)])
     cols = sol.ocp.scheme.node_columns(len(sol.ocp.nodes))[sol.ocp.nodes > 0.1 + 1e-12]
     assert np.max(np.abs(e_replay - sol.excitations[:, cols])) < 1e-6
+
+
+# ---------------------------------------------------------------------------------------- the standing law
+
+def test_the_standing_law_search_stabilises_a_scalar_delayed_system_inside_its_analytic_region():
+    """y' = a y + b k y(t - tau) with a = 2 /s, b = 1, tau = 0.2 s: stable exactly for k in (-k_max, -a), k_max =
+    xi / (tau sin xi) with xi in (0, pi/2) the root of xi = a tau tan(xi) (Hayes 1950). From k = 0 (root +2 /s)
+    the search must end inside that region with a negative root; the gradient of log J agrees with a central
+    difference (1e-4 relative: steps of 1e-4 on a smooth function)."""
+    from scipy.optimize import brentq
+
+    from colloc_balance.verify.standing_law import quasi_newton, rightmost_root, smoothed_abscissa
+
+    a, b, c, tau = np.array([[2.0]]), np.array([[1.0]]), np.array([[1.0]]), 0.2
+    xi = brentq(lambda x: x - 2.0 * tau * math.tan(x), 1e-6, math.pi / 2 - 1e-9)
+    k_max = xi / (tau * math.sin(xi))
+    # the region's ends against the generator's roots (24 nodes): just inside stable, just outside not
+    for k_edge, inside in ((-2.0 - 0.05, True), (-2.0 + 0.05, False), (-k_max + 0.05, True), (-k_max - 0.05, False)):
+        assert (rightmost_root(a, b, c, tau, np.array([[k_edge]]), 24) < 0) == inside
+    value = smoothed_abscissa(a, b, c, tau, 8, 3.0)
+    k0 = np.array([-1.0])
+    fd = (value(k0 + 1e-4)[0] - value(k0 - 1e-4)[0]) / 2e-4
+    assert value(k0)[1][0] == pytest.approx(fd, rel=1e-4)
+    k, root = np.zeros(1), 2.0
+    for _ in range(8):
+        k = quasi_newton(smoothed_abscissa(a, b, c, tau, 8, root + max(0.5, 0.2 * abs(root))), k, 50.0, 20)
+        root = rightmost_root(a, b, c, tau, k.reshape(1, 1), 8)
+    assert root < 0 and -k_max < k[0] < -2.0
+    assert rightmost_root(a, b, c, tau, k.reshape(1, 1), 24) == pytest.approx(root, abs=1e-3)
+
+
+def test_a_standing_law_file_is_added_to_the_law_and_sets_its_loop_at_standing(tmp_path):
+    """``control.standing_law``: K0 is read, checked against the law's signals, added to the ramp law (flat at
+    standing), so the loop at standing is K0's: the reported root equals the root of y' = A y + B K0 C y(t - tau)
+    computed here from the same A, B, C. The transcription, the replay's law and the start fit all add it."""
+    from colloc_balance.solver.ipopt import solve_on_mesh
+    from colloc_balance.transcription.feedback import solution_source
+    from colloc_balance.transcription.ocp import build_ocp
+    from colloc_balance.verify.policy import CLOSED_LOOP_NODES, closed_loop_standing, policy_control, standing_loop
+    from colloc_balance.verify.standing_law import rightmost_root
+
+    over = {**SMALL, "control.signals": ["com_velocity", "joint_angles"]}
+    names = ["com_velocity", "ankle_dorsiflexion_angle", "knee_flexion_angle", "hip_flexion_angle"]
+    k0 = np.random.default_rng(5).normal(scale=0.01, size=(46, 4))
+    f = tmp_path / "law.npz"
+    np.savez(f, gains=k0, signals=np.array(names))
+    with pytest.raises(ProblemFileError, match="control.standing_law"):
+        load_problem(ROOT / "problems" / "set1_trunk.yaml", {**over, "control.standing_law": str(tmp_path / "none.npz")})
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, gains=k0, signals=np.array(names[::-1]))
+    with pytest.raises(ValueError, match="control.standing_law"):
+        build_ocp(load_problem(ROOT / "problems" / "set1_trunk.yaml", {**over, "control.standing_law": str(bad)}))
+    problem = load_problem(ROOT / "problems" / "set1_trunk.yaml", {**over, "control.standing_law": str(f)})
+    ocp = build_ocp(problem)
+    np.testing.assert_array_equal(ocp.feedback.k_standing, k0)
+    a, b, c, _ = standing_loop(ocp)
+    got = closed_loop_standing(ocp, np.full(ocp.layout.n_gains, 0.3))
+    want = rightmost_root(a, b @ ocp.excitation_map, c, 0.1, k0, CLOSED_LOOP_NODES)
+    assert got["abscissa_1_s"] == pytest.approx(want, abs=1e-9)
+    sol = solve_on_mesh(problem)
+    assert sol.success, sol.status
+    law = sol.ocp.feedback
+    src = solution_source(sol) @ law.delay_map.T
+    control = policy_control(sol)
+    e_replay = np.column_stack([control(t, src[:, i]) for i, t in enumerate(law.node_times_s)])
+    cols = sol.ocp.scheme.node_columns(len(sol.ocp.nodes))[sol.ocp.nodes > 0.1 + 1e-12]
+    assert np.max(np.abs(e_replay - sol.excitations[:, cols])) < 1e-6
+    # the fixed law acts: the same gains without it give other excitations
+    z = law.delayed_scaled(solution_source(sol))
+    assert np.max(np.abs(law.standing_term(z))) > 1e-4

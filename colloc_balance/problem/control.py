@@ -19,6 +19,11 @@ gain acts on a small deviation; the linear one does. The law is
 the transcription's (``transcription.feedback``); the forward verdict replays the same law
 (``verify.policy``). Formulation section 12.
 
+``standing_law: FILE`` adds a fixed linear law to the optimised one, e_m += sum_s K0_ms y_s(t - tau) / Y_s, with K0
+read from FILE (an .npz with ``gains``, n_e x signals per signal scale, and ``signals``, the law's signal names in
+order; ``colloc-balance stabilise`` writes one). Its purpose is a law that holds quiet standing: the ramp law is
+flat there, so with K0 a stabilising law the loop linearised at standing is K0's, whatever the optimised gains.
+
 ``feedforward: free`` adds an open-loop term to the law, e_m(t) = law_m(t) + f_m(t), one free value per
 muscle and mesh node after the delay (linear between nodes, 0 at the delay's end), paid for by its own
 effort term ``feedforward_weight`` x k_mu x s_mu x S[sum_m f_m^2] (the activation effort's weight and
@@ -50,7 +55,7 @@ JOINT_SUFFIX = {"joint_angles": "_angle", "joint_velocities": "_velocity"}
 MODES = ("open_loop", "delayed_feedback")
 GAIN_MODES = ("per_muscle", "synergies")
 KEYS = {"mode", "feedback_delay_s", "signals", "gains", "synergies", "rectification", "rectification_width",
-        "max_gain", "start", "feedforward", "feedforward_weight"}
+        "max_gain", "start", "feedforward", "feedforward_weight", "standing_law"}
 #: ``ramp``: each signal direction through the smooth ramp r (the law is flat at quiet standing);
 #: ``none``: no ramp, one signed gain per muscle and signal: the law is linear (it acts on the smallest deviation)
 RECTIFICATIONS = ("ramp", "none")
@@ -96,6 +101,8 @@ class Control:
     feedforward_weight: float = 1.0
     #: ``RECTIFICATIONS``: the ramp (default) or none (a linear law, held inside the excitation bounds by them)
     rectification: str = "ramp"
+    #: an .npz file of a fixed linear law added to the optimised one (module docstring); None: none
+    standing_law: str | None = None
 
     @property
     def has_feedforward(self) -> bool:
@@ -166,9 +173,16 @@ def parse_control(r, raw, delay_s: float, window_s: tuple[float, float], excitat
     if rectification == "none" and "rectification_width" in raw:
         raise r.err("control.rectification_width", raw["rectification_width"], "no rectification_width with "
                     "rectification: none (there is no ramp)")
+    standing_law = raw.get("standing_law")
+    if standing_law is not None:
+        from pathlib import Path
+
+        if not isinstance(standing_law, str) or not Path(standing_law).is_file():
+            raise r.err("control.standing_law", standing_law, "an existing .npz file of a linear law (gains, signals), "
+                        "e.g. written by colloc-balance stabilise")
     return Control(mode, tau, tuple(signals), gains, syn,
                    r.num(raw, "rectification_width", "control", 0.1, 0.0, 10.0, strict_lo=True),
                    r.num(raw, "max_gain", "control", 10.0, 0.0, strict_lo=True),
                    r.choice(raw, "start", "control", STARTS, "open_loop_fit"),
                    r.choice(raw, "feedforward", "control", FEEDFORWARD, "none"),
-                   r.num(raw, "feedforward_weight", "control", 1.0, 0.0), rectification)
+                   r.num(raw, "feedforward_weight", "control", 1.0, 0.0), rectification, standing_law)

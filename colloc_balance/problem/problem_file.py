@@ -280,6 +280,9 @@ def read_raw(path: Path, _seen=None) -> dict:
     for key in ("model",):
         if isinstance(doc.get(key), str):
             doc[key] = str((path.parent / doc[key]).resolve())
+    c = doc.get("control")
+    if isinstance(c, dict) and isinstance(c.get("standing_law"), str):
+        c["standing_law"] = str((path.parent / c["standing_law"]).resolve())
     p = doc.get("perturbation")
     if isinstance(p, dict) and isinstance(p.get("file"), str):
         p["file"] = str((path.parent / p["file"]).resolve())

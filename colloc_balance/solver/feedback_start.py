@@ -28,8 +28,9 @@ def fitted_gains(law, signals_at_points: np.ndarray, e_nodes: np.ndarray) -> np.
     least squares)."""
     from scipy.optimize import lsq_linear, nnls
 
-    r = law.directions(law.delayed_scaled(signals_at_points))  # n_dir x nodes
-    target = e_nodes - law.e_stand[:, None]
+    z = law.delayed_scaled(signals_at_points)
+    r = law.directions(z)  # n_dir x nodes
+    target = e_nodes - law.e_stand[:, None] - law.standing_term(z)  # what the fixed standing law leaves
     g = np.zeros((law.n_e, law.n_dir))
     top = law.control.max_gain
     for m in range(law.n_e):

@@ -105,6 +105,9 @@ class FeedbackLaw:
     source_rows: tuple[tuple[int, float, float], ...] = ()
     #: the rotational coordinates the joint signals expand over
     rotational: tuple[str, ...] = ()
+    #: K0 (n_e x n_s, excitation per signal scale): the fixed linear law added to the optimised one
+    #: (``control.standing_law``); None: none
+    k_standing: np.ndarray | None = None
 
     def __post_init__(self):
         if not self.signal_names:  # task-level signals only (no model given): as named in the control block
@@ -184,9 +187,19 @@ class FeedbackLaw:
         return ca.vertcat(*parts) if isinstance(y_scaled, (ca.MX, ca.SX, ca.DM)) else np.vstack(parts)
 
     def slope_at_standing(self, gains_v) -> np.ndarray:
-        """d e / d z at z = 0 (n_e x n_s): the signed gains without rectification, 0 for the ramp (flat there)."""
+        """d e / d z at z = 0 (n_e x n_s): the signed gains without rectification, 0 for the ramp (flat there),
+        plus the fixed standing law K0 when there is one."""
         g = np.asarray(self.gain_matrix(np.asarray(gains_v, float)))
-        return g if self.linear else np.zeros((self.n_e, self.n_s))
+        slope = g if self.linear else np.zeros((self.n_e, self.n_s))
+        return slope + self.k_standing if self.k_standing is not None else slope
+
+    def standing_term(self, z):
+        """K0 z (n_e x columns) of the fixed standing law for scaled delayed signals z (n_s x columns); 0 without."""
+        if self.k_standing is None:
+            return 0.0
+        if isinstance(z, (ca.MX, ca.SX, ca.DM)):
+            return ca.mtimes(ca.DM(self.k_standing), z)
+        return self.k_standing @ np.asarray(z, float)
 
     def scales(self) -> np.ndarray:
         """Y_s (SI) of every sensed signal."""
@@ -218,10 +231,11 @@ class FeedbackLaw:
         delay map then reads only these n_s rows, so the KKT couples each node to the signals tau earlier, not
         to the whole state there (a thin delay line in the factorisation)."""
         g = self.gain_matrix(gains_v)
-        r = self.directions(self.delayed(sensed_scaled))
+        z = self.delayed(sensed_scaled)
+        r = self.directions(z)
         if isinstance(r, (ca.MX, ca.SX, ca.DM)):
-            return ca.repmat(ca.DM(self.e_stand), 1, r.shape[1]) + ca.mtimes(g, r)
-        return self.e_stand[:, None] + g @ r
+            return ca.repmat(ca.DM(self.e_stand), 1, r.shape[1]) + ca.mtimes(g, r) + self.standing_term(z)
+        return self.e_stand[:, None] + g @ r + self.standing_term(z)
 
     def excitation(self, gains_v, signals):
         """The law's excitations at its nodes (n_e x nodes) from the cost signals at the points."""
@@ -230,10 +244,13 @@ class FeedbackLaw:
     def contributions(self, gains_v, signals) -> np.ndarray:
         """n_e x n_s x nodes: each signal's share of the excitation above quiet standing (both directions)."""
         g = np.asarray(self.gain_matrix(np.asarray(gains_v, float)))
-        r = self.directions(self.delayed_scaled(np.asarray(signals, float)))
+        z = self.delayed_scaled(np.asarray(signals, float))
+        r = self.directions(z)
         n_s = self.n_s
         k = self.n_dir // n_s
-        return np.stack([g[:, k * i:k * i + k] @ r[k * i:k * i + k] for i in range(n_s)], axis=1)
+        k0 = self.k_standing if self.k_standing is not None else np.zeros((self.n_e, n_s))
+        return np.stack([g[:, k * i:k * i + k] @ r[k * i:k * i + k] + k0[:, i:i + 1] * z[i] for i in range(n_s)],
+                        axis=1)
 
 
 def source_rows(names: list[str], coordinates: tuple[str, ...], q_stand_rad: np.ndarray,
@@ -268,6 +285,24 @@ def build_law(control: Control, problem, scheme_name: str, nodes: np.ndarray, n_
                          f"({names}); rename the coordinate or drop the task-level signal")
     coords = tuple(model.coordinates) if model is not None else ()
     q0 = np.zeros(len(coords)) if q_stand_rad is None else np.asarray(q_stand_rad, float)
+    k0 = (load_standing_law(control.standing_law, names, n_e, problem.file) if control.standing_law else None)
     return FeedbackLaw(control, tau, n_e, np.asarray(e_stand, float), float(theta_stand_rad), free,
                        delay_weights(scheme_name, nodes, free - tau), tuple(names),
-                       source_rows(names, coords, q0, theta_stand_rad), rotational)
+                       source_rows(names, coords, q0, theta_stand_rad), rotational, k0)
+
+
+def load_standing_law(path: str, names: list[str], n_e: int, problem_file) -> np.ndarray:
+    """K0 (n_e x n_s) from a ``control.standing_law`` file, checked against the law's signals and rows."""
+    try:
+        with np.load(path) as d:
+            gains, signals = np.asarray(d["gains"], float), [str(x) for x in d["signals"]]
+    except (OSError, KeyError, ValueError) as exc:
+        raise ValueError(f"{problem_file}: control.standing_law: {path} is not an .npz file with 'gains' and "
+                         f"'signals' ({exc}); write one with colloc-balance stabilise") from exc
+    if signals != list(names):
+        raise ValueError(f"{problem_file}: control.standing_law: {path} is a law of {signals}, but this problem senses "
+                         f"{list(names)}; use the same control.signals (or find a law for these)")
+    if gains.shape != (n_e, len(names)):
+        raise ValueError(f"{problem_file}: control.standing_law: {path} has gains of shape {gains.shape}, expected "
+                         f"{(n_e, len(names))} (free excitations x signals) for this model")
+    return gains

@@ -159,7 +159,10 @@ def policy_control(sol):
         if t <= t_delay + 1e-12:
             return e_stand
         z = law.delayed_scaled_point(s_delayed)
-        return np.clip(emap @ (law.e_stand + g @ law.directions(z[:, None])[:, 0] + feedforward(t)), lo, hi)
+        e = law.e_stand + g @ law.directions(z[:, None])[:, 0] + feedforward(t)
+        if law.k_standing is not None:
+            e = e + law.k_standing @ z
+        return np.clip(emap @ e, lo, hi)
     return control
 
 
@@ -345,7 +348,8 @@ def closed_loop_standing(ocp, gains_v: np.ndarray, nodes: int = CLOSED_LOOP_NODE
              else np.linalg.eigvals(a))
     i = int(np.argmax(roots.real))
     return {"abscissa_1_s": float(roots[i].real), "frequency_hz": float(abs(roots[i].imag) / (2 * np.pi)),
-            "holds_standing": bool(roots[i].real < 0), "law_slope_at_standing": "signed gains"
-            if law.control.rectification == "none" else "0 (the ramp is flat at standing)",
+            "holds_standing": bool(roots[i].real < 0), "law_slope_at_standing": (
+                ("signed gains" if law.control.rectification == "none" else "0 (the ramp is flat at standing)")
+                + (" + the standing law" if law.k_standing is not None else "")),
             "chebyshev_nodes": int(nodes) + 1 if np.any(slope_m) else None,  # N + 1 points on [-tau, 0]; none needed
             "feedthrough": feedthrough}
