@@ -28,8 +28,10 @@ mesh:
     max_intervals: 600         # never a mesh larger than this
     split: 4                   # the worst intervals are split into up to 4 parts a round
     min_refined_fraction: 0.25 # ... and at least a quarter of the intervals into 2 or more
-    min_interval_s: 0.0001     # no interval shorter than 0.1 ms (an interval the indicator points at that is
-                               # already this short ends the loop NOT converged)
+    min_interval_s: 0.0001     # no interval shorter than 0.1 ms
+    resolved_at_min_interval: true  # an interval the indicator points at that is already this short counts as
+                               # resolved (a switch placed to 0.1 ms; activations filter at >= 15 ms); false: it
+                               # ends the loop NOT converged
     state_tol_deg: 0.01        # split an interval whose integration alone misses its end node by > 0.01 deg
     warm_mu_init: 1.0e-8       # Ipopt's initial barrier parameter on a refined mesh
     retry_on_rise: true        # a refined mesh whose objective rose above the previous mesh's by more than

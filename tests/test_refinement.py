@@ -81,6 +81,9 @@ def test_convergence_keys_are_validated(tmp_path):
     f.write_text(f"extends: {PROBLEMS / 'set1_com.yaml'}\nmesh: {{convergence: {{peak_tol: 0.1}}}}\n")
     with pytest.raises(ProblemFileError, match=r"mesh\.convergence\.peak_tol"):
         load_problem(f)
+    f.write_text(f"extends: {PROBLEMS / 'set1_com.yaml'}\nmesh: {{convergence: {{resolved_at_min_interval: 1}}}}\n")
+    with pytest.raises(ProblemFileError, match=r"mesh\.convergence\.resolved_at_min_interval"):
+        load_problem(f)
     f.write_text(f"extends: {PROBLEMS / 'set1_com.yaml'}\nmesh: {{convergence: false}}\n")
     assert not load_problem(f).mesh.convergence.enabled
 
@@ -193,3 +196,40 @@ def test_a_mesh_whose_objective_rose_is_also_solved_cold_and_the_lower_kept(monk
         assert sol.objective == (cold_objective if keeps == "default guess" else 100.0)
         assert rec["other_start"]["start"] == ("previous mesh" if keeps == "default guess" else "default guess")
         assert rec["iterations"] == 42
+
+
+@pytest.mark.parametrize("resolved", [True, False])
+def test_an_interval_already_at_min_interval_counts_as_resolved_unless_told_otherwise(monkeypatch, resolved):
+    """Two agreeing meshes whose last refinement could not split one interval the indicator pointed at (it is
+    already min_interval_s long): converged, the interval counted (``resolved_at_min_interval``, default), or
+    not converged with the reason (false)."""
+    from types import SimpleNamespace
+
+    from colloc_balance.solver import ipopt, refinement
+    from colloc_balance.transcription import ocp as ocp_mod, outcomes
+    from colloc_balance.verify import simulate
+
+    nodes = np.linspace(0.0, 1.5, 11)
+    peaks = {k: 1.0 for k in refinement.PEAK_KEYS}
+
+    def fake(objective):
+        return SimpleNamespace(ocp=SimpleNamespace(nodes=nodes), objective=objective, iterations=5,
+                               status="Solve_Succeeded", success=True, wall_time_s=1.0)
+    monkeypatch.setattr(outcomes, "peaks", lambda sol: dict(peaks))
+    monkeypatch.setattr(ipopt, "solve_on_mesh", lambda problem, guess=None, print_level=None: fake(100.0))
+    monkeypatch.setattr(ipopt, "Solver", lambda ocp, **kw: SimpleNamespace(solve=lambda problem, start=None: fake(99.9)))
+    monkeypatch.setattr(ocp_mod, "build_ocp", lambda problem: None)
+    monkeypatch.setattr(simulate, "interval_check", lambda sol: None)
+    monkeypatch.setattr(refinement, "interval_indicator", lambda sol: np.ones(10))
+    monkeypatch.setattr(refinement, "carry_over", lambda sol, ocp: None)
+    more = np.sort(np.r_[nodes, 0.05])  # one interval split, one blocked
+    monkeypatch.setattr(refinement, "split_nodes", lambda *a, **k: (more, 1))
+    base = load_problem(PROBLEMS / "set1_trunk.yaml")
+    conv = replace(base.mesh.convergence, resolved_at_min_interval=resolved)
+    problem = replace(base, mesh=replace(base.mesh, convergence=conv))
+    monkeypatch.setattr(type(problem), "with_nodes", lambda self, n: self)
+    sol = refinement.solve_converged(problem, log=lambda *_: None)
+    rec = sol.mesh_convergence
+    assert rec["converged"] is resolved and rec["intervals_at_min_interval"] == 1
+    assert rec["reason"] == ("" if resolved else rec["reason"]) and (resolved or "min_interval_s" in rec["reason"])
+    assert rec["history"][-1]["blocked_intervals"] == 1

@@ -72,11 +72,14 @@ class Convergence:
     min_refined_fraction: float = 0.25  # each round splits at least this share of the intervals
     warm_mu_init: float = 1e-8         # Ipopt's initial barrier parameter on a refined mesh
     retry_on_rise: bool = True         # a refined mesh whose objective rose beyond the tolerance: also cold
+    #: an interval the indicator points at that is already min_interval_s long counts as resolved (an excitation
+    #: switch placed to within min_interval_s); false: such an interval ends the loop not converged
+    resolved_at_min_interval: bool = True
 
 
 CONVERGENCE_KEYS = {"enabled", "objective_rel_tol", "peak_deg_tol", "peak_cm_tol", "max_rounds", "max_intervals",
                     "split", "min_interval_s", "warm_mu_init", "state_tol_deg",
-                    "min_refined_fraction", "retry_on_rise"}
+                    "min_refined_fraction", "retry_on_rise", "resolved_at_min_interval"}
 
 
 @dataclass(frozen=True)
@@ -379,8 +382,11 @@ def _convergence(r: _R, raw) -> Convergence:
     retry = raw.get("retry_on_rise", d.retry_on_rise)
     if not isinstance(retry, bool):
         raise r.err("mesh.convergence.retry_on_rise", retry, "true or false")
+    resolved = raw.get("resolved_at_min_interval", d.resolved_at_min_interval)
+    if not isinstance(resolved, bool):
+        raise r.err("mesh.convergence.resolved_at_min_interval", resolved, "true or false")
     return Convergence(
-        retry_on_rise=retry,
+        retry_on_rise=retry, resolved_at_min_interval=resolved,
         enabled=en,
         objective_rel_tol=r.num(raw, "objective_rel_tol", key, d.objective_rel_tol, 0.0, 1.0, strict_lo=True),
         peak_deg_tol=r.num(raw, "peak_deg_tol", key, d.peak_deg_tol, 0.0, 90.0, strict_lo=True),

@@ -23,8 +23,13 @@ A round's start is the previous optimum on the new mesh: states by the scheme's 
 controls linearly, excitations as the transcription holds them (linear between nodes), and the
 multipliers as densities (per unit time) carried over and re-weighted by the new quadrature weights.
 
-An interval already shorter than twice ``min_interval_s`` cannot be split; when the indicator asks for it,
-two agreeing meshes say nothing about it, and the loop ends *not converged*, saying so.
+An interval already shorter than twice ``min_interval_s`` cannot be split. When the indicator asks for it, it
+counts as resolved (``resolved_at_min_interval``, default): an excitation switch inside it is placed to within
+``min_interval_s`` (0.1 ms), and the activations that the cost and the dynamics see filter the excitations with
+time constants of 15 ms (activation) and 60 ms (deactivation), so a switch that moves by 0.1 ms moves them by
+less than 1 % of the switch for a few ms. Such intervals are counted in each mesh's record
+(``blocked_intervals``) and in the convergence record. With ``resolved_at_min_interval: false`` two agreeing
+meshes say nothing about those intervals and the loop ends *not converged*, saying so.
 
 Convergence (``mesh.convergence`` in the problem file): two successive meshes agree when the
 objective differs by at most ``objective_rel_tol`` and every reported peak (the maxima over the
@@ -384,7 +389,7 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
         log(_round_line(record, diffs) + (f"; {blocked} interval(s) at min_interval_s not split" if blocked else ""))
         sol = new
         if ok and new.success:
-            if blocked:  # the agreement says nothing about the intervals that could not be split
+            if blocked and not conv.resolved_at_min_interval:  # the agreement says nothing about those intervals
                 reason = (f"the last two meshes agree, but {blocked} interval(s) that the indicator points at are "
                           f"already at min_interval_s ({1e3 * conv.min_interval_s:g} ms) and could not be tested")
                 break
@@ -441,6 +446,8 @@ def convergence_record(problem: Problem, history: list[dict], converged: bool, r
             r = last_diff["objective_rel"] * abs(history[-1]["objective"]) if k == "objective" else last_diff[k]
         remaining[k] = r
     return {"converged": converged, "reason": "" if converged else reason,
+            # intervals the indicator pointed at on the last refinement that were already min_interval_s long
+            "intervals_at_min_interval": int(history[-1].get("blocked_intervals", 0)),
             "tolerances": {"objective_rel": conv.objective_rel_tol, "peak_deg": conv.peak_deg_tol,
                            "peak_cm": conv.peak_cm_tol},
             "rounds": len(history), "estimate": est, "remaining_error": remaining}
