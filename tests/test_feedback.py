@@ -279,8 +279,6 @@ SMALL = {"control.mode": "delayed_feedback", "control.signals": ["com_velocity",
 
 def _law_residual_and_bounds(sol) -> tuple[float, float, float]:
     """(largest |E - law| at the law's nodes, lowest and highest node excitation after the delay)."""
-    from colloc_balance.problem import cost as cost_mod
-
     from colloc_balance.transcription.feedback import solution_source
 
     ocp = sol.ocp
