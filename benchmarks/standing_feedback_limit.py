@@ -24,7 +24,7 @@ import numpy as np
 from colloc_balance.problem.problem_file import load_problem
 from colloc_balance.transcription.ocp import build_ocp
 from colloc_balance.verify.policy import standing_loop, unstable_modes_seen
-from colloc_balance.verify.standing_law import quasi_newton, rightmost_root, smoothed_abscissa
+from colloc_balance.verify.standing_law import law_context, quasi_newton, rightmost_root, smoothed_abscissa
 
 
 def search(problem_file: Path, floor: float, delay_s: float, rounds: int, nodes: int,
@@ -57,8 +57,9 @@ def search(problem_file: Path, floor: float, delay_s: float, rounds: int, nodes:
               f"{time.perf_counter() - start:.0f} s", flush=True)
     check = rightmost_root(a, bk, c, delay_s, k.reshape(bk.shape[1], -1), 24)
     if save is not None:  # the gains (n_e x signals, excitation per signal scale) and what they were found for
+        context = {f"context_{key}": np.array(v) for key, v in law_context(problem, ocp.model).items()}
         np.savez(save, gains=k.reshape(bk.shape[1], -1), signals=np.array(ocp.feedback.signal_names),
-                 standing_min_activation=floor, feedback_delay_s=delay_s, rightmost_root_1_s=check)
+                 rightmost_root_1_s=check, **context)
         print(f"    gains written to {save}", flush=True)
     return {"floor": floor, "growth_rate_1_s": modes[0]["growth_rate_1_s"] if modes else 0.0, "modes": modes,
             "best_root_1_s": check, "largest_gain": float(np.max(np.abs(k))), "time_s": time.perf_counter() - start}

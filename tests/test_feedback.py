@@ -748,3 +748,21 @@ def test_a_standing_law_file_is_added_to_the_law_and_sets_its_loop_at_standing(t
     # the fixed law acts: the same gains without it give other excitations
     z = law.delayed_scaled(solution_source(sol))
     assert np.max(np.abs(law.standing_term(z))) > 1e-4
+
+
+def test_a_standing_law_found_for_another_standing_is_refused(tmp_path):
+    """The file records what its law was found for (model file, overrides, floor, delay); another problem that
+    reads it gets an error naming the key and the difference."""
+    from colloc_balance.transcription.ocp import build_ocp
+    from colloc_balance.verify.standing_law import StandingLaw, law_context
+
+    over = {**SMALL, "control.signals": ["com_velocity"], "delay.standing_min_activation": 0.1}
+    problem = load_problem(ROOT / "problems" / "set1_trunk.yaml", over)
+    model = build_ocp(problem.with_intervals(4)).model
+    f = tmp_path / "law.npz"
+    StandingLaw(np.zeros((46, 1)), ("com_velocity",), -1.0, 5.0, 0.1, 0.1, 1, 0.0, (0.0, 0.0),
+                law_context(problem, model)).save(f)
+    build_ocp(load_problem(ROOT / "problems" / "set1_trunk.yaml", {**over, "control.standing_law": str(f)}))
+    other = {**over, "control.standing_law": str(f), "delay.standing_min_activation": 0.2}
+    with pytest.raises(ValueError, match="control.standing_law.*standing_min_activation"):
+        build_ocp(load_problem(ROOT / "problems" / "set1_trunk.yaml", other))

@@ -61,8 +61,9 @@ KEYS = {"mode", "feedback_delay_s", "signals", "gains", "synergies", "rectificat
 RECTIFICATIONS = ("ramp", "none")
 FEEDFORWARD = ("none", "free")
 #: Where a feedback solve without a given guess starts (``solver.feedback_start``): the law fitted to the
-#: open-loop optimum on the same mesh, or quiet standing held with equal gains.
-STARTS = ("open_loop_fit", "standing")
+#: open-loop optimum on the same mesh, quiet standing held with equal gains, or the trajectory of the
+#: standing law alone (``standing_law``: the optimised gains 0; needs ``control.standing_law``).
+STARTS = ("open_loop_fit", "standing", "standing_law")
 
 
 def signal_scale(name: str) -> float:
@@ -174,6 +175,9 @@ def parse_control(r, raw, delay_s: float, window_s: tuple[float, float], excitat
         raise r.err("control.rectification_width", raw["rectification_width"], "no rectification_width with "
                     "rectification: none (there is no ramp)")
     standing_law = raw.get("standing_law")
+    if raw.get("start") == "standing_law" and standing_law is None:
+        raise r.err("control.start", "standing_law", "open_loop_fit or standing without control.standing_law (the "
+                    "standing_law start replays that law)")
     if standing_law is not None:
         from pathlib import Path
 

@@ -103,3 +103,53 @@ def start_from_open_loop(ocp, ol) -> np.ndarray:
     w = ocp.layout.pack(np.asarray(x), np.asarray(u), e_law, np.asarray(e_const), gains, law.sense_scaled(sig),
                         feedforward)
     return np.clip(w, ocp.lbw, ocp.ubw)
+
+
+def start_from_standing_law(ocp) -> tuple[np.ndarray, dict]:
+    """The start vector of a feedback ``ocp`` with a standing law (``control.standing_law``) from that law alone:
+    the optimised gains and any feedforward 0, the trajectory the policy replay of that law gives under the
+    problem's platform motion (states at the points; tendon-force rates and accelerations from the explicit
+    dynamics there; excitations the law's at the nodes; the sensed signals of that trajectory). A standing law
+    that holds the body up thus starts the NLP on an (up to the mesh's error) feasible closed-loop trajectory.
+    Returns (w, a record of the replay); raises RuntimeError when the replay falls."""
+    from types import SimpleNamespace
+
+    from colloc_balance.verify.policy import policy_replay, sense_function
+    from colloc_balance.verify.simulate import explicit_dynamics, numeric, platform_at
+
+    law, lay = ocp.feedback, ocp.layout
+    if law.k_standing is None:
+        raise ValueError(f"{ocp.problem.file}: control.start: standing_law needs control.standing_law (the law's file)")
+    w = np.array(ocp.w0, float)
+    w[lay.size - lay.n_gains:] = 0.0  # the optimised law's gains: only K0 acts
+    if lay.n_feedforward:
+        w[lay.size - lay.n_gains - lay.n_sensed - lay.n_feedforward:lay.size - lay.n_gains - lay.n_sensed] = 0.0
+    x0 = np.asarray(lay.split(w)[0]) * ocp.x_scale[:, None]
+    stab = policy_replay(SimpleNamespace(ocp=ocp, w=w, states=x0, times=ocp.times))
+    res = stab.policy.result
+    if not res.success:
+        raise RuntimeError(f"{ocp.problem.file}: control.start: standing_law: the standing law alone does not hold the "
+                           f"body up under this platform motion ({res.message}); start from open_loop_fit instead")
+    y = res.y_report  # n_y x points
+    e_m = np.vstack([np.interp(ocp.times, res.t_samples, row) for row in res.e_samples])  # muscles x points
+    f = numeric(explicit_dynamics(ocp)[0])
+    plat = platform_at(ocp.problem.perturbation, ocp.times)
+    ydot = np.column_stack([f(y[:, k], e_m[:, k], plat[:, k])[0].copy() for k in range(len(ocp.times))])
+    n_q, n_m = ocp.model.n_q, ocp.model.n_muscles
+    _, u_w, _, e_const = lay.split(w)
+    u = np.array(u_w) * ocp.u_scale[:, None]
+    if ocp.elastic:
+        u[:n_m] = ydot[2 * n_q + n_m:]
+    u[-n_q:] = ydot[n_q:2 * n_q]
+    rep = np.argmax(ocp.excitation_map, axis=0)
+    node_pts = ocp.scheme.node_columns(len(ocp.nodes))
+    t_delay = ocp.problem.t_start_s + ocp.problem.delay.duration_s
+    e_free = e_m[rep][:, node_pts[ocp.nodes > t_delay + 1e-12]]
+    sense = numeric(sense_function(ocp))
+    src = np.column_stack([sense(y[:, k], ydot[:, k], plat[:, k])[0].copy() for k in range(len(ocp.times))])
+    w_new = lay.pack(y / ocp.x_scale[:, None], u / ocp.u_scale[:, None], e_free, np.asarray(e_const),
+                     np.zeros(lay.n_gains), law.sense_scaled(src), np.zeros(lay.n_feedforward))
+    gap = float(np.nanmax(np.abs(np.degrees(y[:n_q] - y[:n_q, :1]))))
+    return np.clip(w_new, ocp.lbw, ocp.ubw), {
+        "from": "the policy replay of the standing law alone (the optimised gains 0)",
+        "largest_joint_excursion_deg": gap, "replay_wall_time_s": float(stab.wall_time_s)}

@@ -158,6 +158,11 @@ class Solver:
             start = {"from": "open-loop optimum on the same mesh, gains fitted by non-negative least squares",
                      "open_loop_status": ol.status, "open_loop_iterations": ol.iterations,
                      "open_loop_objective": ol.objective, "wall_time_s": time.perf_counter() - t_start}
+        elif ocp.feedback is not None and problem.control.start == "standing_law":
+            from colloc_balance.solver.feedback_start import start_from_standing_law
+
+            args["x0"], start = start_from_standing_law(ocp)
+            start["wall_time_s"] = time.perf_counter() - t_start
         t = time.perf_counter()
         res = _interruptible(self._solver, args)
         wall = time.perf_counter() - t

@@ -285,23 +285,35 @@ def build_law(control: Control, problem, scheme_name: str, nodes: np.ndarray, n_
                          f"({names}); rename the coordinate or drop the task-level signal")
     coords = tuple(model.coordinates) if model is not None else ()
     q0 = np.zeros(len(coords)) if q_stand_rad is None else np.asarray(q_stand_rad, float)
-    k0 = (load_standing_law(control.standing_law, names, n_e, problem.file) if control.standing_law else None)
+    k0 = (load_standing_law(control.standing_law, names, n_e, problem, model) if control.standing_law else None)
     return FeedbackLaw(control, tau, n_e, np.asarray(e_stand, float), float(theta_stand_rad), free,
                        delay_weights(scheme_name, nodes, free - tau), tuple(names),
                        source_rows(names, coords, q0, theta_stand_rad), rotational, k0)
 
 
-def load_standing_law(path: str, names: list[str], n_e: int, problem_file) -> np.ndarray:
-    """K0 (n_e x n_s) from a ``control.standing_law`` file, checked against the law's signals and rows."""
+def load_standing_law(path: str, names: list[str], n_e: int, problem, model=None) -> np.ndarray:
+    """K0 (n_e x n_s) from a ``control.standing_law`` file, checked against the law's signals and rows and, when
+    the file records it, against what it was found for (``standing_law.law_context``: the model file, its
+    overrides, the standing floor, the delay)."""
+    problem_file = problem.file
     try:
         with np.load(path) as d:
             gains, signals = np.asarray(d["gains"], float), [str(x) for x in d["signals"]]
+            context = {k[len("context_"):]: str(d[k]) for k in d.files if k.startswith("context_")}
     except (OSError, KeyError, ValueError) as exc:
         raise ValueError(f"{problem_file}: control.standing_law: {path} is not an .npz file with 'gains' and "
                          f"'signals' ({exc}); write one with colloc-balance stabilise") from exc
     if signals != list(names):
         raise ValueError(f"{problem_file}: control.standing_law: {path} is a law of {signals}, but this problem senses "
                          f"{list(names)}; use the same control.signals (or find a law for these)")
+    if context and model is not None:
+        from colloc_balance.verify.standing_law import law_context
+
+        here = law_context(problem, model)
+        for k, v in context.items():
+            if k in here and here[k] != v:
+                raise ValueError(f"{problem_file}: control.standing_law: {path} was found for {k} {v}, this problem has "
+                                 f"{here[k]}; find a law for this problem with colloc-balance stabilise")
     if gains.shape != (n_e, len(names)):
         raise ValueError(f"{problem_file}: control.standing_law: {path} has gains of shape {gains.shape}, expected "
                          f"{(n_e, len(names))} (free excitations x signals) for this model")

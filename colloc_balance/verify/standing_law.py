@@ -113,12 +113,25 @@ class StandingLaw:
     def holds_standing(self) -> bool:
         return self.rightmost_root_1_s < 0.0
 
+    #: what the law was found for (``law_context``): a file read for another context is refused
+    context: dict | None = None
+
     def save(self, path: Path) -> None:
         """The .npz that ``control.standing_law`` reads."""
         np.savez(path, gains=self.gains, signals=np.array(self.signals), rightmost_root_1_s=self.rightmost_root_1_s,
-                 open_loop_root_1_s=self.open_loop_root_1_s, feedback_delay_s=self.feedback_delay_s,
-                 standing_min_activation=np.nan if self.standing_min_activation is None
-                 else self.standing_min_activation)
+                 open_loop_root_1_s=self.open_loop_root_1_s,
+                 **{f"context_{k}": np.array(v) for k, v in (self.context or {}).items()})
+
+
+def law_context(problem, model) -> dict:
+    """What a standing law depends on besides its signals: the model file's content, the problem's model
+    overrides, the standing co-contraction floor and the delay (strings, compared exactly)."""
+    import json
+
+    return {"model_sha256": model.content_sha256,
+            "model_overrides": json.dumps(problem.model_overrides or {}, sort_keys=True, default=str),
+            "standing_min_activation": repr(problem.delay.standing_min_activation),
+            "feedback_delay_s": repr(float(problem.control.delay_s(problem.delay.duration_s)))}
 
 
 def search_problem(problem):
@@ -164,4 +177,5 @@ def find_standing_law(problem, rounds: int = 10, nodes: int = 6, log=print) -> S
     gains = k.reshape(bk.shape[1], -1)
     final = rightmost_root(a, bk, c, tau, gains, CHECK_NODES)
     return StandingLaw(gains, tuple(law.signal_names), final, open_root, tau,
-                       problem.delay.standing_min_activation, rounds, time.perf_counter() - start, check)
+                       problem.delay.standing_min_activation, rounds, time.perf_counter() - start, check,
+                       law_context(problem, ocp.model))
