@@ -53,7 +53,14 @@ def _cmd_stabilise(args) -> int:
     from colloc_balance.problem.problem_file import load_problem
     from colloc_balance.verify.standing_law import CHECK_NODES, find_standing_law
 
-    problem = load_problem(args.problem, _overrides(args))
+    from colloc_balance.problem.problem_file import read_raw
+
+    over = _overrides(args)
+    control = read_raw(Path(args.problem)).get("control") or {}
+    if isinstance(control, dict) and control.get("standing_law") is not None:
+        # the search does not read a standing law (the problem may name the very file it is about to write)
+        over = {**over, "control.standing_law": None, "control.start": "open_loop_fit"}
+    problem = load_problem(args.problem, over)
     out = Path(args.out)
     if out.suffix != ".npz":
         print(f"error: --out {out}: give a file name ending in .npz", file=sys.stderr)
@@ -128,8 +135,15 @@ def _overrides(args) -> dict:
             key, value = parse_assignment(a)
         except ValueError as exc:
             raise ValueError(f"--set {exc}") from exc
+        if key in PATH_KEYS and isinstance(value, str):  # a file named on the command line: from here
+            value = str(Path(value).expanduser().resolve())
         out[key] = value
     return out
+
+
+#: Problem keys that name files: a ``--set`` value is taken relative to the current directory (inside a problem
+#: file, relative to that file), so that sweep workers in other directories read the same file.
+PATH_KEYS = ("control.standing_law", "perturbation.file", "model")
 
 
 def _cmd_sensitivity(args) -> int:

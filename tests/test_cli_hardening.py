@@ -238,3 +238,30 @@ def test_numbers_on_the_command_line_are_validated(flag, value, capsys):
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert flag in err and "expected an integer >=" in err
+
+
+def test_stabilise_writes_a_standing_law_the_problem_then_reads(tmp_path, capsys):
+    """``stabilise`` on a feedback problem that names the very file it writes (one short round on 3 nodes: the
+    command's path, not the search's result, which the search tests check): the file holds the gains and the
+    context, and the problem then builds with it. An open-loop problem and an --out that is no .npz are errors."""
+    import numpy as np
+
+    from colloc_balance.cli import main
+    from colloc_balance.problem.problem_file import load_problem
+    from colloc_balance.transcription.ocp import build_ocp
+
+    law = tmp_path / "law.npz"
+    prob = tmp_path / "p.yaml"
+    prob.write_text(f"extends: {PROBLEMS / 'feedback' / 'set1_trunk.yaml'}\ncontrol: {{mode: delayed_feedback, "
+                    f"signals: [com_velocity, joint_angles], standing_law: {law}, start: standing_law}}\n")
+    code = main(["stabilise", str(prob), "--out", str(law), "--rounds", "1", "--nodes", "3"])
+    out = capsys.readouterr().out
+    assert code in (0, 1) and law.is_file() and "rightmost root" in out and "wrote" in out
+    with np.load(law) as d:
+        assert d["gains"].shape == (46, 4) and list(d["signals"])[0] == "com_velocity"
+        assert str(d["context_standing_min_activation"]) == "None"
+    ocp = build_ocp(load_problem(prob).with_intervals(4))
+    assert ocp.feedback.k_standing.shape == (46, 4)
+    assert main(["stabilise", str(PROBLEMS / "set1_trunk.yaml"), "--out", str(tmp_path / "x.npz")]) == 2
+    assert "control.mode" in capsys.readouterr().err
+    assert main(["stabilise", str(prob), "--out", str(tmp_path / "x.txt")]) == 2

@@ -1,0 +1,17 @@
+# Set 1, trunk only, under delayed feedback that senses the joints too, from a co-contracting standing held by a
+# fixed standing law (formulation section 12): the same weights as ../set1_trunk.yaml. The excitations after the
+# delay are e_stand + K0 z(t - 0.1 s) + the optimised rectified law of z, z the CoM, trunk and joint signals.
+# standing_law_0.2.npz was written by
+#   colloc-balance stabilise problems/feedback/set1_trunk_joints.yaml --out problems/feedback/standing_law_0.2.npz
+# (the search does not read the file it writes); run it again after changing the model, the floor or the delay.
+extends: set1_trunk.yaml
+case: set1_trunk_joints_feedback
+delay:
+  standing_min_activation: 0.2   # co-contraction: quiet standing grows at 5.57 /s instead of 17.75 /s
+control:
+  mode: delayed_feedback
+  feedback_delay_s: 0.1
+  signals: [com_displacement, com_velocity, com_acceleration, trunk_angle, trunk_velocity, joint_angles,
+            joint_velocities]
+  standing_law: standing_law_0.2.npz
+  start: standing_law
