@@ -131,3 +131,12 @@ def test_mesh_refinement_concentrates_the_intervals(tmp_path):
     inside, outside = h[(nodes[:-1] >= 0.1 - 1e-12) & (nodes[1:] <= 0.5 + 1e-12)], h[nodes[:-1] >= 0.5 - 1e-12]
     assert np.ptp(inside) < 1e-12 and 2.5 < outside.max() / inside.max() < 3.5
     assert p.with_intervals(80).mesh.refine == p.mesh.refine
+
+
+def test_raw_ipopt_options_written_1e_minus_4_are_numbers():
+    """YAML 1.1 reads 1e-4 (no point) as a string; Ipopt would reject it with a type error deep in CasADi."""
+    p = load_problem(PROBLEMS / "set1_trunk.yaml",
+                     {"solver.ipopt.acceptable_tol": "1e-4", "solver.ipopt.acceptable_iter": "10",
+                      "solver.ipopt.mu_strategy": "adaptive"})
+    assert p.solver.extra == {"acceptable_tol": 1e-4, "acceptable_iter": 10, "mu_strategy": "adaptive"}
+    assert isinstance(p.solver.extra["acceptable_iter"], int)

@@ -584,6 +584,7 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     extra = s_d.get("ipopt", {})
     if not isinstance(extra, dict):
         raise r.err("solver.ipopt", extra, "a mapping of raw Ipopt options")
+    extra = {k: _number_if_numeric(v) for k, v in extra.items()}  # YAML 1.1 reads 1e-4 as a string
     solver = SolverOptions(
         max_iterations=r.num(s_d, "max_iterations", "solver", 1000, 0, integer=True),
         tolerance=r.num(s_d, "tolerance", "solver", 1e-6, 0.0, strict_lo=True),
@@ -662,6 +663,17 @@ def _model_of(model_file: str, mtime_ns: int, size: int):
     from colloc_balance.model.schema import load_model
 
     return load_model(model_file)
+
+
+def _number_if_numeric(v):
+    """A string that reads as a number (YAML 1.1 keeps 1e-4 and 1.0e4 as strings) as that number, int when whole
+    and written without a point or exponent; anything else unchanged."""
+    if not isinstance(v, str):
+        return v
+    try:
+        return int(v) if v.strip().lstrip("+-").isdigit() else float(v)
+    except ValueError:
+        return v
 
 
 def parse_assignment(text: str) -> tuple[str, Any]:
