@@ -16,53 +16,34 @@ Chebyshev nodes. Minutes per level (one Lyapunov pair of size 7 x 98 per evaluat
 from __future__ import annotations
 
 import argparse
-import time
 from pathlib import Path
 
 import numpy as np
 
 from colloc_balance.problem.problem_file import load_problem
 from colloc_balance.transcription.ocp import build_ocp
-from colloc_balance.verify.policy import standing_loop, unstable_modes_seen
-from colloc_balance.verify.standing_law import law_context, quasi_newton, rightmost_root, smoothed_abscissa
+from colloc_balance.verify.policy import unstable_modes_seen
+from colloc_balance.verify.standing_law import find_standing_law
 
 
 def search(problem_file: Path, floor: float, delay_s: float, rounds: int, nodes: int,
            joint_signals: bool = False, save: Path | None = None) -> dict:
+    """``colloc-balance stabilise``'s search (``verify.standing_law``) at one co-contraction floor."""
     # a floor equal to the lower activation bound is the plain quiet standing
     over = {"mesh.convergence": False, "control.rectification": "none", "control.feedback_delay_s": delay_s,
-            "delay.standing_min_activation": floor}
+            "delay.standing_min_activation": floor, "control.standing_law": None, "control.start": "open_loop_fit"}
     if joint_signals:  # the problem's signals and every joint angle and angular velocity (control.signals)
         signals = list(load_problem(problem_file, over).control.signals)
         over["control.signals"] = signals + [s for s in ("joint_angles", "joint_velocities") if s not in signals]
-    problem = load_problem(problem_file, over).with_intervals(4)
-    ocp = build_ocp(problem)
-    a, b, c, _ = standing_loop(ocp)
-    bk = b @ ocp.excitation_map
-    bound = problem.control.max_gain
-    modes = unstable_modes_seen(ocp)
-    k = np.zeros(bk.shape[1] * c.shape[0])
-    start = time.perf_counter()
-    root = rightmost_root(a, bk, c, delay_s, k.reshape(bk.shape[1], -1), nodes)
-    # the gradient against a central difference along a random direction, at the first shift
-    value = smoothed_abscissa(a, bk, c, delay_s, nodes, root + 1.0)
-    d = np.random.default_rng(0).normal(size=k.size) * 1e-3
-    fd = (value(k + d)[0] - value(k - d)[0]) / 2.0
-    print(f"    gradient check: analytic {value(k)[1] @ d:.6e}, central difference {fd:.6e}", flush=True)
-    for r in range(rounds):
-        shift = root + max(0.5, 0.2 * abs(root))
-        k = quasi_newton(smoothed_abscissa(a, bk, c, delay_s, nodes, shift), k, bound, 20)
-        root = rightmost_root(a, bk, c, delay_s, k.reshape(bk.shape[1], -1), nodes)
-        print(f"    round {r + 1:2d}: rightmost root {root:+.3f} /s, largest |gain| {np.max(np.abs(k)):.3f}, "
-              f"{time.perf_counter() - start:.0f} s", flush=True)
-    check = rightmost_root(a, bk, c, delay_s, k.reshape(bk.shape[1], -1), 24)
-    if save is not None:  # the gains (n_e x signals, excitation per signal scale) and what they were found for
-        context = {f"context_{key}": np.array(v) for key, v in law_context(problem, ocp.model).items()}
-        np.savez(save, gains=k.reshape(bk.shape[1], -1), signals=np.array(ocp.feedback.signal_names),
-                 rightmost_root_1_s=check, **context)
+    problem = load_problem(problem_file, over)
+    modes = unstable_modes_seen(build_ocp(problem.with_intervals(4)))
+    law = find_standing_law(problem, rounds=rounds, nodes=nodes, log=lambda line: print("    " + line, flush=True))
+    if save is not None:
+        law.save(save)
         print(f"    gains written to {save}", flush=True)
     return {"floor": floor, "growth_rate_1_s": modes[0]["growth_rate_1_s"] if modes else 0.0, "modes": modes,
-            "best_root_1_s": check, "largest_gain": float(np.max(np.abs(k))), "time_s": time.perf_counter() - start}
+            "best_root_1_s": law.rightmost_root_1_s, "largest_gain": float(np.max(np.abs(law.gains))),
+            "time_s": law.time_s}
 
 
 def main() -> None:
