@@ -293,7 +293,7 @@ def build_law(control: Control, problem, scheme_name: str, nodes: np.ndarray, n_
 
 def load_standing_law(path: str, names: list[str], n_e: int, problem, model=None) -> np.ndarray:
     """K0 (n_e x n_s) from a ``control.standing_law`` file, checked against the law's signals and rows and, when
-    the file records it, against what it was found for (``standing_law.law_context``: the model file, its
+    the file records it, against what it was found for (``law_context``: the model file, its
     overrides, the standing floor, the delay)."""
     problem_file = problem.file
     try:
@@ -307,8 +307,6 @@ def load_standing_law(path: str, names: list[str], n_e: int, problem, model=None
         raise ValueError(f"{problem_file}: control.standing_law: {path} is a law of {signals}, but this problem senses "
                          f"{list(names)}; use the same control.signals (or find a law for these)")
     if context and model is not None:
-        from colloc_balance.verify.standing_law import law_context
-
         here = law_context(problem, model)
         for k, v in context.items():
             if k in here and here[k] != v:
@@ -318,3 +316,14 @@ def load_standing_law(path: str, names: list[str], n_e: int, problem, model=None
         raise ValueError(f"{problem_file}: control.standing_law: {path} has gains of shape {gains.shape}, expected "
                          f"{(n_e, len(names))} (free excitations x signals) for this model")
     return gains
+
+
+def law_context(problem, model) -> dict:
+    """What a standing law depends on besides its signals: the model file's content, the problem's model
+    overrides, the standing co-contraction floor and the delay (strings, compared exactly)."""
+    import json
+
+    return {"model_sha256": model.content_sha256,
+            "model_overrides": json.dumps(problem.model_overrides or {}, sort_keys=True, default=str),
+            "standing_min_activation": repr(problem.delay.standing_min_activation),
+            "feedback_delay_s": repr(float(problem.control.delay_s(problem.delay.duration_s)))}

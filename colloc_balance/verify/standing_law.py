@@ -30,6 +30,8 @@ from typing import Callable
 import numpy as np
 import scipy.linalg as sl
 
+from colloc_balance.transcription.feedback import law_context
+
 #: Chebyshev nodes the found law's rightmost root is re-checked on (the search's own are fewer)
 CHECK_NODES = 24
 
@@ -121,17 +123,6 @@ class StandingLaw:
         np.savez(path, gains=self.gains, signals=np.array(self.signals), rightmost_root_1_s=self.rightmost_root_1_s,
                  open_loop_root_1_s=self.open_loop_root_1_s,
                  **{f"context_{k}": np.array(v) for k, v in (self.context or {}).items()})
-
-
-def law_context(problem, model) -> dict:
-    """What a standing law depends on besides its signals: the model file's content, the problem's model
-    overrides, the standing co-contraction floor and the delay (strings, compared exactly)."""
-    import json
-
-    return {"model_sha256": model.content_sha256,
-            "model_overrides": json.dumps(problem.model_overrides or {}, sort_keys=True, default=str),
-            "standing_min_activation": repr(problem.delay.standing_min_activation),
-            "feedback_delay_s": repr(float(problem.control.delay_s(problem.delay.duration_s)))}
 
 
 def search_problem(problem):
