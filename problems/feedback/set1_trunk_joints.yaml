@@ -15,3 +15,11 @@ control:
             joint_velocities]
   standing_law: standing_law_0.2.npz
   start: standing_law
+# One mesh of 30 intervals (the mesh loop off): a feedback NLP with 1,012 gain variables takes ~3 s an Ipopt
+# iteration here, and the loop would solve several larger meshes. The figures are this mesh's, not converged ones.
+mesh:
+  intervals: 30
+  convergence: {enabled: false}
+solver:
+  max_iterations: 300
+  ipopt: {mu_strategy: adaptive}   # the monotone barrier update reached 3.431e5 in 100 iterations, adaptive 3.307e5
