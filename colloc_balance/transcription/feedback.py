@@ -320,10 +320,12 @@ def load_standing_law(path: str, names: list[str], n_e: int, problem, model=None
 
 def law_context(problem, model) -> dict:
     """What a standing law depends on besides its signals: the model file's content, the problem's model
-    overrides, the standing co-contraction floor and the delay (strings, compared exactly)."""
+    overrides, the floor's direction of motion (the CoM signals are read along it), the standing co-contraction
+    floor and the delay (strings, compared exactly)."""
     import json
 
     return {"model_sha256": model.content_sha256,
             "model_overrides": json.dumps(problem.model_overrides or {}, sort_keys=True, default=str),
+            "direction_deg": repr(float(problem.direction_deg)),
             "standing_min_activation": repr(problem.delay.standing_min_activation),
             "feedback_delay_s": repr(float(problem.control.delay_s(problem.delay.duration_s)))}
