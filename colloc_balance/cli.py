@@ -50,10 +50,10 @@ def _cmd_stand(args) -> int:
 
 
 def _cmd_stabilise(args) -> int:
-    from colloc_balance.problem.problem_file import load_problem
-    from colloc_balance.verify.standing_law import CHECK_NODES, find_standing_law
+    import numpy as np
 
-    from colloc_balance.problem.problem_file import read_raw
+    from colloc_balance.problem.problem_file import load_problem, read_raw
+    from colloc_balance.verify.standing_law import CHECK_NODES, find_standing_law
 
     over = _overrides(args)
     control = read_raw(Path(args.problem)).get("control") or {}
@@ -66,8 +66,6 @@ def _cmd_stabilise(args) -> int:
         print(f"error: --out {out}: give a file name ending in .npz", file=sys.stderr)
         return 2
     out.parent.mkdir(parents=True, exist_ok=True)
-    import numpy as np
-
     law = find_standing_law(problem, rounds=args.rounds, nodes=args.nodes)
     law.save(out)
     verdict = "holds quiet standing" if law.holds_standing else "does NOT hold quiet standing (none found)"
