@@ -22,4 +22,5 @@ mesh:
   convergence: {enabled: false}
 solver:
   max_iterations: 300
-  ipopt: {mu_strategy: adaptive}   # the monotone barrier update reached 3.431e5 in 100 iterations, adaptive 3.307e5
+  ipopt: {mu_strategy: adaptive}   # measured: Solved_To_Acceptable_Level, 122 iterations, 702 s (one thread);
+                                   # the default monotone update crawls (~1e-4 of the objective a step)
