@@ -289,9 +289,21 @@ def _law_residual_and_bounds(sol) -> tuple[float, float, float]:
     return float(np.max(np.abs(e - e_law))), float(e.min()), float(e.max())
 
 
+def _replayed_law_at_nodes(sol) -> np.ndarray:
+    """The replay's law (``policy_control``) fed the collocation's own delayed source rows, at the law's nodes
+    (muscles x nodes): equal to the collocated excitations when the replay reads what the NLP reads."""
+    from colloc_balance.transcription.feedback import solution_source
+    from colloc_balance.verify.policy import policy_control
+
+    law = sol.ocp.feedback
+    src = solution_source(sol) @ law.delay_map.T
+    control = policy_control(sol)
+    return np.column_stack([control(t, src[:, i]) for i, t in enumerate(law.node_times_s)])
+
+
 def test_a_small_feedback_solve_holds_the_law_inside_the_bounds_and_replays_the_policy():
     from colloc_balance.solver.ipopt import solve_on_mesh
-    from colloc_balance.verify.policy import policy_control, policy_replay
+    from colloc_balance.verify.policy import policy_replay
 
     problem = load_problem(ROOT / "problems" / "set1_trunk.yaml", SMALL)
     sol = solve_on_mesh(problem)
@@ -303,12 +315,7 @@ def test_a_small_feedback_solve_holds_the_law_inside_the_bounds_and_replays_the_
     assert residual < 1e-6  # the excitations are the law (Ipopt's constraint tolerance)
     assert lo >= bounds[0] - 1e-8 and hi <= bounds[1] + 1e-8
     # the replay's law is the transcription's: fed the collocation's own delayed signals, it gives its excitations
-    from colloc_balance.problem import cost as cost_mod
-
-    law = sol.ocp.feedback
-    sig = np.vstack([sol.signals[k] for k in cost_mod.SIGNALS[:5]]) @ law.delay_map.T
-    control = policy_control(sol)
-    e_replay = np.column_stack([control(t, sig[:, i]) for i, t in enumerate(law.node_times_s)])
+    e_replay = _replayed_law_at_nodes(sol)
     cols = sol.ocp.scheme.node_columns(len(sol.ocp.nodes))[sol.ocp.nodes > 0.1 + 1e-12]
     assert np.max(np.abs(e_replay - sol.excitations[:, cols])) < 1e-6
     stab = policy_replay(sol)
@@ -385,7 +392,6 @@ def test_a_feedforward_term_is_added_to_the_law_priced_by_its_own_effort_and_rep
     from colloc_balance.solver.feedback_start import open_loop_problem, start_from_open_loop
     from colloc_balance.solver.ipopt import solve_on_mesh
     from colloc_balance.transcription.ocp import build_ocp
-    from colloc_balance.verify.policy import policy_control
 
     ff = {**SMALL, "control.feedforward": "free", "control.feedforward_weight": 2.0}
     problem = load_problem(ROOT / "problems" / "set1_trunk.yaml", ff)
@@ -424,10 +430,7 @@ def test_a_feedforward_term_is_added_to_the_law_priced_by_its_own_effort_and_rep
     assert sol.terms["feedforward"] == pytest.approx(expect, rel=1e-9)
     assert sum(sol.terms.values()) == pytest.approx(sol.objective, rel=1e-9)
     # the replay's control adds the same feedforward; the reported parts add up to the excitation
-    delayed = sig @ law.delay_map.T
-    control = policy_control(sol)
-    e_replay = np.column_stack([control(t, delayed[:, i]) for i, t in enumerate(law.node_times_s)])
-    assert np.max(np.abs(e_replay - e_nodes)) < 1e-6
+    assert np.max(np.abs(_replayed_law_at_nodes(sol) - e_nodes)) < 1e-6
     _, parts = contributions(sol)
     assert part_names(sol)[-1] == "feedforward"
     assert np.max(np.abs(law.e_stand[:, None] + parts.sum(axis=1) - e_nodes)) < 1e-6
@@ -664,20 +667,14 @@ def test_a_small_solve_with_joint_signals_holds_its_law_and_the_replay_reads_the
     """A 6-interval solve of a law of the CoM velocity and the joints: the excitations are the law at every
     node, and the replay's law, fed the collocation's own delayed source rows, gives the same excitations."""
     from colloc_balance.solver.ipopt import solve_on_mesh
-    from colloc_balance.transcription.feedback import solution_source
-    from colloc_balance.verify.policy import policy_control
 
     problem = load_problem(ROOT / "problems" / "set1_trunk.yaml", {**SMALL, **JOINTS, "control.mode": "delayed_feedback"})
     sol = solve_on_mesh(problem)
     assert sol.success, sol.status
     residual, lo, hi = _law_residual_and_bounds(sol)
     assert residual < 1e-6 and lo >= problem.bounds.activation[0] - 1e-8 and hi <= problem.bounds.activation[1] + 1e-8
-    law = sol.ocp.feedback
-    src = solution_source(sol) @ law.delay_map.T
-    control = policy_control(sol)
-    e_replay = np.column_stack([control(t, src[:, i]) for i, t in enumerate(law.node_times_s)])
     cols = sol.ocp.scheme.node_columns(len(sol.ocp.nodes))[sol.ocp.nodes > 0.1 + 1e-12]
-    assert np.max(np.abs(e_replay - sol.excitations[:, cols])) < 1e-6
+    assert np.max(np.abs(_replayed_law_at_nodes(sol) - sol.excitations[:, cols])) < 1e-6
 
 
 # ---------------------------------------------------------------------------------------- the standing law
@@ -716,7 +713,7 @@ def test_a_standing_law_file_is_added_to_the_law_and_sets_its_loop_at_standing(t
     from colloc_balance.solver.ipopt import solve_on_mesh
     from colloc_balance.transcription.feedback import solution_source
     from colloc_balance.transcription.ocp import build_ocp
-    from colloc_balance.verify.policy import CLOSED_LOOP_NODES, closed_loop_standing, policy_control, standing_loop
+    from colloc_balance.verify.policy import CLOSED_LOOP_NODES, closed_loop_standing, standing_loop
     from colloc_balance.verify.standing_law import rightmost_root
 
     over = {**SMALL, "control.signals": ["com_velocity", "joint_angles"]}
@@ -739,13 +736,10 @@ def test_a_standing_law_file_is_added_to_the_law_and_sets_its_loop_at_standing(t
     assert got["abscissa_1_s"] == pytest.approx(want, abs=1e-9)
     sol = solve_on_mesh(problem)
     assert sol.success, sol.status
-    law = sol.ocp.feedback
-    src = solution_source(sol) @ law.delay_map.T
-    control = policy_control(sol)
-    e_replay = np.column_stack([control(t, src[:, i]) for i, t in enumerate(law.node_times_s)])
     cols = sol.ocp.scheme.node_columns(len(sol.ocp.nodes))[sol.ocp.nodes > 0.1 + 1e-12]
-    assert np.max(np.abs(e_replay - sol.excitations[:, cols])) < 1e-6
+    assert np.max(np.abs(_replayed_law_at_nodes(sol) - sol.excitations[:, cols])) < 1e-6
     # the fixed law acts: the same gains without it give other excitations
+    law = sol.ocp.feedback
     z = law.delayed_scaled(solution_source(sol))
     assert np.max(np.abs(law.standing_term(z))) > 1e-4
 

@@ -317,7 +317,16 @@ def standing_loop(ocp) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The loop's parts linearised at quiet standing: A = df/dy and B = df/de of the explicit dynamics (the
     standing excitations, platform still), C = dz/dy of the law's scaled sensed signals with the
     acceleration read through y' = A y, and D = dz/dydot (C's part through the derivative, for the
-    feedthrough check). y' = A y + B L C y(t - tau) for a law of slope L at standing."""
+    feedthrough check). y' = A y + B L C y(t - tau) for a law of slope L at standing. Built once per OCP and
+    kept on it (the report's unstable modes and closed-loop root, and the standing-law search, read it)."""
+    cached = getattr(ocp, "_standing_loop", None)
+    if cached is None:
+        cached = _build_standing_loop(ocp)
+        ocp._standing_loop = cached
+    return cached
+
+
+def _build_standing_loop(ocp) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     import casadi as ca
 
     from colloc_balance.verify.stabilised import explicit_jacobians
