@@ -18,6 +18,15 @@ os.environ.setdefault("OMP_DYNAMIC", "FALSE")
 
 from colloc_balance.opensim.bridge import opensim_available
 
+
+def pytest_collection_modifyitems(config, items):
+    """The long tests first, longest first (``@pytest.mark.slow(seconds=N)``, N a rough figure on 2 cores):
+    the parallel workers then end together instead of one of them starting a four-minute test last."""
+    def expected_s(item) -> float:
+        m = item.get_closest_marker("slow")
+        return 0.0 if m is None else float(m.kwargs.get("seconds", 10.0))
+    items.sort(key=lambda item: -expected_s(item))  # stable: the order of collection otherwise
+
 #: Relative tolerance for a re-imported model file against the shipped one. The importer writes 12
 #: significant digits, and its path fits are least-squares solves whose last bits depend on the CPU and
 #: on BLAS's threads: such a bit can flip the last written digit (seen between two machines: one unit in

@@ -15,7 +15,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 PROBLEMS = ROOT / "problems"
-INTERVALS = "12"
+INTERVALS = "10"  # 0.15 s intervals: set1_trunk solves in ~3 s; the commands are under test, not the answers
 FIXED_MESH = {"mesh.convergence": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
 
 
@@ -33,6 +33,7 @@ def _mini_sweep(folder: Path, *names: str) -> Path:
     return f
 
 
+@pytest.mark.slow(seconds=50)
 def test_every_command_works_from_another_directory_with_relative_paths(tmp_path):
     work = tmp_path / "elsewhere"
     work.mkdir()
@@ -90,6 +91,7 @@ def test_too_little_space_fails_before_solving(tmp_path, monkeypatch):
         run_case(PROBLEMS / "set1_com.yaml", tmp_path / "out")
 
 
+@pytest.mark.slow(seconds=40)
 def test_full_disk_stops_the_sweep_and_keeps_finished_cases(tmp_path, monkeypatch):
     """The second case's write meets a full disk: the sweep stops with an error naming the folder
     and the first case stays, resumable."""
@@ -141,6 +143,7 @@ def test_ctrl_c_stops_solve_within_seconds(tmp_path):
     assert not (tmp_path / "out" / "set1_com").exists()  # an interrupted solve is not a finished case
 
 
+@pytest.mark.slow(seconds=35)
 def test_ctrl_c_stops_a_sweep_and_its_workers_and_the_rerun_resumes(tmp_path):
     # two cases on 16 intervals: the second (set1_com, ~8 s of Ipopt) is still being solved 1 s after the first
     # is written, and the rerun has one case left to solve
@@ -164,6 +167,7 @@ def test_ctrl_c_stops_a_sweep_and_its_workers_and_the_rerun_resumes(tmp_path):
     assert json.loads((tmp_path / "out" / "set1_trunk" / "summary.json").read_text()) == done  # not re-solved
 
 
+@pytest.mark.slow(seconds=25)
 def test_two_runs_give_the_same_answer(tmp_path):
     """Same iterations, objective to 1e-12 and summary apart from times (threads pinned by the CLI)."""
     summaries = []
@@ -201,6 +205,7 @@ def _alive(pid: int) -> bool:
         return False
 
 
+@pytest.mark.slow(seconds=40)
 def test_sigkilled_sweep_takes_its_workers_with_it_and_the_rerun_resumes(tmp_path):
     """SIGKILL (as the OOM killer sends) gives the main process no chance to stop its workers: they must
     notice and end by themselves within a few seconds, and the same command then resumes."""
@@ -240,6 +245,7 @@ def test_numbers_on_the_command_line_are_validated(flag, value, capsys):
     assert flag in err and "expected an integer >=" in err
 
 
+@pytest.mark.slow(seconds=45)
 def test_stabilise_writes_a_standing_law_the_problem_then_reads(tmp_path, capsys):
     """``stabilise`` on a feedback problem that names the very file it writes (one short round on 3 nodes: the
     command's path, not the search's result, which the search tests check): the file holds the gains and the

@@ -190,7 +190,7 @@ def test_3d_problem_files(model3d):
         assert a.weights == b.weights and a.case == b.case
 
 
-@pytest.mark.slow
+@pytest.mark.slow(seconds=55)
 def test_import_3d_reproduces_shipped_model(gait2392_osim, tmp_path):
     out = tmp_path / "again3d.yaml"
     proc = subprocess.run([sys.executable, "-m", "colloc_balance.cli", "import-osim", str(gait2392_osim),

@@ -57,7 +57,7 @@ def _solve(args: list[str], cwd: Path) -> None:
     assert proc.returncode in (0, 1), proc.stderr[-3000:]  # 1: a verdict rejected, the files are written
 
 
-@pytest.mark.slow
+@pytest.mark.slow(seconds=50)
 def test_case_and_sweep_pages_in_a_browser(tmp_path):
     browser = _browser()
     try:

@@ -10,10 +10,17 @@ import pytest
 
 from colloc_balance.studies.population import load_population
 from colloc_balance.problem.problem_file import ProblemFileError
-from test_sweep import _sweep_file  # the same two-case sweep (set1_trunk -> set2_cond7)
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 INTERVALS = "20"
+
+
+def _one_case_sweep(tmp_path: Path) -> Path:
+    """A sweep of set2_cond7 alone (a Set 2 case, so the variants' peak plot has a point): variants and populations are under test here, not the walk between cases
+    (test_sweep.py)."""
+    f = tmp_path / "one.yaml"
+    f.write_text(f"format: colloc_balance.sweep/1\ncases:\n  - {{problem: {PROBLEMS / 'set2_cond7.yaml'}}}\n")
+    return f
 
 
 def _cli(*args) -> subprocess.CompletedProcess:
@@ -50,9 +57,9 @@ def test_selected_cases_bring_their_warm_start_sources():
         select_cases(load_sweep(PROBLEMS / "table2.yaml"), ["set9"], log=lambda *a: None)
 
 
-@pytest.mark.slow
+@pytest.mark.slow(seconds=100)
 def test_variants_and_population_run_and_report(tmp_path):
-    sweep = _sweep_file(tmp_path)
+    sweep = _one_case_sweep(tmp_path)
     base, weak = tmp_path / "base", tmp_path / "weak"
     r = _cli("sweep", str(sweep), "--out", str(base), "--intervals", INTERVALS, "--set", "mesh.convergence=false",
              "--starts", "cold")  # one start a case: variants and populations are under test here, not starts
@@ -65,7 +72,7 @@ def test_variants_and_population_run_and_report(tmp_path):
     # resumable: the same override again solves nothing
     r = _cli("sweep", str(sweep), "--out", str(weak), "--intervals", INTERVALS, "--starts", "cold",
              "--set", "model_overrides.strength_scale=0.8", "--set", "mesh.convergence=false")
-    assert "resuming: 2 case(s)" in r.stdout
+    assert "resuming: 1 case(s)" in r.stdout
     r = _cli("report", str(base), str(weak), "--out", str(tmp_path / "cmp"))
     assert r.returncode == 0, r.stdout + r.stderr
     table = (tmp_path / "cmp" / "variants.md").read_text()
@@ -73,7 +80,7 @@ def test_variants_and_population_run_and_report(tmp_path):
     assert (tmp_path / "cmp" / "variants_peaks.png").is_file()
 
     pop = tmp_path / "pop.yaml"
-    pop.write_text(f"format: colloc_balance.population/1\nsweep: {sweep}\ncases: [set1_trunk]\nsubjects:\n"
+    pop.write_text(f"format: colloc_balance.population/1\nsweep: {sweep}\ncases: [set2_cond7]\nsubjects:\n"
                    "  - {name: ref, set: {mesh.convergence: false}}\n"
                    "  - {name: slow, set: {delay.duration_s: 0.12, mesh.convergence: false}}\n")
     r = _cli("population", str(pop), "--out", str(tmp_path / "popout"), "--intervals", INTERVALS)
@@ -85,5 +92,5 @@ def test_variants_and_population_run_and_report(tmp_path):
     from conftest import assert_page_resolves
 
     page = assert_page_resolves(tmp_path / "popout" / "index.html")
-    assert page.count("/set1_trunk/index.html") == 2  # both subjects' case pages
+    assert page.count("/set2_cond7/index.html") == 2  # both subjects' case pages
     assert_page_resolves(tmp_path / "cmp" / "index.html")

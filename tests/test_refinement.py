@@ -125,6 +125,7 @@ def test_indicator_is_zero_during_the_delay_and_points_at_the_burst(small):
     assert ind.max() > 0
 
 
+@pytest.mark.slow(seconds=120)
 def test_converged_mesh_agrees_with_a_mesh_twice_as_fine(small):
     """The verdict of the loop holds up: bisecting every interval of the final mesh changes the objective
     and every peak by less than the tolerances."""

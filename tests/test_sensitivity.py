@@ -171,7 +171,7 @@ def test_peak_derivative_says_when_a_peak_jumps():
     assert d == 0.0 and "zero" in note
 
 
-@pytest.mark.slow
+@pytest.mark.slow(seconds=35)
 def test_sensitivity_command_writes_points_table_and_plot_and_resumes(tmp_path):
     out = tmp_path / "sens"
     cmd = [sys.executable, "-m", "colloc_balance.cli", "sensitivity", str(PROBLEMS / "set1_trunk.yaml"),

@@ -1,8 +1,11 @@
-"""The 3D model end to end on a coarse mesh (CI-sized): solve, the feet held, the per-foot support,
-identical legs symmetric, and every result file; a sideways perturbation with independent legs.
+"""The 3D model end to end on a coarse mesh (CI-sized): a sideways perturbation with independent legs,
+solved, checked and written: the feet held, the per-foot support, the body thrown toward the side the
+floor leaves, the legs responding differently, and every result file.
 
-Coarse meshes (8-10 intervals) converge but do not pass the forward verdict (their per-interval
-error is several degrees): the verdicts on the default mesh are measured by benchmarks/model_3d.py."""
+One 3D solve only (~150 s on 2 cores, most of the 3D tests' time): the backward direction and identical legs
+differ from it only in the platform axis and the excitation map, both tested without solving
+(test_model_3d.py). Coarse meshes (8-10 intervals) converge but do not pass the forward verdict (their
+per-interval error is several degrees): the verdicts on the default mesh are measured by benchmarks/model_3d.py."""
 from __future__ import annotations
 
 import json
@@ -18,45 +21,40 @@ PROBLEMS = Path(__file__).resolve().parent.parent / "problems" / "3d"
 FIXED_MESH = {"mesh.convergence": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
 
 
-def _backward_case(tmp_path):
-    problem = load_problem(PROBLEMS / "set1_com.yaml", FIXED_MESH).with_intervals(10)
+@pytest.mark.slow(seconds=250)
+def test_3d_sideways_case_with_independent_legs(tmp_path):
+    from colloc_balance.transcription.outcomes import peaks_3d
+
+    problem = load_problem(PROBLEMS / "sideways_right.yaml", FIXED_MESH).with_intervals(8)
     sol, summ = run_case(problem, tmp_path, print_level=0, log=lambda *_: None)
-    return sol, summ, tmp_path / "set1_com"
-
-
-# One test for the one backward solve (~150 s alone): a module fixture shared by several tests is built once
-# per test worker, so split tests would pay for this solve twice.
-@pytest.mark.slow
-def test_3d_backward_case(tmp_path):
-    sol, summ, folder = _backward_case(tmp_path)
     _feet_are_held(summ)
-    _identical_legs_move_alike(sol, summ)
-    _result_files(folder)
+    np.testing.assert_allclose(sol.ocp.model.platform_axis, (0.0, 0.0, -1.0), atol=1e-15)
+    # the floor moves toward +z (right): relative to it the body is thrown left, and the legs differ
+    p = peaks_3d(sol)
+    assert p["hat_roll_deg"] > 1.0
+    assert abs(p["hip_adduction_r_deg"] - p["hip_adduction_l_deg"]) > 0.5 or \
+        abs(p["knee_flexion_r_deg"] - p["knee_flexion_l_deg"]) > 0.5
+    names = [m.name for m in sol.ocp.model.muscles]
+    e = sol.excitations
+    assert np.abs(e[names.index("soleus_r")] - e[names.index("soleus_l")]).max() > 1e-3  # not tied together
+    _result_files(tmp_path / problem.case)
 
 
 def _feet_are_held(summ):
     assert summ["solver"]["success"], summ["solver"]["status"]
     assert summ["acceptance"]["collocation"]["accepted"]
-    # Baumgarte-stabilised constraints: on 10 intervals the feet drift by millimetres at most (9 um on 50)
-    assert summ["peaks_3d"]["constraint_residual_max"] < 1e-2
+    # Baumgarte-stabilised constraints: on 8 intervals (0.19 s long) the feet drift by ~1 cm at most (1.02 cm
+    # measured sideways; 9 um on the 50-interval mesh); a foot that came loose would move by decimetres
+    assert summ["peaks_3d"]["constraint_residual_max"] < 2e-2
     for foot, d in summ["cop"]["per_foot"].items():  # each CoP inside its sole, each foot loaded
         assert d["heel_m"] - 1e-6 <= d["cop_u_min_m"] and d["cop_u_max_m"] <= d["toe_m"] + 1e-6, foot
         assert d["sole_v_min_m"] - 1e-6 <= d["cop_v_min_m"] and d["cop_v_max_m"] <= d["sole_v_max_m"] + 1e-6, foot
         assert d["fy_min_N"] >= -1e-3, foot
 
 
-def _identical_legs_move_alike(sol, summ):
-    p = summ["peaks_3d"]
-    for c in ("hip_flexion", "knee_flexion", "ankle_dorsiflexion"):
-        assert p[f"{c}_r_deg"] == pytest.approx(p[f"{c}_l_deg"], abs=1.0), c  # small model asymmetries only
-    names = [m.name for m in sol.ocp.model.muscles]
-    e = sol.excitations
-    np.testing.assert_array_equal(e[names.index("soleus_r")], e[names.index("soleus_l")])
-
-
 def _result_files(folder):
     on_disk = json.loads((folder / "summary.json").read_text())
-    assert on_disk["legs"] == "identical" and on_disk["direction_deg"] == 0.0
+    assert on_disk["legs"] == "independent" and on_disk["direction_deg"] == 90.0
     mot = (folder / "joint_angles.mot").read_text().splitlines()
     header = mot[mot.index("endheader") + 1].split("\t")
     for c in ("pelvis_tz", "pelvis_list", "hip_adduction_l", "knee_angle_r", "subtalar_angle_l", "mtp_angle_r"):
@@ -66,20 +64,3 @@ def _result_files(folder):
     csv_head = (folder / "trajectories.csv").read_text().splitlines()[0].split(",")
     assert "pelvis_ty_m" in csv_head and "calcn_l_fy_N" in csv_head and "hip_rotation_r_deg" in csv_head
     assert (folder / "trajectories.png").stat().st_size > 10_000
-
-
-@pytest.mark.slow
-def test_3d_sideways_independent_legs():
-    # solved without the forward checks and the case folder (the backward case above runs those on 3D)
-    from colloc_balance.solver.solve import solve
-    from colloc_balance.transcription.outcomes import peaks_3d
-
-    problem = load_problem(PROBLEMS / "sideways_right.yaml", FIXED_MESH).with_intervals(8)
-    sol = solve(problem, print_level=0)
-    assert sol.success, sol.status
-    np.testing.assert_allclose(sol.ocp.model.platform_axis, (0.0, 0.0, -1.0), atol=1e-15)
-    # the floor moves toward +z (right): relative to it the body is thrown left, and the legs differ
-    p = peaks_3d(sol)
-    assert p["hat_roll_deg"] > 1.0
-    assert abs(p["hip_adduction_r_deg"] - p["hip_adduction_l_deg"]) > 0.5 or \
-        abs(p["knee_flexion_r_deg"] - p["knee_flexion_l_deg"]) > 0.5

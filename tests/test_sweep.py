@@ -15,7 +15,7 @@ from colloc_balance.problem.problem_file import ProblemFileError
 from colloc_balance.studies.sweep import flatten, load_sweep
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
-INTERVALS = "20"
+INTERVALS = "10"  # 0.15 s intervals: each case solves in ~3 s; the sweep machinery is under test, not the answers
 FIXED_MESH = {"mesh.convergence": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
 
 
@@ -56,7 +56,7 @@ def test_flatten():
     assert flatten({"a": {"b": 1, "c": {"d": 2}}, "e": 3}) == {"a.b": 1, "a.c.d": 2, "e": 3}
 
 
-@pytest.mark.slow
+@pytest.mark.slow(seconds=45)
 def test_killed_sweep_resumes_without_loss(tmp_path):
     sweep = _sweep_file(tmp_path)
     # reference: an uninterrupted run
