@@ -12,7 +12,7 @@ from colloc_balance.studies.population import load_population
 from colloc_balance.problem.problem_file import ProblemFileError
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
-INTERVALS = "20"
+INTERVALS = "10"  # 0.15 s intervals: ~3 s a solve; variants and populations are under test, not the answers
 
 
 def _one_case_sweep(tmp_path: Path) -> Path:

@@ -175,7 +175,7 @@ def test_peak_derivative_says_when_a_peak_jumps():
 def test_sensitivity_command_writes_points_table_and_plot_and_resumes(tmp_path):
     out = tmp_path / "sens"
     cmd = [sys.executable, "-m", "colloc_balance.cli", "sensitivity", str(PROBLEMS / "set1_trunk.yaml"),
-           "--param", "effort_scale", "--values", "2000,4000", "--intervals", str(INTERVALS), "--out", str(out), "--set", "mesh.convergence=false"]
+           "--param", "effort_scale", "--values", "2000,4000", "--intervals", "10", "--out", str(out), "--set", "mesh.convergence=false"]
     r = subprocess.run(cmd, capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
     rows = list(csv.DictReader((out / "sensitivity.csv").open()))

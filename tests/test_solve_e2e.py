@@ -90,12 +90,12 @@ def test_forward_check_detects_corrupted_excitation(coarse):
     assert np.nanmax(bad.gap_deg[early]) > 1.0
 
 
-def test_open_loop_replay_stops_once_fallen_and_keeps_when_it_left(coarse):
+def test_open_loop_replay_stops_once_diverged_and_keeps_when_it_left(coarse):
     """Stopped at a 10 deg gap, the replay is the whole replay up to that node, nan after it, and says so."""
     _, _, sol = coarse
     full = forward_simulate(sol)
     part = forward_simulate(sol, stop_gap_deg=10.0)
-    assert not part.success and "fallen" in part.message
+    assert not part.success and "diverged" in part.message
     done = np.isfinite(part.states[0])
     assert 0 < done.sum() < len(sol.times) and not np.any(done[np.argmin(done):])  # a prefix, then nan
     assert np.nanmax(part.gap_deg) > 10.0

@@ -205,7 +205,7 @@ def forward_simulate(sol, excitation=None, perturbation=None, stop_gap_deg: floa
             gap_k = np.degrees(np.max(np.abs(res.y[:ocp.model.n_q] - sol.states[:ocp.model.n_q, idx])))
             if gap_k > stop_gap_deg:
                 ok, msg = False, (f"stopped at t = {nodes[k + 1]:.3f} s: a joint angle is {gap_k:.0f} deg from the "
-                                  f"optimum (more than {stop_gap_deg:g} deg: fallen)")
+                                  f"optimum (more than {stop_gap_deg:g} deg: diverged)")
                 break
     signals = forward_signals(ocp, out, None if perturbation is None else platform_at(perturbation, times))
     n_q = ocp.model.n_q
