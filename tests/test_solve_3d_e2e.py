@@ -2,10 +2,11 @@
 solved, checked and written: the feet held, the per-foot support, the body thrown toward the side the
 floor leaves, the legs responding differently, and every result file.
 
-One 3D solve only (~150 s on 2 cores, most of the 3D tests' time): the backward direction and identical legs
-differ from it only in the platform axis and the excitation map, both tested without solving
-(test_model_3d.py). Coarse meshes (8-10 intervals) converge but do not pass the forward verdict (their
-per-interval error is several degrees): the verdicts on the default mesh are measured by benchmarks/model_3d.py."""
+One 3D solve only (~150 s for the solve and ~50 s for the checks on 2 cores, most of the 3D tests' time): the
+backward direction and identical legs differ from it only in the platform axis and the excitation map, both tested
+without solving (test_model_3d.py); that identical legs also respond alike is no longer checked on a solve.
+Coarse meshes (8-10 intervals) converge but do not pass the forward verdict (their per-interval error is several
+degrees): the verdicts on the default mesh are measured by benchmarks/model_3d.py."""
 from __future__ import annotations
 
 import json
