@@ -16,8 +16,8 @@ INTERVALS = "10"  # 0.15 s intervals: ~3 s a solve; variants and populations are
 
 
 def _one_case_sweep(tmp_path: Path) -> Path:
-    """A sweep of set2_cond7 alone (a Set 2 case, so the variants' peak plot has a point): variants and populations are under test here, not the walk between cases
-    (test_sweep.py)."""
+    """A sweep of set2_cond7 alone (a Set 2 case, so the variants' peak plot has a point): variants and
+    populations are under test here, not the walk between cases (test_sweep.py)."""
     f = tmp_path / "one.yaml"
     f.write_text(f"format: colloc_balance.sweep/1\ncases:\n  - {{problem: {PROBLEMS / 'set2_cond7.yaml'}}}\n")
     return f
