@@ -319,11 +319,9 @@ def standing_loop(ocp) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     acceleration read through y' = A y, and D = dz/dydot (C's part through the derivative, for the
     feedthrough check). y' = A y + B L C y(t - tau) for a law of slope L at standing. Built once per OCP and
     kept on it (the report's unstable modes and closed-loop root, and the standing-law search, read it)."""
-    cached = getattr(ocp, "_standing_loop", None)
-    if cached is None:
-        cached = _build_standing_loop(ocp)
-        ocp._standing_loop = cached
-    return cached
+    from colloc_balance.verify.simulate import kept_on
+
+    return kept_on(ocp, "_standing_loop", _build_standing_loop)
 
 
 def _build_standing_loop(ocp) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -67,14 +67,19 @@ def excitation_function(sol):
     return e_of_t
 
 
+def kept_on(ocp, name: str, build):
+    """``build(ocp)``, computed once per OCP and kept on it as the attribute ``name``."""
+    cached = getattr(ocp, name, None)
+    if cached is None:
+        cached = build(ocp)
+        setattr(ocp, name, cached)
+    return cached
+
+
 def explicit_dynamics(ocp) -> tuple[ca.Function, ca.Function]:
     """(f, df/dy): ydot = f(y, e, plat) for y = [q, qd, a(, ft)]. Built once per OCP and kept on it (the
     three forward checks share it; its symbolic Jacobian is most of the 3D checks' set-up)."""
-    cached = getattr(ocp, "_explicit_dynamics", None)
-    if cached is None:
-        cached = _build_explicit_dynamics(ocp)
-        ocp._explicit_dynamics = cached
-    return cached
+    return kept_on(ocp, "_explicit_dynamics", _build_explicit_dynamics)
 
 
 def _build_explicit_dynamics(ocp) -> tuple[ca.Function, ca.Function]:

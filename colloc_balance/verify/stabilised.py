@@ -39,7 +39,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from colloc_balance.verify.simulate import (DIVERGED_RAD, excitation_function, explicit_dynamics, forward_signals,
-                                            numeric, platform_at)
+                                            kept_on, numeric, platform_at)
 from colloc_balance.verify.lqr import growth_rates
 from colloc_balance.verify.tracking import Gains, TrackingResult, discretise_along, lqr_gains, replay, time_weighted_rms
 
@@ -101,13 +101,13 @@ def reference_interpolant(sol):
 def explicit_jacobians(ocp) -> tuple[ca.Function, ca.Function]:
     """(f, AB): the explicit dynamics ydot = f(y, e, plat) and AB(y, e, plat) -> (df/dy, df/de). Built once per
     OCP and kept on it, like ``explicit_dynamics`` (the stabilised replay and the feedback report share it)."""
-    cached = getattr(ocp, "_explicit_jacobians", None)
-    if cached is None:
-        f_fn, a_fn = explicit_dynamics(ocp)
-        y, e, p = ca.SX.sym("y", f_fn.size1_in(0)), ca.SX.sym("e", f_fn.size1_in(1)), ca.SX.sym("p", 3)
-        cached = f_fn, ca.Function("explicit_ab", [y, e, p], [a_fn(y, e, p), ca.jacobian(f_fn(y, e, p), e)])
-        ocp._explicit_jacobians = cached
-    return cached
+    return kept_on(ocp, "_explicit_jacobians", _build_explicit_jacobians)
+
+
+def _build_explicit_jacobians(ocp) -> tuple[ca.Function, ca.Function]:
+    f_fn, a_fn = explicit_dynamics(ocp)
+    y, e, p = ca.SX.sym("y", f_fn.size1_in(0)), ca.SX.sym("e", f_fn.size1_in(1)), ca.SX.sym("p", 3)
+    return f_fn, ca.Function("explicit_ab", [y, e, p], [a_fn(y, e, p), ca.jacobian(f_fn(y, e, p), e)])
 
 
 def linearise_at_points(sol, ab: ca.Function, columns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
