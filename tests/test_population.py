@@ -10,17 +10,10 @@ import pytest
 
 from colloc_balance.studies.population import load_population
 from colloc_balance.problem.problem_file import ProblemFileError
+from test_cli_hardening import _mini_sweep  # a sweep file naming shipped problems
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 INTERVALS = "10"  # 0.15 s intervals: ~3 s a solve; variants and populations are under test, not the answers
-
-
-def _one_case_sweep(tmp_path: Path) -> Path:
-    """A sweep of set2_cond7 alone (a Set 2 case, so the variants' peak plot has a point): variants and
-    populations are under test here, not the walk between cases (test_sweep.py)."""
-    f = tmp_path / "one.yaml"
-    f.write_text(f"format: colloc_balance.sweep/1\ncases:\n  - {{problem: {PROBLEMS / 'set2_cond7.yaml'}}}\n")
-    return f
 
 
 def _cli(*args) -> subprocess.CompletedProcess:
@@ -59,7 +52,9 @@ def test_selected_cases_bring_their_warm_start_sources():
 
 @pytest.mark.slow(seconds=100)
 def test_variants_and_population_run_and_report(tmp_path):
-    sweep = _one_case_sweep(tmp_path)
+    # set2_cond7 alone (a Set 2 case, so the variants' peak plot has a point): variants and populations are under
+    # test here, not the walk between cases (test_sweep.py)
+    sweep = _mini_sweep(tmp_path, "set2_cond7")
     base, weak = tmp_path / "base", tmp_path / "weak"
     r = _cli("sweep", str(sweep), "--out", str(base), "--intervals", INTERVALS, "--set", "mesh.convergence=false",
              "--starts", "cold")  # one start a case: variants and populations are under test here, not starts
