@@ -69,3 +69,11 @@ def test_gif_of_the_standing_start(tmp_path, problem_file, overrides, views):
     with Image.open(path) as gif:
         assert gif.n_frames == f["time"].size
         assert gif.size[0] > 300 * views  # one panel per view
+        first = np.asarray(gif.convert("RGB"), dtype=float)
+        gif.seek(gif.n_frames - 1)
+        last = np.asarray(gif.convert("RGB"), dtype=float)
+    assert np.abs(first - last).max() > 100  # the platform has moved
+    # every frame shares the first frame's palette: the last one still shows the segments (tab:blue) and the
+    # centre of mass (tab:red) in their own colours, within 12 of 255 per channel
+    for colour in ((31, 119, 180), (214, 39, 40)):
+        assert np.abs(last - np.array(colour)).max(axis=-1).min() <= 12, colour

@@ -187,7 +187,9 @@ def write_animation(sol, path: str | Path, fps: int = FPS) -> Path:
 
 def _save_gif(fig, draw, n_frames: int, path: Path, fps: int) -> None:
     """Render the moving artists over a background drawn once (blitting) and write the frames as a
-    looping GIF with Pillow (one adaptive palette per frame)."""
+    looping GIF with Pillow. One adaptive palette, the first frame's, serves every frame: each frame
+    draws the same artists in the same colours, and mapping onto a given palette is ~15x cheaper than
+    choosing one per frame (which was half the time of writing a case's files)."""
     from PIL import Image
 
     moving = draw(0)
@@ -201,7 +203,9 @@ def _save_gif(fig, draw, n_frames: int, path: Path, fps: int) -> None:
         canvas.restore_region(background)
         for a in draw(k):
             a.axes.draw_artist(a)
-        rgb = np.asarray(canvas.buffer_rgba())[..., :3]
-        images.append(Image.fromarray(rgb.copy()).convert("P", palette=Image.Palette.ADAPTIVE, colors=64))
+        frame = Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy())
+        if not images:
+            palette = frame.convert("P", palette=Image.Palette.ADAPTIVE, colors=64)
+        images.append(frame.quantize(palette=palette, dither=Image.Dither.NONE))
     images[0].save(path, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0,
                    optimize=False)
