@@ -122,6 +122,7 @@ class SolverOptions:
     print_level: int
     extra: dict = field(default_factory=dict)
     derivatives: str = "structured"  # see DERIVATIVES
+    compile: bool = False  # per-point derivatives as compiled code (transcription/compiled.py)
 
 
 @dataclass(frozen=True)
@@ -580,7 +581,7 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
         delay = replace(delay, standing_min_activation=floor)
     s_d = r.section(doc, "solver")
     r.unknown(s_d, "solver", {"max_iterations", "tolerance", "constraint_tolerance", "linear_solver", "hessian",
-                              "print_level", "ipopt", "derivatives"})
+                              "print_level", "ipopt", "derivatives", "compile"})
     extra = s_d.get("ipopt", {})
     if not isinstance(extra, dict):
         raise r.err("solver.ipopt", extra, "a mapping of raw Ipopt options")
@@ -593,7 +594,13 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
         hessian=r.choice(s_d, "hessian", "solver", HESSIANS, "exact"),
         print_level=r.num(s_d, "print_level", "solver", 5, 0, 12, integer=True),
         extra=dict(extra),
-        derivatives=r.choice(s_d, "derivatives", "solver", DERIVATIVES, "structured"))
+        derivatives=r.choice(s_d, "derivatives", "solver", DERIVATIVES, "structured"),
+        compile=s_d.get("compile", False))
+    if not isinstance(solver.compile, bool):
+        raise r.err("solver.compile", solver.compile, "true or false")
+    if solver.compile and solver.derivatives != "structured":
+        raise r.err("solver.compile", True, "solver.derivatives: structured (only its per-point functions are "
+                                            "compiled), or solver.compile: false")
     acc_d = r.section(doc, "acceptance")
     r.unknown(acc_d, "acceptance", set(DEFAULT_ACCEPTANCE))
     acceptance = {k: r.num(acc_d, k, "acceptance", v, 0.0, strict_lo=True) for k, v in DEFAULT_ACCEPTANCE.items()}

@@ -26,6 +26,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from colloc_balance.transcription.compiled import compiled
+
 
 @dataclass
 class NLPDerivatives:
@@ -53,13 +55,16 @@ def _rows_used(pattern: ca.Sparsity, n_out: int, by_column: bool = False) -> set
 
 
 def structured_derivatives(point: ca.Function, n_pts: int, plat: np.ndarray, w: ca.MX, p: ca.MX, Z: ca.MX,
-                           glue: ca.Function) -> NLPDerivatives:
+                           glue: ca.Function, compile_points: bool = False) -> NLPDerivatives:
     """Derivatives of f(w) = F(w, P, p), g(w) = G(w, P, p) with P[:, k] = point(Z[:, k], plat[:, k]).
 
     ``point``: SX Function (z, plat) -> P_k (column vectors); ``Z``: MX n_in x n_pts, affine in the
     MX symbol ``w``; ``p``: the MX symbol of the NLP parameters; ``glue``: Function (w, P, p) -> (f, g)
     with P an n_out x n_pts matrix. Exact for any glue: rows of P outside those the objective and the
     glue's second derivatives touch only enter g and its Jacobian, which use the full P.
+    ``compile_points``: the per-point Jacobians and Hessians inside grad_f, jac_g and hess_lag run as
+    compiled code (``compiled``); f and g, which CasADi differentiates once more when it creates the
+    solver, stay interpreted.
     """
     n_in, n_out = point.size1_in(0), point.size1_out(0)
 
@@ -95,6 +100,7 @@ def structured_derivatives(point: ca.Function, n_pts: int, plat: np.ndarray, w: 
     point_val_jac = ca.Function("point_val_jac", [z, pl], [pz, ca.jacobian(pz, z)])
     point_rows = ca.Function("point_rows", [z, pl], [pz_r, ca.jacobian(pz_r, z)])
     point_hess = ca.Function("point_hess", [z, pl, m], [ca.hessian(ca.dot(m, pz), z)[0]])
+    fast = compiled if compile_points else (lambda f: f)  # only where values are evaluated, never differentiated
     S = ca.DM(ca.Sparsity.triplet(n_out, len(rows), rows, list(range(len(rows)))), 1.0)  # P_k = S P_rows_k
     S_all = ca.DM(ca.Sparsity.triplet(n_out * n_pts, len(rows) * n_pts,
                                       [k * n_out + r for k in range(n_pts) for r in rows],
@@ -104,11 +110,11 @@ def structured_derivatives(point: ca.Function, n_pts: int, plat: np.ndarray, w: 
     lf, lg = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g_s.numel())
     plat_dm = ca.DM(plat)
 
-    P, J_blocks = point_val_jac.map(n_pts)(Z, plat_dm)
+    P, J_blocks = fast(point_val_jac).map(n_pts)(Z, plat_dm)
     g, Gw, GP = glue_g(w, P, p)
     jac = Gw + ca.mtimes(ca.mtimes(GP, _blockdiag(J_blocks, n_in)), A)
 
-    P_r, J_r_blocks = point_rows.map(n_pts)(Z, plat_dm)
+    P_r, J_r_blocks = fast(point_rows).map(n_pts)(Z, plat_dm)
     P_partial = ca.mtimes(S, P_r)  # exact in every row f and the curvature of L depend on
     B_r = _blockdiag(J_r_blocks, n_in)  # d P_rows / dz
     f, Fw, FP = glue_f(w, P_partial, p)
@@ -116,13 +122,15 @@ def structured_derivatives(point: ca.Function, n_pts: int, plat: np.ndarray, w: 
     grad = ca.densify(Fw + ca.mtimes(A.T, ca.mtimes(B_r.T, ca.mtimes(S_all.T, FP))))
 
     mu, Hww, HwP, HPP = glue_h(w, P_partial, p, lf, lg)
-    Hb = _blockdiag(point_hess.map(n_pts)(Z, plat_dm, ca.reshape(mu, n_out, n_pts)), n_in)
+    Hb = _blockdiag(fast(point_hess).map(n_pts)(Z, plat_dm, ca.reshape(mu, n_out, n_pts)), n_in)
     D_r = ca.mtimes(B_r, A)  # d P_rows / dw
     cross = ca.mtimes([HwP, S_all, D_r])
     H = Hww + cross + cross.T + ca.mtimes([D_r.T, ca.mtimes([S_all.T, HPP, S_all]), D_r]) \
         + ca.mtimes([A.T, Hb, A])
+    # f on the interpreted graph: CasADi differentiates f once more when it creates the solver
+    P_values = ca.mtimes(S, point_rows.map(n_pts)(Z, plat_dm)[0]) if compile_points else P_partial
     return NLPDerivatives(
-        f=glue_values(w, P_partial, p)[0], g=ca.densify(glue_values(w, point.map(n_pts)(Z, plat_dm), p)[1]),
+        f=glue_values(w, P_values, p)[0], g=ca.densify(glue_values(w, point.map(n_pts)(Z, plat_dm), p)[1]),
         grad_f=ca.Function("nlp_grad_f", [w, p], [f, grad], ["x", "p"], ["f", "grad_f_x"]),
         jac_g=ca.Function("nlp_jac_g", [w, p], [ca.densify(g), jac], ["x", "p"], ["g", "jac_g_x"]),
         hess_lag=ca.Function("nlp_hess_l", [w, p, lf, lg], [ca.triu(H)],

@@ -564,7 +564,8 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     glue = ca.Function("glue", [w, P, params], [sum(terms.values()), g])
     derivatives = None
     if problem.solver.derivatives == "structured":
-        derivatives = structured_derivatives(stacked, n_pts, mesh.platform, w, params, Z, glue)
+        derivatives = structured_derivatives(stacked, n_pts, mesh.platform, w, params, Z, glue,
+                                             compile_points=problem.solver.compile)
         objective, g_of_w = derivatives.f, derivatives.g  # the glue on cheaper graphs of the point outputs
     else:
         objective, g_of_w = glue(w, stacked.map(n_pts)(Z, ca.DM(mesh.platform)), params)

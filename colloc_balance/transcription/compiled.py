@@ -1,0 +1,87 @@
+"""Per-point functions compiled to machine code (``solver.compile: true``).
+
+CasADi evaluates an SX Function in its virtual machine, one instruction at a time. The NLP's
+per-point Jacobians and Hessians (``derivatives``) are the same few functions at every collocation
+point, so they are worth compiling: CasADi writes them as C, the system's C compiler builds a shared
+library, and the library is kept in a cache keyed by the function itself, so each model is compiled
+once per machine (the sagittal model: ~40 s) and every later solve of any case, mesh or weighting
+loads it at once. The compiled code performs the same operations in the same order: the answers are
+the same to the last bit (set2_cond4, 100 intervals: the same 65 iterations and objective).
+
+Cache: ``$COLLOC_BALANCE_CACHE`` or ``~/.cache/colloc_balance``, subfolder ``compiled``. Compiler:
+``$CC`` or the first of cc, gcc, clang on the PATH. A function above ``MAX_INSTRUCTIONS`` stays
+interpreted (the 3D model's Hessian, 1.9 M instructions, is 49 MB of C that takes gcc longer than a
+solve).
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import casadi as ca
+
+#: Functions with more SX instructions than this are left to CasADi's virtual machine (see above).
+MAX_INSTRUCTIONS = 1_000_000
+#: -O1: most of -O2's speed for a fraction of its compile time on this straight-line code.
+FLAGS = ("-O1", "-shared", "-fPIC")
+
+
+class CompilerNotFound(RuntimeError):
+    """``solver.compile: true`` without a C compiler."""
+
+
+def cache_dir() -> Path:
+    """Where compiled libraries are kept."""
+    root = os.environ.get("COLLOC_BALANCE_CACHE") or Path.home() / ".cache" / "colloc_balance"
+    return Path(root) / "compiled"
+
+
+def find_compiler() -> str:
+    """The C compiler to use: ``$CC``, else cc, gcc or clang on the PATH."""
+    for name in [os.environ.get("CC")] + ["cc", "gcc", "clang"]:
+        if name and shutil.which(name):
+            return str(shutil.which(name))
+    raise CompilerNotFound("solver.compile: true needs a C compiler (cc, gcc or clang on the PATH, or $CC); "
+                           "install one, or set solver.compile: false")
+
+
+def _key(f: ca.Function, compiler: str) -> str:
+    text = "\n".join([f.serialize(), ca.__version__, compiler, " ".join(FLAGS)])
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def compiled(f: ca.Function, log=None) -> ca.Function:
+    """``f`` as a compiled library (built on first use, then loaded from the cache), or ``f`` itself when it
+    is too large to compile (see ``MAX_INSTRUCTIONS``). The returned Function has no derivatives: use it
+    where values are evaluated, never where CasADi must differentiate."""
+    say = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
+    n = f.n_instructions()
+    if n > MAX_INSTRUCTIONS:
+        say(f"{f.name()}: {n:,} instructions, above the {MAX_INSTRUCTIONS:,} compiled; evaluated by CasADi")
+        return f
+    compiler = find_compiler()
+    name = f"{f.name()}_{_key(f, compiler)}"
+    lib = cache_dir() / f"{name}.so"
+    if not lib.is_file():
+        lib.parent.mkdir(parents=True, exist_ok=True)
+        say(f"compiling {f.name()} ({n:,} instructions) once for this model, into {lib.parent}")
+        t0 = time.perf_counter()
+        with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
+            source = Path(tmp) / f"{name}.c"
+            gen = ca.CodeGenerator(source.name, {"with_header": False})
+            gen.add(f)
+            gen.generate(str(tmp) + os.sep)
+            built = Path(tmp) / lib.name
+            run = subprocess.run([compiler, *FLAGS, str(source), "-o", str(built)], capture_output=True, text=True)
+            if run.returncode != 0:
+                raise RuntimeError(f"compiling {f.name()} with {compiler} failed:\n{run.stderr[-2000:]}\n"
+                                   "set solver.compile: false to evaluate it without compiling")
+            os.replace(built, lib)  # atomic: parallel sweep workers may build the same library
+        say(f"compiled {f.name()} in {time.perf_counter() - t0:.0f} s")
+    return ca.external(f.name(), str(lib))
