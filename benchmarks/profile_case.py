@@ -2,10 +2,12 @@
 factorisations, back-solves, inertia corrections, Python overhead, and the KKT system's size.
 
     python benchmarks/profile_case.py [CASE or PROBLEM.yaml] [--intervals N] [--ipopt KEY=VALUE ...]
+        [--set KEY=VALUE ...]
 
 Ipopt's own timing statistics and problem statistics are written to a log file (its
 ``output_file`` option) and read back; iterations with an inertia correction are those whose
-regularisation column (lg(rg)) is not '-'. ``--ipopt`` sets raw Ipopt options to measure a lever.
+regularisation column (lg(rg)) is not '-'. ``--ipopt`` sets raw Ipopt options to measure a lever; ``--set`` any problem-file key (e.g.
+``solver.compile=true``).
 """
 from __future__ import annotations
 
@@ -20,7 +22,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from colloc_balance.problem.problem_file import load_problem
+from colloc_balance.problem.problem_file import load_problem, parse_assignment
 from timed import timed_solve
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -70,9 +72,10 @@ def main() -> None:
     ap.add_argument("case", nargs="?", default="set1_com")
     ap.add_argument("--intervals", type=int, default=None)
     ap.add_argument("--ipopt", action="append", default=[], metavar="KEY=VALUE", help="raw Ipopt option")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a problem-file key")
     args = ap.parse_args()
     path = Path(args.case) if args.case.endswith(".yaml") else ROOT / "problems" / f"{args.case}.yaml"
-    problem = load_problem(path)
+    problem = load_problem(path, dict(parse_assignment(a) for a in args.set))
     if args.intervals:
         problem = problem.with_intervals(args.intervals)
     extra = dict(problem.solver.extra)

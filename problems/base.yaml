@@ -68,6 +68,8 @@ solver:
   linear_solver: mumps     # ma27/ma57/ma86/ma97 when an HSL library is installed
   hessian: exact           # or limited-memory
   derivatives: structured  # per-point derivatives + chain rule (~1 s set-up); or expanded (CasADi on the whole graph, ~20 s)
+  compile: false           # true: the per-point derivatives as compiled code (needs a C compiler; built once per
+                           # model into ~/.cache/colloc_balance, or $COLLOC_BALANCE_CACHE); the same answer, faster
   print_level: 5
 # Acceptance of a solution. joint_speed_deg_s is also a bound of the NLP on every joint speed at the
 # last point (the semi-static end); the stabilised replay may end up to 1 deg/s faster.

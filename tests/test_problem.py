@@ -140,3 +140,11 @@ def test_raw_ipopt_options_written_1e_minus_4_are_numbers():
                       "solver.ipopt.mu_strategy": "adaptive"})
     assert p.solver.extra == {"acceptable_tol": 1e-4, "acceptable_iter": 10, "mu_strategy": "adaptive"}
     assert isinstance(p.solver.extra["acceptable_iter"], int)
+
+
+def test_speed_only_keys_leave_the_hash_alone():
+    """A finished case stays finished when a sweep is resumed with compiled evaluation switched on; any key
+    that can change the answer still changes the hash."""
+    a = load_problem(PROBLEMS / "set1_com.yaml")
+    assert load_problem(PROBLEMS / "set1_com.yaml", {"solver.compile": True}).config_hash() == a.config_hash()
+    assert load_problem(PROBLEMS / "set1_com.yaml", {"solver.tolerance": 1e-7}).config_hash() != a.config_hash()

@@ -30,6 +30,9 @@ HESSIANS = ("exact", "limited-memory")
 #: How the NLP's derivatives are built: per-point derivatives and the chain rule (``derivatives``
 #: module, ~1 s set-up) or CasADi's differentiation of the whole expanded graph (~20 s at 50 intervals).
 DERIVATIVES = ("structured", "expanded")
+#: Keys that change the speed and never the answer, left out of ``Problem.config_hash``: compiled
+#: per-point functions perform the same operations in the same order (the same iterates to the last bit).
+SPEED_ONLY_KEYS = frozenset({"solver.compile"})
 LINEAR_SOLVERS = ("mumps", "ma27", "ma57", "ma77", "ma86", "ma97")
 #: Effort measures (``effort.measure``): sum_j a_j^2, sum_j a_j^3, or sum_j w_j a_j^2 with w_j the
 #: muscle volume (max isometric force x optimal fibre length) normalised to sum to the muscle count.
@@ -247,9 +250,13 @@ class Problem:
                           sort_keys=True, default=str)
 
     def config_hash(self, model_text: str | None = None) -> str:
-        """Hash of the fully resolved configuration, model content included."""
+        """Hash of the fully resolved configuration, model content included, apart from the keys that change
+        how fast the answer comes and never the answer (``SPEED_ONLY_KEYS``): a finished case stays finished
+        when a sweep is resumed with them changed."""
         text = model_text if model_text is not None else Path(self.model_file).read_text()
-        payload = json.dumps({"problem": self.resolved, "model_sha256": hashlib.sha256(text.encode()).hexdigest()},
+        resolved = {k: ({kk: vv for kk, vv in v.items() if f"{k}.{kk}" not in SPEED_ONLY_KEYS}
+                        if isinstance(v, dict) else v) for k, v in self.resolved.items()}
+        payload = json.dumps({"problem": resolved, "model_sha256": hashlib.sha256(text.encode()).hexdigest()},
                              sort_keys=True, default=str)
         return hashlib.sha256(payload.encode()).hexdigest()[:16]
 

@@ -28,8 +28,10 @@ import casadi as ca
 
 #: Functions with more SX instructions than this are left to CasADi's virtual machine (see above).
 MAX_INSTRUCTIONS = 1_000_000
-#: -O1: most of -O2's speed for a fraction of its compile time on this straight-line code.
-FLAGS = ("-O1", "-shared", "-fPIC")
+#: -O1: most of -O2's speed for a fraction of its compile time on this straight-line code; no fused
+#: multiply-adds (GCC contracts a*b+c by default where the processor has them), so that the compiled code
+#: rounds exactly as CasADi's virtual machine does.
+FLAGS = ("-O1", "-ffp-contract=off", "-shared", "-fPIC")
 
 
 class CompilerNotFound(RuntimeError):
