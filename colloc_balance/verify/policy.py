@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
@@ -196,8 +197,6 @@ def policy_replay(sol, perturbation=None):
     """Replay ``sol``'s feedback law (module docstring) under the problem's platform motion (or ``perturbation``,
     one it was not optimised for); returns a ``stabilised.StabilisedResult`` whose correction is 0 (no
     controller is added), so the forward verdict reads it as it reads the stabilised replay."""
-    from threadpoolctl import threadpool_limits
-
     from colloc_balance.verify.simulate import DIVERGED_RAD, explicit_dynamics, forward_signals, numeric, platform_at
     from colloc_balance.verify.stabilised import StabilisedResult
     from colloc_balance.verify.tracking import Gains, TrackingResult
@@ -231,6 +230,7 @@ def policy_replay(sol, perturbation=None):
     return stab
 
 
+@threadpool_limits.wrap(limits=1)  # eigenvalue problems of a few hundred rows: one BLAS thread is faster
 def standing_stability(ocp, feedback_delay_s: float) -> dict:
     """How unstable quiet standing is under its own excitations, against what a delayed law can hold.
 
@@ -341,6 +341,7 @@ def _build_standing_loop(ocp) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
     return a, b, z_y + z_yd @ a, z_yd
 
 
+@threadpool_limits.wrap(limits=1)  # eigenvalue problems of a few hundred rows: one BLAS thread is faster
 def closed_loop_standing(ocp, gains_v: np.ndarray, nodes: int = CLOSED_LOOP_NODES) -> dict:
     """The optimised law's loop linearised at quiet standing: y' = A y + B L C y(t - tau), with A, B the
     explicit dynamics' df/dy and df/de, C the sensed signals' (scaled) derivative and L the law's slope at
