@@ -1,6 +1,6 @@
 """An animated stick figure of a solved case (``motion.gif``): the segments over the moving platform,
 the whole-body centre of mass (with its projection on the platform) and the centre of pressure; 3D
-models get a second, frontal view. Written with matplotlib's Pillow writer (no other dependency).
+models get a second, frontal view. Drawn with matplotlib and written with Pillow (which matplotlib depends on).
 
 Geometry comes from the model's own forward kinematics (``dynamics.multibody``): a segment joins
 each body's origin to the origins of its child bodies; a body with no child body (the trunk, the toes)
