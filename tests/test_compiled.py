@@ -107,3 +107,12 @@ def test_problem_key_reaches_the_derivatives(monkeypatch):
     assert sorted(seen) == ["point_hess", "point_rows", "point_val_jac"]
     with pytest.raises(ProblemFileError, match="solver.compile"):
         load_problem(PROBLEMS / "set1_trunk.yaml", {"solver.compile": "yes"})
+
+
+def test_an_unwritable_cache_is_a_clear_error(tmp_path, monkeypatch):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    monkeypatch.setenv("COLLOC_BALANCE_CACHE", str(blocker))
+    monkeypatch.setattr(comp, "find_compiler", lambda: "cc")
+    with pytest.raises(RuntimeError, match="COLLOC_BALANCE_CACHE"):
+        comp.compiled(_toy_point(), log=lambda m: None)

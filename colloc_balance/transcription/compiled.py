@@ -71,7 +71,11 @@ def compiled(f: ca.Function, log=None) -> ca.Function:
     name = f"{f.name()}_{_key(f, compiler)}"
     lib = cache_dir() / f"{name}.so"
     if not lib.is_file():
-        lib.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            lib.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise RuntimeError(f"solver.compile: cannot create the cache folder {lib.parent} ({exc}); point "
+                               "COLLOC_BALANCE_CACHE at a writable folder, or set solver.compile: false") from exc
         say(f"compiling {f.name()} ({n:,} instructions) once for this model, into {lib.parent}")
         t0 = time.perf_counter()
         with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
