@@ -116,3 +116,23 @@ def test_an_unwritable_cache_is_a_clear_error(tmp_path, monkeypatch):
     monkeypatch.setattr(comp, "find_compiler", lambda: "cc")
     with pytest.raises(RuntimeError, match="COLLOC_BALANCE_CACHE"):
         comp.compiled(_toy_point(), log=lambda m: None)
+
+
+@needs_cc
+def test_two_processes_compile_a_library_once(cache):
+    """Parallel sweep workers meeting the same function: one compiles, the other waits and loads it."""
+    import subprocess
+    import sys
+
+    script = ("import casadi as ca, sys\n"
+              "sys.path.insert(0, sys.argv[1])\n"
+              "from test_compiled import _toy_point\n"
+              "from colloc_balance.transcription.compiled import compiled\n"
+              "g = compiled(_toy_point(), log=print)\n"
+              "print('value', float(g(ca.DM([0.1, 0.2, 0.3]), 0.5)[0]))\n")
+    procs = [subprocess.Popen([sys.executable, "-c", script, str(Path(__file__).parent)], stdout=subprocess.PIPE,
+                              text=True) for _ in range(2)]
+    outs = [p.communicate(timeout=120)[0] for p in procs]
+    assert all(p.returncode == 0 for p in procs), outs
+    assert sum(o.count("compiling toy_point") for o in outs) == 1, outs
+    assert len({o.splitlines()[-1] for o in outs}) == 1  # the same value from both

@@ -15,6 +15,7 @@ solve).
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import shutil
@@ -76,18 +77,43 @@ def compiled(f: ca.Function, log=None) -> ca.Function:
         except OSError as exc:
             raise RuntimeError(f"solver.compile: cannot create the cache folder {lib.parent} ({exc}); point "
                                "COLLOC_BALANCE_CACHE at a writable folder, or set solver.compile: false") from exc
-        say(f"compiling {f.name()} ({n:,} instructions) once for this model, into {lib.parent}")
-        t0 = time.perf_counter()
-        with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
-            source = Path(tmp) / f"{name}.c"
-            gen = ca.CodeGenerator(source.name, {"with_header": False})
-            gen.add(f)
-            gen.generate(str(tmp) + os.sep)
-            built = Path(tmp) / lib.name
-            run = subprocess.run([compiler, *FLAGS, str(source), "-o", str(built)], capture_output=True, text=True)
-            if run.returncode != 0:
-                raise RuntimeError(f"compiling {f.name()} with {compiler} failed:\n{run.stderr[-2000:]}\n"
-                                   "set solver.compile: false to evaluate it without compiling")
-            os.replace(built, lib)  # atomic: parallel sweep workers may build the same library
-        say(f"compiled {f.name()} in {time.perf_counter() - t0:.0f} s")
+        with _exclusive(lib.with_suffix(".lock")):  # parallel sweep workers: one compiles, the others wait
+            if not lib.is_file():
+                _build(f, n, compiler, lib, say)
     return ca.external(f.name(), str(lib))
+
+
+@contextlib.contextmanager
+def _exclusive(lock_path: Path):
+    """An exclusive lock on ``lock_path`` (POSIX file lock; where there is none, no lock: at worst two
+    processes compile the same library and the last one replaces it atomically)."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - Windows
+        yield
+        return
+    with open(lock_path, "w") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def _build(f: ca.Function, n: int, compiler: str, lib: Path, say) -> None:
+    """Generate ``f``'s C and compile it into ``lib`` (atomically)."""
+    name = lib.stem
+    say(f"compiling {f.name()} ({n:,} instructions) once for this model, into {lib.parent}")
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
+        source = Path(tmp) / f"{name}.c"
+        gen = ca.CodeGenerator(source.name, {"with_header": False})
+        gen.add(f)
+        gen.generate(str(tmp) + os.sep)
+        built = Path(tmp) / lib.name
+        run = subprocess.run([compiler, *FLAGS, str(source), "-o", str(built)], capture_output=True, text=True)
+        if run.returncode != 0:
+            raise RuntimeError(f"compiling {f.name()} with {compiler} failed:\n{run.stderr[-2000:]}\n"
+                               "set solver.compile: false to evaluate it without compiling")
+        os.replace(built, lib)  # atomic: a reader never sees half a library
+    say(f"compiled {f.name()} in {time.perf_counter() - t0:.0f} s")
