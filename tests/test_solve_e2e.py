@@ -190,6 +190,7 @@ def test_run_case_writes_spec_folder(tmp_path, coarse, coarse_checks):
     for key in ("case", "weights", "solver", "peaks", "effort", "acceptance", "feet", "cop"):
         assert key in data
     assert set(data["solver"]) >= {"status", "success", "iterations", "wall_time_s", "objective", "terms"}
+    assert data["solver"]["compiled"] is False  # solver.compile is off by default
     assert set(data["peaks"]) == {"com_cm", "trunk_deg", "hip_flexion_deg", "knee_flexion_deg",
                                   "ankle_dorsiflexion_deg", "ankle_plantarflexion_deg"}
     assert all(v >= 0 for v in data["peaks"].values())

@@ -92,9 +92,11 @@ def starts_summary(attempts: list) -> dict:
 
 def _solver_summary(sol) -> dict:
     """Status, iterations and wall time (s; with mesh convergence: the sums over every mesh solved, the
-    final mesh's own as ``final_mesh_*``), objective and cost terms of the final mesh."""
+    final mesh's own as ``final_mesh_*``), objective and cost terms of the final mesh, and whether the per-point
+    derivatives ran compiled (``solver.compile``: the same answer, another speed)."""
     out = {"status": sol.status, "success": sol.success, "iterations": sol.iterations,
-           "wall_time_s": sol.wall_time_s, "objective": sol.objective, "terms": dict(sol.terms)}
+           "wall_time_s": sol.wall_time_s, "objective": sol.objective, "terms": dict(sol.terms),
+           "compiled": bool(sol.problem.solver.compile)}
     if sol.mesh_convergence is not None:
         from colloc_balance.solver.refinement import mesh_totals
 
