@@ -136,3 +136,28 @@ def test_two_processes_compile_a_library_once(cache):
     assert all(p.returncode == 0 for p in procs), outs
     assert sum(o.count("compiling toy_point") for o in outs) == 1, outs
     assert len({o.splitlines()[-1] for o in outs}) == 1  # the same value from both
+
+
+@needs_cc
+@pytest.mark.slow(seconds=25)
+def test_the_sagittal_models_derivatives_compiled_equal_interpreted(cache):
+    """The shipped model's own per-point functions (muscle curves, path polynomials, the multibody terms), compiled
+    into an empty cache (~15 s): the NLP's gradient, Jacobian and Hessian at a random point, exactly equal."""
+    from colloc_balance.problem.problem_file import Mesh, load_problem
+    from colloc_balance.transcription.ocp import build_ocp
+
+    p = load_problem(PROBLEMS / "set1_trunk.yaml", {"mesh.convergence": False})
+    p = replace(p, mesh=Mesh(4, "hermite-simpson"))
+    ref = build_ocp(p)
+    fast = build_ocp(load_problem(PROBLEMS / "set1_trunk.yaml", {"mesh.convergence": False, "solver.compile": True})
+                     .with_nodes(ref.nodes))
+    assert len(list(cache.glob("*.so"))) == 3
+    rng = np.random.default_rng(3)
+    w = ref.w0 + 0.05 * rng.standard_normal(ref.w0.shape)
+    lam = rng.standard_normal(len(ref.lbg))
+    par = ref.parameters()
+    for name, args in (("grad_f", (w, par)), ("jac_g", (w, par)), ("hess_lag", (w, par, 0.7, lam))):
+        got, want = getattr(fast.derivatives, name)(*args), getattr(ref.derivatives, name)(*args)
+        for a, b in zip(*(r if isinstance(r, tuple) else (r,) for r in (got, want))):
+            assert a.sparsity() == b.sparsity(), name
+            np.testing.assert_array_equal(np.array(a.nonzeros()), np.array(b.nonzeros()), err_msg=name)
