@@ -4,14 +4,14 @@ CasADi evaluates an SX Function in its virtual machine, one instruction at a tim
 per-point Jacobians and Hessians (``derivatives``) are the same few functions at every collocation
 point, so they are worth compiling: CasADi writes them as C, the system's C compiler builds a shared
 library, and the library is kept in a cache keyed by the function itself, so each model is compiled
-once per machine (the sagittal model: ~40 s) and every later solve of any case, mesh or weighting
+once per machine (the sagittal model: 13-15 s) and every later solve of any case, mesh or weighting
 loads it at once. The compiled code performs the same operations in the same order: the answers are
 the same to the last bit (set2_cond4, 100 intervals: the same 65 iterations and objective).
 
 Cache: ``$COLLOC_BALANCE_CACHE`` or ``~/.cache/colloc_balance``, subfolder ``compiled``. Compiler:
 ``$CC`` or the first of cc, gcc, clang on the PATH. A function above ``MAX_INSTRUCTIONS`` stays
-interpreted (the 3D model's Hessian, 1.9 M instructions, is 49 MB of C that takes gcc longer than a
-solve).
+interpreted (the 3D model's Hessian, 1.9 M instructions, is 49 MB of C that gcc was still compiling
+after 12 minutes).
 """
 from __future__ import annotations
 
