@@ -18,35 +18,27 @@ import time
 from pathlib import Path
 
 from colloc_balance.problem.problem_file import load_problem
-from colloc_balance.solver.ipopt import Solver
 from colloc_balance.solver.solve import solve
-from colloc_balance.transcription.ocp import build_ocp
+from timed import timed_solve
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
 def one_solve(path: Path, intervals: int, compile_points: bool, converged: bool) -> dict:
     over = {"solver.compile": compile_points}
-    if not converged:
-        over["mesh.convergence"] = False
-    problem = load_problem(path, over)
-    if not converged:
-        problem = problem.with_intervals(intervals)
-    w0, c0 = time.perf_counter(), time.process_time()
     if converged:
+        problem = load_problem(path, over)
+        w0, c0 = time.perf_counter(), time.process_time()
         sol = solve(problem, print_level=0, log=lambda *a: None)
-        w1 = c1 = None
         history = sol.mesh_convergence["history"]
-        its = sum(h["iterations"] for h in history)
-        meshes = " > ".join(str(h["intervals"]) for h in history)
+        secs = {"build": float("nan"), "solve": time.perf_counter() - w0, "solve_cpu": time.process_time() - c0}
+        its, meshes = sum(h["iterations"] for h in history), " > ".join(str(h["intervals"]) for h in history)
     else:
-        ocp = build_ocp(problem)
-        w1, c1 = time.perf_counter(), time.process_time()
-        sol = Solver(ocp, print_level=0).solve()
+        problem = load_problem(path, {**over, "mesh.convergence": False}).with_intervals(intervals)
+        _, _, sol, secs = timed_solve(problem)
         its, meshes = sol.iterations, str(intervals)
-    w2, c2 = time.perf_counter(), time.process_time()
-    return {"build_s": (w1 - w0) if w1 else float("nan"), "solve_s": w2 - (w1 or w0), "cpu_s": c2 - (c1 or c0),
-            "iterations": its, "objective": sol.objective, "meshes": meshes, "status": sol.status}
+    return {"build_s": secs["build"], "solve_s": secs["solve"], "cpu_s": secs["solve_cpu"], "iterations": its,
+            "objective": sol.objective, "meshes": meshes, "status": sol.status}
 
 
 def main() -> None:

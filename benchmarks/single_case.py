@@ -113,7 +113,7 @@ def main() -> None:
           f"{'accepted' if fv['accepted'] else 'REJECTED: ' + ', '.join(fv['failed'])}, gap {fv['max_joint_gap_deg']:.3f} deg, "
           f"correction {fv['max_feedback_correction']:.4f}), open-loop replay {ct['open_loop_replay']:.2f} s, "
           f"per-interval check {ct['per_interval_check']:.2f} s")
-    print(f"total          {sum(secs.values()) + t_checks:8.2f} s   (goal: solve <= 10 s, stretch 5 s)")
+    print(f"total          {secs['build'] + secs['create'] + secs['solve'] + t_checks:8.2f} s   (goal: solve <= 10 s, stretch 5 s)")
 
 
 if __name__ == "__main__":

@@ -8,9 +8,9 @@ import pytest
 
 #: The environment as the test run found it (before the pinning below), for subprocesses whose output
 #: must match files generated outside the tests (the model importer's path fits depend on BLAS's threads).
+_PINNED_HERE = os.environ.get("_COLLOC_BALANCE_TESTS_PINNED") == "1"  # by this file, in the controlling process
 UNPINNED_ENV = {k: v for k, v in os.environ.items()
-                if os.environ.get("_COLLOC_BALANCE_TESTS_PINNED") != "1" or k not in ("OMP_NUM_THREADS",
-                                                                                 "_COLLOC_BALANCE_TESTS_PINNED")}
+                if not (_PINNED_HERE and k in ("OMP_NUM_THREADS", "_COLLOC_BALANCE_TESTS_PINNED"))}
 # Each xdist worker gets its share of the cores for OpenMP/BLAS (MUMPS), set before CasADi loads and
 # inherited by the command-line subprocesses: two workers of two threads each on two cores spin-wait
 # on each other (sweeps measured 502 s oversubscribed against 373 s with one thread per process).
@@ -18,7 +18,7 @@ UNPINNED_ENV = {k: v for k, v in os.environ.items()
 # workers inherit its environment: a value pinned here (marked so) is replaced in each worker, a value the
 # user set is kept.
 _workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
-if "OMP_NUM_THREADS" not in os.environ or os.environ.get("_COLLOC_BALANCE_TESTS_PINNED") == "1":
+if _PINNED_HERE or "OMP_NUM_THREADS" not in os.environ:
     os.environ["OMP_NUM_THREADS"] = str(max(1, (os.cpu_count() or 1) // _workers))
     os.environ["_COLLOC_BALANCE_TESTS_PINNED"] = "1"
 os.environ.setdefault("OMP_DYNAMIC", "FALSE")

@@ -48,8 +48,9 @@ def cache_dir() -> Path:
 def find_compiler() -> str:
     """The C compiler to use: ``$CC``, else cc, gcc or clang on the PATH."""
     for name in [os.environ.get("CC")] + ["cc", "gcc", "clang"]:
-        if name and shutil.which(name):
-            return str(shutil.which(name))
+        found = shutil.which(name) if name else None
+        if found:
+            return found
     raise CompilerNotFound("solver.compile: true needs a C compiler (cc, gcc or clang on the PATH, or $CC); "
                            "install one, or set solver.compile: false")
 

@@ -136,25 +136,20 @@ def search_problem(problem):
     return replace(problem, control=c).with_intervals(4)
 
 
+# BLAS on one thread: the search is eigenvalue problems of a few hundred to a few thousand rows, and a second
+# thread made it slower even on an idle machine (one round on 3 nodes and the 24-node check: 15.5 s on one thread,
+# 18.4 s on two, 21.8 s with BLAS's own choice) and ~25x slower beside another solve
+@threadpool_limits.wrap(limits=1)
 def find_standing_law(problem, rounds: int = 10, nodes: int = 6, log=print) -> StandingLaw:
     """Search the signed gains of a linear law of ``problem``'s sensed signals for the lowest rightmost root of
     its loop at quiet standing (module docstring); ``log`` gets one line per round."""
     from colloc_balance.transcription.ocp import build_ocp
+    from colloc_balance.verify.policy import standing_loop
 
     if not problem.control.feedback:
         raise ValueError(f"{problem.file}: control.mode: a standing law is a feedback law (set mode: "
                          "delayed_feedback and its signals)")
     ocp = build_ocp(search_problem(problem))
-    # BLAS on one thread: the search is eigenvalue problems of a few hundred to a few thousand rows, and a
-    # second thread made it slower even on an idle machine (one round on 3 nodes and the 24-node check: 15.5 s
-    # on one thread, 18.4 s on two, 21.8 s with BLAS's own choice) and ~25x slower beside another solve
-    with threadpool_limits(1):
-        return _search(problem, ocp, rounds, nodes, log)
-
-
-def _search(problem, ocp, rounds: int, nodes: int, log) -> StandingLaw:
-    from colloc_balance.verify.policy import standing_loop
-
     law = ocp.feedback
     a, b, c, _ = standing_loop(ocp)
     bk = b @ ocp.excitation_map
