@@ -744,6 +744,35 @@ def test_a_standing_law_file_is_added_to_the_law_and_sets_its_loop_at_standing(t
     assert np.max(np.abs(law.standing_term(z))) > 1e-4
 
 
+def test_with_gains_none_only_the_standing_law_and_the_feedforward_act(tmp_path):
+    """``control.gains: none``: no gain variables (so no dense gain columns in the NLP); the excitations after the
+    delay are e_stand + K0 z(t - tau) + the feedforward, and the replay's law reads the same. Without a standing
+    law, or with synergies, the file is refused naming the key."""
+    from colloc_balance.solver.ipopt import solve_on_mesh
+    from colloc_balance.transcription.ocp import build_ocp
+
+    over = {**SMALL, "control.signals": ["com_velocity", "joint_angles"], "control.gains": "none"}
+    names = ["com_velocity", "ankle_dorsiflexion_angle", "knee_flexion_angle", "hip_flexion_angle"]
+    f = tmp_path / "law.npz"
+    np.savez(f, gains=np.random.default_rng(5).normal(scale=0.01, size=(46, 4)), signals=np.array(names))
+    for bad, key in (({}, "control.gains"), ({"control.standing_law": str(f), "control.synergies": 2},
+                                              "control.synergies")):
+        with pytest.raises(ProblemFileError) as err:
+            load_problem(ROOT / "problems" / "set1_trunk.yaml", {**over, **bad})
+        assert err.value.key == key
+    problem = load_problem(ROOT / "problems" / "set1_trunk.yaml",
+                           {**over, "control.standing_law": str(f), "control.feedforward": "free"})
+    ocp = build_ocp(problem)
+    assert ocp.layout.n_gains == 0 and ocp.layout.n_feedforward > 0
+    law = ocp.feedback
+    assert np.array_equal(law.gain_matrix(np.zeros(0)), np.zeros((law.n_e, law.n_dir)))
+    sol = solve_on_mesh(problem)
+    assert sol.success, sol.status
+    cols = sol.ocp.scheme.node_columns(len(sol.ocp.nodes))[sol.ocp.nodes > 0.1 + 1e-12]
+    assert np.max(np.abs(_replayed_law_at_nodes(sol) - sol.excitations[:, cols])) < 1e-6
+    assert np.max(np.abs(np.asarray(sol.ocp.layout.feedforward(sol.w)))) > 1e-4  # what the NLP chose
+
+
 def test_a_standing_law_found_for_another_standing_is_refused(tmp_path):
     """The file records what its law was found for (model file, overrides, floor, delay); another problem that
     reads it gets an error naming the key and the difference."""

@@ -133,12 +133,16 @@ def test_mesh_refinement_concentrates_the_intervals(tmp_path):
     assert p.with_intervals(80).mesh.refine == p.mesh.refine
 
 
-def test_raw_ipopt_options_written_1e_minus_4_are_numbers():
-    """YAML 1.1 reads 1e-4 (no point) as a string; Ipopt would reject it with a type error deep in CasADi."""
+def test_raw_ipopt_options_written_1e_minus_4_are_numbers_and_yes_stays_yes(tmp_path):
+    """YAML 1.1 reads 1e-4 (no point) as a string and yes / no as booleans; Ipopt would reject either with a type
+    error deep in CasADi."""
     p = load_problem(PROBLEMS / "set1_trunk.yaml",
                      {"solver.ipopt.acceptable_tol": "1e-4", "solver.ipopt.acceptable_iter": "10",
-                      "solver.ipopt.mu_strategy": "adaptive"})
-    assert p.solver.extra == {"acceptable_tol": 1e-4, "acceptable_iter": 10, "mu_strategy": "adaptive"}
+                      "solver.ipopt.mu_strategy": "adaptive", "solver.ipopt.print_timing_statistics": True})
+    assert p.solver.extra == {"acceptable_tol": 1e-4, "acceptable_iter": 10, "mu_strategy": "adaptive",
+                              "print_timing_statistics": "yes"}
+    from_file = load_problem(_write(tmp_path, "solver: {ipopt: {print_timing_statistics: no}}\n"))
+    assert from_file.solver.extra == {"print_timing_statistics": "no"}
     assert isinstance(p.solver.extra["acceptable_iter"], int)
 
 

@@ -10,7 +10,9 @@ acceleration relative to the feet, trunk angle and angular velocity; and, by ``J
 angle and every joint angular velocity of the model), Y_s their scales
 (``SIGNAL_SCALES``, SI), r a smooth ramp (0 below 0, linear above ``rectification_width``) and
 non-negative gains constant in time: one per muscle, signal and direction (``gains: per_muscle``) or
-``synergies: N`` non-negative muscle weights (0..1) times non-negative per-synergy gains.
+``synergies: N`` non-negative muscle weights (0..1) times non-negative per-synergy gains; ``gains: none`` optimises
+no gains at all (the feedback is then the fixed ``standing_law`` alone, and what the NLP chooses is the
+feedforward term, if any).
 ``rectification: none`` drops the ramp: the law is then linear, e_m = e_m,stand + sum_s k_ms y_s / Y_s with one
 signed gain per muscle and signal (in [-max_gain, max_gain]; synergies: non-negative weights times signed
 per-synergy gains), it can lower an excitation below quiet standing, and the excitation bounds hold it (path
@@ -53,7 +55,7 @@ EDGE_UNITS = {"com_displacement": ("cm", 100.0), "com_velocity": ("cm/s", 100.0)
 JOINT_SIGNALS = ("joint_angles", "joint_velocities")
 JOINT_SUFFIX = {"joint_angles": "_angle", "joint_velocities": "_velocity"}
 MODES = ("open_loop", "delayed_feedback")
-GAIN_MODES = ("per_muscle", "synergies")
+GAIN_MODES = ("per_muscle", "synergies", "none")
 KEYS = {"mode", "feedback_delay_s", "signals", "gains", "synergies", "rectification", "rectification_width",
         "max_gain", "start", "feedforward", "feedforward_weight", "standing_law"}
 #: ``ramp``: each signal direction through the smooth ramp r (the law is flat at quiet standing);
@@ -156,11 +158,14 @@ def parse_control(r, raw, delay_s: float, window_s: tuple[float, float], excitat
         raise r.err("control.signals", signals,
                     f"a non-empty list of distinct names from {list(SIGNALS + JOINT_SIGNALS)}")
     gains = r.choice(raw, "gains", "control", GAIN_MODES, "per_muscle")
-    syn = r.num(raw, "synergies", "control", 0 if gains == "per_muscle" else ..., 0, 50, integer=True)
+    syn = r.num(raw, "synergies", "control", 0 if gains != "synergies" else ..., 0, 50, integer=True)
     if gains == "synergies" and syn < 1:
         raise r.err("control.synergies", syn, "an integer >= 1 with gains: synergies")
-    if gains == "per_muscle" and syn:
-        raise r.err("control.synergies", syn, "no synergies with gains: per_muscle (set gains: synergies)")
+    if gains != "synergies" and syn:
+        raise r.err("control.synergies", syn, f"no synergies with gains: {gains} (set gains: synergies)")
+    if gains == "none" and raw.get("standing_law") is None:
+        raise r.err("control.gains", "none", "per_muscle or synergies without control.standing_law (with gains: none "
+                    "the feedback is the fixed standing law alone)")
     if excitation.parameterisation != "mesh":
         raise r.err("excitation.parameterisation", excitation.parameterisation,
                     "mesh with control.mode delayed_feedback (the law gives the excitation at every mesh node)")

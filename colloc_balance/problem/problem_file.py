@@ -592,7 +592,7 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     extra = s_d.get("ipopt", {})
     if not isinstance(extra, dict):
         raise r.err("solver.ipopt", extra, "a mapping of raw Ipopt options")
-    extra = {k: _number_if_numeric(v) for k, v in extra.items()}  # YAML 1.1 reads 1e-4 as a string
+    extra = {k: _ipopt_value(v) for k, v in extra.items()}
     solver = SolverOptions(
         max_iterations=r.num(s_d, "max_iterations", "solver", 1000, 0, integer=True),
         tolerance=r.num(s_d, "tolerance", "solver", 1e-6, 0.0, strict_lo=True),
@@ -677,6 +677,14 @@ def _model_of(model_file: str, mtime_ns: int, size: int):
     from colloc_balance.model.schema import load_model
 
     return load_model(model_file)
+
+
+def _ipopt_value(v):
+    """A raw Ipopt option's value as Ipopt takes it: YAML 1.1 reads ``yes``/``no`` as booleans (Ipopt wants the
+    strings) and keeps ``1e-4`` as a string (Ipopt wants the number)."""
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    return _number_if_numeric(v)
 
 
 def _number_if_numeric(v):

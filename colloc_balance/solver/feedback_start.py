@@ -28,6 +28,8 @@ def fitted_gains(law, signals_at_points: np.ndarray, e_nodes: np.ndarray) -> np.
     least squares)."""
     from scipy.optimize import lsq_linear, nnls
 
+    if law.n_gains == 0:  # gains: none
+        return np.zeros(0)
     z = law.delayed_scaled(signals_at_points)
     r = law.directions(z)  # n_dir x nodes
     target = e_nodes - law.e_stand[:, None] - law.standing_term(z)  # what the fixed standing law leaves

@@ -139,6 +139,8 @@ class FeedbackLaw:
     @property
     def n_gains(self) -> int:
         c = self.control
+        if c.gains == "none":
+            return 0
         return self.n_e * self.n_dir if c.gains == "per_muscle" else c.synergies * (self.n_e + self.n_dir)
 
     def gain_bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -146,7 +148,7 @@ class FeedbackLaw:
         synergies: weights in [0, 1], gains as G."""
         c = self.control
         low_gain = -c.max_gain if self.linear else 0.0
-        if c.gains == "per_muscle":
+        if c.gains in ("per_muscle", "none"):
             return np.full(self.n_gains, low_gain), np.full(self.n_gains, c.max_gain)
         n_w = c.synergies * self.n_e
         return (np.r_[np.zeros(n_w), np.full(self.n_gains - n_w, low_gain)],
@@ -155,7 +157,7 @@ class FeedbackLaw:
     def gain_guess(self) -> np.ndarray:
         """A start inside the bounds (the law is e_stand for any gains at quiet standing)."""
         c = self.control
-        if c.gains == "per_muscle":
+        if c.gains in ("per_muscle", "none"):
             return np.full(self.n_gains, 0.1)
         n_w = c.synergies * self.n_e
         return np.r_[np.full(n_w, 0.5), np.full(self.n_gains - n_w, 0.2)]
@@ -163,7 +165,10 @@ class FeedbackLaw:
     def gain_matrix(self, v):
         """G (n_e x n_dir) from the gain variables (CasADi or numpy); synergies: W @ H."""
         c = self.control
-        reshape = ca.reshape if isinstance(v, (ca.MX, ca.SX, ca.DM)) else (lambda a, r, k: np.reshape(a, (r, k), "F"))
+        symbolic = isinstance(v, (ca.MX, ca.SX, ca.DM))
+        if c.gains == "none":  # no optimised law: G = 0
+            return type(v).zeros(self.n_e, self.n_dir) if symbolic else np.zeros((self.n_e, self.n_dir))
+        reshape = ca.reshape if symbolic else (lambda a, r, k: np.reshape(a, (r, k), "F"))
         if c.gains == "per_muscle":
             return reshape(v, self.n_e, self.n_dir)
         n_w = c.synergies * self.n_e
