@@ -86,10 +86,24 @@ def _cmd_solve(args) -> int:
     if problem.family:  # several platform profiles, one feedback law
         from colloc_balance.studies.family import run_family
 
+        if args.start_from:
+            print(f"error: --start-from: {args.problem} is a family of platform profiles; a family starts from its own "
+                  "guess (solve it without --start-from)", file=sys.stderr)
+            return 2
+
         fam = run_family(problem, args.out, print_level=args.print_level)
         return 0 if fam["success"] and all(r["collocation_accepted"] and r["forward_accepted"]
                                            for r in fam["profiles"]) else 1
-    _, summ = run_case(problem, args.out, print_level=args.print_level)
+    guess = None
+    if args.start_from:
+        from colloc_balance.studies.case import start_from_case
+
+        try:
+            guess = start_from_case(problem, args.start_from)
+        except (ValueError, FileNotFoundError) as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+    _, summ = run_case(problem, args.out, guess=guess, print_level=args.print_level)
     a = summ["acceptance"]
     conv = summ["mesh"].get("convergence")
     converged = conv is None or conv["converged"]  # asked for and not reached: the figures are the mesh's
@@ -241,6 +255,9 @@ def build_parser() -> argparse.ArgumentParser:
     so.add_argument("--out", default="results", help="output folder; the case goes to OUT/<case>/ (default results)")
     so.add_argument("--intervals", type=_count(3), default=None, help="override mesh.intervals")
     so.add_argument("--print-level", type=int, default=None, help="Ipopt print level (default from the problem, 5)")
+    so.add_argument("--start-from", metavar="CASE_DIR", default=None,
+                    help="start from a finished case folder of this problem (e.g. another weighting's), warm, on "
+                         "that case's mesh")
     _add_set(so)
     so.set_defaults(func=_cmd_solve)
 

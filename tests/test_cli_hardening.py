@@ -271,3 +271,29 @@ def test_stabilise_writes_a_standing_law_the_problem_then_reads(tmp_path, capsys
     assert main(["stabilise", str(PROBLEMS / "set1_trunk.yaml"), "--out", str(tmp_path / "x.npz")]) == 2
     assert "control.mode" in capsys.readouterr().err
     assert main(["stabilise", str(prob), "--out", str(tmp_path / "x.txt")]) == 2
+
+
+@pytest.mark.slow(seconds=25)
+def test_solve_starts_from_a_finished_case_and_refuses_one_of_another_nlp(tmp_path, capsys):
+    """``solve --start-from CASE_DIR``: the same problem restarted from its own optimum needs at most 3 Ipopt
+    iterations (from the default guess it needs ~40) and reaches the same objective; a case of another mesh (loop
+    off) or of another NLP is refused with exit 2, saying what differs."""
+    from colloc_balance.cli import main
+
+    prob = str(PROBLEMS / "set1_trunk.yaml")
+    base = ["--intervals", INTERVALS, "--print-level", "0", "--set", "mesh.convergence=false"]
+    assert main(["solve", prob, "--out", str(tmp_path / "a"), *base]) in (0, 1)
+    first = json.loads((tmp_path / "a" / "set1_trunk" / "summary.json").read_text())
+    assert first["solver"]["iterations"] > 10
+    case = str(tmp_path / "a" / "set1_trunk")
+    assert main(["solve", prob, "--out", str(tmp_path / "b"), "--start-from", case, *base]) in (0, 1)
+    again = json.loads((tmp_path / "b" / "set1_trunk" / "summary.json").read_text())
+    assert again["solver"]["iterations"] <= 3 and again["attempts"][0]["start"] == "warm from the given solution"
+    assert again["solver"]["objective"] == pytest.approx(first["solver"]["objective"], rel=1e-8)
+    capsys.readouterr()
+    assert main(["solve", prob, "--out", str(tmp_path / "c"), "--start-from", case, "--intervals", "12",
+                 "--print-level", "0", "--set", "mesh.convergence=false"]) == 2
+    assert "10 intervals" in capsys.readouterr().err
+    feedback = str(PROBLEMS / "feedback" / "set1_trunk.yaml")
+    assert main(["solve", feedback, "--out", str(tmp_path / "d"), "--start-from", case, *base]) == 2
+    assert "another model, control or options" in capsys.readouterr().err

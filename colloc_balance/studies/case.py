@@ -93,6 +93,32 @@ def load_case(folder: str | Path) -> Solution:
     return solution_from_vectors(ocp, problem, data["w"], data["lam_g"], data["lam_x"], summ["solver"]["status"])
 
 
+def start_from_case(problem: Problem, folder: str | Path) -> Solution:
+    """A finished case folder as the start of ``problem`` (another weighting, or the same problem once more): its
+    solution, checked to be a start of this problem's NLP on that case's mesh. With ``mesh.convergence`` on, the loop
+    starts on that mesh; with it off the case must have been solved on this problem's own mesh. Raises ValueError
+    saying which differs."""
+    import numpy as np
+
+    from colloc_balance.solver.refinement import own_nodes
+    from colloc_balance.transcription.ocp import build_ocp
+
+    sol = load_case(folder)
+    nodes = sol.ocp.nodes
+    if not problem.mesh.convergence.enabled and not np.array_equal(nodes, own_nodes(problem)):
+        raise ValueError(f"--start-from {folder}: that case was solved on {len(nodes) - 1} intervals and this problem "
+                         f"({problem.file}, mesh.convergence off) is solved on its own {len(own_nodes(problem)) - 1}; "
+                         "give a case solved on the same mesh, or turn mesh.convergence on (the loop then starts on "
+                         "that case's mesh)")
+    if sol.ocp.problem.resolved_without_weights() != problem.with_nodes(nodes).resolved_without_weights():
+        n_own = build_ocp(problem.with_nodes(nodes)).w0.size
+        if n_own != sol.w.size:
+            raise ValueError(f"--start-from {folder}: that case's NLP has {sol.w.size} variables and this problem's on "
+                             f"the same mesh has {n_own}: it was solved with another model, control or options; give "
+                             "a case of this problem (the weights may differ)")
+    return sol
+
+
 def write_robustness(folder: str | Path, variation: float = 0.2, log=print) -> list[dict]:
     """``robustness.json`` and ``robustness.csv`` in a case folder: its optimum replayed on profiles it was
     not optimised for (``verify.robustness``)."""
