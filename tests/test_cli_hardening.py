@@ -276,7 +276,7 @@ def test_stabilise_writes_a_standing_law_the_problem_then_reads(tmp_path, capsys
 @pytest.mark.slow(seconds=25)
 def test_solve_starts_from_a_finished_case_and_refuses_one_of_another_nlp(tmp_path, capsys):
     """``solve --start-from CASE_DIR``: the same problem restarted from its own optimum needs at most 3 Ipopt
-    iterations (from the default guess it needs ~40) and reaches the same objective; a case of another mesh (loop
+    iterations (from the default guess it needs 47) and reaches the same objective; a case of another mesh (loop
     off) or of another NLP is refused with exit 2, saying what differs."""
     from colloc_balance.cli import main
 
