@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import casadi as ca
 import numpy as np
 import pytest
 from scipy.linalg import expm, solve_discrete_are
@@ -185,3 +186,73 @@ def test_verdict_names_the_deciding_figure():
     assert ok["accepted"] and ok["decided_by"]["figure"] == "gap"
     nan = verdict({"com_cm": float("nan")}, {"com_cm": 0.5})
     assert not nan["accepted"]
+
+
+def _perturbed_states(ocp, rng, k: int = 3) -> list[np.ndarray]:
+    """States near quiet standing: joints a few degrees off, some speed, mid activations, tendon forces +-10 %."""
+    n_q, n_m = ocp.model.n_q, ocp.model.n_muscles
+    y0 = ocp.standing.state(ocp.elastic)
+    out = []
+    for _ in range(k):
+        y = np.array(y0, float).copy()
+        y[:n_q] += np.radians(rng.uniform(-2, 2, n_q))
+        y[n_q:2 * n_q] = rng.uniform(-0.5, 0.5, n_q)
+        y[2 * n_q:2 * n_q + n_m] = rng.uniform(0.1, 0.6, n_m)
+        if ocp.elastic:
+            y[2 * n_q + n_m:] *= rng.uniform(0.9, 1.1, n_m)
+        out.append(y)
+    return out
+
+
+def test_numeric_explicit_dynamics_equal_the_symbolic_ones_on_the_sagittal_model():
+    """The replays' numeric solve of the accelerations (the 3D model's path) and its Jacobian against CasADi's
+    symbolic ones, at perturbed states: equal to rounding (1e-9 relative to the largest entry; both are exact);
+    df/de against central differences (1e-6 of the largest entry: the activation dynamics are smooth)."""
+    from colloc_balance.problem.problem_file import load_problem
+    from colloc_balance.transcription.ocp import build_ocp
+    from colloc_balance.verify.simulate import explicit_dynamics, numeric, numeric_solve_parts
+
+    root = __import__("pathlib").Path(__file__).resolve().parent.parent
+    ocp = build_ocp(load_problem(root / "problems" / "set1_trunk.yaml").with_intervals(6))
+    f_sym, j_sym = (numeric(fn) for fn in explicit_dynamics(ocp))
+    f_num, j_num, ab = numeric_solve_parts(ocp)  # the 3D model's path, on the sagittal model
+    rng = np.random.default_rng(3)
+    plat = np.array([0.02, 0.3, 2.0])
+    for y in _perturbed_states(ocp, rng):
+        e = rng.uniform(0.01, 1.0, ocp.model.n_muscles)
+        want_f, want_j = f_sym(y, e, plat)[0].copy(), j_sym(y, e, plat)[0].copy()
+        np.testing.assert_allclose(f_num(y, e, plat), want_f, rtol=0, atol=1e-9 * np.max(np.abs(want_f)))
+        np.testing.assert_allclose(j_num(y, e, plat), want_j, rtol=0, atol=1e-9 * np.max(np.abs(want_j)))
+        b = ab(y, e, plat)[1]
+        step = 1e-6
+        fd = np.column_stack([(f_num(y, e + step * np.eye(len(e))[i], plat) - f_num(y, e - step * np.eye(len(e))[i],
+                                                                                  plat)) / (2 * step)
+                              for i in range(len(e))])
+        np.testing.assert_allclose(b, fd, rtol=0, atol=1e-6 * np.max(np.abs(b)))
+
+
+@pytest.mark.slow(seconds=20)
+def test_numeric_explicit_dynamics_of_the_3d_model_hold_the_feet_and_differentiate_exactly():
+    """3D: the numeric right-hand side equals the symbolic one (the feet constraints solved with the accelerations)
+    and its Jacobian equals central differences of it (step 1e-6 of each state's scale: agreement to 1e-5 of the
+    largest entry, the differences' own error)."""
+    from colloc_balance.problem.problem_file import load_problem
+    from colloc_balance.transcription.ocp import build_ocp
+    from colloc_balance.verify.simulate import explicit_numeric, explicit_ydot
+
+    root = __import__("pathlib").Path(__file__).resolve().parent.parent
+    ocp = build_ocp(load_problem(root / "problems" / "3d" / "set1_trunk.yaml").with_intervals(4))
+    f_num, j_num = explicit_numeric(ocp)
+    rng = np.random.default_rng(4)
+    plat = np.array([0.02, 0.3, 2.0])
+    y = _perturbed_states(ocp, rng, 1)[0]
+    e = rng.uniform(0.01, 1.0, ocp.model.n_muscles)
+    sym = explicit_ydot(ocp)  # the right-hand side alone (its symbolic Jacobian takes 10 s to build)
+    want = np.asarray(ca.Function("f", list(sym[:3]), [sym[3]])(y, e, plat)).ravel()
+    got = f_num(y, e, plat)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-9 * np.max(np.abs(want)))
+    jac = j_num(y, e, plat)
+    step = 1e-6 * np.maximum(np.abs(y), 1e-2)
+    fd = np.column_stack([(f_num(y + s * np.eye(len(y))[i], e, plat) - f_num(y - s * np.eye(len(y))[i], e, plat))
+                          / (2 * s) for i, s in enumerate(step)])
+    np.testing.assert_allclose(jac, fd, rtol=0, atol=1e-5 * np.max(np.abs(jac)))

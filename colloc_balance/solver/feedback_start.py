@@ -117,7 +117,7 @@ def start_from_standing_law(ocp) -> tuple[np.ndarray, dict]:
     from types import SimpleNamespace
 
     from colloc_balance.verify.policy import policy_replay, sense_function
-    from colloc_balance.verify.simulate import explicit_dynamics, numeric, platform_at
+    from colloc_balance.verify.simulate import explicit_numeric, numeric, platform_at
 
     law, lay = ocp.feedback, ocp.layout
     if law.k_standing is None:
@@ -134,9 +134,9 @@ def start_from_standing_law(ocp) -> tuple[np.ndarray, dict]:
                            f"body up under this platform motion ({res.message}); start from open_loop_fit instead")
     y = res.y_report  # n_y x points
     e_m = np.vstack([np.interp(ocp.times, res.t_samples, row) for row in res.e_samples])  # muscles x points
-    f = numeric(explicit_dynamics(ocp)[0])
+    f = explicit_numeric(ocp)[0]
     plat = platform_at(ocp.problem.perturbation, ocp.times)
-    ydot = np.column_stack([f(y[:, k], e_m[:, k], plat[:, k])[0].copy() for k in range(len(ocp.times))])
+    ydot = np.column_stack([f(y[:, k], e_m[:, k], plat[:, k]) for k in range(len(ocp.times))])
     n_q, n_m = ocp.model.n_q, ocp.model.n_muscles
     _, u_w, _, e_const = lay.split(w)
     u = np.array(u_w) * ocp.u_scale[:, None]

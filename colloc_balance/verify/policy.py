@@ -197,7 +197,7 @@ def policy_replay(sol, perturbation=None):
     """Replay ``sol``'s feedback law (module docstring) under the problem's platform motion (or ``perturbation``,
     one it was not optimised for); returns a ``stabilised.StabilisedResult`` whose correction is 0 (no
     controller is added), so the forward verdict reads it as it reads the stabilised replay."""
-    from colloc_balance.verify.simulate import DIVERGED_RAD, explicit_dynamics, forward_signals, numeric, platform_at
+    from colloc_balance.verify.simulate import DIVERGED_RAD, explicit_numeric, forward_signals, numeric, platform_at
     from colloc_balance.verify.stabilised import StabilisedResult
     from colloc_balance.verify.tracking import Gains, TrackingResult
 
@@ -205,12 +205,12 @@ def policy_replay(sol, perturbation=None):
     ocp = sol.ocp
     n_q, n_m = ocp.model.n_q, ocp.model.n_muscles
     with threadpool_limits(1):
-        f_fn, jac_fn = (numeric(fn) for fn in explicit_dynamics(ocp))
+        f_fn, jac_fn = explicit_numeric(ocp)
         sense_fn = numeric(sense_function(ocp))
         pert = perturbation or ocp.problem.perturbation
         plat = pert.at
         res = integrate_delayed(
-            lambda t, y, e: f_fn(y, e, plat(t))[0].copy(), lambda t, y, e: jac_fn(y, e, plat(t))[0].copy(),
+            lambda t, y, e: f_fn(y, e, plat(t)), lambda t, y, e: jac_fn(y, e, plat(t)),
             lambda t, y, yd: sense_fn(y, yd, plat(t))[0].copy(), policy_control(sol), sol.states[:, 0],
             (ocp.times[0], ocp.times[-1]), ocp.feedback.tau_s, ocp.times,
             breakpoints=np.array([ocp.problem.t_start_s + ocp.problem.delay.duration_s]),
@@ -243,12 +243,13 @@ def standing_stability(ocp, feedback_delay_s: float) -> dict:
     These limits are idealised (force applied directly, no activation or tendon lag, which only lower
     them): a delay above the PDA limit means no law of the sensed signals can be expected to hold quiet
     standing, so its replay falls however the gains are chosen."""
-    from colloc_balance.verify.simulate import explicit_dynamics
+    from colloc_balance.verify.simulate import explicit_numeric
 
     st = ocp.standing
     n_q = ocp.model.n_q
-    _, df_dy = explicit_dynamics(ocp)
-    a = np.array(df_dy(st.state(ocp.elastic), st.activation, np.array([ocp.platform[0, 0], 0.0, 0.0])))
+    _, df_dy = explicit_numeric(ocp)
+    a = df_dy(np.asarray(st.state(ocp.elastic), float), np.asarray(st.activation, float),
+              np.array([ocp.platform[0, 0], 0.0, 0.0]))
     w, v = np.linalg.eig(a)
     i = int(np.argmax(w.real))
     lam = float(w[i].real)

@@ -83,6 +83,14 @@ def explicit_dynamics(ocp) -> tuple[ca.Function, ca.Function]:
 
 
 def _build_explicit_dynamics(ocp) -> tuple[ca.Function, ca.Function]:
+    y, e, plat, ydot = explicit_ydot(ocp)
+    f = ca.Function("explicit", [y, e, plat], [ydot])
+    jac = ca.Function("explicit_jac", [y, e, plat], [ca.jacobian(ydot, y)])
+    return f, jac
+
+
+def explicit_ydot(ocp) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+    """(y, e, plat, ydot): the explicit dynamics as symbols, the accelerations by a symbolic solve."""
     dyn, model = ocp.dyn, ocp.model
     n_q, n_m = model.n_q, model.n_muscles
     elastic = ocp.elastic
@@ -102,9 +110,101 @@ def _build_explicit_dynamics(ocp) -> tuple[ca.Function, ca.Function]:
     else:
         qdd = ca.solve(mass(q), rhs)
     ydot = ca.vertcat(qd, qdd, dyn.activation_rate(e, a), dft if elastic else ca.SX.zeros(0))
-    f = ca.Function("explicit", [y, e, plat], [ydot])
-    jac = ca.Function("explicit_jac", [y, e, plat], [ca.jacobian(ydot, y)])
-    return f, jac
+    return y, e, plat, ydot
+
+
+def explicit_numeric(ocp):
+    """(f, df/dy) of the explicit dynamics as numpy callables of (y, e, plat). On the sagittal model they are
+    ``explicit_dynamics``'s; on the 3D model they equal those to rounding but skip its symbolic solve: the
+    accelerations come from a numeric solve of
+    K(q) z = r(y, plat) (K the mass matrix, 3D: with the feet constraints, as ``constrained_accelerations``),
+    and their Jacobian from dz/dy = K^-1 (dr/dy - d(K z)/dq dq/dy) at the solved z. The 3D symbolic Jacobian has
+    6.8 M instructions: measured on one machine under load, it builds in 14.5 s and takes 91 ms a call, the
+    numeric parts 3.0 s and 13 ms. Built once per OCP and kept on it; each call returns new arrays."""
+    return kept_on(ocp, "_explicit_numeric", _build_explicit_numeric)[:2]
+
+
+def explicit_numeric_ab(ocp):
+    """(f, ab) with ab(y, e, plat) -> (df/dy, df/de), numpy (``explicit_numeric``; only the activation dynamics
+    depend on the excitations, so df/de is their diagonal block)."""
+    f, _, ab = kept_on(ocp, "_explicit_numeric", _build_explicit_numeric)
+    return f, ab
+
+
+def _build_explicit_numeric(ocp):
+    if not ocp.model.is_3d:  # the symbolic solve is small here and its Jacobian 3x faster than the numeric one
+        return _symbolic_as_numeric(ocp)
+    return numeric_solve_parts(ocp)
+
+
+def numeric_solve_parts(ocp):
+    """(f, df/dy, ab) by the numeric solve of ``explicit_numeric`` (any model; the 3D model's path)."""
+    from colloc_balance.dynamics.constraints import BAUMGARTE_RATE
+
+    dyn, model = ocp.dyn, ocp.model
+    n_q, n_m = model.n_q, model.n_muscles
+    elastic = ocp.elastic
+    n_y = 2 * n_q + n_m + (n_m if elastic else 0)
+    y, e, plat = ca.SX.sym("y", n_y), ca.SX.sym("e", n_m), ca.SX.sym("plat", 3)
+    q, qd, a = y[:n_q], y[n_q:2 * n_q], y[2 * n_q:2 * n_q + n_m]
+    l_mt, v_mt, _ = dyn.paths(q, qd)
+    if elastic:
+        ft = y[2 * n_q + n_m:]
+        dft = dyn.tendon_force_rate(a, ft, l_mt, v_mt)
+    else:
+        ft = dyn.rigid_tendon_force(a, l_mt, v_mt)
+    mass, bias = mass_matrix_and_bias(dyn)
+    rhs = dyn.muscle_moments(q, ft) + dyn.passive(q, qd) - bias(q, qd, plat[0], plat[1], plat[2])
+    m_q = mass(q)
+    if model.is_3d:
+        phi, jac_c = dyn.constraints(q)
+        n_c, b = jac_c.shape[0], BAUMGARTE_RATE
+        kkt = ca.vertcat(ca.horzcat(m_q, -jac_c.T), ca.horzcat(jac_c, ca.SX.zeros(n_c, n_c)))
+        right = ca.vertcat(rhs, -dyn.constraint_bias(q, qd) - 2 * b * (jac_c @ qd) - b * b * phi)
+    else:
+        kkt, right = m_q, rhs
+    rest = ca.vertcat(dyn.activation_rate(e, a), dft if elastic else ca.SX.zeros(0))
+    z = ca.SX.sym("z", kkt.shape[0])
+    kkt_f = numeric(ca.Function("kkt", [q], [ca.densify(kkt)]))
+    right_f = numeric(ca.Function("right", [y, plat], [right]))
+    rest_f = numeric(ca.Function("rest", [y, e], [rest]))
+    right_jac = numeric(ca.Function("right_jac", [y, plat], [ca.jacobian(right, y)]))
+    kz_f = numeric(ca.Function("kz_q", [q, z], [ca.jacobian(kkt @ z, q)]))
+    rest_jac = numeric(ca.Function("rest_jac", [y, e], [ca.jacobian(rest, y), ca.jacobian(rest, e)]))
+
+    def f(yv, ev, pv):
+        zv = np.linalg.solve(kkt_f(yv[:n_q])[0], right_f(yv, pv)[0])
+        return np.concatenate([yv[n_q:2 * n_q], zv[:n_q], rest_f(yv, ev)[0]])
+
+    def df_dy(yv, ev, pv):
+        k = kkt_f(yv[:n_q])[0].copy()
+        zv = np.linalg.solve(k, right_f(yv, pv)[0])
+        dr = right_jac(yv, pv)[0].copy()
+        dr[:, :n_q] -= kz_f(yv[:n_q], zv)[0]
+        out = np.zeros((n_y, n_y))
+        out[np.arange(n_q), n_q + np.arange(n_q)] = 1.0
+        out[n_q:2 * n_q] = np.linalg.solve(k, dr)[:n_q]
+        out[2 * n_q:] = rest_jac(yv, ev)[0]
+        return out
+
+    def ab(yv, ev, pv):
+        b = np.zeros((n_y, n_m))
+        b[2 * n_q:] = rest_jac(yv, ev)[1]
+        return df_dy(yv, ev, pv), b
+    return f, df_dy, ab
+
+
+def _symbolic_as_numeric(ocp):
+    """``explicit_dynamics``'s symbolic functions behind the numeric callables' interface (f, df/dy, ab)."""
+    f_fn, a_fn = explicit_dynamics(ocp)
+    y, e, p = ca.SX.sym("y", f_fn.size1_in(0)), ca.SX.sym("e", f_fn.size1_in(1)), ca.SX.sym("p", 3)
+    f_c, a_c = numeric(f_fn), numeric(a_fn)
+    ab_c = numeric(ca.Function("explicit_ab", [y, e, p], [a_fn(y, e, p), ca.jacobian(f_fn(y, e, p), e)]))
+
+    def ab(yv, ev, pv):
+        a, b = ab_c(yv, ev, pv)
+        return a.copy(), b.copy()
+    return (lambda yv, ev, pv: f_c(yv, ev, pv)[0].copy()), (lambda yv, ev, pv: a_c(yv, ev, pv)[0].copy()), ab
 
 
 def constrained_accelerations(dyn, mass, rhs, q, qd):
@@ -164,16 +264,19 @@ def ode_closures(ocp, e_of_t, functions=None, perturbation=None):
     """(rhs(t, y), jacobian(t, y), call counter) of the explicit dynamics under e(t) and the platform
     (the problem's, or ``perturbation``); ``functions`` = a prebuilt ``explicit_dynamics(ocp)`` pair for
     callers that simulate many times."""
-    f, jac = (numeric(fn) for fn in (functions or explicit_dynamics(ocp)))
+    if functions is None:
+        f, jac = explicit_numeric(ocp)
+    else:
+        f, jac = ((lambda *a, _c=numeric(fn): _c(*a)[0].copy()) for fn in functions)
     plat = (perturbation or ocp.problem.perturbation).at
     calls = [0]
 
     def rhs(t, y):
         calls[0] += 1
-        return f(y, e_of_t(t), plat(t))[0].copy()
+        return f(y, e_of_t(t), plat(t))
 
     def jacobian(t, y):
-        return jac(y, e_of_t(t), plat(t))[0].copy()
+        return jac(y, e_of_t(t), plat(t))
 
     return rhs, jacobian, calls
 

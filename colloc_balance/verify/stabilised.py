@@ -33,13 +33,12 @@ import math
 import time
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 
 from threadpoolctl import threadpool_limits
 
-from colloc_balance.verify.simulate import (DIVERGED_RAD, excitation_function, explicit_dynamics, forward_signals,
-                                            kept_on, numeric, platform_at)
+from colloc_balance.verify.simulate import (DIVERGED_RAD, excitation_function, explicit_numeric_ab, forward_signals,
+                                            platform_at)
 from colloc_balance.verify.lqr import growth_rates
 from colloc_balance.verify.tracking import Gains, TrackingResult, discretise_along, lqr_gains, replay, time_weighted_rms
 
@@ -98,24 +97,17 @@ def reference_interpolant(sol):
     return ocp.scheme.state_interpolant(ocp.nodes, sol.states, state_derivatives(sol))
 
 
-def explicit_jacobians(ocp) -> tuple[ca.Function, ca.Function]:
-    """(f, AB): the explicit dynamics ydot = f(y, e, plat) and AB(y, e, plat) -> (df/dy, df/de). Built once per
-    OCP and kept on it, like ``explicit_dynamics`` (the stabilised replay and the feedback report share it)."""
-    return kept_on(ocp, "_explicit_jacobians", _build_explicit_jacobians)
+def explicit_jacobians(ocp):
+    """(f, ab): the explicit dynamics ydot = f(y, e, plat) and ab(y, e, plat) -> (df/dy, df/de), numpy callables
+    (``simulate.explicit_numeric_ab``; built once per OCP and kept on it: the stabilised replay and the feedback
+    report share them)."""
+    return explicit_numeric_ab(ocp)
 
 
-def _build_explicit_jacobians(ocp) -> tuple[ca.Function, ca.Function]:
-    f_fn, a_fn = explicit_dynamics(ocp)
-    y, e, p = ca.SX.sym("y", f_fn.size1_in(0)), ca.SX.sym("e", f_fn.size1_in(1)), ca.SX.sym("p", 3)
-    return f_fn, ca.Function("explicit_ab", [y, e, p], [a_fn(y, e, p), ca.jacobian(f_fn(y, e, p), e)])
-
-
-def linearise_at_points(sol, ab: ca.Function, columns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def linearise_at_points(sol, ab, columns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """A (k x n x n) and B (k x n x m) of the explicit dynamics at the given collocation points."""
-    k = len(columns)
-    n, m = sol.states.shape[0], sol.excitations.shape[0]
-    a, b = ab.map(k)(sol.states[:, columns], sol.excitations[:, columns], sol.ocp.platform[:, columns])
-    return (np.array(a).reshape(n, k, n).transpose(1, 0, 2), np.array(b).reshape(n, k, m).transpose(1, 0, 2))
+    pairs = [ab(sol.states[:, j], sol.excitations[:, j], sol.ocp.platform[:, j]) for j in columns]
+    return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
 
 
 def two_sided_excitations(e: np.ndarray, bounds: tuple[float, float], margin: float = TWO_SIDED_MARGIN) -> np.ndarray:
@@ -155,12 +147,11 @@ def _stabilised_replay(sol, perturbation=None) -> StabilisedResult:
     ocp = sol.ocp
     problem = ocp.problem
     n_q, n_m = ocp.model.n_q, ocp.model.n_muscles
-    f_sym, ab_sym = explicit_jacobians(ocp)
-    f_num, ab_num = numeric(f_sym), numeric(ab_sym)
+    f_num, ab_num = explicit_jacobians(ocp)
     plat = (perturbation or problem.perturbation).at
 
     def f(t, y, e):
-        return f_num(y, e, plat(t))[0].copy()
+        return f_num(y, e, plat(t))
 
     last: dict = {}
 
@@ -168,13 +159,13 @@ def _stabilised_replay(sol, perturbation=None) -> StabilisedResult:
         key = (t, y.tobytes(), e.tobytes())
         if last.get("key") != key:
             a, b = ab_num(y, e, plat(t))
-            last.update(key=key, a=a.copy(), b=b.copy())
+            last.update(key=key, a=a, b=b)
         return last["a"], last["b"]
 
     t_delay = problem.t_start_s + problem.delay.duration_s
     columns = np.where(ocp.times >= t_delay - 1e-12)[0]
     grid = ocp.times[columns]
-    a, b = linearise_at_points(sol, ab_sym, columns)
+    a, b = linearise_at_points(sol, ab_num, columns)
     b = b * two_sided_excitations(sol.excitations[:, columns], problem.bounds.activation).T[:, None, :]
     lin = discretise_along(grid, a, b)
     q, r, qf = weights(n_q, len(sol.states), n_m, problem.acceptance)
