@@ -91,6 +91,16 @@ def _build_explicit_dynamics(ocp) -> tuple[ca.Function, ca.Function]:
 
 def explicit_ydot(ocp) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
     """(y, e, plat, ydot): the explicit dynamics as symbols, the accelerations by a symbolic solve."""
+    p = _explicit_parts(ocp)
+    n_q = ocp.model.n_q
+    qdd = ca.solve(p["kkt"], p["right"])[:n_q] if ocp.model.is_3d else ca.solve(p["kkt"], p["right"])
+    return p["y"], p["e"], p["plat"], ca.vertcat(p["y"][n_q:2 * n_q], qdd, p["rest"])
+
+
+def _explicit_parts(ocp) -> dict:
+    """The explicit dynamics in parts, as symbols: y, e, plat, the system K(q) z = right(y, plat) whose first n_q
+    entries of z are the accelerations (K the mass matrix; 3D: with the feet constraints, ``constrained_system``)
+    and ``rest`` = [activation rates; tendon-force rates]."""
     dyn, model = ocp.dyn, ocp.model
     n_q, n_m = model.n_q, model.n_muscles
     elastic = ocp.elastic
@@ -105,19 +115,16 @@ def explicit_ydot(ocp) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
         ft = dyn.rigid_tendon_force(a, l_mt, v_mt)
     mass, bias = mass_matrix_and_bias(dyn)
     rhs = dyn.muscle_moments(q, ft) + dyn.passive(q, qd) - bias(q, qd, plat[0], plat[1], plat[2])
-    if model.is_3d:
-        qdd = constrained_accelerations(dyn, mass(q), rhs, q, qd)
-    else:
-        qdd = ca.solve(mass(q), rhs)
-    ydot = ca.vertcat(qd, qdd, dyn.activation_rate(e, a), dft if elastic else ca.SX.zeros(0))
-    return y, e, plat, ydot
+    kkt, right = constrained_system(dyn, mass(q), rhs, q, qd) if model.is_3d else (mass(q), rhs)
+    rest = ca.vertcat(dyn.activation_rate(e, a), dft if elastic else ca.SX.zeros(0))
+    return {"y": y, "e": e, "plat": plat, "q": q, "kkt": kkt, "right": right, "rest": rest}
 
 
 def explicit_numeric(ocp):
     """(f, df/dy) of the explicit dynamics as numpy callables of (y, e, plat). On the sagittal model they are
     ``explicit_dynamics``'s; on the 3D model they equal those to rounding but skip its symbolic solve: the
     accelerations come from a numeric solve of
-    K(q) z = r(y, plat) (K the mass matrix, 3D: with the feet constraints, as ``constrained_accelerations``),
+    K(q) z = r(y, plat) (K the mass matrix, 3D: with the feet constraints, ``constrained_system``),
     and their Jacobian from dz/dy = K^-1 (dr/dy - d(K z)/dq dq/dy) at the solved z. The 3D symbolic Jacobian has
     6.8 M instructions: measured on one machine under load, it builds in 14.5 s and takes 91 ms a call, the
     numeric parts 3.0 s and 13 ms. Built once per OCP and kept on it; each call returns new arrays."""
@@ -139,31 +146,10 @@ def _build_explicit_numeric(ocp):
 
 def numeric_solve_parts(ocp):
     """(f, df/dy, ab) by the numeric solve of ``explicit_numeric`` (any model; the 3D model's path)."""
-    from colloc_balance.dynamics.constraints import BAUMGARTE_RATE
-
-    dyn, model = ocp.dyn, ocp.model
-    n_q, n_m = model.n_q, model.n_muscles
-    elastic = ocp.elastic
-    n_y = 2 * n_q + n_m + (n_m if elastic else 0)
-    y, e, plat = ca.SX.sym("y", n_y), ca.SX.sym("e", n_m), ca.SX.sym("plat", 3)
-    q, qd, a = y[:n_q], y[n_q:2 * n_q], y[2 * n_q:2 * n_q + n_m]
-    l_mt, v_mt, _ = dyn.paths(q, qd)
-    if elastic:
-        ft = y[2 * n_q + n_m:]
-        dft = dyn.tendon_force_rate(a, ft, l_mt, v_mt)
-    else:
-        ft = dyn.rigid_tendon_force(a, l_mt, v_mt)
-    mass, bias = mass_matrix_and_bias(dyn)
-    rhs = dyn.muscle_moments(q, ft) + dyn.passive(q, qd) - bias(q, qd, plat[0], plat[1], plat[2])
-    m_q = mass(q)
-    if model.is_3d:
-        phi, jac_c = dyn.constraints(q)
-        n_c, b = jac_c.shape[0], BAUMGARTE_RATE
-        kkt = ca.vertcat(ca.horzcat(m_q, -jac_c.T), ca.horzcat(jac_c, ca.SX.zeros(n_c, n_c)))
-        right = ca.vertcat(rhs, -dyn.constraint_bias(q, qd) - 2 * b * (jac_c @ qd) - b * b * phi)
-    else:
-        kkt, right = m_q, rhs
-    rest = ca.vertcat(dyn.activation_rate(e, a), dft if elastic else ca.SX.zeros(0))
+    n_q, n_m = ocp.model.n_q, ocp.model.n_muscles
+    parts = _explicit_parts(ocp)
+    y, e, plat, q, kkt, right, rest = (parts[k] for k in ("y", "e", "plat", "q", "kkt", "right", "rest"))
+    n_y = y.shape[0]
     z = ca.SX.sym("z", kkt.shape[0])
     kkt_f = numeric(ca.Function("kkt", [q], [ca.densify(kkt)]))
     right_f = numeric(ca.Function("right", [y, plat], [right]))
@@ -207,22 +193,26 @@ def _symbolic_as_numeric(ocp):
     return (lambda yv, ev, pv: f_c(yv, ev, pv)[0].copy()), (lambda yv, ev, pv: a_c(yv, ev, pv)[0].copy()), ab
 
 
-def constrained_accelerations(dyn, mass, rhs, q, qd):
-    """qdd of a 3D model: the feet constraints at acceleration level with Baumgarte stabilisation,
-    exactly as the collocation imposes them (``dynamics.constraints``),
+def constrained_system(dyn, mass, rhs, q, qd):
+    """(K, right) of a 3D model's accelerations: the feet constraints at acceleration level with Baumgarte
+    stabilisation, exactly as the collocation imposes them (``dynamics.constraints``),
 
         [ M  -J^T ] [ qdd    ]   [ rhs                                 ]
-        [ J   0   ] [ lambda ] = [ -dJ/dt qd - 2 b J qd - b^2 phi(q) ],   b = BAUMGARTE_RATE,
-
-    solved symbolically (CasADi's ``solve``); returns qdd."""
+        [ J   0   ] [ lambda ] = [ -dJ/dt qd - 2 b J qd - b^2 phi(q) ],   b = BAUMGARTE_RATE."""
     from colloc_balance.dynamics.constraints import BAUMGARTE_RATE
 
     phi, jac = dyn.constraints(q)
-    n_q, n_c = mass.shape[0], jac.shape[0]
+    n_c = jac.shape[0]
     b = BAUMGARTE_RATE
     kkt = ca.vertcat(ca.horzcat(mass, -jac.T), ca.horzcat(jac, ca.SX.zeros(n_c, n_c)))
     right = ca.vertcat(rhs, -dyn.constraint_bias(q, qd) - 2 * b * (jac @ qd) - b * b * phi)
-    return ca.solve(kkt, right)[:n_q]
+    return kkt, right
+
+
+def constrained_accelerations(dyn, mass, rhs, q, qd):
+    """qdd of a 3D model (``constrained_system``), solved symbolically (CasADi's ``solve``)."""
+    kkt, right = constrained_system(dyn, mass, rhs, q, qd)
+    return ca.solve(kkt, right)[:mass.shape[0]]
 
 
 def numeric(fn: ca.Function):
