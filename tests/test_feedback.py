@@ -604,12 +604,12 @@ def test_closed_loop_standing_of_the_ramp_law_is_the_open_loop_and_a_linear_law_
     import casadi as ca
 
     from colloc_balance.verify.policy import sense_function
-    from colloc_balance.verify.stabilised import explicit_jacobians
+    from colloc_balance.verify.simulate import explicit_numeric_ab
 
     st = linear.standing
     y0 = st.state(True)
     plat = np.array([linear.platform[0, 0], 0.0, 0.0])
-    a, b = (np.array(v) for v in explicit_jacobians(linear)[1](y0, st.activation, plat))
+    a, b = (np.array(v) for v in explicit_numeric_ab(linear)[1](y0, st.activation, plat))
     y, yd = ca.SX.sym("y", len(y0)), ca.SX.sym("yd", len(y0))
     rows = sense_function(linear)(y, yd, plat)[:5, :]  # the five task-level rows (then q and qdot)
     s_y, s_yd = (np.array(v) for v in ca.Function("j", [y, yd], [ca.jacobian(rows, y), ca.jacobian(rows, yd)])(y0, 0 * y0))

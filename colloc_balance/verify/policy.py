@@ -328,13 +328,13 @@ def standing_loop(ocp) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
 def _build_standing_loop(ocp) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     import casadi as ca
 
-    from colloc_balance.verify.stabilised import explicit_jacobians
+    from colloc_balance.verify.simulate import explicit_numeric_ab
 
     law, st = ocp.feedback, ocp.standing
     y0 = st.state(ocp.elastic)
     plat = np.array([ocp.platform[0, 0], 0.0, 0.0])
-    _, ab = explicit_jacobians(ocp)
-    a, b = (np.array(v) for v in ab(y0, st.activation, plat))
+    _, ab = explicit_numeric_ab(ocp)
+    a, b = ab(np.asarray(y0, float), np.asarray(st.activation, float), plat)
     y, yd = ca.SX.sym("y", len(y0)), ca.SX.sym("yd", len(y0))
     z = law.sense_scaled(sense_function(ocp)(y, yd, plat))  # the law's scaled signals, as the NLP reads them
     z_y, z_yd = (np.array(v) for v in ca.Function("j", [y, yd], [ca.jacobian(z, y), ca.jacobian(z, yd)])(

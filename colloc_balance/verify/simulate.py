@@ -93,7 +93,7 @@ def explicit_ydot(ocp) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
     """(y, e, plat, ydot): the explicit dynamics as symbols, the accelerations by a symbolic solve."""
     p = _explicit_parts(ocp)
     n_q = ocp.model.n_q
-    qdd = ca.solve(p["kkt"], p["right"])[:n_q] if ocp.model.is_3d else ca.solve(p["kkt"], p["right"])
+    qdd = ca.solve(p["kkt"], p["right"])[:n_q]  # 3D: below them the constraint forces
     return p["y"], p["e"], p["plat"], ca.vertcat(p["y"][n_q:2 * n_q], qdd, p["rest"])
 
 
@@ -133,7 +133,8 @@ def explicit_numeric(ocp):
 
 def explicit_numeric_ab(ocp):
     """(f, ab) with ab(y, e, plat) -> (df/dy, df/de), numpy (``explicit_numeric``; only the activation dynamics
-    depend on the excitations, so df/de is their diagonal block)."""
+    depend on the excitations, so df/de is their diagonal block). The stabilised replay and the feedback report
+    share them."""
     f, _, ab = kept_on(ocp, "_explicit_numeric", _build_explicit_numeric)
     return f, ab
 

@@ -97,13 +97,6 @@ def reference_interpolant(sol):
     return ocp.scheme.state_interpolant(ocp.nodes, sol.states, state_derivatives(sol))
 
 
-def explicit_jacobians(ocp):
-    """(f, ab): the explicit dynamics ydot = f(y, e, plat) and ab(y, e, plat) -> (df/dy, df/de), numpy callables
-    (``simulate.explicit_numeric_ab``; built once per OCP and kept on it: the stabilised replay and the feedback
-    report share them)."""
-    return explicit_numeric_ab(ocp)
-
-
 def linearise_at_points(sol, ab, columns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """A (k x n x n) and B (k x n x m) of the explicit dynamics at the given collocation points."""
     pairs = [ab(sol.states[:, j], sol.excitations[:, j], sol.ocp.platform[:, j]) for j in columns]
@@ -147,7 +140,7 @@ def _stabilised_replay(sol, perturbation=None) -> StabilisedResult:
     ocp = sol.ocp
     problem = ocp.problem
     n_q, n_m = ocp.model.n_q, ocp.model.n_muscles
-    f_num, ab_num = explicit_jacobians(ocp)
+    f_num, ab_num = explicit_numeric_ab(ocp)
     plat = (perturbation or problem.perturbation).at
 
     def f(t, y, e):
