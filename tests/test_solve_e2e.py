@@ -71,6 +71,17 @@ def test_new_weights_reuse_the_nlp(coarse):
     assert other.terms["trunk"] > 0
 
 
+def test_a_start_of_another_mesh_is_refused_not_dropped(coarse):
+    """A start whose NLP has another size cannot warm-start the problem: solving with it raises, naming both
+    sizes, instead of silently solving from the default guess under the start's name."""
+    from colloc_balance.solver.ipopt import solve_on_mesh
+
+    p, _, sol = coarse
+    finer = replace(p, mesh=Mesh(COARSE_INTERVALS + 2, "hermite-simpson"))  # its configuration text is unchanged
+    with pytest.raises(ValueError, match=rf"{sol.w.size} variables .* NLP \d+: it comes from another mesh"):
+        solve_on_mesh(finer, guess=sol, print_level=0)
+
+
 def test_forward_check_detects_corrupted_excitation(coarse):
     _, _, sol = coarse
     nominal = forward_simulate(sol)

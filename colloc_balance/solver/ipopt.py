@@ -13,7 +13,8 @@ import casadi as ca
 import numpy as np
 
 from colloc_balance.problem import cost as cost_mod
-from colloc_balance.transcription.ocp import OCP, build_ocp
+from colloc_balance.transcription.ocp import OCP, _mesh, build_ocp
+from colloc_balance.transcription.schemes import SCHEMES
 from colloc_balance.problem.problem_file import Problem
 
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
@@ -224,9 +225,14 @@ def solution_from_vectors(ocp: OCP, problem: Problem, w, lam_g, lam_x, status: s
 def solve_on_mesh(problem: Problem, guess: Solution | None = None, print_level: int | None = None) -> Solution:
     """Build and solve one problem on its own mesh (from the default guess, or warm-started from ``guess``).
 
-    The guess's NLP is reused when only the weights differ; a guess of another NLP (other mesh,
-    model or options) cannot warm-start this one and is ignored, as the solver would reject it."""
-    same = guess is not None and guess.ocp.problem.resolved_without_weights() == problem.resolved_without_weights()
+    The guess's NLP is reused when only the weights differ; a guess of another NLP of the same size (other
+    bounds or options) warm-starts this one's; a guess of another size (other mesh, model or control) cannot
+    and raises ValueError rather than being dropped."""
+    same = (guess is not None and guess.ocp.problem.resolved_without_weights() == problem.resolved_without_weights()
+            and np.array_equal(guess.ocp.nodes, _mesh(problem, SCHEMES[problem.mesh.scheme]).nodes))
     ocp = guess.ocp if same else build_ocp(problem)
-    warm = guess if same or (guess is not None and guess.w.shape == ocp.w0.shape) else None
-    return Solver(ocp, warm=warm is not None, print_level=print_level).solve(problem, warm)
+    if guess is not None and guess.w.shape != ocp.w0.shape:
+        raise ValueError(f"{problem.file}: the start given has {guess.w.size} variables and this problem's NLP "
+                         f"{ocp.w0.size}: it comes from another mesh, model or control block and cannot warm-start "
+                         "it; solve without that start, or give one of this problem on the same mesh")
+    return Solver(ocp, warm=guess is not None, print_level=print_level).solve(problem, guess)

@@ -13,7 +13,7 @@ def solve(problem: Problem, guess: Solution | None = None, print_level: int | No
     With ``mesh.convergence`` on (or ``converge=True``) the mesh is refined until two successive meshes
     agree (``refinement.solve_converged``); ``converge=False`` solves the problem's mesh only
     (``ipopt.solve_on_mesh``: the guess's NLP is reused when only the weights differ; a guess of another
-    NLP cannot warm-start it and is ignored)."""
+    size cannot warm-start it and raises ValueError)."""
     if converge or (converge is None and problem.mesh.convergence.enabled):
         return solve_converged(problem, guess=guess, print_level=print_level, log=log)
     return solve_on_mesh(problem, guess, print_level)
