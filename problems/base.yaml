@@ -25,7 +25,8 @@ mesh:
     peak_deg_tol: 0.1          # ... every angle peak within 0.1 deg ...
     peak_cm_tol: 0.02          # ... and the CoM peak within 0.02 cm
     max_rounds: 6              # refinements after the first mesh
-    max_intervals: 600         # never a mesh larger than this
+    max_intervals: 600         # never a mesh larger than this (a round that would exceed it splits the neediest
+                               # intervals only, up to it)
     split: 4                   # the worst intervals are split into up to 4 parts a round
     min_refined_fraction: 0.25 # ... and at least a quarter of the intervals into 2 or more
     min_interval_s: 0.0001     # no interval shorter than 0.1 ms

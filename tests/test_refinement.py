@@ -51,6 +51,30 @@ def test_refined_nodes_respect_the_shortest_interval():
     assert len(same) == 3 and blocked == 1
 
 
+def test_a_refinement_past_max_intervals_keeps_the_neediest_splits():
+    """10 intervals asking for 4 + 3 + 2 + 2 parts (17 intervals) under a cap of 16: the 4-part interval and the
+    3-part one keep their splits, the 2-part interval with the larger indicator gets the last one, the fourth
+    stays whole; the old nodes stay nodes and the cap holds exactly."""
+    from colloc_balance.solver.refinement import cap_refinement
+
+    nodes = np.linspace(0.0, 1.0, 11)
+    asked = {2: 4, 5: 3, 7: 2, 8: 2}
+    new = [nodes[0]]
+    for k, (a, b) in enumerate(zip(nodes[:-1], nodes[1:])):
+        n = asked.get(k, 1)
+        new.extend(a + (b - a) * np.arange(1, n) / n)
+        new.append(b)
+    indicator = np.zeros(10)
+    indicator[[2, 5, 7, 8]] = [1.0, 0.8, 0.3, 0.5]
+    capped, cut = cap_refinement(nodes, np.array(new), indicator, max_intervals=16)
+    counts = [int(np.sum((capped > a + 1e-12) & (capped < b - 1e-12))) + 1 for a, b in zip(nodes[:-1], nodes[1:])]
+    assert len(capped) - 1 == 16 and cut == 1
+    assert counts == [1, 1, 4, 1, 1, 3, 1, 1, 2, 1]
+    assert set(np.round(nodes, 12)) <= set(np.round(capped, 12))
+    same, none_cut = cap_refinement(nodes, np.array(new), indicator, max_intervals=17)  # within the cap: unchanged
+    assert none_cut == 0 and np.array_equal(same, np.array(new))
+
+
 def test_extrapolate_recovers_the_limit_of_a_geometric_sequence():
     limit, rho = 10.0, 0.25
     values = [limit + 3.0 * rho ** k for k in range(4)]
@@ -197,6 +221,55 @@ def test_a_mesh_whose_objective_rose_is_also_solved_cold_and_the_lower_kept(monk
         assert sol.objective == (cold_objective if keeps == "default guess" else 100.0)
         assert rec["other_start"]["start"] == ("previous mesh" if keeps == "default guess" else "default guess")
         assert rec["iterations"] == 42
+
+
+@pytest.mark.parametrize("share, converged", [(0.3, True), (0.1, False)])
+def test_a_round_cut_by_max_intervals_counts_only_when_it_split_enough(monkeypatch, share, converged):
+    """A refinement past max_intervals is cut to the cap and solved (not the end of the loop); two agreeing meshes
+    then count as converged only when the cut round still split at least min_refined_fraction of the intervals
+    the indicator points at. A mesh already at the cap ends the loop, saying so."""
+    from types import SimpleNamespace
+
+    from colloc_balance.solver import ipopt, refinement
+    from colloc_balance.transcription import ocp as ocp_mod, outcomes
+    from colloc_balance.verify import simulate
+
+    nodes = np.linspace(0.0, 1.5, 11)
+    n_split = int(round(share * 10))
+    finer = np.sort(np.r_[nodes, 0.5 * (nodes[:n_split] + nodes[1:n_split + 1])])  # what the cap leaves
+    peaks = {k: 1.0 for k in refinement.PEAK_KEYS}
+
+    def fake(objective, at):
+        return SimpleNamespace(ocp=SimpleNamespace(nodes=at), objective=objective, iterations=5,
+                               status="Solve_Succeeded", success=True, wall_time_s=1.0)
+    monkeypatch.setattr(outcomes, "peaks", lambda sol: dict(peaks))
+    monkeypatch.setattr(ipopt, "solve_on_mesh", lambda problem, guess=None, print_level=None: fake(100.0, nodes))
+    monkeypatch.setattr(ipopt, "Solver", lambda ocp, **kw: SimpleNamespace(solve=lambda problem, start=None:
+                                                                            fake(99.9, finer)))
+    monkeypatch.setattr(ocp_mod, "build_ocp", lambda problem: None)
+    monkeypatch.setattr(simulate, "interval_check", lambda sol: None)
+    monkeypatch.setattr(refinement, "interval_indicator", lambda sol: np.ones(len(sol.ocp.nodes) - 1))
+    monkeypatch.setattr(refinement, "carry_over", lambda sol, ocp: None)
+    everywhere = np.sort(np.r_[nodes, 0.5 * (nodes[:-1] + nodes[1:])])  # 20 intervals asked for
+    monkeypatch.setattr(refinement, "split_nodes", lambda *a, **k: (everywhere, 0))
+    monkeypatch.setattr(refinement, "cap_refinement", lambda old, new, ind, cap: (finer, 10 - n_split))
+    base = load_problem(PROBLEMS / "set1_trunk.yaml")
+    conv = replace(base.mesh.convergence, max_intervals=10 + n_split, min_refined_fraction=0.25)
+    problem = replace(base, mesh=replace(base.mesh, convergence=conv))
+    monkeypatch.setattr(type(problem), "with_nodes", lambda self, n: self)
+    lines = []
+    rec = refinement.solve_converged(problem, log=lines.append).mesh_convergence
+    assert [h["intervals"] for h in rec["history"]] == [10, 10 + n_split]
+    assert rec["history"][-1]["capped_intervals"] == 10 - n_split
+    assert any("asked for 20 intervals" in str(line) for line in lines)
+    assert rec["converged"] is converged
+    assert converged or "max_intervals" in rec["reason"] and "min_refined_fraction" in rec["reason"]
+
+    # the first mesh already at the cap: nothing can be split, the loop ends with the reason
+    monkeypatch.setattr(refinement, "cap_refinement", lambda old, new, ind, cap: (old, 10))
+    at_cap = replace(problem, mesh=replace(problem.mesh, convergence=replace(conv, max_intervals=10)))
+    rec = refinement.solve_converged(at_cap, log=lambda *_: None).mesh_convergence
+    assert not rec["converged"] and len(rec["history"]) == 1 and "max_intervals (10)" in rec["reason"]
 
 
 @pytest.mark.parametrize("resolved", [True, False])

@@ -129,6 +129,40 @@ def split_nodes(nodes: np.ndarray, indicator: np.ndarray, split: int, min_interv
     return np.array(out), blocked
 
 
+def _parts_of(nodes: np.ndarray, new_nodes: np.ndarray) -> np.ndarray:
+    """Intervals of ``new_nodes`` inside each interval of ``nodes`` (the old nodes are nodes of the new mesh)."""
+    return np.array([int(np.sum((new_nodes > a + 1e-12) & (new_nodes < b - 1e-12))) + 1
+                     for a, b in zip(nodes[:-1], nodes[1:])])
+
+
+def cap_refinement(nodes: np.ndarray, new_nodes: np.ndarray, indicator: np.ndarray,
+                   max_intervals: int) -> tuple[np.ndarray, int]:
+    """The refinement ``nodes`` -> ``new_nodes`` cut down to at most ``max_intervals`` intervals: the old intervals
+    keep their split in order of need (the parts they asked for, then ``indicator``), the last one granted gets what
+    is left, the rest stay whole. Returns (node times, number of intervals whose split was cut or dropped)."""
+    parts = _parts_of(nodes, new_nodes)
+    if parts.sum() <= max_intervals:
+        return new_nodes, 0
+    budget = max(0, max_intervals - (len(nodes) - 1))
+    granted = np.ones_like(parts)
+    for k in np.lexsort((-np.asarray(indicator, float), -parts)):  # most parts first, then the larger indicator
+        if parts[k] == 1 or budget == 0:
+            continue
+        granted[k] = 1 + min(parts[k] - 1, budget)
+        budget -= granted[k] - 1
+    out = [nodes[0]]
+    for a, b, n in zip(nodes[:-1], nodes[1:], granted):
+        out.extend(a + (b - a) * np.arange(1, n) / n)
+        out.append(b)
+    return np.array(out), int(np.sum(granted < parts))
+
+
+def _split_share(parts: np.ndarray, indicator: np.ndarray) -> float:
+    """Share of the intervals with a positive indicator that a round split."""
+    pointed = np.asarray(indicator) > 0
+    return float(np.sum((parts > 1) & pointed) / np.sum(pointed)) if pointed.any() else 1.0
+
+
 # ----------------------------------------------------------------------------- carrying a solution over
 
 def _point_weights(ocp) -> np.ndarray:
@@ -356,15 +390,24 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
             break
         from colloc_balance.verify.simulate import interval_check
 
-        nodes, blocked = split_nodes(sol.ocp.nodes, interval_indicator(sol), conv.split, conv.min_interval_s,
+        indicator = interval_indicator(sol)
+        nodes, blocked = split_nodes(sol.ocp.nodes, indicator, conv.split, conv.min_interval_s,
                                      interval_check(sol), conv.state_tol_deg, conv.min_refined_fraction)
-        if len(nodes) - 1 > conv.max_intervals:
-            reason = f"the next mesh would have {len(nodes) - 1} intervals > max_intervals ({conv.max_intervals})"
-            break
+        capped = 0
+        if len(nodes) - 1 > conv.max_intervals:  # split the neediest intervals only, up to the cap
+            asked = len(nodes) - 1
+            nodes, capped = cap_refinement(sol.ocp.nodes, nodes, indicator, conv.max_intervals)
+            if len(nodes) == len(sol.ocp.nodes):
+                reason = (f"the mesh has max_intervals ({conv.max_intervals}) intervals and the next one would have "
+                          f"{asked}")
+                break
+            log(f"mesh: the refinement asked for {asked} intervals; {capped} interval(s) split less or not at all to "
+                f"stay within max_intervals ({conv.max_intervals})")
         if len(nodes) == len(sol.ocp.nodes):
             reason = "no interval left to refine (min_interval_s reached where the indicator points)"
             break
         t = time.perf_counter()
+        history_nodes = sol.ocp.nodes
         new_problem = problem.with_nodes(nodes)
         ocp = build_ocp(new_problem)
         new = Solver(ocp, warm=True, print_level=print_level, mu_init=conv.warm_mu_init).solve(
@@ -385,10 +428,18 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
         ok, diffs = agreement(history[-1], record, conv)
         record["difference_to_previous"] = diffs
         record["blocked_intervals"] = blocked
+        if capped:
+            record["capped_intervals"] = capped
         history.append(record)
         log(_round_line(record, diffs) + (f"; {blocked} interval(s) at min_interval_s not split" if blocked else ""))
         sol = new
         if ok and new.success:
+            split_share = _split_share(_parts_of(history_nodes, nodes), indicator) if capped else 1.0
+            if split_share < conv.min_refined_fraction:  # too few intervals put to the test for the agreement to count
+                reason = (f"the last two meshes agree, but max_intervals ({conv.max_intervals}) let the last round "
+                          f"split only {100 * split_share:.0f} % of the intervals the indicator points at (less than "
+                          f"min_refined_fraction, {100 * conv.min_refined_fraction:.0f} %)")
+                break
             if blocked and not conv.resolved_at_min_interval:  # the agreement says nothing about those intervals
                 reason = (f"the last two meshes agree, but {blocked} interval(s) that the indicator points at are "
                           f"already at min_interval_s ({1e3 * conv.min_interval_s:g} ms) and could not be tested")
