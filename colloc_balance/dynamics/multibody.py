@@ -70,15 +70,22 @@ class TreeSymbols:
 def forward_kinematics(model: Model, q, qd, xp) -> tuple[dict, dict, dict, dict]:
     """Body rotations, origins, CoMs (ground) and angular velocities, keyed by body name."""
     axis = ca.SX(list(model.platform_axis))
-    rot = {model.root: ca.SX.eye(3)}
+    r0 = ca.SX.eye(3) if model.root_rotation is None else ca.reshape(ca.SX(list(model.root_rotation)), 3, 3).T
+    rot = {model.root: r0}
     org = {model.root: axis * xp + ca.SX(list(model.root_offset_m))}
     omega = {model.root: ca.SX.zeros(3)}
     for i, j in enumerate(model.joints):
         r_rel, p_rel = joint_transform(j, q[i])
+        spin = ca.SX(list(j.axis)) * qd[i] if j.type == "revolute" else ca.SX.zeros(3)
+        if j.reversed:  # the child is placed: the parent from the inverse transform (the spin axis is the same in both)
+            rp = rot[j.child] @ r_rel.T
+            rot[j.parent] = rp
+            org[j.parent] = org[j.child] - rp @ p_rel
+            omega[j.parent] = omega[j.child] - rp @ spin
+            continue
         rp = rot[j.parent]
         rot[j.child] = rp @ r_rel
         org[j.child] = org[j.parent] + rp @ p_rel
-        spin = ca.SX(list(j.axis)) * qd[i] if j.type == "revolute" else ca.SX.zeros(3)
         omega[j.child] = omega[j.parent] + rp @ spin
     coms = {b.name: org[b.name] + rot[b.name] @ ca.SX(list(b.com_m)) for b in model.bodies}
     return rot, org, coms, omega

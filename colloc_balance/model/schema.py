@@ -86,6 +86,9 @@ class Joint:
     translation_fit_max_error_mm: float | None = None
     opensim_coordinate: str | None = None
     opensim_sign: float = 1.0
+    #: traversed from the child to the parent (a tree rooted below the joint, e.g. at a foot): the child is placed
+    #: first and the parent follows from the inverse of the joint's transform
+    reversed: bool = False
 
 
 @dataclass(frozen=True)
@@ -196,6 +199,8 @@ class Model:
     frames: tuple[str, ...] = ()
     #: feet held on the platform by kinematic constraints (3D models; sagittal models use ``contact``)
     feet: tuple[Foot, ...] = ()
+    #: orientation of the root in the platform frame (row-major 3x3; None: the platform's axes)
+    root_rotation: tuple[float, ...] | None = None
 
     @property
     def is_3d(self) -> bool:

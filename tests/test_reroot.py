@@ -1,0 +1,118 @@
+"""The 3D model rooted at one foot: the same bodies in the same places, the same energies, fewer coordinates."""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from colloc_balance.dynamics import multibody
+from colloc_balance.model.reroot import lumped, rooted_at, welded
+from colloc_balance.model.schema import Body, load_model
+
+from conftest import ROOT
+
+MODEL_3D = ROOT / "models" / "gait2392_3d.yaml"
+LOCKS = ("mtp_angle_r", "mtp_angle_l")
+
+
+@pytest.fixture(scope="module")
+def models():
+    free = load_model(MODEL_3D)
+    held = welded(free, LOCKS)
+    return free, held, rooted_at(held, "calcn_r")
+
+
+def _kinematics(model):
+    s = multibody.tree_symbols(model)
+    names = [b.name for b in model.bodies]
+    ke, pe = multibody.kinetic_energy(model, s), multibody.potential_energy(model, s)
+    outs = [ca.horzcat(*[s.origins[n] for n in names]), ca.horzcat(*[s.rotations[n] for n in names]),
+            ca.horzcat(*[s.omegas[n] for n in names]), ke, pe]
+    still = [ca.substitute(o, ca.vertcat(s.xp, s.vp), ca.SX.zeros(2)) for o in outs]  # platform at rest at 0
+    return ca.Function("k", [s.q, s.qd], still), names, s
+
+
+def test_lumping_keeps_mass_centre_and_inertia_about_any_point():
+    """Two point-like bodies lumped: total mass, the combined CoM, and the inertia about it (parallel axes)."""
+    a = Body("a", 2.0, (0.0, 0.0, 0.0), (1.0, 1.0, 1.0, 0.0, 0.0, 0.0))
+    b = Body("b", 1.0, (0.1, 0.0, 0.0), (0.5, 0.5, 0.5, 0.0, 0.0, 0.0))
+    rot = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # 90 deg about z
+    out = lumped(a, b, rot, np.array([0.3, 0.0, 0.0]))
+    assert out.mass_kg == 3.0
+    c_b = np.array([0.3, 0.1, 0.0])  # b's CoM in a's frame
+    assert np.allclose(out.com_m, (2.0 * np.zeros(3) + 1.0 * c_b) / 3.0)
+    # about the combined CoM: each body's own inertia plus m d^2 (a's Izz, b's Izz rotated is its Izz)
+    c = np.asarray(out.com_m)
+    izz = 1.0 + 2.0 * (c[0] ** 2 + c[1] ** 2) + 0.5 + 1.0 * ((c_b - c)[0] ** 2 + (c_b - c)[1] ** 2)
+    assert out.inertia_kg_m2[2] == pytest.approx(izz, rel=1e-12)
+    assert out.lumped_from == ("b",)
+
+
+def test_welding_the_locked_toes_keeps_the_mass_its_centre_and_the_muscle_lengths(models):
+    free, held, _ = models
+    assert held.n_q == 18 and "toes_r" not in {b.name for b in held.bodies}
+    assert held.total_mass_kg == pytest.approx(free.total_mass_kg, rel=1e-14)
+    assert all(not f.locked_coordinates for f in held.feet)
+    q_free = np.array(free.default_posture_rad()) + 0.05 * np.sin(np.arange(free.n_q))
+    for c in LOCKS:  # the locked coordinates at their held value
+        q_free[free.coordinates.index(c)] = free.joints[free.coordinates.index(c)].default_rad
+    q_held = np.array([q_free[free.coordinates.index(c)] for c in held.coordinates])
+    com = []
+    for model, q in ((free, q_free), (held, q_held)):
+        s = multibody.tree_symbols(model)
+        com.append(np.array(ca.Function("c", [s.q, s.xp], [multibody.center_of_mass(model, s)])(q, 0.0)).ravel())
+    assert np.allclose(com[0], com[1], atol=1e-12)
+    # a muscle crossing the mtp joint: its path polynomial at the held value is the original's
+    m_free = next(m for m in free.muscles if "mtp_angle_r" in m.coordinates)
+    m_held = next(m for m in held.muscles if m.name == m_free.name)
+    x = {c: q_free[free.coordinates.index(c)] for c in m_free.coordinates}
+    length = [sum(c * np.prod([x[n] ** e for n, e in zip(m.coordinates, ex)])
+                  for ex, c in zip(m.path.exponents, m.path.coefficients_m)) for m in (m_free, m_held)]
+    assert length[1] == pytest.approx(length[0], rel=1e-13)
+
+
+def test_the_tree_rooted_at_the_right_foot_puts_every_body_where_the_floating_base_does(models):
+    """For any posture of the 12 joint coordinates, the 6 pelvis coordinates that put the right foot in its
+    standing pose make the floating-base model's bodies coincide with the rooted model's, with the same angular
+    velocities, kinetic and potential energy for the matching speeds (so the same mass matrix and gravity on the
+    constraint manifold)."""
+    _, held, rooted = models
+    assert rooted.n_q == 12 and [f.body for f in rooted.feet] == ["calcn_l"] and rooted.root == "calcn_r"
+    k_held, names, s_held = _kinematics(held)
+    k_root, names_root, _ = _kinematics(rooted)
+    assert sorted(names) == sorted(names_root)
+    pelvis = [i for i, c in enumerate(held.coordinates) if c.startswith("pelvis")]
+    legs = [held.coordinates.index(c) for c in rooted.coordinates]
+    # the right foot's pose in the floating-base model as a function of its 18 coordinates
+    rot, org = s_held.rotations["calcn_r"], s_held.origins["calcn_r"]
+    r0 = np.array(rooted.root_rotation).reshape(3, 3)
+    p0 = np.array(rooted.root_offset_m)
+    foot = ca.substitute(ca.vertcat(org - ca.DM(p0), 0.5 * ca.vertcat(*[
+        (rot @ ca.DM(r0).T)[i, j] - (rot @ ca.DM(r0).T)[j, i] for i, j in ((2, 1), (0, 2), (1, 0))])), s_held.xp, 0)
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        q_r = np.array(rooted.default_posture_rad()) + rng.uniform(-0.15, 0.15, rooted.n_q)
+        qd_r = rng.uniform(-1.0, 1.0, rooted.n_q)
+        qp = ca.SX.sym("qp", 6)
+        q_full = ca.SX.zeros(held.n_q)
+        for k, i in enumerate(pelvis):
+            q_full[i] = qp[k]
+        for k, i in enumerate(legs):
+            q_full[i] = q_r[k]
+        residual = ca.Function("r", [s_held.q], [foot])
+        solve = ca.rootfinder("pel", "newton", ca.Function("f", [qp], [residual(q_full)]), {"abstol": 1e-14})
+        q_w = np.array(ca.Function("q", [qp], [q_full])(solve(np.array(held.default_posture_rad())[pelvis]))).ravel()
+        # speeds: the leg speeds, and the pelvis speeds that keep the foot still (J_pelvis dqp + J_legs dq = 0)
+        jac = np.array(ca.Function("J", [s_held.q], [ca.jacobian(foot, s_held.q)])(q_w))
+        qd_w = np.zeros(held.n_q)
+        qd_w[legs] = qd_r
+        qd_w[pelvis] = np.linalg.solve(jac[:, pelvis], -jac[:, legs] @ qd_r)
+        a = [np.array(v) for v in k_held(q_w, qd_w)]
+        b = [np.array(v) for v in k_root(q_r, qd_r)]
+        order = [names_root.index(n) for n in names]
+        for x, y, cols in ((a[0], b[0], order), (a[2], b[2], order)):
+            assert np.allclose(x, y[:, cols], atol=1e-10)
+        rots_b = np.hstack([b[1][:, 3 * k:3 * k + 3] for k in order])
+        assert np.allclose(a[1], rots_b, atol=1e-10)
+        assert a[3].item() == pytest.approx(b[3].item(), rel=1e-10)
+        assert a[4].item() == pytest.approx(b[4].item(), rel=1e-10)
