@@ -48,7 +48,26 @@ def rows_of(foot: Foot) -> int:
 
 
 def n_constraints(model: Model) -> int:
+    """Multipliers of every foot (a root foot's too: the platform's wrench on it)."""
     return sum(rows_of(f) for f in model.feet)
+
+
+def root_foot_rows(model: Model) -> int:
+    """Multipliers of a foot that is the root of the tree (0 or 6), the first ones: it has no constraint rows."""
+    return 6 if model.feet and model.feet[0].body == model.root else 0
+
+
+def balance(model: Model, s, lam) -> ca.SX:
+    """A tree rooted at a foot: the whole body's Newton-Euler balance, the wrench its motion needs (force, N, and
+    moment about the root origin, N m; ``multibody.platform_reaction``) minus the feet's (``foot_wrenches``), 6 rows."""
+    from colloc_balance.dynamics.multibody import platform_reaction
+
+    force, moment = platform_reaction(model, s)
+    o_root = s.origins[model.root]
+    for f, (fo, mo) in zip(model.feet, foot_wrenches(model, lam)):
+        force = force - fo
+        moment = moment - mo - ca.cross(s.origins[f.body] - o_root, fo)
+    return ca.vertcat(force, moment)
 
 
 def multiplier_names(model: Model) -> list[str]:
@@ -70,6 +89,8 @@ def position_constraints(model: Model, q, rotations: dict, origins: dict, xp, ta
     index = {c: i for i, c in enumerate(model.coordinates)}
     rows = []
     for f, (p0, r0) in zip(model.feet, targets.poses):
+        if f.body == model.root:  # held by construction
+            continue
         p = origins[f.body] - axis * xp - ca.SX(list(model.root_offset_m))
         rows.append(p - ca.DM(p0))
         rows.append(_vee_skew(rotations[f.body] @ ca.DM(r0).T))

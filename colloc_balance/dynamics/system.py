@@ -66,6 +66,8 @@ class Dynamics:
     foot_cop: ca.Function | None = None
     hat_pitch_roll: ca.Function | None = None
     sole_planes: list | None = None
+    #: a tree rooted at a foot: (q, qd, qdd, xp, vp, ap, lam) -> the whole body's balance, 6 rows (N, N m; = 0)
+    balance: ca.Function | None = None
 
     @property
     def n_c(self) -> int:
@@ -204,6 +206,10 @@ def _add_feet_constraints(dyn: Dynamics, s: multibody.TreeSymbols) -> None:
         "constraint_acceleration", [s.q, s.qd, s.qdd], [jac @ s.qdd + bias + 2 * b * (jac @ s.qd) + b * b * phi],
         ["q", "qd", "qdd"], ["residual"])
     lam = ca.SX.sym("lam", constraints.n_constraints(model))
+    if constraints.root_foot_rows(model):
+        dyn.balance = ca.Function("balance", [s.q, s.qd, s.qdd, s.xp, s.vp, s.ap, lam],
+                                  [constraints.balance(model, s, lam)],
+                                  ["q", "qd", "qdd", "xp", "vp", "ap", "lam"], ["residual"])
     planes = constraints.sole_planes(model, targets)
     dyn.sole_planes = planes
     dyn.foot_support = ca.Function("foot_support", [lam], [constraints.support_margins(model, planes, lam)],

@@ -108,13 +108,17 @@ def base_chain(model: Model) -> list[int]:
 def rooted_at(model: Model, body: str) -> Model:
     """The model with ``body`` (a foot) as the root, welded to the platform in its pose at the default posture:
     the floating base (``base_chain``) leaves the model, the joints from ``body`` up to the base body are
-    traversed backwards, the others as before. ``body`` leaves ``feet`` (it is held by construction)."""
+    traversed backwards, the others as before. ``body`` stays in ``feet``: its pose is held by construction (no
+    constraint rows), its multipliers are the platform's wrench on it, given by the whole body's balance
+    (``constraints.balance``). Its locked coordinates must be welded first (``welded``)."""
     import casadi as ca
 
     from colloc_balance.dynamics.multibody import forward_kinematics
 
     if body not in {b.name for b in model.bodies}:
         raise ValueError(f"{model.file}: cannot root the model at '{body}': not one of its bodies")
+    if any(f.body == body and f.locked_coordinates for f in model.feet):
+        raise ValueError(f"{model.file}: weld the locked coordinates of '{body}' before rooting the model there")
     chain = base_chain(model)
     base = model.joints[chain[-1]].child
     up: list[int] = []  # joints from ``body`` up to the base body
@@ -135,4 +139,4 @@ def rooted_at(model: Model, body: str) -> Model:
                    root_rotation=tuple(float(v) for v in r0.ravel()), joints=joints,
                    frames=tuple(f for f in model.frames if f not in {model.joints[i].child for i in chain}
                                 and f != model.root),
-                   feet=tuple(f for f in model.feet if f.body != body))
+                   feet=tuple(sorted(model.feet, key=lambda f: f.body != body)))  # the root foot's multipliers first

@@ -230,7 +230,10 @@ def _point_function(model: Model, dyn: Dynamics, elastic: bool, com0_x: float, s
     com_p, com_v, com_a = dyn.com(q, qd, qdd, xp, vp, ap)
     if model.is_3d:
         phi, jac = dyn.constraints(q)
-        eq = ca.vertcat((residual - jac.T @ lam) / tau_scale, contraction, dyn.constraint_acceleration(q, qd, qdd))
+        n_root = constraints_mod.root_foot_rows(model)  # a root foot's multipliers enter the balance rows only
+        eq = ca.vertcat((residual - jac.T @ lam[n_root:]) / tau_scale, contraction,
+                        dyn.constraint_acceleration(q, qd, qdd),
+                        dyn.balance(q, qd, qdd, xp, vp, ap, lam) / weight if n_root else ca.SX.zeros(0))
         ineq = _feet_support_rows(model, dyn, support, lam)
         axis = ca.DM(list(model.platform_axis))
         lateral = ca.cross(axis, ca.DM([0.0, 1.0, 0.0]))

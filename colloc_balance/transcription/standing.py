@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from colloc_balance.dynamics import constraints
 from colloc_balance.dynamics.system import Dynamics, build_dynamics
 from colloc_balance.model.schema import Model
 
@@ -131,7 +132,10 @@ def _solve_standing_3d(model: Model, dyn: Dynamics, q0: np.ndarray, rigid_tendon
     for k in range(len(model.feet)):
         half[sum(6 + len(f.locked_coordinates) for f in model.feet[:k]) + 1] = 0.5
     lbx, ubx, x0 = lbx + [-10.0] * n_c, ubx + [10.0] * n_c, x0 + list(half)
-    g_eq = (tau_needed - dyn.muscle_moments(q0, ft) - tau_pass - ca.mtimes(jac.T, lam)) / (0.1 * weight)
+    n_root = constraints.root_foot_rows(model)  # a foot that is the root: its wrench from the whole body's balance
+    g_eq = (tau_needed - dyn.muscle_moments(q0, ft) - tau_pass - ca.mtimes(jac.T, lam[n_root:])) / (0.1 * weight)
+    if n_root:
+        g_eq = ca.vertcat(g_eq, dyn.balance(q0, z, z, 0, 0, 0, lam) / weight)
     margins = dyn.foot_support(lam) / weight
     g = ca.vertcat(g_muscle, g_eq, margins)
     n_eq = g_muscle.shape[0] + g_eq.shape[0]
@@ -147,7 +151,7 @@ def _solve_standing_3d(model: Model, dyn: Dynamics, q0: np.ndarray, rigid_tendon
     ft_opt = (np.array(dyn.rigid_tendon_force(a_opt, l_mt, np.zeros(n_m))).ravel() if rigid_tendon
               else xs[n_m:2 * n_m])
     lam_opt = xs[-n_c:] * weight
-    resid = np.array(tau_needed - dyn.muscle_moments(q0, ft_opt) - tau_pass - jac.T @ lam_opt).ravel()
+    resid = np.array(tau_needed - dyn.muscle_moments(q0, ft_opt) - tau_pass - jac.T @ lam_opt[n_root:]).ravel()
     support = np.array(dyn.foot_support(lam_opt)).ravel()
     com = np.array(dyn.com(q0, z, z, 0, 0, 0)[0]).ravel()
     ok = bool(stats["success"]) and bool(np.all(support >= -1e-6 * weight))
