@@ -77,7 +77,7 @@ def test_the_tree_rooted_at_the_right_foot_puts_every_body_where_the_floating_ba
     velocities, kinetic and potential energy for the matching speeds (so the same mass matrix and gravity on the
     constraint manifold)."""
     _, held, rooted = models
-    assert rooted.n_q == 12 and [f.body for f in rooted.feet] == ["calcn_l"] and rooted.root == "calcn_r"
+    assert rooted.n_q == 12 and [f.body for f in rooted.feet] == ["calcn_r", "calcn_l"] and rooted.root == "calcn_r"
     k_held, names, s_held = _kinematics(held)
     k_root, names_root, _ = _kinematics(rooted)
     assert sorted(names) == sorted(names_root)
@@ -116,3 +116,81 @@ def test_the_tree_rooted_at_the_right_foot_puts_every_body_where_the_floating_ba
         assert np.allclose(a[1], rots_b, atol=1e-10)
         assert a[3].item() == pytest.approx(b[3].item(), rel=1e-10)
         assert a[4].item() == pytest.approx(b[4].item(), rel=1e-10)
+
+
+def _consistent_state(held, rooted, q_r, qd_r):
+    """(q, qd) of the floating-base model that put its right foot in the rooted model's root pose at rest, for the
+    rooted model's joint coordinates and speeds."""
+    s = multibody.tree_symbols(held)
+    r0, p0 = np.array(rooted.root_rotation).reshape(3, 3), np.array(rooted.root_offset_m)
+    rot, org = s.rotations["calcn_r"], s.origins["calcn_r"]
+    rel = rot @ ca.DM(r0).T
+    foot = ca.substitute(ca.vertcat(org - ca.DM(p0), 0.5 * ca.vertcat(rel[2, 1] - rel[1, 2], rel[0, 2] - rel[2, 0],
+                                                                       rel[1, 0] - rel[0, 1])), s.xp, 0)
+    pelvis = [i for i, c in enumerate(held.coordinates) if c.startswith("pelvis")]
+    legs = [held.coordinates.index(c) for c in rooted.coordinates]
+    qp = ca.SX.sym("qp", 6)
+    q_full = ca.SX.zeros(held.n_q)
+    for k, i in enumerate(pelvis):
+        q_full[i] = qp[k]
+    for k, i in enumerate(legs):
+        q_full[i] = q_r[k]
+    f = ca.Function("f", [qp], [ca.substitute(foot, s.q, q_full)])
+    q_w = np.array(ca.Function("q", [qp], [q_full])(
+        ca.rootfinder("pel", "newton", f, {"abstol": 1e-14})(np.array(held.default_posture_rad())[pelvis]))).ravel()
+    jac = np.array(ca.Function("J", [s.q], [ca.jacobian(foot, s.q)])(q_w))
+    qd_w = np.zeros(held.n_q)
+    qd_w[legs] = qd_r
+    qd_w[pelvis] = np.linalg.solve(jac[:, pelvis], -jac[:, legs] @ qd_r)
+    return q_w, qd_w, legs
+
+
+def test_the_rooted_model_moves_as_the_floating_base_does_under_the_same_joint_moments(models):
+    """Constrained forward dynamics, [M -J^T; J 0][qdd; lambda] = [tau - bias; -dJ/dt qd], on both trees at a state
+    with both feet held, moving, under the same joint moments: the same joint accelerations, the same left-foot
+    reaction, and the right foot's platform wrench (the floating base's multipliers) equal to what the rooted
+    model's whole-body balance leaves for its root."""
+    from colloc_balance.dynamics.system import build_dynamics, mass_matrix_and_bias
+
+    _, held, rooted = models
+    rng = np.random.default_rng(5)
+    dyn_r = build_dynamics(rooted)
+    # the right leg's posture and speeds drawn; the left leg's those that keep its foot where it stands
+    left = [i for i, c in enumerate(rooted.coordinates) if c.endswith("_l")]
+    right = [i for i in range(rooted.n_q) if i not in left]
+    q_r = np.array(rooted.default_posture_rad()) + rng.uniform(-0.05, 0.05, rooted.n_q)
+    for side in "rl":  # knees bent (the default knee is straight, where the left leg could not reach its foot)
+        q_r[rooted.coordinates.index(f"knee_flexion_{side}")] = 0.3
+    x = ca.SX.sym("x", len(left))
+    q_sym = ca.SX(q_r)
+    for k, i in enumerate(left):
+        q_sym[i] = x[k]
+    q_left = ca.rootfinder("legs", "newton", ca.Function("phi", [x], [dyn_r.constraints(q_sym)[0]]),
+                           {"abstol": 1e-13})(q_r[left])
+    q_r[left] = np.array(q_left).ravel()
+    jac = np.array(dyn_r.constraints(q_r)[1])
+    qd_r = np.zeros(rooted.n_q)
+    qd_r[right] = rng.uniform(-0.5, 0.5, len(right))
+    qd_r[left] = np.linalg.solve(jac[:, left], -jac[:, right] @ qd_r[right])
+    tau_r = rng.uniform(-20.0, 20.0, rooted.n_q)  # joint moments (N m)
+    q_w, qd_w, legs = _consistent_state(held, rooted, q_r, qd_r)
+    tau_w = np.zeros(held.n_q)
+    tau_w[legs] = tau_r
+    out = {}
+    for name, model, q, qd, tau in (("free", held, q_w, qd_w, tau_w), ("root", rooted, q_r, qd_r, tau_r)):
+        dyn = build_dynamics(model)
+        mass_fn, bias_fn = mass_matrix_and_bias(dyn)
+        mass, bias = np.array(mass_fn(q)), np.array(bias_fn(q, qd, 0.0, 0.0, 0.0)).ravel()
+        phi, jac = (np.array(v) for v in dyn.constraints(q))
+        assert np.max(np.abs(phi)) < 1e-10  # both feet where they stand
+        dj = np.array(dyn.constraint_bias(q, qd)).ravel()
+        n = jac.shape[0]
+        kkt = np.block([[mass, -jac.T], [jac, np.zeros((n, n))]])
+        z = np.linalg.solve(kkt, np.r_[tau - bias, -dj])
+        out[name] = (z[:model.n_q], z[model.n_q:], dyn)
+    qdd_free, lam_free, _ = out["free"]
+    qdd_root, lam_left, dyn_root = out["root"]
+    assert np.allclose(qdd_free[legs], qdd_root, atol=1e-8 * max(1.0, np.abs(qdd_root).max()))
+    assert np.allclose(lam_free[6:12], lam_left, atol=1e-7 * np.abs(lam_free).max())  # the left foot (held)
+    root_wrench = np.array(dyn_root.balance(q_r, qd_r, qdd_root, 0, 0, 0, np.r_[np.zeros(6), lam_left])).ravel()
+    assert np.allclose(root_wrench, lam_free[:6], atol=1e-7 * np.abs(lam_free).max())  # the right foot (the root)
