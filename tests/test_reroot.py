@@ -194,3 +194,21 @@ def test_the_rooted_model_moves_as_the_floating_base_does_under_the_same_joint_m
     assert np.allclose(lam_free[6:12], lam_left, atol=1e-7 * np.abs(lam_free).max())  # the left foot (held)
     root_wrench = np.array(dyn_root.balance(q_r, qd_r, qdd_root, 0, 0, 0, np.r_[np.zeros(6), lam_left])).ravel()
     assert np.allclose(root_wrench, lam_free[:6], atol=1e-7 * np.abs(lam_free).max())  # the right foot (the root)
+
+
+def test_the_removed_coordinates_are_recovered_from_the_rooted_posture(models):
+    """The floating base's six coordinates follow from the pelvis pose of the rooted model (what the motion files
+    write), equal to those that hold the right foot in the floating-base model; welded ones at their held value."""
+    from colloc_balance.model.reroot import removed_coordinate_values
+
+    free, held, rooted = models
+    assert rooted.welded_joints == held.welded_joints and [j.coordinate for j in held.welded_joints] == list(LOCKS)
+    assert [j.coordinate for j in rooted.base_joints] == [c for c in held.coordinates if c.startswith("pelvis")]
+    q_r = np.array(rooted.default_posture_rad()) + 0.05 * np.cos(np.arange(rooted.n_q))
+    q_w, _, _ = _consistent_state(held, rooted, q_r, np.zeros(rooted.n_q))
+    values = removed_coordinate_values(rooted, np.c_[q_r, q_r])
+    for i, c in enumerate(held.coordinates):
+        if c.startswith("pelvis"):
+            assert np.allclose(values[c], q_w[i], atol=1e-10), c
+    for c in LOCKS:
+        assert np.all(values[c] == free.joints[free.coordinates.index(c)].default_rad)

@@ -85,6 +85,7 @@ def welded(model: Model, coordinates: tuple[str, ...]) -> Model:
     names = {model.coordinates[i] for i in drop}
     return replace(
         model, joints=tuple(j for i, j in enumerate(model.joints) if i not in drop),
+        welded_joints=model.welded_joints + tuple(model.joints[i] for i in sorted(drop)),
         bodies=tuple(bodies[b.name] for b in model.bodies if b.name in bodies), muscles=tuple(muscles),
         passive_moments=tuple(p for p in model.passive_moments if p.coordinate not in names),
         feet=tuple(replace(f, locked_coordinates=tuple(c for c in f.locked_coordinates if c not in names))
@@ -137,6 +138,54 @@ def rooted_at(model: Model, body: str) -> Model:
     joints = tuple(replace(model.joints[i], reversed=True) for i in up) + tuple(model.joints[i] for i in rest)
     return replace(model, root=body, root_offset_m=tuple(float(v) for v in p0.ravel()),
                    root_rotation=tuple(float(v) for v in r0.ravel()), joints=joints,
+                   base_joints=tuple(model.joints[i] for i in chain), base_offset_m=model.root_offset_m,
+                   base_body=base,
                    frames=tuple(f for f in model.frames if f not in {model.joints[i].child for i in chain}
                                 and f != model.root),
                    feet=tuple(sorted(model.feet, key=lambda f: f.body != body)))  # the root foot's multipliers first
+
+
+def removed_coordinates(model: Model, body: str) -> list[str]:
+    """The coordinates that rooting ``model`` at the foot ``body`` removes: the floating base and the feet's locked
+    coordinates."""
+    return [model.joints[i].coordinate for i in base_chain(model)] + [c for f in model.feet
+                                                                      for c in f.locked_coordinates]
+
+
+def rooted_at_foot(model: Model, body: str) -> Model:
+    """``model`` with every foot's locked coordinates welded and the tree rooted at the foot ``body``."""
+    return rooted_at(welded(model, tuple(c for f in model.feet for c in f.locked_coordinates)), body)
+
+
+def removed_coordinate_values(model: Model, q: np.ndarray) -> dict[str, np.ndarray]:
+    """Values (rad | m, one per sample; translations relative to the platform) of the coordinates that welding and
+    re-rooting removed, for postures ``q`` (n_q x samples): the floating base's from the base body's pose (the base
+    chain's kinematics solved for them by Newton, from the previous sample), the welded ones at their held value."""
+    import casadi as ca
+
+    from colloc_balance.dynamics.multibody import forward_kinematics, joint_transform
+
+    q = np.asarray(q, float).reshape(model.n_q, -1)
+    out = {j.coordinate: np.full(q.shape[1], j.default_rad) for j in model.welded_joints}
+    if not model.base_joints:
+        return out
+    qs = ca.SX.sym("q", model.n_q)
+    rot, org, _, _ = forward_kinematics(model, qs, ca.SX.zeros(model.n_q), ca.SX(0))
+    pose = ca.Function("base_pose", [qs], [ca.vec(rot[model.base_body]), org[model.base_body]])
+    c = ca.SX.sym("c", len(model.base_joints))
+    r, o = ca.SX.eye(3), ca.SX(list(model.base_offset_m))
+    for k, j in enumerate(model.base_joints):
+        r_rel, p_rel = joint_transform(j, c[k])
+        o = o + r @ p_rel
+        r = r @ r_rel
+    r_goal, o_goal = ca.SX.sym("r", 9), ca.SX.sym("o", 3)
+    rel = r @ ca.reshape(r_goal, 3, 3).T
+    residual = ca.vertcat(o - o_goal, rel[2, 1] - rel[1, 2], rel[0, 2] - rel[2, 0], rel[1, 0] - rel[0, 1])
+    solve = ca.rootfinder("base", "newton", ca.Function("g", [c, r_goal, o_goal], [residual]), {"abstol": 1e-12})
+    guess = np.array([j.default_rad for j in model.base_joints])
+    values = np.zeros((len(guess), q.shape[1]))
+    for k in range(q.shape[1]):
+        guess = np.array(solve(guess, *pose(q[:, k]))).ravel()
+        values[:, k] = guess
+    out.update({j.coordinate: values[i] for i, j in enumerate(model.base_joints)})
+    return out

@@ -203,12 +203,16 @@ def opensim_coordinates(sol, states: np.ndarray) -> tuple[list[str], np.ndarray]
     model, dyn = sol.ocp.model, sol.ocp.dyn
     n_q = model.n_q
     if model.is_3d:
+        from colloc_balance.model.reroot import removed_coordinate_values
+
         axis = np.asarray(model.platform_axis)
+        removed = removed_coordinate_values(model, states[:n_q])  # a tree rooted at a foot: the floating base's too
+        values = [(j, states[i]) for i, j in enumerate(model.joints)] + \
+            [(j, removed[j.coordinate]) for j in model.base_joints + model.welded_joints]
         rows3 = {}
-        for i, j in enumerate(model.joints):
-            v = j.opensim_sign * states[i]
+        for j, q in values:
             k = {"pelvis_tx": 0, "pelvis_ty": 1, "pelvis_tz": 2}.get(j.opensim_coordinate)
-            rows3[j.opensim_coordinate] = v + (axis[k] * sol.ocp.platform[0] if k is not None else 0.0)
+            rows3[j.opensim_coordinate] = j.opensim_sign * q + (axis[k] * sol.ocp.platform[0] if k is not None else 0.0)
         return list(rows3), np.vstack(list(rows3.values()))
     hat_index = [b.name for b in model.bodies].index(model.hat_body)
     rows = {}

@@ -184,6 +184,9 @@ class Problem:
     #: r of the optional excitation regularisation (``effort.excitation_weight``, -): adds
     #: r x k_mu x s_mu x S[sum_m e_m^2] to the cost; 0 (the default) is the study's cost
     excitation_effort_weight: float = 0.0
+    #: 3D models: the foot body the kinematic tree is rooted at (``tree_root``; welded to the platform, the feet's
+    #: locked coordinates welded, the floating base gone; ``model.reroot``); None: the model's own floating base
+    tree_root: str | None = None
 
     def profile(self, index: int) -> "Problem":
         """The problem of one profile of a family: its own perturbation, case ``<case>_<name>``, no family."""
@@ -510,7 +513,8 @@ def _family(r: _R, raw, base: dict, direction_deg: float, control: Control, mode
 
 TOP_KEYS = {"format", "case", "model", "perturbation", "window_s", "mesh", "excitation", "delay", "weights",
             "terminal_weights", "terminal_window_s", "effort_scale", "muscle", "bounds", "solver", "acceptance",
-            "support", "effort", "model_overrides", "description", "control", "perturbations", "start_offset_deg"}
+            "support", "effort", "model_overrides", "description", "control", "perturbations", "start_offset_deg",
+            "tree_root"}
 
 
 def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
@@ -629,6 +633,7 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     control = parse_control(r, doc.get("control", {}), delay.duration_s, (t0, t1), excitation, delay.excitation)
     family = _family(r, doc.get("perturbations"), p_d, direction_deg, control, model)
     start_offset = _start_offset(r, doc.get("start_offset_deg"), "start_offset_deg", model)
+    tree_root = _tree_root(r, doc.get("tree_root"), model, control, start_offset, joints_rad)
     resolved = {k: v for k, v in doc.items() if k not in ("description",)}
     resolved["model"] = Path(model_file).name
     if isinstance(resolved.get("perturbation"), dict) and "file" in resolved["perturbation"]:
@@ -646,7 +651,29 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
                    terminal, (float(tws[0]), float(tws[1])), effort_scale, tendon, Bounds(joints_rad, tuple(act)),
                    solver, acceptance, resolved, support, effort_measure, model_overrides,
                    direction_deg=direction_deg, control=control, family=family, start_offset_rad=start_offset,
-                   excitation_effort_weight=excitation_weight)
+                   excitation_effort_weight=excitation_weight, tree_root=tree_root)
+
+
+def _tree_root(r: _R, raw, model, control, start_offset: dict, joints_rad: dict) -> str | None:
+    """``tree_root`` checked: null, or one of a 3D model's feet, with an open-loop control and no bound or start
+    offset on a coordinate that rooting removes (the floating base, the feet's locked coordinates)."""
+    if raw is None:
+        return None
+    feet = [f.body for f in model.feet]
+    if not feet or raw not in feet:
+        raise r.err("tree_root", raw, f"one of the 3D model's feet {feet} (the tree's root, welded to the platform), "
+                    "or null for the model's floating base" if feet else "null: only a 3D model's tree can be re-rooted")
+    if control.feedback:
+        raise r.err("tree_root", raw, "null with a feedback control block (its joint signals are defined on the "
+                    "floating base's coordinates)")
+    from colloc_balance.model.reroot import removed_coordinates
+
+    gone = removed_coordinates(model, raw)
+    for key, used in (("start_offset_deg", start_offset), ("bounds.joints_deg", joints_rad)):
+        bad = sorted(set(used) & set(gone))
+        if bad:
+            raise r.err(key, bad, f"no coordinate that tree_root {raw} removes ({', '.join(gone)})")
+    return raw
 
 
 def _model_overrides(r: _R, raw, model) -> dict:

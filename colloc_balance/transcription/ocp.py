@@ -494,10 +494,21 @@ def _excitation_bounds(problem: Problem, n_m: int, n_e_cols: int, spline: bool) 
     return lo_e, hi_e, np.full(n_m, lo_a), np.full(n_m, hi_a)
 
 
+def problem_model(problem: Problem) -> Model:
+    """The model a problem solves: its file with the problem's overrides, turned to the perturbation's direction,
+    re-rooted at ``tree_root`` when one is given (``model.reroot``)."""
+    model = directed_model(apply_overrides(load_model(problem.model_file), problem.model_overrides),
+                           problem.direction_deg)
+    if problem.tree_root is not None:
+        from colloc_balance.model.reroot import rooted_at_foot
+
+        model = rooted_at_foot(model, problem.tree_root)
+    return model
+
+
 def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None = None) -> OCP:
     """Transcribe ``problem`` into an NLP (not yet solved)."""
-    model = model or directed_model(apply_overrides(load_model(problem.model_file), problem.model_overrides),
-                                    problem.direction_deg)
+    model = model or problem_model(problem)
     dyn = dyn or build_dynamics(model)
     elastic = problem.tendon == "elastic"
     scheme = SCHEMES[problem.mesh.scheme]
