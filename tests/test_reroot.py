@@ -212,3 +212,28 @@ def test_the_removed_coordinates_are_recovered_from_the_rooted_posture(models):
             assert np.allclose(values[c], q_w[i], atol=1e-10), c
     for c in LOCKS:
         assert np.all(values[c] == free.joints[free.coordinates.index(c)].default_rad)
+
+
+@pytest.mark.parametrize("problem, value, says", [
+    ("set1_com.yaml", "calcn_r", "only a 3D model's tree can be re-rooted"),
+    ("3d/set1_com.yaml", "pelvis", "one of the 3D model's feet"),
+])
+def test_tree_root_names_a_foot_of_a_3d_model(problem, value, says):
+    from colloc_balance.problem.problem_file import ProblemFileError, load_problem
+
+    with pytest.raises(ProblemFileError, match="tree_root") as err:
+        load_problem(ROOT / "problems" / problem, {"tree_root": value})
+    assert says in str(err.value)
+
+
+def test_tree_root_refuses_what_the_rooted_tree_cannot_carry():
+    from colloc_balance.problem.problem_file import ProblemFileError, load_problem
+    from colloc_balance.transcription.ocp import problem_model
+
+    base = ROOT / "problems" / "3d" / "set1_com.yaml"
+    with pytest.raises(ProblemFileError, match="start_offset_deg"):  # the pelvis is no coordinate any more
+        load_problem(base, {"tree_root": "calcn_r", "start_offset_deg": {"pelvis_tilt": 2.0}})
+    p = load_problem(base, {"tree_root": "calcn_r"})
+    assert p.tree_root == "calcn_r" and p.config_hash() != load_problem(base).config_hash()
+    model = problem_model(p)
+    assert model.root == "calcn_r" and model.n_q == 12 and [f.body for f in model.feet] == ["calcn_r", "calcn_l"]

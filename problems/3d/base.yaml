@@ -4,6 +4,8 @@
 format: colloc_balance.problem/1
 case: base
 model: ../../models/gait2392_3d.yaml   # 3D
+# tree_root: calcn_r      # 3D: the tree rooted at the right foot (welded to the platform), the floating pelvis
+                         # and the locked mtp joints gone: the same mechanics, 12 coordinates instead of 20
 perturbation:
   type: ramp_hold          # or: type: trace, file: my_trace.csv (columns time_s, displacement_m|cm|mm)
   direction_deg: 0         # 3D: the floor's direction of motion, 0 backward, 90 toward the right, 180 forward
