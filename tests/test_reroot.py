@@ -237,3 +237,19 @@ def test_tree_root_refuses_what_the_rooted_tree_cannot_carry():
     assert p.tree_root == "calcn_r" and p.config_hash() != load_problem(base).config_hash()
     model = problem_model(p)
     assert model.root == "calcn_r" and model.n_q == 12 and [f.body for f in model.feet] == ["calcn_r", "calcn_l"]
+
+
+def test_the_rooted_collocation_problem_holds_quiet_standing_at_its_first_point():
+    """The transcription of a rooted 3D problem: 12 coordinates per point (states 2 x 12 + 2 x 92, controls 92 tendon
+    rates, 12 multipliers of both feet, 12 accelerations), and at the first point the standing guess satisfies every
+    dynamics row (joint moments, contraction, the left foot's constraint, the whole body's balance)."""
+    from colloc_balance.problem.problem_file import load_problem
+    from colloc_balance.transcription.ocp import build_ocp
+
+    p = load_problem(ROOT / "problems" / "3d" / "set1_com.yaml", {"tree_root": "calcn_r", "mesh.intervals": 4})
+    ocp = build_ocp(p)
+    assert (ocp.layout.n_x, ocp.layout.n_u) == (2 * 12 + 2 * 92, 92 + 12 + 12)
+    eq = np.array(ocp.outputs(w=ocp.w0, p=ocp.parameters())["eq"])
+    assert eq.shape[0] == 12 + 92 + 6 + 6  # joint moments, contraction, left-foot constraint, balance
+    assert np.max(np.abs(eq[:, 0])) < 1e-6  # scaled rows (body weight x 10 cm; body weight)
+    assert np.max(np.abs(eq[-6:, 0])) < 1e-8

@@ -65,6 +65,7 @@ def summary(sol, checks: Checks, config_hash: str = "", attempts: list | None = 
         "control": control_summary(sol),
         "tendon": problem.tendon,
         "model": Path(problem.model_file).name,
+        **({"tree_root": problem.tree_root, "coordinates": sol.ocp.model.n_q} if problem.tree_root else {}),
         "problem_file": str(problem.file),
         "config_hash": config_hash,
         "attempts": attempts or [],
