@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from colloc_balance.dynamics import multibody
-from colloc_balance.model.reroot import lumped, rooted_at, welded
+from colloc_balance.dynamics.reroot import lumped, rooted_at, welded
 from colloc_balance.model.schema import Body, load_model
 
 from conftest import ROOT
@@ -199,7 +199,7 @@ def test_the_rooted_model_moves_as_the_floating_base_does_under_the_same_joint_m
 def test_the_removed_coordinates_are_recovered_from_the_rooted_posture(models):
     """The floating base's six coordinates follow from the pelvis pose of the rooted model (what the motion files
     write), equal to those that hold the right foot in the floating-base model; welded ones at their held value."""
-    from colloc_balance.model.reroot import removed_coordinate_values
+    from colloc_balance.dynamics.reroot import removed_coordinate_values
 
     free, held, rooted = models
     assert rooted.welded_joints == held.welded_joints and [j.coordinate for j in held.welded_joints] == list(LOCKS)

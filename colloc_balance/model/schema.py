@@ -201,9 +201,9 @@ class Model:
     feet: tuple[Foot, ...] = ()
     #: orientation of the root in the platform frame (row-major 3x3; None: the platform's axes)
     root_rotation: tuple[float, ...] | None = None
-    #: joints welded at their default values (``model.reroot.welded``); kept to write every coordinate out
+    #: joints welded at their default values (``dynamics.reroot.welded``); kept to write every coordinate out
     welded_joints: tuple[Joint, ...] = ()
-    #: a floating base that re-rooting removed (``model.reroot.rooted_at``): its joints from the old root, at
+    #: a floating base that re-rooting removed (``dynamics.reroot.rooted_at``): its joints from the old root, at
     #: ``base_offset_m`` in the platform frame, to ``base_body`` (whose pose gives their coordinates)
     base_joints: tuple[Joint, ...] = ()
     base_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)

@@ -204,7 +204,7 @@ def opensim_coordinates(sol, states: np.ndarray) -> tuple[list[str], np.ndarray]
     model, dyn = sol.ocp.model, sol.ocp.dyn
     n_q = model.n_q
     if model.is_3d:
-        from colloc_balance.model.reroot import removed_coordinate_values
+        from colloc_balance.dynamics.reroot import removed_coordinate_values
 
         axis = np.asarray(model.platform_axis)
         removed = removed_coordinate_values(model, states[:n_q])  # a tree rooted at a foot: the floating base's too

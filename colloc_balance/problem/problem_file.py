@@ -185,7 +185,7 @@ class Problem:
     #: r x k_mu x s_mu x S[sum_m e_m^2] to the cost; 0 (the default) is the study's cost
     excitation_effort_weight: float = 0.0
     #: 3D models: the foot body the kinematic tree is rooted at (``tree_root``; welded to the platform, the feet's
-    #: locked coordinates welded, the floating base gone; ``model.reroot``); None: the model's own floating base
+    #: locked coordinates welded, the floating base gone; ``dynamics.reroot``); None: the model's own floating base
     tree_root: str | None = None
 
     def profile(self, index: int) -> "Problem":
@@ -666,7 +666,7 @@ def _tree_root(r: _R, raw, model, control, start_offset: dict, joints_rad: dict)
     if control.feedback:
         raise r.err("tree_root", raw, "null with a feedback control block (its joint signals are defined on the "
                     "floating base's coordinates)")
-    from colloc_balance.model.reroot import removed_coordinates
+    from colloc_balance.dynamics.reroot import removed_coordinates
 
     gone = removed_coordinates(model, raw)
     for key, used in (("start_offset_deg", start_offset), ("bounds.joints_deg", joints_rad)):

@@ -496,11 +496,11 @@ def _excitation_bounds(problem: Problem, n_m: int, n_e_cols: int, spline: bool) 
 
 def problem_model(problem: Problem) -> Model:
     """The model a problem solves: its file with the problem's overrides, turned to the perturbation's direction,
-    re-rooted at ``tree_root`` when one is given (``model.reroot``)."""
+    re-rooted at ``tree_root`` when one is given (``dynamics.reroot``)."""
     model = directed_model(apply_overrides(load_model(problem.model_file), problem.model_overrides),
                            problem.direction_deg)
     if problem.tree_root is not None:
-        from colloc_balance.model.reroot import rooted_at_foot
+        from colloc_balance.dynamics.reroot import rooted_at_foot
 
         model = rooted_at_foot(model, problem.tree_root)
     return model
