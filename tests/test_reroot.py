@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from colloc_balance.dynamics import multibody
+from colloc_balance.dynamics.constraints import _vee_skew
 from colloc_balance.dynamics.reroot import lumped, rooted_at, welded
 from colloc_balance.model.schema import Body, load_model
 
@@ -29,7 +30,7 @@ def _kinematics(model):
     outs = [ca.horzcat(*[s.origins[n] for n in names]), ca.horzcat(*[s.rotations[n] for n in names]),
             ca.horzcat(*[s.omegas[n] for n in names]), ke, pe]
     still = [ca.substitute(o, ca.vertcat(s.xp, s.vp), ca.SX.zeros(2)) for o in outs]  # platform at rest at 0
-    return ca.Function("k", [s.q, s.qd], still), names, s
+    return ca.Function("k", [s.q, s.qd], still), names
 
 
 def test_lumping_keeps_mass_centre_and_inertia_about_any_point():
@@ -78,35 +79,14 @@ def test_the_tree_rooted_at_the_right_foot_puts_every_body_where_the_floating_ba
     constraint manifold)."""
     _, held, rooted = models
     assert rooted.n_q == 12 and [f.body for f in rooted.feet] == ["calcn_r", "calcn_l"] and rooted.root == "calcn_r"
-    k_held, names, s_held = _kinematics(held)
-    k_root, names_root, _ = _kinematics(rooted)
+    k_held, names = _kinematics(held)
+    k_root, names_root = _kinematics(rooted)
     assert sorted(names) == sorted(names_root)
-    pelvis = [i for i, c in enumerate(held.coordinates) if c.startswith("pelvis")]
-    legs = [held.coordinates.index(c) for c in rooted.coordinates]
-    # the right foot's pose in the floating-base model as a function of its 18 coordinates
-    rot, org = s_held.rotations["calcn_r"], s_held.origins["calcn_r"]
-    r0 = np.array(rooted.root_rotation).reshape(3, 3)
-    p0 = np.array(rooted.root_offset_m)
-    foot = ca.substitute(ca.vertcat(org - ca.DM(p0), 0.5 * ca.vertcat(*[
-        (rot @ ca.DM(r0).T)[i, j] - (rot @ ca.DM(r0).T)[j, i] for i, j in ((2, 1), (0, 2), (1, 0))])), s_held.xp, 0)
     rng = np.random.default_rng(3)
     for _ in range(3):
         q_r = np.array(rooted.default_posture_rad()) + rng.uniform(-0.15, 0.15, rooted.n_q)
         qd_r = rng.uniform(-1.0, 1.0, rooted.n_q)
-        qp = ca.SX.sym("qp", 6)
-        q_full = ca.SX.zeros(held.n_q)
-        for k, i in enumerate(pelvis):
-            q_full[i] = qp[k]
-        for k, i in enumerate(legs):
-            q_full[i] = q_r[k]
-        residual = ca.Function("r", [s_held.q], [foot])
-        solve = ca.rootfinder("pel", "newton", ca.Function("f", [qp], [residual(q_full)]), {"abstol": 1e-14})
-        q_w = np.array(ca.Function("q", [qp], [q_full])(solve(np.array(held.default_posture_rad())[pelvis]))).ravel()
-        # speeds: the leg speeds, and the pelvis speeds that keep the foot still (J_pelvis dqp + J_legs dq = 0)
-        jac = np.array(ca.Function("J", [s_held.q], [ca.jacobian(foot, s_held.q)])(q_w))
-        qd_w = np.zeros(held.n_q)
-        qd_w[legs] = qd_r
-        qd_w[pelvis] = np.linalg.solve(jac[:, pelvis], -jac[:, legs] @ qd_r)
+        q_w, qd_w, _ = _consistent_state(held, rooted, q_r, qd_r)
         a = [np.array(v) for v in k_held(q_w, qd_w)]
         b = [np.array(v) for v in k_root(q_r, qd_r)]
         order = [names_root.index(n) for n in names]
@@ -124,9 +104,7 @@ def _consistent_state(held, rooted, q_r, qd_r):
     s = multibody.tree_symbols(held)
     r0, p0 = np.array(rooted.root_rotation).reshape(3, 3), np.array(rooted.root_offset_m)
     rot, org = s.rotations["calcn_r"], s.origins["calcn_r"]
-    rel = rot @ ca.DM(r0).T
-    foot = ca.substitute(ca.vertcat(org - ca.DM(p0), 0.5 * ca.vertcat(rel[2, 1] - rel[1, 2], rel[0, 2] - rel[2, 0],
-                                                                       rel[1, 0] - rel[0, 1])), s.xp, 0)
+    foot = ca.substitute(ca.vertcat(org - ca.DM(p0), _vee_skew(rot @ ca.DM(r0).T)), s.xp, 0)
     pelvis = [i for i, c in enumerate(held.coordinates) if c.startswith("pelvis")]
     legs = [held.coordinates.index(c) for c in rooted.coordinates]
     qp = ca.SX.sym("qp", 6)

@@ -163,6 +163,7 @@ def removed_coordinate_values(model: Model, q: np.ndarray) -> dict[str, np.ndarr
     chain's kinematics solved for them by Newton, from the previous sample), the welded ones at their held value."""
     import casadi as ca
 
+    from colloc_balance.dynamics.constraints import _vee_skew
     from colloc_balance.dynamics.multibody import forward_kinematics, joint_transform
 
     q = np.asarray(q, float).reshape(model.n_q, -1)
@@ -179,8 +180,7 @@ def removed_coordinate_values(model: Model, q: np.ndarray) -> dict[str, np.ndarr
         o = o + r @ p_rel
         r = r @ r_rel
     r_goal, o_goal = ca.SX.sym("r", 9), ca.SX.sym("o", 3)
-    rel = r @ ca.reshape(r_goal, 3, 3).T
-    residual = ca.vertcat(o - o_goal, rel[2, 1] - rel[1, 2], rel[0, 2] - rel[2, 0], rel[1, 0] - rel[0, 1])
+    residual = ca.vertcat(o - o_goal, _vee_skew(r @ ca.reshape(r_goal, 3, 3).T))  # as the feet constraints
     solve = ca.rootfinder("base", "newton", ca.Function("g", [c, r_goal, o_goal], [residual]), {"abstol": 1e-12})
     guess = np.array([j.default_rad for j in model.base_joints])
     values = np.zeros((len(guess), q.shape[1]))

@@ -340,9 +340,8 @@ def mesh_record(sol, peaks: dict, refined: list, wall_s: float, start: str) -> d
 def _refined_regions(old_nodes: np.ndarray, new_nodes: np.ndarray) -> list[dict]:
     """Where a refinement split intervals: [{from_s, to_s, intervals_before, intervals_after}], merged runs."""
     out: list[dict] = []
-    for k in range(len(old_nodes) - 1):
-        a, b = old_nodes[k], old_nodes[k + 1]
-        n = int(np.sum((new_nodes > a + 1e-12) & (new_nodes < b - 1e-12))) + 1
+    for a, b, n in zip(old_nodes[:-1], old_nodes[1:], _parts_of(old_nodes, new_nodes)):
+        n = int(n)
         if n == 1:
             continue
         if out and abs(out[-1]["to_s"] - a) < 1e-12:
