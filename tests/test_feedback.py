@@ -447,6 +447,44 @@ def test_feedforward_keys_are_checked():
         assert err.value.key == key and "set1_com.yaml" in str(err.value)
 
 
+def test_a_family_starts_as_its_control_start_asks_with_one_fit_of_the_gains_to_every_profile(tmp_path):
+    """``control.start: open_loop_fit`` (the default) in a family: every profile starts from its own open-loop
+    optimum, and the shared gains are one non-negative least-squares fit to all the profiles' optima at once (not
+    the first profile's fit, not the default guess)."""
+    import yaml
+
+    from colloc_balance.solver.family import family_starts
+    from colloc_balance.solver.feedback_start import (fitted_gains, open_loop_fit_data, open_loop_problem,
+                                                      shared_fitted_gains)
+    from colloc_balance.solver.ipopt import Solver
+    from colloc_balance.transcription.ocp import build_ocp
+
+    doc = {"extends": str(ROOT / "problems" / "set1_trunk.yaml"), "case": "fam",
+           "perturbations": [{"name": "slow", "peak_acceleration_g": 0.2, "peak_velocity_cm_s": 25.0},
+                             {"name": "fast", "peak_acceleration_g": 0.4, "peak_velocity_cm_s": 40.0}]}
+    f = tmp_path / "fam.yaml"
+    f.write_text(yaml.safe_dump(doc))
+    problem = load_problem(f, SMALL)
+    problems = [problem.profile(i) for i in range(2)]
+    ocps = [build_ocp(p) for p in problems]
+    starts, records, wall = family_starts(ocps, problems, log=lambda *a: None)
+    g0, g1 = (np.asarray(o.layout.gains(v)) for o, v in zip(ocps, starts))
+    np.testing.assert_array_equal(g0, g1)
+    opens = [Solver(build_ocp(open_loop_problem(p)), print_level=0).solve(open_loop_problem(p)) for p in problems]
+    data = [open_loop_fit_data(ol) for ol in opens]
+    law = ocps[0].feedback
+    lay = ocps[0].layout
+    np.testing.assert_array_equal(g0, np.clip(shared_fitted_gains(law, data), lay.gains(ocps[0].lbw),
+                                              lay.gains(ocps[0].ubw)))
+    own = [fitted_gains(law, *d) for d in data]
+    assert not np.allclose(own[0], own[1]) and not np.allclose(g0, own[0])  # one fit to both, not the first's
+    for o, v, ol in zip(ocps, starts, opens):  # each profile on its own open-loop trajectory
+        x_start = np.asarray(o.layout.split(v)[0])
+        x_open = np.asarray(ol.ocp.layout.split(ol.w)[0])
+        np.testing.assert_allclose(x_start, np.clip(x_open, *(np.asarray(o.layout.split(b)[0]) for b in (o.lbw, o.ubw))))
+    assert all(r["open_loop_status"] == "Solve_Succeeded" for r in records) and wall > 0
+
+
 def test_a_family_member_can_start_off_balance_on_a_still_platform(tmp_path):
     """A family entry of another perturbation type replaces the base profile (``type: none``: the platform stands
     still) and ``start_offset_deg`` starts that member leaning: its first state is quiet standing plus the offset,

@@ -78,11 +78,16 @@ class FamilySolver:
     def split(self, W: np.ndarray) -> list[np.ndarray]:
         return [np.asarray(S @ W).ravel() for S in self.sel]
 
-    def solve(self, problems: list[Problem], guesses: list | None = None) -> list[Solution]:
-        """One Solution per profile (same status, iterations and time: one solve)."""
+    def solve(self, problems: list[Problem], guesses: list | None = None,
+              starts: list[np.ndarray] | None = None) -> list[Solution]:
+        """One Solution per profile (same status, iterations and time: one solve). ``guesses``: a Solution per
+        profile (warm: with its multipliers); ``starts``: a start vector per profile (primal only, their
+        gains equal)."""
         lbg = np.concatenate([o.lbg for o in self.ocps])
         ubg = np.concatenate([o.ubg for o in self.ocps])
         args = dict(x0=self.w0, p=self.ocps[0].parameters(problems[0]), lbx=self.lbw, ubx=self.ubw, lbg=lbg, ubg=ubg)
+        if starts is not None:
+            args["x0"] = self.stack(starts)
         if guesses is not None:
             args["x0"] = self.stack([g.w for g in guesses])
             if self.warm:
@@ -102,14 +107,50 @@ class FamilySolver:
         return out
 
 
+def family_starts(ocps: list[OCP], problems: list[Problem],
+                  log=print) -> tuple[list[np.ndarray], list[dict], float]:
+    """A start vector per profile as ``control.start`` asks (``ipopt.feedback_start``), with one set of gains
+    for all: ``open_loop_fit`` fits them to every profile's open-loop optimum at once; ``standing_law`` starts
+    every profile on its own replay of the standing law (optimised gains 0); ``standing`` is the default guess.
+    Returns (vectors, records, the wall time of making them all, s)."""
+    from colloc_balance.solver.ipopt import Solver, feedback_start
+
+    control = problems[0].control
+    if control.start != "open_loop_fit":
+        pairs = [feedback_start(o, p) for o, p in zip(ocps, problems)]
+        return [v for v, _ in pairs], [r for _, r in pairs], sum(r.get("wall_time_s", 0.0) for _, r in pairs)
+    from colloc_balance.solver.feedback_start import (open_loop_fit_data, open_loop_problem, shared_fitted_gains,
+                                                      start_from_open_loop)
+
+    t = time.perf_counter()
+    opens = []
+    for p in problems:
+        op = open_loop_problem(p)
+        opens.append(Solver(build_ocp(op), print_level=0).solve(op))
+        log(f"family start: {p.case} open loop {opens[-1].status}, objective {opens[-1].objective:.6g}")
+    gains = shared_fitted_gains(ocps[0].feedback, [open_loop_fit_data(ol) for ol in opens])
+    wall = time.perf_counter() - t
+    vectors = [start_from_open_loop(o, ol, gains) for o, ol in zip(ocps, opens)]
+    records = [{"from": "open-loop optimum of every profile on the same mesh, one set of gains fitted to all of them "
+                        "by non-negative least squares", "open_loop_status": ol.status,
+                "open_loop_iterations": ol.iterations, "open_loop_objective": ol.objective, "wall_time_s": wall}
+               for ol in opens]
+    return vectors, records, wall
+
+
 def solve_family(problem: Problem, print_level: int | None = None, log=print) -> list[Solution]:
-    """Every profile of ``problem``'s family on the problem's mesh, one shared law (see the module docstring)."""
+    """Every profile of ``problem``'s family on the problem's mesh, one shared law (see the module docstring),
+    started as ``control.start`` asks (``family_starts``)."""
     problems = [problem.profile(i) for i in range(len(problem.family))]
     t = time.perf_counter()
     ocps = [build_ocp(p) for p in problems]
     log(f"family {problem.case}: {len(ocps)} profiles, {sum(o.layout.size for o in ocps)} variables "
         f"({ocps[0].layout.n_gains} shared gains), built in {time.perf_counter() - t:.1f} s")
-    sols = FamilySolver(ocps, print_level=print_level).solve(problems)
+    starts, records, start_s = family_starts(ocps, problems, log)
+    sols = FamilySolver(ocps, print_level=print_level).solve(problems, starts=starts)
+    for s, r in zip(sols, records):
+        s.start = r
+        s.wall_time_s += start_s
     log(f"family {problem.case}: {sols[0].status}, {sols[0].iterations} iterations, {sols[0].wall_time_s:.1f} s, "
         f"objective {sum(s.objective for s in sols):.6g} (" + ", ".join(f"{p.case} {s.objective:.6g}"
                                                                      for p, s in zip(problems, sols)) + ")")

@@ -26,13 +26,22 @@ def fitted_gains(law, signals_at_points: np.ndarray, e_nodes: np.ndarray) -> np.
     """The gain variables (``law``'s layout) whose law best explains free-node excitations ``e_nodes``
     (n_e x nodes) given the trajectory's sensed source at the points (``feedback.sense_source``; non-negative
     least squares)."""
+    return shared_fitted_gains(law, [(signals_at_points, e_nodes)])
+
+
+def shared_fitted_gains(law, trajectories: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    """``fitted_gains`` over several trajectories at once (a family's profiles, one law): the least-squares rows
+    of every (signals at the points, free-node excitations) pair stacked."""
     from scipy.optimize import lsq_linear, nnls
 
     if law.n_gains == 0:  # gains: none
         return np.zeros(0)
-    z = law.delayed_scaled(signals_at_points)
-    r = law.directions(z)  # n_dir x nodes
-    target = e_nodes - law.e_stand[:, None] - law.standing_term(z)  # what the fixed standing law leaves
+    rows, targets = [], []
+    for signals_at_points, e_nodes in trajectories:
+        z = law.delayed_scaled(signals_at_points)
+        rows.append(law.directions(z))  # n_dir x nodes
+        targets.append(e_nodes - law.e_stand[:, None] - law.standing_term(z))  # what the fixed standing law leaves
+    r, target = np.hstack(rows), np.hstack(targets)
     g = np.zeros((law.n_e, law.n_dir))
     top = law.control.max_gain
     for m in range(law.n_e):
@@ -46,6 +55,13 @@ def fitted_gains(law, signals_at_points: np.ndarray, e_nodes: np.ndarray) -> np.
     if law.linear:
         return _semi_nmf(g, law.control.synergies, top)
     return _nmf(g, law.control.synergies, top).astype(float)
+
+
+def open_loop_fit_data(ol) -> tuple[np.ndarray, np.ndarray]:
+    """(sensed source at the points, free-node excitations) of ``ol``, an open-loop optimum: what the gains are
+    fitted to."""
+    _, _, e_free, _ = ol.ocp.layout.split(ol.w)
+    return solution_source(ol), np.asarray(e_free)
 
 
 def _semi_nmf(g: np.ndarray, k: int, max_gain: float, iterations: int = 100) -> np.ndarray:
@@ -87,15 +103,17 @@ def open_loop_problem(problem):
     return replace(problem, control=Control(), resolved={k: v for k, v in problem.resolved.items() if k != "control"})
 
 
-def start_from_open_loop(ocp, ol) -> np.ndarray:
+def start_from_open_loop(ocp, ol, gains: np.ndarray | None = None) -> np.ndarray:
     """The start vector of the feedback ``ocp`` from ``ol``, the open-loop optimum on the same mesh: the fitted
-    law's excitations; with a feedforward term, the open-loop excitations themselves, the feedforward taking
-    what the fitted law leaves (so the start is the open-loop optimum, feasible)."""
+    law's excitations (``gains``, when given, instead of the fit to ``ol`` alone: a family's shared fit); with a
+    feedforward term, the open-loop excitations themselves, the feedforward taking what the law leaves (so the
+    start is the open-loop optimum, feasible)."""
     open_ocp = ol.ocp
     law = ocp.feedback
     sig = solution_source(ol)
     x, u, e_free, e_const = open_ocp.layout.split(ol.w)
-    gains = fitted_gains(law, sig, np.asarray(e_free))
+    if gains is None:
+        gains = fitted_gains(law, sig, np.asarray(e_free))
     lo, hi = ocp.problem.bounds.activation
     e_law = np.clip(law.excitation(gains, sig), lo, hi)
     feedforward = None

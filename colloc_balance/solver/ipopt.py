@@ -145,25 +145,13 @@ class Solver:
         problem = problem or ocp.problem
         p = ocp.parameters(problem)
         args = dict(x0=ocp.w0, p=p, lbx=ocp.lbw, ubx=ocp.ubw, lbg=ocp.lbg, ubg=ocp.ubg)
-        start, t_start = {}, time.perf_counter()
+        start: dict = {}
         if guess is not None:
             args["x0"] = guess.w
             if self.warm:
                 args["lam_g0"], args["lam_x0"] = guess.lam_g, guess.lam_x
-        elif ocp.feedback is not None and problem.control.start == "open_loop_fit":
-            from colloc_balance.solver.feedback_start import open_loop_problem, start_from_open_loop
-
-            open_problem = open_loop_problem(problem)
-            ol = Solver(build_ocp(open_problem), print_level=0).solve(open_problem)
-            args["x0"] = start_from_open_loop(ocp, ol)
-            start = {"from": "open-loop optimum on the same mesh, gains fitted by non-negative least squares",
-                     "open_loop_status": ol.status, "open_loop_iterations": ol.iterations,
-                     "open_loop_objective": ol.objective, "wall_time_s": time.perf_counter() - t_start}
-        elif ocp.feedback is not None and problem.control.start == "standing_law":
-            from colloc_balance.solver.feedback_start import start_from_standing_law
-
-            args["x0"], start = start_from_standing_law(ocp)
-            start["wall_time_s"] = time.perf_counter() - t_start
+        elif ocp.feedback is not None:
+            args["x0"], start = feedback_start(ocp, problem)
         t = time.perf_counter()
         res = _interruptible(self._solver, args)
         wall = time.perf_counter() - t
@@ -171,6 +159,31 @@ class Solver:
         sol = make_solution(ocp, problem, res, stats, wall + start.get("wall_time_s", 0.0))
         sol.start = start
         return sol
+
+
+def feedback_start(ocp: OCP, problem: Problem, gains: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
+    """The start vector of a feedback ``ocp`` as ``problem.control.start`` asks, and a record of how it was made
+    (its ``wall_time_s`` included): ``open_loop_fit`` (the open-loop optimum on the same mesh, gains fitted,
+    or ``gains`` when given: a family's shared fit), ``standing_law`` (the trajectory of the standing law alone)
+    or ``standing`` (the default guess, quiet standing held)."""
+    t_start = time.perf_counter()
+    if problem.control.start == "open_loop_fit":
+        from colloc_balance.solver.feedback_start import open_loop_problem, start_from_open_loop
+
+        open_problem = open_loop_problem(problem)
+        ol = Solver(build_ocp(open_problem), print_level=0).solve(open_problem)
+        x0 = start_from_open_loop(ocp, ol, gains)
+        start = {"from": "open-loop optimum on the same mesh, gains fitted by non-negative least squares",
+                 "open_loop_status": ol.status, "open_loop_iterations": ol.iterations,
+                 "open_loop_objective": ol.objective}
+    elif problem.control.start == "standing_law":
+        from colloc_balance.solver.feedback_start import start_from_standing_law
+
+        x0, start = start_from_standing_law(ocp)
+    else:
+        return np.asarray(ocp.w0, float), {}
+    start["wall_time_s"] = time.perf_counter() - t_start
+    return x0, start
 
 
 def _interruptible(solver, args: dict) -> dict:
