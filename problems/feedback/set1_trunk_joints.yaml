@@ -15,12 +15,15 @@ control:
             joint_velocities]
   standing_law: standing_law_0.2.npz
   start: standing_law
-# One mesh of 30 intervals (the mesh loop off): a feedback NLP with 1,012 gain variables takes ~3 s an Ipopt
+# One mesh of 60 intervals (the mesh loop off): a feedback NLP with 1,012 gain variables takes ~10-20 s an Ipopt
 # iteration here, and the loop would solve several larger meshes. The figures are this mesh's, not converged ones.
+# Measured: on 30 intervals (50 ms each) the policy replay left the trajectory by 1.37 deg (the law acts only at
+# the nodes in the NLP, continuously in the replay); on 60 by 0.22 deg.
 mesh:
-  intervals: 30
+  intervals: 60
   convergence: {enabled: false}
 solver:
   max_iterations: 300
-  ipopt: {mu_strategy: adaptive}   # measured: Solved_To_Acceptable_Level, 122 iterations, 702 s (one thread);
-                                   # the default monotone update crawls (~1e-4 of the objective a step)
+  ipopt: {mu_strategy: adaptive}   # measured on 60 intervals: Solved_To_Acceptable_Level, 91 iterations, 1,536 s
+                                   # (one thread, beside a 2-worker sweep); the default monotone update crawls
+                                   # (~1e-4 of the objective a step)
