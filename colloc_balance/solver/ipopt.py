@@ -161,18 +161,18 @@ class Solver:
         return sol
 
 
-def feedback_start(ocp: OCP, problem: Problem, gains: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
+def feedback_start(ocp: OCP, problem: Problem) -> tuple[np.ndarray, dict]:
     """The start vector of a feedback ``ocp`` as ``problem.control.start`` asks, and a record of how it was made
-    (its ``wall_time_s`` included): ``open_loop_fit`` (the open-loop optimum on the same mesh, gains fitted,
-    or ``gains`` when given: a family's shared fit), ``standing_law`` (the trajectory of the standing law alone)
-    or ``standing`` (the default guess, quiet standing held)."""
+    (its ``wall_time_s`` included): ``open_loop_fit`` (the open-loop optimum on the same mesh, gains fitted),
+    ``standing_law`` (the trajectory of the standing law alone) or ``standing`` (the default guess, quiet
+    standing held)."""
     t_start = time.perf_counter()
     if problem.control.start == "open_loop_fit":
         from colloc_balance.solver.feedback_start import open_loop_problem, start_from_open_loop
 
         open_problem = open_loop_problem(problem)
         ol = Solver(build_ocp(open_problem), print_level=0).solve(open_problem)
-        x0 = start_from_open_loop(ocp, ol, gains)
+        x0 = start_from_open_loop(ocp, ol)
         start = {"from": "open-loop optimum on the same mesh, gains fitted by non-negative least squares",
                  "open_loop_status": ol.status, "open_loop_iterations": ol.iterations,
                  "open_loop_objective": ol.objective}
