@@ -454,9 +454,8 @@ def test_a_family_starts_as_its_control_start_asks_with_one_fit_of_the_gains_to_
     import yaml
 
     from colloc_balance.solver.family import family_starts
-    from colloc_balance.solver.feedback_start import (fitted_gains, open_loop_fit_data, open_loop_problem,
-                                                      shared_fitted_gains)
-    from colloc_balance.solver.ipopt import Solver
+    from colloc_balance.solver.feedback_start import fitted_gains, open_loop_fit_data, shared_fitted_gains
+    from colloc_balance.solver.ipopt import open_loop_optimum
     from colloc_balance.transcription.ocp import build_ocp
 
     doc = {"extends": str(ROOT / "problems" / "set1_trunk.yaml"), "case": "fam",
@@ -470,7 +469,7 @@ def test_a_family_starts_as_its_control_start_asks_with_one_fit_of_the_gains_to_
     starts, records, wall = family_starts(ocps, problems, log=lambda *a: None)
     g0, g1 = (np.asarray(o.layout.gains(v)) for o, v in zip(ocps, starts))
     np.testing.assert_array_equal(g0, g1)
-    opens = [Solver(build_ocp(open_loop_problem(p)), print_level=0).solve(open_loop_problem(p)) for p in problems]
+    opens = [open_loop_optimum(p) for p in problems]
     data = [open_loop_fit_data(ol) for ol in opens]
     law = ocps[0].feedback
     lay = ocps[0].layout

@@ -113,28 +113,25 @@ def family_starts(ocps: list[OCP], problems: list[Problem],
     for all: ``open_loop_fit`` fits them to every profile's open-loop optimum at once; ``standing_law`` starts
     every profile on its own replay of the standing law (optimised gains 0); ``standing`` is the default guess.
     Returns (vectors, records, the wall time of making them all, s)."""
-    from colloc_balance.solver.ipopt import Solver, feedback_start
+    from colloc_balance.solver.ipopt import feedback_start, open_loop_optimum, open_loop_start_record
 
     control = problems[0].control
     if control.start != "open_loop_fit":
         pairs = [feedback_start(o, p) for o, p in zip(ocps, problems)]
         return [v for v, _ in pairs], [r for _, r in pairs], sum(r.get("wall_time_s", 0.0) for _, r in pairs)
-    from colloc_balance.solver.feedback_start import (open_loop_fit_data, open_loop_problem, shared_fitted_gains,
-                                                      start_from_open_loop)
+    from colloc_balance.solver.feedback_start import open_loop_fit_data, shared_fitted_gains, start_from_open_loop
 
     t = time.perf_counter()
     opens = []
     for p in problems:
-        op = open_loop_problem(p)
-        opens.append(Solver(build_ocp(op), print_level=0).solve(op))
+        opens.append(open_loop_optimum(p))
         log(f"family start: {p.case} open loop {opens[-1].status}, objective {opens[-1].objective:.6g}")
     gains = shared_fitted_gains(ocps[0].feedback, [open_loop_fit_data(ol) for ol in opens])
     wall = time.perf_counter() - t
     vectors = [start_from_open_loop(o, ol, gains) for o, ol in zip(ocps, opens)]
-    records = [{"from": "open-loop optimum of every profile on the same mesh, one set of gains fitted to all of them "
-                        "by non-negative least squares", "open_loop_status": ol.status,
-                "open_loop_iterations": ol.iterations, "open_loop_objective": ol.objective, "wall_time_s": wall}
-               for ol in opens]
+    how = "open-loop optimum of every profile on the same mesh, one set of gains fitted to all of them by non-negative " \
+          "least squares"
+    records = [{**open_loop_start_record(ol, how), "wall_time_s": wall} for ol in opens]
     return vectors, records, wall
 
 

@@ -168,14 +168,12 @@ def feedback_start(ocp: OCP, problem: Problem) -> tuple[np.ndarray, dict]:
     standing held)."""
     t_start = time.perf_counter()
     if problem.control.start == "open_loop_fit":
-        from colloc_balance.solver.feedback_start import open_loop_problem, start_from_open_loop
+        from colloc_balance.solver.feedback_start import start_from_open_loop
 
-        open_problem = open_loop_problem(problem)
-        ol = Solver(build_ocp(open_problem), print_level=0).solve(open_problem)
+        ol = open_loop_optimum(problem)
         x0 = start_from_open_loop(ocp, ol)
-        start = {"from": "open-loop optimum on the same mesh, gains fitted by non-negative least squares",
-                 "open_loop_status": ol.status, "open_loop_iterations": ol.iterations,
-                 "open_loop_objective": ol.objective}
+        start = open_loop_start_record(ol, "open-loop optimum on the same mesh, gains fitted by non-negative least "
+                                           "squares")
     elif problem.control.start == "standing_law":
         from colloc_balance.solver.feedback_start import start_from_standing_law
 
@@ -184,6 +182,20 @@ def feedback_start(ocp: OCP, problem: Problem) -> tuple[np.ndarray, dict]:
         return np.asarray(ocp.w0, float), {}
     start["wall_time_s"] = time.perf_counter() - t_start
     return x0, start
+
+
+def open_loop_optimum(problem: Problem) -> Solution:
+    """``problem`` solved open loop (``control.mode: open_loop``) on its own mesh: what a feedback start is fitted to."""
+    from colloc_balance.solver.feedback_start import open_loop_problem
+
+    open_problem = open_loop_problem(problem)
+    return Solver(build_ocp(open_problem), print_level=0).solve(open_problem)
+
+
+def open_loop_start_record(ol: Solution, how: str) -> dict:
+    """The record of a start fitted to the open-loop optimum ``ol`` (``Solution.start``), ``how`` saying how."""
+    return {"from": how, "open_loop_status": ol.status, "open_loop_iterations": ol.iterations,
+            "open_loop_objective": ol.objective}
 
 
 def _interruptible(solver, args: dict) -> dict:
