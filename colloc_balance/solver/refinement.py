@@ -354,33 +354,51 @@ def _refined_regions(old_nodes: np.ndarray, new_nodes: np.ndarray) -> list[dict]
 
 
 def solve_converged(problem: Problem, guess=None, print_level: int | None = None, log=print,
-                    label: str | None = None, start_solution=None):
+                    label: str | None = None, start_solution=None, checkpoint=None):
     """Solve ``problem`` and refine its mesh until two successive meshes agree (``mesh.convergence``).
 
     The first mesh is the problem's, or that of ``guess`` (a Solution of the same problem, e.g. another
     weighting's converged optimum), which then warm-starts it on exactly its nodes; or ``start_solution``,
     an already solved first mesh (the best of a sweep's starts) from which the loop goes on. Returns the
     final mesh's solution with ``mesh_convergence`` set (every mesh solved, the verdict, the estimated
-    limits)."""
+    limits).
+
+    ``checkpoint`` (a ``checkpoint.Checkpoint``): every mesh solved is saved there, and a loop that was
+    interrupted resumes from the last one saved (``guess`` and ``start_solution`` are then not used)."""
     from colloc_balance.transcription.ocp import build_ocp
     from colloc_balance.transcription.outcomes import peaks
     from colloc_balance.solver.ipopt import Solver, solve_on_mesh
 
     conv = problem.mesh.convergence
     t = time.perf_counter()
-    if start_solution is not None:
-        sol = start_solution
+    resumed = checkpoint is not None and checkpoint.has_mesh
+    if resumed:
+        log(checkpoint.describe())
+        sol, history = checkpoint.last_solution(problem), checkpoint.history
+        for rec in history:
+            log(_round_line(rec, rec.get("difference_to_previous")))
+        if checkpoint.final is not None:  # the loop had ended; only its result was not written
+            sol.mesh_convergence = {**convergence_record(problem, history, checkpoint.final["converged"],
+                                                         checkpoint.final["reason"]), "history": history,
+                                    "resumed_after_mesh": len(history) - 1}
+            return sol
     else:
-        first = problem
-        if guess is not None and not np.array_equal(guess.ocp.nodes, own_nodes(problem)):
-            first = problem.with_nodes(guess.ocp.nodes)  # start on the guess's own mesh
-        sol = solve_on_mesh(first, guess=guess, print_level=print_level)
-    label = label or ("default guess" if guess is None else "given guess")
-    history = [mesh_record(sol, peaks(sol), [], sol.wall_time_s if start_solution is not None
-                           else time.perf_counter() - t, label)]
-    log(_round_line(history[-1], None))
+        if start_solution is not None:
+            sol = start_solution
+        else:
+            first = problem
+            if guess is not None and not np.array_equal(guess.ocp.nodes, own_nodes(problem)):
+                first = problem.with_nodes(guess.ocp.nodes)  # start on the guess's own mesh
+            sol = solve_on_mesh(first, guess=guess, print_level=print_level)
+        label = label or ("default guess" if guess is None else "given guess")
+        history = [mesh_record(sol, peaks(sol), [], sol.wall_time_s if start_solution is not None
+                               else time.perf_counter() - t, label)]
+        log(_round_line(history[-1], None))
+    resumed_after = len(history) - 1 if resumed else None
     converged, reason = False, ""
     while True:
+        if checkpoint is not None:  # the loop goes on from here: what a resumed loop needs
+            checkpoint.save_mesh(sol, history)
         if not sol.success:
             reason = f"the solve on {history[-1]['intervals']} intervals failed ({sol.status})"
             break
@@ -445,7 +463,11 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
                 break
             converged = True
             break
+    if checkpoint is not None:
+        checkpoint.save_final(converged, reason, history)
     sol.mesh_convergence = {**convergence_record(problem, history, converged, reason), "history": history}
+    if resumed_after is not None:
+        sol.mesh_convergence["resumed_after_mesh"] = resumed_after
     return sol
 
 

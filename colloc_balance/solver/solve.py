@@ -7,13 +7,14 @@ from colloc_balance.solver.refinement import solve_converged
 
 
 def solve(problem: Problem, guess: Solution | None = None, print_level: int | None = None,
-          converge: bool | None = None, log=print) -> Solution:
+          converge: bool | None = None, log=print, checkpoint=None) -> Solution:
     """Build and solve one problem (from the default guess, or warm-started from ``guess``).
 
     With ``mesh.convergence`` on (or ``converge=True``) the mesh is refined until two successive meshes
     agree (``refinement.solve_converged``); ``converge=False`` solves the problem's mesh only
     (``ipopt.solve_on_mesh``: the guess's NLP is reused when only the weights differ; a guess of another
-    size cannot warm-start it and raises ValueError)."""
+    size cannot warm-start it and raises ValueError). ``checkpoint`` (``checkpoint.Checkpoint``): the mesh
+    loop saves every mesh there and resumes from it."""
     if converge or (converge is None and problem.mesh.convergence.enabled):
-        return solve_converged(problem, guess=guess, print_level=print_level, log=log)
+        return solve_converged(problem, guess=guess, print_level=print_level, log=log, checkpoint=checkpoint)
     return solve_on_mesh(problem, guess, print_level)

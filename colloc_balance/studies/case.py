@@ -58,12 +58,30 @@ def run_case(problem: Problem | str | Path, out_dir: str | Path, guess: Solution
         problem = load_problem(problem)
     out_dir = check_output_folder(out_dir, n_cases=1, n_points=problem.n_points)  # before a minute of solving
     remove_partial_folders(out_dir)
-    sol = solve(problem, guess=guess, print_level=print_level, log=log)
+    ck = case_checkpoint(out_dir, problem, guess)
+    if ck is not None and ck.discarded:
+        log(f"removed the checkpoint of an earlier solve of {problem.case} with another configuration or start")
+    sol = solve(problem, guess=guess, print_level=print_level, log=log, checkpoint=ck)
     start = "default guess" if guess is None else "warm from the given solution"
     summ = write_checked_case(out_dir, problem, sol, [{**attempt_record(start, sol), "chosen": True}])
+    if ck is not None:
+        ck.remove()
     log(format_summary(summ))
     log(f"wrote {Path(out_dir) / problem.case}/")
     return sol, summ
+
+
+def case_checkpoint(out_dir: Path, problem: Problem, guess: Solution | None):
+    """The mesh-loop checkpoint of one solve into ``out_dir`` (``out_dir/.checkpoints/<case>``), keyed by the
+    configuration and the start (none, or the start's primal vector); None with mesh convergence off."""
+    import hashlib
+
+    from colloc_balance.solver.checkpoint import Checkpoint, checkpoint_folder
+
+    if not problem.mesh.convergence.enabled:
+        return None
+    start = "default guess" if guess is None else "guess " + hashlib.sha256(guess.w.tobytes()).hexdigest()[:16]
+    return Checkpoint(checkpoint_folder(out_dir, problem.case), f"{problem.config_hash()} start={start}")
 
 
 def load_case(folder: str | Path) -> Solution:

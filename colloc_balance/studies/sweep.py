@@ -122,11 +122,22 @@ def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str =
     """Worker: solve one case from each of its starts on its first mesh (the continuation from the
     ``warm_start`` case's optimum carried onto it, the default guess, random starts), keep the lowest
     objective of the successful ones, converge its mesh (when on), re-check it and write its folder with
-    every attempt recorded."""
+    every attempt recorded. With mesh convergence on, every mesh solved is checkpointed under
+    ``out/.checkpoints/<case>``, and a case that was interrupted resumes at the last mesh it had solved."""
     from colloc_balance.transcription.ocp import build_ocp
+    from colloc_balance.solver.checkpoint import Checkpoint, checkpoint_folder
     from colloc_balance.solver.refinement import solve_converged
     from colloc_balance.solver.ipopt import Solver
 
+    converge = problem.mesh.convergence.enabled
+    key = (f"{problem.config_hash()} starts={starts} multistart={multistart} "
+           f"warm_start={None if guess_dir is None else Path(guess_dir).name}")
+    ck = Checkpoint(checkpoint_folder(out, problem.case), key) if converge else None
+    if ck is not None and ck.has_mesh and ck.attempts is not None:  # an interrupted case: go on where it stopped
+        chosen = solve_converged(problem, print_level=0, log=lambda *a: None, checkpoint=ck)
+        summ = write_checked_case(out, problem, chosen, ck.attempts)
+        ck.remove()
+        return summ
     ocp = build_ocp(problem)
     attempts, candidates = [], []
     if guess_dir is not None and starts != "cold":
@@ -153,10 +164,14 @@ def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str =
     for i, a in enumerate(tried):
         a["chosen"] = i == best
     chosen = candidates[best]
-    if problem.mesh.convergence.enabled and chosen.success:
+    if converge and chosen.success:
+        ck.save_attempts(attempts)
         chosen = solve_converged(problem, print_level=0, log=lambda *a: None, start_solution=chosen,
-                                 label=tried[best]["start"])
-    return write_checked_case(out, problem, chosen, attempts)
+                                 label=tried[best]["start"], checkpoint=ck)
+    summ = write_checked_case(out, problem, chosen, attempts)
+    if ck is not None:
+        ck.remove()
+    return summ
 
 
 def load_guess(folder: Path):

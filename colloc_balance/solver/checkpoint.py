@@ -1,0 +1,152 @@
+"""Mesh-loop checkpoints: every mesh the convergence loop has solved, kept on disk, so that an interrupted
+solve (a killed process, a full session, Ctrl-C) resumes at the mesh it had reached instead of starting over.
+
+A checkpoint is a folder holding ``state.json`` (what it belongs to, the starts tried on the first mesh, the
+mesh history so far, the verdict once the loop has ended) and the primal-dual vectors of the last mesh
+solved (``mesh_NN.npz``). Both are written atomically (a temporary file renamed into place), the vectors
+first, so a process killed while writing leaves the previous checkpoint intact. Resuming rebuilds the last
+mesh's NLP from its nodes and goes on exactly as the uninterrupted loop would have: the next refinement and
+its start are functions of that solution alone.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+FORMAT = "colloc_balance.checkpoint/1"
+
+
+class Checkpoint:
+    """The checkpoint folder of one solve; ``key`` identifies what it may resume (configuration hash and how
+    the solve was started): a folder written for another key is discarded, never resumed."""
+
+    def __init__(self, folder: str | Path, key: str):
+        self.folder = Path(folder)
+        self.key = key
+        self._state: dict | None = None
+        self.discarded = False
+        state = self._read_state()
+        if state is not None and (state.get("format") != FORMAT or state.get("key") != self.key):
+            self.remove()  # another configuration's (or an older format's) loop: nothing to resume
+            self.discarded = True
+            state = None
+        self._state = state
+
+    def _read_state(self) -> dict | None:
+        try:
+            return json.loads((self.folder / "state.json").read_text())
+        except (FileNotFoundError, NotADirectoryError, json.JSONDecodeError):
+            return None
+
+    # -- what a resumed solve reads ------------------------------------------------------------------------------
+    @property
+    def attempts(self) -> list | None:
+        """The starts tried on the first mesh (summary.json ``attempts``), None when not yet saved."""
+        return None if self._state is None else self._state.get("attempts")
+
+    @property
+    def has_mesh(self) -> bool:
+        """True when at least one mesh of the loop has been saved."""
+        return self._state is not None and bool(self._state.get("history"))
+
+    @property
+    def history(self) -> list[dict]:
+        return [] if self._state is None else list(self._state.get("history") or [])
+
+    @property
+    def final(self) -> dict | None:
+        """The loop's verdict ({converged, reason}) when it had ended, else None."""
+        return None if self._state is None else self._state.get("final")
+
+    def describe(self) -> str:
+        """One line for the log: where a resumed loop goes on from."""
+        h = self.history
+        last = h[-1]
+        return (f"resuming the mesh loop from its checkpoint ({self.folder}): {len(h)} mesh(es) solved, the last on "
+                f"{last['intervals']} intervals (objective {last['objective']:.6g}), saved {self._state['saved_at']}")
+
+    def last_solution(self, problem):
+        """The last saved mesh's Solution of ``problem`` (its NLP rebuilt on the saved nodes), with the solver
+        facts (status, iterations, time, objective, Ipopt's per-iteration record) as they were."""
+        from colloc_balance.solver.ipopt import solution_from_vectors
+        from colloc_balance.transcription.ocp import build_ocp
+
+        data = np.load(self.folder / self._state["last"], allow_pickle=False)
+        meta = json.loads(str(data["meta"]))
+        on_mesh = problem.with_nodes(data["nodes_s"])
+        sol = solution_from_vectors(build_ocp(on_mesh), on_mesh, data["w"], data["lam_g"], data["lam_x"],
+                                    meta["status"])
+        sol.success, sol.iterations, sol.wall_time_s = bool(meta["success"]), int(meta["iterations"]), \
+            float(meta["wall_time_s"])
+        sol.objective, sol.history, sol.start = float(meta["objective"]), meta["history"], meta["start"]
+        return sol
+
+    # -- what a running solve writes -----------------------------------------------------------------------------
+    def save_attempts(self, attempts: list) -> None:
+        self._write_state({**(self._state or {}), "attempts": attempts})
+
+    def save_mesh(self, sol, history: list[dict]) -> None:
+        """Save ``sol`` (the last mesh solved, the one the loop goes on from) and the history so far."""
+        self.folder.mkdir(parents=True, exist_ok=True)
+        name = f"mesh_{len(history) - 1:02d}.npz"
+        meta = {"status": sol.status, "success": bool(sol.success), "iterations": int(sol.iterations),
+                "wall_time_s": float(sol.wall_time_s), "objective": float(sol.objective),
+                "history": {k: [float(v) for v in vals] for k, vals in (sol.history or {}).items()},
+                "start": sol.start or {}}
+        _atomic(self.folder / name, lambda fh: np.savez(fh, w=sol.w, lam_g=sol.lam_g, lam_x=sol.lam_x,
+                                                        nodes_s=np.asarray(sol.ocp.nodes, float),
+                                                        meta=np.array(json.dumps(meta, default=_plain))))
+        previous = None if self._state is None else self._state.get("last")
+        self._write_state({**(self._state or {}), "history": history, "last": name, "final": None})
+        if previous and previous != name:
+            (self.folder / previous).unlink(missing_ok=True)
+
+    def save_final(self, converged: bool, reason: str, history: list[dict]) -> None:
+        """The loop has ended: its verdict, so a process killed before the result is written need not
+        decide it again."""
+        self._write_state({**(self._state or {}), "history": history, "final": {"converged": bool(converged),
+                                                                                "reason": reason}})
+
+    def remove(self) -> None:
+        """Delete the checkpoint (the result it led to is written)."""
+        shutil.rmtree(self.folder, ignore_errors=True)
+        self._state = None
+
+    def _write_state(self, state: dict) -> None:
+        self.folder.mkdir(parents=True, exist_ok=True)
+        state = {**state, "format": FORMAT, "key": self.key, "saved_at": time.strftime("%Y-%m-%d %H:%M:%S")}
+        text = json.dumps(state, indent=1, default=_plain)
+        _atomic(self.folder / "state.json", lambda fh: fh.write(text.encode()))
+        self._state = state
+
+
+def _plain(v):
+    """numpy scalars and arrays as JSON values."""
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, np.generic):
+        return v.item()
+    raise TypeError(f"not JSON serialisable: {type(v).__name__}")
+
+
+def _atomic(path: Path, write) -> None:
+    """Write ``path`` through a temporary sibling renamed into place (never a half-written file)."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def checkpoint_folder(out_dir: str | Path, case: str) -> Path:
+    """Where the checkpoint of ``case`` solved into ``out_dir`` lives: ``out_dir/.checkpoints/<case>``."""
+    return Path(out_dir) / ".checkpoints" / case

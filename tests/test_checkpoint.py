@@ -1,0 +1,123 @@
+"""Mesh-loop checkpoints: an interrupted convergence loop resumes at the last mesh it solved and ends exactly where
+the uninterrupted loop ends; a checkpoint of another configuration is discarded; a sweep case resumes without
+solving its starts again."""
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from colloc_balance.problem.problem_file import Convergence, load_problem
+from colloc_balance.solver.checkpoint import Checkpoint, checkpoint_folder
+from colloc_balance.solver.refinement import solve_converged
+
+PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
+
+
+@pytest.fixture(scope="module")
+def small():
+    """set1_trunk on 12 intervals with loose tolerances and two refinements at most (12 -> ~24 -> ~34 intervals,
+    ~15 s a loop): small enough to run the loop three times in CI."""
+    p = load_problem(PROBLEMS / "set1_trunk.yaml").with_intervals(12)
+    conv = Convergence(enabled=True, objective_rel_tol=1e-9, peak_deg_tol=1e-9, peak_cm_tol=1e-9, max_rounds=2)
+    return replace(p, mesh=replace(p.mesh, convergence=conv))
+
+
+class _Interrupt(Exception):
+    pass
+
+
+def _interrupt_at(n: int):
+    """A log that raises on its ``n``-th line (line 1 is the first mesh's, line k + 1 round k's): the process
+    stopping right after that mesh was solved, before the loop saved it."""
+    lines = []
+
+    def log(line):
+        lines.append(line)
+        if len(lines) == n:
+            raise _Interrupt
+    return log
+
+
+def _strip_times(history: list[dict]) -> list[dict]:
+    return [{k: v for k, v in rec.items() if k != "wall_time_s"} for rec in history]
+
+
+@pytest.mark.slow(seconds=60)
+def test_an_interrupted_mesh_loop_resumes_at_its_last_saved_mesh_and_ends_where_the_whole_loop_ends(small, tmp_path):
+    whole = solve_converged(small, print_level=0, log=lambda *a: None)
+    assert len(whole.mesh_convergence["history"]) == 3  # 2 refinements: the tolerances never agree
+
+    ck = Checkpoint(tmp_path / "ck", "key")
+    with pytest.raises(_Interrupt):  # stopped right after round 1 was solved: the first mesh is what was saved
+        solve_converged(small, print_level=0, log=_interrupt_at(2), checkpoint=ck)
+    state = json.loads((tmp_path / "ck" / "state.json").read_text())
+    assert len(state["history"]) == 1 and state["final"] is None
+
+    lines = []
+    resumed = solve_converged(small, print_level=0, log=lines.append, checkpoint=Checkpoint(tmp_path / "ck", "key"))
+    assert "resuming the mesh loop" in lines[0]
+    mc = resumed.mesh_convergence
+    assert mc["resumed_after_mesh"] == 0
+    # the same meshes, objectives, peaks and iterations as the loop that ran through, to the last bit
+    assert _strip_times(mc["history"]) == _strip_times(whole.mesh_convergence["history"])
+    assert resumed.objective == whole.objective and np.array_equal(resumed.w, whole.w)
+    assert (mc["converged"], mc["reason"]) == (whole.mesh_convergence["converged"], whole.mesh_convergence["reason"])
+
+    # a loop that had ended (only its result unwritten) is not solved again: its verdict and last mesh are read back
+    again = solve_converged(small, print_level=0, log=lambda *a: None, checkpoint=Checkpoint(tmp_path / "ck", "key"))
+    assert again.iterations == resumed.iterations and np.array_equal(again.w, resumed.w)
+    assert _strip_times(again.mesh_convergence["history"]) == _strip_times(mc["history"])
+
+
+def test_a_checkpoint_of_another_configuration_is_discarded_not_resumed(tmp_path):
+    ck = Checkpoint(tmp_path / "ck", "one")
+    ck.save_attempts([{"start": "default guess"}])
+    assert Checkpoint(tmp_path / "ck", "one").attempts == [{"start": "default guess"}]
+    other = Checkpoint(tmp_path / "ck", "two")
+    assert other.discarded and other.attempts is None and not other.has_mesh
+    assert not (tmp_path / "ck").exists()
+    (tmp_path / "bad").mkdir()
+    (tmp_path / "bad" / "state.json").write_text("{not json")  # a half-written state cannot be: it is not resumed
+    assert not Checkpoint(tmp_path / "bad", "one").has_mesh
+
+
+@pytest.mark.slow(seconds=40)
+def test_a_sweep_case_resumes_its_mesh_loop_without_solving_its_starts_again(small, tmp_path, monkeypatch):
+    from colloc_balance.solver import ipopt, refinement
+    from colloc_balance.studies import sweep
+
+    problem = replace(small, mesh=replace(small.mesh, convergence=replace(small.mesh.convergence, max_rounds=1)))
+    real_record = refinement.mesh_record
+    calls = []
+
+    def stop_after_the_first_refinement(*a, **k):
+        calls.append(1)
+        if len(calls) == 2:  # round 1's record: the process stops before the case is written
+            raise _Interrupt
+        return real_record(*a, **k)
+    monkeypatch.setattr(refinement, "mesh_record", stop_after_the_first_refinement)
+    with pytest.raises(_Interrupt):
+        sweep._solve_case(problem, str(tmp_path), None)
+    state = json.loads((checkpoint_folder(tmp_path, problem.case) / "state.json").read_text())
+    assert [a["start"] for a in state["attempts"]] == ["default guess"] and len(state["history"]) == 1
+    monkeypatch.setattr(refinement, "mesh_record", real_record)
+
+    # resumed: the first mesh is not solved again (no start solves), only the refinement; the attempts are kept
+    starts = []
+    real_solver = ipopt.Solver
+
+    class CountingSolver(real_solver):
+        def __init__(self, ocp, warm=False, print_level=None, mu_init=None):
+            starts.append(mu_init)
+            super().__init__(ocp, warm=warm, print_level=print_level, mu_init=mu_init)
+    monkeypatch.setattr(ipopt, "Solver", CountingSolver)
+    summ = sweep._solve_case(problem, str(tmp_path), None)
+    assert starts == [problem.mesh.convergence.warm_mu_init]  # one solve: the refined mesh, warm
+    assert [a["start"] for a in summ["attempts"]] == ["default guess"]
+    assert summ["mesh"]["convergence"]["resumed_after_mesh"] == 0
+    assert len(summ["mesh"]["history"]) == 2
+    assert not checkpoint_folder(tmp_path, problem.case).exists()  # removed once the case folder is written
