@@ -116,10 +116,11 @@ class Checkpoint:
     def remove(self) -> None:
         """Delete the checkpoint (the result it led to is written)."""
         shutil.rmtree(self.folder, ignore_errors=True)
-        try:
-            self.folder.parent.rmdir()  # the .checkpoints folder too, once no case has one
-        except OSError:
-            pass
+        if self.folder.parent.name == ".checkpoints":  # (checkpoint_folder) once no case has one, that folder too
+            try:
+                self.folder.parent.rmdir()
+            except OSError:
+                pass
         self._state = None
 
     def _write_state(self, state: dict) -> None:
