@@ -121,3 +121,22 @@ def test_a_sweep_case_resumes_its_mesh_loop_without_solving_its_starts_again(sma
     assert summ["mesh"]["convergence"]["resumed_after_mesh"] == 0
     assert len(summ["mesh"]["history"]) == 2
     assert not checkpoint_folder(tmp_path, problem.case).exists()  # removed once the case folder is written
+
+
+def test_the_sweep_progress_line_says_where_running_mesh_loops_are_and_times_only_this_run(tmp_path):
+    import time
+
+    from colloc_balance.studies.sweep import _progress, running_detail
+
+    Checkpoint(checkpoint_folder(tmp_path, "a"), "k").save_attempts([])  # starts tried, no mesh saved yet
+    state = checkpoint_folder(tmp_path, "b") / "state.json"
+    state.parent.mkdir(parents=True)
+    state.write_text(json.dumps({"history": [{"intervals": 50}, {"intervals": 76}]}))
+    assert running_detail(tmp_path, ["a", "b", "c"]) == \
+        "a: first mesh; b: mesh 2 (76 intervals) solved; c: first mesh"
+    lines = []
+    # 10 of 23 were finished by an earlier run, 1 in this one after 100 s: 12 left at 100 s each
+    _progress(11, 1, 0, 23, time.perf_counter() - 100.0, lines.append, done_before=10, detail="b: mesh 2")
+    assert "ETA 1200 s" in lines[0] and lines[0].endswith("b: mesh 2")
+    _progress(10, 1, 0, 23, time.perf_counter(), lines.append, done_before=10)
+    assert "ETA ?" in lines[1]

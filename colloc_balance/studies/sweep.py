@@ -31,6 +31,7 @@ from colloc_balance.problem.problem_file import Problem, ProblemFileError, load_
 from colloc_balance.output.folders import OutputFolderError, check_output_folder, remove_partial_folders
 from colloc_balance.output.html import write_study_page
 from colloc_balance.output.report import figure_peaks
+from colloc_balance.solver.checkpoint import Checkpoint, checkpoint_folder
 from colloc_balance.studies.case import attempt_record, write_checked_case
 
 FORMAT_ID = "colloc_balance.sweep/1"
@@ -125,7 +126,6 @@ def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str =
     every attempt recorded. With mesh convergence on, every mesh solved is checkpointed under
     ``out/.checkpoints/<case>``, and a case that was interrupted resumes at the last mesh it had solved."""
     from colloc_balance.transcription.ocp import build_ocp
-    from colloc_balance.solver.checkpoint import Checkpoint, checkpoint_folder
     from colloc_balance.solver.refinement import solve_converged
     from colloc_balance.solver.ipopt import Solver
 
@@ -254,13 +254,31 @@ def write_sweep_csv(out: Path, cases: list[SweepCase]) -> Path:
     return path
 
 
-def _progress(done: int, running: int, failed: int, total: int, t0: float, log) -> None:
+def _progress(done: int, running: int, failed: int, total: int, t0: float, log, done_before: int = 0,
+              detail: str = "") -> None:
+    """The sweep's progress line; the ETA (s) from the cases finished in this run (``done_before`` were
+    finished by an earlier run), ``detail`` appended (where the running cases' mesh loops are)."""
     elapsed = time.perf_counter() - t0
     finished = done + failed
-    eta = (elapsed / finished * (total - finished)) if finished else float("nan")
+    here = finished - done_before
+    eta = (elapsed / here * (total - finished)) if here > 0 else float("nan")
     bar = "#" * int(30 * finished / total)
     log(f"[{bar:<30}] done {done}/{total}  running {running}  failed {failed}  elapsed {elapsed:6.0f} s  "
-        f"ETA {'?' if eta != eta else f'{eta:.0f} s'}")
+        f"ETA {'?' if eta != eta else f'{eta:.0f} s'}" + (f"  {detail}" if detail else ""))
+
+
+def running_detail(out: Path, names: list[str]) -> str:
+    """Where each running case's mesh loop is, read from its checkpoint: ``case: mesh k (N intervals)``;
+    a case without one is still solving its first mesh."""
+    parts = []
+    for name in names:
+        try:
+            history = json.loads((checkpoint_folder(out, name) / "state.json").read_text()).get("history") or []
+        except (OSError, json.JSONDecodeError):
+            history = []
+        parts.append(f"{name}: " + (f"mesh {len(history)} ({history[-1]['intervals']} intervals) solved"
+                                    if history else "first mesh"))
+    return "; ".join(parts)
 
 
 def _end_with_parent(parent_pid: int) -> None:
@@ -397,6 +415,7 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
     for c in cases:
         if is_done(out, c.problem):
             status[c.problem.case] = "done"
+    done_before = len(status)
     if status:
         log(f"resuming: {len(status)} case(s) already finished with the same configuration")
     t0 = time.perf_counter()
@@ -421,7 +440,8 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
                 break
             now = time.perf_counter()
             if now - last > 10.0:
-                _progress(sum(v == "done" for v in status.values()), len(running), failed, len(cases), t0, log)
+                _progress(sum(v == "done" for v in status.values()), len(running), failed, len(cases), t0, log,
+                          done_before, running_detail(out, sorted(running.values())))
                 last = now
             finished = [f for f in running if f.done()]
             if not finished:
@@ -463,7 +483,7 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
                 write_sweep_csv(out, cases)
             except OSError:  # a full disk may not take the table either; the case folders are what counts
                 pass
-    _progress(sum(v == "done" for v in status.values()), 0, failed, len(cases), t0, log)
+    _progress(sum(v == "done" for v in status.values()), 0, failed, len(cases), t0, log, done_before)
     csv_path = write_sweep_csv(out, cases)
     done = {n: json.loads((out / n / "summary.json").read_text()) for n in by_name
             if (out / n / "summary.json").is_file()}
