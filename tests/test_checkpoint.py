@@ -80,6 +80,9 @@ def test_a_checkpoint_of_another_configuration_is_discarded_not_resumed(tmp_path
     other = Checkpoint(tmp_path / "ck", "two")
     assert other.discarded and other.attempts is None and not other.has_mesh
     assert not (tmp_path / "ck").exists()
+    ck = Checkpoint(tmp_path / "gone", "one")  # a state whose vectors were deleted by hand: nothing to resume
+    ck._write_state({"history": [{"intervals": 50}], "last": "mesh_00.npz"})
+    assert not Checkpoint(tmp_path / "gone", "one").has_mesh
     (tmp_path / "bad").mkdir()
     (tmp_path / "bad" / "state.json").write_text("{not json")  # a half-written state cannot be: it is not resumed
     assert not Checkpoint(tmp_path / "bad", "one").has_mesh
