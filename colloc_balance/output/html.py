@@ -87,6 +87,9 @@ def _mesh_section(summ: dict) -> list[str]:
     word = '<span class="ok">converged</span>' if conv["converged"] else \
         f'<span class="bad">NOT converged</span> ({_e(conv["reason"])})'
     lines.append(f"<p>Mesh convergence: {word}.</p>")
+    if conv.get("resumed_after_mesh") is not None:
+        lines.append(f"<p>Resumed from its checkpoint after mesh {conv['resumed_after_mesh'] + 1} (an interrupted "
+                     "run): the times are summed over both runs.</p>")
     rows = ["<table><tr><th>mesh</th><th>intervals</th><th>objective</th>"
             + "".join(f"<th>{_e(t)}</th>" for _, t in PEAKS[:3]) + "<th>iterations</th><th>time (s)</th></tr>"]
     for k, r in enumerate(m.get("history", [])):

@@ -492,7 +492,10 @@ def _mesh_lines(summ: dict) -> list[str]:
     def r(k, unit, scale=1.0, fmt=".3f"):
         return "?" if rem.get(k) is None else f"{scale * rem[k]:{fmt}}{unit}"
     obj = summ["solver"]["objective"]
-    return [f"mesh convergence: {verdict} over {sizes} intervals (shortest {1e3 * m['min_interval_s']:.2f} ms)",
+    resumed = "" if conv.get("resumed_after_mesh") is None else \
+        f"; resumed after mesh {conv['resumed_after_mesh'] + 1}, times summed over both runs"
+    return [f"mesh convergence: {verdict} over {sizes} intervals (shortest {1e3 * m['min_interval_s']:.2f} ms"
+            f"{resumed})",
             f"    estimated remaining error: objective {r('objective', ' %', 100 / max(abs(obj), 1e-12), '.2f')}, "
             f"CoM {r('com_cm', ' cm')}, trunk {r('trunk_deg', ' deg')}, hip {r('hip_flexion_deg', ' deg')}, "
             f"knee {r('knee_flexion_deg', ' deg')}, ankle {r('ankle_dorsiflexion_deg', '')}/"
