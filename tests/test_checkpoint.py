@@ -83,6 +83,11 @@ def test_a_checkpoint_of_another_configuration_is_discarded_not_resumed(tmp_path
     ck = Checkpoint(tmp_path / "gone", "one")  # a state whose vectors were deleted by hand: nothing to resume
     ck._write_state({"history": [{"intervals": 50}], "last": "mesh_00.npz"})
     assert not Checkpoint(tmp_path / "gone", "one").has_mesh
+    ck = Checkpoint(tmp_path / "damaged", "one")  # vectors that cannot be read (a disk fault): discarded
+    ck._write_state({"history": [{"intervals": 50}], "last": "mesh_00.npz"})
+    (tmp_path / "damaged" / "mesh_00.npz").write_bytes(b"PK\x03\x04 not a whole zip file")
+    damaged = Checkpoint(tmp_path / "damaged", "one")
+    assert damaged.discarded and not damaged.has_mesh
     (tmp_path / "bad").mkdir()
     (tmp_path / "bad" / "state.json").write_text("{not json")  # a half-written state cannot be: it is not resumed
     assert not Checkpoint(tmp_path / "bad", "one").has_mesh

@@ -15,6 +15,7 @@ import os
 import shutil
 import tempfile
 import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -32,11 +33,22 @@ class Checkpoint:
         self._state: dict | None = None
         self.discarded = False
         state = self._read_state()
-        if state is not None and (state.get("format") != FORMAT or state.get("key") != self.key):
-            self.remove()  # another configuration's (or an older format's) loop: nothing to resume
+        if state is not None and (state.get("format") != FORMAT or state.get("key") != self.key
+                                  or not self._vectors_readable(state)):
+            self.remove()  # another configuration's (or an older format's) loop, or damaged: nothing to resume
             self.discarded = True
             state = None
         self._state = state
+
+    def _vectors_readable(self, state: dict) -> bool:
+        """False when the state names a vectors file that is missing or cannot be read whole."""
+        if not state.get("last"):
+            return True
+        try:
+            with np.load(self.folder / state["last"], allow_pickle=False) as data:
+                return all(data[k].size >= 0 for k in ("w", "lam_g", "lam_x", "nodes_s", "meta"))
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+            return False
 
     def _read_state(self) -> dict | None:
         try:
@@ -78,7 +90,8 @@ class Checkpoint:
         from colloc_balance.solver.ipopt import solution_from_vectors
         from colloc_balance.transcription.ocp import build_ocp
 
-        data = np.load(self.folder / self._state["last"], allow_pickle=False)
+        with np.load(self.folder / self._state["last"], allow_pickle=False) as npz:
+            data = {k: npz[k] for k in npz.files}
         meta = json.loads(str(data["meta"]))
         on_mesh = problem.with_nodes(data["nodes_s"])
         sol = solution_from_vectors(build_ocp(on_mesh), on_mesh, data["w"], data["lam_g"], data["lam_x"],
@@ -147,6 +160,8 @@ def _atomic(path: Path, write) -> None:
     try:
         with os.fdopen(fd, "wb") as fh:
             write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())  # on disk before it replaces the previous file (a power cut keeps one of them)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
