@@ -64,9 +64,9 @@ class Checkpoint:
 
     @property
     def has_mesh(self) -> bool:
-        """True when at least one mesh of the loop has been saved (and its vectors are there to be read)."""
-        return (self._state is not None and bool(self._state.get("history")) and bool(self._state.get("last"))
-                and (self.folder / self._state["last"]).is_file())
+        """True when at least one mesh of the loop has been saved (a state whose vectors cannot be read was
+        discarded when the checkpoint was opened)."""
+        return self._state is not None and bool(self._state.get("history")) and bool(self._state.get("last"))
 
     @property
     def history(self) -> list[dict]:

@@ -372,16 +372,15 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
     conv = problem.mesh.convergence
     t = time.perf_counter()
     resumed = checkpoint is not None and checkpoint.has_mesh
+    converged, reason = False, ""
+    ended = resumed and checkpoint.final is not None  # the loop had ended; only its result was not written
     if resumed:
         log(checkpoint.describe())
         sol, history = checkpoint.last_solution(problem), checkpoint.history
         for rec in history:
             log(_round_line(rec, rec.get("difference_to_previous")))
-        if checkpoint.final is not None:  # the loop had ended; only its result was not written
-            sol.mesh_convergence = {**convergence_record(problem, history, checkpoint.final["converged"],
-                                                         checkpoint.final["reason"]), "history": history,
-                                    "resumed_after_mesh": len(history) - 1}
-            return sol
+        if ended:
+            converged, reason = checkpoint.final["converged"], checkpoint.final["reason"]
     else:
         if start_solution is not None:
             sol = start_solution
@@ -395,10 +394,9 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
                                else time.perf_counter() - t, label)]
         log(_round_line(history[-1], None))
     resumed_after = len(history) - 1 if resumed else None
-    converged, reason = False, ""
-    while True:
-        if checkpoint is not None:  # the loop goes on from here: what a resumed loop needs
-            checkpoint.save_mesh(sol, history)
+    while not ended:
+        if checkpoint is not None and len(history) - 1 != resumed_after:  # (the mesh resumed from is saved already)
+            checkpoint.save_mesh(sol, history)  # the loop goes on from here: what a resumed loop needs
         if not sol.success:
             reason = f"the solve on {history[-1]['intervals']} intervals failed ({sol.status})"
             break

@@ -120,24 +120,38 @@ STARTS = ("both", "continuation", "cold")
 
 def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str = "both",
                 multistart: int = 0) -> dict:
-    """Worker: solve one case from each of its starts on its first mesh (the continuation from the
-    ``warm_start`` case's optimum carried onto it, the default guess, random starts), keep the lowest
-    objective of the successful ones, converge its mesh (when on), re-check it and write its folder with
-    every attempt recorded. With mesh convergence on, every mesh solved is checkpointed under
-    ``out/.checkpoints/<case>``, and a case that was interrupted resumes at the last mesh it had solved."""
-    from colloc_balance.transcription.ocp import build_ocp
+    """Worker: solve one case from each of its starts on its first mesh (``best_first_mesh``), converge the
+    best one's mesh (when on), re-check it and write its folder with every attempt recorded. With mesh
+    convergence on, every mesh solved is checkpointed under ``out/.checkpoints/<case>``, and a case that was
+    interrupted resumes at the last mesh it had solved (its starts are not solved again)."""
     from colloc_balance.solver.refinement import solve_converged
-    from colloc_balance.solver.ipopt import Solver
 
     converge = problem.mesh.convergence.enabled
     key = (f"{problem.config_hash()} starts={starts} multistart={multistart} "
            f"warm_start={None if guess_dir is None else Path(guess_dir).name}")
     ck = Checkpoint(checkpoint_folder(out, problem.case), key) if converge else None
     if ck is not None and ck.has_mesh and ck.attempts is not None:  # an interrupted case: go on where it stopped
+        attempts = ck.attempts
         chosen = solve_converged(problem, print_level=0, log=lambda *a: None, checkpoint=ck)
-        summ = write_checked_case(out, problem, chosen, ck.attempts)
+    else:
+        chosen, attempts, label = best_first_mesh(problem, guess_dir, starts, multistart)
+        if converge and chosen.success:
+            ck.save_attempts(attempts)
+            chosen = solve_converged(problem, print_level=0, log=lambda *a: None, start_solution=chosen,
+                                     label=label, checkpoint=ck)
+    summ = write_checked_case(out, problem, chosen, attempts)
+    if ck is not None:
         ck.remove()
-        return summ
+    return summ
+
+
+def best_first_mesh(problem: Problem, guess_dir: str | None, starts: str, multistart: int):
+    """(the lowest successful optimum on the problem's first mesh, every attempt's record, the chosen start's
+    label): the continuation from the ``warm_start`` case's optimum carried onto it, the default guess, and
+    ``multistart`` random starts, as ``starts`` asks."""
+    from colloc_balance.transcription.ocp import build_ocp
+    from colloc_balance.solver.ipopt import Solver
+
     ocp = build_ocp(problem)
     attempts, candidates = [], []
     if guess_dir is not None and starts != "cold":
@@ -163,15 +177,7 @@ def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str =
     tried = [a for a in attempts if "objective" in a]
     for i, a in enumerate(tried):
         a["chosen"] = i == best
-    chosen = candidates[best]
-    if converge and chosen.success:
-        ck.save_attempts(attempts)
-        chosen = solve_converged(problem, print_level=0, log=lambda *a: None, start_solution=chosen,
-                                 label=tried[best]["start"], checkpoint=ck)
-    summ = write_checked_case(out, problem, chosen, attempts)
-    if ck is not None:
-        ck.remove()
-    return summ
+    return candidates[best], attempts, tried[best]["start"]
 
 
 def load_guess(folder: Path):
