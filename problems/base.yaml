@@ -81,6 +81,9 @@ acceptance:
   joint_speed_deg_s: 2.0       # every |joint speed| at the end
   max_joint_gap_deg: 1.0       # stabilised replay: largest joint-angle gap to the collocation trajectory
   max_feedback_correction: 0.05  # stabilised replay: largest |K dy| on any excitation
+# The end criteria above (CoM, CoM velocity, trunk) also as constraints of the NLP on the last point, at this
+# fraction of their limits (e.g. 0.8); null: only the terminal cost terms pull the end toward standing.
+end_constraints: null
 # Feet in place: optional path constraints (off when absent or null); always reported.
 support:
   vertical_force_band_N: null  # e.g. 200: |vertical reaction - body weight| <= 200 N

@@ -66,6 +66,9 @@ def _write(tmp_path, text):
     ("mesh: {refine: [{from_s: 0.5, to_s: 0.1, factor: 2}]}\n", "mesh.refine[0].to_s", "after from_s"),
     ("mesh: {refine: [{from_s: 0.1, to_s: 0.5, factor: 0.5}]}\n", "mesh.refine[0].factor", ">= 1.0"),
     ("mesh: {refine: [{from_s: 0.1, to_s: 0.5}]}\n", "mesh.refine[0].factor", "present"),
+    ("end_constraints: 1.5\n", "end_constraints", "<= 1.0"),
+    ("end_constraints: 0\n", "end_constraints", "> 0.0"),
+    ("end_constraints: true\n", "end_constraints", "finite number"),
 ])
 def test_malformed_problem_files(tmp_path, text, key, expected):
     f = _write(tmp_path, text)

@@ -54,7 +54,9 @@ def summary(sol, checks: Checks, config_hash: str = "", attempts: list | None = 
                        "forward": forward_verdict(sol, checks.stabilised),
                        "open_loop": open_loop_report(sol, checks.open_loop, checks.stabilised),
                        "per_interval": {"max_joint_error_deg": float(np.nanmax(checks.interval_errors_deg))},
-                       "criteria": dict(problem.acceptance)},
+                       "criteria": dict(problem.acceptance),
+                       **({"end_constraints": end_constraints_summary(problem)}
+                          if problem.end_constraint_fraction is not None else {})},
         "feet": feet_report(sol),
         "cop": _cop_summary(sol, cop),
         "support": {"vertical_force_band_N": problem.support.vertical_force_band_N,
@@ -73,6 +75,14 @@ def summary(sol, checks: Checks, config_hash: str = "", attempts: list | None = 
         "versions": {"colloc_balance": __version__, "casadi": casadi.__version__, "numpy": np.__version__,
                      "python": platform.python_version()},
     }
+
+
+def end_constraints_summary(problem) -> dict:
+    """The end criteria the NLP held as constraints (``end_constraints``): the fraction of the acceptance limits and
+    the bounds it put on the last point (cm, cm/s, deg)."""
+    f, acc = problem.end_constraint_fraction, problem.acceptance
+    return {"fraction": f, "com_cm": f * acc["com_cm"], "com_vel_cm_s": f * acc["com_vel_cm_s"],
+            "trunk_deg": f * acc["trunk_deg"]}
 
 
 def starts_summary(attempts: list) -> dict:

@@ -187,6 +187,10 @@ class Problem:
     #: 3D models: the foot body the kinematic tree is rooted at (``tree_root``; welded to the platform, the feet's
     #: locked coordinates welded, the floating base gone; ``dynamics.reroot``); None: the model's own floating base
     tree_root: str | None = None
+    #: the end criteria as constraints of the NLP (``end_constraints``, -): at the last point |CoM displacement|,
+    #: |CoM velocity| and |trunk angle| within this fraction of their ``acceptance`` limits; None (the default):
+    #: only the terminal cost terms pull the end toward standing
+    end_constraint_fraction: float | None = None
 
     def profile(self, index: int) -> "Problem":
         """The problem of one profile of a family: its own perturbation, case ``<case>_<name>``, no family."""
@@ -514,7 +518,7 @@ def _family(r: _R, raw, base: dict, direction_deg: float, control: Control, mode
 TOP_KEYS = {"format", "case", "model", "perturbation", "window_s", "mesh", "excitation", "delay", "weights",
             "terminal_weights", "terminal_window_s", "effort_scale", "muscle", "bounds", "solver", "acceptance",
             "support", "effort", "model_overrides", "description", "control", "perturbations", "start_offset_deg",
-            "tree_root"}
+            "tree_root", "end_constraints"}
 
 
 def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
@@ -634,12 +638,16 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     family = _family(r, doc.get("perturbations"), p_d, direction_deg, control, model)
     start_offset = _start_offset(r, doc.get("start_offset_deg"), "start_offset_deg", model)
     tree_root = _tree_root(r, doc.get("tree_root"), model, control, start_offset, joints_rad)
+    end_fraction = None if doc.get("end_constraints") is None else \
+        r.num(doc, "end_constraints", "", lo=0.0, hi=1.0, strict_lo=True)
     resolved = {k: v for k, v in doc.items() if k not in ("description",)}
     resolved["model"] = Path(model_file).name
     if isinstance(resolved.get("perturbation"), dict) and "file" in resolved["perturbation"]:
         resolved["perturbation"] = dict(resolved["perturbation"])
         resolved["perturbation"]["file_sha256"] = hashlib.sha256(Path(p_d["file"]).read_bytes()).hexdigest()
         resolved["perturbation"]["file"] = Path(p_d["file"]).name
+    if resolved.get("end_constraints", 0) is None:  # null is the default: absent, so the hash does not change
+        del resolved["end_constraints"]
     resolved["weights"] = weights
     resolved["effort"] = {"measure": effort_measure}
     if excitation_weight > 0:  # absent at 0, so the study's problems keep their configuration hashes
@@ -651,7 +659,8 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
                    terminal, (float(tws[0]), float(tws[1])), effort_scale, tendon, Bounds(joints_rad, tuple(act)),
                    solver, acceptance, resolved, support, effort_measure, model_overrides,
                    direction_deg=direction_deg, control=control, family=family, start_offset_rad=start_offset,
-                   excitation_effort_weight=excitation_weight, tree_root=tree_root)
+                   excitation_effort_weight=excitation_weight, tree_root=tree_root,
+                   end_constraint_fraction=end_fraction)
 
 
 def _tree_root(r: _R, raw, model, control, start_offset: dict, joints_rad: dict) -> str | None:

@@ -242,6 +242,16 @@ def carry_over(sol, new_ocp) -> Guess:
 
 
 def _carry_constraint_multipliers(sol, new_ocp, wp_old, wp_new) -> np.ndarray:
+    """The constraint multipliers of ``sol`` for ``new_ocp``; the end criteria's rows (one point, not integrals)
+    as they are."""
+    n_end_old, n_end_new = sol.ocp.n_end_rows, new_ocp.n_end_rows
+    lam = np.asarray(sol.lam_g)
+    body = _carry_body_multipliers(sol, lam[:len(lam) - n_end_old], new_ocp, wp_old, wp_new)
+    end = lam[len(lam) - n_end_old:] if n_end_old == n_end_new else np.zeros(n_end_new)
+    return np.concatenate([body, end])
+
+
+def _carry_body_multipliers(sol, lam_g: np.ndarray, new_ocp, wp_old, wp_new) -> np.ndarray:
     old = sol.ocp
     n_x = old.layout.n_x
     n_int_old = len(old.nodes) - 1
@@ -249,10 +259,10 @@ def _carry_constraint_multipliers(sol, new_ocp, wp_old, wp_new) -> np.ndarray:
     mid_new = 0.5 * (new_ocp.nodes[:-1] + new_ocp.nodes[1:])
     h_old, h_new = np.diff(old.nodes), np.diff(new_ocp.nodes)
     n_law_old, n_law_new = old.n_law_rows + old.n_sense_rows, new_ocp.n_law_rows + new_ocp.n_sense_rows
-    lg = sol.lam_g[:len(sol.lam_g) - n_law_old]
+    lg = lam_g[:len(lam_g) - n_law_old]
     law_parts = []
     if n_law_old and n_law_new:  # the feedback rows: the sensed signals per point, the law per free node
-        tail = sol.lam_g[len(sol.lam_g) - n_law_old:]
+        tail = lam_g[len(lam_g) - n_law_old:]
         sense = tail[:old.n_sense_rows].reshape(len(sol.times), -1).T
         law_parts = [_carry_density(sol.times, sense, wp_old, new_ocp.times, wp_new, False).T.ravel()]
         free_old, free_new = free_node_columns(old), free_node_columns(new_ocp)
@@ -275,7 +285,7 @@ def _carry_constraint_multipliers(sol, new_ocp, wp_old, wp_new) -> np.ndarray:
         parts.append(new.T.ravel())
     n_pts_old, n_pts_new = len(old.times), len(new_ocp.times)
     rest = lg[pos:]
-    n_g_new = len(new_ocp.lbg) - n_law_new - sum(len(p) for p in parts)
+    n_g_new = len(new_ocp.lbg) - new_ocp.n_end_rows - n_law_new - sum(len(p) for p in parts)
     # eq and ineq rows per point: their counts per point are the same on both meshes
     per_point = len(rest) / n_pts_old
     if per_point != int(per_point) or n_g_new != int(per_point) * n_pts_new:

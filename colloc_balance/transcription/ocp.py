@@ -157,13 +157,16 @@ class OCP:
     extra_names: tuple = ()
     #: the delayed feedback law (``transcription.feedback``); None in open loop
     feedback: object = None
-    #: constraint rows of the law, the last rows of g (0 in open loop)
+    #: constraint rows of the law, the last rows of g but the end criteria's (0 in open loop)
     n_law_rows: int = 0
     #: constraint rows defining the sensed-signal variables, just before the law's (0 in open loop)
     n_sense_rows: int = 0
     #: names of the cost terms in the order of the outputs' ``terms`` (``cost.TERM_NAMES``, then
     #: ``feedforward`` with a feedforward term)
     term_names: tuple = cost_mod.TERM_NAMES
+    #: constraint rows of the end criteria (``end_constraints``), the very last rows of g: CoM displacement (cm),
+    #: CoM velocity (cm/s) and trunk angle (rad) at the last point; 0 without them
+    n_end_rows: int = 0
 
     @property
     def elastic(self) -> bool:
@@ -564,6 +567,9 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
         law_rows = ca.vec(es - e_law - layout.feedforward(w) if feedforward else es - e_law)
         n_sense, n_law = sense_rows.numel(), law_rows.numel()
         extra += [(sense_rows, np.zeros(n_sense), np.zeros(n_sense)), (law_rows, np.zeros(n_law), np.zeros(n_law))]
+    end_rows = _end_rows(problem, signals)
+    if end_rows is not None:  # after the law's rows: the last rows of g
+        extra.append(end_rows)
     g, lbg, ubg = _constraints(scheme, mesh, X, x_scale, xdot, eq, ineq, extra)
     w_all = scheme.quadrature_weights(mesh.nodes, problem.t_start_s, problem.t_end_s)
     w_term = scheme.quadrature_weights(mesh.nodes, *problem.terminal_window_s)
@@ -615,7 +621,25 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     return OCP(problem, model, dyn, scheme, mesh.nodes, mesh.times, mesh.platform, standing, layout, x_scale, u_scale,
                nlp, lbw, ubw, lbg, ubg, w0, outputs, w_all, w_term, knot_times, com0_x, state_names, control_names,
                derivatives, cost_mod.effort_weights(model, problem.effort_measure), emap, extra_names(model), law,
-               n_law, n_sense, tuple(terms))
+               n_law, n_sense, tuple(terms), 0 if end_rows is None else END_ROWS)
+
+
+#: Rows of the end criteria as constraints: CoM displacement, CoM velocity, trunk angle at the last point.
+END_ROWS = 3
+
+
+def _end_rows(problem: Problem, signals) -> tuple | None:
+    """(rows, lower, upper) of the end criteria as constraints (``end_constraints`` f): at the last point
+    |x| <= f com_cm (cm), |xdot| <= f com_vel_cm_s (cm/s), |theta| <= f trunk_deg (as rad), the same figures the
+    verdicts judge (``verify.checks``); None without them."""
+    f = problem.end_constraint_fraction
+    if f is None:
+        return None
+    acc = problem.acceptance
+    limit = f * np.array([acc["com_cm"], acc["com_vel_cm_s"], math.radians(acc["trunk_deg"])])
+    i = [cost_mod.SIGNALS.index(k) for k in ("x_cm", "xdot_cm_s", "theta_rad")]
+    rows = ca.vertcat(*[signals[k, -1] for k in i])
+    return rows, -limit, limit
 
 
 def _start_state(problem: Problem, model: Model, x_stand: np.ndarray) -> np.ndarray:
