@@ -3,7 +3,11 @@ objective, peaks), the verdict and the estimated remaining error; optionally the
 twice the final mesh (every interval bisected, started from the final optimum carried over) and uniform meshes for contrast.
 
     python benchmarks/mesh_convergence.py [--cases set2_cond4,set3_high_cond4] [--twice] [--uniform 100,200]
-        [--set KEY=VALUE ...] [--json OUT.json]
+        [--set KEY=VALUE ...] [--json OUT.json] [--from SWEEP_DIR]
+
+``--from SWEEP_DIR`` takes each case's converged loop from a finished case folder of a sweep (or solve) instead of
+solving it again: its mesh history from summary.json, its final optimum from solution.npz; ``--twice`` then
+solves only the bisected mesh.
 """
 from __future__ import annotations
 
@@ -20,6 +24,7 @@ from colloc_balance.solver.refinement import PEAK_KEYS, agreement, carry_over
 from colloc_balance.transcription.outcomes import peaks
 from colloc_balance.solver.ipopt import Solver
 from colloc_balance.solver.solve import solve
+from colloc_balance.studies.case import load_case
 
 ROOT = Path(__file__).resolve().parent.parent
 SHORT = {"com_cm": "CoM cm", "trunk_deg": "trunk", "hip_flexion_deg": "hip", "knee_flexion_deg": "knee",
@@ -31,6 +36,20 @@ def row(label: str, intervals: int, h_min_ms: float, it: int, wall: float, obj: 
             + " | ".join(f"{pk[k]:.3f}" for k in PEAK_KEYS) + " |")
 
 
+def converged_loop(problem, case: str, from_dir: str | None):
+    """(final solution, its mesh-convergence record, wall time s): the loop solved here, or read back from
+    ``from_dir/<case>`` (the time then the loop's own, summed over its meshes)."""
+    if from_dir is None:
+        t = time.perf_counter()
+        sol = solve(problem, print_level=0, converge=True, log=lambda line: print("   ", line, flush=True))
+        return sol, sol.mesh_convergence, time.perf_counter() - t
+    folder = Path(from_dir) / case
+    summ = json.loads((folder / "summary.json").read_text())
+    mc = {**summ["mesh"]["convergence"], "history": summ["mesh"]["history"]}
+    print(f"    {case}: the converged loop of {folder}")
+    return load_case(folder), mc, float(summ["solver"]["wall_time_s"])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", default="set2_cond4,set3_high_cond4")
@@ -38,6 +57,8 @@ def main() -> None:
     ap.add_argument("--uniform", default="", help="also solve uniform meshes of these interval counts")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--json", default=None, help="write every figure to this file")
+    ap.add_argument("--from", dest="from_dir", default=None, metavar="SWEEP_DIR",
+                    help="take each case's converged loop from SWEEP_DIR/<case> instead of solving it")
     args = ap.parse_args()
     overrides = dict(parse_assignment(a) for a in args.set)
     out = {}
@@ -45,10 +66,7 @@ def main() -> None:
             + " | ".join(SHORT[k] for k in PEAK_KEYS) + " |")
     for case in args.cases.split(","):
         problem = load_problem(ROOT / "problems" / f"{case}.yaml", overrides)
-        t = time.perf_counter()
-        sol = solve(problem, print_level=0, converge=True, log=lambda line: print("   ", line, flush=True))
-        total = time.perf_counter() - t
-        mc = sol.mesh_convergence
+        sol, mc, total = converged_loop(problem, case, args.from_dir)
         print(f"\n{case}: {'converged' if mc['converged'] else 'NOT converged: ' + mc['reason']} in {total:.1f} s "
               f"({sum(r['iterations'] for r in mc['history'])} iterations over {len(mc['history'])} meshes)")
         print(head)
