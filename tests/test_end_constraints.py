@@ -6,7 +6,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from colloc_balance.problem.problem_file import load_problem
 from colloc_balance.solver.ipopt import Solver
