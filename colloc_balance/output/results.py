@@ -80,9 +80,7 @@ def summary(sol, checks: Checks, config_hash: str = "", attempts: list | None = 
 def end_constraints_summary(problem) -> dict:
     """The end criteria the NLP held as constraints (``end_constraints``): the fraction of the acceptance limits and
     the bounds it put on the last point (cm, cm/s, deg)."""
-    f, acc = problem.end_constraint_fraction, problem.acceptance
-    return {"fraction": f, "com_cm": f * acc["com_cm"], "com_vel_cm_s": f * acc["com_vel_cm_s"],
-            "trunk_deg": f * acc["trunk_deg"]}
+    return {"fraction": problem.end_constraint_fraction, **problem.end_constraint_limits()}
 
 
 def starts_summary(attempts: list) -> dict:

@@ -192,6 +192,12 @@ class Problem:
     #: only the terminal cost terms pull the end toward standing
     end_constraint_fraction: float | None = None
 
+    def end_constraint_limits(self) -> dict | None:
+        """The bounds ``end_constraints`` puts on the last point: that fraction of the ``acceptance`` limits of the
+        CoM displacement (cm), CoM velocity (cm/s) and trunk angle (deg); None without them."""
+        f = self.end_constraint_fraction
+        return None if f is None else {k: f * self.acceptance[k] for k in ("com_cm", "com_vel_cm_s", "trunk_deg")}
+
     def profile(self, index: int) -> "Problem":
         """The problem of one profile of a family: its own perturbation, case ``<case>_<name>``, no family."""
         from dataclasses import replace

@@ -629,14 +629,13 @@ END_ROWS = 3
 
 
 def _end_rows(problem: Problem, signals) -> tuple | None:
-    """(rows, lower, upper) of the end criteria as constraints (``end_constraints`` f): at the last point
-    |x| <= f com_cm (cm), |xdot| <= f com_vel_cm_s (cm/s), |theta| <= f trunk_deg (as rad), the same figures the
-    verdicts judge (``verify.checks``); None without them."""
-    f = problem.end_constraint_fraction
-    if f is None:
+    """(rows, lower, upper) of the end criteria as constraints (``Problem.end_constraint_limits``): at the last
+    point |x| (cm), |xdot| (cm/s), |theta| (as rad) within them, the same figures the verdicts judge
+    (``verify.checks``); None without them."""
+    lim = problem.end_constraint_limits()
+    if lim is None:
         return None
-    acc = problem.acceptance
-    limit = f * np.array([acc["com_cm"], acc["com_vel_cm_s"], math.radians(acc["trunk_deg"])])
+    limit = np.array([lim["com_cm"], lim["com_vel_cm_s"], math.radians(lim["trunk_deg"])])
     i = [cost_mod.SIGNALS.index(k) for k in ("x_cm", "xdot_cm_s", "theta_rad")]
     rows = ca.vertcat(*[signals[k, -1] for k in i])
     return rows, -limit, limit
