@@ -117,7 +117,7 @@ def _cmd_sweep(args) -> int:
     _check_backend(args)
     summaries = run_sweep(args.sweep, args.out, workers=args.workers, intervals=args.intervals,
                           backend=args.backend, scheduler=args.scheduler, overrides=_overrides(args),
-                          starts=args.starts, multistart=args.multistart)
+                          starts=args.starts, multistart=args.multistart, first_mesh=args.first_mesh)
     ok = [s for s in summaries if s["solver"]["success"]]
     print(f"{len(ok)}/{len(summaries)} cases solved")
     return 0 if len(ok) == len(summaries) else 1
@@ -275,6 +275,10 @@ def build_parser() -> argparse.ArgumentParser:
                          "when it fails; cold: the default guess only")
     sw.add_argument("--multistart", type=_count(0), default=0, metavar="K",
                     help="also K random starts per case (free excitations drawn in [lower bound, 0.5], seeds 1..K)")
+    sw.add_argument("--first-mesh", choices=("neighbour", "own"), default="neighbour",
+                    help="with mesh convergence on, the mesh a warm-started case's starts are solved on: neighbour "
+                         "(default): the coarser of the two meshes on which its warm_start case converged; own: the "
+                         "problem's own first mesh (mesh.intervals)")
     _add_set(sw)
     sw.set_defaults(func=_cmd_sweep)
 

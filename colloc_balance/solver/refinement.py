@@ -344,7 +344,7 @@ def mesh_record(sol, peaks: dict, refined: list, wall_s: float, start: str) -> d
     return {"intervals": int(len(h)), "refined": refined, "objective": float(sol.objective), "peaks": peaks,
             "iterations": int(sol.iterations), "wall_time_s": float(wall_s), "status": sol.status,
             "success": bool(sol.success), "min_interval_s": float(h.min()), "max_interval_s": float(h.max()),
-            "start": start}
+            "start": start, "nodes_s": [float(t) for t in sol.ocp.nodes]}
 
 
 def _refined_regions(old_nodes: np.ndarray, new_nodes: np.ndarray) -> list[dict]:

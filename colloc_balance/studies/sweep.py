@@ -116,10 +116,14 @@ def is_done(out: Path, problem: Problem) -> bool:
 #: warm_start case and the default guess, the lower objective kept), ``continuation`` (the warm start,
 #: the default guess only when it fails), ``cold`` (the default guess only).
 STARTS = ("both", "continuation", "cold")
+#: On which mesh a warm-started case's starts are solved when its mesh converges: ``neighbour`` (the coarser of
+#: the two meshes on which its ``warm_start`` case's loop ended, so the loop goes on from a mesh that already
+#: resolves the response) or ``own`` (the problem's own first mesh, e.g. 50 uniform intervals).
+FIRST_MESHES = ("neighbour", "own")
 
 
 def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str = "both",
-                multistart: int = 0) -> dict:
+                multistart: int = 0, first_mesh: str = "neighbour") -> dict:
     """Worker: solve one case from each of its starts on its first mesh (``best_first_mesh``), converge the
     best one's mesh (when on), re-check it and write its folder with every attempt recorded. With mesh
     convergence on, every mesh solved is checkpointed under ``out/.checkpoints/<case>``, and a case that was
@@ -128,13 +132,16 @@ def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str =
 
     converge = problem.mesh.convergence.enabled
     key = (f"{problem.config_hash()} starts={starts} multistart={multistart} "
-           f"warm_start={None if guess_dir is None else Path(guess_dir).name}")
+           f"warm_start={None if guess_dir is None else Path(guess_dir).name} first_mesh={first_mesh}")
     ck = Checkpoint(checkpoint_folder(out, problem.case), key) if converge else None
     if ck is not None and ck.has_mesh and ck.attempts is not None:  # an interrupted case: go on where it stopped
         attempts = ck.attempts
         chosen = solve_converged(problem, print_level=0, log=lambda *a: None, checkpoint=ck)
     else:
-        chosen, attempts, label = best_first_mesh(problem, guess_dir, starts, multistart)
+        first = starting_mesh_problem(problem, guess_dir) if converge and first_mesh == "neighbour" else problem
+        chosen, attempts, label = best_first_mesh(first, guess_dir, starts, multistart)
+        if first is not problem:
+            label += f", on the {first.mesh.intervals}-interval mesh of {Path(guess_dir).name}"
         if converge and chosen.success:
             ck.save_attempts(attempts)
             chosen = solve_converged(problem, print_level=0, log=lambda *a: None, start_solution=chosen,
@@ -143,6 +150,37 @@ def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str =
     if ck is not None:
         ck.remove()
     return summ
+
+
+def neighbour_start_nodes(folder: Path) -> np.ndarray | None:
+    """Node times (s) of the coarser of the two meshes on which a finished case's mesh loop ended (its only
+    mesh when it solved one); None when its summary does not record them (a loop off, an older folder)."""
+    try:
+        history = json.loads((folder / "summary.json").read_text())["mesh"]["history"]
+    except (OSError, json.JSONDecodeError, KeyError, TypeError):
+        return None
+    rec = history[-2] if len(history) >= 2 else (history[-1] if history else None)
+    if not rec or "nodes_s" not in rec:
+        return None
+    return np.asarray(rec["nodes_s"], float)
+
+
+def starting_mesh_problem(problem: Problem, guess_dir: str | None) -> Problem:
+    """``problem`` on the mesh its starts are solved on: its ``warm_start`` neighbour's (``neighbour_start_nodes``)
+    when there is one that fits this problem's window and delay, its own mesh otherwise."""
+    from colloc_balance.solver.refinement import own_nodes
+
+    if guess_dir is None:
+        return problem
+    nodes = neighbour_start_nodes(Path(guess_dir))
+    if nodes is None:
+        return problem
+    on_it = problem.with_nodes(nodes)
+    try:
+        own_nodes(on_it)  # raises when the nodes miss this problem's window ends, delay end or terminal window
+    except ValueError:
+        return problem
+    return on_it
 
 
 def best_first_mesh(problem: Problem, guess_dir: str | None, starts: str, multistart: int):
@@ -402,15 +440,19 @@ def select_cases(cases: list[SweepCase], only: list[str] | None, log=print) -> l
 
 def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: int | None = None,
               backend: str = "local", scheduler=None, log=print, overrides: dict | None = None,
-              only: list[str] | None = None, starts: str = "both", multistart: int = 0) -> list[dict]:
+              only: list[str] | None = None, starts: str = "both", multistart: int = 0,
+              first_mesh: str = "neighbour") -> list[dict]:
     """Solve every case of a sweep file in continuation order; returns the summaries.
 
     ``backend`` "local" (worker processes) or "dask" (``scheduler`` address or client); the order,
     the resume rule and the result folders are the same for both. ``overrides``: dotted problem
     keys set on every case (see ``load_sweep``). ``starts`` (``STARTS``) and ``multistart`` (random
-    starts per case): which starts each case tries; the lowest successful objective is kept."""
+    starts per case): which starts each case tries; the lowest successful objective is kept. ``first_mesh``
+    (``FIRST_MESHES``): the mesh a warm-started case's starts are solved on when its mesh converges."""
     if starts not in STARTS:
         raise ValueError(f"starts {starts!r}: expected one of {STARTS}")
+    if first_mesh not in FIRST_MESHES:
+        raise ValueError(f"first_mesh {first_mesh!r}: expected one of {FIRST_MESHES}")
     if multistart < 0:
         raise ValueError(f"multistart {multistart}: expected an integer >= 0")
     cases = select_cases(load_sweep(path, intervals, overrides), only, log)
@@ -440,7 +482,8 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
                 if dep is not None and status.get(dep) not in ("done", "failed"):
                     continue  # wait for the case that warm-starts this one
                 guess = str(out / dep) if dep is not None and status.get(dep) == "done" else None
-                running[ex.submit(_solve_case, c.problem, str(out), guess, starts, multistart)] = c.problem.case
+                running[ex.submit(_solve_case, c.problem, str(out), guess, starts, multistart,
+                                  first_mesh)] = c.problem.case
                 pending.remove(c)
             if not running:
                 break
