@@ -17,11 +17,11 @@ from colloc_balance.studies import sweep
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 
 
-def _small(name: str, intervals: int = 12):
-    """A study case on 12 intervals with two refinements at most and tolerances no two meshes meet, so every loop
-    solves three meshes (~15 s a loop): the mesh each one starts on is under test, not the answers."""
+def _small(name: str, intervals: int = 10, rounds: int = 2):
+    """A study case on 10 intervals with at most ``rounds`` refinements and tolerances no two meshes meet, so every
+    loop solves ``rounds`` + 1 meshes: the mesh each one starts on is under test, not the answers."""
     p = load_problem(PROBLEMS / f"{name}.yaml").with_intervals(intervals)
-    conv = Convergence(enabled=True, objective_rel_tol=1e-9, peak_deg_tol=1e-9, peak_cm_tol=1e-9, max_rounds=2)
+    conv = Convergence(enabled=True, objective_rel_tol=1e-9, peak_deg_tol=1e-9, peak_cm_tol=1e-9, max_rounds=rounds)
     return replace(p, mesh=replace(p.mesh, convergence=conv))
 
 
@@ -29,21 +29,34 @@ def _history(out: Path, case: str) -> list[dict]:
     return json.loads((out / case / "summary.json").read_text())["mesh"]["history"]
 
 
-@pytest.mark.slow(seconds=60)
-def test_a_warm_started_case_starts_on_its_neighbours_last_but_one_mesh(tmp_path):
-    first, second = _small("set1_com"), _small("set2_cond1")
+def _write_without_checks(out, problem, sol, attempts) -> dict:
+    """What a warm start reads of a finished case (the summary's mesh history, the primal-dual solution), without
+    the forward checks and figures of the real case folder (tested elsewhere), which would cost most of this test."""
+    folder = Path(out) / problem.case
+    folder.mkdir(parents=True)
+    np.savez(folder / "solution.npz", w=sol.w, lam_g=sol.lam_g, lam_x=sol.lam_x, nodes_s=sol.ocp.nodes)
+    summ = {"mesh": {"history": sol.mesh_convergence["history"]}, "attempts": attempts}
+    (folder / "summary.json").write_text(json.dumps(summ))
+    return summ
+
+
+@pytest.mark.slow(seconds=45)
+def test_a_warm_started_case_starts_on_its_neighbours_last_but_one_mesh(tmp_path, monkeypatch):
+    monkeypatch.setattr(sweep, "write_checked_case", _write_without_checks)
+    # the neighbour's loop: 8 intervals, then one refinement; the case's own first mesh would be 10 intervals
+    first, second = _small("set1_trunk", intervals=8, rounds=1), _small("set2_cond1", rounds=1)
     sweep._solve_case(first, str(tmp_path), None)
-    neighbour = _history(tmp_path, "set1_com")
-    assert len(neighbour) == 3 and all("nodes_s" in rec for rec in neighbour)  # every mesh recorded, nodes and all
+    neighbour = _history(tmp_path, "set1_trunk")
+    assert len(neighbour) == 2 and all("nodes_s" in rec for rec in neighbour)  # every mesh recorded, nodes and all
     assert neighbour[0]["nodes_s"] == pytest.approx(list(own_nodes(first)), abs=1e-12)
 
-    summ = sweep._solve_case(second, str(tmp_path / "nb"), str(tmp_path / "set1_com"))
+    summ = sweep._solve_case(second, str(tmp_path / "nb"), str(tmp_path / "set1_trunk"))
     start_nodes = summ["mesh"]["history"][0]["nodes_s"]
     assert start_nodes == pytest.approx(neighbour[-2]["nodes_s"], abs=1e-12)
     assert [a["intervals"] for a in summ["attempts"]] == [neighbour[-2]["intervals"]] * 2  # both starts on it
-    assert {a["start"] for a in summ["attempts"]} == {"warm from set1_com", "default guess"}
+    assert {a["start"] for a in summ["attempts"]} == {"warm from set1_trunk", "default guess"}
     assert summ["mesh"]["history"][0]["start"].endswith(
-        f", on the {neighbour[-2]['intervals']}-interval mesh of set1_com")
+        f", on the {neighbour[-2]['intervals']}-interval mesh of set1_trunk")
     assert summ["mesh"]["history"][1]["intervals"] > neighbour[-2]["intervals"]  # and the loop goes on from there
 
 
