@@ -275,10 +275,10 @@ def build_parser() -> argparse.ArgumentParser:
                          "when it fails; cold: the default guess only")
     sw.add_argument("--multistart", type=_count(0), default=0, metavar="K",
                     help="also K random starts per case (free excitations drawn in [lower bound, 0.5], seeds 1..K)")
-    sw.add_argument("--first-mesh", choices=("neighbour", "own"), default="neighbour",
-                    help="with mesh convergence on, the mesh a warm-started case's starts are solved on: neighbour "
-                         "(default): the coarser of the two meshes on which its warm_start case converged; own: the "
-                         "problem's own first mesh (mesh.intervals)")
+    sw.add_argument("--first-mesh", choices=("own", "neighbour"), default="own",
+                    help="with mesh convergence on, the mesh a warm-started case's starts are solved on: own "
+                         "(default): the problem's own first mesh (mesh.intervals); neighbour: the coarser of the two "
+                         "meshes on which its warm_start case's loop ended")
     _add_set(sw)
     sw.set_defaults(func=_cmd_sweep)
 

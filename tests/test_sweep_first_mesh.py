@@ -1,6 +1,6 @@
-"""Sweep with mesh convergence: a warm-started case's starts are solved on the coarser of the two meshes its
-neighbour's loop ended on (``first_mesh: neighbour``), or on its own first mesh (``own``); a neighbour that does
-not record its meshes, or whose mesh does not fit, leaves the case on its own mesh."""
+"""Sweep with mesh convergence: a warm-started case's starts are solved on its own first mesh (``first_mesh: own``,
+the default) or on the coarser of the two meshes its neighbour's loop ended on (``neighbour``); a neighbour that
+does not record its meshes, or whose mesh does not fit, leaves the case on its own mesh."""
 from __future__ import annotations
 
 import json
@@ -50,7 +50,7 @@ def test_a_warm_started_case_starts_on_its_neighbours_last_but_one_mesh(tmp_path
     assert len(neighbour) == 2 and all("nodes_s" in rec for rec in neighbour)  # every mesh recorded, nodes and all
     assert neighbour[0]["nodes_s"] == pytest.approx(list(own_nodes(first)), abs=1e-12)
 
-    summ = sweep._solve_case(second, str(tmp_path / "nb"), str(tmp_path / "set1_trunk"))
+    summ = sweep._solve_case(second, str(tmp_path / "nb"), str(tmp_path / "set1_trunk"), first_mesh="neighbour")
     start_nodes = summ["mesh"]["history"][0]["nodes_s"]
     assert start_nodes == pytest.approx(neighbour[-2]["nodes_s"], abs=1e-12)
     assert [a["intervals"] for a in summ["attempts"]] == [neighbour[-2]["intervals"]] * 2  # both starts on it
@@ -106,6 +106,14 @@ def test_a_neighbour_without_recorded_meshes_leaves_the_case_on_its_own_mesh(tmp
     assert sweep.neighbour_start_nodes(folder) is None
     problem = _small("set2_cond1")
     assert sweep.starting_mesh_problem(problem, str(folder)) is problem
+
+
+def test_the_default_first_mesh_is_the_cases_own():
+    import inspect
+
+    assert sweep.FIRST_MESHES[0] == "own"
+    for f in (sweep.run_sweep, sweep._solve_case):
+        assert inspect.signature(f).parameters["first_mesh"].default == "own"
 
 
 def test_an_unknown_first_mesh_is_refused(tmp_path):

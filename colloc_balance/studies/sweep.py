@@ -116,14 +116,14 @@ def is_done(out: Path, problem: Problem) -> bool:
 #: warm_start case and the default guess, the lower objective kept), ``continuation`` (the warm start,
 #: the default guess only when it fails), ``cold`` (the default guess only).
 STARTS = ("both", "continuation", "cold")
-#: On which mesh a warm-started case's starts are solved when its mesh converges: ``neighbour`` (the coarser of
-#: the two meshes on which its ``warm_start`` case's loop ended, so the loop goes on from a mesh that already
-#: resolves the response) or ``own`` (the problem's own first mesh, e.g. 50 uniform intervals).
-FIRST_MESHES = ("neighbour", "own")
+#: On which mesh a warm-started case's starts are solved when its mesh converges: ``own`` (the problem's own
+#: first mesh, e.g. 50 uniform intervals; the default) or ``neighbour`` (the coarser of the two meshes on which its
+#: ``warm_start`` case's loop ended, so the loop goes on from a mesh that already resolves the response).
+FIRST_MESHES = ("own", "neighbour")
 
 
 def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str = "both",
-                multistart: int = 0, first_mesh: str = "neighbour") -> dict:
+                multistart: int = 0, first_mesh: str = "own") -> dict:
     """Worker: solve one case from each of its starts on its first mesh (``best_first_mesh``), converge the
     best one's mesh (when on), re-check it and write its folder with every attempt recorded. With mesh
     convergence on, every mesh solved is checkpointed under ``out/.checkpoints/<case>``, and a case that was
@@ -132,7 +132,8 @@ def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str =
 
     converge = problem.mesh.convergence.enabled
     key = (f"{problem.config_hash()} starts={starts} multistart={multistart} "
-           f"warm_start={None if guess_dir is None else Path(guess_dir).name} first_mesh={first_mesh}")
+           f"warm_start={None if guess_dir is None else Path(guess_dir).name}"
+           + ("" if first_mesh == "own" else f" first_mesh={first_mesh}"))  # (own: the key of earlier versions)
     ck = Checkpoint(checkpoint_folder(out, problem.case), key) if converge else None
     if ck is not None and ck.has_mesh and ck.attempts is not None:  # an interrupted case: go on where it stopped
         attempts = ck.attempts
@@ -441,7 +442,7 @@ def select_cases(cases: list[SweepCase], only: list[str] | None, log=print) -> l
 def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: int | None = None,
               backend: str = "local", scheduler=None, log=print, overrides: dict | None = None,
               only: list[str] | None = None, starts: str = "both", multistart: int = 0,
-              first_mesh: str = "neighbour") -> list[dict]:
+              first_mesh: str = "own") -> list[dict]:
     """Solve every case of a sweep file in continuation order; returns the summaries.
 
     ``backend`` "local" (worker processes) or "dask" (``scheduler`` address or client); the order,
