@@ -82,11 +82,15 @@ def test_the_sweep_solves_the_starts_on_the_mesh_it_was_told(tmp_path, monkeypat
     assert seen[0] == pytest.approx(expected, abs=1e-12)
 
 
-def _folder_with_history(tmp_path: Path, history, name: str = "neighbour") -> Path:
+def _folder_with_summary(tmp_path: Path, summary: dict, name: str = "neighbour") -> Path:
     folder = tmp_path / name
     folder.mkdir()
-    (folder / "summary.json").write_text(json.dumps({"mesh": {"history": history}}))
+    (folder / "summary.json").write_text(json.dumps(summary))
     return folder
+
+
+def _folder_with_history(tmp_path: Path, history, name: str = "neighbour") -> Path:
+    return _folder_with_summary(tmp_path, {"mesh": {"history": history}}, name)
 
 
 def test_the_start_mesh_is_the_last_but_one_of_the_neighbours_loop_or_its_only_one(tmp_path):
@@ -100,9 +104,7 @@ def test_the_start_mesh_is_the_last_but_one_of_the_neighbours_loop_or_its_only_o
 @pytest.mark.parametrize("summary", [{"mesh": {"intervals": 50}},  # the loop was off: no history
                                      {"mesh": {"history": [{"intervals": 3}, {"intervals": 5}]}}])  # older folder
 def test_a_neighbour_without_recorded_meshes_leaves_the_case_on_its_own_mesh(tmp_path, summary):
-    folder = tmp_path / "neighbour"
-    folder.mkdir()
-    (folder / "summary.json").write_text(json.dumps(summary))
+    folder = _folder_with_summary(tmp_path, summary)
     assert sweep.neighbour_start_nodes(folder) is None
     problem = _small("set2_cond1")
     assert sweep.starting_mesh_problem(problem, str(folder)) is problem
