@@ -810,6 +810,44 @@ def test_with_gains_none_only_the_standing_law_and_the_feedforward_act(tmp_path)
     assert np.max(np.abs(np.asarray(sol.ocp.layout.feedforward(sol.w)))) > 1e-4  # what the NLP chose
 
 
+def test_gain_signals_restrict_the_optimised_gains_and_the_standing_law_still_reads_every_signal(tmp_path):
+    """``control.gain_signals``: the optimised gains fill only the columns of those signals (the others are 0 in G
+    and carry no variable), the standing law K0 still reads every sensed signal; a small solve holds the law at every
+    node and the replay's law reads the same. Without a standing law, with gains: none or with a signal not sensed,
+    the file is refused naming the key."""
+    from colloc_balance.solver.ipopt import solve_on_mesh
+    from colloc_balance.transcription.ocp import build_ocp
+
+    over = {**SMALL, "control.signals": ["com_velocity", "joint_angles"]}
+    names = ["com_velocity", "ankle_dorsiflexion_angle", "knee_flexion_angle", "hip_flexion_angle"]
+    f = tmp_path / "law.npz"
+    np.savez(f, gains=np.random.default_rng(5).normal(scale=0.01, size=(46, 4)), signals=np.array(names))
+    for bad, key in (({"control.gain_signals": ["com_velocity"]}, "control.gain_signals"),
+                     ({"control.standing_law": str(f), "control.gain_signals": ["trunk_angle"]}, "control.gain_signals"),
+                     ({"control.standing_law": str(f), "control.gain_signals": ["com_velocity"], "control.gains": "none"},
+                      "control.gain_signals")):
+        with pytest.raises(ProblemFileError) as err:
+            load_problem(ROOT / "problems" / "set1_trunk.yaml", {**over, **bad})
+        assert err.value.key == key
+    problem = load_problem(ROOT / "problems" / "set1_trunk.yaml",
+                           {**over, "control.standing_law": str(f), "control.gain_signals": ["com_velocity"]})
+    ocp = build_ocp(problem)
+    law = ocp.feedback
+    assert law.n_dir == 8 and list(law.gain_columns) == [0, 1]  # com_velocity+ and - of the ramp law
+    assert ocp.layout.n_gains == 46 * 2
+    v = np.arange(1.0, 46 * 2 + 1)
+    g = law.gain_matrix(v)
+    assert g.shape == (46, 8) and np.array_equal(g[:, :2], v.reshape(46, 2, order="F")) and not g[:, 2:].any()
+    g_sym = ca.Function("g", [sx := ca.SX.sym("v", 92)], [law.gain_matrix(sx)])(v)
+    np.testing.assert_array_equal(np.asarray(g_sym), g)
+    sol = solve_on_mesh(problem)
+    assert sol.success, sol.status
+    residual, lo, hi = _law_residual_and_bounds(sol)
+    assert residual < 1e-6 and lo >= problem.bounds.activation[0] - 1e-8
+    cols = sol.ocp.scheme.node_columns(len(sol.ocp.nodes))[sol.ocp.nodes > 0.1 + 1e-12]
+    assert np.max(np.abs(_replayed_law_at_nodes(sol) - sol.excitations[:, cols])) < 1e-6
+
+
 def test_a_standing_law_found_for_another_standing_is_refused(tmp_path):
     """The file records what its law was found for (model file, overrides, floor, delay); another problem that
     reads it gets an error naming the key and the difference."""

@@ -86,6 +86,7 @@ def control_summary(sol) -> dict:
         "mode": c.mode, "feedback_delay_s": law.tau_s, "signals": list(c.signals), "gains": c.gains,
         "synergies": c.synergies, "rectification": c.rectification, "rectification_width": c.rectification_width, "max_gain": c.max_gain,
         "sensed_signals": list(law.signal_names),
+        "gain_signals": list(c.gain_signal_names(law.rotational)),  # what the optimised gains read
         "signal_scales_si": {s: signal_scale(s) for s in law.signal_names},
         "n_gain_variables": int(law.n_gains),
         "gains_per_scale": {n: dict(zip(dirs, map(float, row))) for n, row in zip(names, g)},
@@ -94,7 +95,8 @@ def control_summary(sol) -> dict:
                           for i, j in zip(*np.unravel_index(np.argsort(-shown, axis=None)[:10], g.shape))
                           if shown[i, j] > 0],
         "inactive_directions": [d for d, a in zip(dirs, active) if not a],
-        "undetermined_gains": int(np.sum(~active)) * g.shape[0] if c.gains == "per_muscle" else None,
+        "undetermined_gains": (int(np.sum(~active[law.gain_columns])) * g.shape[0] if c.gains == "per_muscle"
+                               else None),
         "gains_at_upper_bound": int(np.sum(np.abs(g) >= c.max_gain * (1 - 1e-6))) if c.gains == "per_muscle" else None,
         "nonzero_gains": int(np.sum(np.abs(g) > 1e-4)),
         "signal_share": {s: float(v / max(share.sum(), 1e-300)) for s, v in zip(parts_named, share)},

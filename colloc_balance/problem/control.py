@@ -26,6 +26,9 @@ read from FILE (an .npz with ``gains``, n_e x signals per signal scale, and ``si
 order; ``colloc-balance stabilise`` writes one). Its purpose is a law that holds quiet standing: the ramp law is
 flat there, so with K0 a stabilising law the loop linearised at standing is K0's, whatever the optimised gains.
 
+``gain_signals: [...]`` (with a standing law) lets the optimised gains read only those of ``signals`` (say the
+task-level ones, on top of a standing law of the joints too): fewer gain columns, each of which reaches every node.
+
 ``feedforward: free`` adds an open-loop term to the law, e_m(t) = law_m(t) + f_m(t), one free value per
 muscle and mesh node after the delay (linear between nodes, 0 at the delay's end), paid for by its own
 effort term ``feedforward_weight`` x k_mu x s_mu x S[sum_m f_m^2] (the activation effort's weight and
@@ -57,7 +60,7 @@ JOINT_SUFFIX = {"joint_angles": "_angle", "joint_velocities": "_velocity"}
 MODES = ("open_loop", "delayed_feedback")
 GAIN_MODES = ("per_muscle", "synergies", "none")
 KEYS = {"mode", "feedback_delay_s", "signals", "gains", "synergies", "rectification", "rectification_width",
-        "max_gain", "start", "feedforward", "feedforward_weight", "standing_law"}
+        "max_gain", "start", "feedforward", "feedforward_weight", "standing_law", "gain_signals"}
 #: ``ramp``: each signal direction through the smooth ramp r (the law is flat at quiet standing);
 #: ``none``: no ramp, one signed gain per muscle and signal: the law is linear (it acts on the smallest deviation)
 RECTIFICATIONS = ("ramp", "none")
@@ -106,6 +109,9 @@ class Control:
     rectification: str = "ramp"
     #: an .npz file of a fixed linear law added to the optimised one (module docstring); None: none
     standing_law: str | None = None
+    #: the signals the optimised gains read (a subset of ``signals``, joint groups by group name); None: all of them.
+    #: The standing law reads every signal of ``signals``
+    gain_signals: tuple[str, ...] | None = None
 
     @property
     def has_feedforward(self) -> bool:
@@ -126,6 +132,12 @@ class Control:
         for s in self.signals:
             out += [c + JOINT_SUFFIX[s] for c in rotational] if s in JOINT_SIGNALS else [s]
         return out
+
+    def gain_signal_names(self, rotational: tuple[str, ...] = ()) -> list[str]:
+        """``signal_names`` of the signals the optimised gains read (``gain_signals``; default all)."""
+        if self.gain_signals is None:
+            return self.signal_names(rotational)
+        return Control(signals=self.gain_signals).signal_names(rotational)
 
     def directions(self, rotational: tuple[str, ...] = ()) -> list[str]:
         """Names of the columns of the gain matrix: the rectified signal directions, s+ then s- per signal; with
@@ -189,9 +201,22 @@ def parse_control(r, raw, delay_s: float, window_s: tuple[float, float], excitat
         if not isinstance(standing_law, str) or not Path(standing_law).is_file():
             raise r.err("control.standing_law", standing_law, "an existing .npz file of a linear law (gains, signals), "
                         "e.g. written by colloc-balance stabilise")
+    gain_signals = raw.get("gain_signals")
+    if gain_signals is not None:
+        if not (isinstance(gain_signals, list) and gain_signals and all(g in signals for g in gain_signals)
+                and len(set(gain_signals)) == len(gain_signals)):
+            raise r.err("control.gain_signals", gain_signals,
+                        f"a non-empty list of distinct names from control.signals ({signals})")
+        if standing_law is None:
+            raise r.err("control.gain_signals", gain_signals, "no gain_signals without control.standing_law (the "
+                        "signals no optimised gain reads are sensed for the standing law)")
+        if gains == "none":
+            raise r.err("control.gain_signals", gain_signals, "no gain_signals with gains: none (there are no "
+                        "optimised gains)")
+        gain_signals = tuple(gain_signals)
     return Control(mode, tau, tuple(signals), gains, syn,
                    r.num(raw, "rectification_width", "control", 0.1, 0.0, 10.0, strict_lo=True),
                    r.num(raw, "max_gain", "control", 10.0, 0.0, strict_lo=True),
                    r.choice(raw, "start", "control", STARTS, "open_loop_fit"),
                    r.choice(raw, "feedforward", "control", FEEDFORWARD, "none"),
-                   r.num(raw, "feedforward_weight", "control", 1.0, 0.0), rectification, standing_law)
+                   r.num(raw, "feedforward_weight", "control", 1.0, 0.0), rectification, standing_law, gain_signals)

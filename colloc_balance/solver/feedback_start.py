@@ -41,8 +41,8 @@ def shared_fitted_gains(law, trajectories: list[tuple[np.ndarray, np.ndarray]]) 
         z = law.delayed_scaled(signals_at_points)
         rows.append(law.directions(z))  # n_dir x nodes
         targets.append(e_nodes - law.e_stand[:, None] - law.standing_term(z))  # what the fixed standing law leaves
-    r, target = np.hstack(rows), np.hstack(targets)
-    g = np.zeros((law.n_e, law.n_dir))
+    r, target = np.hstack(rows)[law.gain_columns], np.hstack(targets)  # only the columns the gains fill
+    g = np.zeros((law.n_e, law.n_gain_dir))
     top = law.control.max_gain
     for m in range(law.n_e):
         if law.linear:  # signed gains: bounded least squares; the law may go below standing

@@ -137,11 +137,37 @@ class FeedbackLaw:
         return self.control.rectification == "none"
 
     @property
+    def gain_columns(self) -> np.ndarray:
+        """Indices of the columns of G the optimised gains fill (``control.gain_signals``; all by default); the
+        others are 0 (read by the standing law only)."""
+        read = set(self.control.gain_signal_names(self.rotational))
+        per = self.n_dir // max(self.n_s, 1)
+        return np.array([per * i + d for i, name in enumerate(self.signal_names) if name in read
+                         for d in range(per)], dtype=int)
+
+    @property
+    def n_gain_dir(self) -> int:
+        """Columns of G the optimised gains fill."""
+        return len(self.gain_columns)
+
+    def _spread(self, g_sub):
+        """G (n_e x n_dir) from its ``gain_columns`` (n_e x n_gain_dir; CasADi or numpy)."""
+        if self.n_gain_dir == self.n_dir:
+            return g_sub
+        if isinstance(g_sub, (ca.MX, ca.SX, ca.DM)):
+            cols = [int(c) for c in self.gain_columns]
+            sel = ca.DM(ca.Sparsity.triplet(self.n_gain_dir, self.n_dir, list(range(self.n_gain_dir)), cols), 1.0)
+            return ca.mtimes(g_sub, sel)
+        out = np.zeros((np.shape(g_sub)[0], self.n_dir))
+        out[:, self.gain_columns] = g_sub
+        return out
+
+    @property
     def n_gains(self) -> int:
         c = self.control
         if c.gains == "none":
             return 0
-        return self.n_e * self.n_dir if c.gains == "per_muscle" else c.synergies * (self.n_e + self.n_dir)
+        return self.n_e * self.n_gain_dir if c.gains == "per_muscle" else c.synergies * (self.n_e + self.n_gain_dir)
 
     def gain_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """(lower, upper) of the gain variables: G in [0, max_gain] ([-max_gain, max_gain] without rectification);
@@ -163,17 +189,18 @@ class FeedbackLaw:
         return np.r_[np.full(n_w, 0.5), np.full(self.n_gains - n_w, 0.2)]
 
     def gain_matrix(self, v):
-        """G (n_e x n_dir) from the gain variables (CasADi or numpy); synergies: W @ H."""
+        """G (n_e x n_dir) from the gain variables (CasADi or numpy); synergies: W @ H; the columns no optimised
+        gain fills (``gain_columns``) 0."""
         c = self.control
         symbolic = isinstance(v, (ca.MX, ca.SX, ca.DM))
         if c.gains == "none":  # no optimised law: G = 0
             return type(v).zeros(self.n_e, self.n_dir) if symbolic else np.zeros((self.n_e, self.n_dir))
         reshape = ca.reshape if symbolic else (lambda a, r, k: np.reshape(a, (r, k), "F"))
         if c.gains == "per_muscle":
-            return reshape(v, self.n_e, self.n_dir)
+            return self._spread(reshape(v, self.n_e, self.n_gain_dir))
         n_w = c.synergies * self.n_e
-        w_m, h = reshape(v[:n_w], self.n_e, c.synergies), reshape(v[n_w:], c.synergies, self.n_dir)
-        return ca.mtimes(w_m, h) if isinstance(v, (ca.MX, ca.SX, ca.DM)) else w_m @ h
+        w_m, h = reshape(v[:n_w], self.n_e, c.synergies), reshape(v[n_w:], c.synergies, self.n_gain_dir)
+        return self._spread(ca.mtimes(w_m, h) if isinstance(v, (ca.MX, ca.SX, ca.DM)) else w_m @ h)
 
     def sensed(self, source):
         """y (n_s x points, SI, relative to quiet standing) from the ``sense_source`` rows (the five cost signals,
