@@ -53,7 +53,7 @@ def _cmd_stabilise(args) -> int:
     import numpy as np
 
     from colloc_balance.problem.problem_file import load_problem, read_raw
-    from colloc_balance.verify.standing_law import CHECK_NODES, find_standing_law
+    from colloc_balance.verify.standing_law import CHECK_NODES, StartLawError, find_standing_law
 
     over = _overrides(args)
     control = read_raw(Path(args.problem)).get("control") or {}
@@ -66,7 +66,11 @@ def _cmd_stabilise(args) -> int:
         print(f"error: --out {out}: give a file name ending in .npz", file=sys.stderr)
         return 2
     out.parent.mkdir(parents=True, exist_ok=True)
-    law = find_standing_law(problem, rounds=args.rounds, nodes=args.nodes)
+    try:
+        law = find_standing_law(problem, rounds=args.rounds, nodes=args.nodes, start_law=args.start_from)
+    except StartLawError as exc:
+        print(f"error: --from {args.start_from}: {exc}", file=sys.stderr)
+        return 2
     law.save(out)
     verdict = "holds quiet standing" if law.holds_standing else "does NOT hold quiet standing (none found)"
     print(f"standing law of {len(law.signals)} signals x {law.gains.shape[0]} excitations: rightmost root "
@@ -333,6 +337,8 @@ def build_parser() -> argparse.ArgumentParser:
     sl.add_argument("--rounds", type=_count(1), default=10, help="shift reductions of 20 quasi-Newton steps (default 10)")
     sl.add_argument("--nodes", type=_count(2), default=6, help="Chebyshev nodes of the search (default 6; the "
                     "root is re-checked on 24)")
+    sl.add_argument("--from", dest="start_from", default=None, metavar="LAW.npz", help="go on from this law (a "
+                    "file stabilise wrote for the same problem) instead of from zero gains, e.g. for more rounds")
     _add_set(sl)
     sl.set_defaults(func=_cmd_stabilise)
 

@@ -271,6 +271,21 @@ def test_stabilise_writes_a_standing_law_the_problem_then_reads(tmp_path, capsys
     assert main(["stabilise", str(PROBLEMS / "set1_trunk.yaml"), "--out", str(tmp_path / "x.npz")]) == 2
     assert "control.mode" in capsys.readouterr().err
     assert main(["stabilise", str(prob), "--out", str(tmp_path / "x.txt")]) == 2
+    # --from goes on from the law just written: its first line is that law's root, and no round makes it worse
+    code = main(["stabilise", str(prob), "--out", str(tmp_path / "more.npz"), "--rounds", "1", "--nodes", "3",
+                 "--from", str(law)])
+    out = capsys.readouterr().out
+    first = float(out.split("going on from a law whose rightmost root is ")[1].split()[0])
+    with np.load(tmp_path / "more.npz") as d:
+        assert code in (0, 1) and d["gains"].shape == (46, 4)
+    import re
+
+    assert float(re.search(r"round  1/1: rightmost root ([-+.0-9]+)", out).group(1)) <= first + 1e-9
+    # a law of other signals is refused, naming the file
+    other = tmp_path / "other.npz"
+    np.savez(other, gains=np.zeros((46, 2)), signals=np.array(["com_velocity", "trunk_angle"]))
+    assert main(["stabilise", str(prob), "--out", str(tmp_path / "y.npz"), "--from", str(other)]) == 2
+    assert "--from" in capsys.readouterr().err
 
 
 @pytest.mark.slow(seconds=25)

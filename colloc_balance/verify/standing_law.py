@@ -136,13 +136,20 @@ def search_problem(problem):
     return replace(problem, control=c).with_intervals(4)
 
 
+class StartLawError(ValueError):
+    """The law a search was asked to go on from does not fit the problem."""
+
+
 # BLAS on one thread: the search is eigenvalue problems of a few hundred to a few thousand rows, and a second
 # thread made it slower even on an idle machine (one round on 3 nodes and the 24-node check: 15.5 s on one thread,
 # 18.4 s on two, 21.8 s with BLAS's own choice) and ~25x slower beside another solve
 @threadpool_limits.wrap(limits=1)
-def find_standing_law(problem, rounds: int = 10, nodes: int = 6, log=print) -> StandingLaw:
+def find_standing_law(problem, rounds: int = 10, nodes: int = 6, log=print,
+                      start_law: str | Path | None = None) -> StandingLaw:
     """Search the signed gains of a linear law of ``problem``'s sensed signals for the lowest rightmost root of
-    its loop at quiet standing (module docstring); ``log`` gets one line per round."""
+    its loop at quiet standing (module docstring); ``log`` gets one line per round. ``start_law``: go on from the
+    law in that file (one this search wrote for the same signals, model, standing and delay) instead of from zero
+    gains."""
     from colloc_balance.transcription.ocp import build_ocp
     from colloc_balance.verify.policy import standing_loop
 
@@ -159,6 +166,16 @@ def find_standing_law(problem, rounds: int = 10, nodes: int = 6, log=print) -> S
     start = time.perf_counter()
     open_root = float(np.max(np.linalg.eigvals(a).real))
     root = open_root
+    if start_law is not None:
+        from colloc_balance.transcription.feedback import load_standing_law
+
+        try:
+            start_gains = load_standing_law(str(start_law), list(law.signal_names), bk.shape[1], problem, ocp.model)
+        except ValueError as exc:
+            raise StartLawError(str(exc)) from exc
+        k = np.clip(start_gains, -bound, bound).ravel()
+        root = rightmost_root(a, bk, c, tau, k.reshape(bk.shape[1], -1), nodes)
+        log(f"standing law: going on from a law whose rightmost root is {root:+.3f} /s on {nodes} nodes")
     value = smoothed_abscissa(a, bk, c, tau, nodes, root + 1.0)
     d = np.random.default_rng(0).normal(size=k.size) * 1e-3
     check = (float(value(k)[1] @ d), float((value(k + d)[0] - value(k - d)[0]) / 2.0))
