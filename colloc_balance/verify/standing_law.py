@@ -11,7 +11,8 @@ of 0. The search minimises that root over the gains K (n_e x n_s, excitation per
 with M the pseudo-spectral generator of the delayed loop (``policy.delayed_generator``). J is finite exactly
 when every root lies left of s and smooth there (the spectral abscissa itself is not, where roots collide),
 with dJ/dM = 2 Q P, Q the adjoint Lyapunov solution. Each round lowers s to just right of the current root and
-takes 20 L-BFGS steps on log J, halving any step that would leave the region where J is finite.
+takes 20 L-BFGS steps on log J, halving any step that would leave the region where J is finite. The rounds'
+roots are not monotone; the law of the lowest one is returned.
 
 This is a local search, not a proof: a root above 0 says only that none was found from the zero start. The
 roots are re-checked on 24 Chebyshev nodes (the search uses ``nodes``, 6 by default: one Lyapunov pair of size
@@ -178,16 +179,24 @@ def find_standing_law(problem, rounds: int = 10, nodes: int = 6, log=print,
         log(f"standing law: going on from a law whose rightmost root is {root:+.3f} /s on {nodes} nodes")
     value = smoothed_abscissa(a, bk, c, tau, nodes, root + 1.0)
     d = np.random.default_rng(0).normal(size=k.size) * 1e-3
-    check = (float(value(k)[1] @ d), float((value(k + d)[0] - value(k - d)[0]) / 2.0))
+    for _ in range(10):  # a step that leaves the region where J is finite (a root past the shift) is halved
+        check = (float(value(k)[1] @ d), float((value(k + d)[0] - value(k - d)[0]) / 2.0))
+        if np.isfinite(check[1]):
+            break
+        d = d / 2.0
     log(f"standing law: quiet standing grows at {open_root:.3f} /s; {k.size} signed gains, delay {1e3 * tau:.0f} ms, "
         f"{nodes} Chebyshev nodes (gradient check {check[0]:.4e} against central difference {check[1]:.4e})")
+    best_k, best_root = k.copy(), root
     for r in range(rounds):
         shift = root + max(0.5, 0.2 * abs(root))
         k = quasi_newton(smoothed_abscissa(a, bk, c, tau, nodes, shift), k, bound, 20)
         root = rightmost_root(a, bk, c, tau, k.reshape(bk.shape[1], -1), nodes)
+        if root < best_root:
+            best_k, best_root = k.copy(), root
         log(f"  round {r + 1:2d}/{rounds}: rightmost root {root:+.3f} /s, largest |gain| {np.max(np.abs(k)):.3f}, "
             f"{time.perf_counter() - start:.0f} s")
-    gains = k.reshape(bk.shape[1], -1)
+    # the rounds' roots are not monotone (each round minimises J at its own shift): the lowest one is kept
+    gains = best_k.reshape(bk.shape[1], -1)
     final = rightmost_root(a, bk, c, tau, gains, CHECK_NODES)
     return StandingLaw(gains, tuple(law.signal_names), final, open_root, tau,
                        problem.delay.standing_min_activation, rounds, time.perf_counter() - start, check,
