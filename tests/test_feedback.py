@@ -810,6 +810,21 @@ def test_with_gains_none_only_the_standing_law_and_the_feedforward_act(tmp_path)
     assert np.max(np.abs(np.asarray(sol.ocp.layout.feedforward(sol.w)))) > 1e-4  # what the NLP chose
 
 
+def test_a_feedback_solve_runs_without_ipopts_gradient_based_scaling_unless_the_problem_asks_for_it():
+    """A delayed-feedback NLP gets ``nlp_scaling_method: none`` (its start's gradients would set the scaling for
+    the whole solve); an open-loop one keeps Ipopt's default; ``solver.ipopt`` overrides either."""
+    from colloc_balance.solver.ipopt import ipopt_options
+    from colloc_balance.transcription.ocp import build_ocp
+
+    fb = build_ocp(load_problem(ROOT / "problems" / "set1_trunk.yaml", SMALL).with_intervals(4))
+    ol = build_ocp(load_problem(ROOT / "problems" / "set1_trunk.yaml").with_intervals(4))
+    asked = build_ocp(load_problem(ROOT / "problems" / "set1_trunk.yaml",
+                                   {**SMALL, "solver.ipopt": {"nlp_scaling_method": "gradient-based"}}).with_intervals(4))
+    assert ipopt_options(fb)["ipopt.nlp_scaling_method"] == "none"
+    assert "ipopt.nlp_scaling_method" not in ipopt_options(ol)
+    assert ipopt_options(asked)["ipopt.nlp_scaling_method"] == "gradient-based"
+
+
 def test_gain_signals_restrict_the_optimised_gains_and_the_standing_law_still_reads_every_signal(tmp_path):
     """``control.gain_signals``: the optimised gains fill only the columns of those signals (the others are 0 in G
     and carry no variable), the standing law K0 still reads every sensed signal; a small solve holds the law at every

@@ -27,6 +27,14 @@ SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 #: intervals (420 -> 320 ms; benchmarks/README.md).
 DEFAULT_IPOPT = {"mumps_pivot_order": 5, "obj_scaling_factor": 1e-4, "mumps_scaling": 0,
                  "mumps_permuting_scaling": 0}
+#: Added for a delayed-feedback problem: no gradient-based scaling. A feedback start (a closed-loop trajectory far from
+#: the end criteria) has gradients ~1e4 times the optimum's, Ipopt's default scales the objective and rows by them once,
+#: for the whole solve, and the solve then crawls under a collapsed barrier until the scaled tolerances call it
+#: acceptable. Measured on set1_trunk's weights with a standing law and a feedforward, 30 intervals: default
+#: Solved_To_Acceptable_Level after 71 iterations at objective 3.45e6 (the terminal CoM term 3.28e6, the body at rest
+#: 4.7 cm behind standing), none Solve_Succeeded after 50 at 43,431 (terminal terms < 0.2). On an open-loop case
+#: it changes nothing (set2_cond4, 50 intervals: 71 iterations and the same objective either way).
+FEEDBACK_IPOPT = {"nlp_scaling_method": "none"}
 
 
 class SolverUnavailable(RuntimeError):
@@ -79,7 +87,7 @@ def ipopt_options(ocp: OCP, warm: bool = False, print_level: int | None = None,
                      "ipopt.mu_init": 1e-9 if mu_init is None else mu_init})
     if s.linear_solver != "mumps":
         opts.pop("ipopt.mumps_pivot_order", None)
-    for k, v in {**DEFAULT_IPOPT, **s.extra}.items():
+    for k, v in {**DEFAULT_IPOPT, **(FEEDBACK_IPOPT if ocp.feedback is not None else {}), **s.extra}.items():
         if k.startswith("mumps") and s.linear_solver != "mumps":
             continue
         opts[f"ipopt.{k}"] = v
