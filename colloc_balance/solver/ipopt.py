@@ -33,7 +33,7 @@ DEFAULT_IPOPT = {"mumps_pivot_order": 5, "obj_scaling_factor": 1e-4, "mumps_scal
 #: acceptable. Measured on set1_trunk's weights with a standing law and a feedforward, 30 intervals: default
 #: Solved_To_Acceptable_Level after 71 iterations at objective 3.45e6 (the terminal CoM term 3.28e6, the body at rest
 #: 4.7 cm behind standing), none Solve_Succeeded after 50 at 43,431 (terminal terms < 0.2). On an open-loop case
-#: it changes nothing (set2_cond4, 50 intervals: 71 iterations and the same objective either way).
+#: it changes nothing (set2_cond4, 50 intervals: 71 iterations and the same objective, 43,248.736, either way).
 FEEDBACK_IPOPT = {"nlp_scaling_method": "none"}
 
 
