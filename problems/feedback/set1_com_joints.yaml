@@ -22,8 +22,9 @@ control:
 # The end criteria as constraints, with a margin (0.8 of each limit): the law has no integral action, so the study's
 # terminal terms alone let the body end 1.7 deg of trunk from standing (set1_trunk's weights, 60 intervals).
 end_constraints: 0.8
-# One mesh (the mesh loop off): a feedback NLP with 460 gain variables takes ~5 s an Ipopt iteration on 60 intervals,
-# and the loop would solve several larger meshes. The figures are this mesh's, not converged ones.
+# One mesh (the mesh loop off): a feedback NLP with 460 gain variables takes ~5 s an Ipopt iteration on 60 intervals.
+# The figures are this mesh's, not converged ones. Measured on 60: the collocation is accepted, the policy replay
+# leaves the trajectory (gap 46.7 deg): along this case's 18 deg hip flexion the closed loop is not stable.
 mesh:
   intervals: 60
   convergence: {enabled: false}

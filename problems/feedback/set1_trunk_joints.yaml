@@ -22,10 +22,12 @@ control:
 # The end criteria as constraints, with a margin (0.8 of each limit): the law has no integral action, so the study's
 # terminal terms alone let the body end 1.7 deg of trunk from standing (measured on 60 intervals).
 end_constraints: 0.8
-# One mesh (the mesh loop off): a feedback NLP with 460 gain variables takes ~5 s an Ipopt iteration on 60 intervals,
-# and the loop would solve several larger meshes. The figures are this mesh's, not converged ones.
+# One mesh (the mesh loop off): a feedback NLP with 460 gain variables takes ~5 s an Ipopt iteration on 60 intervals
+# and ~10 on 90, and the loop would solve several larger meshes. The figures are this mesh's, not converged ones.
+# Measured: on 60 intervals the policy replay ends with the joints at 3.8 deg/s (limit 3; the NLP holds the law at the
+# nodes, the replay at every instant), on 90 at 2.76 deg/s, accepted (Solve_Succeeded, 114 iterations, ~18 min).
 mesh:
-  intervals: 60
+  intervals: 90
   convergence: {enabled: false}
 solver:
   max_iterations: 300
