@@ -59,7 +59,7 @@ def _cmd_stabilise(args) -> int:
     control = read_raw(Path(args.problem)).get("control") or {}
     if isinstance(control, dict) and control.get("standing_law") is not None:
         # the search does not read a standing law (the problem may name the very file it is about to write)
-        over = {**over, "control.standing_law": None, "control.start": "open_loop_fit"}
+        over = {**over, "control.standing_law": None, "control.start": "open_loop_fit", "control.gain_signals": None}
     problem = load_problem(args.problem, over)
     out = Path(args.out)
     if out.suffix != ".npz":

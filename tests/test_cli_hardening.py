@@ -259,7 +259,8 @@ def test_stabilise_writes_a_standing_law_the_problem_then_reads(tmp_path, capsys
     law = tmp_path / "law.npz"
     prob = tmp_path / "p.yaml"
     prob.write_text(f"extends: {PROBLEMS / 'feedback' / 'set1_trunk.yaml'}\ncontrol: {{mode: delayed_feedback, "
-                    f"signals: [com_velocity, joint_angles], standing_law: {law}, start: standing_law}}\n")
+                    f"signals: [com_velocity, joint_angles], standing_law: {law}, start: standing_law, "
+                    f"gain_signals: [com_velocity]}}\n")  # gain_signals needs the standing law the search leaves out
     code = main(["stabilise", str(prob), "--out", str(law), "--rounds", "1", "--nodes", "3"])
     out = capsys.readouterr().out
     assert code in (0, 1) and law.is_file() and "rightmost root" in out and "wrote" in out
@@ -267,7 +268,7 @@ def test_stabilise_writes_a_standing_law_the_problem_then_reads(tmp_path, capsys
         assert d["gains"].shape == (46, 4) and list(d["signals"])[0] == "com_velocity"
         assert str(d["context_standing_min_activation"]) == "None"
     ocp = build_ocp(load_problem(prob).with_intervals(4))
-    assert ocp.feedback.k_standing.shape == (46, 4)
+    assert ocp.feedback.k_standing.shape == (46, 4) and ocp.layout.n_gains == 46 * 2
     assert main(["stabilise", str(PROBLEMS / "set1_trunk.yaml"), "--out", str(tmp_path / "x.npz")]) == 2
     assert "control.mode" in capsys.readouterr().err
     assert main(["stabilise", str(prob), "--out", str(tmp_path / "x.txt")]) == 2
