@@ -12,7 +12,7 @@ iteration (the start's own cost, e.g. the standing law's replay, left out) and h
 took (the rest is mostly MUMPS). Variants:
 
 - ``open``: the study's open loop (the problem's ``control`` block dropped), from its default guess;
-- ``all``: the problem's feedback law as it is (gains on every sensed signal);
+- ``all``: gains on every sensed signal (``control.gain_signals`` dropped);
 - ``task``: ``control.gain_signals`` = the five task-level signals (the standing law still reads all);
 - ``synergies4``: ``task`` through four synergies;
 - ``none``: ``control.gains: none`` with ``feedforward: free`` (no gain columns; the standing law and a
@@ -32,7 +32,7 @@ ROOT = Path(__file__).resolve().parent.parent
 TASK = ["com_displacement", "com_velocity", "com_acceleration", "trunk_angle", "trunk_velocity"]
 VARIANTS = {
     "open": None,
-    "all": {},
+    "all": {"control.gain_signals": None},
     "task": {"control.gain_signals": TASK},
     "synergies4": {"control.gain_signals": TASK, "control.gains": "synergies", "control.synergies": 4},
     "none": {"control.gains": "none", "control.feedforward": "free"},
