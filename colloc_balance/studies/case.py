@@ -164,7 +164,8 @@ def write_robustness(folder: str | Path, variation: float = 0.2, log=print) -> l
             log(f"  {r['replay']:<10} {r['profile']:<16} skipped: {r['skipped']}")
             continue
         p = r["peaks"]
-        log(f"  {r['replay']:<10} {r['profile']:<16} {'stands' if r['standing'] else 'FALLS/fails ' + ','.join(r['failed'])}"
+        verdict = "stands" if r["standing"] else "misses the end criteria: " + ",".join(r["failed"])
+        log(f"  {r['replay']:<10} {r['profile']:<16} {verdict}"
             f"; CoM {p['com_cm']:.2f} cm, trunk {p['trunk_deg']:.2f}, hip {p['hip_flexion_deg']:.2f} deg")
     log(f"wrote {folder / 'robustness.json'}")
     return rows
