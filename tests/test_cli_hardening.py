@@ -272,7 +272,7 @@ def test_stabilise_writes_a_standing_law_the_problem_then_reads(tmp_path, capsys
     assert main(["stabilise", str(PROBLEMS / "set1_trunk.yaml"), "--out", str(tmp_path / "x.npz")]) == 2
     assert "control.mode" in capsys.readouterr().err
     assert main(["stabilise", str(prob), "--out", str(tmp_path / "x.txt")]) == 2
-    # --from goes on from the law just written: its first line is that law's root, and no round makes it worse
+    # --from goes on from the law just written: its first line is that law's root, and here the round lowers it
     code = main(["stabilise", str(prob), "--out", str(tmp_path / "more.npz"), "--rounds", "1", "--nodes", "3",
                  "--from", str(law)])
     out = capsys.readouterr().out
