@@ -14,10 +14,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
-import sys
 import time
 from pathlib import Path
+
+from timed import print_against_open_loop, run_variant
 
 ROOT = Path(__file__).resolve().parent.parent
 VARIANTS = {
@@ -73,12 +73,9 @@ def main() -> None:
     print(f"{'variant':<11} {'vars':>6} {'gains':>5} {'it':>4} {'Ipopt s':>8} {'s/it':>6} {'NLP fn s':>8} "
           f"{'objective':>10} {'CoM cm':>6} {'trunk':>6} {'hip':>6}  verdicts (gap deg)")
     for v in a.variants.split(","):
-        out = subprocess.run([sys.executable, __file__, a.problem, "--intervals", str(a.intervals), "--one", v],
-                             capture_output=True, text=True)
-        if out.returncode:
-            print(f"{v:<11} failed: {out.stderr.strip().splitlines()[-1] if out.stderr.strip() else out.returncode}")
+        r = run_variant(__file__, [a.problem, "--intervals", str(a.intervals)], v)
+        if r is None:
             continue
-        r = json.loads(out.stdout.strip().splitlines()[-1])
         rows.append(r)
         p = r["peaks"]
         print(f"{v:<11} {r['variables']:>6} {r['gains']:>5} {r['iterations']:>4} {r['solve_s']:>8.1f} "
@@ -88,12 +85,7 @@ def main() -> None:
               f"({r['gap_deg']:.2f}) {r['status']}"
               + (f", feedforward term {r['feedforward_term']:.1f}" if r.get("feedforward_term") is not None else ""),
               flush=True)
-    base = next((r for r in rows if r["variant"] == "open"), None)
-    if base:
-        for r in rows:
-            if r is not base:
-                print(f"{r['variant']}: {r['solve_s'] / base['solve_s']:.1f}x the open-loop Ipopt time, "
-                      f"{(r['solve_s'] / r['iterations']) / (base['solve_s'] / base['iterations']):.1f}x per iteration")
+    print_against_open_loop(rows)
 
 
 if __name__ == "__main__":

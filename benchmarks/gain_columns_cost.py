@@ -24,9 +24,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
-import sys
 from pathlib import Path
+
+from timed import print_against_open_loop, run_variant
 
 ROOT = Path(__file__).resolve().parent.parent
 TASK = ["com_displacement", "com_velocity", "com_acceleration", "trunk_angle", "trunk_velocity"]
@@ -82,32 +82,21 @@ def main() -> None:
         print(json.dumps(one(a.problem, a.one, a.intervals, a.iterations), default=float))
         return
     env = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-    import os
-
     print(f"{Path(a.problem).name}, {a.intervals} intervals, {a.iterations} Ipopt iterations each, one process and "
           f"one thread per variant")
     print(f"{'variant':<11} {'vars':>6} {'gains':>5} {'jac nnz':>8} {'hess nnz':>9} {'it':>4} {'Ipopt s':>8} "
           f"{'s/it':>6} {'NLP fn s':>8}  status")
     rows = []
     for v in a.variants.split(","):
-        out = subprocess.run([sys.executable, __file__, a.problem, "--intervals", str(a.intervals),
-                              "--iterations", str(a.iterations), "--one", v],
-                             capture_output=True, text=True, env={**os.environ, **env})
-        if out.returncode:
-            print(f"{v:<11} failed: {out.stderr.strip().splitlines()[-1] if out.stderr.strip() else out.returncode}")
+        r = run_variant(__file__, [a.problem, "--intervals", str(a.intervals), "--iterations", str(a.iterations)],
+                        v, env)
+        if r is None:
             continue
-        r = json.loads(out.stdout.strip().splitlines()[-1])
         rows.append(r)
         print(f"{v:<11} {r['variables']:>6} {r['gains']:>5} {r.get('jacobian_nnz', 0):>8} {r.get('hessian_nnz', 0):>9} "
               f"{r['iterations']:>4} {r['solve_s']:>8.1f} {r['solve_s'] / max(r['iterations'], 1):>6.2f} "
               f"{r['eval_s']:>8.1f}  {r['status']}", flush=True)
-    base = next((r for r in rows if r["variant"] == "open"), None)
-    if base:
-        per = base["solve_s"] / max(base["iterations"], 1)
-        for r in rows:
-            if r is not base:
-                print(f"{r['variant']}: {r['solve_s'] / max(r['iterations'], 1) / per:.1f}x the open loop's time per "
-                      f"iteration")
+    print_against_open_loop(rows, whole_solve=False)
 
 
 if __name__ == "__main__":
