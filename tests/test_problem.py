@@ -85,6 +85,23 @@ def test_missing_extends_names_the_file(tmp_path):
         load_problem(f)
 
 
+def test_extends_list_reads_the_files_in_order_then_this_one(tmp_path):
+    f = _write(tmp_path, "")
+    (tmp_path / "weights.yaml").write_text("weights: {k_x: 7.0, k_theta: 3.0, k_mu: 0.005}\nmesh: {intervals: 11}\n")
+    (tmp_path / "design.yaml").write_text("mesh: {intervals: 13}\neffort_scale: 5.0\n")
+    f.write_text("extends: [base.yaml, weights.yaml, design.yaml]\ncase: c\neffort_scale: 6.0\n")
+    p = load_problem(f)
+    assert (p.weights["k_x"], p.weights["k_theta"]) == (7.0, 3.0)  # from the second file
+    assert p.mesh.intervals == 13  # the third overrides the second
+    assert p.effort_scale == 6.0  # the file's own keys override all of them
+    f.write_text("extends: [base.yaml, nothere.yaml]\ncase: c\n")
+    with pytest.raises(ProblemFileError, match="nothere"):
+        load_problem(f)
+    f.write_text("extends: [base.yaml, 3]\ncase: c\n")
+    with pytest.raises(ProblemFileError, match="list of them"):
+        load_problem(f)
+
+
 def test_config_hash_changes_with_content():
     a = load_problem(PROBLEMS / "set2_cond1.yaml")
     b = load_problem(PROBLEMS / "set2_cond2.yaml")

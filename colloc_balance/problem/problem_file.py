@@ -1,7 +1,9 @@
 """Problem files (YAML) -> a typed, validated ``Problem`` (SI inside).
 
 A problem file may ``extends: other.yaml`` (relative path): the other file is read first
-and this file's keys override it, mapping by mapping. Units at this edge follow the key
+and this file's keys override it, mapping by mapping. ``extends: [a.yaml, b.yaml]`` reads
+them in order (b's keys override a's), then this file's: a case's weights from one file and
+a shared design (say, a feedback law) from another. Units at this edge follow the key
 names (``_cm``, ``_deg``, ``_g``, ``_s``); the ``Problem`` holds SI values only.
 Every error names the file, the key, what was found and what was expected.
 """
@@ -312,9 +314,13 @@ def read_raw(path: Path, _seen=None) -> dict:
         p["file"] = str((path.parent / p["file"]).resolve())
     if "extends" in doc:
         ext = doc.pop("extends")
-        if not isinstance(ext, str):
-            raise ProblemFileError(path, "extends", ext, "a relative path to another problem file")
-        base = read_raw(path.parent / ext, seen + [path.resolve()])
+        bases = ext if isinstance(ext, list) and ext else [ext]
+        if not all(isinstance(e, str) and e for e in bases):
+            raise ProblemFileError(path, "extends", ext, "a relative path to another problem file, or a list of "
+                                   "them (read in order, later ones overriding earlier ones)")
+        base: dict = {}
+        for e in bases:
+            base = _merge(base, read_raw(path.parent / e, seen + [path.resolve()]))
         doc = _merge(base, doc)
     return doc
 
