@@ -258,7 +258,7 @@ def test_stabilise_writes_a_standing_law_the_problem_then_reads(tmp_path, capsys
 
     law = tmp_path / "law.npz"
     prob = tmp_path / "p.yaml"
-    prob.write_text(f"extends: {PROBLEMS / 'feedback' / 'set1_trunk.yaml'}\ncontrol: {{mode: delayed_feedback, "
+    prob.write_text(f"extends: {PROBLEMS / 'set1_trunk.yaml'}\ncontrol: {{mode: delayed_feedback, "
                     f"signals: [com_velocity, joint_angles], standing_law: {law}, start: standing_law, "
                     f"gain_signals: [com_velocity]}}\n")  # gain_signals needs the standing law the search leaves out
     code = main(["stabilise", str(prob), "--out", str(law), "--rounds", "1", "--nodes", "3"])

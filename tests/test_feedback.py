@@ -10,8 +10,10 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
+import yaml
 
 from colloc_balance.problem.problem_file import ProblemFileError, load_problem
+from colloc_balance.studies.sweep import load_sweep
 from colloc_balance.transcription.feedback import delay_weights, ramp
 from colloc_balance.transcription.schemes import SCHEMES
 from colloc_balance.verify.policy import integrate_delayed
@@ -163,6 +165,10 @@ def test_feedback_problem_files_load_with_the_weights_of_their_open_loop_case():
         assert fb.weights == ol.weights and fb.case == f"{case}_feedback"
         assert fb.control.delay_s(fb.delay.duration_s) == pytest.approx(0.1)
     assert ol.config_hash() != load_problem(repo / "problems" / "feedback" / "set3_high_cond7.yaml").config_hash()
+    law = yaml.safe_load((repo / "problems" / "feedback" / "law.yaml").read_text())["control"]
+    for c in load_sweep(repo / "problems" / "feedback" / "table2.yaml"):  # all 23 share law.yaml's law
+        assert c.problem.control.gain_signals == tuple(law["gain_signals"]), c.problem.case
+        assert c.problem.control.standing_law is not None and c.problem.end_constraint_fraction == 0.8
     ff = load_problem(repo / "problems" / "feedback" / "set1_com_feedforward.yaml")
     base = load_problem(repo / "problems" / "feedback" / "set1_com.yaml")
     assert ff.control.has_feedforward and ff.control.signals == base.control.signals and ff.weights == base.weights
@@ -272,6 +278,12 @@ def test_the_signed_synergy_fit_factorises_signed_gains():
 
 
 # ---------------------------------------------------------------------------------------- small solves
+
+#: set1_trunk's weights under a law of the five task signals alone (no standing law): the small feedback problem
+#: the tests build on (the shipped problems/feedback/ cases add a standing law of the joints; law.yaml).
+OPEN_TRUNK = ROOT / "problems" / "set1_trunk.yaml"
+TASK_SIGNALS = ["com_displacement", "com_velocity", "com_acceleration", "trunk_angle", "trunk_velocity"]
+TASK_LAW = {"control.mode": "delayed_feedback", "control.signals": TASK_SIGNALS}
 
 SMALL = {"control.mode": "delayed_feedback", "control.signals": ["com_velocity", "trunk_angle"],
          "mesh.convergence.enabled": False, "mesh.intervals": 6, "solver.print_level": 0}
@@ -493,7 +505,8 @@ def test_a_family_member_can_start_off_balance_on_a_still_platform(tmp_path):
     from colloc_balance.problem import perturbation as pert
     from colloc_balance.transcription.ocp import build_ocp
 
-    doc = {"extends": str(ROOT / "problems" / "feedback" / "set1_trunk.yaml"), "case": "fam",
+    doc = {"extends": str(OPEN_TRUNK), "case": "fam",
+           "control": {"mode": "delayed_feedback", "signals": TASK_SIGNALS},
            "perturbations": [{"name": "ramp"},
                              {"name": "lean", "type": "none", "start_offset_deg": {"ankle_dorsiflexion": 2.0}}]}
     f = tmp_path / "fam.yaml"
@@ -537,7 +550,7 @@ def test_standing_stability_is_the_largest_eigenvalue_of_the_standing_linearisat
     from colloc_balance.verify.policy import standing_stability
     from colloc_balance.verify.simulate import explicit_dynamics, numeric
 
-    problem = load_problem(ROOT / "problems" / "feedback" / "set1_trunk.yaml", {"mesh.convergence": False}).with_intervals(4)
+    problem = load_problem(OPEN_TRUNK, {**TASK_LAW, "mesh.convergence": False}).with_intervals(4)
     ocp = build_ocp(problem)
     st = standing_stability(ocp, 0.1)
     f = numeric(explicit_dynamics(ocp)[0])
@@ -588,9 +601,9 @@ def test_standing_co_contraction_raises_every_activation_and_slows_the_standing_
     from colloc_balance.verify.policy import standing_stability
     from colloc_balance.verify.simulate import explicit_dynamics, numeric
 
-    f_ = ROOT / "problems" / "feedback" / "set1_trunk.yaml"
-    base = build_ocp(load_problem(f_, {"mesh.convergence": False}).with_intervals(4))
-    stiff = build_ocp(load_problem(f_, {"mesh.convergence": False, "delay.standing_min_activation": 0.1})
+    f_ = OPEN_TRUNK
+    base = build_ocp(load_problem(f_, {**TASK_LAW, "mesh.convergence": False}).with_intervals(4))
+    stiff = build_ocp(load_problem(f_, {**TASK_LAW, "mesh.convergence": False, "delay.standing_min_activation": 0.1})
                       .with_intervals(4))
     s = stiff.standing
     assert np.min(s.activation) >= 0.1 - 1e-8 and np.min(base.standing.activation) < 0.05
@@ -627,7 +640,7 @@ def test_closed_loop_standing_of_the_ramp_law_is_the_open_loop_and_a_linear_law_
     from colloc_balance.transcription.ocp import build_ocp
     from colloc_balance.verify.policy import closed_loop_standing, standing_stability
 
-    problem = load_problem(ROOT / "problems" / "feedback" / "set1_trunk.yaml", {"mesh.convergence": False}).with_intervals(4)
+    problem = load_problem(OPEN_TRUNK, {**TASK_LAW, "mesh.convergence": False}).with_intervals(4)
     ocp = build_ocp(problem)
     gains = np.random.default_rng(5).uniform(0, 0.05, ocp.feedback.n_gains)
     flat = closed_loop_standing(ocp, gains)
@@ -674,7 +687,7 @@ def test_joint_signals_expand_over_the_rotational_coordinates_and_sense_the_join
     from colloc_balance.transcription.ocp import build_ocp
     from colloc_balance.verify.policy import sense_function
 
-    ocp = build_ocp(load_problem(ROOT / "problems" / "feedback" / "set1_trunk.yaml", JOINTS).with_intervals(4))
+    ocp = build_ocp(load_problem(OPEN_TRUNK, {**TASK_LAW, **JOINTS}).with_intervals(4))
     law = ocp.feedback
     coords = ("ankle_dorsiflexion", "knee_flexion", "hip_flexion")
     assert law.signal_names == ("com_velocity",) + tuple(c + "_angle" for c in coords) + tuple(

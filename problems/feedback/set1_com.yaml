@@ -1,9 +1,3 @@
-# Set 1, CoM only, under delayed sensorimotor feedback (formulation section 12): the same weights as ../set1_com.yaml,
-# the excitations after the delay a law of the CoM and trunk signals sensed 100 ms earlier.
-extends: ../set1_com.yaml
+# Set 1, CoM only, under delayed feedback: the weights of ../set1_com.yaml, the feedback law of law.yaml.
+extends: [../set1_com.yaml, law.yaml]
 case: set1_com_feedback
-control:
-  mode: delayed_feedback
-  feedback_delay_s: 0.1      # the neural delay
-  signals: [com_displacement, com_velocity, com_acceleration, trunk_angle, trunk_velocity]
-  gains: per_muscle          # or: gains: synergies, synergies: 4

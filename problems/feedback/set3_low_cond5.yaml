@@ -1,9 +1,3 @@
-# Set 3, low effort priority, Cond5: k_theta = 300, under delayed sensorimotor feedback (formulation section 12): the same weights as ../set3_low_cond5.yaml,
-# the excitations after the delay a law of the CoM and trunk signals sensed 100 ms earlier.
-extends: ../set3_low_cond5.yaml
+# Set 3, low effort priority, Cond5: k_theta = 300, under delayed feedback: the weights of ../set3_low_cond5.yaml, the feedback law of law.yaml.
+extends: [../set3_low_cond5.yaml, law.yaml]
 case: set3_low_cond5_feedback
-control:
-  mode: delayed_feedback
-  feedback_delay_s: 0.1      # the neural delay
-  signals: [com_displacement, com_velocity, com_acceleration, trunk_angle, trunk_velocity]
-  gains: per_muscle          # or: gains: synergies, synergies: 4

@@ -1,0 +1,36 @@
+# The delayed feedback law every case of this folder uses (formulation sections 11-12). Not a problem on its own:
+# each case file reads its weights from its open-loop case, then this file:
+#   extends: [../set2_cond4.yaml, law.yaml]
+# After the 100 ms delay each excitation is e_stand + K0 z(t - 0.1 s) + the optimised rectified law of the five
+# task-level signals (CoM displacement, velocity and acceleration, trunk angle and angular velocity), z the CoM, trunk
+# and joint signals: the joints are sensed for the fixed standing law K0, the optimised gains read the task only.
+# The standing law holds a co-contracting quiet standing (rightmost root -4.61 /s); standing_law_0.2.npz was written by
+#   colloc-balance stabilise problems/feedback/set1_trunk.yaml --out LAW.npz                                  (-2.585 /s)
+#   colloc-balance stabilise problems/feedback/set1_trunk.yaml --from LAW.npz --rounds 20 --out \
+#       problems/feedback/standing_law_0.2.npz
+# (the search does not read the file it writes; it reads no weights); run it again after changing the model, the
+# floor or the delay.
+delay:
+  standing_min_activation: 0.2   # co-contraction: quiet standing grows at 5.57 /s instead of 17.75 /s
+control:
+  mode: delayed_feedback
+  feedback_delay_s: 0.1          # the neural delay
+  signals: [com_displacement, com_velocity, com_acceleration, trunk_angle, trunk_velocity, joint_angles,
+            joint_velocities]
+  gain_signals: [com_displacement, com_velocity, com_acceleration, trunk_angle, trunk_velocity]
+  gains: per_muscle              # or: gains: synergies, synergies: 4
+  standing_law: standing_law_0.2.npz
+  start: standing_law
+# The end criteria as constraints, with a margin (0.8 of each limit): the law has no integral action, so the study's
+# terminal terms alone let the body end 1.7 deg of trunk from standing (set1_trunk's weights, 60 intervals).
+end_constraints: 0.8
+# One mesh (the mesh loop off): a feedback NLP with 460 gain variables takes ~5 s an Ipopt iteration on 60 intervals
+# and ~10 on 90, and the loop would solve several larger meshes. The figures are this mesh's, not converged ones.
+# The NLP holds the law at the nodes, the policy replay at every instant: on 60 intervals set1_trunk's replay ended
+# with the joints at 3.8 deg/s (limit 3), on 90 at 2.76 deg/s.
+mesh:
+  intervals: 90
+  convergence: {enabled: false}
+solver:
+  max_iterations: 300
+  ipopt: {mu_strategy: adaptive}
