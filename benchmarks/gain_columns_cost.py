@@ -1,6 +1,6 @@
 """What the feedback gains' dense columns cost an Ipopt iteration, against the open loop on the same mesh.
 
-    python benchmarks/gain_columns_cost.py [problems/feedback/set1_trunk_joints.yaml] [--intervals 60]
+    python benchmarks/gain_columns_cost.py [problems/feedback/set1_trunk.yaml] [--intervals 60]
         [--iterations 15] [--variants open,all,task,synergies4,none]
 
 Every gain reaches every law node, so in the KKT matrix each gain column couples every node's rows: eliminating a
@@ -72,7 +72,7 @@ def nonzeros(solver) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("problem", nargs="?", default=str(ROOT / "problems" / "feedback" / "set1_trunk_joints.yaml"))
+    ap.add_argument("problem", nargs="?", default=str(ROOT / "problems" / "feedback" / "set1_trunk.yaml"))
     ap.add_argument("--intervals", type=int, default=60)
     ap.add_argument("--iterations", type=int, default=15)
     ap.add_argument("--variants", default="open,all,task,synergies4,none")

@@ -26,15 +26,20 @@ from colloc_balance.verify.policy import unstable_modes_seen
 from colloc_balance.verify.standing_law import find_standing_law
 
 
+JOINT_SIGNALS = ("joint_angles", "joint_velocities")
+
+
 def search(problem_file: Path, floor: float, delay_s: float, rounds: int, nodes: int,
            joint_signals: bool = False, save: Path | None = None) -> dict:
     """``colloc-balance stabilise``'s search (``verify.standing_law``) at one co-contraction floor."""
     # a floor equal to the lower activation bound is the plain quiet standing
     over = {"mesh.convergence": False, "control.rectification": "none", "control.feedback_delay_s": delay_s,
-            "delay.standing_min_activation": floor, "control.standing_law": None, "control.start": "open_loop_fit"}
-    if joint_signals:  # the problem's signals and every joint angle and angular velocity (control.signals)
-        signals = list(load_problem(problem_file, over).control.signals)
-        over["control.signals"] = signals + [s for s in ("joint_angles", "joint_velocities") if s not in signals]
+            "delay.standing_min_activation": floor, "control.standing_law": None, "control.start": "open_loop_fit",
+            "control.gain_signals": None}
+    # the problem's signals without the joints (the shipped cases sense them for their standing law), and with
+    # every joint angle and angular velocity for --joint-signals
+    signals = [s for s in load_problem(problem_file, over).control.signals if s not in JOINT_SIGNALS]
+    over["control.signals"] = signals + (list(JOINT_SIGNALS) if joint_signals else [])
     problem = load_problem(problem_file, over)
     modes = unstable_modes_seen(build_ocp(problem.with_intervals(4)))
     law = find_standing_law(problem, rounds=rounds, nodes=nodes, log=lambda line: print("    " + line, flush=True))
@@ -65,7 +70,7 @@ def main() -> None:
         print(f"standing_min_activation {f}:", flush=True)
         save = None if args.save is None else args.save.with_name(f"{args.save.stem}_{f:g}.npz")
         rows.append(search(args.problem, f, args.delay_s, args.rounds, args.nodes, args.joint_signals, save))
-    sensed = "the problem's signals" + (" and every joint angle and velocity" if args.joint_signals else "")
+    sensed = "the problem's signals without the joints" + (", with every joint angle and velocity" if args.joint_signals else "")
     print(f"\n{args.problem.name}, {sensed}, delay {1e3 * args.delay_s:.0f} ms, {args.rounds} rounds on {args.nodes} nodes\n")
     print("| standing_min_activation | growth rate 1/s | fastest mode | seen (scales per deg) | best rightmost root "
           "1/s (24 nodes) | largest gain | time s |")
