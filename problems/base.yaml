@@ -1,4 +1,6 @@
 # Shared settings of the 23 cases of the study (formulation sections 2, 5-8). Case files `extends` this file.
+# `extends: other.yaml` reads another file first and overrides it key by key; `extends: [a.yaml, b.yaml]` reads
+# them in order (b over a), then the file's own keys (problems/feedback/: a case's weights, then the shared law).
 # Units at this edge follow the key names: cm, cm/s, g, s, deg; the cost's own units (formulation section 6).
 format: colloc_balance.problem/1
 case: base
