@@ -256,3 +256,21 @@ def test_numeric_explicit_dynamics_of_the_3d_model_hold_the_feet_and_differentia
     fd = np.column_stack([(f_num(y + s * np.eye(len(y))[i], e, plat) - f_num(y - s * np.eye(len(y))[i], e, plat))
                           / (2 * s) for i, s in enumerate(step)])
     np.testing.assert_allclose(jac, fd, rtol=0, atol=1e-5 * np.max(np.abs(jac)))
+
+
+def test_gap_growth_reads_when_a_replay_leaves_and_how_fast():
+    """A gap growing as 0.01 deg e^(10 t), sampled every 1 ms: past 0.1 deg at ln(10)/10 s, 1 deg at 2 ln(10)/10 s
+    and a rate of 10 /s, to the 1 ms sampling (a relative 1e-2 on the rate); a gap that stays small passes neither;
+    a replay that diverged (NaN gaps) counts as past."""
+    from colloc_balance.verify.checks import gap_growth
+
+    t = np.arange(0.0, 1.0, 1e-3)
+    g = gap_growth(t, 0.01 * np.exp(10 * t))
+    assert g["past_0.1_deg_s"] == pytest.approx(np.log(10) / 10, abs=1e-3)
+    assert g["past_1_deg_s"] == pytest.approx(np.log(100) / 10, abs=1e-3)
+    assert g["growth_rate_1_s"] == pytest.approx(10.0, rel=1e-2)
+    assert gap_growth(t, np.full_like(t, 0.05)) == {"past_0.1_deg_s": None, "past_1_deg_s": None,
+                                                    "growth_rate_1_s": None}
+    nan = np.where(t < 0.5, 0.2, np.nan)
+    g = gap_growth(t, nan)
+    assert g["past_0.1_deg_s"] == 0.0 and g["past_1_deg_s"] == pytest.approx(0.5) and g["growth_rate_1_s"] > 0

@@ -408,6 +408,18 @@ def _f(v, spec: str) -> str:
     return "n/a" if v is None else format(v, spec)
 
 
+def _gap_growth_text(g: dict | None) -> str:
+    """'; past 0.1 deg at 0.61 s, 1 deg at 0.83 s (the gap grows at ~10 /s)' for a policy replay that leaves."""
+    if not g or g.get("past_0.1_deg_s") is None:
+        return ""
+    text = f"; past 0.1 deg at {g['past_0.1_deg_s']:.3f} s"
+    if g.get("past_1_deg_s") is not None:
+        text += f", 1 deg at {g['past_1_deg_s']:.3f} s"
+    if g.get("growth_rate_1_s") is not None:
+        text += f" (the gap grows at ~{g['growth_rate_1_s']:.1f} /s)"
+    return text
+
+
 def _control_lines(summ: dict) -> list[str]:
     c = summ.get("control") or {}
     if c.get("mode") != "delayed_feedback":
@@ -540,6 +552,7 @@ def format_summary(summ: dict) -> str:
         f"forward ({'policy replay' if f.get('replay') == 'policy' else 'stabilised replay'}): {_decided(f)}",
         f"    end: {end_state(f)}",
         (f"    largest joint gap {_f(f['max_joint_gap_deg'], '.3f')} deg (the law alone, no controller added)"
+         + _gap_growth_text(f.get("gap_growth"))
          if f.get("replay") == "policy" else
          f"    largest joint gap {_f(f['max_joint_gap_deg'], '.3f')} deg; feedback correction largest "
          f"{_f(f['max_feedback_correction'], '.4f')} ({f['max_feedback_correction_muscle']} at "

@@ -98,6 +98,21 @@ def collocation_verdict(sol) -> dict:
     return verdict(figs, _limits(sol.problem.acceptance, COLLOCATION_SPEED_SLACK_DEG_S))
 
 
+def gap_growth(times_s: np.ndarray, gap_deg: np.ndarray, low_deg: float = 0.1, high_deg: float = LEAVE_GAP_DEG) -> dict:
+    """When a replay leaves the collocation trajectory: the first times its largest joint gap passes ``low_deg``
+    and ``high_deg`` (s; None when it never does) and the gap's mean growth rate between them,
+    ln(high / low) / (t_high - t_low) (1/s; None unless both are passed): a closed loop unstable along its
+    trajectory shows as a rate well above the mesh's own error growth."""
+    def first_past(level: float):
+        idx = np.flatnonzero(~(np.asarray(gap_deg) <= level))  # a NaN (diverged) counts as past
+        return float(times_s[idx[0]]) if len(idx) else None
+
+    t_low, t_high = first_past(low_deg), first_past(high_deg)
+    rate = None if t_low is None or t_high is None or t_high <= t_low else \
+        float(np.log(high_deg / low_deg) / (t_high - t_low))
+    return {f"past_{low_deg:g}_deg_s": t_low, f"past_{high_deg:g}_deg_s": t_high, "growth_rate_1_s": rate}
+
+
 def forward_verdict(sol, stab: StabilisedResult) -> dict:
     """formulation section 8 on the stabilised replay: end state, largest joint gap, largest correction."""
     n_q = sol.ocp.model.n_q
@@ -121,6 +136,7 @@ def forward_verdict(sol, stab: StabilisedResult) -> dict:
                                               "rms": stab.rms_correction_by_muscle[m]}
                                           for m in stab.max_correction_by_muscle},
         "max_gain": float(np.max(np.abs(stab.gains.k))),
+        **({"gap_growth": gap_growth(stab.times, stab.policy.gap_deg)} if stab.policy is not None else {}),
         "integrator": {"method": "Radau", "accepted_steps": int(len(stab.tracking.t_accepted) - 1),
                        "rhs_calls": stab.tracking.n_rhs},
     })
