@@ -90,12 +90,16 @@ def _cmd_solve(args) -> int:
     if problem.family:  # several platform profiles, one feedback law
         from colloc_balance.studies.family import run_family
 
-        if args.start_from:
-            print(f"error: --start-from: {args.problem} is a family of platform profiles; a family starts from its own "
-                  "guess (solve it without --start-from)", file=sys.stderr)
-            return 2
+        gains = None
+        if args.start_from:  # every profile starts on its own replay of that case's law
+            from colloc_balance.studies.family import law_of_case
 
-        fam = run_family(problem, args.out, print_level=args.print_level)
+            try:
+                gains = law_of_case(problem, args.start_from)
+            except (ValueError, FileNotFoundError) as exc:
+                print(f"error: {exc}", file=sys.stderr)
+                return 2
+        fam = run_family(problem, args.out, print_level=args.print_level, law_gains=gains)
         return 0 if fam["success"] and all(r["collocation_accepted"] and r["forward_accepted"]
                                            for r in fam["profiles"]) else 1
     guess = None
@@ -261,7 +265,8 @@ def build_parser() -> argparse.ArgumentParser:
     so.add_argument("--print-level", type=int, default=None, help="Ipopt print level (default from the problem, 5)")
     so.add_argument("--start-from", metavar="CASE_DIR", default=None,
                     help="start from a finished case folder of this problem (e.g. another weighting's), warm, on "
-                         "that case's mesh")
+                         "that case's mesh; a family of profiles starts every profile on its own replay of that "
+                         "case's feedback law")
     _add_set(so)
     so.set_defaults(func=_cmd_solve)
 

@@ -892,3 +892,43 @@ def test_a_standing_law_found_for_another_standing_is_refused(tmp_path):
     other = {**over, "control.standing_law": str(f), "delay.standing_min_activation": 0.2}
     with pytest.raises(ValueError, match="control.standing_law.*standing_min_activation"):
         build_ocp(load_problem(ROOT / "problems" / "set1_trunk.yaml", other))
+
+
+def test_a_family_starts_on_the_replays_of_a_finished_cases_law(tmp_path):
+    """``solve FAMILY --start-from CASE``: the case's optimised law (its gains) starts every profile, each on its own
+    replay of that law under its own profile; a profile with the case's own perturbation starts on exactly the
+    case's policy replay, inside the bounds (the same integrator on the same inputs: to round-off, 1e-9). A case of
+    another law is refused, naming the control block."""
+    import yaml
+
+    from colloc_balance.solver.family import family_starts
+    from colloc_balance.studies.case import run_case
+    from colloc_balance.studies.family import law_of_case
+    from colloc_balance.transcription.ocp import build_ocp
+    from colloc_balance.verify.policy import policy_replay
+
+    shipped = ROOT / "problems" / "feedback" / "set1_trunk.yaml"  # a law that holds: the shipped standing law under it
+    small = {"mesh.intervals": 6, "solver.print_level": 0, "solver.max_iterations": 3}
+    sol, _ = run_case(load_problem(shipped, small), tmp_path / "one", print_level=0, log=lambda *a: None)
+    doc = {"extends": str(shipped), "case": "fam",
+           "perturbations": [{"name": "same"}, {"name": "slow", "peak_acceleration_g": 0.2, "peak_velocity_cm_s": 25.0}]}
+    f = tmp_path / "fam.yaml"
+    f.write_text(yaml.safe_dump(doc))
+    problem = load_problem(f, small)
+    gains = law_of_case(problem, tmp_path / "one" / "set1_trunk_feedback")
+    lay = sol.ocp.layout
+    np.testing.assert_array_equal(gains, np.asarray(sol.w)[lay.size - lay.n_gains:])
+    problems = [problem.profile(i) for i in range(2)]
+    ocps = [build_ocp(p) for p in problems]
+    starts, records, _ = family_starts(ocps, problems, log=lambda *a: None, law_gains=gains)
+    for o, v in zip(ocps, starts):
+        np.testing.assert_array_equal(np.asarray(v)[lay.size - lay.n_gains:], np.clip(gains, 0.0, np.inf))
+    x = [np.asarray(o.layout.split(v)[0]) * o.x_scale[:, None] for o, v in zip(ocps, starts)]
+    lo, hi = (np.asarray(ocps[0].layout.split(b)[0]) * ocps[0].x_scale[:, None] for b in (ocps[0].lbw, ocps[0].ubw))
+    replay = np.clip(policy_replay(sol).states, lo, hi)  # a start is held inside the bounds
+    np.testing.assert_allclose(x[0], replay, atol=1e-9)
+    assert np.max(np.abs(x[1] - x[0])) > 1e-3  # the other profile's replay of the same law
+    assert all("given law" in r["from"] for r in records)
+    other = load_problem(f, {**small, "control.rectification": "none"})
+    with pytest.raises(ValueError, match="control block"):
+        law_of_case(other, tmp_path / "one" / "set1_trunk_feedback")

@@ -107,15 +107,25 @@ class FamilySolver:
         return out
 
 
-def family_starts(ocps: list[OCP], problems: list[Problem],
-                  log=print) -> tuple[list[np.ndarray], list[dict], float]:
+def family_starts(ocps: list[OCP], problems: list[Problem], log=print,
+                  law_gains: np.ndarray | None = None) -> tuple[list[np.ndarray], list[dict], float]:
     """A start vector per profile as ``control.start`` asks (``ipopt.feedback_start``), with one set of gains
     for all: ``open_loop_fit`` fits them to every profile's open-loop optimum at once; ``standing_law`` starts
     every profile on its own replay of the standing law (optimised gains 0); ``standing`` is the default guess.
+    Given ``law_gains`` (a finished case's law), every profile starts on its own replay of that law instead.
     Returns (vectors, records, the wall time of making them all, s)."""
     from colloc_balance.solver.ipopt import feedback_start, open_loop_optimum, open_loop_start_record
 
     control = problems[0].control
+    if law_gains is not None:
+        from colloc_balance.solver.feedback_start import start_from_law
+
+        t = time.perf_counter()
+        pairs = [start_from_law(o, law_gains) for o in ocps]
+        for p, (_, r) in zip(problems, pairs):
+            log(f"family start: {p.case} on its replay of the given law (largest joint excursion "
+                f"{r['largest_joint_excursion_deg']:.2f} deg)")
+        return [v for v, _ in pairs], [r for _, r in pairs], time.perf_counter() - t
     if control.start != "open_loop_fit":
         pairs = [feedback_start(o, p) for o, p in zip(ocps, problems)]
         return [v for v, _ in pairs], [r for _, r in pairs], sum(r.get("wall_time_s", 0.0) for _, r in pairs)
@@ -135,15 +145,16 @@ def family_starts(ocps: list[OCP], problems: list[Problem],
     return vectors, records, wall
 
 
-def solve_family(problem: Problem, print_level: int | None = None, log=print) -> list[Solution]:
+def solve_family(problem: Problem, print_level: int | None = None, log=print,
+                 law_gains: np.ndarray | None = None) -> list[Solution]:
     """Every profile of ``problem``'s family on the problem's mesh, one shared law (see the module docstring),
-    started as ``control.start`` asks (``family_starts``)."""
+    started as ``control.start`` asks, or on the replays of ``law_gains`` (``family_starts``)."""
     problems = [problem.profile(i) for i in range(len(problem.family))]
     t = time.perf_counter()
     ocps = [build_ocp(p) for p in problems]
     log(f"family {problem.case}: {len(ocps)} profiles, {sum(o.layout.size for o in ocps)} variables "
         f"({ocps[0].layout.n_gains} shared gains), built in {time.perf_counter() - t:.1f} s")
-    starts, records, start_s = family_starts(ocps, problems, log)
+    starts, records, start_s = family_starts(ocps, problems, log, law_gains)
     sols = FamilySolver(ocps, print_level=print_level).solve(problems, starts=starts)
     for s, r in zip(sols, records):
         s.start = r

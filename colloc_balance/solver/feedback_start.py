@@ -132,24 +132,36 @@ def start_from_standing_law(ocp) -> tuple[np.ndarray, dict]:
     dynamics there; excitations the law's at the nodes; the sensed signals of that trajectory). A standing law
     that holds the body up thus starts the NLP on an (up to the mesh's error) feasible closed-loop trajectory.
     Returns (w, a record of the replay); raises RuntimeError when the replay falls."""
+    if ocp.feedback.k_standing is None:
+        raise ValueError(f"{ocp.problem.file}: control.start: standing_law needs control.standing_law (the law's file)")
+    return start_from_law(ocp, None)
+
+
+def start_from_law(ocp, gains: np.ndarray | None) -> tuple[np.ndarray, dict]:
+    """The start vector of a feedback ``ocp`` on the trajectory of a given law: ``gains`` (the optimised law's
+    variables, as ``layout.gains`` holds them; None: 0, the standing law alone) with no feedforward, replayed
+    under the problem's platform motion from its own start (``start_from_standing_law`` for the rest).
+    Returns (w, a record of the replay); raises RuntimeError when the replay falls."""
     from types import SimpleNamespace
 
     from colloc_balance.verify.policy import policy_replay, sense_function
     from colloc_balance.verify.simulate import explicit_numeric, numeric, platform_at
 
     law, lay = ocp.feedback, ocp.layout
-    if law.k_standing is None:
-        raise ValueError(f"{ocp.problem.file}: control.start: standing_law needs control.standing_law (the law's file)")
+    k = np.zeros(lay.n_gains) if gains is None else np.asarray(gains, float).ravel()
+    if k.shape != (lay.n_gains,):
+        raise ValueError(f"{ocp.problem.file}: a start law of {k.size} gains for a law of {lay.n_gains}")
     w = np.array(ocp.w0, float)
-    w[lay.size - lay.n_gains:] = 0.0  # the optimised law's gains: only K0 acts
+    w[lay.size - lay.n_gains:] = k  # the optimised law's gains (0: only K0 acts)
     if lay.n_feedforward:
         w[lay.size - lay.n_gains - lay.n_sensed - lay.n_feedforward:lay.size - lay.n_gains - lay.n_sensed] = 0.0
     x0 = np.asarray(lay.split(w)[0]) * ocp.x_scale[:, None]
     stab = policy_replay(SimpleNamespace(ocp=ocp, w=w, states=x0, times=ocp.times))
     res = stab.policy.result
     if not res.success:
-        raise RuntimeError(f"{ocp.problem.file}: control.start: standing_law: the standing law alone does not hold the "
-                           f"body up under this platform motion ({res.message}); start from open_loop_fit instead")
+        what = "the standing law alone" if gains is None else "the start law"
+        raise RuntimeError(f"{ocp.problem.file}: control.start: {what} does not hold the body up under this platform "
+                           f"motion ({res.message}); start from open_loop_fit instead")
     y = res.y_report  # n_y x points
     e_m = np.vstack([np.interp(ocp.times, res.t_samples, row) for row in res.e_samples])  # muscles x points
     f = explicit_numeric(ocp)[0]
@@ -168,8 +180,9 @@ def start_from_standing_law(ocp) -> tuple[np.ndarray, dict]:
     sense = numeric(sense_function(ocp))
     src = np.column_stack([sense(y[:, k], ydot[:, k], plat[:, k])[0].copy() for k in range(len(ocp.times))])
     w_new = lay.pack(y / ocp.x_scale[:, None], u / ocp.u_scale[:, None], e_free, np.asarray(e_const),
-                     np.zeros(lay.n_gains), law.sense_scaled(src), np.zeros(lay.n_feedforward))
+                     k, law.sense_scaled(src), np.zeros(lay.n_feedforward))
     gap = float(np.nanmax(np.abs(np.degrees(y[:n_q] - y[:n_q, :1]))))
     return np.clip(w_new, ocp.lbw, ocp.ubw), {
-        "from": "the policy replay of the standing law alone (the optimised gains 0)",
+        "from": "the policy replay of the standing law alone (the optimised gains 0)" if gains is None else
+                "the policy replay of a given law (its gains, no feedforward)",
         "largest_joint_excursion_deg": gap, "replay_wall_time_s": float(stab.wall_time_s)}

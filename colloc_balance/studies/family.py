@@ -15,15 +15,32 @@ from colloc_balance.solver.family import solve_family
 from colloc_balance.studies.case import attempt_record, write_checked_case
 
 
-def run_family(problem: Problem, out_dir: str | Path, print_level: int | None = None, log=print) -> dict:
-    """Solve, check and write a family; returns the family summary (``family.json``)."""
+def law_of_case(problem: Problem, folder: str | Path) -> np.ndarray:
+    """The optimised law's gains of a finished feedback case folder, checked to be a law of ``problem``'s kind (the
+    same control block: signals, gain signals, rectification, standing law, delay); raises ValueError saying
+    which differs."""
+    from colloc_balance.studies.case import load_case
+
+    sol = load_case(folder)
+    mine, theirs = problem.profile(0).resolved.get("control"), sol.problem.resolved.get("control")
+    if sol.ocp.feedback is None or mine != theirs:
+        raise ValueError(f"--start-from {folder}: that case's control block ({theirs}) is not this family's "
+                         f"({mine}); give a case solved with the same feedback law")
+    lay = sol.ocp.layout
+    return np.asarray(sol.w, float)[lay.size - lay.n_gains:]
+
+
+def run_family(problem: Problem, out_dir: str | Path, print_level: int | None = None, log=print,
+               law_gains: np.ndarray | None = None) -> dict:
+    """Solve, check and write a family; returns the family summary (``family.json``). ``law_gains``: a law
+    (``law_of_case``) every profile starts on, replayed under its own profile; None: ``control.start``."""
     from colloc_balance.output.feedback import control_summary
     from colloc_balance.output.results import format_summary
 
     folder = check_output_folder(Path(out_dir) / problem.case, n_cases=len(problem.family),
                                  n_points=problem.n_points)
     remove_partial_folders(folder)
-    sols = solve_family(problem, print_level=print_level, log=log)
+    sols = solve_family(problem, print_level=print_level, log=log, law_gains=law_gains)
     rows = []
     for sol in sols:
         summ = write_checked_case(folder, sol.problem, sol, [{**attempt_record("default guess (family)", sol),
