@@ -98,16 +98,19 @@ def collocation_verdict(sol) -> dict:
     return verdict(figs, _limits(sol.problem.acceptance, COLLOCATION_SPEED_SLACK_DEG_S))
 
 
+def first_time_past(times_s: np.ndarray, gap_deg: np.ndarray, level_deg: float) -> float | None:
+    """The first time (s) a replay's joint gap exceeds ``level_deg``; a NaN (a diverged replay) counts as past;
+    None when it never does."""
+    idx = np.flatnonzero(~(np.asarray(gap_deg) <= level_deg))
+    return float(times_s[idx[0]]) if len(idx) else None
+
+
 def gap_growth(times_s: np.ndarray, gap_deg: np.ndarray, low_deg: float = 0.1, high_deg: float = LEAVE_GAP_DEG) -> dict:
     """When a replay leaves the collocation trajectory: the first times its largest joint gap passes ``low_deg``
     and ``high_deg`` (s; None when it never does) and the gap's mean growth rate between them,
     ln(high / low) / (t_high - t_low) (1/s; None unless both are passed): a closed loop unstable along its
     trajectory shows as a rate well above the mesh's own error growth."""
-    def first_past(level: float):
-        idx = np.flatnonzero(~(np.asarray(gap_deg) <= level))  # a NaN (diverged) counts as past
-        return float(times_s[idx[0]]) if len(idx) else None
-
-    t_low, t_high = first_past(low_deg), first_past(high_deg)
+    t_low, t_high = first_time_past(times_s, gap_deg, low_deg), first_time_past(times_s, gap_deg, high_deg)
     rate = None if t_low is None or t_high is None or t_high <= t_low else \
         float(np.log(high_deg / low_deg) / (t_high - t_low))
     return {f"past_{low_deg:g}_deg_s": t_low, f"past_{high_deg:g}_deg_s": t_high, "growth_rate_1_s": rate}
@@ -145,8 +148,7 @@ def forward_verdict(sol, stab: StabilisedResult) -> dict:
 
 def open_loop_report(sol, open_loop: ForwardResult, stab: StabilisedResult) -> dict:
     """formulation section 8 part 2: when the pure replay leaves the optimum, and how fast it can."""
-    first = np.where(~(open_loop.gap_deg <= LEAVE_GAP_DEG))[0]
-    return {"leaves_optimum_at_s": float(open_loop.times[first[0]]) if len(first) else None,
+    return {"leaves_optimum_at_s": first_time_past(open_loop.times, open_loop.gap_deg, LEAVE_GAP_DEG),
             "growth_rate_1_s": stab.growth_rate_1_s,
             "mean_growth_rate_1_s": stab.mean_growth_rate_1_s,
             "max_joint_gap_deg": open_loop.max_joint_gap_deg,
