@@ -932,3 +932,61 @@ def test_a_family_starts_on_the_replays_of_a_finished_cases_law(tmp_path):
     other = load_problem(f, {**small, "control.rectification": "none"})
     with pytest.raises(ValueError, match="control block"):
         law_of_case(other, tmp_path / "one" / "set1_trunk_feedback")
+
+
+def test_the_laws_slope_at_a_point_is_its_derivative():
+    """``FeedbackLaw.slope`` (d e / d z at one point, the frozen loop's L) against central differences of the law's
+    excitation, at a point where some directions are on the ramp's quadratic part, some on its linear part and
+    some flat; and without rectification it is the signed gains plus K0."""
+    from dataclasses import replace
+
+    from colloc_balance.transcription.ocp import build_ocp
+
+    problem = load_problem(OPEN_TRUNK, {**TASK_LAW, "mesh.convergence": False}).with_intervals(4)
+    law = build_ocp(problem).feedback
+    gains = np.random.default_rng(3).uniform(0, 0.5, law.n_gains)
+    w = law.control.rectification_width
+    z = np.array([0.3 * w, -2.0 * w, 0.0, 5.0 * w, -0.6 * w])  # quadratic, linear (-), flat, linear (+), quadratic (-)
+
+    def excitation(zz):
+        return law.e_stand + np.asarray(law.gain_matrix(gains)) @ law.directions(zz[:, None])[:, 0]
+
+    h = 1e-7 * w  # inside each piece of the ramp (C^1, piecewise quadratic): differences exact to rounding
+    fd = np.column_stack([(excitation(z + h * e) - excitation(z - h * e)) / (2 * h) for e in np.eye(len(z))])
+    np.testing.assert_allclose(law.slope(gains, z), fd, atol=1e-7)
+    assert np.all(law.slope(gains, z)[:, 2] == 0.0)  # the flat direction
+    linear = build_ocp(replace(problem, control=replace(problem.control, rectification="none"))).feedback
+    signed = np.random.default_rng(3).uniform(-0.5, 0.5, linear.n_gains)
+    np.testing.assert_array_equal(linear.slope(signed, z), linear.gain_matrix(signed))
+
+
+def test_the_loop_frozen_at_quiet_standing_is_the_standing_loop(tmp_path):
+    """On a still platform, a 'solution' resting at quiet standing has the same loop at every instant: the frozen
+    loop's root at every sample equals ``closed_loop_standing``'s for a linear law plus a standing law K0 (A, B, C
+    built there from the standing linearisation, here from the explicit dynamics at each point)."""
+    from types import SimpleNamespace
+
+    from colloc_balance.transcription.ocp import build_ocp
+    from colloc_balance.verify.policy import CLOSED_LOOP_NODES, closed_loop_standing, frozen_loop
+
+    names = ["com_velocity", "ankle_dorsiflexion_angle", "knee_flexion_angle", "hip_flexion_angle"]
+    k0 = np.random.default_rng(7).normal(scale=0.01, size=(46, 4))
+    f = tmp_path / "law.npz"
+    np.savez(f, gains=k0, signals=np.array(names))
+    over = {**SMALL, "control.signals": ["com_velocity", "joint_angles"], "control.standing_law": str(f),
+            "control.rectification": "none", "perturbation": {"type": "none"}}
+    problem = load_problem(OPEN_TRUNK, over)
+    ocp = build_ocp(problem)
+    assert np.all(ocp.platform == 0.0)
+    gains = np.random.default_rng(7).uniform(-0.05, 0.05, ocp.feedback.n_gains)
+    w = np.array(ocp.w0, float)
+    w[ocp.layout.size - ocp.layout.n_gains:] = gains
+    st = ocp.standing
+    n = len(ocp.times)
+    sol = SimpleNamespace(ocp=ocp, w=w, times=ocp.times, states=np.tile(st.state(ocp.elastic)[:, None], (1, n)),
+                          excitations=np.tile(np.asarray(st.activation, float)[:, None], (1, n)))
+    want = closed_loop_standing(ocp, gains)["abscissa_1_s"]
+    got = frozen_loop(sol, nodes=CLOSED_LOOP_NODES)
+    assert len(got["roots_1_s"]) >= 3 and got["times_s"][-1] == pytest.approx(ocp.times[-1])
+    np.testing.assert_allclose(got["roots_1_s"], want, atol=1e-8)
+    assert got["end_root_1_s"] == pytest.approx(want, abs=1e-8)

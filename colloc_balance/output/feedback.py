@@ -15,7 +15,7 @@ import numpy as np
 from colloc_balance.problem.control import edge_unit, signal_scale
 from colloc_balance.solver.refinement import free_node_columns
 from colloc_balance.transcription.feedback import solution_source
-from colloc_balance.verify.policy import closed_loop_standing, standing_stability
+from colloc_balance.verify.policy import closed_loop_standing, frozen_loop, standing_stability
 
 
 def gain_matrix(sol) -> np.ndarray:
@@ -106,6 +106,7 @@ def control_summary(sol) -> dict:
         "feedforward": c.feedforward,
         "standing_stability": {**standing_stability(ocp, law.tau_s),
                                "closed_loop": closed_loop_standing(ocp, np.asarray(ocp.layout.gains(sol.w)))},
+        "frozen_loop": frozen_loop(sol),
     }
     if ocp.layout.n_feedforward:
         out["feedforward_weight"] = c.feedforward_weight

@@ -433,7 +433,16 @@ def _control_lines(summ: dict) -> list[str]:
             + "; share of the response by signal: " + ", ".join(f"{k} {100 * v:.0f} %"
                                                                for k, v in c["signal_share"].items())
             + (f"; feedforward effort term {c['feedforward_effort_term']:.4g} (weight {c['feedforward_weight']:g})"
-               if c.get("feedforward") == "free" else "")] + _standing_stability_lines(c.get("standing_stability"))
+               if c.get("feedforward") == "free" else "")] + _standing_stability_lines(c.get("standing_stability")) \
+        + _frozen_loop_lines(c.get("frozen_loop"))
+
+
+def _frozen_loop_lines(fl: dict | None) -> list[str]:
+    if not fl:
+        return []
+    return [f"    the loop frozen along the response (linearised, delayed, every {fl['every_s']:g} s): rightmost root "
+            f"{fl['largest_root_1_s']:+.2f} /s at {fl['largest_root_time_s']:.2f} s, {fl['end_root_1_s']:+.2f} /s at the "
+            f"end; right of 0 in {100 * fl['unstable_fraction']:.0f} % of the samples"]
 
 
 def _standing_stability_lines(st: dict | None) -> list[str]:

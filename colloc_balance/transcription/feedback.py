@@ -218,6 +218,25 @@ class FeedbackLaw:
             parts += [ramp(y_scaled[i, :], w), ramp(-y_scaled[i, :], w)]
         return ca.vertcat(*parts) if isinstance(y_scaled, (ca.MX, ca.SX, ca.DM)) else np.vstack(parts)
 
+    def direction_slopes(self, y_scaled: np.ndarray) -> np.ndarray:
+        """d directions / d z (n_dir x n_s) at one point z (n_s,): per signal r'(+z) and -r'(-z), r' = 0 (z <= 0),
+        z / w (0 < z < w), 1 (z >= w); the identity without rectification."""
+        z = np.asarray(y_scaled, float)
+        if self.linear:
+            return np.eye(self.n_s)
+        w = self.control.rectification_width
+        slope = lambda v: float(np.clip(v / w, 0.0, 1.0))  # noqa: E731 (r' of ``ramp``)
+        out = np.zeros((self.n_dir, self.n_s))
+        for i in range(self.n_s):
+            out[2 * i, i], out[2 * i + 1, i] = slope(z[i]), -slope(-z[i])
+        return out
+
+    def slope(self, gains_v, y_scaled: np.ndarray) -> np.ndarray:
+        """d e / d z (n_e x n_s) of the law at one point z (n_s,): G d(directions)/dz, plus K0 when there is one."""
+        g = np.asarray(self.gain_matrix(np.asarray(gains_v, float)))
+        out = g @ self.direction_slopes(y_scaled)
+        return out + self.k_standing if self.k_standing is not None else out
+
     def slope_at_standing(self, gains_v) -> np.ndarray:
         """d e / d z at z = 0 (n_e x n_s): the signed gains without rectification, 0 for the ramp (flat there),
         plus the fixed standing law K0 when there is one."""

@@ -362,3 +362,75 @@ def closed_loop_standing(ocp, gains_v: np.ndarray, nodes: int = CLOSED_LOOP_NODE
                 + (" + the standing law" if law.k_standing is not None else "")),
             "chebyshev_nodes": int(nodes) + 1 if np.any(slope_m) else None,  # N + 1 points on [-tau, 0]; none needed
             "feedthrough": feedthrough}
+
+
+#: Spacing of the frozen-loop samples along the response (s) and the Chebyshev nodes of each (``frozen_loop``): on
+#: the sagittal model a sample takes ~0.3 s with 6 nodes; its roots agree with 12 nodes' to ~1e-2 /s (measured on
+#: set1_com's 90-interval optimum).
+FROZEN_EVERY_S, FROZEN_NODES = 0.05, 6
+
+
+def frozen_loop_parts(sol, k: int, k_delayed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B L, C) of the loop frozen at collocation point ``k``: y' = A y + B L C y(t - tau), A and B the explicit
+    dynamics' df/dy and df/de at the collocation state and the law's excitation there, L = d e / d z the law's
+    slope at the signals sensed at point ``k_delayed`` (~tau earlier; 0 for a muscle whose excitation the bounds
+    clip), C = dz/dy there, the acceleration read through y' = A y at that point."""
+    from colloc_balance.verify.simulate import explicit_numeric_ab, kept_on
+
+    ocp = sol.ocp
+    law = ocp.feedback
+    f, ab = explicit_numeric_ab(ocp)
+    jz = kept_on(ocp, "_frozen_sense", _frozen_sense)
+    emap = ocp.excitation_map if ocp.excitation_map is not None else np.eye(law.n_e)
+    lo, hi = ocp.problem.bounds.activation
+    y_d, plat_d, e_d = sol.states[:, k_delayed], ocp.platform[:, k_delayed], sol.excitations[:, k_delayed]
+    yd_d = np.asarray(f(y_d, e_d, plat_d), float).ravel()
+    a_d = np.asarray(ab(y_d, e_d, plat_d)[0], float)
+    z, z_y, z_yd = (np.array(v) for v in jz(y_d, yd_d, plat_d))
+    gains = np.asarray(ocp.layout.gains(sol.w), float)
+    z = z.ravel()
+    e_law = emap @ (law.e_stand + np.asarray(law.gain_matrix(gains)) @ law.directions(z[:, None])[:, 0]
+                    + law.standing_term(z) + feedforward_at(sol)(float(ocp.times[k])))
+    e = np.clip(e_law, lo, hi)  # the replay's law (``policy_control``)
+    inside = ((e_law >= lo - 1e-6) & (e_law <= hi + 1e-6)).astype(float)  # clipped beyond a bound: no slope
+    a, b = (np.asarray(v, float) for v in ab(sol.states[:, k], e, ocp.platform[:, k]))
+    slope = inside[:, None] * (emap @ law.slope(gains, z))
+    return a, b @ slope, z_y + z_yd @ a_d
+
+
+def _frozen_sense(ocp):
+    """CasADi (y, ydot, plat) -> (z, dz/dy, dz/dydot): the law's scaled sensed signals and their derivatives."""
+    import casadi as ca
+
+    n = len(ocp.x_scale)
+    y, yd, plat = ca.SX.sym("y", n), ca.SX.sym("yd", n), ca.SX.sym("plat", 3)
+    z = ocp.feedback.sense_scaled(sense_function(ocp)(y, yd, plat))
+    return ca.Function("frozen_sense", [y, yd, plat], [z, ca.jacobian(z, y), ca.jacobian(z, yd)])
+
+
+@threadpool_limits.wrap(limits=1)  # eigenvalue problems of a few hundred rows: one BLAS thread is faster
+def frozen_loop(sol, every_s: float = FROZEN_EVERY_S, nodes: int = FROZEN_NODES) -> dict:
+    """The delayed loop frozen along the response (``frozen_loop_parts``): its rightmost root (1/s) every
+    ``every_s`` after the delay and at the last point. A diagnostic, not a proof: a time-varying loop can grow
+    while every frozen root is negative and the reverse, but a loop frozen unstable for a while tells where a
+    replay leaves its trajectory; at the last point (the body nearly still) it is close to the loop about the
+    end state. Returns times_s, roots_1_s, frequencies_hz, end_root_1_s, largest_root_1_s (and its time) and
+    the fraction of samples with a root right of 0."""
+    ocp = sol.ocp
+    law = ocp.feedback
+    times = ocp.times
+    t_delay = ocp.problem.t_start_s + ocp.problem.delay.duration_s
+    wanted = np.r_[np.arange(t_delay + law.tau_s, times[-1], every_s), times[-1]]
+    picks = sorted({int(np.argmin(np.abs(times - t))) for t in wanted})
+    t_out, roots, freqs = [], [], []
+    for k in picks:
+        k_delayed = int(np.argmin(np.abs(times - (times[k] - law.tau_s))))
+        a, bl, c = frozen_loop_parts(sol, k, k_delayed)
+        r = np.linalg.eigvals(delayed_generator(a, bl @ c, law.tau_s, nodes))
+        i = int(np.argmax(r.real))
+        t_out.append(float(times[k])), roots.append(float(r[i].real)), freqs.append(float(abs(r[i].imag) / (2 * np.pi)))
+    j = int(np.argmax(roots))
+    return {"times_s": t_out, "roots_1_s": roots, "frequencies_hz": freqs, "end_root_1_s": roots[-1],
+            "largest_root_1_s": roots[j], "largest_root_time_s": t_out[j],
+            "unstable_fraction": float(np.mean(np.array(roots) > 0)), "chebyshev_nodes": int(nodes) + 1,
+            "every_s": every_s}
