@@ -990,3 +990,5 @@ def test_the_loop_frozen_at_quiet_standing_is_the_standing_loop(tmp_path):
     assert len(got["roots_1_s"]) >= 3 and got["times_s"][-1] == pytest.approx(ocp.times[-1])
     np.testing.assert_allclose(got["roots_1_s"], want, atol=1e-8)
     assert got["end_root_1_s"] == pytest.approx(want, abs=1e-8)
+    span = got["times_s"][-1] - got["times_s"][0]  # a constant root: the growth is root x span where it is right of 0
+    assert got["unstable_growth"] == pytest.approx(max(want, 0.0) * span, rel=1e-9)

@@ -442,7 +442,8 @@ def _frozen_loop_lines(fl: dict | None) -> list[str]:
         return []
     return [f"    the loop frozen along the response (linearised, delayed, every {fl['every_s']:g} s): rightmost root "
             f"{fl['largest_root_1_s']:+.2f} /s at {fl['largest_root_time_s']:.2f} s, {fl['end_root_1_s']:+.2f} /s at the "
-            f"end; right of 0 in {100 * fl['unstable_fraction']:.0f} % of the samples"]
+            f"end; right of 0 in {100 * fl['unstable_fraction']:.0f} % of the samples, adding up to a growth of "
+            f"{fl['unstable_growth']:.2f} (x{math.exp(min(fl['unstable_growth'], 700.0)):.3g})"]
 
 
 def _standing_stability_lines(st: dict | None) -> list[str]:

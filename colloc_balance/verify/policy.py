@@ -414,8 +414,8 @@ def frozen_loop(sol, every_s: float = FROZEN_EVERY_S, nodes: int = FROZEN_NODES)
     ``every_s`` after the delay and at the last point. A diagnostic, not a proof: a time-varying loop can grow
     while every frozen root is negative and the reverse, but a loop frozen unstable for a while tells where a
     replay leaves its trajectory; at the last point (the body nearly still) it is close to the loop about the
-    end state. Returns times_s, roots_1_s, frequencies_hz, end_root_1_s, largest_root_1_s (and its time) and
-    the fraction of samples with a root right of 0."""
+    end state. Returns times_s, roots_1_s, frequencies_hz, end_root_1_s, largest_root_1_s (and its time), the
+    fraction of samples with a root right of 0 and ``unstable_growth``, the integral of the roots right of 0 (-)."""
     ocp = sol.ocp
     law = ocp.feedback
     times = ocp.times
@@ -430,7 +430,11 @@ def frozen_loop(sol, every_s: float = FROZEN_EVERY_S, nodes: int = FROZEN_NODES)
         i = int(np.argmax(r.real))
         t_out.append(float(times[k])), roots.append(float(r[i].real)), freqs.append(float(abs(r[i].imag) / (2 * np.pi)))
     j = int(np.argmax(roots))
+    right = np.maximum(np.array(roots), 0.0)
     return {"times_s": t_out, "roots_1_s": roots, "frequencies_hz": freqs, "end_root_1_s": roots[-1],
             "largest_root_1_s": roots[j], "largest_root_time_s": t_out[j],
+            # the growth the frozen roots right of 0 add up to (trapezoids between the samples): e^this is how far
+            # a loop that followed its frozen roots would amplify a deviation; a figure to compare, not a bound
+            "unstable_growth": float(np.sum(0.5 * (right[1:] + right[:-1]) * np.diff(t_out))),
             "unstable_fraction": float(np.mean(np.array(roots) > 0)), "chebyshev_nodes": int(nodes) + 1,
             "every_s": every_s}
