@@ -169,6 +169,7 @@ def test_feedback_problem_files_load_with_the_weights_of_their_open_loop_case():
     for c in load_sweep(repo / "problems" / "feedback" / "table2.yaml"):  # all 23 share law.yaml's law
         assert c.problem.control.gain_signals == tuple(law["gain_signals"]), c.problem.case
         assert c.problem.control.standing_law is not None and c.problem.end_constraint_fraction == 0.8
+        assert c.problem.control.rectification_width == law["rectification_width"] == 1.0, c.problem.case
     ff = load_problem(repo / "problems" / "feedback" / "set1_com_feedforward.yaml")
     base = load_problem(repo / "problems" / "feedback" / "set1_com.yaml")
     assert ff.control.has_feedforward and ff.control.signals == base.control.signals and ff.weights == base.weights
