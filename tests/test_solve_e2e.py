@@ -341,3 +341,28 @@ def test_a_failed_animation_is_recorded_and_the_case_kept(tmp_path, coarse, coar
     assert data["animation"] == {"file": "motion.gif", "written": False, "error": "RuntimeError: no drawing today"}
     assert not (tmp_path / "set1_com" / "motion.gif").exists()
     assert "motion.gif" not in (tmp_path / "set1_com" / "index.html").read_text()
+
+
+def test_a_case_whose_problem_file_changed_since_is_refused_not_read_as_another_nlp(tmp_path, coarse):
+    """``load_case`` (robustness, reports, ``--start-from``) re-transcribes a folder from its problem file: read as it
+    was solved it gives the same objective; once the file (or a file it extends) resolves to another configuration
+    the folder is refused, naming it, instead of reading its vectors as another NLP's."""
+    import yaml
+
+    from colloc_balance.studies.case import load_case
+
+    _, _, sol = coarse
+    f = tmp_path / "mine.yaml"
+    f.write_text(yaml.safe_dump({"extends": str(PROBLEMS / "set1_com.yaml"),
+                                 "mesh": {"intervals": COARSE_INTERVALS, "convergence": {"enabled": False}}}))
+    problem = load_problem(f)
+    folder = tmp_path / "set1_com"
+    folder.mkdir()
+    (folder / "summary.json").write_text(json.dumps({"problem_file": str(f), "overrides": {}, "case": "set1_com",
+                                                     "config_hash": problem.config_hash(),
+                                                     "solver": {"status": sol.status}}))
+    np.savez(folder / "solution.npz", w=sol.w, lam_g=sol.lam_g, lam_x=sol.lam_x, nodes_s=sol.ocp.nodes)
+    assert load_case(folder).objective == pytest.approx(sol.objective, rel=1e-12)
+    f.write_text(f.read_text() + "weights: {k_x: 10.0, k_theta: 0.0, k_mu: 0.005}\n")  # another objective
+    with pytest.raises(ValueError, match=r"set1_com: its problem .*mine.yaml.* is not the one it was solved with"):
+        load_case(folder)

@@ -86,7 +86,9 @@ def case_checkpoint(out_dir: Path, problem: Problem, guess: Solution | None):
 
 def load_case(folder: str | Path) -> Solution:
     """The Solution written to a case folder (its problem file and overrides from summary.json, the
-    primal-dual vectors and mesh from solution.npz), re-transcribed, for replays and comparisons."""
+    primal-dual vectors and mesh from solution.npz), re-transcribed, for replays and comparisons. Raises
+    ValueError when that problem no longer resolves to the configuration the case was solved with (its
+    ``config_hash``): the vectors would be read as another NLP's."""
     import json
 
     import numpy as np
@@ -105,6 +107,11 @@ def load_case(folder: str | Path) -> Solution:
     if problem.family:
         names = [problem.profile(i).case for i in range(len(problem.family))]
         problem = problem.profile(names.index(summ["case"]))
+    then, now = summ.get("config_hash"), problem.config_hash()
+    if then and then != now:  # a folder from before the hash was written is read as it is
+        raise ValueError(f"{folder}: its problem ({summ['problem_file']}, with its overrides) is not the one it was "
+                         f"solved with any more (configuration {then} then, {now} now): the file, a file it extends or "
+                         "the model changed since; solve the case again, or restore the files it was solved with")
     if "nodes_s" in data.files:
         problem = problem.with_nodes(data["nodes_s"])
     ocp = build_ocp(problem)
