@@ -382,8 +382,20 @@ def pin_threads(processes: int = 1) -> None:
     os.environ.setdefault("OMP_DYNAMIC", "FALSE")
 
 
+def follow_in_a_log_file() -> None:
+    """Line-buffered stdout, so that the package's own lines reach a log file when they are printed, in order with
+    Ipopt's iteration lines (which are not buffered by Python); a stream that cannot be reconfigured is left alone."""
+    reconfigure = getattr(sys.stdout, "reconfigure", None)
+    if reconfigure is not None:
+        try:
+            reconfigure(line_buffering=True)
+        except (ValueError, OSError):  # a detached or closed stream
+            pass
+
+
 def main(argv: list[str] | None = None) -> int:
     args = resolve_paths(build_parser().parse_args(argv))
+    follow_in_a_log_file()
     local_workers = args.workers if args.command in ("sweep", "population") and args.backend == "local" else 1
     pin_threads(local_workers)
     try:

@@ -313,3 +313,27 @@ def test_solve_starts_from_a_finished_case_and_refuses_one_of_another_nlp(tmp_pa
     feedback = str(PROBLEMS / "feedback" / "set1_trunk.yaml")
     assert main(["solve", feedback, "--out", str(tmp_path / "d"), "--start-from", case, *base]) == 2
     assert "another model, control or options" in capsys.readouterr().err
+
+
+def test_a_file_without_format_says_it_is_not_a_problem_on_its_own(capsys):
+    """The shared feedback law (extended by every feedback case, no ``format`` of its own) given to ``solve``: the
+    error names the file and the key and says to solve a file that extends it."""
+    from colloc_balance.cli import main
+
+    assert main(["solve", str(ROOT / "problems" / "feedback" / "law.yaml")]) == 2
+    err = capsys.readouterr().err
+    assert "law.yaml: key 'format'" in err and "not a problem on its own" in err and "extends" in err
+
+
+def test_stdout_is_line_buffered_so_a_log_file_follows_the_solve(monkeypatch):
+    import io
+
+    from colloc_balance import cli
+
+    stream = io.TextIOWrapper(io.BytesIO(), encoding="utf-8")
+    monkeypatch.setattr(cli.sys, "stdout", stream)
+    assert not stream.line_buffering
+    cli.follow_in_a_log_file()
+    assert stream.line_buffering
+    monkeypatch.setattr(cli.sys, "stdout", io.StringIO())  # no reconfigure (a capture): left alone
+    cli.follow_in_a_log_file()

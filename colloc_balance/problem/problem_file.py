@@ -536,7 +536,9 @@ TOP_KEYS = {"format", "case", "model", "perturbation", "window_s", "mesh", "exci
 def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     r = _R(file)
     if doc.get("format") != FORMAT_ID:
-        raise r.err("format", doc.get("format"), f"'{FORMAT_ID}'")
+        hint = ("; a file without one is not a problem on its own: if other problem files extend it (`extends:`), "
+                "solve one of those" if doc.get("format") is None else "")
+        raise r.err("format", doc.get("format"), f"'{FORMAT_ID}'{hint}")
     r.unknown(doc, "", TOP_KEYS)
     case = doc.get("case")
     if not isinstance(case, str) or not case or "/" in case:
