@@ -107,15 +107,26 @@ def load_case(folder: str | Path) -> Solution:
     if problem.family:
         names = [problem.profile(i).case for i in range(len(problem.family))]
         problem = problem.profile(names.index(summ["case"]))
-    then, now = summ.get("config_hash"), problem.config_hash()
-    if then and then != now:  # a folder from before the hash was written is read as it is
+    then, now = summ.get("config_hash"), _hashes_of(problem, summ)
+    if then and then not in now:  # a folder from before the hash was written is read as it is
         raise ValueError(f"{folder}: its problem ({summ['problem_file']}, with its overrides) is not the one it was "
-                         f"solved with any more (configuration {then} then, {now} now): the file, a file it extends or "
+                         f"solved with any more (configuration {then} then, {now[0]} now): the file, a file it extends or "
                          "the model changed since; solve the case again, or restore the files it was solved with")
     if "nodes_s" in data.files:
         problem = problem.with_nodes(data["nodes_s"])
     ocp = build_ocp(problem)
     return solution_from_vectors(ocp, problem, data["w"], data["lam_g"], data["lam_x"], summ["solver"]["status"])
+
+
+def _hashes_of(problem: Problem, summ: dict) -> list[str]:
+    """The configuration hashes ``problem`` may have been solved under: as its file says, and on the first mesh the
+    case's summary records (``--intervals`` changes the mesh without an override)."""
+    mesh = summ.get("mesh") or {}
+    first = (mesh.get("history") or [{}])[0].get("intervals", mesh.get("intervals"))
+    out = [problem.config_hash()]
+    if isinstance(first, int) and first >= 3 and first != problem.mesh.intervals:
+        out.append(problem.with_intervals(first).config_hash())
+    return out
 
 
 def start_from_case(problem: Problem, folder: str | Path) -> Solution:
