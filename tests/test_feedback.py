@@ -930,7 +930,10 @@ def test_a_family_starts_on_the_replays_of_a_finished_cases_law(tmp_path):
     np.testing.assert_allclose(x[0], replay, atol=1e-9)
     assert np.max(np.abs(x[1] - x[0])) > 1e-3  # the other profile's replay of the same law
     assert all("given law" in r["from"] for r in records)
-    other = load_problem(f, {**small, "control.rectification": "none"})
+    with pytest.raises(ProblemFileError, match="rectification_width: null"):  # law.yaml's width, meaningless here
+        load_problem(f, {**small, "control.rectification": "none"})
+    other = load_problem(f, {**small, "control.rectification": "none", "control.rectification_width": None})
+    assert other.control.rectification == "none"
     with pytest.raises(ValueError, match="control block"):
         law_of_case(other, tmp_path / "one" / "set1_trunk_feedback")
 

@@ -188,9 +188,12 @@ def parse_control(r, raw, delay_s: float, window_s: tuple[float, float], excitat
         raise r.err("control.feedforward_weight", raw["feedforward_weight"], "no feedforward_weight without "
                     "feedforward: free (it prices the feedforward term)")
     rectification = r.choice(raw, "rectification", "control", RECTIFICATIONS, "ramp")
+    if "rectification_width" in raw and raw["rectification_width"] is None:  # null: as if not given (drops an extended one)
+        raw = {k: v for k, v in raw.items() if k != "rectification_width"}
     if rectification == "none" and "rectification_width" in raw:
         raise r.err("control.rectification_width", raw["rectification_width"], "no rectification_width with "
-                    "rectification: none (there is no ramp)")
+                    "rectification: none (there is no ramp; when a file this one extends sets it, drop it with "
+                    "rectification_width: null, or --set control.rectification_width=null)")
     standing_law = raw.get("standing_law")
     if raw.get("start") == "standing_law" and standing_law is None:
         raise r.err("control.start", "standing_law", "open_loop_fit or standing without control.standing_law (the "
