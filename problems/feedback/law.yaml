@@ -22,7 +22,8 @@ control:
   # The ramp is quadratic up to one signal scale (1 cm, 10 cm/s, 100 cm/s^2, 5 deg, 50 deg/s), linear beyond. With
   # the default 0.1 of a scale, set1_com's optimum put 3.4 excitation per cm on the CoM behind its start: the
   # residual tenths of a millimetre late in the window switched it on, the loop frozen there grew at +4 to +6 /s and
-  # the replay fell (hip gap 30 deg). With 1.0 the same case is accepted (gap 0.48 deg) at a 0.5 % lower objective.
+  # the replay fell (hip gap 30 deg). With 1.0 the same case is accepted (gap 0.48 deg) at a 0.5 % lower objective;
+  # set2_cond1 and set2_cond4 are still rejected with it (gaps 3.6 and 4.6 deg), and 2.0 left set2_cond1 farther.
   rectification_width: 1.0
   standing_law: standing_law_0.2.npz
   start: standing_law
