@@ -142,28 +142,40 @@ def sense_function(ocp):
     return ca.Function("sense", [y, yd, plat], [ca.vertcat(100 * sig, theta, omega, q, qd)])
 
 
-def policy_control(sol):
-    """control(t, s_delayed) -> e (n_m): the optimised law after the delay (plus its feedforward term, linear
-    between the nodes from 0 at the delay's end, when the problem has one), quiet standing before it, clipped
-    to the activation bounds (the NLP holds it inside them at the mesh nodes)."""
+def law_excitation(sol):
+    """excitation(t, z) -> e (n_m), unclipped: the optimised law after the delay at scaled sensed signals z (n_s,),
+    e_stand + G r(z) + K0 z + the feedforward term at t, through the excitation map. The replay
+    (``policy_control``) and the frozen loop (``frozen_loop_parts``) both read the law through it."""
     ocp = sol.ocp
     law = ocp.feedback
-    gains = np.asarray(ocp.layout.gains(sol.w), float)
-    g = np.asarray(law.gain_matrix(gains))
+    g = np.asarray(law.gain_matrix(np.asarray(ocp.layout.gains(sol.w), float)))
+    emap = ocp.excitation_map if ocp.excitation_map is not None else np.eye(law.n_e)
+    feedforward = feedforward_at(sol)
+
+    def excitation(t: float, z: np.ndarray) -> np.ndarray:
+        e = law.e_stand + g @ law.directions(z[:, None])[:, 0] + feedforward(t)
+        if law.k_standing is not None:
+            e = e + law.k_standing @ z
+        return emap @ e
+    return excitation
+
+
+def policy_control(sol):
+    """control(t, s_delayed) -> e (n_m): the optimised law after the delay (``law_excitation``: plus its
+    feedforward term, linear between the nodes from 0 at the delay's end, when the problem has one), quiet
+    standing before it, clipped to the activation bounds (the NLP holds it inside them at the mesh nodes)."""
+    ocp = sol.ocp
+    law = ocp.feedback
     emap = ocp.excitation_map if ocp.excitation_map is not None else np.eye(law.n_e)
     t_delay = ocp.problem.t_start_s + ocp.problem.delay.duration_s
     lo, hi = ocp.problem.bounds.activation
     e_stand = emap @ law.e_stand
-    feedforward = feedforward_at(sol)
+    excitation = law_excitation(sol)
 
     def control(t: float, s_delayed: np.ndarray) -> np.ndarray:
         if t <= t_delay + 1e-12:
             return e_stand
-        z = law.delayed_scaled_point(s_delayed)
-        e = law.e_stand + g @ law.directions(z[:, None])[:, 0] + feedforward(t)
-        if law.k_standing is not None:
-            e = e + law.k_standing @ z
-        return np.clip(emap @ e, lo, hi)
+        return np.clip(excitation(t, law.delayed_scaled_point(s_delayed)), lo, hi)
     return control
 
 
@@ -326,19 +338,15 @@ def standing_loop(ocp) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _build_standing_loop(ocp) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    import casadi as ca
+    from colloc_balance.verify.simulate import explicit_numeric_ab, kept_on
 
-    from colloc_balance.verify.simulate import explicit_numeric_ab
-
-    law, st = ocp.feedback, ocp.standing
+    st = ocp.standing
     y0 = st.state(ocp.elastic)
     plat = np.array([ocp.platform[0, 0], 0.0, 0.0])
     _, ab = explicit_numeric_ab(ocp)
     a, b = ab(np.asarray(y0, float), np.asarray(st.activation, float), plat)
-    y, yd = ca.SX.sym("y", len(y0)), ca.SX.sym("yd", len(y0))
-    z = law.sense_scaled(sense_function(ocp)(y, yd, plat))  # the law's scaled signals, as the NLP reads them
-    z_y, z_yd = (np.array(v) for v in ca.Function("j", [y, yd], [ca.jacobian(z, y), ca.jacobian(z, yd)])(
-        y0, np.zeros(len(y0))))
+    _, z_y, z_yd = (np.array(v) for v in kept_on(ocp, "_sensed_jacobians", sensed_jacobians)(
+        np.asarray(y0, float), np.zeros(len(y0)), plat))
     return a, b, z_y + z_yd @ a, z_yd
 
 
@@ -370,9 +378,10 @@ def closed_loop_standing(ocp, gains_v: np.ndarray, nodes: int = CLOSED_LOOP_NODE
 FROZEN_EVERY_S, FROZEN_NODES = 0.05, 6
 
 
-def frozen_loop_parts(sol, k: int, k_delayed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def frozen_loop_parts(sol, k: int, k_delayed: int, excitation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(A, B L, C) of the loop frozen at collocation point ``k``: y' = A y + B L C y(t - tau), A and B the explicit
-    dynamics' df/dy and df/de at the collocation state and the law's excitation there, L = d e / d z the law's
+    dynamics' df/dy and df/de at the collocation state and the law's excitation there (``excitation``: the
+    solution's ``law_excitation``, built once per solution), L = d e / d z the law's
     slope at the signals sensed at point ``k_delayed`` (~tau earlier; 0 for a muscle whose excitation the bounds
     clip), C = dz/dy there, the acceleration read through y' = A y at that point."""
     from colloc_balance.verify.simulate import explicit_numeric_ab, kept_on
@@ -380,26 +389,25 @@ def frozen_loop_parts(sol, k: int, k_delayed: int) -> tuple[np.ndarray, np.ndarr
     ocp = sol.ocp
     law = ocp.feedback
     f, ab = explicit_numeric_ab(ocp)
-    jz = kept_on(ocp, "_frozen_sense", _frozen_sense)
+    jz = kept_on(ocp, "_sensed_jacobians", sensed_jacobians)
     emap = ocp.excitation_map if ocp.excitation_map is not None else np.eye(law.n_e)
     lo, hi = ocp.problem.bounds.activation
     y_d, plat_d, e_d = sol.states[:, k_delayed], ocp.platform[:, k_delayed], sol.excitations[:, k_delayed]
     yd_d = np.asarray(f(y_d, e_d, plat_d), float).ravel()
     a_d = np.asarray(ab(y_d, e_d, plat_d)[0], float)
     z, z_y, z_yd = (np.array(v) for v in jz(y_d, yd_d, plat_d))
-    gains = np.asarray(ocp.layout.gains(sol.w), float)
     z = z.ravel()
-    e_law = emap @ (law.e_stand + np.asarray(law.gain_matrix(gains)) @ law.directions(z[:, None])[:, 0]
-                    + law.standing_term(z) + feedforward_at(sol)(float(ocp.times[k])))
+    e_law = excitation(float(ocp.times[k]), z)
     e = np.clip(e_law, lo, hi)  # the replay's law (``policy_control``)
     inside = ((e_law >= lo - 1e-6) & (e_law <= hi + 1e-6)).astype(float)  # clipped beyond a bound: no slope
     a, b = (np.asarray(v, float) for v in ab(sol.states[:, k], e, ocp.platform[:, k]))
-    slope = inside[:, None] * (emap @ law.slope(gains, z))
+    slope = inside[:, None] * (emap @ law.slope(np.asarray(ocp.layout.gains(sol.w), float), z))
     return a, b @ slope, z_y + z_yd @ a_d
 
 
-def _frozen_sense(ocp):
-    """CasADi (y, ydot, plat) -> (z, dz/dy, dz/dydot): the law's scaled sensed signals and their derivatives."""
+def sensed_jacobians(ocp):
+    """CasADi (y, ydot, plat) -> (z, dz/dy, dz/dydot): the law's scaled sensed signals, as the NLP reads them, and
+    their derivatives (the standing loop's C and the frozen loop's; kept on the OCP as ``_sensed_jacobians``)."""
     import casadi as ca
 
     n = len(ocp.x_scale)
@@ -423,9 +431,10 @@ def frozen_loop(sol, every_s: float = FROZEN_EVERY_S, nodes: int = FROZEN_NODES)
     wanted = np.r_[np.arange(t_delay + law.tau_s, times[-1], every_s), times[-1]]
     picks = sorted({int(np.argmin(np.abs(times - t))) for t in wanted})
     t_out, roots, freqs = [], [], []
+    excitation = law_excitation(sol)
     for k in picks:
         k_delayed = int(np.argmin(np.abs(times - (times[k] - law.tau_s))))
-        a, bl, c = frozen_loop_parts(sol, k, k_delayed)
+        a, bl, c = frozen_loop_parts(sol, k, k_delayed, excitation)
         r = np.linalg.eigvals(delayed_generator(a, bl @ c, law.tau_s, nodes))
         i = int(np.argmax(r.real))
         t_out.append(float(times[k])), roots.append(float(r[i].real)), freqs.append(float(abs(r[i].imag) / (2 * np.pi)))
