@@ -232,6 +232,13 @@ def _count(lowest: int):
     return parse
 
 
+def _add_no_figures(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--no-figures", action="store_true",
+                        help="write every case's data files and page but not its figures and animation "
+                             "(trajectories.png, motion.gif, gains.png, feedback_contributions.png): drawing is "
+                             "~40 %% of a small case's time; environment: COLLOC_BALANCE_FIGURES=none")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="colloc-balance", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -268,6 +275,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "that case's mesh; a family of profiles starts every profile on its own replay of that "
                          "case's feedback law")
     _add_set(so)
+    _add_no_figures(so)
     so.set_defaults(func=_cmd_solve)
 
     sw = sub.add_parser("sweep", help="solve every case of a sweep file in continuation order (resumable)")
@@ -289,6 +297,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "(default): the problem's own first mesh (mesh.intervals); neighbour: the coarser of the two "
                          "meshes on which its warm_start case's loop ended")
     _add_set(sw)
+    _add_no_figures(sw)
     sw.set_defaults(func=_cmd_sweep)
 
     se = sub.add_parser("sensitivity", help="walk one problem or model constant through values: each point solved, "
@@ -303,6 +312,7 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--no-local-derivatives", action="store_true", help="skip the exact local derivatives at each "
                     "point (cost weights and effort scale only; ~20 s a point at 50 intervals)")
     _add_set(se)
+    _add_no_figures(se)
     se.set_defaults(func=_cmd_sensitivity)
     po = sub.add_parser("population", help="solve every subject (override set) x case of a population file "
                         "(resumable) and report the spread of the peaks")
@@ -312,6 +322,7 @@ def build_parser() -> argparse.ArgumentParser:
     po.add_argument("--intervals", type=_count(3), default=None, help="override mesh.intervals of every case")
     po.add_argument("--backend", choices=("local", "dask"), default="local", help="where cases run (default local)")
     po.add_argument("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786")
+    _add_no_figures(po)
     po.set_defaults(func=_cmd_population)
     co = sub.add_parser("continue", help="walk one weight through values with one NLP, warm-starting each point")
     co.add_argument("problem", help="problem YAML")
@@ -320,6 +331,7 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--out", default="results", help="output folder (default results)")
     co.add_argument("--intervals", type=_count(3), default=None, help="override mesh.intervals")
     _add_set(co)
+    _add_no_figures(co)
     co.set_defaults(func=_cmd_continue)
 
     rb = sub.add_parser("robustness", help="replay finished cases on platform profiles they were not optimised for "
@@ -398,6 +410,10 @@ def main(argv: list[str] | None = None) -> int:
     follow_in_a_log_file()
     local_workers = args.workers if args.command in ("sweep", "population") and args.backend == "local" else 1
     pin_threads(local_workers)
+    if getattr(args, "no_figures", False):  # in the environment, so every worker process inherits it
+        from colloc_balance.output.results import FIGURES_ENV
+
+        os.environ[FIGURES_ENV] = "none"
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:

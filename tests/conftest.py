@@ -22,6 +22,9 @@ if _PINNED_HERE or "OMP_NUM_THREADS" not in os.environ:
     os.environ["OMP_NUM_THREADS"] = str(max(1, (os.cpu_count() or 1) // _workers))
     os.environ["_COLLOC_BALANCE_TESTS_PINNED"] = "1"
 os.environ.setdefault("OMP_DYNAMIC", "FALSE")
+# No per-case figures or animation (drawing is ~40 % of a small case's time) unless a test is marked
+# ``@pytest.mark.figures``: those draw and check them. Inherited by the command-line subprocesses.
+os.environ.setdefault("COLLOC_BALANCE_FIGURES", "none")
 
 from colloc_balance.opensim.bridge import opensim_available
 
@@ -33,6 +36,12 @@ def pytest_collection_modifyitems(config, items):
         m = item.get_closest_marker("slow")
         return 0.0 if m is None else float(m.kwargs.get("seconds", 10.0))
     items.sort(key=lambda item: -expected_s(item))  # stable: the order of collection otherwise
+
+@pytest.fixture(autouse=True)
+def _figures_where_marked(request, monkeypatch):
+    """``@pytest.mark.figures``: this test's case folders get their figures (the run's default is none)."""
+    if request.node.get_closest_marker("figures") is not None:
+        monkeypatch.setenv("COLLOC_BALANCE_FIGURES", "all")
 
 #: Relative tolerance for a re-imported model file against the shipped one. The importer writes 12
 #: significant digits, and its path fits are least-squares solves whose last bits depend on the CPU and

@@ -895,6 +895,7 @@ def test_a_standing_law_found_for_another_standing_is_refused(tmp_path):
         build_ocp(load_problem(ROOT / "problems" / "set1_trunk.yaml", other))
 
 
+@pytest.mark.figures  # a feedback case's own figures (gains heat map, contributions) are drawn here
 def test_a_family_starts_on_the_replays_of_a_finished_cases_law(tmp_path):
     """``solve FAMILY --start-from CASE``: the case's optimised law (its gains) starts every profile, each on its own
     replay of that law under its own profile; a profile with the case's own perturbation starts on exactly the
@@ -911,6 +912,10 @@ def test_a_family_starts_on_the_replays_of_a_finished_cases_law(tmp_path):
     shipped = ROOT / "problems" / "feedback" / "set1_trunk.yaml"  # a law that holds: the shipped standing law under it
     small = {"mesh.intervals": 6, "solver.print_level": 0, "solver.max_iterations": 3}
     sol, _ = run_case(load_problem(shipped, small), tmp_path / "one", print_level=0, log=lambda *a: None)
+    folder = tmp_path / "one" / "set1_trunk_feedback"
+    for name in ("gains.png", "feedback_contributions.png", "trajectories.png", "motion.gif"):
+        assert (folder / name).stat().st_size > 10_000, name
+        assert f'src="{name}"' in (folder / "index.html").read_text(), name
     doc = {"extends": str(shipped), "case": "fam",
            "perturbations": [{"name": "same"}, {"name": "slow", "peak_acceleration_g": 0.2, "peak_velocity_cm_s": 25.0}]}
     f = tmp_path / "fam.yaml"

@@ -22,6 +22,7 @@ PROBLEMS = Path(__file__).resolve().parent.parent / "problems" / "3d"
 FIXED_MESH = {"mesh.convergence": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
 
 
+@pytest.mark.figures  # the 3D figure and two-view animation are drawn here only
 @pytest.mark.slow(seconds=250)
 def test_3d_sideways_case_with_independent_legs(tmp_path):
     from colloc_balance.transcription.outcomes import peaks_3d

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import replace
 from pathlib import Path
 
@@ -175,6 +176,7 @@ def test_stabilised_replay_rejects_a_corrupted_optimum(coarse):
     assert fv["max_feedback_correction"] > 0.05
 
 
+@pytest.mark.figures
 def test_run_case_writes_spec_folder(tmp_path, coarse, coarse_checks):
     from colloc_balance.output.results import write_case
 
@@ -329,6 +331,7 @@ def test_solve_cli_writes_the_case(tmp_path, capsys):
     assert (tmp_path / "set1_trunk" / "solution.npz").is_file()
 
 
+@pytest.mark.figures
 def test_a_failed_animation_is_recorded_and_the_case_kept(tmp_path, coarse, coarse_checks, monkeypatch):
     from colloc_balance.output import results
 
@@ -366,3 +369,34 @@ def test_a_case_whose_problem_file_changed_since_is_refused_not_read_as_another_
     f.write_text(f.read_text() + "weights: {k_x: 10.0, k_theta: 0.0, k_mu: 0.005}\n")  # another objective
     with pytest.raises(ValueError, match=r"set1_com: its problem .*mine.yaml.* is not the one it was solved with"):
         load_case(folder)
+
+
+def test_without_figures_every_data_file_and_the_page_are_written_and_the_setting_is_checked(
+        tmp_path, coarse, coarse_checks, monkeypatch):
+    """``--no-figures`` (COLLOC_BALANCE_FIGURES=none): the data files, the summary and a page whose every link
+    resolves, no figure and no animation, and the summary says the animation was skipped; a value other than all
+    or none is refused, naming the variable."""
+    from conftest import assert_page_resolves
+
+    from colloc_balance.cli import build_parser, main
+    from colloc_balance.output import results
+
+    p, _, sol = coarse
+    monkeypatch.setenv(results.FIGURES_ENV, "none")
+    results.write_case(tmp_path, sol, coarse_checks, p.config_hash())
+    folder = tmp_path / "set1_com"
+    files = {f.name for f in folder.iterdir()}
+    assert {"summary.json", "trajectories.csv", "states.sto", "joint_angles.mot", "index.html"} <= files
+    assert not {f for f in files if f.endswith((".png", ".gif"))}
+    data = json.loads((folder / "summary.json").read_text())
+    assert data["animation"]["written"] is False and "--no-figures" in data["animation"]["skipped"]
+    assert_page_resolves(folder / "index.html")
+    monkeypatch.setenv(results.FIGURES_ENV, "some")
+    with pytest.raises(ValueError, match="COLLOC_BALANCE_FIGURES='some'.*all or none"):
+        results.figures_wanted()
+    # the command line's flag sets the environment its workers inherit (here: an error before any solve)
+    monkeypatch.setenv(results.FIGURES_ENV, "all")
+    for command in ("solve", "sweep", "sensitivity", "population", "continue"):
+        assert "--no-figures" in build_parser()._subparsers._group_actions[0].choices[command].format_help()
+    assert main(["solve", str(tmp_path / "absent.yaml"), "--no-figures"]) == 2
+    assert os.environ[results.FIGURES_ENV] == "none"

@@ -201,14 +201,16 @@ def figure_contributions(path: Path, sol, muscles: int = 8) -> None:
     plt.close(fig)
 
 
-def write_feedback_files(folder: Path, sol) -> list[str]:
-    """All of the above into ``folder``; returns the file names written."""
+def write_feedback_files(folder: Path, sol, figures: bool = True) -> list[str]:
+    """All of the above into ``folder`` (the figures only with ``figures``); returns the file names written."""
     write_gains_csv(folder / "gains.csv", sol)
     names, data = contribution_columns(sol)
     with (folder / "feedback_contributions.csv").open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(names)
         w.writerows(np.asarray(data).T.tolist())
+    if not figures:
+        return ["gains.csv", "feedback_contributions.csv"]
     figure_gains(folder / "gains.png", sol)
     figure_contributions(folder / "feedback_contributions.png", sol)
     return ["gains.csv", "gains.png", "feedback_contributions.csv", "feedback_contributions.png"]

@@ -25,6 +25,21 @@ from colloc_balance.transcription.outcomes import feet_3d, peaks, peaks_3d
 from colloc_balance.verify.checks import Checks, collocation_verdict, feet_report, forward_verdict, open_loop_report
 
 
+#: The environment variable that turns the per-case figures (trajectories.png, motion.gif and a feedback case's
+#: gains.png and feedback_contributions.png) off: ``none``; ``all`` (or unset) draws them. The command line's
+#: ``--no-figures`` sets it, so a sweep's worker processes inherit it. Drawing is ~40 % of a small case's time.
+FIGURES_ENV = "COLLOC_BALANCE_FIGURES"
+
+
+def figures_wanted() -> bool:
+    """Whether case folders get their figures (``COLLOC_BALANCE_FIGURES``: ``all``, the default, or ``none``)."""
+    value = os.environ.get(FIGURES_ENV, "all").strip().lower()
+    if value not in ("all", "none"):
+        raise ValueError(f"environment variable {FIGURES_ENV}={value!r}: expected all or none "
+                         "(none: no per-case figures or animation, as --no-figures)")
+    return value == "all"
+
+
 def summary(sol, checks: Checks, config_hash: str = "", attempts: list | None = None) -> dict:
     """formulation section 9 summary of a solved and re-checked case."""
     problem = sol.problem
@@ -312,15 +327,19 @@ def plot(sol, checks: Checks | None, path: Path) -> None:
 
 
 def write_case(out_dir: str | Path, sol, checks: Checks, config_hash: str = "",
-               attempts: list | None = None, extra_files: dict | None = None) -> dict:
-    """Write ``<out_dir>/<case>/`` atomically; returns the summary dict."""
+               attempts: list | None = None, extra_files: dict | None = None,
+               figures: bool | None = None) -> dict:
+    """Write ``<out_dir>/<case>/`` atomically; returns the summary dict. ``figures`` (default
+    :func:`figures_wanted`): draw the figures and the animation; without them every data file is still written."""
+    figures = figures_wanted() if figures is None else figures
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     final = out_dir / sol.problem.case
     tmp = Path(tempfile.mkdtemp(prefix=f".{sol.problem.case}.", dir=out_dir))
     try:
         summ = summary(sol, checks, config_hash, attempts)
-        summ["animation"] = _animate(sol, tmp / "motion.gif")
+        summ["animation"] = (_animate(sol, tmp / "motion.gif") if figures else
+                             {"file": "motion.gif", "written": False, "skipped": "figures off (--no-figures)"})
         (tmp / "summary.json").write_text(summary_json(summ))
         names, data = _columns(sol, checks)
         write_csv(tmp / "trajectories.csv", names, data)
@@ -340,11 +359,12 @@ def write_case(out_dir: str | Path, sol, checks: Checks, config_hash: str = "",
             act_rows = [sol.states[2 * n_q + j] for j in range(n_m) for _ in range(2)]
         write_sto(tmp / "states.sto", ["time"] + snames + acts,
                   np.vstack([sol.times, odata, np.vstack(act_rows)]), False, "states")
-        plot(sol, checks, tmp / "trajectories.png")
+        if figures:
+            plot(sol, checks, tmp / "trajectories.png")
         if sol.ocp.feedback is not None:
             from colloc_balance.output.feedback import write_feedback_files
 
-            write_feedback_files(tmp, sol)
+            write_feedback_files(tmp, sol, figures)
         for name, arrays in (extra_files or {}).items():
             np.savez(tmp / name, **arrays)
         write_case_page(tmp, _finite(summ))

@@ -374,6 +374,14 @@ class _LocalBackend:
         self.pool.shutdown(wait=False, cancel_futures=True)
 
 
+def _with_figures(figures: bool, fn, *args):
+    """``fn(*args)`` in a worker with this sweep's figure setting (``COLLOC_BALANCE_FIGURES``)."""
+    from colloc_balance.output.results import FIGURES_ENV
+
+    os.environ[FIGURES_ENV] = "all" if figures else "none"
+    return fn(*args)
+
+
 class _DaskBackend:
     """A Dask distributed cluster (its scheduler and workers): ``scheduler`` is an address such as
     tcp://host:8786, or a ``distributed.LocalCluster`` / ``Client`` object (tests)."""
@@ -391,7 +399,10 @@ class _DaskBackend:
         self.slots = max(1, workers if workers > 1 else n)
 
     def submit(self, fn, *args):
-        fut = self.client.submit(fn, *args, pure=False)
+        from colloc_balance.output.results import figures_wanted
+
+        # a cluster's workers do not share this process's environment: the figure setting goes with the task
+        fut = self.client.submit(_with_figures, figures_wanted(), fn, *args, pure=False)
         self.futures.append(fut)
         return fut
 
