@@ -1001,3 +1001,33 @@ def test_the_loop_frozen_at_quiet_standing_is_the_standing_loop(tmp_path):
     assert got["end_root_1_s"] == pytest.approx(want, abs=1e-8)
     span = got["times_s"][-1] - got["times_s"][0]  # a constant root: the growth is root x span where it is right of 0
     assert got["unstable_growth"] == pytest.approx(max(want, 0.0) * span, rel=1e-9)
+
+
+def test_the_law_at_every_collocation_point_sets_the_midpoints_as_the_replay_does():
+    """``control.law_points: points``: the Hermite-Simpson midpoints after the delay are variables set by the law
+    (the replay's law fed the collocation's delayed signals gives them, 1e-6 = Ipopt's constraint tolerance), not
+    the average of the nodes' values; with ``nodes`` they are that average (to round-off)."""
+    from colloc_balance.solver.ipopt import solve_on_mesh
+    from colloc_balance.transcription.feedback import solution_source
+    from colloc_balance.verify.policy import policy_control
+
+    problem = load_problem(ROOT / "problems" / "set1_trunk.yaml", {**SMALL, "control.law_points": "points"})
+    sol = solve_on_mesh(problem)
+    assert sol.success, sol.status
+    law, ocp = sol.ocp.feedback, sol.ocp
+    assert len(law.mid_times_s) == ocp.layout.n_mid_cols == 5  # 6 intervals of 0.25 s: the delay ends in the first
+    np.testing.assert_allclose(law.mid_times_s, 0.5 * (ocp.nodes[1:] + ocp.nodes[:-1])[1:], rtol=0, atol=1e-15)
+    control = policy_control(sol)
+    src = solution_source(sol) @ law.mid_delay_map.T
+    replayed = np.column_stack([control(t, src[:, i]) for i, t in enumerate(law.mid_times_s)])
+    mid_cols = 2 * np.arange(1, 6) + 1
+    assert np.max(np.abs(replayed - sol.excitations[:, mid_cols])) < 1e-6
+    average = 0.5 * (sol.excitations[:, mid_cols - 1] + sol.excitations[:, mid_cols + 1])
+    assert np.max(np.abs(average - sol.excitations[:, mid_cols])) > 1e-3  # the law is not linear between nodes
+    free_nodes = ocp.scheme.node_columns(len(ocp.nodes))[ocp.nodes > 0.1 + 1e-12]
+    np.testing.assert_allclose(_replayed_law_at_nodes(sol), sol.excitations[:, free_nodes], rtol=0,
+                               atol=1e-6)  # and still at the nodes
+    lo, hi = problem.bounds.activation
+    assert sol.excitations.min() >= lo - 1e-8 and sol.excitations.max() <= hi + 1e-8
+    with pytest.raises(ProblemFileError, match="control.law_points"):
+        load_problem(ROOT / "problems" / "set1_trunk.yaml", {**SMALL, "control.law_points": "midpoints"})

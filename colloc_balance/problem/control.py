@@ -60,11 +60,15 @@ JOINT_SUFFIX = {"joint_angles": "_angle", "joint_velocities": "_velocity"}
 MODES = ("open_loop", "delayed_feedback")
 GAIN_MODES = ("per_muscle", "synergies", "none")
 KEYS = {"mode", "feedback_delay_s", "signals", "gains", "synergies", "rectification", "rectification_width",
-        "max_gain", "start", "feedforward", "feedforward_weight", "standing_law", "gain_signals"}
+        "max_gain", "start", "feedforward", "feedforward_weight", "standing_law", "gain_signals", "law_points"}
 #: ``ramp``: each signal direction through the smooth ramp r (the law is flat at quiet standing);
 #: ``none``: no ramp, one signed gain per muscle and signal: the law is linear (it acts on the smallest deviation)
 RECTIFICATIONS = ("ramp", "none")
 FEEDFORWARD = ("none", "free")
+#: Where the NLP imposes the law: ``nodes`` (the mesh nodes after the delay; the excitations are linear between
+#: them, Hermite-Simpson's midpoints their average) or ``points`` (every collocation point: Hermite-Simpson's
+#: midpoints read the law too, so the dynamics there see the excitation the replayed law gives)
+LAW_POINTS = ("nodes", "points")
 #: Where a feedback solve without a given guess starts (``solver.feedback_start``): the law fitted to the
 #: open-loop optimum on the same mesh, quiet standing held with equal gains, or the trajectory of the
 #: standing law alone (``standing_law``: the optimised gains 0; needs ``control.standing_law``).
@@ -112,6 +116,8 @@ class Control:
     #: the signals the optimised gains read (a subset of ``signals``, joint groups by group name); None: all of them.
     #: The standing law reads every signal of ``signals``
     gain_signals: tuple[str, ...] | None = None
+    #: ``LAW_POINTS``: where the NLP imposes the law
+    law_points: str = "nodes"
 
     @property
     def has_feedforward(self) -> bool:
@@ -222,4 +228,5 @@ def parse_control(r, raw, delay_s: float, window_s: tuple[float, float], excitat
                    r.num(raw, "max_gain", "control", 10.0, 0.0, strict_lo=True),
                    r.choice(raw, "start", "control", STARTS, "open_loop_fit"),
                    r.choice(raw, "feedforward", "control", FEEDFORWARD, "none"),
-                   r.num(raw, "feedforward_weight", "control", 1.0, 0.0), rectification, standing_law, gain_signals)
+                   r.num(raw, "feedforward_weight", "control", 1.0, 0.0), rectification, standing_law, gain_signals,
+                   r.choice(raw, "law_points", "control", LAW_POINTS, "nodes"))

@@ -24,7 +24,7 @@ excitation bounds keep it in range.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -108,6 +108,10 @@ class FeedbackLaw:
     #: K0 (n_e x n_s, excitation per signal scale): the fixed linear law added to the optimised one
     #: (``control.standing_law``); None: none
     k_standing: np.ndarray | None = None
+    #: ``control.law_points: points`` on Hermite-Simpson: the free midpoints (after the delay), where the law sets
+    #: the excitation too (an expression, not a variable), and their delay map; empty / None otherwise
+    mid_times_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    mid_delay_map: np.ndarray | None = None
 
     def __post_init__(self):
         if not self.signal_names:  # task-level signals only (no model given): as named in the control block
@@ -277,12 +281,18 @@ class FeedbackLaw:
             return y / ca.repmat(ca.DM(self.scales()), 1, y.shape[1])
         return y / self.scales()[:, None]
 
-    def excitation_from_sensed(self, gains_v, sensed_scaled):
+    def excitation_from_sensed(self, gains_v, sensed_scaled, delay_map: np.ndarray | None = None):
         """The law's excitations at its nodes (n_e x nodes) from the sensed-signal variables at the points: the
         delay map then reads only these n_s rows, so the KKT couples each node to the signals tau earlier, not
-        to the whole state there (a thin delay line in the factorisation)."""
+        to the whole state there (a thin delay line in the factorisation). ``delay_map``: another set of times
+        (the free midpoints' ``mid_delay_map``) instead of the nodes."""
         g = self.gain_matrix(gains_v)
-        z = self.delayed(sensed_scaled)
+        if delay_map is None:
+            z = self.delayed(sensed_scaled)
+        elif isinstance(sensed_scaled, (ca.MX, ca.SX, ca.DM)):
+            z = ca.mtimes(sensed_scaled, ca.DM(delay_map.T))
+        else:
+            z = np.asarray(sensed_scaled, float) @ delay_map.T
         r = self.directions(z)
         if isinstance(r, (ca.MX, ca.SX, ca.DM)):
             return ca.repmat(ca.DM(self.e_stand), 1, r.shape[1]) + ca.mtimes(g, r) + self.standing_term(z)
@@ -337,9 +347,14 @@ def build_law(control: Control, problem, scheme_name: str, nodes: np.ndarray, n_
     coords = tuple(model.coordinates) if model is not None else ()
     q0 = np.zeros(len(coords)) if q_stand_rad is None else np.asarray(q_stand_rad, float)
     k0 = (load_standing_law(control.standing_law, names, n_e, problem, model) if control.standing_law else None)
+    mids = np.zeros(0)
+    if control.law_points == "points" and scheme_name == "hermite-simpson":
+        mids = 0.5 * (nodes[:-1] + nodes[1:])
+        mids = mids[mids > t_delay + 1e-12]
     return FeedbackLaw(control, tau, n_e, np.asarray(e_stand, float), float(theta_stand_rad), free,
                        delay_weights(scheme_name, nodes, free - tau), tuple(names),
-                       source_rows(names, coords, q0, theta_stand_rad), rotational, k0)
+                       source_rows(names, coords, q0, theta_stand_rad), rotational, k0, mids,
+                       delay_weights(scheme_name, nodes, mids - tau) if mids.size else None)
 
 
 def load_standing_law(path: str, names: list[str], n_e: int, problem, model=None) -> np.ndarray:

@@ -66,11 +66,15 @@ class Layout:
     n_gains: int = 0  # feedback gains (control.mode delayed_feedback), the last block
     n_sensed: int = 0  # feedback: the sensed signals at every point (scaled), before the gains
     n_feedforward: int = 0  # feedback with feedforward: free: n_m x n_e_cols open-loop terms, before the sensed
+    #: feedback with ``control.law_points: points``: the excitations at the free Hermite-Simpson midpoints
+    #: (n_m x n_mid_cols, after e_const), set by law rows like the nodes'
+    n_mid_cols: int = 0
 
     @property
     def sizes(self) -> list[int]:
         return [self.n_x * self.n_pts, self.n_u * self.n_pts, self.n_m * self.n_e_cols,
-                self.n_m if self.free_constant else 0, self.n_feedforward, self.n_sensed, self.n_gains]
+                self.n_m if self.free_constant else 0, self.n_m * self.n_mid_cols, self.n_feedforward,
+                self.n_sensed, self.n_gains]
 
     @property
     def size(self) -> int:
@@ -83,6 +87,14 @@ class Layout:
         rs = ca.reshape if isinstance(w, (ca.MX, ca.SX, ca.DM)) else (lambda v, r, c: np.reshape(v, (r, c), "F"))
         return (rs(blocks[0], self.n_x, self.n_pts), rs(blocks[1], self.n_u, self.n_pts),
                 rs(blocks[2], self.n_m, self.n_e_cols), blocks[3])
+
+    def midpoints(self, w):
+        """The free midpoints' excitations (n_m x n_mid_cols; empty without ``control.law_points: points``)."""
+        offs = np.cumsum([0] + self.sizes)
+        block = w[offs[4]:offs[5]]
+        if isinstance(w, (ca.MX, ca.SX, ca.DM)):
+            return ca.reshape(block, self.n_m if self.n_mid_cols else 0, self.n_mid_cols)
+        return np.reshape(block, (self.n_m if self.n_mid_cols else 0, self.n_mid_cols), "F")
 
     def gains(self, w):
         """The feedback gain variables of a decision vector (empty in open loop)."""
@@ -105,10 +117,18 @@ class Layout:
             return ca.reshape(block, self.n_m if cols else 0, cols)
         return np.reshape(block, (self.n_m if cols else 0, cols), "F")
 
-    def pack(self, x, u, e, e_const=None, gains=None, sensed=None, feedforward=None) -> np.ndarray:
+    def pack(self, x, u, e, e_const=None, gains=None, sensed=None, feedforward=None, midpoints=None) -> np.ndarray:
+        """The decision vector of the blocks; ``midpoints`` (the free midpoints' excitations) by default the
+        average of the free node columns either side (the first one's left neighbour: the first column)."""
         parts = [np.ravel(x, "F"), np.ravel(u, "F"), np.ravel(e, "F")]
         if self.free_constant:
             parts.append(np.ravel(e_const))
+        if self.n_mid_cols:
+            if midpoints is None:
+                e = np.reshape(np.ravel(e, "F"), (self.n_m, self.n_e_cols), "F")
+                left = np.hstack([e[:, :1], e[:, :-1]]) if self.n_mid_cols == self.n_e_cols else e[:, :-1]
+                midpoints = 0.5 * (left + e[:, self.n_e_cols - left.shape[1]:])[:, -self.n_mid_cols:]
+            parts.append(np.ravel(midpoints, "F"))
         if self.n_feedforward:
             parts.append(np.ravel(feedforward, "F"))
         if self.n_sensed:
@@ -426,6 +446,27 @@ def _excitations_at_points(problem: Problem, scheme, mesh: _Mesh, e_delay, e_fre
             [(ca.vec(e_after), np.full(n, lo), np.full(n, hi))])
 
 
+def _law_at_midpoints(law, layout, w, E, mesh: _Mesh, feedforward: bool):
+    """(E with the free Hermite-Simpson midpoints' excitation variables in place of the nodes' average, the law rows
+    that set them [g, 0, 0]) for ``control.law_points: points``: e(t_k+1/2) = law(y(t_k+1/2 - tau)), plus the
+    feedforward term linear between the nodes as the replay's. Variables and rows (not the law substituted), so
+    the point arguments stay affine in w, as the structured derivatives need."""
+    n_int = len(mesh.nodes) - 1
+    first = n_int - len(law.mid_times_s)  # the free midpoints are the last ones
+    e_mid = layout.midpoints(w)
+    law_mid = law.excitation_from_sensed(layout.gains(w), layout.sensed(w), law.mid_delay_map)
+    if feedforward:
+        ff = layout.feedforward(w)  # at the free nodes; 0 at the nodes up to the delay's end
+        n_fixed = len(mesh.nodes) - ff.shape[1]
+        ff_nodes = ca.horzcat(ca.MX.zeros(ff.shape[0], n_fixed), ff)
+        law_mid = law_mid + 0.5 * (ff_nodes[:, first:n_int] + ff_nodes[:, first + 1:n_int + 1])
+    cols = [E[:, j] for j in range(E.shape[1])]
+    for i, k in enumerate(range(first, n_int)):
+        cols[2 * k + 1] = e_mid[:, i]
+    n = e_mid.numel()
+    return ca.horzcat(*cols), (ca.vec(e_mid - law_mid), np.zeros(n), np.zeros(n))
+
+
 def _constraints(scheme, mesh: _Mesh, X, x_scale: np.ndarray, xdot, eq, ineq, extra: list) -> tuple:
     """(g, lbg, ubg): defects (scaled like the states they tie), inverse-dynamics and contraction
     residuals, support margins (>= 0), then ``extra`` (g, lbg, ubg) blocks."""
@@ -534,7 +575,8 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
                         theta0, model, standing.posture_rad)
     feedforward = law is not None and law.control.has_feedforward
     layout = Layout(len(x_scale), len(u_scale), n_pts, n_e, n_e_cols, free_constant, law.n_gains if law else 0,
-                    law.n_s * n_pts if law else 0, n_e * n_e_cols if feedforward else 0)
+                    law.n_s * n_pts if law else 0, n_e * n_e_cols if feedforward else 0,
+                    len(law.mid_times_s) if law else 0)
 
     # ---- decision vector and the point arguments (affine in w)
     w = ca.MX.sym("w", layout.size)
@@ -544,6 +586,9 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     e_stand = standing.excitation[representative]
     e_delay = e_const_s if free_constant else ca.DM(e_stand)
     E, extra = _excitations_at_points(problem, scheme, mesh, e_delay, es, knot_times)
+    if law is not None and law.mid_delay_map is not None:
+        E, mid_rows = _law_at_midpoints(law, layout, w, E, mesh, feedforward)
+        extra.append(mid_rows)
     if n_e != n_m:
         E = ca.mtimes(ca.DM(emap), E)
     if free_constant:  # static equilibrium at t0: activation equals the constant excitation

@@ -59,6 +59,15 @@ def excitation_function(sol):
     cols = ocp.scheme.node_columns(len(ocp.nodes))
     e_nodes = sol.excitations[:, cols]
     nodes = ocp.nodes
+    if ocp.layout.n_mid_cols:  # the law sets the midpoints too: the quadratic through node, midpoint and node
+        e_pts = sol.excitations
+
+        def e_quadratic(t: float) -> np.ndarray:
+            k = int(np.clip(np.searchsorted(nodes, t, side="right") - 1, 0, len(nodes) - 2))
+            s = (t - nodes[k]) / (nodes[k + 1] - nodes[k])
+            return ((2 * s - 1) * (s - 1) * e_pts[:, 2 * k] + 4 * s * (1 - s) * e_pts[:, 2 * k + 1]
+                    + s * (2 * s - 1) * e_pts[:, 2 * k + 2])
+        return e_quadratic
 
     def e_of_t(t: float) -> np.ndarray:
         k = int(np.clip(np.searchsorted(nodes, t, side="right") - 1, 0, len(nodes) - 2))
