@@ -1031,3 +1031,18 @@ def test_the_law_at_every_collocation_point_sets_the_midpoints_as_the_replay_doe
     assert sol.excitations.min() >= lo - 1e-8 and sol.excitations.max() <= hi + 1e-8
     with pytest.raises(ProblemFileError, match="control.law_points"):
         load_problem(ROOT / "problems" / "set1_trunk.yaml", {**SMALL, "control.law_points": "midpoints"})
+    # the per-interval check under the law: finite, one figure per interval; fed the collocation's own excitations
+    # instead of the law it is the ordinary per-interval check (to the integrator's tolerance, rtol 1e-6 of ~1 rad)
+    from colloc_balance.verify import policy
+    from colloc_balance.verify.simulate import excitation_function, interval_check
+
+    under_law = policy.law_interval_check(sol)
+    assert under_law.shape == (6,) and np.all(np.isfinite(under_law)) and under_law.max() > 0
+    e_coll = excitation_function(sol)
+    original = policy.policy_control
+    try:
+        policy.policy_control = lambda s: (lambda t, z: e_coll(t))
+        as_collocated = policy.law_interval_check(sol)
+    finally:
+        policy.policy_control = original
+    np.testing.assert_allclose(as_collocated, interval_check(sol), rtol=0, atol=1e-4)

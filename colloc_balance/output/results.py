@@ -68,7 +68,7 @@ def summary(sol, checks: Checks, config_hash: str = "", attempts: list | None = 
         "acceptance": {"collocation": collocation_verdict(sol),
                        "forward": forward_verdict(sol, checks.stabilised),
                        "open_loop": open_loop_report(sol, checks.open_loop, checks.stabilised),
-                       "per_interval": {"max_joint_error_deg": float(np.nanmax(checks.interval_errors_deg))},
+                       "per_interval": _per_interval_summary(sol, checks),
                        "criteria": dict(problem.acceptance),
                        **({"end_constraints": end_constraints_summary(problem)}
                           if problem.end_constraint_fraction is not None else {})},
@@ -324,6 +324,18 @@ def plot(sol, checks: Checks | None, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _per_interval_summary(sol, checks: Checks) -> dict:
+    """The largest per-interval joint error (deg), and for a feedback optimum the same under the law itself
+    (``law_*``: where, and the median over the intervals)."""
+    out = {"max_joint_error_deg": float(np.nanmax(checks.interval_errors_deg))}
+    law = checks.law_interval_errors_deg
+    if law is not None and np.any(np.isfinite(law)):
+        k = int(np.nanargmax(law))
+        out.update(law_max_joint_error_deg=float(law[k]), law_max_joint_error_interval_start_s=float(sol.ocp.nodes[k]),
+                   law_median_joint_error_deg=float(np.nanmedian(law)))
+    return out
 
 
 def write_case(out_dir: str | Path, sol, checks: Checks, config_hash: str = "",
@@ -592,6 +604,10 @@ def format_summary(summ: dict) -> str:
         "open-loop replay (reported): " + (f"leaves the optimum by > 1 deg at {leave:.3f} s" if leave is not None
                                              else "stays within 1 deg of the optimum")
         + f"; unstable mode up to {_f(o['growth_rate_1_s'], '.1f')} /s (mean growth {_f(o['mean_growth_rate_1_s'], '.1f')} /s)",
-        f"per-interval check (reported): largest joint error {_f(a['per_interval']['max_joint_error_deg'], '.2e')} deg",
+        f"per-interval check (reported): largest joint error {_f(a['per_interval']['max_joint_error_deg'], '.2e')} deg"
+        + (f"; under the law itself {_f(a['per_interval']['law_max_joint_error_deg'], '.2e')} deg (interval from "
+           f"{a['per_interval']['law_max_joint_error_interval_start_s']:.3f} s; median "
+           f"{_f(a['per_interval']['law_median_joint_error_deg'], '.2e')})"
+           if "law_max_joint_error_deg" in a["per_interval"] else ""),
     ]
     return "\n".join(lines)

@@ -40,6 +40,8 @@ class Checks:
     open_loop: ForwardResult
     interval_errors_deg: np.ndarray
     wall_time_s: dict
+    #: a feedback optimum's intervals integrated alone under the law itself (``policy.law_interval_check``)
+    law_interval_errors_deg: np.ndarray | None = None
 
 
 def run_checks(sol) -> Checks:
@@ -60,7 +62,14 @@ def run_checks(sol) -> Checks:
         t = time.perf_counter()
         intervals = interval_check(sol)
         times["per_interval_check"] = time.perf_counter() - t
-    return Checks(stab, open_loop, intervals, times)
+        law_intervals = None
+        if sol.ocp.feedback is not None:
+            from colloc_balance.verify.policy import law_interval_check
+
+            t = time.perf_counter()
+            law_intervals = law_interval_check(sol)
+            times["per_interval_check_under_the_law"] = time.perf_counter() - t
+    return Checks(stab, open_loop, intervals, times, law_intervals)
 
 
 def _limits(criteria: dict, speed_slack_deg_s: float) -> dict:

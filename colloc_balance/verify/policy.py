@@ -242,6 +242,52 @@ def policy_replay(sol, perturbation=None):
     return stab
 
 
+#: Samples per mesh interval of the collocation's sensed signals for ``law_interval_check`` (a cubic spline
+#: through them; the interpolant itself is a cubic per interval).
+LAW_CHECK_SAMPLES = 21
+
+
+def law_interval_check(sol) -> np.ndarray:
+    """Largest joint-angle error (deg) of each mesh interval integrated alone from the collocation state at its
+    first node under the law itself: e(t) = the replay's law of the signals the collocation trajectory senses at
+    t - tau (its own interpolant, the explicit dynamics for the accelerations). The delay is longer than an
+    interval, so nothing inside one feeds back: what it measures is how far the NLP's law (held at its points,
+    the excitations polynomial between them) is from the law at every instant, plus the transcription error,
+    without the loop's amplification the policy replay adds."""
+    from colloc_balance.verify.simulate import ATOL as SIM_ATOL, RTOL as SIM_RTOL
+    from colloc_balance.verify.simulate import excitation_function, explicit_numeric, numeric
+    from colloc_balance.verify.stabilised import reference_interpolant
+
+    ocp = sol.ocp
+    n_q = ocp.model.n_q
+    with threadpool_limits(1):
+        f_fn, jac_fn = explicit_numeric(ocp)
+        sense_fn = numeric(sense_function(ocp))
+        plat = ocp.problem.perturbation.at
+        y_ref, e_coll = reference_interpolant(sol), excitation_function(sol)
+        nodes = ocp.nodes
+        t_s = np.unique(np.concatenate([np.linspace(a, b, LAW_CHECK_SAMPLES) for a, b in zip(nodes[:-1], nodes[1:])]))
+        y_s = np.asarray(y_ref(t_s))
+        sensed = np.column_stack([sense_fn(y_s[:, j], f_fn(y_s[:, j], e_coll(t), plat(t)), plat(t))[0].copy()
+                                  for j, t in enumerate(t_s)])
+        history = CubicSpline(t_s, sensed, axis=1)
+        control, tau = policy_control(sol), ocp.feedback.tau_s
+
+        def e_at(t: float) -> np.ndarray:
+            return control(t, history(max(t - tau, t_s[0])))
+
+        cols = ocp.scheme.node_columns(len(nodes))
+        errs = []
+        for k, (a, b) in enumerate(zip(nodes[:-1], nodes[1:])):
+            with np.errstate(over="ignore"):  # a rejected trial step of Radau may overflow
+                res = solve_ivp(lambda t, y: f_fn(y, e_at(t), plat(t)), (a, b), sol.states[:, cols[k]],
+                                method="Radau", jac=lambda t, y: jac_fn(y, e_at(t), plat(t)), rtol=SIM_RTOL,
+                                atol=SIM_ATOL)
+            end = res.y[:n_q, -1] if res.success else np.full(n_q, np.nan)
+            errs.append(float(np.degrees(np.max(np.abs(end - sol.states[:n_q, cols[k + 1]])))))
+    return np.array(errs)
+
+
 @threadpool_limits.wrap(limits=1)  # eigenvalue problems of a few hundred rows: one BLAS thread is faster
 def standing_stability(ocp, feedback_delay_s: float) -> dict:
     """How unstable quiet standing is under its own excitations, against what a delayed law can hold.
