@@ -65,9 +65,9 @@ KEYS = {"mode", "feedback_delay_s", "signals", "gains", "synergies", "rectificat
 #: ``none``: no ramp, one signed gain per muscle and signal: the law is linear (it acts on the smallest deviation)
 RECTIFICATIONS = ("ramp", "none")
 FEEDFORWARD = ("none", "free")
-#: Where the NLP imposes the law: ``nodes`` (the mesh nodes after the delay; the excitations are linear between
-#: them, Hermite-Simpson's midpoints their average) or ``points`` (every collocation point: Hermite-Simpson's
-#: midpoints read the law too, so the dynamics there see the excitation the replayed law gives)
+#: Where the NLP imposes the law: ``points`` (the default: every collocation point, Hermite-Simpson's midpoints
+#: too, so the dynamics there see the excitation the replayed law gives) or ``nodes`` (the mesh nodes after the
+#: delay only; the excitations linear between them, Hermite-Simpson's midpoints their average)
 LAW_POINTS = ("nodes", "points")
 #: Where a feedback solve without a given guess starts (``solver.feedback_start``): the law fitted to the
 #: open-loop optimum on the same mesh, quiet standing held with equal gains, or the trajectory of the
@@ -117,7 +117,7 @@ class Control:
     #: The standing law reads every signal of ``signals``
     gain_signals: tuple[str, ...] | None = None
     #: ``LAW_POINTS``: where the NLP imposes the law
-    law_points: str = "nodes"
+    law_points: str = "points"
 
     @property
     def has_feedforward(self) -> bool:
@@ -229,4 +229,4 @@ def parse_control(r, raw, delay_s: float, window_s: tuple[float, float], excitat
                    r.choice(raw, "start", "control", STARTS, "open_loop_fit"),
                    r.choice(raw, "feedforward", "control", FEEDFORWARD, "none"),
                    r.num(raw, "feedforward_weight", "control", 1.0, 0.0), rectification, standing_law, gain_signals,
-                   r.choice(raw, "law_points", "control", LAW_POINTS, "nodes"))
+                   r.choice(raw, "law_points", "control", LAW_POINTS, "points"))

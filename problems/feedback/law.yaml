@@ -25,6 +25,12 @@ control:
   # the replay fell (hip gap 30 deg). With 1.0 the same case is accepted (gap 0.48 deg) at a 0.5 % lower objective;
   # set2_cond1 and set2_cond4 are still rejected with it (gaps 3.6 and 4.6 deg), and 2.0 left set2_cond1 farther.
   rectification_width: 1.0
+  # The law at every collocation point, Hermite-Simpson's midpoints too (their excitations set by the law, not the
+  # average of the two nodes'): the dynamics there then see the excitation the replayed law gives. With the law at
+  # the nodes only, each interval integrated alone under the law itself was off by up to 3.9e-3 deg (0.3e-3 with the
+  # collocation's own excitations) and the loop amplified that: set2_cond1's replay left the collocation by 3.63 deg
+  # (rejected); with the law at every point by 0.045 deg (accepted), at a 0.6 % higher objective.
+  law_points: points
   standing_law: standing_law_0.2.npz
   start: standing_law
 # The end criteria as constraints, with a margin (0.8 of each limit): the law has no integral action, so the study's
@@ -32,8 +38,6 @@ control:
 end_constraints: 0.8
 # One mesh (the mesh loop off): a feedback NLP with 460 gain variables takes ~5 s an Ipopt iteration on 60 intervals
 # and ~10 on 90, and the loop would solve several larger meshes. The figures are this mesh's, not converged ones.
-# The NLP holds the law at the nodes, the policy replay at every instant: on 60 intervals set1_trunk's replay ended
-# with the joints at 3.8 deg/s (limit 3), on 90 at 2.76 deg/s.
 mesh:
   intervals: 90
   convergence: {enabled: false}
