@@ -410,8 +410,11 @@ def test_a_feedforward_term_is_added_to_the_law_priced_by_its_own_effort_and_rep
     problem = load_problem(ROOT / "problems" / "set1_trunk.yaml", ff)
     ol = solve_on_mesh(open_loop_problem(problem))
     assert ol.success
-    # the start: the open-loop trajectory, the feedforward taking what the fitted law leaves
-    ocp0 = build_ocp(load_problem(ROOT / "problems" / "set1_trunk.yaml", {**ff, "control.feedforward_weight": 0.0}))
+    # the start: the open-loop trajectory, the feedforward taking what the fitted law leaves. Feasible exactly with
+    # the law at the nodes only: at every point (the default) the midpoints follow the law plus the feedforward's
+    # average, which is the open loop's midpoint excitation only up to the law's curvature between the nodes
+    ocp0 = build_ocp(load_problem(ROOT / "problems" / "set1_trunk.yaml", {**ff, "control.feedforward_weight": 0.0,
+                                                                           "control.law_points": "nodes"}))
     w0 = start_from_open_loop(ocp0, ol)
     fg = ca.Function("fg", [ocp0.nlp["x"], ocp0.nlp["p"]], [ocp0.nlp["f"], ocp0.nlp["g"]])
     f0, g0 = (np.array(v).ravel() for v in fg(w0, ocp0.parameters()))
@@ -1006,7 +1009,7 @@ def test_the_loop_frozen_at_quiet_standing_is_the_standing_loop(tmp_path):
 def test_the_law_at_every_collocation_point_sets_the_midpoints_as_the_replay_does():
     """``control.law_points: points``: the Hermite-Simpson midpoints after the delay are variables set by the law
     (the replay's law fed the collocation's delayed signals gives them, 1e-6 = Ipopt's constraint tolerance), not
-    the average of the nodes' values; with ``nodes`` they are that average (to round-off)."""
+    the average of the nodes' values."""
     from colloc_balance.solver.ipopt import solve_on_mesh
     from colloc_balance.transcription.feedback import solution_source
     from colloc_balance.verify.policy import policy_control
