@@ -29,7 +29,8 @@ control:
   # average of the two nodes'): the dynamics there then see the excitation the replayed law gives. With the law at
   # the nodes only, each interval integrated alone under the law itself was off by up to 3.9e-3 deg (0.3e-3 with the
   # collocation's own excitations) and the loop amplified that: set2_cond1's replay left the collocation by 3.63 deg
-  # (rejected); with the law at every point by 0.045 deg (accepted), at a 0.6 % higher objective.
+  # (rejected); with the law at every point by 0.045 deg (accepted), at a 0.6 % higher objective (set1_com 0.48 ->
+  # 0.061 deg, set1_trunk 0.28 -> 0.026 deg; 90 intervals).
   law_points: points
   standing_law: standing_law_0.2.npz
   start: standing_law
