@@ -14,6 +14,9 @@ scaled * scale):
                      one row per right-left pair with identical legs (3D), mapped by ``excitation_map``
     e_const n_e      constant delay-phase excitation (only with delay.excitation free_constant)
 
+followed, with a delayed-feedback law, by the free Hermite-Simpson midpoints' excitations (``control.law_points:
+points``), the feedforward terms, the sensed signals and the gains (``Layout.sizes``).
+
 Columns of X and U follow the scheme's point layout (see ``transcription``). Constraints:
 collocation defects, inverse-dynamics residuals (implicit skeletal dynamics), contraction
 residuals, support margins (CoP within heel-toe, Fy >= 0; optionally the vertical-force band and
