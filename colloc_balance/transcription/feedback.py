@@ -4,7 +4,8 @@ After the neural delay the free excitations are no longer free: at every mesh no
 
     E[:, k] = e_stand + G @ [ r(+y(t_k - tau) / Y) ; r(-y(t_k - tau) / Y) ]        (one equality row each)
 
-with G >= 0 the gains (NLP variables, constant in time), y the sensed signals relative to quiet
+(and, with ``control.law_points: points``, the default, likewise at every free Hermite-Simpson midpoint, whose
+excitations are then variables too) with G >= 0 the gains (NLP variables, constant in time), y the sensed signals relative to quiet
 standing and Y their scales (``problem.control``). The excitation bounds stay bounds of E, so the
 law is held inside them at every node (a path constraint on the law; linear between nodes, so
 everywhere); the rectification makes the lower bound natural (e >= e_stand where G >= 0).
@@ -108,8 +109,8 @@ class FeedbackLaw:
     #: K0 (n_e x n_s, excitation per signal scale): the fixed linear law added to the optimised one
     #: (``control.standing_law``); None: none
     k_standing: np.ndarray | None = None
-    #: ``control.law_points: points`` on Hermite-Simpson: the free midpoints (after the delay), where the law sets
-    #: the excitation too (an expression, not a variable), and their delay map; empty / None otherwise
+    #: ``control.law_points: points`` on Hermite-Simpson: the free midpoints (after the delay), where law rows set
+    #: the midpoint excitation variables too, and their delay map; empty / None otherwise
     mid_times_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     mid_delay_map: np.ndarray | None = None
 
