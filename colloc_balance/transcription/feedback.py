@@ -4,11 +4,11 @@ After the neural delay the free excitations are no longer free: at every mesh no
 
     E[:, k] = e_stand + G @ [ r(+y(t_k - tau) / Y) ; r(-y(t_k - tau) / Y) ]        (one equality row each)
 
-(and, with ``control.law_points: points``, the default, likewise at every free Hermite-Simpson midpoint, whose
-excitations are then variables too) with G >= 0 the gains (NLP variables, constant in time), y the sensed signals relative to quiet
-standing and Y their scales (``problem.control``). The excitation bounds stay bounds of E, so the
-law is held inside them at every node (a path constraint on the law; linear between nodes, so
-everywhere); the rectification makes the lower bound natural (e >= e_stand where G >= 0).
+and, with ``control.law_points: points`` (the default), likewise at every free Hermite-Simpson midpoint, whose
+excitations are then variables too. G >= 0 are the gains (NLP variables, constant in time), y the sensed signals
+relative to quiet standing and Y their scales (``problem.control``). The excitation bounds stay bounds of those
+variables, so the law is held inside them wherever it is imposed (a path constraint on the law); the
+rectification makes the lower bound natural (e >= e_stand where G >= 0).
 
 Delayed signals come from the scheme's own representation of the sampled signals: on each
 interval the polynomial through its collocation points (Hermite-Simpson: the quadratic through
