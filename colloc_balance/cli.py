@@ -410,11 +410,13 @@ def main(argv: list[str] | None = None) -> int:
     follow_in_a_log_file()
     local_workers = args.workers if args.command in ("sweep", "population") and args.backend == "local" else 1
     pin_threads(local_workers)
-    if getattr(args, "no_figures", False):  # in the environment, so every worker process inherits it
-        from colloc_balance.output.results import FIGURES_ENV
-
-        os.environ[FIGURES_ENV] = "none"
     try:
+        if hasattr(args, "no_figures"):  # a command that writes case folders
+            from colloc_balance.output.results import FIGURES_ENV, figures_wanted
+
+            if args.no_figures:  # in the environment, so every worker process inherits it
+                os.environ[FIGURES_ENV] = "none"
+            figures_wanted()  # a bad COLLOC_BALANCE_FIGURES fails here, before any solve
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
         print(f"interrupted: {_kept(args)}", file=sys.stderr)

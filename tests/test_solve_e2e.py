@@ -400,3 +400,8 @@ def test_without_figures_every_data_file_and_the_page_are_written_and_the_settin
         assert "--no-figures" in build_parser()._subparsers._group_actions[0].choices[command].format_help()
     assert main(["solve", str(tmp_path / "absent.yaml"), "--no-figures"]) == 2
     assert os.environ[results.FIGURES_ENV] == "none"
+    # a bad setting stops the command before it solves anything, naming the variable
+    monkeypatch.setenv(results.FIGURES_ENV, "some")
+    problem = Path(__file__).resolve().parent.parent / "problems" / "set1_com.yaml"
+    assert main(["solve", str(problem), "--out", str(tmp_path / "bad")]) == 2
+    assert not (tmp_path / "bad").exists() or not any((tmp_path / "bad").iterdir())
