@@ -254,14 +254,12 @@ def law_interval_check(sol) -> np.ndarray:
     interval, so nothing inside one feeds back: what it measures is how far the NLP's law (held at its points,
     the excitations polynomial between them) is from the law at every instant, plus the transcription error,
     without the loop's amplification the policy replay adds."""
-    from colloc_balance.verify.simulate import ATOL as SIM_ATOL, RTOL as SIM_RTOL
-    from colloc_balance.verify.simulate import excitation_function, explicit_numeric, numeric
+    from colloc_balance.verify.simulate import excitation_function, explicit_numeric, interval_check, numeric
     from colloc_balance.verify.stabilised import reference_interpolant
 
     ocp = sol.ocp
-    n_q = ocp.model.n_q
     with threadpool_limits(1):
-        f_fn, jac_fn = explicit_numeric(ocp)
+        f_fn, _ = explicit_numeric(ocp)
         sense_fn = numeric(sense_function(ocp))
         plat = ocp.problem.perturbation.at
         y_ref, e_coll = reference_interpolant(sol), excitation_function(sol)
@@ -272,20 +270,7 @@ def law_interval_check(sol) -> np.ndarray:
                                   for j, t in enumerate(t_s)])
         history = CubicSpline(t_s, sensed, axis=1)
         control, tau = policy_control(sol), ocp.feedback.tau_s
-
-        def e_at(t: float) -> np.ndarray:
-            return control(t, history(max(t - tau, t_s[0])))
-
-        cols = ocp.scheme.node_columns(len(nodes))
-        errs = []
-        for k, (a, b) in enumerate(zip(nodes[:-1], nodes[1:])):
-            with np.errstate(over="ignore"):  # a rejected trial step of Radau may overflow
-                res = solve_ivp(lambda t, y: f_fn(y, e_at(t), plat(t)), (a, b), sol.states[:, cols[k]],
-                                method="Radau", jac=lambda t, y: jac_fn(y, e_at(t), plat(t)), rtol=SIM_RTOL,
-                                atol=SIM_ATOL)
-            end = res.y[:n_q, -1] if res.success else np.full(n_q, np.nan)
-            errs.append(float(np.degrees(np.max(np.abs(end - sol.states[:n_q, cols[k + 1]])))))
-    return np.array(errs)
+        return interval_check(sol, lambda t: control(t, history(max(t - tau, t_s[0]))))
 
 
 @threadpool_limits.wrap(limits=1)  # eigenvalue problems of a few hundred rows: one BLAS thread is faster

@@ -322,19 +322,21 @@ def forward_simulate(sol, excitation=None, perturbation=None, stop_gap_deg: floa
     return ForwardResult(times.copy(), out, signals, ok, msg, gap, n_calls[0], gap_t)
 
 
-def interval_check(sol) -> np.ndarray:
+def interval_check(sol, excitation=None) -> np.ndarray:
     """Largest joint-angle error (deg) of each mesh interval when integrated alone from the
     collocation state at its first node (a multiple-shooting view of the transcription error,
-    insensitive to the open-loop instability that the whole-window simulation amplifies)."""
+    insensitive to the open-loop instability that the whole-window simulation amplifies), under the
+    excitations e(t) (n_m,) of ``excitation`` (default the collocation's own, ``excitation_function``)."""
     ocp = sol.ocp
-    rhs, jacobian, _ = ode_closures(ocp, excitation_function(sol))
+    rhs, jacobian, _ = ode_closures(ocp, excitation or excitation_function(sol))
     n_q = ocp.model.n_q
     cols = ocp.scheme.node_columns(len(ocp.nodes))
     errs = []
     for k in range(len(ocp.nodes) - 1):
         y0 = sol.states[:, cols[k]]
-        res = solve_ivp(rhs, (ocp.nodes[k], ocp.nodes[k + 1]), y0, method="Radau", jac=jacobian, rtol=RTOL,
-                        atol=ATOL)
+        with np.errstate(over="ignore"):  # a rejected trial step of Radau may overflow
+            res = solve_ivp(rhs, (ocp.nodes[k], ocp.nodes[k + 1]), y0, method="Radau", jac=jacobian, rtol=RTOL,
+                            atol=ATOL)
         end = res.y[:, -1] if res.success else np.full_like(y0, np.nan)
         errs.append(float(np.degrees(np.max(np.abs(end[:n_q] - sol.states[:n_q, cols[k + 1]])))))
     return np.array(errs)
