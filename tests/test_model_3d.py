@@ -227,3 +227,19 @@ def test_unloaded_foot_has_no_cop_range(model3d, dyn3d):
     out = feet_3d(sol)["calcn_r"]
     assert out["unloaded_points"] == 1 and n - out["unloaded_points"] == 4
     assert out["cop_u_max_m"] == 0.08 and out["cop_v_min_m"] == 0.0 and out["fy_min_N"] == 0.5
+
+
+def test_the_3d_base_of_support_spans_both_soles_and_holds_quiet_standings_com(model3d, dyn3d, model):
+    """Along the platform's axis both feet's sole rectangles reach from the heels to the toes: the same foot
+    length as the sagittal model's heel-to-toe line (within 2 mm: the 3D feet are turned out a little), with the
+    quiet-standing CoM over them."""
+    from colloc_balance.dynamics.contact import support_interval_m
+
+    rear, front = support_interval_m(model3d, dyn3d.sole_planes)
+    length_2d = model.contact.toe_x_m - model.contact.heel_x_m
+    assert front - rear == pytest.approx(length_2d, abs=2e-3)
+    z = np.zeros(model3d.n_q)
+    com = np.array(dyn3d.com(model3d.default_posture_rad(), z, z, 0.0, 0.0, 0.0)[0]).ravel()
+    assert rear < float(com @ np.asarray(model3d.platform_axis)) < front
+    with pytest.raises(ValueError, match="sole planes"):
+        support_interval_m(model3d)

@@ -405,3 +405,38 @@ def test_without_figures_every_data_file_and_the_page_are_written_and_the_settin
     problem = Path(__file__).resolve().parent.parent / "problems" / "set1_com.yaml"
     assert main(["solve", str(problem), "--out", str(tmp_path / "bad")]) == 2
     assert not (tmp_path / "bad").exists() or not any((tmp_path / "bad").iterdir())
+
+
+def test_the_margin_of_stability_is_the_extrapolated_coms_distance_to_the_nearer_edge_of_the_feet(coarse):
+    """Hof's margin on the 2D model: the sole line from heel to toe; at quiet standing (at rest) the margin is
+    the CoM's distance to the nearer edge; a velocity that carries the extrapolated CoM 1 cm past the toes gives
+    -1 cm there and the time it left; the outcome words follow the end criteria first, then the feet."""
+    from colloc_balance.dynamics.contact import support_interval_m
+    from colloc_balance.studies.case import robustness_line
+    from colloc_balance.verify.robustness import _outcome, margin_of_stability, outcome_of
+    from colloc_balance.verify.stabilised import stabilised_replay
+
+    p, ocp, sol = coarse
+    c = ocp.model.contact
+    rear, front = support_interval_m(ocp.model)
+    assert (rear, front) == pytest.approx((ocp.model.root_offset_m[0] + c.heel_x_m, ocp.model.root_offset_m[0] + c.toe_x_m))
+    mos = margin_of_stability(sol, sol.times, sol.states, sol.signals)
+    x0 = ocp.com0_x_m
+    assert rear < x0 < front  # quiet standing balances only with the CoM over the feet
+    assert mos["margin_cm"][0] == pytest.approx(100 * min(front - x0, x0 - rear), abs=1e-6)
+    assert 0.85 < mos["pendulum_length_m"] < 1.05  # gait2392's CoM height above the sole (0.96 m)
+    assert mos["left_support_s"] is None and mos["min_margin_cm"] > 0  # the optimum stays over its feet
+    sig = {k: np.array(v, float) for k, v in sol.signals.items()}
+    j = len(sol.times) // 2
+    sig["xdot_cm_s"][j] = (100 * (front - x0) + 1.0 - sig["x_cm"][j]) * mos["omega0_1_s"]
+    bad = margin_of_stability(sol, sol.times, sol.states, sig)
+    assert bad["margin_cm"][j] == pytest.approx(-1.0, abs=1e-9) and bad["left_support_s"] == sol.times[j]
+    assert bad["min_margin_cm"] == pytest.approx(-1.0, abs=1e-9)
+    assert [outcome_of(True, True, 0.5), outcome_of(False, True, 0.5), outcome_of(False, False, None),
+            outcome_of(False, True, None)] == ["stands", "falls", "falls", "does_not_settle"]
+    # one replay as the robustness report words it: the stabilised optimum stands on its own profile
+    row = _outcome(sol, "stabilised", "optimised", p.perturbation, stabilised_replay(sol))
+    assert row["outcome"] == "stands" and row["margin_of_stability"]["min_margin_cm"] > 0
+    assert robustness_line(row).split()[:3] == ["stabilised", "optimised", "stands"]
+    fell = {**row, "outcome": "falls", "standing": False, "completed": False, "stopped_s": 0.64}
+    assert "falls: the replay stopped at 0.64 s" in robustness_line(fell)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import casadi as ca
+import numpy as np
 
 from colloc_balance.model.schema import Model
 
@@ -35,3 +36,25 @@ def vertical_force_band(force, body_weight_N: float, band_N: float):
 def friction_margins(force, friction_coefficient: float):
     """>= 0 when the horizontal reaction is inside the friction cone: mu Fy - Fx >= 0 and mu Fy + Fx >= 0 (N)."""
     return ca.vertcat(friction_coefficient * force[1] - force[0], friction_coefficient * force[1] + force[0])
+
+
+def support_interval_m(model: Model, sole_planes=None) -> tuple[float, float]:
+    """(rear, front): the base of support along the platform's axis of motion (m, relative to the
+    platform origin, which the feet do not leave).
+
+    2D: the sole line from heel to toe of the root body at its offset. 3D: the extent along the axis of
+    every corner of every foot's sole rectangle at its held pose (``sole_planes``, from
+    ``Dynamics.sole_planes``): the projection of their convex hull.
+    """
+    axis = np.asarray(model.platform_axis, float)
+    if model.is_3d:
+        if not sole_planes:
+            raise ValueError("a 3D model's base of support needs its sole planes (Dynamics.sole_planes)")
+        along = [float((p.origin + p.u * x + p.v * z) @ axis) for p in sole_planes
+                 for x in (p.heel_m, p.toe_m) for z in (p.v_min_m, p.v_max_m)]
+        return min(along), max(along)
+    c = model.contact
+    rot = np.eye(3) if model.root_rotation is None else np.asarray(model.root_rotation, float).reshape(3, 3)
+    offset = np.asarray(model.root_offset_m, float)
+    along = [float((offset + rot @ np.array([x, c.sole_y_m, 0.0])) @ axis) for x in (c.heel_x_m, c.toe_x_m)]
+    return min(along), max(along)

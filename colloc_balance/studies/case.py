@@ -155,6 +155,31 @@ def start_from_case(problem: Problem, folder: str | Path) -> Solution:
     return sol
 
 
+END_KEYS = ("com_cm", "com_vel_cm_s", "trunk_deg", "max_joint_speed_deg_s")
+
+
+def robustness_line(r: dict) -> str:
+    """One replay of ``verify.robustness`` in words: its outcome, why, and its peaks and margin."""
+    head = f"{r['replay']:<10} {r['profile']:<16} "
+    if "skipped" in r:
+        return head + f"skipped: {r['skipped']}"
+    if "peaks" not in r:
+        return head + "falls: the replay failed at its first step"
+    mos, e, p = r["margin_of_stability"], r["end"], r["peaks"]
+    if r["outcome"] == "stands":
+        why = "stands (meets the end criteria)"
+    elif r["outcome"] == "falls":
+        why = (f"falls: the replay stopped at {r['stopped_s']:.2f} s" if not r["completed"] else
+               f"falls: the extrapolated CoM left the base of support at {mos['left_support_s']:.2f} s")
+    else:
+        why = "does not settle (over the feet, not at rest)"
+    if not r["standing"] and r["completed"]:
+        why += (f"; at the end CoM {e['com_cm']:.2f} cm, {e['com_vel_cm_s']:.2f} cm/s, trunk {e['trunk_deg']:.2f} deg,"
+                f" joints {e['max_joint_speed_deg_s']:.1f} deg/s (over: {','.join(r['failed'])})")
+    return head + why + (f"; peaks CoM {p['com_cm']:.2f} cm, trunk {p['trunk_deg']:.2f}, hip {p['hip_flexion_deg']:.2f}"
+                         f" deg; least margin of stability {mos['min_margin_cm']:.2f} cm at {mos['min_margin_time_s']:.2f} s")
+
+
 def write_robustness(folder: str | Path, variation: float = 0.2, log=print) -> list[dict]:
     """``robustness.json`` and ``robustness.csv`` in a case folder: its optimum replayed on profiles it was
     not optimised for (``verify.robustness``)."""
@@ -172,18 +197,16 @@ def write_robustness(folder: str | Path, variation: float = 0.2, log=print) -> l
             "ankle_plantarflexion_deg"]
     with (folder / "robustness.csv").open("w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["replay", "profile", "completed", "standing", "failed", *[f"peak_{k}" for k in keys]])
+        w.writerow(["replay", "profile", "outcome", "completed", "standing", "failed", "stopped_s",
+                    "min_margin_of_stability_cm", "min_margin_time_s", "left_support_s",
+                    *[f"end_{k}" for k in END_KEYS], *[f"peak_{k}" for k in keys]])
         for r in rows:
-            pk = r.get("peaks") or {}
-            w.writerow([r["replay"], r["profile"], r.get("completed"), r.get("standing"),
-                        ";".join(r.get("failed", [])) or r.get("skipped", ""), *[pk.get(k) for k in keys]])
+            pk, end, mos = r.get("peaks") or {}, r.get("end") or {}, r.get("margin_of_stability") or {}
+            w.writerow([r["replay"], r["profile"], r.get("outcome", "skipped" if "skipped" in r else ""),
+                        r.get("completed"), r.get("standing"), ";".join(r.get("failed", [])) or r.get("skipped", ""),
+                        r.get("stopped_s"), mos.get("min_margin_cm"), mos.get("min_margin_time_s"),
+                        mos.get("left_support_s"), *[end.get(k) for k in END_KEYS], *[pk.get(k) for k in keys]])
     for r in rows:
-        if "skipped" in r:
-            log(f"  {r['replay']:<10} {r['profile']:<16} skipped: {r['skipped']}")
-            continue
-        p = r["peaks"]
-        verdict = "stands" if r["standing"] else "misses the end criteria: " + ",".join(r["failed"])
-        log(f"  {r['replay']:<10} {r['profile']:<16} {verdict}"
-            f"; CoM {p['com_cm']:.2f} cm, trunk {p['trunk_deg']:.2f}, hip {p['hip_flexion_deg']:.2f} deg")
+        log("  " + robustness_line(r))
     log(f"wrote {folder / 'robustness.json'}")
     return rows
