@@ -90,19 +90,32 @@ def _cmd_solve(args) -> int:
     if problem.family:  # several platform profiles, one feedback law
         from colloc_balance.studies.family import run_family
 
-        gains = None
-        if args.start_from:  # every profile starts on its own replay of that case's law
-            from colloc_balance.studies.family import law_of_case
+        gains, members = None, None
+        starts = args.start_from or []
+        try:
+            if len(starts) == 1:  # every profile starts on its own replay of that case's law
+                from colloc_balance.studies.family import law_of_case
 
-            try:
-                gains = law_of_case(problem, args.start_from)
-            except (ValueError, FileNotFoundError) as exc:
-                print(f"error: {exc}", file=sys.stderr)
-                return 2
-        fam = run_family(problem, args.out, print_level=args.print_level, law_gains=gains)
+                gains = law_of_case(problem, starts[0])
+            elif starts:  # every profile starts on its own optimum, solved alone
+                from colloc_balance.studies.family import member_folders
+
+                if len(starts) != len(problem.family):
+                    raise ValueError(f"--start-from given {len(starts)} times for a family of {len(problem.family)} "
+                                     "profiles: give one case (its law starts every profile) or one per profile, in "
+                                     "the file's order")
+                members = member_folders(problem, starts)
+        except (ValueError, FileNotFoundError) as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        fam = run_family(problem, args.out, print_level=args.print_level, law_gains=gains, members=members)
         return 0 if fam["success"] and all(r["collocation_accepted"] and r["forward_accepted"]
                                            for r in fam["profiles"]) else 1
     guess = None
+    if args.start_from and len(args.start_from) > 1:
+        print(f"error: --start-from given {len(args.start_from)} times; a single case starts from one folder (several "
+              "are for a family of profiles, one per profile)", file=sys.stderr)
+        return 2
     if args.start_from:
         from colloc_balance.studies.case import start_from_case
 
@@ -270,10 +283,11 @@ def build_parser() -> argparse.ArgumentParser:
     so.add_argument("--out", default="results", help="output folder; the case goes to OUT/<case>/ (default results)")
     so.add_argument("--intervals", type=_count(3), default=None, help="override mesh.intervals")
     so.add_argument("--print-level", type=int, default=None, help="Ipopt print level (default from the problem, 5)")
-    so.add_argument("--start-from", metavar="CASE_DIR", default=None,
+    so.add_argument("--start-from", metavar="CASE_DIR", action="append", default=None,
                     help="start from a finished case folder of this problem (e.g. another weighting's), warm, on "
                          "that case's mesh; a family of profiles starts every profile on its own replay of that "
-                         "case's feedback law")
+                         "case's feedback law, or, given once per profile (in the file's order), every profile on "
+                         "its own optimum solved alone, one set of gains fitted to all of them")
     _add_set(so)
     _add_no_figures(so)
     so.set_defaults(func=_cmd_solve)

@@ -899,32 +899,46 @@ def test_a_standing_law_found_for_another_standing_is_refused(tmp_path):
 
 
 @pytest.mark.figures  # a feedback case's own figures (gains heat map, contributions) are drawn here
-def test_a_family_starts_on_the_replays_of_a_finished_cases_law(tmp_path):
+def test_a_family_starts_on_the_replays_of_a_finished_cases_law_or_on_every_profiles_own_optimum(tmp_path,
+                                                                                                   monkeypatch):
     """``solve FAMILY --start-from CASE``: the case's optimised law (its gains) starts every profile, each on its own
     replay of that law under its own profile; a profile with the case's own perturbation starts on exactly the
     case's policy replay, inside the bounds (the same integrator on the same inputs: to round-off, 1e-9). A case of
-    another law is refused, naming the control block."""
+    another law is refused, naming the control block. ``--start-from A --start-from B`` (one folder per profile, in
+    order): every profile starts on its own optimum's trajectory as it is, with one set of gains fitted to all of
+    them (non-negative least squares on every member's optimum, as the open-loop fit does); folders out of order or
+    too many are refused, naming the folder and the profile, before anything is built."""
     import yaml
 
+    from colloc_balance.cli import main
+    from colloc_balance.output.results import FIGURES_ENV
     from colloc_balance.solver.family import family_starts
+    from colloc_balance.solver.feedback_start import open_loop_fit_data, shared_fitted_gains
     from colloc_balance.studies.case import run_case
-    from colloc_balance.studies.family import law_of_case
+    from colloc_balance.studies.family import law_of_case, member_folders
     from colloc_balance.transcription.ocp import build_ocp
     from colloc_balance.verify.policy import policy_replay
 
     shipped = ROOT / "problems" / "feedback" / "set1_trunk.yaml"  # a law that holds: the shipped standing law under it
     small = {"mesh.intervals": 6, "solver.print_level": 0, "solver.max_iterations": 3}
-    sol, _ = run_case(load_problem(shipped, small), tmp_path / "one", print_level=0, log=lambda *a: None)
-    folder = tmp_path / "one" / "set1_trunk_feedback"
+    slow = {"peak_acceleration_g": 0.2, "peak_velocity_cm_s": 25.0}
+    sols, folders = [], []
+    for name, pert in (("same", {}), ("slow", slow)):
+        own = tmp_path / f"{name}.yaml"  # the profile alone: the family's case file, its perturbation and case name
+        own.write_text(yaml.safe_dump({"extends": str(shipped), "case": f"fam_{name}", "perturbation": pert}))
+        sol, _ = run_case(load_problem(own, small), tmp_path / "one", print_level=0, log=lambda *a: None)
+        sols.append(sol)
+        folders.append(tmp_path / "one" / f"fam_{name}")
+        monkeypatch.setenv(FIGURES_ENV, "none")  # the figures of the first case only
+    sol, folder = sols[0], folders[0]
     for name in ("gains.png", "feedback_contributions.png", "trajectories.png", "motion.gif"):
         assert (folder / name).stat().st_size > 10_000, name
         assert f'src="{name}"' in (folder / "index.html").read_text(), name
-    doc = {"extends": str(shipped), "case": "fam",
-           "perturbations": [{"name": "same"}, {"name": "slow", "peak_acceleration_g": 0.2, "peak_velocity_cm_s": 25.0}]}
+    doc = {"extends": str(shipped), "case": "fam", "perturbations": [{"name": "same"}, {"name": "slow", **slow}]}
     f = tmp_path / "fam.yaml"
     f.write_text(yaml.safe_dump(doc))
     problem = load_problem(f, small)
-    gains = law_of_case(problem, tmp_path / "one" / "set1_trunk_feedback")
+    gains = law_of_case(problem, folder)
     lay = sol.ocp.layout
     np.testing.assert_array_equal(gains, np.asarray(sol.w)[lay.size - lay.n_gains:])
     problems = [problem.profile(i) for i in range(2)]
@@ -938,12 +952,27 @@ def test_a_family_starts_on_the_replays_of_a_finished_cases_law(tmp_path):
     np.testing.assert_allclose(x[0], replay, atol=1e-9)
     assert np.max(np.abs(x[1] - x[0])) > 1e-3  # the other profile's replay of the same law
     assert all("given law" in r["from"] for r in records)
+    # every profile on its own optimum, one fitted law
+    starts, records, _ = family_starts(ocps, problems, log=lambda *a: None, members=member_folders(problem, folders))
+    fitted = shared_fitted_gains(ocps[0].feedback, [open_loop_fit_data(s) for s in sols])
+    head = lay.size - lay.n_gains
+    for o, v, s, r in zip(ocps, starts, sols, records):
+        np.testing.assert_array_equal(np.asarray(v)[head:], np.clip(fitted, o.lbw[head:], o.ubw[head:]))
+        np.testing.assert_array_equal(np.asarray(v)[:head], np.clip(np.asarray(s.w)[:head], o.lbw[:head], o.ubw[:head]))
+        assert "own optimum" in r["from"] and r["shared_law_max_excitation_miss"] >= 0.0
+    with pytest.raises(ValueError, match=r"fam_slow.*is not profile 1 of the family, 'fam_same'"):
+        member_folders(problem, folders[::-1])
+    with pytest.raises(ValueError, match="3 case folders for a family of 2 profiles"):
+        member_folders(problem, folders + folders[:1])
+    assert main(["solve", str(f), "--out", str(tmp_path / "out"), "--set", "mesh.intervals=6",
+                 "--start-from", str(folders[1]), "--start-from", str(folders[0])]) == 2  # before anything is built
+    assert not (tmp_path / "out").exists()
     with pytest.raises(ProblemFileError, match="rectification_width: null"):  # law.yaml's width, meaningless here
         load_problem(f, {**small, "control.rectification": "none"})
     other = load_problem(f, {**small, "control.rectification": "none", "control.rectification_width": None})
     assert other.control.rectification == "none"
     with pytest.raises(ValueError, match="control block"):
-        law_of_case(other, tmp_path / "one" / "set1_trunk_feedback")
+        law_of_case(other, folder)
 
 
 def test_the_laws_slope_at_a_point_is_its_derivative():
@@ -1049,3 +1078,4 @@ def test_the_law_at_every_collocation_point_sets_the_midpoints_as_the_replay_doe
     finally:
         policy.policy_control = original
     np.testing.assert_allclose(as_collocated, interval_check(sol), rtol=0, atol=1e-4)
+

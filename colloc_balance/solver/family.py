@@ -107,16 +107,59 @@ class FamilySolver:
         return out
 
 
+def member_starts(ocps: list[OCP], problems: list[Problem], members: list[dict], log=print
+                  ) -> tuple[list[np.ndarray], list[dict]]:
+    """A start vector per profile from that profile's own optimum, solved alone (``members``: per profile, in
+    order, {"folder", "summary" (its summary.json), "w", "lam_g", "lam_x", "nodes_s"}): its trajectory as it is,
+    and one set of gains for all, fitted to every member's optimum at once by non-negative least squares (as
+    ``open_loop_fit`` fits them to open-loop optima). ``studies.family.member_folders`` checks that each is its
+    profile's problem; raises ValueError naming a folder solved on another mesh."""
+    from colloc_balance.solver.feedback_start import open_loop_fit_data, shared_fitted_gains
+    from colloc_balance.solver.ipopt import solution_from_vectors
+
+    if len(members) != len(problems):
+        raise ValueError(f"{problems[0].file}: {len(members)} case folders for a family of {len(problems)} profiles: "
+                         "give one folder (its law starts every profile) or one per profile, in the file's order")
+    sols = []
+    for o, p, m in zip(ocps, problems, members):
+        nodes = m.get("nodes_s")
+        if (nodes is not None and not np.array_equal(np.asarray(nodes), o.nodes)) or len(m["w"]) != o.layout.size:
+            raise ValueError(f"{m['folder']}: solved on another mesh than the family's ({len(o.nodes) - 1} intervals): "
+                             "give a case of the profile solved with the mesh loop off")
+        sols.append(solution_from_vectors(o, p, m["w"], m["lam_g"], m["lam_x"]))
+    law, lay = ocps[0].feedback, ocps[0].layout
+    data = [open_loop_fit_data(s) for s in sols]
+    gains = shared_fitted_gains(law, data)
+    vectors, records = [], []
+    for o, p, m, s, (sig, e_nodes) in zip(ocps, problems, members, sols, data):
+        w = np.array(s.w, float)
+        w[lay.size - lay.n_gains:] = gains
+        off = float(np.max(np.abs(law.excitation(gains, sig) - e_nodes)))
+        log(f"family start: {p.case} from its own optimum in {m['folder']} (objective alone {s.objective:.6g}); "
+            f"the shared law misses its excitations by up to {off:.3f}")
+        vectors.append(np.clip(w, o.lbw, o.ubw))
+        records.append({"from": f"this profile's own optimum solved alone ({m['folder']}), one set of gains fitted to "
+                                "every profile's optimum by non-negative least squares", "folder": str(m["folder"]),
+                        "objective_alone": s.objective, "shared_law_max_excitation_miss": off})
+    return vectors, records
+
+
 def family_starts(ocps: list[OCP], problems: list[Problem], log=print,
-                  law_gains: np.ndarray | None = None) -> tuple[list[np.ndarray], list[dict], float]:
+                  law_gains: np.ndarray | None = None, members: list[dict] | None = None
+                  ) -> tuple[list[np.ndarray], list[dict], float]:
     """A start vector per profile as ``control.start`` asks (``ipopt.feedback_start``), with one set of gains
     for all: ``open_loop_fit`` fits them to every profile's open-loop optimum at once; ``standing_law`` starts
     every profile on its own replay of the standing law (optimised gains 0); ``standing`` is the default guess.
-    Given ``law_gains`` (a finished case's law), every profile starts on its own replay of that law instead.
+    Given ``law_gains`` (a finished case's law), every profile starts on its own replay of that law instead;
+    given ``members`` (every profile's own optimum, ``member_starts``), on those.
     Returns (vectors, records, the wall time of making them all, s)."""
     from colloc_balance.solver.ipopt import feedback_start, open_loop_optimum, open_loop_start_record
 
     control = problems[0].control
+    if members is not None:
+        t = time.perf_counter()
+        vectors, records = member_starts(ocps, problems, members, log)
+        return vectors, records, time.perf_counter() - t
     if law_gains is not None:
         from colloc_balance.solver.feedback_start import start_from_law
 
@@ -146,15 +189,16 @@ def family_starts(ocps: list[OCP], problems: list[Problem], log=print,
 
 
 def solve_family(problem: Problem, print_level: int | None = None, log=print,
-                 law_gains: np.ndarray | None = None) -> list[Solution]:
+                 law_gains: np.ndarray | None = None, members: list[dict] | None = None) -> list[Solution]:
     """Every profile of ``problem``'s family on the problem's mesh, one shared law (see the module docstring),
-    started as ``control.start`` asks, or on the replays of ``law_gains`` (``family_starts``)."""
+    started as ``control.start`` asks, on the replays of ``law_gains`` or on every profile's own optimum
+    (``members``; ``family_starts``)."""
     problems = [problem.profile(i) for i in range(len(problem.family))]
     t = time.perf_counter()
     ocps = [build_ocp(p) for p in problems]
     log(f"family {problem.case}: {len(ocps)} profiles, {sum(o.layout.size for o in ocps)} variables "
         f"({ocps[0].layout.n_gains} shared gains), built in {time.perf_counter() - t:.1f} s")
-    starts, records, start_s = family_starts(ocps, problems, log, law_gains)
+    starts, records, start_s = family_starts(ocps, problems, log, law_gains, members)
     sols = FamilySolver(ocps, print_level=print_level).solve(problems, starts=starts)
     for s, r in zip(sols, records):
         s.start = r

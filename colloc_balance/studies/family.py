@@ -30,17 +30,44 @@ def law_of_case(problem: Problem, folder: str | Path) -> np.ndarray:
     return np.asarray(sol.w, float)[lay.size - lay.n_gains:]
 
 
+def member_folders(problem: Problem, folders: list[str | Path]) -> list[dict]:
+    """Every profile's own finished case folder (one per profile of ``problem``'s family, in its order) read for
+    ``solver.family.member_starts``: its summary and its primal-dual vectors and mesh. Raises ValueError naming a
+    folder whose case is not its profile's problem (case and configuration hash)."""
+    if len(folders) != len(problem.family):
+        raise ValueError(f"{problem.file}: {len(folders)} case folders for a family of {len(problem.family)} profiles: "
+                         "give one folder (its law starts every profile) or one per profile, in the file's order")
+    out = []
+    for i, f in enumerate(map(Path, folders)):
+        try:
+            summ = json.loads((f / "summary.json").read_text())
+            data = np.load(f / "solution.npz")
+        except FileNotFoundError as exc:
+            raise FileNotFoundError(f"{f}: not a finished case folder (no {Path(exc.filename).name}); give a "
+                                    "folder written by `colloc-balance solve`") from exc
+        p = problem.profile(i)
+        if summ.get("case") != p.case or summ.get("config_hash") != p.config_hash():
+            raise ValueError(f"{f}: case {summ.get('case')!r} (configuration {summ.get('config_hash')}) is not "
+                             f"profile {i + 1} of the family, {p.case!r} (configuration {p.config_hash()}); solve "
+                             "that profile alone (a problem file extending the family's own case file, with the "
+                             "profile's perturbation keys and case name) and give the folders in the family's order")
+        out.append({"folder": str(f), "summary": summ, "w": data["w"], "lam_g": data["lam_g"],
+                    "lam_x": data["lam_x"], "nodes_s": data["nodes_s"] if "nodes_s" in data.files else None})
+    return out
+
+
 def run_family(problem: Problem, out_dir: str | Path, print_level: int | None = None, log=print,
-               law_gains: np.ndarray | None = None) -> dict:
+               law_gains: np.ndarray | None = None, members: list[dict] | None = None) -> dict:
     """Solve, check and write a family; returns the family summary (``family.json``). ``law_gains``: a law
-    (``law_of_case``) every profile starts on, replayed under its own profile; None: ``control.start``."""
+    (``law_of_case``) every profile starts on, replayed under its own profile; ``members``: every profile's own
+    optimum (``member_folders``), the shared gains fitted to all of them; neither: ``control.start``."""
     from colloc_balance.output.feedback import control_summary
     from colloc_balance.output.results import format_summary
 
     folder = check_output_folder(Path(out_dir) / problem.case, n_cases=len(problem.family),
                                  n_points=problem.n_points)
     remove_partial_folders(folder)
-    sols = solve_family(problem, print_level=print_level, log=log, law_gains=law_gains)
+    sols = solve_family(problem, print_level=print_level, log=log, law_gains=law_gains, members=members)
     rows = []
     for sol in sols:
         summ = write_checked_case(folder, sol.problem, sol, [{**attempt_record("default guess (family)", sol),
