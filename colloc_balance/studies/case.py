@@ -84,25 +84,30 @@ def case_checkpoint(out_dir: Path, problem: Problem, guess: Solution | None):
     return Checkpoint(checkpoint_folder(out_dir, problem.case), f"{problem.config_hash()} start={start}")
 
 
+def read_case_files(folder: Path) -> tuple[dict, object]:
+    """(summary.json as a dict, solution.npz as numpy's NpzFile) of a finished case folder; FileNotFoundError naming
+    what is missing."""
+    import json
+
+    import numpy as np
+
+    try:
+        return json.loads((folder / "summary.json").read_text()), np.load(folder / "solution.npz")
+    except FileNotFoundError as exc:
+        raise FileNotFoundError(f"{folder}: not a finished case folder (no {Path(exc.filename).name}); give a "
+                                "folder written by `colloc-balance solve` or `sweep`") from exc
+
+
 def load_case(folder: str | Path) -> Solution:
     """The Solution written to a case folder (its problem file and overrides from summary.json, the
     primal-dual vectors and mesh from solution.npz), re-transcribed, for replays and comparisons. Raises
     ValueError when that problem no longer resolves to the configuration the case was solved with (its
     ``config_hash``): the vectors would be read as another NLP's."""
-    import json
-
-    import numpy as np
-
     from colloc_balance.solver.ipopt import solution_from_vectors
     from colloc_balance.transcription.ocp import build_ocp
 
     folder = Path(folder)
-    try:
-        summ = json.loads((folder / "summary.json").read_text())
-        data = np.load(folder / "solution.npz")
-    except FileNotFoundError as exc:
-        raise FileNotFoundError(f"{folder}: not a finished case folder (no {Path(exc.filename).name}); give a "
-                                "folder written by `colloc-balance solve` or `sweep`") from exc
+    summ, data = read_case_files(folder)
     problem = load_problem(summ["problem_file"], summ.get("overrides") or None)
     if problem.family:
         names = [problem.profile(i).case for i in range(len(problem.family))]

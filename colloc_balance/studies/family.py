@@ -12,7 +12,7 @@ import numpy as np
 from colloc_balance.output.folders import check_output_folder, remove_partial_folders
 from colloc_balance.problem.problem_file import Problem
 from colloc_balance.solver.family import solve_family
-from colloc_balance.studies.case import attempt_record, write_checked_case
+from colloc_balance.studies.case import attempt_record, read_case_files, write_checked_case
 
 
 def law_of_case(problem: Problem, folder: str | Path) -> np.ndarray:
@@ -39,12 +39,7 @@ def member_folders(problem: Problem, folders: list[str | Path]) -> list[dict]:
                          "give one folder (its law starts every profile) or one per profile, in the file's order")
     out = []
     for i, f in enumerate(map(Path, folders)):
-        try:
-            summ = json.loads((f / "summary.json").read_text())
-            data = np.load(f / "solution.npz")
-        except FileNotFoundError as exc:
-            raise FileNotFoundError(f"{f}: not a finished case folder (no {Path(exc.filename).name}); give a "
-                                    "folder written by `colloc-balance solve`") from exc
+        summ, data = read_case_files(f)
         p = problem.profile(i)
         if summ.get("case") != p.case or summ.get("config_hash") != p.config_hash():
             raise ValueError(f"{f}: case {summ.get('case')!r} (configuration {summ.get('config_hash')}) is not "
