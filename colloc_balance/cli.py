@@ -120,7 +120,7 @@ def _cmd_solve(args) -> int:
         from colloc_balance.studies.case import start_from_case
 
         try:
-            guess = start_from_case(problem, args.start_from)
+            guess = start_from_case(problem, args.start_from[0])
         except (ValueError, FileNotFoundError) as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2

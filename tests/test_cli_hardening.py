@@ -293,7 +293,7 @@ def test_stabilise_writes_a_standing_law_the_problem_then_reads(tmp_path, capsys
 def test_solve_starts_from_a_finished_case_and_refuses_one_of_another_nlp(tmp_path, capsys):
     """``solve --start-from CASE_DIR``: the same problem restarted from its own optimum needs at most 3 Ipopt
     iterations (from the default guess it needs 47) and reaches the same objective; a case of another mesh (loop
-    off) or of another NLP is refused with exit 2, saying what differs."""
+    off) or of another NLP is refused with exit 2, saying what differs; so are two folders for one case."""
     from colloc_balance.cli import main
 
     prob = str(PROBLEMS / "set1_trunk.yaml")
@@ -313,6 +313,8 @@ def test_solve_starts_from_a_finished_case_and_refuses_one_of_another_nlp(tmp_pa
     feedback = str(PROBLEMS / "feedback" / "set1_trunk.yaml")
     assert main(["solve", feedback, "--out", str(tmp_path / "d"), "--start-from", case, *base]) == 2
     assert "another model, control or options" in capsys.readouterr().err
+    assert main(["solve", prob, "--out", str(tmp_path / "e"), "--start-from", case, "--start-from", case, *base]) == 2
+    assert "a single case starts from one folder" in capsys.readouterr().err
 
 
 def test_a_file_without_format_says_it_is_not_a_problem_on_its_own(capsys):
