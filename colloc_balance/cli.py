@@ -100,11 +100,7 @@ def _cmd_solve(args) -> int:
             elif starts:  # every profile starts on its own optimum, solved alone
                 from colloc_balance.studies.family import member_folders
 
-                if len(starts) != len(problem.family):
-                    raise ValueError(f"--start-from given {len(starts)} times for a family of {len(problem.family)} "
-                                     "profiles: give one case (its law starts every profile) or one per profile, in "
-                                     "the file's order")
-                members = member_folders(problem, starts)
+                members = member_folders(problem, starts)  # one per profile, checked there
         except (ValueError, FileNotFoundError) as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2

@@ -54,7 +54,19 @@ def support_interval_m(model: Model, sole_planes=None) -> tuple[float, float]:
                  for x in (p.heel_m, p.toe_m) for z in (p.v_min_m, p.v_max_m)]
         return min(along), max(along)
     c = model.contact
-    rot = np.eye(3) if model.root_rotation is None else np.asarray(model.root_rotation, float).reshape(3, 3)
-    offset = np.asarray(model.root_offset_m, float)
-    along = [float((offset + rot @ np.array([x, c.sole_y_m, 0.0])) @ axis) for x in (c.heel_x_m, c.toe_x_m)]
+    along = [float(_on_platform_m(model, x, c.sole_y_m) @ axis) for x in (c.heel_x_m, c.toe_x_m)]
     return min(along), max(along)
+
+
+def sole_height_m(model: Model, sole_planes=None) -> float:
+    """Height of the sole above the platform origin (m): the root's sole line (2D), the feet's mean (3D,
+    ``Dynamics.sole_planes``)."""
+    if model.is_3d:
+        return float(np.mean([p.plane_y_m for p in sole_planes]))
+    return float(_on_platform_m(model, 0.0, model.contact.sole_y_m)[1])
+
+
+def _on_platform_m(model: Model, x_m: float, y_m: float) -> np.ndarray:
+    """A point (x, y, 0) of the 2D root body's frame in the platform frame at its origin (m)."""
+    rot = np.eye(3) if model.root_rotation is None else np.asarray(model.root_rotation, float).reshape(3, 3)
+    return np.asarray(model.root_offset_m, float) + rot @ np.array([x_m, y_m, 0.0])

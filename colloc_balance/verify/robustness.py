@@ -24,7 +24,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from colloc_balance.dynamics.contact import support_interval_m
+from colloc_balance.dynamics.contact import sole_height_m, support_interval_m
 from colloc_balance.problem import perturbation as pert
 from colloc_balance.transcription.outcomes import peaks_of
 
@@ -53,14 +53,6 @@ def variant_profiles(perturbation, variation: float = 0.2) -> list[tuple[str, ob
     return out
 
 
-def _sole_height_m(model, sole_planes) -> float:
-    """Height of the sole plane above the platform origin (m): the root's sole line (2D), the feet's mean (3D)."""
-    if model.is_3d:
-        return float(np.mean([p.plane_y_m for p in sole_planes]))
-    rot = np.eye(3) if model.root_rotation is None else np.asarray(model.root_rotation, float).reshape(3, 3)
-    return float((np.asarray(model.root_offset_m, float) + rot @ np.array([0.0, model.contact.sole_y_m, 0.0]))[1])
-
-
 def margin_of_stability(sol, times: np.ndarray, states: np.ndarray, signals: dict) -> dict:
     """The extrapolated CoM's margin to the base of support along a replay (module docstring).
 
@@ -72,7 +64,7 @@ def margin_of_stability(sol, times: np.ndarray, states: np.ndarray, signals: dic
     rear, front = support_interval_m(model, dyn.sole_planes)
     z = np.zeros(n_q)
     com = np.array(dyn.com(sol.states[:n_q, 0], z, z, float(ocp.platform[0, 0]), 0.0, 0.0)[0]).ravel()
-    length = float(com[1] - _sole_height_m(model, dyn.sole_planes))
+    length = float(com[1] - sole_height_m(model, dyn.sole_planes))
     omega0 = float(np.sqrt(abs(model.gravity_m_s2[1]) / length))
     x = ocp.com0_x_m + np.asarray(signals["x_cm"], float) / 100.0
     xcom = x + np.asarray(signals["xdot_cm_s"], float) / 100.0 / omega0
