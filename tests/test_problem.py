@@ -172,3 +172,23 @@ def test_speed_only_keys_leave_the_hash_alone():
     a = load_problem(PROBLEMS / "set1_com.yaml")
     assert load_problem(PROBLEMS / "set1_com.yaml", {"solver.compile": True}).config_hash() == a.config_hash()
     assert load_problem(PROBLEMS / "set1_com.yaml", {"solver.tolerance": 1e-7}).config_hash() != a.config_hash()
+
+
+def test_a_referenced_file_enters_the_hash_by_its_content_not_its_path(tmp_path):
+    """A moved clone or results folder keeps its finished cases: the standing law is hashed by its bytes, so a copy
+    at another path gives the same hash and a changed file a different one."""
+    import numpy as np
+    f = PROBLEMS / "feedback" / "set1_trunk.yaml"
+    a = load_problem(f)
+    law = Path(a.control.standing_law)
+    copy = tmp_path / "elsewhere" / law.name
+    copy.parent.mkdir()
+    copy.write_bytes(law.read_bytes())
+    assert load_problem(f, {"control.standing_law": str(copy)}).config_hash() == a.config_hash()
+    with np.load(law) as z:
+        data = {k: z[k] for k in z.files}
+    key = next(k for k, v in data.items() if v.dtype.kind == "f")
+    data[key] = data[key] * 1.01
+    changed = tmp_path / "changed.npz"
+    np.savez(changed, **data)
+    assert load_problem(f, {"control.standing_law": str(changed)}).config_hash() != a.config_hash()

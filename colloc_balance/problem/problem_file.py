@@ -269,11 +269,22 @@ class Problem:
         how fast the answer comes and never the answer (``SPEED_ONLY_KEYS``): a finished case stays finished
         when a sweep is resumed with them changed."""
         text = model_text if model_text is not None else Path(self.model_file).read_text()
-        resolved = {k: ({kk: vv for kk, vv in v.items() if f"{k}.{kk}" not in SPEED_ONLY_KEYS}
+        resolved = {k: ({kk: _content_of(f"{k}.{kk}", vv) for kk, vv in v.items() if f"{k}.{kk}" not in SPEED_ONLY_KEYS}
                         if isinstance(v, dict) else v) for k, v in self.resolved.items()}
         payload = json.dumps({"problem": resolved, "model_sha256": hashlib.sha256(text.encode()).hexdigest()},
                              sort_keys=True, default=str)
         return hashlib.sha256(payload.encode()).hexdigest()[:16]
+
+
+FILE_KEYS = frozenset({"control.standing_law", "perturbation.file"})
+
+
+def _content_of(key: str, value):
+    """A referenced file (``FILE_KEYS``) by the SHA-256 of its bytes, so that the same files at another path (a moved
+    clone or results folder) give the same configuration hash; any other value as it is."""
+    if key in FILE_KEYS and isinstance(value, str) and Path(value).is_file():
+        return "sha256:" + hashlib.sha256(Path(value).read_bytes()).hexdigest()
+    return value
 
 
 def _merge(base: dict, over: dict) -> dict:
