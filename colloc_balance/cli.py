@@ -143,10 +143,30 @@ def _cmd_sweep(args) -> int:
 def _cmd_robustness(args) -> int:
     from colloc_balance.studies.case import write_robustness
 
+    profiles = [(f"--profile {text}", _profile_keys(text)) for text in args.profile]
+    variation = args.variation if args.variation is not None else (None if profiles else 0.2)
     for folder in args.case:
         print(f"{folder}:")
-        write_robustness(folder, args.variation)
+        write_robustness(folder, variation, profiles=profiles)
     return 0
+
+
+def _profile_keys(text: str) -> dict:
+    """``--profile peak_acceleration_g=0.25,peak_velocity_cm_s=30`` -> {perturbation key: value}; a trace's file is
+    taken relative to the current directory."""
+    from colloc_balance.problem.problem_file import parse_assignment
+
+    out = {}
+    for part in text.split(","):
+        try:
+            key, value = parse_assignment(part)
+        except ValueError as exc:
+            raise ValueError(f"--profile {exc} (perturbation keys, e.g. peak_acceleration_g=0.25,"
+                             "peak_velocity_cm_s=30)") from exc
+        if key == "file" and isinstance(value, str):
+            value = str(Path(value).expanduser().resolve())
+        out[key] = value
+    return out
 
 
 def _check_backend(args) -> None:
@@ -348,7 +368,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "(peak acceleration and velocity -/+ VARIATION): a feedback law through itself, an open-loop "
                         "optimum as it is and stabilised")
     rb.add_argument("case", nargs="+", help="case folders, e.g. results/set1_com results/set1_com_feedback")
-    rb.add_argument("--variation", type=float, default=0.2, help="relative change of each profile peak (default 0.2)")
+    rb.add_argument("--variation", type=float, default=None,
+                    help="relative change of each profile peak (default 0.2; with --profile, only when given)")
+    rb.add_argument("--profile", action="append", default=[], metavar="KEY=VALUE[,KEY=VALUE...]",
+                    help="one more profile to replay on: the case's own perturbation with these keys changed, e.g. "
+                         "peak_acceleration_g=0.25,peak_velocity_cm_s=30 or type=trace,file=walk.csv; repeatable")
     rb.set_defaults(func=_cmd_robustness)
     rp = sub.add_parser("report", help="figures (PNG, PDF) and a Markdown table of a sweep's results")
     rp.add_argument("folder", nargs="+", help="the --out folder of a sweep; several folders (variants of the same "

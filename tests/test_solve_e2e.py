@@ -371,6 +371,51 @@ def test_a_case_whose_problem_file_changed_since_is_refused_not_read_as_another_
         load_case(folder)
 
 
+def test_robustness_replays_on_the_profiles_a_user_names_read_onto_the_cases_own(tmp_path, coarse, capsys):
+    """``robustness CASE --profile KEYS``: each profile is the case's own perturbation with those keys changed (the
+    displacement and onset kept), replayed like the built-in variations and labelled by its peaks; with
+    ``--profile`` alone the -/+ variations are not run; a bad key is refused naming the flag and the key."""
+    import yaml
+
+    from colloc_balance.cli import main
+    from colloc_balance.problem import perturbation as pert
+    from colloc_balance.problem.problem_file import ProblemFileError, profile_of
+    from colloc_balance.verify.robustness import profile_label
+
+    p, _, sol = coarse
+    other, spec = profile_of(p, {"peak_acceleration_g": 0.3, "peak_velocity_cm_s": 30})
+    assert isinstance(other, pert.RampHold) and spec["peak_acceleration_g"] == 0.3
+    assert other.peak_acceleration_m_s2 == pytest.approx(0.3 * pert.G0) and other.peak_velocity_m_s == 0.3
+    assert (other.displacement_m, other.onset_s, other.direction) == (p.perturbation.displacement_m,
+                                                                       p.perturbation.onset_s, p.perturbation.direction)
+    assert profile_label(other) == "0.3 g, 30 cm/s"
+    assert profile_label(profile_of(p, {"displacement_cm": 8})[0]) == "0.4 g, 35 cm/s, 8 cm"
+    assert isinstance(profile_of(p, {"type": "none"})[0], pert.Still)
+    with pytest.raises(ProblemFileError, match=r"--profile x: key 'perturbation.peak_accel'"):
+        profile_of(p, {"peak_accel": 0.3}, "--profile x")
+
+    f = tmp_path / "mine.yaml"
+    f.write_text(yaml.safe_dump({"extends": str(PROBLEMS / "set1_com.yaml"),
+                                 "mesh": {"intervals": COARSE_INTERVALS, "convergence": {"enabled": False}}}))
+    folder = tmp_path / "set1_com"
+    folder.mkdir()
+    (folder / "summary.json").write_text(json.dumps({"problem_file": str(f), "overrides": {}, "case": "set1_com",
+                                                     "config_hash": load_problem(f).config_hash(),
+                                                     "solver": {"status": sol.status}}))
+    np.savez(folder / "solution.npz", w=sol.w, lam_g=sol.lam_g, lam_x=sol.lam_x, nodes_s=sol.ocp.nodes)
+    assert main(["robustness", str(folder), "--profile", "peak_acceleration_g=0.3,peak_velocity_cm_s=30"]) == 0
+    out = json.loads((folder / "robustness.json").read_text())
+    assert [(r["replay"], r["profile"]) for r in out["replays"]] == [
+        ("open_loop", "optimised"), ("stabilised", "optimised"),
+        ("open_loop", "0.3 g, 30 cm/s"), ("stabilised", "0.3 g, 30 cm/s")]
+    assert out["variation"] is None and out["profiles"][0]["peak_velocity_cm_s"] == 30
+    mine = out["replays"][3]
+    assert mine["profile_peak_acceleration_g"] == pytest.approx(0.3) and mine["profile_peak_velocity_cm_s"] == 30
+    assert mine["outcome"] in ("stands", "falls", "does_not_settle") and "0.3 g, 30 cm/s" in capsys.readouterr().out
+    assert main(["robustness", str(folder), "--profile", "peak_accel=0.3"]) == 2
+    assert "--profile peak_accel=0.3: key 'perturbation.peak_accel'" in capsys.readouterr().err
+
+
 def test_without_figures_every_data_file_and_the_page_are_written_and_the_setting_is_checked(
         tmp_path, coarse, coarse_checks, monkeypatch):
     """``--no-figures`` (COLLOC_BALANCE_FIGURES=none): the data files, the summary and a page whose every link

@@ -759,6 +759,16 @@ def _number_if_numeric(v):
         return v
 
 
+def profile_of(problem: Problem, keys: dict, source: str = "--profile"):
+    """Another platform profile for ``problem``: its own ``perturbation`` with ``keys`` (perturbation keys, e.g.
+    {"peak_acceleration_g": 0.25}) changed, read as a problem file reads it (an entry of another ``type``
+    replaces the mapping). The perturbation and its spec (the merged keys); errors name ``source``."""
+    base = problem.perturbation_spec
+    same_type = keys.get("type", base.get("type", "ramp_hold")) == base.get("type", "ramp_hold")
+    spec = _merge(base, keys) if same_type else dict(keys)
+    return _perturbation(_R(source), spec, problem.direction_deg), spec
+
+
 def parse_assignment(text: str) -> tuple[str, Any]:
     """``"weights.k_theta=10"`` -> ("weights.k_theta", 10): a dotted key and a YAML value."""
     key, sep, value = text.partition("=")

@@ -185,18 +185,23 @@ def robustness_line(r: dict) -> str:
                          f" deg; least margin of stability {mos['min_margin_cm']:.2f} cm at {mos['min_margin_time_s']:.2f} s")
 
 
-def write_robustness(folder: str | Path, variation: float = 0.2, log=print) -> list[dict]:
+def write_robustness(folder: str | Path, variation: float | None = 0.2, log=print,
+                     profiles: list[tuple[str, dict]] = ()) -> list[dict]:
     """``robustness.json`` and ``robustness.csv`` in a case folder: its optimum replayed on profiles it was
-    not optimised for (``verify.robustness``)."""
+    not optimised for (``verify.robustness``): peaks -/+ ``variation`` (None: none of those) and ``profiles``,
+    (source text, perturbation keys) pairs each read onto the case's own perturbation (``profile_of``)."""
     import csv
     import json
 
+    from colloc_balance.problem.problem_file import profile_of
     from colloc_balance.verify.robustness import robustness
 
     folder = Path(folder)
     sol = load_case(folder)
-    rows = robustness(sol, variation)
+    own = [profile_of(sol.problem, keys, source) for source, keys in profiles]
+    rows = robustness(sol, variation, profiles=[p for p, _ in own])
     (folder / "robustness.json").write_text(json.dumps({"case": sol.problem.case, "variation": variation,
+                                                        "profiles": [spec for _, spec in own],
                                                         "replays": rows}, indent=2, default=float) + "\n")
     keys = ["com_cm", "trunk_deg", "hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg",
             "ankle_plantarflexion_deg"]

@@ -6,7 +6,9 @@ tracking of its own trajectory as the forward verdict, ``stabilised``). The prof
 optimised one with its peak acceleration, and separately its peak velocity, scaled by 1 -/+
 ``variation`` (ramp-and-hold perturbations; the displacement is kept). Each replay reports whether it
 completed and stayed standing (the formulation section 8 end criteria on its last point), its end
-figures, its peaks (formulation section 9, over the collocation points) and its margin of stability.
+figures, its peaks (formulation section 9, over the collocation points) and its margin of stability. Any
+other profiles a user names (``profiles``: a ramp-and-hold with other peaks, a measured trace) are replayed the
+same way.
 
 The margin of stability (Hof, Gazendam and Sinke, J Biomech 2005) is the distance from the extrapolated
 CoM, x + v / omega0 with omega0 = sqrt(g / l) (x, v: the CoM's position and velocity relative to the
@@ -21,6 +23,7 @@ support and then met the end criteria is reported as standing, with the time it 
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
@@ -112,19 +115,43 @@ def _outcome(sol, kind: str, label: str, perturbation, run) -> dict:
             "margin_of_stability": {k: mos[k] for k in ("min_margin_cm", "min_margin_time_s", "left_support_s",
                                                          "support_cm", "pendulum_length_m", "omega0_1_s")},
             "end": {k: figs[k] for k in ("com_cm", "com_vel_cm_s", "trunk_deg", "max_joint_speed_deg_s")},
-            "peaks": pk, "profile_peak_acceleration_g": float(perturbation.peak_acceleration_m_s2 / pert.G0),
-            "profile_peak_velocity_cm_s": float(100 * perturbation.peak_velocity_m_s)}
+            "peaks": pk, **profile_figures(perturbation)}
 
 
-def robustness(sol, variation: float = 0.2, include_nominal: bool = True) -> list[dict]:
+def profile_figures(perturbation) -> dict:
+    """A ramp-and-hold's peak acceleration (g), peak velocity (cm/s) and displacement (cm); {} for another kind."""
+    if not isinstance(perturbation, pert.RampHold):
+        return {}
+    return {"profile_peak_acceleration_g": float(perturbation.peak_acceleration_m_s2 / pert.G0),
+            "profile_peak_velocity_cm_s": float(100 * perturbation.peak_velocity_m_s),
+            "profile_displacement_cm": float(100 * perturbation.displacement_m)}
+
+
+def profile_label(perturbation) -> str:
+    """A short name of a profile for reports: "0.25 g, 30 cm/s" (and "8 cm" when the displacement is not the
+    study's 10 cm), the trace's file name, or "still"."""
+    if isinstance(perturbation, pert.RampHold):
+        f = profile_figures(perturbation)
+        out = f"{f['profile_peak_acceleration_g']:.3g} g, {f['profile_peak_velocity_cm_s']:.3g} cm/s"
+        d = f["profile_displacement_cm"]
+        return out + ("" if abs(d - 10.0) < 1e-9 else f", {d:.3g} cm")
+    if isinstance(perturbation, pert.Trace):
+        return f"trace {Path(perturbation.source).name}" if perturbation.source else "trace"
+    return "still"
+
+
+def robustness(sol, variation: float | None = 0.2, include_nominal: bool = True,
+               profiles: list | None = None) -> list[dict]:
     """Every replay of ``sol`` (policy for a feedback optimum; open loop and stabilised otherwise) on every
-    profile (``variant_profiles``, and the optimised one first when ``include_nominal``)."""
+    profile: the optimised one first when ``include_nominal``, its ``variant_profiles`` unless ``variation`` is
+    None, then ``profiles`` (platform perturbations of the user's own, each labelled by ``profile_label``)."""
     from colloc_balance.verify.policy import policy_replay
     from colloc_balance.verify.simulate import forward_simulate
     from colloc_balance.verify.stabilised import stabilised_replay
 
     profiles = ([("optimised", sol.problem.perturbation)] if include_nominal else []) + \
-        variant_profiles(sol.problem.perturbation, variation)
+        (variant_profiles(sol.problem.perturbation, variation) if variation is not None else []) + \
+        [(profile_label(p), p) for p in profiles or []]
     kinds = ["policy"] if sol.ocp.feedback is not None else ["open_loop", "stabilised"]
     rows = []
     for label, p in profiles:
