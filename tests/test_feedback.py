@@ -907,37 +907,43 @@ def test_a_family_starts_on_the_replays_of_a_finished_cases_law_or_on_every_prof
     another law is refused, naming the control block. ``--start-from A --start-from B`` (one folder per profile, in
     order): every profile starts on its own optimum's trajectory as it is, with one set of gains fitted to all of
     them (non-negative least squares on every member's optimum, as the open-loop fit does); folders out of order or
-    too many are refused, naming the folder and the profile, before anything is built."""
+    too many are refused, naming the folder and the profile, before anything is built. Those optima come from
+    ``--start-alone`` (``solve_profiles_alone``): each profile solved as its own case, kept once finished."""
     import yaml
 
     from colloc_balance.cli import main
     from colloc_balance.output.results import FIGURES_ENV
     from colloc_balance.solver.family import family_starts
     from colloc_balance.solver.feedback_start import open_loop_fit_data, shared_fitted_gains
-    from colloc_balance.studies.case import run_case
-    from colloc_balance.studies.family import law_of_case, member_folders
+    from colloc_balance.studies.case import load_case
+    from colloc_balance.studies.family import law_of_case, member_folders, solve_profiles_alone
     from colloc_balance.transcription.ocp import build_ocp
     from colloc_balance.verify.policy import policy_replay
 
     shipped = ROOT / "problems" / "feedback" / "set1_trunk.yaml"  # a law that holds: the shipped standing law under it
     small = {"mesh.intervals": 6, "solver.print_level": 0, "solver.max_iterations": 3}
     slow = {"peak_acceleration_g": 0.2, "peak_velocity_cm_s": 25.0}
-    sols, folders = [], []
-    for name, pert in (("same", {}), ("slow", slow)):
-        own = tmp_path / f"{name}.yaml"  # the profile alone: the family's case file, its perturbation and case name
-        own.write_text(yaml.safe_dump({"extends": str(shipped), "case": f"fam_{name}", "perturbation": pert}))
-        sol, _ = run_case(load_problem(own, small), tmp_path / "one", print_level=0, log=lambda *a: None)
-        sols.append(sol)
-        folders.append(tmp_path / "one" / f"fam_{name}")
-        monkeypatch.setenv(FIGURES_ENV, "none")  # the figures of the first case only
-    sol, folder = sols[0], folders[0]
-    for name in ("gains.png", "feedback_contributions.png", "trajectories.png", "motion.gif"):
-        assert (folder / name).stat().st_size > 10_000, name
-        assert f'src="{name}"' in (folder / "index.html").read_text(), name
     doc = {"extends": str(shipped), "case": "fam", "perturbations": [{"name": "same"}, {"name": "slow", **slow}]}
     f = tmp_path / "fam.yaml"
     f.write_text(yaml.safe_dump(doc))
     problem = load_problem(f, small)
+    # every profile solved alone first (--start-alone), as its own case; a second call keeps those folders
+    folders = solve_profiles_alone(problem, tmp_path / "one", print_level=0, log=lambda *a: None)
+    assert folders == [tmp_path / "one" / "fam" / "alone" / c for c in ("fam_same", "fam_slow")]
+    sols = [load_case(d) for d in folders]
+    stamps = [(d / "summary.json").stat().st_mtime_ns for d in folders]
+    said = []
+    assert solve_profiles_alone(problem, tmp_path / "one", print_level=0, log=said.append) == folders
+    assert [(d / "summary.json").stat().st_mtime_ns for d in folders] == stamps and all("kept" in m for m in said)
+    # the same profile written by hand (the family's case file, its perturbation and case name) is the same problem
+    own = tmp_path / "slow.yaml"
+    own.write_text(yaml.safe_dump({"extends": str(shipped), "case": "fam_slow", "perturbation": slow}))
+    assert load_problem(own, small).config_hash() == problem.profile(1).config_hash()
+    monkeypatch.setenv(FIGURES_ENV, "none")
+    sol, folder = sols[0], folders[0]
+    for name in ("gains.png", "feedback_contributions.png", "trajectories.png", "motion.gif"):
+        assert (folder / name).stat().st_size > 10_000, name
+        assert f'src="{name}"' in (folder / "index.html").read_text(), name
     gains = law_of_case(problem, folder)
     lay = sol.ocp.layout
     np.testing.assert_array_equal(gains, np.asarray(sol.w)[lay.size - lay.n_gains:])
@@ -966,6 +972,10 @@ def test_a_family_starts_on_the_replays_of_a_finished_cases_law_or_on_every_prof
         member_folders(problem, folders + folders[:1])
     assert main(["solve", str(f), "--out", str(tmp_path / "out"), "--set", "mesh.intervals=6",
                  "--start-from", str(folders[1]), "--start-from", str(folders[0])]) == 2  # before anything is built
+    assert not (tmp_path / "out").exists()
+    assert main(["solve", str(f), "--out", str(tmp_path / "out"), "--start-alone",
+                 "--start-from", str(folders[0])]) == 2  # two answers to where it starts
+    assert main(["solve", str(shipped), "--out", str(tmp_path / "out"), "--start-alone"]) == 2  # one case
     assert not (tmp_path / "out").exists()
     with pytest.raises(ProblemFileError, match="rectification_width: null"):  # law.yaml's width, meaningless here
         load_problem(f, {**small, "control.rectification": "none"})

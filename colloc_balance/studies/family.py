@@ -1,6 +1,7 @@
 """A family of platform profiles with one shared feedback law, end to end: solve them together
 (``solver.family``), replay the policy on every profile, write ``OUT/<case>/`` with one case folder
-per profile, ``family.json`` (the shared gains, every profile's verdicts and peaks) and ``family.csv``."""
+per profile, ``family.json`` (the shared gains, every profile's verdicts and peaks) and ``family.csv``; and,
+to start from, every profile solved alone (``solve_profiles_alone``)."""
 from __future__ import annotations
 
 import csv
@@ -49,6 +50,34 @@ def member_folders(problem: Problem, folders: list[str | Path]) -> list[dict]:
         out.append({"folder": str(f), "summary": summ, "w": data["w"], "lam_g": data["lam_g"],
                     "lam_x": data["lam_x"], "nodes_s": data["nodes_s"] if "nodes_s" in data.files else None})
     return out
+
+
+#: where ``solve FAMILY --start-alone`` writes every profile solved alone: ``OUT/<family case>/alone/<case>_<name>/``
+ALONE_FOLDER = "alone"
+
+
+def solve_profiles_alone(problem: Problem, out_dir: str | Path, print_level: int | None = None,
+                         log=print) -> list[Path]:
+    """Every profile of ``problem``'s family solved alone under the family's law, as its own case
+    (``problem.profile``), into ``OUT/<family case>/alone/``; a folder that already holds that profile's finished
+    solve of the same configuration is kept, not solved again. Returns the folders in the family's order, for
+    ``member_folders``."""
+    from colloc_balance.studies.case import run_case
+    from colloc_balance.studies.sweep import is_done
+
+    alone = Path(out_dir) / problem.case / ALONE_FOLDER
+    folders = []
+    for i in range(len(problem.family)):
+        p = problem.profile(i)
+        if is_done(alone, p):
+            log(f"{p.case}: kept its earlier solve alone ({alone / p.case})")
+        else:
+            log(f"{p.case}: solving profile {i + 1} of {len(problem.family)} alone first")
+            sol, _ = run_case(p, alone, print_level=print_level, log=log)
+            if not sol.success:
+                log(f"{p.case}: alone it ended {sol.status}; the family starts from that last iterate")
+        folders.append(alone / p.case)
+    return folders
 
 
 def run_family(problem: Problem, out_dir: str | Path, print_level: int | None = None, log=print,
