@@ -35,7 +35,7 @@ VARIANTS = {
     "all": {"control.gain_signals": None},
     "task": {"control.gain_signals": TASK},
     "synergies4": {"control.gain_signals": TASK, "control.gains": "synergies", "control.synergies": 4},
-    "none": {"control.gains": "none", "control.feedforward": "free"},
+    "none": {"control.gains": "none", "control.feedforward": "free", "control.gain_signals": None},
 }
 
 
