@@ -176,7 +176,8 @@ def test_speed_only_keys_leave_the_hash_alone():
 
 def test_a_referenced_file_enters_the_hash_by_its_content_not_its_path(tmp_path):
     """A moved clone or results folder keeps its finished cases: the standing law is hashed by its bytes, so a copy
-    at another path gives the same hash and a changed file a different one."""
+    at another path gives the same hash and a changed file a different one; a folder written when the hash took the
+    file's path instead is still recognised."""
     import numpy as np
     f = PROBLEMS / "feedback" / "set1_trunk.yaml"
     a = load_problem(f)
@@ -192,3 +193,16 @@ def test_a_referenced_file_enters_the_hash_by_its_content_not_its_path(tmp_path)
     changed = tmp_path / "changed.npz"
     np.savez(changed, **data)
     assert load_problem(f, {"control.standing_law": str(changed)}).config_hash() != a.config_hash()
+    # a folder written when the hash took the file's absolute path is still this problem's (and only this one's)
+    import json
+
+    from colloc_balance.studies.sweep import is_done
+    legacy = a.known_hashes()[1]
+    assert a.known_hashes()[0] == a.config_hash() and legacy != a.config_hash()
+    folder = tmp_path / "out" / a.case
+    folder.mkdir(parents=True)
+    (folder / "solution.npz").write_bytes(b"")
+    (folder / "summary.json").write_text(json.dumps({"config_hash": legacy}))
+    assert is_done(tmp_path / "out", a)
+    assert legacy not in load_problem(f, {"control.standing_law": str(copy)}).known_hashes()  # the path was in it
+    assert not is_done(tmp_path / "out", load_problem(f, {"control.standing_law": str(changed)}))

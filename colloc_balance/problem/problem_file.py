@@ -267,9 +267,18 @@ class Problem:
     def config_hash(self, model_text: str | None = None) -> str:
         """Hash of the fully resolved configuration, model content included, apart from the keys that change
         how fast the answer comes and never the answer (``SPEED_ONLY_KEYS``): a finished case stays finished
-        when a sweep is resumed with them changed."""
+        when a sweep is resumed with them changed. Referenced files enter by their content (``FILE_KEYS``)."""
+        return self._hash(model_text, _content_of)
+
+    def known_hashes(self) -> list[str]:
+        """The configuration hashes a finished folder of this problem may carry: ``config_hash`` and the one it had
+        before referenced files entered by their content (by their absolute path then), so that folders written
+        before are still this problem's."""
+        return list(dict.fromkeys([self.config_hash(), self._hash(None, lambda key, value: value)]))
+
+    def _hash(self, model_text: str | None, file_value) -> str:
         text = model_text if model_text is not None else Path(self.model_file).read_text()
-        resolved = {k: ({kk: _content_of(f"{k}.{kk}", vv) for kk, vv in v.items() if f"{k}.{kk}" not in SPEED_ONLY_KEYS}
+        resolved = {k: ({kk: file_value(f"{k}.{kk}", vv) for kk, vv in v.items() if f"{k}.{kk}" not in SPEED_ONLY_KEYS}
                         if isinstance(v, dict) else v) for k, v in self.resolved.items()}
         payload = json.dumps({"problem": resolved, "model_sha256": hashlib.sha256(text.encode()).hexdigest()},
                              sort_keys=True, default=str)

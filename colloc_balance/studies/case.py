@@ -128,9 +128,9 @@ def _hashes_of(problem: Problem, summ: dict) -> list[str]:
     case's summary records (``--intervals`` changes the mesh without an override)."""
     mesh = summ.get("mesh") or {}
     first = (mesh.get("history") or [{}])[0].get("intervals", mesh.get("intervals"))
-    out = [problem.config_hash()]
+    out = problem.known_hashes()
     if isinstance(first, int) and first >= 3 and first != problem.mesh.intervals:
-        out.append(problem.with_intervals(first).config_hash())
+        out += problem.with_intervals(first).known_hashes()
     return out
 
 

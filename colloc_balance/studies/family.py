@@ -42,7 +42,7 @@ def member_folders(problem: Problem, folders: list[str | Path]) -> list[dict]:
     for i, f in enumerate(map(Path, folders)):
         summ, data = read_case_files(f)
         p = problem.profile(i)
-        if summ.get("case") != p.case or summ.get("config_hash") != p.config_hash():
+        if summ.get("case") != p.case or summ.get("config_hash") not in p.known_hashes():
             raise ValueError(f"{f}: case {summ.get('case')!r} (configuration {summ.get('config_hash')}) is not "
                              f"profile {i + 1} of the family, {p.case!r} (configuration {p.config_hash()}); solve "
                              "that profile alone (a problem file extending the family's own case file, with the "

@@ -107,7 +107,7 @@ def is_done(out: Path, problem: Problem) -> bool:
     if not f.is_file() or not (out / problem.case / "solution.npz").is_file():
         return False
     try:
-        return json.loads(f.read_text()).get("config_hash") == problem.config_hash()
+        return json.loads(f.read_text()).get("config_hash") in problem.known_hashes()
     except (json.JSONDecodeError, OSError):
         return False
 
