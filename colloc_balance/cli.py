@@ -167,7 +167,7 @@ def _cmd_robustness(args) -> int:
 def _profile_keys(text: str) -> dict:
     """``--profile peak_acceleration_g=0.25,peak_velocity_cm_s=30`` -> {perturbation key: value}; a trace's file is
     taken relative to the current directory."""
-    from colloc_balance.problem.problem_file import parse_assignment
+    from colloc_balance.problem.problem_file import PATH_KEYS, parse_assignment
 
     out = {}
     for part in text.split(","):
@@ -176,7 +176,7 @@ def _profile_keys(text: str) -> dict:
         except ValueError as exc:
             raise ValueError(f"--profile {exc} (perturbation keys, e.g. peak_acceleration_g=0.25,"
                              "peak_velocity_cm_s=30)") from exc
-        if key == "file" and isinstance(value, str):
+        if f"perturbation.{key}" in PATH_KEYS and isinstance(value, str):
             value = str(Path(value).expanduser().resolve())
         out[key] = value
     return out
@@ -189,7 +189,7 @@ def _check_backend(args) -> None:
 
 def _overrides(args) -> dict:
     """``--set KEY=VALUE`` flags -> {dotted key: value}."""
-    from colloc_balance.problem.problem_file import parse_assignment
+    from colloc_balance.problem.problem_file import PATH_KEYS, parse_assignment
 
     out = {}
     for a in getattr(args, "set", None) or []:
@@ -201,11 +201,6 @@ def _overrides(args) -> dict:
             value = str(Path(value).expanduser().resolve())
         out[key] = value
     return out
-
-
-#: Problem keys that name files: a ``--set`` value is taken relative to the current directory (inside a problem
-#: file, relative to that file), so that sweep workers in other directories read the same file.
-PATH_KEYS = ("control.standing_law", "perturbation.file", "model")
 
 
 def _cmd_sensitivity(args) -> int:

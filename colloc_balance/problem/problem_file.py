@@ -274,7 +274,8 @@ class Problem:
         """The configuration hashes a finished folder of this problem may carry: ``config_hash`` and the one it had
         before referenced files entered by their content (by their absolute path then), so that folders written
         before are still this problem's."""
-        return list(dict.fromkeys([self.config_hash(), self._hash(None, lambda key, value: value)]))
+        text = Path(self.model_file).read_text()
+        return list(dict.fromkeys([self.config_hash(text), self._hash(text, lambda key, value: value)]))
 
     def _hash(self, model_text: str | None, file_value) -> str:
         text = model_text if model_text is not None else Path(self.model_file).read_text()
@@ -285,7 +286,11 @@ class Problem:
         return hashlib.sha256(payload.encode()).hexdigest()[:16]
 
 
-FILE_KEYS = frozenset({"control.standing_law", "perturbation.file"})
+#: Problem keys that name files: inside a problem file they are taken relative to that file, on the command line
+#: (``--set``, ``robustness --profile``) relative to the current directory, so that sweep workers elsewhere read the same file
+PATH_KEYS = ("model", "control.standing_law", "perturbation.file")
+#: The files that enter the configuration hash by their content here (the model enters it as ``model_sha256``)
+FILE_KEYS = frozenset(PATH_KEYS) - {"model"}
 
 
 def _content_of(key: str, value):
@@ -323,15 +328,11 @@ def read_raw(path: Path, _seen=None) -> dict:
         raise ProblemFileError(path, "<yaml>", str(exc).splitlines()[0], "valid YAML") from exc
     if not isinstance(doc, dict):
         raise ProblemFileError(path, "<top level>", doc, "a mapping")
-    for key in ("model",):
-        if isinstance(doc.get(key), str):
-            doc[key] = str((path.parent / doc[key]).resolve())
-    c = doc.get("control")
-    if isinstance(c, dict) and isinstance(c.get("standing_law"), str):
-        c["standing_law"] = str((path.parent / c["standing_law"]).resolve())
-    p = doc.get("perturbation")
-    if isinstance(p, dict) and isinstance(p.get("file"), str):
-        p["file"] = str((path.parent / p["file"]).resolve())
+    for key in PATH_KEYS:
+        section, _, name = key.rpartition(".")
+        holder = doc.get(section) if section else doc
+        if isinstance(holder, dict) and isinstance(holder.get(name), str):
+            holder[name] = str((path.parent / holder[name]).resolve())
     if "extends" in doc:
         ext = doc.pop("extends")
         bases = ext if isinstance(ext, list) and ext else [ext]
@@ -536,9 +537,7 @@ def _family(r: _R, raw, base: dict, direction_deg: float, control: Control, mode
             raise r.err(f"{key}.name", item if not isinstance(item, dict) else item.get("name"),
                         "a unique profile name (no slashes) and the perturbation keys that differ")
         names.add(item["name"])
-        own = {k: v for k, v in item.items() if k not in ("name", "start_offset_deg")}
-        same_type = own.get("type", base.get("type", "ramp_hold")) == base.get("type", "ramp_hold")
-        spec = _merge(base, own) if same_type else own
+        spec = _profile_spec(base, {k: v for k, v in item.items() if k not in ("name", "start_offset_deg")})
         sub = _R(r.file)
         sub.err = lambda k, found, expected, key=key: ProblemFileError(  # name the list entry, not perturbation
             r.file, k.replace("perturbation", key, 1), found, expected)
@@ -772,10 +771,15 @@ def profile_of(problem: Problem, keys: dict, source: str = "--profile"):
     """Another platform profile for ``problem``: its own ``perturbation`` with ``keys`` (perturbation keys, e.g.
     {"peak_acceleration_g": 0.25}) changed, read as a problem file reads it (an entry of another ``type``
     replaces the mapping). The perturbation and its spec (the merged keys); errors name ``source``."""
-    base = problem.perturbation_spec
-    same_type = keys.get("type", base.get("type", "ramp_hold")) == base.get("type", "ramp_hold")
-    spec = _merge(base, keys) if same_type else dict(keys)
+    spec = _profile_spec(problem.perturbation_spec, keys)
     return _perturbation(_R(source), spec, problem.direction_deg), spec
+
+
+def _profile_spec(base: dict, keys: dict) -> dict:
+    """``keys`` (perturbation keys that differ) merged onto ``base`` (a ``perturbation`` mapping); keys of another
+    ``type`` replace it."""
+    same_type = keys.get("type", base.get("type", "ramp_hold")) == base.get("type", "ramp_hold")
+    return _merge(base, keys) if same_type else dict(keys)
 
 
 def parse_assignment(text: str) -> tuple[str, Any]:
