@@ -102,6 +102,22 @@ def test_extends_list_reads_the_files_in_order_then_this_one(tmp_path):
         load_problem(f)
 
 
+def test_an_error_shows_a_long_path_whole_and_cuts_a_long_value_in_its_middle(tmp_path):
+    deep = tmp_path.joinpath(*["a_rather_long_folder_name"] * 6)
+    deep.mkdir(parents=True)
+    f = _write(deep, "extends: [base.yaml, missing_weights.yaml]\n")
+    f.write_text("extends: [base.yaml, missing_weights.yaml]\ncase: c\n")
+    with pytest.raises(ProblemFileError, match="missing_weights.yaml'") as e:
+        load_problem(f)
+    assert str(deep / "missing_weights.yaml") in str(e.value)
+    long_list = list(range(200))
+    f.write_text(f"extends: base.yaml\ncase: c\nweights: {long_list}\n")
+    with pytest.raises(ProblemFileError) as e:
+        load_problem(f)
+    msg = str(e.value)
+    assert " ... " in msg and "199]" in msg and len(msg) < len(str(f)) + 400  # the end of the list shows, not all of it
+
+
 def test_config_hash_changes_with_content():
     a = load_problem(PROBLEMS / "set2_cond1.yaml")
     b = load_problem(PROBLEMS / "set2_cond2.yaml")

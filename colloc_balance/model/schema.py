@@ -32,10 +32,16 @@ class ModelFileError(ValueError):
 
     def __init__(self, file: str | Path, key: str, found: Any, expected: str):
         self.file, self.key, self.found, self.expected = str(file), key, found, expected
-        found_txt = repr(found)
-        if len(found_txt) > 80:
-            found_txt = found_txt[:77] + "..."
-        super().__init__(f"{file}: key '{key}': found {found_txt}; expected {expected}")
+        super().__init__(f"{file}: key '{key}': found {shown_value(found)}; expected {expected}")
+
+
+def shown_value(found: Any, limit: int = 160) -> str:
+    """``found`` for an error message: a string (a path, a name) whole, another value cut in its middle past ``limit``
+    characters, so the end of a long list still shows."""
+    txt = repr(found)
+    if isinstance(found, str) or len(txt) <= limit:
+        return txt
+    return f"{txt[:limit - 40]} ... {txt[-30:]}"
 
 
 @dataclass(frozen=True)

@@ -19,6 +19,7 @@ from typing import Any
 
 import yaml
 
+from colloc_balance.model.schema import shown_value
 from colloc_balance.problem import perturbation as pert
 from colloc_balance.problem.control import Control, parse_control
 
@@ -57,8 +58,7 @@ DEFAULT_TERMINAL = {"k_xf": 1e4, "k_vf": 1e5, "k_af": 1.0, "k_thetaf": 2e4, "k_o
 class ProblemFileError(ValueError):
     def __init__(self, file, key: str, found: Any, expected: str):
         self.file, self.key = str(file), key
-        txt = repr(found)
-        super().__init__(f"{file}: key '{key}': found {txt[:80]}; expected {expected}")
+        super().__init__(f"{file}: key '{key}': found {shown_value(found)}; expected {expected}")
 
 
 @dataclass(frozen=True)
