@@ -91,13 +91,9 @@ def _cmd_solve(args) -> int:
         from colloc_balance.studies.family import run_family
 
         gains, members = None, None
-        starts = args.start_from or []
-        if starts and args.start_alone:
-            print("error: --start-alone and --start-from both say where the family starts; give one",
-                  file=sys.stderr)
-            return 2
+        starts = args.start_from or []  # on the command line: before the file's family_start
         try:
-            if args.start_alone:  # every profile solved alone first (kept when finished), then the family from those
+            if not starts and problem.family_start == "alone":  # every profile alone first, kept when finished
                 from colloc_balance.studies.family import member_folders, solve_profiles_alone
 
                 starts = solve_profiles_alone(problem, args.out, print_level=args.print_level)
@@ -117,10 +113,6 @@ def _cmd_solve(args) -> int:
         return 0 if fam["success"] and all(r["collocation_accepted"] and r["forward_accepted"]
                                            for r in fam["profiles"]) else 1
     guess = None
-    if args.start_alone:
-        print(f"error: --start-alone is for a family of profiles (a file with perturbations:); {problem.file} is one "
-              "case", file=sys.stderr)
-        return 2
     if args.start_from and len(args.start_from) > 1:
         print(f"error: --start-from given {len(args.start_from)} times; a single case starts from one folder (several "
               "are for a family of profiles, one per profile)", file=sys.stderr)
@@ -311,10 +303,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="start from a finished case folder of this problem (e.g. another weighting's), warm, on "
                          "that case's mesh; a family of profiles starts every profile on its own replay of that "
                          "case's feedback law, or, given once per profile (in the file's order), every profile on "
-                         "its own optimum solved alone, one set of gains fitted to all of them")
-    so.add_argument("--start-alone", action="store_true",
-                    help="a family of profiles: solve every profile alone first (OUT/<case>/alone/, kept and "
-                         "reused once finished), then the family from those optima, one set of gains fitted to all")
+                         "its own optimum solved alone, one set of gains fitted to all of them (before the "
+                         "file's family_start)")
     _add_set(so)
     _add_no_figures(so)
     so.set_defaults(func=_cmd_solve)

@@ -908,7 +908,8 @@ def test_a_family_starts_on_the_replays_of_a_finished_cases_law_or_on_every_prof
     order): every profile starts on its own optimum's trajectory as it is, with one set of gains fitted to all of
     them (non-negative least squares on every member's optimum, as the open-loop fit does); folders out of order or
     too many are refused, naming the folder and the profile, before anything is built. Those optima come from
-    ``--start-alone`` (``solve_profiles_alone``): each profile solved as its own case, kept once finished."""
+    ``family_start: alone`` (``solve_profiles_alone``): each profile solved as its own case, kept once finished;
+    that key says where a family starts, not what it solves, so it leaves the configuration hash alone."""
     import yaml
 
     from colloc_balance.cli import main
@@ -927,7 +928,7 @@ def test_a_family_starts_on_the_replays_of_a_finished_cases_law_or_on_every_prof
     f = tmp_path / "fam.yaml"
     f.write_text(yaml.safe_dump(doc))
     problem = load_problem(f, small)
-    # every profile solved alone first (--start-alone), as its own case; a second call keeps those folders
+    # every profile solved alone first (family_start: alone), as its own case; a second call keeps those folders
     folders = solve_profiles_alone(problem, tmp_path / "one", print_level=0, log=lambda *a: None)
     assert folders == [tmp_path / "one" / "fam" / "alone" / c for c in ("fam_same", "fam_slow")]
     sols = [load_case(d) for d in folders]
@@ -973,10 +974,39 @@ def test_a_family_starts_on_the_replays_of_a_finished_cases_law_or_on_every_prof
     assert main(["solve", str(f), "--out", str(tmp_path / "out"), "--set", "mesh.intervals=6",
                  "--start-from", str(folders[1]), "--start-from", str(folders[0])]) == 2  # before anything is built
     assert not (tmp_path / "out").exists()
-    assert main(["solve", str(f), "--out", str(tmp_path / "out"), "--start-alone",
-                 "--start-from", str(folders[0])]) == 2  # two answers to where it starts
-    assert main(["solve", str(shipped), "--out", str(tmp_path / "out"), "--start-alone"]) == 2  # one case
+    # the command line takes the file's family_start: alone solves the profiles alone, then the family from them;
+    # --start-from goes before it (here the family itself is not solved: only where it starts is looked at)
+    import colloc_balance.studies.family as family_mod
+
+    calls = []
+    monkeypatch.setattr(family_mod, "solve_profiles_alone", lambda p, out, **kw: calls.append(("alone", out)) or folders)
+    monkeypatch.setattr(family_mod, "run_family", lambda p, out, **kw: calls.append(
+        ("family", kw["members"] and [m["folder"] for m in kw["members"]], kw["law_gains"] is not None))
+        or {"success": True, "profiles": []})
+    out = tmp_path / "cli"
+    cli = ["solve", str(f), "--out", str(out)] + [a for k, v in small.items() for a in ("--set", f"{k}={v}")]
+    assert main(cli + ["--set", "family_start=alone"]) == 0
+    assert calls == [("alone", str(out)), ("family", [str(d) for d in folders], False)]
+    calls.clear()
+    assert main(cli + ["--set", "family_start=alone", "--start-from", str(folders[0])]) == 0
+    assert calls == [("family", None, True)]  # one folder: that case's law, no solves alone
+    calls.clear()
+    assert main(cli) == 0
+    assert calls == [("family", None, False)]  # together: control.start
+    monkeypatch.undo()
+    monkeypatch.setenv(FIGURES_ENV, "none")
+    assert main(["solve", str(shipped), "--out", str(tmp_path / "out"), "--set", "family_start=alone"]) == 2  # one case
     assert not (tmp_path / "out").exists()
+    alone = load_problem(f, {**small, "family_start": "alone"})
+    assert alone.family_start == "alone" and problem.family_start == "together"
+    assert alone.config_hash() == problem.config_hash()  # where it starts, not what it solves
+    assert alone.profile(1).config_hash() == problem.profile(1).config_hash() == load_problem(own, small).config_hash()
+    with pytest.raises(ProblemFileError, match="'together', 'alone'") as err:
+        load_problem(f, {**small, "family_start": "apart"})
+    assert err.value.key == "family_start"
+    with pytest.raises(ProblemFileError, match="without perturbations") as err:
+        load_problem(shipped, {"family_start": "alone"})
+    assert err.value.key == "family_start"
     with pytest.raises(ProblemFileError, match="rectification_width: null"):  # law.yaml's width, meaningless here
         load_problem(f, {**small, "control.rectification": "none"})
     other = load_problem(f, {**small, "control.rectification": "none", "control.rectification_width": None})
@@ -1089,3 +1119,33 @@ def test_the_law_at_every_collocation_point_sets_the_midpoints_as_the_replay_doe
         policy.policy_control = original
     np.testing.assert_allclose(as_collocated, interval_check(sol), rtol=0, atol=1e-4)
 
+
+
+def test_a_price_on_the_gains_is_added_to_the_objective_and_shrinks_the_law():
+    """control.gain_weight W adds W x sum G^2 (G per signal scale; with synergies the weights times the synergy
+    gains) to the objective, and a solve with it returns a smaller law than one without."""
+    from colloc_balance.solver.ipopt import solve_on_mesh
+    from colloc_balance.transcription.ocp import build_ocp
+
+    rng = np.random.default_rng(3)
+    for extra in ({}, {"control.gains": "synergies", "control.synergies": 2}):
+        free = build_ocp(load_problem(OPEN_TRUNK, {**SMALL, **extra}))
+        priced = build_ocp(load_problem(OPEN_TRUNK, {**SMALL, **extra, "control.gain_weight": 0.5}))
+        assert "gain_price" in priced.term_names and "gain_price" not in free.term_names
+        w = free.w0.copy()
+        lo, hi = free.layout.gains(free.lbw), free.layout.gains(free.ubw)
+        gains = np.asarray(lo).ravel() + rng.random(free.layout.n_gains) * np.minimum(np.asarray(hi).ravel(), 2.0)
+        w[len(w) - free.layout.n_gains:] = gains  # the gains are the decision vector's last block
+        assert np.allclose(np.asarray(free.layout.gains(w)).ravel(), gains)
+        f = [float(ca.Function("f", [o.nlp["x"], o.nlp["p"]], [o.nlp["f"]])(w, o.parameters())) for o in (free, priced)]
+        G = free.feedback.gain_matrix(gains)
+        assert f[1] - f[0] == pytest.approx(0.5 * float(np.sum(G ** 2)), rel=1e-9)
+    sols = [solve_on_mesh(load_problem(OPEN_TRUNK, {**SMALL, "control.gain_weight": W})) for W in (0.0, 50.0)]
+    assert all(s.success for s in sols), [s.status for s in sols]
+    norms = [float(np.sum(np.asarray(s.ocp.layout.gains(s.w)) ** 2)) for s in sols]
+    assert norms[1] < 0.8 * norms[0]  # the price shrinks the law (6.3 -> 3.8 measured)
+    assert sols[1].terms["gain_price"] == pytest.approx(50.0 * norms[1], rel=1e-6)
+    assert sum(sols[1].terms.values()) == pytest.approx(sols[1].objective, rel=1e-9)
+    with pytest.raises(ProblemFileError) as err:
+        load_problem(OPEN_TRUNK, {**SMALL, "control.gain_weight": -1.0})
+    assert err.value.key == "control.gain_weight"

@@ -108,6 +108,9 @@ def control_summary(sol) -> dict:
                                "closed_loop": closed_loop_standing(ocp, np.asarray(ocp.layout.gains(sol.w)))},
         "frozen_loop": frozen_loop(sol),
     }
+    if c.gain_weight > 0:
+        out["gain_weight"] = c.gain_weight
+        out["gain_price_term"] = float(sol.terms.get("gain_price", float("nan")))
     if ocp.layout.n_feedforward:
         out["feedforward_weight"] = c.feedforward_weight
         out["feedforward_effort_term"] = float(sol.terms.get("feedforward", float("nan")))

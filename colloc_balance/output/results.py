@@ -465,7 +465,9 @@ def _control_lines(summ: dict) -> list[str]:
             + "; share of the response by signal: " + ", ".join(f"{k} {100 * v:.0f} %"
                                                                for k, v in c["signal_share"].items())
             + (f"; feedforward effort term {c['feedforward_effort_term']:.4g} (weight {c['feedforward_weight']:g})"
-               if c.get("feedforward") == "free" else "")] + _standing_stability_lines(c.get("standing_stability")) \
+               if c.get("feedforward") == "free" else "")
+            + (f"; price of the gains {c['gain_price_term']:.4g} (weight {c['gain_weight']:g} per squared gain)"
+               if c.get("gain_weight") else "")] + _standing_stability_lines(c.get("standing_stability")) \
         + _frozen_loop_lines(c.get("frozen_loop"))
 
 

@@ -34,6 +34,12 @@ muscle and mesh node after the delay (linear between nodes, 0 at the delay's end
 effort term ``feedforward_weight`` x k_mu x s_mu x S[sum_m f_m^2] (the activation effort's weight and
 scale), so that a response can be split into a feedback and a feedforward part. ``none`` (default): pure
 feedback.
+
+``gain_weight: W`` (>= 0, default 0) prices the optimised law: W x sum of G_ms^2 is added to the objective (its own
+units), G the gains per signal scale (with synergies the muscle weights times the synergy gains). On one profile
+the objective is nearly flat across many laws (a gain bound of 30 instead of 10 moves the optimum by under 0.01 %
+and its largest gains to other muscles); a small price picks the smallest law that does the task, so that the
+gains no longer depend on a bound that is not needed. In a family every profile's objective carries it.
 """
 from __future__ import annotations
 
@@ -60,7 +66,8 @@ JOINT_SUFFIX = {"joint_angles": "_angle", "joint_velocities": "_velocity"}
 MODES = ("open_loop", "delayed_feedback")
 GAIN_MODES = ("per_muscle", "synergies", "none")
 KEYS = {"mode", "feedback_delay_s", "signals", "gains", "synergies", "rectification", "rectification_width",
-        "max_gain", "start", "feedforward", "feedforward_weight", "standing_law", "gain_signals", "law_points"}
+        "max_gain", "start", "feedforward", "feedforward_weight", "standing_law", "gain_signals", "law_points",
+        "gain_weight"}
 #: ``ramp``: each signal direction through the smooth ramp r (the law is flat at quiet standing);
 #: ``none``: no ramp, one signed gain per muscle and signal: the law is linear (it acts on the smallest deviation)
 RECTIFICATIONS = ("ramp", "none")
@@ -118,6 +125,8 @@ class Control:
     gain_signals: tuple[str, ...] | None = None
     #: ``LAW_POINTS``: where the NLP imposes the law
     law_points: str = "points"
+    #: price of the optimised gains, W x sum G^2 added to the objective (objective units per squared gain per scale)
+    gain_weight: float = 0.0
 
     @property
     def has_feedforward(self) -> bool:
@@ -223,10 +232,14 @@ def parse_control(r, raw, delay_s: float, window_s: tuple[float, float], excitat
             raise r.err("control.gain_signals", gain_signals, "no gain_signals with gains: none (there are no "
                         "optimised gains)")
         gain_signals = tuple(gain_signals)
+    if "gain_weight" in raw and gains == "none":
+        raise r.err("control.gain_weight", raw["gain_weight"], "no gain_weight with gains: none (there are no "
+                    "optimised gains to price)")
     return Control(mode, tau, tuple(signals), gains, syn,
                    r.num(raw, "rectification_width", "control", 0.1, 0.0, 10.0, strict_lo=True),
                    r.num(raw, "max_gain", "control", 10.0, 0.0, strict_lo=True),
                    r.choice(raw, "start", "control", STARTS, "open_loop_fit"),
                    r.choice(raw, "feedforward", "control", FEEDFORWARD, "none"),
                    r.num(raw, "feedforward_weight", "control", 1.0, 0.0), rectification, standing_law, gain_signals,
-                   r.choice(raw, "law_points", "control", LAW_POINTS, "points"))
+                   r.choice(raw, "law_points", "control", LAW_POINTS, "points"),
+                   r.num(raw, "gain_weight", "control", 0.0, 0.0))

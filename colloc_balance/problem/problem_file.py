@@ -36,6 +36,12 @@ DERIVATIVES = ("structured", "expanded")
 #: Keys that change the speed and never the answer, left out of ``Problem.config_hash``: compiled
 #: per-point functions perform the same operations in the same order (the same iterates to the last bit).
 SPEED_ONLY_KEYS = frozenset({"solver.compile"})
+#: Keys that say where a solve starts, not what it solves, so they stay out of the configuration hash (as
+#: ``--start-from`` does): ``family_start``
+START_ONLY_KEYS = frozenset({"family_start"})
+#: ``family_start``: ``together`` (every profile from ``control.start`` at once, one fit of the shared gains) or
+#: ``alone`` (every profile solved alone first, into OUT/<case>/alone/, then the family from those optima)
+FAMILY_STARTS = ("together", "alone")
 LINEAR_SOLVERS = ("mumps", "ma27", "ma57", "ma77", "ma86", "ma97")
 #: Effort measures (``effort.measure``): sum_j a_j^2, sum_j a_j^3, or sum_j w_j a_j^2 with w_j the
 #: muscle volume (max isometric force x optimal fibre length) normalised to sum to the muscle count.
@@ -181,6 +187,8 @@ class Problem:
     #: a family of platform profiles solved with one shared feedback law (``perturbations:``): ((name,
     #: perturbation, spec, start offset), ...); empty for a single profile (``perturbation``)
     family: tuple = ()
+    #: where a family starts (``family_start``, ``FAMILY_STARTS``); a single case has no use for it
+    family_start: str = "together"
     #: the start off balance (``start_offset_deg``): {coordinate: rad} added to the quiet-standing posture
     start_offset_rad: dict = field(default_factory=dict)
     #: r of the optional excitation regularisation (``effort.excitation_weight``, -): adds
@@ -206,11 +214,13 @@ class Problem:
 
         name, pert_obj, spec, offset = self.family[index]
         case = f"{self.case}_{name}"
-        resolved = {k: v for k, v in self.resolved.items() if k not in ("perturbations", "start_offset_deg")}
+        resolved = {k: v for k, v in self.resolved.items()
+                    if k not in ("perturbations", "start_offset_deg", "family_start")}
         resolved.update(case=case, perturbation=dict(spec))
         if offset:
             resolved["start_offset_deg"] = {c: math.degrees(v) for c, v in offset.items()}
         return replace(self, case=case, perturbation=pert_obj, perturbation_spec=dict(spec), family=(),
+                       family_start="together",
                        resolved=resolved, start_offset_rad=dict(offset))
 
     def with_weights(self, **weights: float) -> "Problem":
@@ -280,7 +290,7 @@ class Problem:
     def _hash(self, model_text: str | None, file_value) -> str:
         text = model_text if model_text is not None else Path(self.model_file).read_text()
         resolved = {k: ({kk: file_value(f"{k}.{kk}", vv) for kk, vv in v.items() if f"{k}.{kk}" not in SPEED_ONLY_KEYS}
-                        if isinstance(v, dict) else v) for k, v in self.resolved.items()}
+                        if isinstance(v, dict) else v) for k, v in self.resolved.items() if k not in START_ONLY_KEYS}
         payload = json.dumps({"problem": resolved, "model_sha256": hashlib.sha256(text.encode()).hexdigest()},
                              sort_keys=True, default=str)
         return hashlib.sha256(payload.encode()).hexdigest()[:16]
@@ -549,7 +559,7 @@ def _family(r: _R, raw, base: dict, direction_deg: float, control: Control, mode
 TOP_KEYS = {"format", "case", "model", "perturbation", "window_s", "mesh", "excitation", "delay", "weights",
             "terminal_weights", "terminal_window_s", "effort_scale", "muscle", "bounds", "solver", "acceptance",
             "support", "effort", "model_overrides", "description", "control", "perturbations", "start_offset_deg",
-            "tree_root", "end_constraints"}
+            "tree_root", "end_constraints", "family_start"}
 
 
 def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
@@ -669,6 +679,10 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
         raise r.err("delay.duration_s", delay.duration_s, f"a delay ending before the terminal window {tws}")
     control = parse_control(r, doc.get("control", {}), delay.duration_s, (t0, t1), excitation, delay.excitation)
     family = _family(r, doc.get("perturbations"), p_d, direction_deg, control, model)
+    if "family_start" in doc and not family:
+        raise r.err("family_start", doc["family_start"], "no family_start without perturbations: (it says where a "
+                    "family of profiles starts; a single case starts from control.start or --start-from)")
+    family_start = r.choice(doc, "family_start", "", FAMILY_STARTS, "together")
     start_offset = _start_offset(r, doc.get("start_offset_deg"), "start_offset_deg", model)
     tree_root = _tree_root(r, doc.get("tree_root"), model, control, start_offset, joints_rad)
     end_fraction = None if doc.get("end_constraints") is None else \
@@ -691,7 +705,8 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     return Problem(case, str(file), model_file, perturbation, dict(p_d), t0, t1, mesh, excitation, delay, weights,
                    terminal, (float(tws[0]), float(tws[1])), effort_scale, tendon, Bounds(joints_rad, tuple(act)),
                    solver, acceptance, resolved, support, effort_measure, model_overrides,
-                   direction_deg=direction_deg, control=control, family=family, start_offset_rad=start_offset,
+                   direction_deg=direction_deg, control=control, family=family, family_start=family_start,
+                   start_offset_rad=start_offset,
                    excitation_effort_weight=excitation_weight, tree_root=tree_root,
                    end_constraint_fraction=end_fraction)
 

@@ -52,7 +52,7 @@ def member_folders(problem: Problem, folders: list[str | Path]) -> list[dict]:
     return out
 
 
-#: where ``solve FAMILY --start-alone`` writes every profile solved alone: ``OUT/<family case>/alone/<case>_<name>/``
+#: where a family with ``family_start: alone`` writes every profile solved alone: ``OUT/<family case>/alone/<case>_<name>/``
 ALONE_FOLDER = "alone"
 
 

@@ -627,6 +627,8 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     if feedforward:
         terms["feedforward"] = _feedforward_effort(layout.feedforward(w), scheme, mesh, w_all, params,
                                                    law.control.feedforward_weight)
+    if law is not None and law.control.gain_weight > 0 and law.n_gains:
+        terms["gain_price"] = _gain_price(law, layout.gains(w))
     if problem.excitation_effort_weight > 0:
         terms["excitation_effort"] = _excitation_effort(E, w_all, params, problem.excitation_effort_weight)
     glue = ca.Function("glue", [w, P, params], [sum(terms.values()), g])
@@ -708,6 +710,12 @@ def _feedforward_effort(ff_free, scheme, mesh: _Mesh, w_all: np.ndarray, params,
     n_delay_nodes = int(np.sum(mesh.nodes <= mesh.t_delay + 1e-12))
     f_nodes = ca.horzcat(ca.MX.zeros(ff_free.shape[0], n_delay_nodes), ff_free)
     return _priced_squares(scheme.midpoint_average(f_nodes), w_all, params, weight)
+
+
+def _gain_price(law, gains):
+    """The price of the optimised law, ``control.gain_weight`` x sum of G^2 (objective units), G the gain matrix per
+    signal scale (``FeedbackLaw.gain_matrix``: with synergies the weights times the synergy gains)."""
+    return law.control.gain_weight * ca.sumsqr(law.gain_matrix(gains))
 
 
 def _excitation_effort(E, w_all: np.ndarray, params, weight: float):
