@@ -32,6 +32,9 @@ control:
   # (rejected); with the law at every point by 0.045 deg (accepted), at a 0.6 % higher objective (set1_com 0.48 ->
   # 0.061 deg, set1_trunk 0.28 -> 0.026 deg; 90 intervals).
   law_points: points
+  # No price on the gains (gain_weight: 0): these cases are the study's cost under the law. On one profile the
+  # objective is nearly flat across laws (a bound of 30 instead of 10 moved set1_com's by 0.003 % and its largest
+  # gains to other muscles); gain_weight: 1 returns one law whatever the bound, at +0.05-0.08 % objective.
   standing_law: standing_law_0.2.npz
   start: standing_law
 # The end criteria as constraints, with a margin (0.8 of each limit): the law has no integral action, so the study's
