@@ -116,6 +116,10 @@ def test_an_error_shows_a_long_path_whole_and_cuts_a_long_value_in_its_middle(tm
         load_problem(f)
     msg = str(e.value)
     assert " ... " in msg and "199]" in msg and len(msg) < len(str(f)) + 400  # the end of the list shows, not all of it
+    f.write_text(f"extends: base.yaml\ncase: c\neffort_scale: {'x' * 5000}end\n")
+    with pytest.raises(ProblemFileError) as e:  # a long text is cut too, its end kept
+        load_problem(f)
+    assert "xend'" in str(e.value) and len(str(e.value)) < len(str(f)) + 1400
 
 
 def test_config_hash_changes_with_content():

@@ -35,13 +35,14 @@ class ModelFileError(ValueError):
         super().__init__(f"{file}: key '{key}': found {shown_value(found)}; expected {expected}")
 
 
-def shown_value(found: Any, limit: int = 160) -> str:
-    """``found`` for an error message: a string (a path, a name) whole, another value cut in its middle past ``limit``
-    characters, so the end of a long list still shows."""
+def shown_value(found: Any, limit: int = 160, text_limit: int = 1000) -> str:
+    """``found`` for an error message: a string (a path, a name) whole up to ``text_limit`` characters, another value
+    up to ``limit``; past that cut in its middle, so the end (a file's name, a list's last items) still shows."""
     txt = repr(found)
-    if isinstance(found, str) or len(txt) <= limit:
+    keep = text_limit if isinstance(found, str) else limit
+    if len(txt) <= keep:
         return txt
-    return f"{txt[:limit - 40]} ... {txt[-30:]}"
+    return f"{txt[:keep - 40]} ... {txt[-30:]}"
 
 
 @dataclass(frozen=True)
