@@ -10,7 +10,8 @@ scaled * scale):
     U  n_u x n_pts   implicit-dynamics controls: dft_n (1/s) (elastic only), the feet constraints'
                      multipliers lambda (N, N m; 3D models only), qdd (rad/s^2)
     E  n_e x n_e_cols  free excitations: node values after the delay (parameterisation "mesh"),
-                     or the spline knots after the first (parameterisation "spline"); n_e = n_m, or
+                     or the spline's B-spline coefficients after the first, then its value at every point
+                     after the delay (parameterisation "spline", ``transcription.spline``); n_e = n_m, or
                      one row per right-left pair with identical legs (3D), mapped by ``excitation_map``
     e_const n_e      constant delay-phase excitation (only with delay.excitation free_constant)
 
@@ -47,7 +48,8 @@ from colloc_balance.dynamics import contact
 from colloc_balance.problem.problem_file import Problem, Support
 from colloc_balance.transcription.standing import StandingSolution, solve_standing
 from colloc_balance.transcription.derivatives import NLPDerivatives, structured_derivatives
-from colloc_balance.transcription.schemes import SCHEMES, mesh_nodes, spline_basis
+from colloc_balance.transcription import spline as spline_mod
+from colloc_balance.transcription.schemes import SCHEMES, mesh_nodes
 
 #: Default joint bounds (deg): the path-fit box (knee 5 deg past straight for hyperextension).
 DEFAULT_JOINT_BOUNDS_DEG = {"ankle_dorsiflexion": (-40.0, 30.0), "knee_flexion": (-5.0, 90.0),
@@ -429,24 +431,30 @@ def directed_model(model: Model, direction_deg: float) -> Model:
 def _excitation_columns(problem: Problem, mesh: _Mesh) -> tuple[int, np.ndarray | None]:
     """(number of free excitation columns, spline knot times or None)."""
     if problem.excitation.parameterisation == "spline":
-        return problem.excitation.knots - 1, np.linspace(mesh.t_delay, problem.t_end_s, problem.excitation.knots)
+        # the coefficients, then the excitation at every point after the delay (section 5)
+        n_after = int(np.sum(mesh.times > mesh.t_delay + 1e-12))
+        return problem.excitation.knots - 1 + n_after, np.linspace(mesh.t_delay, problem.t_end_s,
+                                                                   problem.excitation.knots)
     return int(np.sum(mesh.nodes > mesh.t_delay + 1e-12)), None
 
 
 def _excitations_at_points(problem: Problem, scheme, mesh: _Mesh, e_delay, e_free, knot_times):
     """(E at every point, extra constraints [g, lbg, ubg]): constant during the delay, then linear
-    between mesh nodes, or the cubic spline through the knots (kept within bounds at every point)."""
-    n_m = e_free.shape[0]
+    between mesh nodes; or, for the spline, the points' own excitation variables (simply bounded), each tied
+    by a row to the spline of the coefficients (``transcription.spline``: 4 of them reach a point, the first
+    is the delay excitation). Why variables and rows rather than the spline itself at the points: the
+    activation dynamics' second derivatives then stay on each point's own variables, and the coefficients
+    enter only linear rows: MUMPS's time an iteration fell by 40 % (benchmarks/README.md)."""
     if knot_times is None:
         e_nodes = ca.horzcat(ca.repmat(e_delay, 1, int(np.sum(mesh.nodes <= mesh.t_delay + 1e-12))), e_free)
         return scheme.midpoint_average(e_nodes), []
     pts_delay = mesh.times <= mesh.t_delay + 1e-12
-    basis = spline_basis(knot_times, mesh.times[~pts_delay])
-    e_after = ca.mtimes(ca.horzcat(e_delay, e_free), ca.DM(basis).T)
-    lo, hi = problem.bounds.activation
-    n = n_m * e_after.shape[1]  # the cubic may overshoot between knots: bound every sampled excitation
-    return (ca.horzcat(ca.repmat(e_delay, 1, int(pts_delay.sum())), e_after),
-            [(ca.vec(e_after), np.full(n, lo), np.full(n, hi))])
+    basis = ca.sparsify(ca.DM(spline_mod.design_matrix(knot_times, mesh.times[~pts_delay])))
+    n_c = len(knot_times) - 1
+    e_pts = e_free[:, n_c:]
+    rows = e_pts - ca.mtimes(ca.horzcat(e_delay, e_free[:, :n_c]), basis.T)
+    n = rows.numel()
+    return ca.horzcat(ca.repmat(e_delay, 1, int(pts_delay.sum())), e_pts), [(ca.vec(rows), np.zeros(n), np.zeros(n))]
 
 
 def _law_at_midpoints(law, layout, w, E, mesh: _Mesh, feedforward: bool):
@@ -531,13 +539,21 @@ def _control_bounds(model: Model, elastic: bool, n_u: int, n_pts: int,
     return lo_u, hi_u
 
 
+#: Bounds of the spline's B-spline coefficients: a safeguard only (the bounds of every point's excitation hold the
+#: spline; on 50 intervals 7 points fall on each of its 0.1 s pieces, so it cannot run away between them).
+SPLINE_COEFFICIENT_BOX = (-10.0, 10.0)
+
+
 def _excitation_bounds(problem: Problem, n_m: int, n_e_cols: int, spline: bool) -> tuple:
-    """(lower, upper) of the free excitations and of the constant delay excitation; spline knot
-    values are limited through the sampled-excitation constraints instead."""
+    """(lower, upper) of the free excitations and of the constant delay excitation. Spline: the points'
+    excitations bounded like free ones, which hold the spline; its coefficients only within a wide safeguard
+    (``SPLINE_COEFFICIENT_BOX``: a box of [-1, 2] bound at the optima of set1_com and set2_cond4, where one
+    coefficient went to 2.0 with every knot value inside [0.01, 0.98])."""
     lo_a, hi_a = problem.bounds.activation
     lo_e, hi_e = np.full((n_m, n_e_cols), lo_a), np.full((n_m, n_e_cols), hi_a)
     if spline:
-        lo_e[:], hi_e[:] = -1.0, 2.0
+        n_c = problem.excitation.knots - 1
+        lo_e[:, :n_c], hi_e[:, :n_c] = SPLINE_COEFFICIENT_BOX
     return lo_e, hi_e, np.full(n_m, lo_a), np.full(n_m, hi_a)
 
 
