@@ -274,3 +274,19 @@ def test_gap_growth_reads_when_a_replay_leaves_and_how_fast():
     nan = np.where(t < 0.5, 0.2, np.nan)
     g = gap_growth(t, nan)
     assert g["past_0.1_deg_s"] == 0.0 and g["past_1_deg_s"] == pytest.approx(0.5) and g["growth_rate_1_s"] > 0
+
+
+def test_a_replay_meeting_singular_dynamics_fails_with_a_message():
+    """Every replay integrates through ``integrate.radau``: dynamics that cannot be solved on the way (a singular
+    matrix) end the integration as a failure with a message, not as an exception out of the case."""
+    from colloc_balance.verify.integrate import radau
+
+    def rhs(t, y):
+        if t > 0.5:
+            np.linalg.solve(np.zeros((2, 2)), np.ones(2))
+        return -y
+
+    res = radau(rhs, (0.0, 1.0), np.ones(2), rtol=1e-6, atol=1e-8)
+    assert not res.success and "singular" in res.message
+    ok = radau(lambda t, y: -y, (0.0, 1.0), np.ones(2), rtol=1e-8, atol=1e-10)
+    assert ok.success and np.allclose(ok.y[:, -1], np.exp(-1.0), rtol=1e-6)

@@ -21,8 +21,9 @@ from typing import Callable
 
 import numpy as np
 from threadpoolctl import threadpool_limits
-from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
+
+from colloc_balance.verify.integrate import radau
 
 #: Samples of the sensed signals per piece of the method of steps (pieces are <= tau long: 100 ms ->
 #: one sample every 0.5 ms, where a cubic spline is exact to ~1e-9 of the signals' scale).
@@ -98,8 +99,7 @@ def integrate_delayed(f: Callable, jac: Callable, sense: Callable, control: Call
     ts, ys, ss, es = [], [], [], []
     y, ok, msg = y0, True, "ok"
     for a, b in zip(cuts[:-1], cuts[1:]):
-        with np.errstate(over="ignore"):
-            res = solve_ivp(rhs, (a, b), y, method="Radau", jac=jacobian, rtol=rtol, atol=atol, dense_output=True)
+        res = radau(rhs, (a, b), y, jac=jacobian, rtol=rtol, atol=atol, dense_output=True)
         if not res.success:
             ok, msg = False, f"integration failed at t = {a:.3f} s: {res.message}"
             break

@@ -1,7 +1,7 @@
 """Forward-simulation re-check of an optimum and the acceptance verdicts (formulation section 8).
 
 The optimised excitations are replayed exactly as the transcription represents them
-(linear between mesh nodes, or the cubic spline through the knots after the delay), from
+(linear between mesh nodes, or the not-a-knot cubic spline through the knots after the delay), from
 the same initial state, through the explicit dynamics
 
     qdd = M(q)^-1 (muscle moments + passive moments - bias(q, qd, platform))
@@ -16,10 +16,10 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-from scipy.integrate import solve_ivp
-from scipy.interpolate import CubicSpline
 
 from colloc_balance.dynamics.system import mass_matrix_and_bias
+from colloc_balance.transcription.spline import knot_values, spline_function
+from colloc_balance.verify.integrate import radau
 
 #: Radau tolerances of the open-loop replay and the per-interval check: their figures (leave time,
 #: per-interval error) are the same to 4 digits at 1e-8 / 1e-6 / 1e-5 on set2_cond2 and set1_trunk,
@@ -48,13 +48,10 @@ def excitation_function(sol):
     t_delay = ocp.problem.t_start_s + ocp.problem.delay.duration_s
     e_delay = sol.excitations[:, 0].copy()
     if ocp.knot_times is not None:
-        _, _, e_free, _ = ocp.layout.split(sol.w)
-        e_free = np.asarray(e_free) if ocp.excitation_map is None else ocp.excitation_map @ np.asarray(e_free)
-        knots = np.hstack([e_delay[:, None], e_free])
-        spline = CubicSpline(ocp.knot_times, knots, axis=1)
+        spline = spline_function(ocp.knot_times, spline_coefficients(sol))
 
         def e_of_t(t: float) -> np.ndarray:
-            return e_delay if t <= t_delay else spline(t)
+            return e_delay if t <= t_delay else spline(min(t, ocp.knot_times[-1]))
         return e_of_t
     cols = ocp.scheme.node_columns(len(ocp.nodes))
     e_nodes = sol.excitations[:, cols]
@@ -74,6 +71,22 @@ def excitation_function(sol):
         s = (t - nodes[k]) / (nodes[k + 1] - nodes[k])
         return (1 - s) * e_nodes[:, k] + s * e_nodes[:, k + 1]
     return e_of_t
+
+
+def spline_coefficients(sol) -> np.ndarray:
+    """The B-spline coefficients (n_m x knots) of every muscle's excitation after the delay
+    (``transcription.spline``; the first column is the delay excitation). Only for the spline parameterisation."""
+    ocp = sol.ocp
+    _, _, e_free, _ = ocp.layout.split(sol.w)
+    e_free = np.asarray(e_free)[:, :len(ocp.knot_times) - 1]  # (then the points' own excitation variables)
+    e_free = e_free if ocp.excitation_map is None else ocp.excitation_map @ e_free
+    return np.hstack([sol.excitations[:, :1], e_free])
+
+
+def spline_knot_values(sol) -> np.ndarray:
+    """Every muscle's excitation at the spline's knots (n_m x knots): the values the not-a-knot cubic
+    interpolates. Only for the spline parameterisation."""
+    return knot_values(sol.ocp.knot_times, spline_coefficients(sol))
 
 
 def kept_on(ocp, name: str, build):
@@ -297,9 +310,8 @@ def forward_simulate(sol, excitation=None, perturbation=None, stop_gap_deg: floa
     # integrate node to node: the excitation has kinks at the nodes only
     for k in range(len(nodes) - 1):
         idx = np.where((times > nodes[k] - 1e-12) & (times <= nodes[k + 1] + 1e-12))[0]
-        with np.errstate(over="ignore"):  # a diverging replay overflows the error norm: detected below
-            res = solve_ivp(rhs, (nodes[k], nodes[k + 1]), y, method="Radau", jac=jacobian, rtol=RTOL, atol=ATOL,
-                            t_eval=times[idx], dense_output=False)
+        res = radau(rhs, (nodes[k], nodes[k + 1]), y, jac=jacobian, rtol=RTOL, atol=ATOL, t_eval=times[idx],
+                    dense_output=False)
         if not res.success:
             ok, msg = False, f"integration failed at t = {nodes[k]:.3f} s: {res.message}"
             break
@@ -334,9 +346,7 @@ def interval_check(sol, excitation=None) -> np.ndarray:
     errs = []
     for k in range(len(ocp.nodes) - 1):
         y0 = sol.states[:, cols[k]]
-        with np.errstate(over="ignore"):  # a rejected trial step of Radau may overflow
-            res = solve_ivp(rhs, (ocp.nodes[k], ocp.nodes[k + 1]), y0, method="Radau", jac=jacobian, rtol=RTOL,
-                            atol=ATOL)
+        res = radau(rhs, (ocp.nodes[k], ocp.nodes[k + 1]), y0, jac=jacobian, rtol=RTOL, atol=ATOL)
         end = res.y[:, -1] if res.success else np.full_like(y0, np.nan)
         errs.append(float(np.degrees(np.max(np.abs(end[:n_q] - sol.states[:n_q, cols[k + 1]])))))
     return np.array(errs)

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
+from colloc_balance.verify.integrate import radau
 from colloc_balance.verify.lqr import compose_steps, riccati_gains, zoh_discretise
 
 Vector = np.ndarray
@@ -115,8 +115,7 @@ def replay(f: Callable, jac_y: Callable, jac_e: Callable, y_ref: Callable, e_ref
     y = np.asarray(y0, float)
     ok, msg = True, "ok"
     for t_a, t_b in zip(breakpoints_s[:-1], breakpoints_s[1:]):
-        with np.errstate(over="ignore"):  # a diverging replay overflows the error norm: reported below
-            res = solve_ivp(rhs, (t_a, t_b), y, method="Radau", jac=jac, rtol=rtol, atol=atol, dense_output=True)
+        res = radau(rhs, (t_a, t_b), y, jac=jac, rtol=rtol, atol=atol, dense_output=True)
         if not res.success:
             ok, msg = False, f"integration failed at t = {t_a:.3f} s: {res.message}"
             break
