@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from colloc_balance.problem.problem_file import Convergence, ProblemFileError, load_problem
+from colloc_balance.solver import refinement
 from colloc_balance.solver.refinement import (agreement, carry_over, extrapolate, interval_indicator, refined_nodes,
                                        solve_converged)
 
@@ -105,9 +106,10 @@ def test_convergence_keys_are_validated(tmp_path):
     f.write_text(f"extends: {PROBLEMS / 'set1_com.yaml'}\nmesh: {{convergence: {{peak_tol: 0.1}}}}\n")
     with pytest.raises(ProblemFileError, match=r"mesh\.convergence\.peak_tol"):
         load_problem(f)
-    f.write_text(f"extends: {PROBLEMS / 'set1_com.yaml'}\nmesh: {{convergence: {{resolved_at_min_interval: 1}}}}\n")
-    with pytest.raises(ProblemFileError, match=r"mesh\.convergence\.resolved_at_min_interval"):
-        load_problem(f)
+    for key, bad in (("resolved_at_min_interval", 1), ("refine_by", "everywhere"), ("refined_start", "warm")):
+        f.write_text(f"extends: {PROBLEMS / 'set1_com.yaml'}\nmesh: {{convergence: {{{key}: {bad}}}}}\n")
+        with pytest.raises(ProblemFileError, match=rf"mesh\.convergence\.{key}"):
+            load_problem(f)
     f.write_text(f"extends: {PROBLEMS / 'set1_com.yaml'}\nmesh: {{convergence: false}}\n")
     assert not load_problem(f).mesh.convergence.enabled
 
@@ -254,7 +256,8 @@ def test_a_round_cut_by_max_intervals_counts_only_when_it_split_enough(monkeypat
     monkeypatch.setattr(refinement, "split_nodes", lambda *a, **k: (everywhere, 0))
     monkeypatch.setattr(refinement, "cap_refinement", lambda old, new, ind, cap: (finer, 10 - n_split))
     base = load_problem(PROBLEMS / "set1_trunk.yaml")
-    conv = replace(base.mesh.convergence, max_intervals=10 + n_split, min_refined_fraction=0.25)
+    conv = replace(base.mesh.convergence, max_intervals=10 + n_split, min_refined_fraction=0.25,
+                   refine_by="excitations")
     problem = replace(base, mesh=replace(base.mesh, convergence=conv))
     monkeypatch.setattr(type(problem), "with_nodes", lambda self, n: self)
     lines = []
@@ -299,7 +302,7 @@ def test_an_interval_already_at_min_interval_counts_as_resolved_unless_told_othe
     more = np.sort(np.r_[nodes, 0.05])  # one interval split, one blocked
     monkeypatch.setattr(refinement, "split_nodes", lambda *a, **k: (more, 1))
     base = load_problem(PROBLEMS / "set1_trunk.yaml")
-    conv = replace(base.mesh.convergence, resolved_at_min_interval=resolved)
+    conv = replace(base.mesh.convergence, resolved_at_min_interval=resolved, refine_by="excitations")
     problem = replace(base, mesh=replace(base.mesh, convergence=conv))
     monkeypatch.setattr(type(problem), "with_nodes", lambda self, n: self)
     sol = refinement.solve_converged(problem, log=lambda *_: None)
@@ -307,3 +310,57 @@ def test_an_interval_already_at_min_interval_counts_as_resolved_unless_told_othe
     assert rec["converged"] is resolved and rec["intervals_at_min_interval"] == 1
     assert rec["reason"] == ("" if resolved else rec["reason"]) and (resolved or "min_interval_s" in rec["reason"])
     assert rec["history"][-1]["blocked_intervals"] == 1
+
+
+def test_the_rule_follows_the_control_model_unless_given():
+    """auto: the excitation indicator and the carried optimum for free excitations, uniform halving and the
+    default guess for the spline (its variables do not depend on the mesh); refine_by and refined_start override
+    them (their validation: ``test_convergence_keys_are_validated``)."""
+    spline = load_problem(PROBLEMS / "set2_cond4.yaml")
+    assert spline.excitation.parameterisation == "spline" and refinement.refinement_rule(spline) == "uniform"
+    free = load_problem(PROBLEMS / "set2_cond4.yaml", {"excitation.parameterisation": "mesh"})
+    assert refinement.refinement_rule(free) == "excitations"
+    states = load_problem(PROBLEMS / "set2_cond4.yaml", {"mesh.convergence.refine_by": "states"})
+    assert refinement.refinement_rule(states) == "states"
+    assert refinement.refined_start(spline) == "default" and refinement.refined_start(free) == "previous"
+    primal = load_problem(PROBLEMS / "set2_cond4.yaml", {"mesh.convergence.refined_start": "primal"})
+    assert refinement.refined_start(primal) == "primal"
+
+
+def test_uniform_rule_halves_every_interval_above_twice_the_shortest():
+    from types import SimpleNamespace
+
+    nodes = np.array([0.0, 0.1, 0.1003, 0.5, 1.5])
+    conv = Convergence(enabled=True, min_interval_s=1e-4, refine_by="uniform")
+    sol = SimpleNamespace(ocp=SimpleNamespace(nodes=nodes))
+    _, new, blocked = refinement.next_mesh(sol, conv, "uniform")
+    np.testing.assert_allclose(new, [0.0, 0.05, 0.1, 0.10015, 0.1003, 0.30015, 0.5, 1.0, 1.5])
+    assert blocked == 0
+    conv = replace(conv, min_interval_s=2e-4)  # the 0.3 ms interval can no longer be halved
+    _, new, blocked = refinement.next_mesh(sol, conv, "uniform")
+    assert len(new) == 8 and blocked == 1
+
+
+def test_carried_spline_start_keeps_its_rows_and_the_start_multipliers_in_place(small):
+    """Onto a mesh twice as fine: the joint accelerations and tendon-force rates at every new point come from
+    the explicit dynamics, so the inverse-dynamics and contraction rows hold there (to rounding: the same
+    equations); the initial state's bound multipliers (not a density: the state is fixed there) stay on the
+    first point instead of leaking into the new point beside it."""
+    import casadi as ca
+
+    from colloc_balance.transcription.ocp import build_ocp
+
+    p, sol = small
+    assert p.excitation.parameterisation == "spline"
+    nodes = sol.ocp.nodes
+    new = build_ocp(p.with_nodes(np.sort(np.r_[nodes, 0.5 * (nodes[:-1] + nodes[1:])])))
+    g = carry_over(sol, new)
+    residuals = np.array(ca.Function("eq", [new.nlp["x"], new.nlp["p"]], [new.outputs(new.nlp["x"], new.nlp["p"])[6]])(
+        g.w, new.parameters()))
+    assert np.max(np.abs(residuals)) < 1e-6
+    n_x = new.layout.n_x
+    lx = g.lam_x[:n_x * len(new.times)].reshape(-1, n_x)
+    old = sol.lam_x[:n_x * len(sol.times)].reshape(-1, n_x)
+    np.testing.assert_array_equal(lx[0], old[0])
+    # on points half as far apart, a density's multipliers are at most those of the old interior points
+    assert np.max(np.abs(lx[1])) <= np.max(np.abs(old[1:-1]))

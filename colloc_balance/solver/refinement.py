@@ -19,6 +19,13 @@ states get their own test: each interval integrated alone from its first node un
 excitations (``simulate.interval_check``); where it misses the next node by more than
 ``state_tol_deg``, the interval is split enough for the scheme's fourth order to bring it below.
 
+That is the rule for free excitations (``mesh.convergence.refine_by: excitations``). The study's spline
+(``parameterisation: spline``) has no switches to chase: its variables, the B-spline coefficients, do not
+depend on the mesh, and only the state trajectory needs resolving. Its rule (``auto`` = ``uniform``) halves
+every interval, so two successive meshes differ everywhere and their agreement puts the whole window to the
+test; ``states`` instead splits the intervals whose per-interval integration error (deg) is largest (at least
+``min_refined_fraction`` of them).
+
 A round's start is the previous optimum on the new mesh: states by the scheme's own interpolant,
 controls linearly, excitations as the transcription holds them (linear between nodes), and the
 multipliers as densities (per unit time) carried over and re-weighted by the new quadrature weights.
@@ -129,6 +136,58 @@ def split_nodes(nodes: np.ndarray, indicator: np.ndarray, split: int, min_interv
     return np.array(out), blocked
 
 
+def refinement_rule(problem: Problem) -> str:
+    """How the loop refines (``mesh.convergence.refine_by``): ``auto`` is ``excitations`` for free excitations
+    (their switches are what a coarse mesh gets wrong) and ``uniform`` for the spline, whose variables do not
+    depend on the mesh (module docstring)."""
+    rule = problem.mesh.convergence.refine_by
+    if rule != "auto":
+        return rule
+    return "uniform" if problem.excitation.parameterisation == "spline" else "excitations"
+
+
+def refined_start(problem: Problem) -> str:
+    """Where a refined mesh starts (``mesh.convergence.refined_start``): ``auto`` is the previous mesh's optimum
+    carried over (``previous``) for free excitations and the default guess (``default``) for the spline. On the
+    spline every refinement moves the activations right after the delay, and from the carried start Ipopt's
+    barrier falls to its floor before the iterate has moved there, then creeps: set2_cond4 50 -> 100 intervals
+    was still 1 % above the optimum after 50 iterations, where the default guess takes 100 in all; the carried
+    primal point with Ipopt's cold barrier (``primal``) was still iterating after 4 minutes, where the default
+    guess takes 87 s (benchmarks/README.md)."""
+    start = problem.mesh.convergence.refined_start
+    if start != "auto":
+        return start
+    return "default" if problem.excitation.parameterisation == "spline" else "previous"
+
+
+def next_mesh(sol, conv, rule: str) -> tuple[np.ndarray, np.ndarray, int]:
+    """(indicator per interval, the refined mesh's nodes, intervals that asked to be split but are at
+    ``min_interval_s``) by ``rule`` (``refinement_rule``): ``excitations`` (the excitation indicator and the
+    states' per-interval test), ``states`` (the per-interval integration error alone, deg, as the indicator: the
+    worst intervals split up to ``split``-fold, at least ``min_refined_fraction`` of them) or ``uniform`` (every
+    interval halved)."""
+    from colloc_balance.verify.simulate import interval_check
+
+    nodes = sol.ocp.nodes
+    if rule == "uniform":
+        indicator = np.diff(nodes)
+        halves = np.full(len(indicator), 2)
+        halves[indicator < 2 * conv.min_interval_s] = 1
+        new = np.sort(np.r_[nodes, 0.5 * (nodes[:-1] + nodes[1:])[halves == 2]])
+        return indicator, new, int(np.sum(halves == 1))
+    if rule == "states":
+        indicator = np.asarray(interval_check(sol), float)
+        failed = ~np.isfinite(indicator)  # an interval whose integration failed: refined like the worst
+        indicator[failed] = 10 * np.max(indicator[~failed], initial=1.0)
+        new, blocked = split_nodes(nodes, indicator, conv.split, conv.min_interval_s, None, np.inf,
+                                   conv.min_refined_fraction)
+        return indicator, new, blocked
+    indicator = interval_indicator(sol)
+    new, blocked = split_nodes(nodes, indicator, conv.split, conv.min_interval_s, interval_check(sol),
+                               conv.state_tol_deg, conv.min_refined_fraction)
+    return indicator, new, blocked
+
+
 def _parts_of(nodes: np.ndarray, new_nodes: np.ndarray) -> np.ndarray:
     """Intervals of ``new_nodes`` inside each interval of ``nodes`` (the old nodes are nodes of the new mesh)."""
     return np.array([int(np.sum((new_nodes > a + 1e-12) & (new_nodes < b - 1e-12))) + 1
@@ -178,8 +237,11 @@ def _node_weights(nodes: np.ndarray) -> np.ndarray:
 def _carry_density(t_old, v_old, w_old, t_new, w_new, keep_ends: bool = True) -> np.ndarray:
     """Rows of point-wise multipliers ``v_old`` (rows x len(t_old)) at the new times: divided by their
     quadrature weights, interpolated linearly in time, multiplied by the new weights. The first and last
-    column (initial state, end bounds) are not integrals and are carried as they are."""
+    column (initial state, end bounds) are not integrals and are carried as they are; their neighbours'
+    densities stand in for them in the interpolation (their own would leak into the new points beside them)."""
     dens = v_old / np.where(w_old > 0, w_old, 1.0)
+    if keep_ends and dens.shape[1] > 2:
+        dens[:, 0], dens[:, -1] = dens[:, 1], dens[:, -2]
     out = np.vstack([np.interp(t_new, t_old, r) for r in dens]) * w_new
     if keep_ends:
         out[:, 0], out[:, -1] = v_old[:, 0], v_old[:, -1]
@@ -196,10 +258,14 @@ def carry_over(sol, new_ocp) -> Guess:
     lay, t_new = new_ocp.layout, new_ocp.times
     x = np.asarray(reference_interpolant(sol)(t_new))
     u = np.vstack([np.interp(t_new, sol.times, row) for row in sol.controls])
+    if spline and not new_ocp.model.is_3d:
+        lo_x, hi_x = (np.asarray(lay.split(b)[0]) * new_ocp.x_scale[:, None] for b in (new_ocp.lbw, new_ocp.ubw))
+        x = np.clip(x, lo_x, hi_x)  # the controls must fit the states the start will hold
+        u = _consistent_controls(new_ocp, x, u, excitation_function(sol))
     free_new = free_node_columns(new_ocp)
     _, _, e_old, e_const = old.layout.split(sol.w)
     if spline:
-        e = np.asarray(e_old)
+        e = _spline_start(sol, new_ocp, np.asarray(e_old))
     else:
         e_of_t = excitation_function(sol)
         e = np.column_stack([e_of_t(new_ocp.nodes[k]) for k in free_new])
@@ -223,8 +289,11 @@ def carry_over(sol, new_ocp) -> Guess:
     lx, lu, le, lc = old.layout.split(sol.lam_x)
     lx_new = _carry_density(sol.times, np.asarray(lx), wp_old, t_new, wp_new)
     lu_new = _carry_density(sol.times, np.asarray(lu), wp_old, t_new, wp_new)
-    if spline:
-        le_new = np.asarray(le)
+    if spline:  # the coefficients' as they are, the points' own excitations' (if any) as densities
+        n_c = len(old.knot_times) - 1
+        le = np.asarray(le)
+        (_, t_old, w_old), (_, t_new_sp, w_new_sp) = _spline_points(old), _spline_points(new_ocp)
+        le_new = np.hstack([le[:, :n_c], _carry_density(t_old, le[:, n_c:], w_old, t_new_sp, w_new_sp, False)])
     else:
         free_old = free_node_columns(old)
         wn_old, wn_new = _node_weights(old.nodes)[free_old], _node_weights(new_ocp.nodes)[free_new]
@@ -239,6 +308,37 @@ def carry_over(sol, new_ocp) -> Guess:
     # constraint multipliers: defects are costates (Simpson) or scale with h (Hermite); eq/ineq point-wise
     lam_g = _carry_constraint_multipliers(sol, new_ocp, wp_old, wp_new)
     return Guess(w, lam_g, lam_x)
+
+
+def _spline_start(sol, new_ocp, e_old: np.ndarray) -> np.ndarray:
+    """The spline's excitation variables of ``new_ocp`` from the old ones: the coefficients as they are (they do
+    not depend on the mesh), then the points' own excitations: the spline at the new points."""
+    from colloc_balance.transcription.spline import design_matrix
+
+    knots = new_ocp.knot_times
+    coef = e_old[:, :len(knots) - 1]
+    rep = np.argmax(new_ocp.excitation_map, axis=0)
+    values = np.hstack([sol.excitations[rep, :1], coef]) @ design_matrix(knots, _spline_points(new_ocp)[1]).T
+    return np.hstack([coef, values])
+
+
+def _consistent_controls(ocp, x: np.ndarray, u: np.ndarray, e_of_t) -> np.ndarray:
+    """The controls (physical, n_u x points) with which every point's own rows hold at the carried states ``x``:
+    joint accelerations and tendon-force rates from the explicit dynamics under the same excitations e(t)
+    (sagittal models: no feet multipliers). Interpolated linearly instead, they leave the inverse-dynamics and
+    contraction residuals of the new points well off zero where the motion is fast, and Ipopt, started at a
+    small barrier parameter, then crawls (benchmarks/README.md)."""
+    from colloc_balance.verify.simulate import explicit_numeric
+
+    f, _ = explicit_numeric(ocp)
+    n_q, n_m = ocp.model.n_q, ocp.model.n_muscles
+    out = u.copy()
+    for j, t in enumerate(ocp.times):
+        xdot = f(x[:, j], e_of_t(t), ocp.platform[:, j])
+        out[-n_q:, j] = xdot[n_q:2 * n_q]
+        if ocp.elastic:
+            out[:n_m, j] = xdot[2 * n_q + n_m:]
+    return out
 
 
 def _carry_constraint_multipliers(sol, new_ocp, wp_old, wp_new) -> np.ndarray:
@@ -286,17 +386,34 @@ def _carry_body_multipliers(sol, lam_g: np.ndarray, new_ocp, wp_old, wp_new) -> 
     n_pts_old, n_pts_new = len(old.times), len(new_ocp.times)
     rest = lg[pos:]
     n_g_new = len(new_ocp.lbg) - new_ocp.n_end_rows - n_law_new - sum(len(p) for p in parts)
-    # eq and ineq rows per point: their counts per point are the same on both meshes
-    per_point = len(rest) / n_pts_old
-    if per_point != int(per_point) or n_g_new != int(per_point) * n_pts_new:
-        return np.concatenate(parts + [np.zeros(n_g_new)] + law_parts)  # other blocks (spline bounds): from zero
+    # after the per-point eq and ineq rows (the same counts per point on both meshes): the spline's rows at every
+    # point after the delay, then the static start's rows (free_constant)
+    (n_sp, t_sp_old, w_sp_old), (_, t_sp_new, w_sp_new) = _spline_points(old), _spline_points(new_ocp)
+    n_static = old.model.n_muscles if old.layout.free_constant else 0
+    n_tail_old, n_tail_new = n_sp * len(t_sp_old) + n_static, n_sp * len(t_sp_new) + n_static
+    per_point = (len(rest) - n_tail_old) / n_pts_old
+    if per_point != int(per_point) or n_g_new != int(per_point) * n_pts_new + n_tail_new:
+        return np.concatenate(parts + [np.zeros(n_g_new)] + law_parts)  # a layout not known here: from zero
     per_point = int(per_point)
     n_eq = new_ocp.outputs.size1_out(6)
     eq = rest[:n_eq * n_pts_old].reshape(n_pts_old, n_eq).T
-    ineq = rest[n_eq * n_pts_old:].reshape(n_pts_old, per_point - n_eq).T
+    ineq = rest[n_eq * n_pts_old:per_point * n_pts_old].reshape(n_pts_old, per_point - n_eq).T
     for block in (eq, ineq):
         parts.append(_carry_density(sol.times, block, wp_old, new_ocp.times, wp_new, False).T.ravel())
+    if n_sp:  # point-wise rows: multipliers that scale with the point's weight, carried as densities
+        block = rest[per_point * n_pts_old:per_point * n_pts_old + n_sp * len(t_sp_old)].reshape(len(t_sp_old), n_sp).T
+        parts.append(_carry_density(t_sp_old, block, w_sp_old, t_sp_new, w_sp_new, False).T.ravel())
+    parts.append(rest[len(rest) - n_static:])
     return np.concatenate(parts + law_parts)
+
+
+def _spline_points(ocp) -> tuple[int, np.ndarray, np.ndarray]:
+    """(rows per point, times s, quadrature weights s) of the spline's rows and excitation variables: every point
+    after the delay; (0, empty, empty) without a spline."""
+    if ocp.knot_times is None:
+        return 0, np.zeros(0), np.zeros(0)
+    after = ocp.times > ocp.problem.t_start_s + ocp.problem.delay.duration_s + 1e-12
+    return ocp.layout.n_m, ocp.times[after], _point_weights(ocp)[after]
 
 
 # ----------------------------------------------------------------------------- the loop
@@ -413,11 +530,7 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
         if len(history) > conv.max_rounds:
             reason = f"{conv.max_rounds} refinements (max_rounds) without agreement"
             break
-        from colloc_balance.verify.simulate import interval_check
-
-        indicator = interval_indicator(sol)
-        nodes, blocked = split_nodes(sol.ocp.nodes, indicator, conv.split, conv.min_interval_s,
-                                     interval_check(sol), conv.state_tol_deg, conv.min_refined_fraction)
+        indicator, nodes, blocked = next_mesh(sol, conv, refinement_rule(problem))
         capped = 0
         if len(nodes) - 1 > conv.max_intervals:  # split the neediest intervals only, up to the cap
             asked = len(nodes) - 1
@@ -435,20 +548,28 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
         history_nodes = sol.ocp.nodes
         new_problem = problem.with_nodes(nodes)
         ocp = build_ocp(new_problem)
-        new = Solver(ocp, warm=True, print_level=print_level, mu_init=conv.warm_mu_init).solve(
-            new_problem, carry_over(sol, ocp))
-        record = mesh_record(new, peaks(new), _refined_regions(sol.ocp.nodes, nodes),
-                             time.perf_counter() - t, "previous mesh")
-        if not new.success:  # a failed start from the previous mesh: once more from the default guess
+        start = refined_start(problem)
+        if start in ("default", "primal"):  # Ipopt's cold barrier, from the default guess or the carried point
+            new = Solver(ocp, print_level=print_level).solve(new_problem,
+                                                            carry_over(sol, ocp) if start == "primal" else None)
+            record = mesh_record(new, peaks(new), _refined_regions(sol.ocp.nodes, nodes), time.perf_counter() - t,
+                                 "previous mesh, primal" if start == "primal" else "default guess")
+        else:
+            new = Solver(ocp, warm=True, print_level=print_level, mu_init=conv.warm_mu_init).solve(
+                new_problem, carry_over(sol, ocp))
+            record = mesh_record(new, peaks(new), _refined_regions(sol.ocp.nodes, nodes),
+                                 time.perf_counter() - t, "previous mesh")
+        if not new.success and record["start"].startswith("previous mesh"):  # once more from the default guess
             t = time.perf_counter()
             new = Solver(ocp, print_level=print_level).solve(new_problem)
-            failed = {"start": "previous mesh", "status": record["status"], "iterations": record["iterations"],
+            failed = {"start": record["start"], "status": record["status"], "iterations": record["iterations"],
                       "wall_time_s": record["wall_time_s"]}
             record = {**mesh_record(new, peaks(new), record["refined"], time.perf_counter() - t,
                                     "default guess"), "failed_start": failed}
             record["iterations"] += failed["iterations"]  # the mesh cost both solves
             record["wall_time_s"] += failed["wall_time_s"]
-        if new.success and conv.retry_on_rise and new.objective > history[-1]["objective"] * (1 + conv.objective_rel_tol):
+        rose = new.objective > history[-1]["objective"] * (1 + conv.objective_rel_tol)
+        if new.success and conv.retry_on_rise and record["start"] == "previous mesh" and rose:
             new, record = _cold_if_lower(new, record, ocp, new_problem, print_level, history[-1]["objective"], log)
         ok, diffs = agreement(history[-1], record, conv)
         record["difference_to_previous"] = diffs
