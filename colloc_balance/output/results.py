@@ -23,6 +23,7 @@ from colloc_balance.output.html import write_case_page
 from colloc_balance.version import __version__
 from colloc_balance.transcription.outcomes import feet_3d, peaks, peaks_3d
 from colloc_balance.verify.checks import Checks, collocation_verdict, feet_report, forward_verdict, open_loop_report
+from colloc_balance.verify.simulate import spline_knot_values
 
 
 #: The environment variable that turns the per-case figures (trajectories.png, motion.gif and a feedback case's
@@ -78,7 +79,7 @@ def summary(sol, checks: Checks, config_hash: str = "", attempts: list | None = 
                     "friction_coefficient": problem.support.friction_coefficient},
         "check_wall_time_s": dict(checks.wall_time_s),
         "mesh": mesh_summary(sol),
-        "excitation": {"parameterisation": problem.excitation.parameterisation, "delay": problem.delay.excitation},
+        "excitation": excitation_summary(sol),
         "control": control_summary(sol),
         "tendon": problem.tendon,
         "model": Path(problem.model_file).name,
@@ -90,6 +91,24 @@ def summary(sol, checks: Checks, config_hash: str = "", attempts: list | None = 
         "versions": {"colloc_balance": __version__, "casadi": casadi.__version__, "numpy": np.__version__,
                      "python": platform.python_version()},
     }
+
+
+def excitation_summary(sol) -> dict:
+    """summary.json's ``excitation``: the control model, and with the spline its knot times (s) and every muscle's
+    excitation at the knots (the values the not-a-knot cubic interpolates; also in excitation_knots.csv)."""
+    problem = sol.problem
+    out = {"parameterisation": problem.excitation.parameterisation, "delay": problem.delay.excitation}
+    if sol.ocp.knot_times is not None:
+        values = spline_knot_values(sol)
+        out["knot_times_s"] = [float(t) for t in sol.ocp.knot_times]
+        out["knot_values"] = {m.name: [float(v) for v in row] for m, row in zip(sol.ocp.model.muscles, values)}
+    return out
+
+
+def write_knots_csv(path: Path, sol) -> None:
+    """The spline's knots: one row per knot, its time (s) and every muscle's excitation there."""
+    names = ["time_s"] + [f"excitation_{m.name}" for m in sol.ocp.model.muscles]
+    write_csv(path, names, np.vstack([sol.ocp.knot_times, spline_knot_values(sol)]))
 
 
 def end_constraints_summary(problem) -> dict:
@@ -355,6 +374,8 @@ def write_case(out_dir: str | Path, sol, checks: Checks, config_hash: str = "",
         (tmp / "summary.json").write_text(summary_json(summ))
         names, data = _columns(sol, checks)
         write_csv(tmp / "trajectories.csv", names, data)
+        if sol.ocp.knot_times is not None:
+            write_knots_csv(tmp / "excitation_knots.csv", sol)
         n_q, n_m = sol.ocp.model.n_q, sol.ocp.model.n_muscles
         onames, odata = opensim_coordinates(sol, sol.states)
         write_sto(tmp / "joint_angles.mot",

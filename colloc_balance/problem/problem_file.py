@@ -86,11 +86,20 @@ class Convergence:
     #: an interval the indicator points at that is already min_interval_s long counts as resolved (an excitation
     #: switch placed to within min_interval_s); false: such an interval ends the loop not converged
     resolved_at_min_interval: bool = True
+    #: where a round adds intervals: auto (excitations with free excitations, uniform with the spline),
+    #: excitations, states (the per-interval integration error) or uniform (every interval halved)
+    refine_by: str = "auto"
+    #: where a refined mesh starts: auto (the previous mesh's optimum with free excitations, the default guess with
+    #: the spline), previous, primal (the previous optimum's primal point, Ipopt's cold barrier) or default
+    refined_start: str = "auto"
 
 
+REFINE_RULES = ("auto", "excitations", "states", "uniform")
+REFINED_STARTS = ("auto", "previous", "primal", "default")
 CONVERGENCE_KEYS = {"enabled", "objective_rel_tol", "peak_deg_tol", "peak_cm_tol", "max_rounds", "max_intervals",
                     "split", "min_interval_s", "warm_mu_init", "state_tol_deg",
-                    "min_refined_fraction", "retry_on_rise", "resolved_at_min_interval"}
+                    "min_refined_fraction", "retry_on_rise", "resolved_at_min_interval", "refine_by",
+                    "refined_start"}
 
 
 @dataclass(frozen=True)
@@ -445,6 +454,8 @@ def _convergence(r: _R, raw) -> Convergence:
         raise r.err("mesh.convergence.resolved_at_min_interval", resolved, "true or false")
     return Convergence(
         retry_on_rise=retry, resolved_at_min_interval=resolved,
+        refine_by=r.choice(raw, "refine_by", key, REFINE_RULES, d.refine_by),
+        refined_start=r.choice(raw, "refined_start", key, REFINED_STARTS, d.refined_start),
         enabled=en,
         objective_rel_tol=r.num(raw, "objective_rel_tol", key, d.objective_rel_tol, 0.0, 1.0, strict_lo=True),
         peak_deg_tol=r.num(raw, "peak_deg_tol", key, d.peak_deg_tol, 0.0, 90.0, strict_lo=True),
@@ -594,7 +605,7 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     if "legs" in ex_d and not model.is_3d:
         raise r.err("excitation.legs", ex_d["legs"], "no 'legs' for a sagittal model (one lumped leg); it is a "
                     "3D-model key (identical | independent)")
-    excitation = Excitation(r.choice(ex_d, "parameterisation", "excitation", PARAMETERISATIONS, "mesh"),
+    excitation = Excitation(r.choice(ex_d, "parameterisation", "excitation", PARAMETERISATIONS, "spline"),
                             r.num(ex_d, "knots", "excitation", 15, 4, 200, integer=True),
                             r.choice(ex_d, "legs", "excitation", LEGS, "identical") if model.is_3d else None)
     de_d = r.section(doc, "delay")
