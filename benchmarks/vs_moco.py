@@ -96,7 +96,7 @@ def last_ipopt_iteration(lines: list[str]) -> dict | None:
 
 
 def run_case(name: str, args) -> dict:
-    problem = load_problem(ROOT / "problems" / f"{name}.yaml").with_intervals(args.intervals)
+    problem = load_problem(ROOT / "problems" / f"{name}.yaml", {"excitation.parameterisation": "mesh"}).with_intervals(args.intervals)
     t0 = time.perf_counter()
     ocp = build_ocp(problem)
     build_s = time.perf_counter() - t0

@@ -18,9 +18,10 @@ mesh:
   scheme: hermite-simpson  # or trapezoidal
   refine: []               # denser regions, e.g. [{from_s: 0.1, to_s: 0.5, factor: 3}]: the burst after the
                            # delay on 3x shorter intervals (same interval count)
-  # Mesh convergence: solve on the mesh above, split the intervals where the excitations change most
-  # (interval length x largest excitation change across it), re-solve from the previous optimum carried
-  # over, until two successive meshes agree; every mesh is recorded in summary.json (mesh.history).
+  # Mesh convergence: solve on the mesh above, refine, re-solve, until two successive meshes agree; every mesh
+  # is recorded in summary.json (mesh.history). Under the spline every interval is halved and each new mesh
+  # solved from the default guess; under free excitations the intervals where the excitations change most
+  # (interval length x largest excitation change across it) are split and the previous optimum carried over.
   convergence:
     enabled: true          # false: the figures are those of the mesh above
     objective_rel_tol: 0.005   # two meshes agree: objective within 0.5 % ...
@@ -36,11 +37,18 @@ mesh:
                                # resolved (a switch placed to 0.1 ms; activations filter at >= 15 ms); false: it
                                # ends the loop NOT converged
     state_tol_deg: 0.01        # split an interval whose integration alone misses its end node by > 0.01 deg
+    # refine_by: auto          # auto: uniform halving under the spline, the excitation indicator under free
+                               # excitations; or uniform, states (per-interval integration error), excitations
+    # refined_start: auto      # auto: the default guess under the spline (a carried start crept), the previous
+                               # optimum carried over under free excitations; or default, previous, primal
     warm_mu_init: 1.0e-8       # Ipopt's initial barrier parameter on a refined mesh
     retry_on_rise: true        # a refined mesh whose objective rose above the previous mesh's by more than
                                # objective_rel_tol is solved from the default guess too; the lower optimum is kept
 excitation:
-  parameterisation: mesh   # one value per mesh node (linear in between); or spline (cubic through knots)
+  parameterisation: spline # the study's: after the delay, the not-a-knot cubic through 15 equally spaced knots
+                           # (the first is the delay excitation); or mesh: free excitations, one value per mesh
+                           # node (linear in between), a richer control whose optimum is bang-bang and needs
+                           # hundreds of intervals to converge
   knots: 15                # spline only: equally spaced from the end of the delay to the window end
 delay:
   duration_s: 0.1

@@ -124,7 +124,9 @@ def test_a_sweep_case_resumes_its_mesh_loop_without_solving_its_starts_again(sma
             super().__init__(ocp, warm=warm, print_level=print_level, mu_init=mu_init)
     monkeypatch.setattr(ipopt, "Solver", CountingSolver)
     summ = sweep._solve_case(problem, str(tmp_path), None)
-    assert starts == [problem.mesh.convergence.warm_mu_init]  # one solve: the refined mesh, warm
+    # one solve: the refined mesh, from where the loop starts it (the spline's: the default guess)
+    warm = refinement.refined_start(problem) == "previous"
+    assert starts == [problem.mesh.convergence.warm_mu_init if warm else None]
     assert [a["start"] for a in summ["attempts"]] == ["default guess"]
     assert summ["mesh"]["convergence"]["resumed_after_mesh"] == 0
     from colloc_balance.output.results import format_summary  # the terminal summary and the page say so

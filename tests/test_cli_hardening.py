@@ -260,7 +260,7 @@ def test_stabilise_writes_a_standing_law_the_problem_then_reads(tmp_path, capsys
     prob = tmp_path / "p.yaml"
     prob.write_text(f"extends: {PROBLEMS / 'set1_trunk.yaml'}\ncontrol: {{mode: delayed_feedback, "
                     f"signals: [com_velocity, joint_angles], standing_law: {law}, start: standing_law, "
-                    f"gain_signals: [com_velocity]}}\n")  # gain_signals needs the standing law the search leaves out
+                    f"gain_signals: [com_velocity]}}\nexcitation: {{parameterisation: mesh}}\n")  # gain_signals needs the standing law the search leaves out
     code = main(["stabilise", str(prob), "--out", str(law), "--rounds", "1", "--nodes", "3"])
     out = capsys.readouterr().out
     assert code in (0, 1) and law.is_file() and "rightmost root" in out and "wrote" in out

@@ -19,6 +19,9 @@ from colloc_balance.transcription.schemes import SCHEMES
 from colloc_balance.verify.policy import integrate_delayed
 
 ROOT = Path(__file__).resolve().parent.parent
+#: a delayed-feedback control block on an open-loop case file: the law sets the excitation at every point, so the
+#: excitations are the free ones, not the default spline
+FEEDBACK = {"control.mode": "delayed_feedback", "excitation.parameterisation": "mesh"}
 
 
 def test_delay_weights_are_exact_for_the_schemes_polynomials():
@@ -177,14 +180,14 @@ def test_feedback_problem_files_load_with_the_weights_of_their_open_loop_case():
 
 @pytest.mark.parametrize("override, key", [
     ({"control.mode": "closed"}, "control.mode"),
-    ({"control.mode": "delayed_feedback", "control.signals": ["com_jerk"]}, "control.signals"),
-    ({"control.mode": "delayed_feedback", "control.gains": "synergies"}, "control.synergies"),
-    ({"control.mode": "delayed_feedback", "excitation.parameterisation": "spline"}, "excitation.parameterisation"),
-    ({"control.mode": "delayed_feedback", "delay.excitation": "free_constant"}, "delay.excitation"),
+    ({**FEEDBACK, "control.signals": ["com_jerk"]}, "control.signals"),
+    ({**FEEDBACK, "control.gains": "synergies"}, "control.synergies"),
+    ({**FEEDBACK, "excitation.parameterisation": "spline"}, "excitation.parameterisation"),
+    ({**FEEDBACK, "delay.excitation": "free_constant"}, "delay.excitation"),
     ({"control.signals": ["com_velocity"]}, "control.signals"),
-    ({"control.mode": "delayed_feedback", "control.feedback_delay_s": -0.1}, "control.feedback_delay_s"),
-    ({"control.mode": "delayed_feedback", "control.rectification": "relu"}, "control.rectification"),
-    ({"control.mode": "delayed_feedback", "control.rectification": "none", "control.rectification_width": 0.2},
+    ({**FEEDBACK, "control.feedback_delay_s": -0.1}, "control.feedback_delay_s"),
+    ({**FEEDBACK, "control.rectification": "relu"}, "control.rectification"),
+    ({**FEEDBACK, "control.rectification": "none", "control.rectification_width": 0.2},
      "control.rectification_width"),
     ({"delay.standing_min_activation": 0.005}, "delay.standing_min_activation"),  # below the activation bound
     ({"delay.standing_min_activation": 1.0}, "delay.standing_min_activation"),    # at the upper bound
@@ -284,9 +287,9 @@ def test_the_signed_synergy_fit_factorises_signed_gains():
 #: the tests build on (the shipped problems/feedback/ cases add a standing law of the joints; law.yaml).
 OPEN_TRUNK = ROOT / "problems" / "set1_trunk.yaml"
 TASK_SIGNALS = ["com_displacement", "com_velocity", "com_acceleration", "trunk_angle", "trunk_velocity"]
-TASK_LAW = {"control.mode": "delayed_feedback", "control.signals": TASK_SIGNALS}
+TASK_LAW = {**FEEDBACK, "control.signals": TASK_SIGNALS}
 
-SMALL = {"control.mode": "delayed_feedback", "control.signals": ["com_velocity", "trunk_angle"],
+SMALL = {**FEEDBACK, "control.signals": ["com_velocity", "trunk_angle"],
          "mesh.convergence.enabled": False, "mesh.intervals": 6, "solver.print_level": 0}
 
 
@@ -453,9 +456,9 @@ def test_a_feedforward_term_is_added_to_the_law_priced_by_its_own_effort_and_rep
 
 
 def test_feedforward_keys_are_checked():
-    bad = [({"control.mode": "delayed_feedback", "control.feedforward": "yes"}, "control.feedforward"),
-           ({"control.mode": "delayed_feedback", "control.feedforward_weight": 1.0}, "control.feedforward_weight"),
-           ({"control.mode": "delayed_feedback", "control.feedforward": "free", "control.feedforward_weight": -1},
+    bad = [({**FEEDBACK, "control.feedforward": "yes"}, "control.feedforward"),
+           ({**FEEDBACK, "control.feedforward_weight": 1.0}, "control.feedforward_weight"),
+           ({**FEEDBACK, "control.feedforward": "free", "control.feedforward_weight": -1},
             "control.feedforward_weight")]
     for overrides, key in bad:
         with pytest.raises(ProblemFileError) as err:
@@ -510,7 +513,7 @@ def test_a_family_member_can_start_off_balance_on_a_still_platform(tmp_path):
     from colloc_balance.transcription.ocp import build_ocp
 
     doc = {"extends": str(OPEN_TRUNK), "case": "fam",
-           "control": {"mode": "delayed_feedback", "signals": TASK_SIGNALS},
+           "control": {"mode": "delayed_feedback", "signals": TASK_SIGNALS}, "excitation": {"parameterisation": "mesh"},
            "perturbations": [{"name": "ramp"},
                              {"name": "lean", "type": "none", "start_offset_deg": {"ankle_dorsiflexion": 2.0}}]}
     f = tmp_path / "fam.yaml"
@@ -722,7 +725,7 @@ def test_a_small_solve_with_joint_signals_holds_its_law_and_the_replay_reads_the
     node, and the replay's law, fed the collocation's own delayed source rows, gives the same excitations."""
     from colloc_balance.solver.ipopt import solve_on_mesh
 
-    problem = load_problem(ROOT / "problems" / "set1_trunk.yaml", {**SMALL, **JOINTS, "control.mode": "delayed_feedback"})
+    problem = load_problem(ROOT / "problems" / "set1_trunk.yaml", {**SMALL, **JOINTS, **FEEDBACK})
     sol = solve_on_mesh(problem)
     assert sol.success, sol.status
     residual, lo, hi = _law_residual_and_bounds(sol)

@@ -25,11 +25,13 @@ from colloc_balance.verify.simulate import explicit_dynamics
 
 pytestmark = pytest.mark.skipif(not opensim_available(), reason="needs the optional 'opensim' package")
 ROOT = Path(__file__).resolve().parent.parent
+#: the Moco comparison transcribes free excitations (one value per mesh node), not the spline
+MOCO_CONTROL = {"excitation.parameterisation": "mesh"}
 
 
 @pytest.fixture(scope="module")
 def compared():
-    problem = load_problem(ROOT / "problems" / "set1_trunk.yaml").with_intervals(10)
+    problem = load_problem(ROOT / "problems" / "set1_trunk.yaml", MOCO_CONTROL).with_intervals(10)
     ocp = build_ocp(problem)
     f, _ = explicit_dynamics(ocp)
     rng = np.random.default_rng(7)

@@ -12,11 +12,13 @@ from colloc_balance.transcription.ocp import build_ocp
 from colloc_balance.problem.problem_file import Excitation, load_problem
 
 ROOT = Path(__file__).resolve().parent.parent
+#: the Moco comparison transcribes free excitations (one value per mesh node), not the spline
+MOCO_CONTROL = {"excitation.parameterisation": "mesh"}
 
 
 @pytest.fixture(scope="module")
 def ocp():
-    return build_ocp(load_problem(ROOT / "problems" / "set2_cond3.yaml").with_intervals(6))
+    return build_ocp(load_problem(ROOT / "problems" / "set2_cond3.yaml", MOCO_CONTROL).with_intervals(6))
 
 
 def test_constant_posture_scores_analytically(ocp):
@@ -44,7 +46,7 @@ def test_rescoring_our_optimum_agrees_with_its_objective():
     to the interpolation error of a cubic through the points; 3 % on this 12-interval mesh."""
     from colloc_balance.solver.ipopt import Solver
 
-    ocp = build_ocp(load_problem(ROOT / "problems" / "set1_trunk.yaml").with_intervals(12))
+    ocp = build_ocp(load_problem(ROOT / "problems" / "set1_trunk.yaml", MOCO_CONTROL).with_intervals(12))
     sol = Solver(ocp, print_level=0).solve()
     assert sol.success
     terms, _ = moco.rescore(ocp, sol.times, sol.states)

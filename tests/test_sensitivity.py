@@ -105,11 +105,15 @@ def test_defaults_and_walk_order():
 @pytest.fixture(scope="module")
 def coarse_optimum():
     """set2_cond3 on 20 intervals, re-solved to 1e-10 so that finite differences of re-solves are
-    accurate to ~1e-6 relative (the default 1e-6 tolerance would swamp a 1e-3 step)."""
+    accurate to ~1e-6 relative (the default 1e-6 tolerance would swamp a 1e-3 step). Free excitations: on the
+    spline's optimum the re-solves at p +- h are no reference at this scale (the effort term's central difference
+    1.5e-3 off the exact value at h = 1e-3 alone, 8e-3 with one MUMPS thread, where the re-solves end elsewhere;
+    at 3e-4 the re-solve noise dominates)."""
     from colloc_balance.transcription.ocp import build_ocp
     from colloc_balance.solver.ipopt import Solver
 
-    p0 = load_problem(PROBLEMS / "set2_cond3.yaml", FIXED_MESH).with_intervals(INTERVALS)
+    p0 = load_problem(PROBLEMS / "set2_cond3.yaml", {**FIXED_MESH, "excitation.parameterisation": "mesh"})
+    p0 = p0.with_intervals(INTERVALS)
     sol0 = Solver(build_ocp(p0), print_level=0).solve()
     p = replace(p0, solver=replace(p0.solver, tolerance=1e-10, constraint_tolerance=1e-10))
     ocp = build_ocp(p)

@@ -27,7 +27,10 @@ FIXED_MESH = {"mesh.convergence": False}  # one mesh: mesh convergence has its o
 def test_3d_sideways_case_with_independent_legs(tmp_path):
     from colloc_balance.transcription.outcomes import peaks_3d
 
-    problem = load_problem(PROBLEMS / "sideways_right.yaml", FIXED_MESH).with_intervals(8)
+    # free excitations: the spline on 8 intervals (0.19 s, longer than its knots' spacing) let the feet drift by
+    # 9 cm and took 300 s here; the test is about the direction and the independent legs
+    problem = load_problem(PROBLEMS / "sideways_right.yaml", {**FIXED_MESH, "excitation.parameterisation": "mesh"})
+    problem = problem.with_intervals(8)
     sol, summ = run_case(problem, tmp_path, print_level=0, log=lambda *_: None)
     _feet_are_held(summ)
     np.testing.assert_allclose(sol.ocp.model.platform_axis, (0.0, 0.0, -1.0), atol=1e-15)

@@ -24,7 +24,8 @@ mesh:
   convergence:
     enabled: false
 excitation:
-  parameterisation: mesh   # one value per mesh node (linear in between); or spline (cubic through knots)
+  parameterisation: spline # the study's: after the delay, the not-a-knot cubic through 15 equally spaced knots;
+                           # or mesh: free excitations, one value per mesh node (linear in between)
   knots: 15                # spline only: equally spaced from the end of the delay to the window end
   legs: identical          # 3D: each left muscle's excitation equals its right mate's (the study); or independent
 delay:

@@ -10,6 +10,9 @@
 #       problems/feedback/standing_law_0.2.npz
 # (the search does not read the file it writes; it reads no weights); run it again after changing the model, the
 # floor or the delay.
+# The law sets the excitation at every collocation point, so the excitations are the free (mesh) ones, not the spline.
+excitation:
+  parameterisation: mesh
 delay:
   standing_min_activation: 0.2   # co-contraction: quiet standing grows at 5.57 /s instead of 17.75 /s
 control:
