@@ -26,7 +26,7 @@ from scipy.optimize import dual_annealing
 from colloc_balance.problem import cost as cost_mod
 from colloc_balance.transcription.ocp import build_ocp
 from colloc_balance.problem.problem_file import Excitation, load_problem
-from colloc_balance.verify.simulate import explicit_dynamics, ode_closures
+from colloc_balance.verify.simulate import explicit_dynamics, ode_closures, spline_knot_values
 from colloc_balance.solver.ipopt import Solver
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -136,7 +136,7 @@ def main() -> None:
     sol = solver.solve()
     ours_s = time.perf_counter() - t0
     shooter = Shooter(ocp)
-    _, _, knots, _ = ocp.layout.split(sol.w)
+    knots = spline_knot_values(sol)[np.argmax(ocp.excitation_map, axis=0), 1:]  # (the first is the delay's)
     ours_forward = shooter.cost(np.asarray(knots).ravel(order="C"))
     print(f"collocation: {sol.status}, {sol.iterations} iterations, {ours_s:.1f} s incl. build, "
           f"objective {sol.objective:.6g} (collocation trajectory); re-scored by forward shooting: "
