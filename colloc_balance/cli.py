@@ -8,6 +8,23 @@ from pathlib import Path
 
 DEFAULT_MODEL = Path(__file__).resolve().parent.parent / "models" / "gait2392_sagittal.yaml"
 
+DESCRIPTION = """\
+Predict how a person keeps balance when the floor slides under their feet: muscle excitations that
+minimise a weighted cost of CoM excursion, trunk tilt and effort, found by direct collocation on a
+gait2392 musculoskeletal model and re-checked by forward simulation (Versteeg et al. 2016, J Biomech
+49(14):3230-3237)."""
+
+EXAMPLES = """\
+examples:
+  colloc-balance solve problems/set1_com.yaml                     one case, mesh converged, verified
+  colloc-balance solve problems/set1_com.yaml --set mesh.convergence.enabled=false
+                                                                  the first mesh only: a quick look
+  colloc-balance sweep problems/table2.yaml --workers 2           the study's 23 cases (resumable)
+  colloc-balance report results                                   the study's figures of a sweep
+  colloc-balance continue problems/set2_cond1.yaml --param k_theta --values 10,50,100
+
+'colloc-balance COMMAND --help' gives each command's flags."""
+
 
 def _cmd_import_osim(args) -> int:
     from colloc_balance.opensim import osim_import  # opensim only: never import casadi here
@@ -235,6 +252,9 @@ def _cmd_continue(args) -> int:
     from colloc_balance.studies.continuation import run_continuation
 
     values = parse_values(args.values, None)
+    negative = [v for v in values if v < 0]
+    if negative:
+        raise ValueError(f"--values: found {negative[0]:g}; a cost weight is >= 0")
     problem = load_problem(args.problem, _overrides(args))
     if args.intervals:
         problem = problem.with_intervals(args.intervals)
@@ -264,13 +284,17 @@ def _count(lowest: int):
 def _add_no_figures(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-figures", action="store_true",
                         help="write every case's data files and page but not its figures and animation "
-                             "(trajectories.png, motion.gif, gains.png, feedback_contributions.png): drawing is "
-                             "~40 %% of a small case's time; environment: COLLOC_BALANCE_FIGURES=none")
+                             "(trajectories.png, motion.gif, gains.png, feedback_contributions.png), for large "
+                             "batches; environment: COLLOC_BALANCE_FIGURES=none")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="colloc-balance", description=__doc__)
-    sub = p.add_subparsers(dest="command", required=True)
+    from colloc_balance.version import __version__
+
+    p = argparse.ArgumentParser(prog="colloc-balance", description=DESCRIPTION, epilog=EXAMPLES,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--version", action="version", version=f"colloc-balance {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     imp = sub.add_parser("import-osim", help="reduce a gait2392 .osim file to a model file (sagittal or 3D)")
     imp.add_argument("osim", help="OpenSim model file (.osim)")
@@ -341,7 +365,7 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--out", default="results", help="output folder (default results)")
     se.add_argument("--intervals", type=_count(3), default=None, help="override mesh.intervals")
     se.add_argument("--no-local-derivatives", action="store_true", help="skip the exact local derivatives at each "
-                    "point (cost weights and effort scale only; ~20 s a point at 50 intervals)")
+                    "point (cost weights and effort scale only), which cost about a solve's time again")
     _add_set(se)
     _add_no_figures(se)
     se.set_defaults(func=_cmd_sensitivity)
@@ -401,6 +425,57 @@ def build_parser() -> argparse.ArgumentParser:
                          "the problem key delay.standing_min_activation")
     st.set_defaults(func=_cmd_stand)
     return p
+
+
+def cli_reference() -> str:
+    """docs/reference/cli.md: every command with its arguments, defaults and help, from the parser itself
+    (``tests/test_docs_reference.py`` fails when the committed file is stale)."""
+    columns = os.environ.get("COLUMNS")
+    os.environ["COLUMNS"] = "110"  # the usage lines wrap at the terminal's width: the same file on any terminal
+    try:
+        return _cli_reference_text(build_parser())
+    finally:
+        if columns is None:
+            os.environ.pop("COLUMNS")
+        else:
+            os.environ["COLUMNS"] = columns
+
+
+def _cli_reference_text(parser: argparse.ArgumentParser) -> str:
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    helps = {a.dest: a.help for a in sub._choices_actions}
+    out = ["# Command-line reference", "",
+           "Generated from the argument parser (`python -c \"from colloc_balance.cli import cli_reference; "
+           "print(cli_reference(), end='')\" > docs/reference/cli.md`); `colloc-balance COMMAND --help` says the "
+           "same.", "", DESCRIPTION.replace("\n", " "), "",
+           "`colloc-balance --version` prints the version.", ""]
+    for name, cmd in sub.choices.items():
+        out += [f"## {name}", "", helps.get(name, "") + ".", "", "```", cmd.format_usage().strip(), "```", "",
+                "| argument | default | meaning |", "|---|---|---|"]
+        for a in cmd._actions:
+            if isinstance(a, argparse._HelpAction):
+                continue
+            flag = ", ".join(a.option_strings) or a.dest
+            if a.option_strings and a.nargs != 0:
+                flag += " " + (a.metavar or a.dest.upper())
+            default = "" if a.default in (None, [], False) or a.required or a.default == argparse.SUPPRESS \
+                else f"`{_shown(a.default)}`"
+            text = (a.help or "").replace("%%", "%").replace("|", "\\|")
+            if a.choices:
+                text += f" (one of: {', '.join(map(str, a.choices))})"
+            if a.required and a.option_strings:
+                text += " (required)"
+            out.append(f"| `{flag}` | {default} | {text} |")
+        out.append("")
+    return "\n".join(out)
+
+
+def _shown(default) -> str:
+    """A default as the reference shows it: a shipped file by its path in the repository, not this machine's."""
+    if isinstance(default, str) and os.path.isabs(default):
+        root = DEFAULT_MODEL.parent.parent
+        return str(Path(default).relative_to(root)) if Path(default).is_relative_to(root) else default
+    return str(default)
 
 
 #: Arguments that are paths: resolved once, here, against the current directory, and passed on

@@ -229,6 +229,11 @@ def test_run_case_writes_spec_folder(tmp_path, coarse, coarse_checks):
     header = (folder / "joint_angles.mot").read_text().splitlines()
     assert header[0] == "joint_angles" and "endheader" in header
     assert not list(tmp_path.glob(".set1_com.*"))  # no temporary folder left behind
+    from test_docs_reference import documented_in_outputs
+
+    assert data["format"] == "colloc_balance.summary/1"
+    assert documented_in_outputs(list(data) + [f.name for f in folder.iterdir()]) == [], \
+        "docs/reference/outputs.md misses these summary fields or files"
 
 
 @pytest.mark.parametrize("scheme,parameterisation,delay,tendon", [

@@ -41,6 +41,10 @@ def figures_wanted() -> bool:
     return value == "all"
 
 
+#: The layout of summary.json (docs/reference/outputs.md); its number changes when a field is renamed or removed.
+SUMMARY_FORMAT = "colloc_balance.summary/1"
+
+
 def summary(sol, checks: Checks, config_hash: str = "", attempts: list | None = None) -> dict:
     """formulation section 9 summary of a solved and re-checked case."""
     problem = sol.problem
@@ -54,6 +58,7 @@ def summary(sol, checks: Checks, config_hash: str = "", attempts: list | None = 
     import casadi
 
     return {
+        "format": SUMMARY_FORMAT,
         "case": problem.case,
         "weights": dict(problem.weights),
         "terminal_weights": dict(problem.terminal_weights),

@@ -1,0 +1,39 @@
+"""The generated reference pages are those the code generates now (regenerate them with the command each page
+names at its top), and the output reference names every field and file a case writes."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from colloc_balance.cli import cli_reference
+from colloc_balance.problem.reference import entries, problem_file_reference
+
+DOCS = Path(__file__).resolve().parent.parent / "docs"
+
+
+def test_cli_reference_is_current():
+    assert (DOCS / "reference" / "cli.md").read_text() == cli_reference(), \
+        "docs/reference/cli.md is stale: regenerate it with the command at its top"
+
+
+def test_problem_file_reference_is_current():
+    assert (DOCS / "reference" / "problem-file.md").read_text() == problem_file_reference(), \
+        "docs/reference/problem-file.md is stale: regenerate it with the command at its top"
+
+
+def test_problem_file_reference_reads_keys_comments_and_optional_keys():
+    text = ("# opening\nformat: x/1\nmesh:\n  intervals: 50   # how many\n                   # (continued)\n"
+            "  # a block about the next\n  convergence:\n    enabled: true\n    # refine_by: auto  # optional one\n"
+            "# model_overrides:\n#   strength_scale: 0.7  # x force\n")
+    header, keys = entries(text)
+    assert header == ["opening"]
+    got = {e.path: (e.value, e.optional, " ".join(e.comment)) for e in keys}
+    assert got["mesh.intervals"] == ("50", False, "how many (continued)")
+    assert got["mesh.convergence"] == ("", False, "a block about the next")
+    assert got["mesh.convergence.refine_by"] == ("auto", True, "optional one")
+    assert got["model_overrides.strength_scale"] == ("0.7", True, "x force")
+
+
+def documented_in_outputs(names) -> list[str]:
+    """The names of ``names`` that docs/reference/outputs.md does not mention as `name`."""
+    text = (DOCS / "reference" / "outputs.md").read_text()
+    return [n for n in names if f"`{n}`" not in text]
