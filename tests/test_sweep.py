@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from colloc_balance.problem.problem_file import ProblemFileError
+from colloc_balance.studies.sweep import run_sweep
 from colloc_balance.studies.sweep import flatten, load_sweep
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
@@ -144,3 +145,26 @@ def test_cold_table_lists_the_same_cases_without_continuation():
     assert set(cold) == set(warm) and len(cold) == 23
     assert all(c.warm_start is None for c in cold.values())
     assert all(cold[n].problem.config_hash() == warm[n].problem.config_hash() for n in cold)
+
+
+def test_a_case_kept_as_a_summary_alone_is_not_solved_again_and_its_dependant_starts_cold(tmp_path):
+    """A table built over several machines keeps only the finished cases' summary.json: such a case counts as
+    finished (same configuration hash), and the case it warm-starts records the continuation start as skipped
+    and solves from the default guess."""
+    f = _sweep_file(tmp_path)
+    out = tmp_path / "out"
+    run_sweep(f, out, intervals=int(INTERVALS), overrides=FIXED_MESH, only=["set1_trunk"], log=lambda *a: None)
+    kept = out / "set1_trunk"
+    for p in kept.iterdir():
+        if p.name != "summary.json":
+            p.unlink()
+    before = (kept / "summary.json").read_text()
+    lines: list[str] = []
+    summaries = run_sweep(f, out, intervals=int(INTERVALS), overrides=FIXED_MESH, log=lines.append)
+    assert any("resuming: 1 case(s)" in line for line in lines)
+    assert (kept / "summary.json").read_text() == before
+    summ = json.loads((out / "set2_cond7" / "summary.json").read_text())
+    warm = [a for a in summ["attempts"] if a["start"] == "warm from set1_trunk"]
+    assert len(warm) == 1 and warm[0]["status"].startswith("skipped") and not warm[0]["success"]
+    assert summ["starts"]["chosen"] == "default guess" and summ["solver"]["success"]
+    assert {s["case"] for s in summaries} == {"set1_trunk", "set2_cond7"}

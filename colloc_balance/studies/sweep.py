@@ -102,9 +102,11 @@ def _check_acyclic(path, cases: list[SweepCase]) -> None:
 
 
 def is_done(out: Path, problem: Problem) -> bool:
-    """True when ``out/<case>`` holds a finished result of exactly this configuration."""
+    """True when ``out/<case>`` holds a finished result of exactly this configuration: its summary.json, with or
+    without the rest of the folder (a table built over several machines keeps only the summaries; a case
+    warm-started from such a neighbour then starts from the default guess alone, and says so)."""
     f = out / problem.case / "summary.json"
-    if not f.is_file() or not (out / problem.case / "solution.npz").is_file():
+    if not f.is_file():
         return False
     try:
         return json.loads(f.read_text()).get("config_hash") in problem.known_hashes()
@@ -193,7 +195,10 @@ def best_first_mesh(problem: Problem, guess_dir: str | None, starts: str, multis
 
     ocp = build_ocp(problem)
     attempts, candidates = [], []
-    if guess_dir is not None and starts != "cold":
+    if guess_dir is not None and starts != "cold" and not (Path(guess_dir) / "solution.npz").is_file():
+        attempts.append({"start": f"warm from {Path(guess_dir).name}", "status": "skipped: its solution is not kept "
+                         "(a summary only)", "success": False, "iterations": 0, "wall_time_s": 0.0})
+    elif guess_dir is not None and starts != "cold":
         label = f"warm from {Path(guess_dir).name}"
         sol = _continuation_start(problem, ocp, Path(guess_dir))
         if sol is None:
