@@ -1,0 +1,25 @@
+"""The examples run as a user runs them (from another directory, on a coarse mesh) and write what they say."""
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+@pytest.mark.slow(seconds=25)
+@pytest.mark.parametrize("script,written", [
+    ("one_case.py", ["set1_com/summary.json", "set1_com/index.html"]),
+    ("small_sweep.py", ["set2_cond4/summary.json", "report/cases.md", "sweep.csv"]),
+    ("sensitivity_walk.py", ["sensitivity.csv", "sensitivity.png"]),
+])
+def test_example_runs_and_writes_its_files(tmp_path, script, written):
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, str(EXAMPLES / script), "--intervals", "10", "--out", str(out)],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    for f in written:
+        assert (out / f).is_file(), f
