@@ -6,7 +6,6 @@ import os
 import sys
 from pathlib import Path
 
-DEFAULT_MODEL = Path(__file__).resolve().parent.parent / "models" / "gait2392_sagittal.yaml"
 
 DESCRIPTION = """\
 Predict how a person keeps balance when the floor slides under their feet: muscle excitations that
@@ -55,7 +54,9 @@ def _cmd_stand(args) -> int:
     from colloc_balance.model.schema import load_model
     from colloc_balance.transcription import standing
 
-    model = load_model(args.model)
+    from colloc_balance.problem.shipped import shipped_model
+
+    model = load_model(args.model or shipped_model())
     floor = standing.MIN_ACTIVATION if args.min_activation is None else args.min_activation
     if not 0.0 < floor < 1.0:
         print(f"error: --min-activation {floor}: give a value between 0 and 1 (default {standing.MIN_ACTIVATION})",
@@ -319,7 +320,8 @@ def build_parser() -> argparse.ArgumentParser:
     chk.set_defaults(func=_cmd_check_model)
 
     so = sub.add_parser("solve", help="solve one problem file, re-check it by forward simulation, write results")
-    so.add_argument("problem", help="problem YAML, e.g. problems/set1_com.yaml")
+    so.add_argument("problem", help="problem YAML, e.g. problems/set1_com.yaml, or a shipped problem's name, e.g. "
+                    "set1_com or 3d/set1_com")
     so.add_argument("--out", default="results", help="output folder; the case goes to OUT/<case>/ (default results)")
     so.add_argument("--intervals", type=_count(3), default=None, help="override mesh.intervals")
     so.add_argument("--print-level", type=int, default=None, help="Ipopt print level (default from the problem, 5)")
@@ -334,7 +336,8 @@ def build_parser() -> argparse.ArgumentParser:
     so.set_defaults(func=_cmd_solve)
 
     sw = sub.add_parser("sweep", help="solve every case of a sweep file in continuation order (resumable)")
-    sw.add_argument("sweep", help="sweep YAML, e.g. problems/table2.yaml")
+    sw.add_argument("sweep", help="sweep YAML, e.g. problems/table2.yaml, or a shipped sweep's name, e.g. table2 or "
+                    "3d/table2")
     sw.add_argument("--out", default="results", help="output folder (default results)")
     sw.add_argument("--workers", type=_count(1), default=1, help="parallel worker processes (default 1)")
     sw.add_argument("--intervals", type=_count(3), default=None, help="override mesh.intervals of every case")
@@ -419,7 +422,7 @@ def build_parser() -> argparse.ArgumentParser:
     sl.set_defaults(func=_cmd_stabilise)
 
     st = sub.add_parser("stand", help="quiet-standing static optimisation (least sum of squared activations)")
-    st.add_argument("model", nargs="?", default=str(DEFAULT_MODEL), help="model YAML (default: shipped model)")
+    st.add_argument("model", nargs="?", default=None, help="model YAML (default: the shipped sagittal model)")
     st.add_argument("--min-activation", type=float, default=None,
                     help="the smallest activation of every muscle (default 0.01); higher is co-contraction, as "
                          "the problem key delay.standing_min_activation")
@@ -471,10 +474,7 @@ def _cli_reference_text(parser: argparse.ArgumentParser) -> str:
 
 
 def _shown(default) -> str:
-    """A default as the reference shows it: a shipped file by its path in the repository, not this machine's."""
-    if isinstance(default, str) and os.path.isabs(default):
-        root = DEFAULT_MODEL.parent.parent
-        return str(Path(default).relative_to(root)) if Path(default).is_relative_to(root) else default
+    """A default as the reference shows it."""
     return str(default)
 
 
@@ -483,7 +483,17 @@ def _shown(default) -> str:
 PATH_ARGS = ("osim", "out", "model", "problem", "sweep", "folder", "population")
 
 
+#: Arguments that may name a shipped file instead (``set1_com``, ``table2``: ``problem.shipped``).
+SHIPPED_ARGS = ("problem", "sweep", "population")
+
+
 def resolve_paths(args: argparse.Namespace) -> argparse.Namespace:
+    from colloc_balance.problem.shipped import find_shipped
+
+    for name in SHIPPED_ARGS:
+        value = getattr(args, name, None)
+        if isinstance(value, str) and find_shipped(value) is not None:
+            setattr(args, name, str(find_shipped(value)))
     for name in PATH_ARGS:
         value = getattr(args, name, None)
         if isinstance(value, str):

@@ -10,7 +10,8 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-PROBLEMS = Path(__file__).resolve().parent.parent.parent / "problems"
+from colloc_balance.problem.shipped import shipped_root
+
 #: (file, what it is) in the order the reference gives them
 SOURCES = (("base.yaml", "every case on the sagittal model `extends` it"),
            ("3d/base.yaml", "the 3D model's cases extend it (over base.yaml)"),
@@ -84,7 +85,7 @@ def problem_file_reference() -> str:
            "Units follow the key names (cm, cm/s, g, s, deg; SI inside the code); the cost's weights are in its own "
            "units (formulation section 6). Keys marked *optional* are absent by default.", ""]
     for name, what in SOURCES:
-        f = PROBLEMS / name
+        f = shipped_root() / "problems" / name
         header, keys = entries(f.read_text())
         out += [f"## problems/{name}", "", f"{what[0].upper()}{what[1:]}." + (" " + " ".join(header) if header else ""),
                 "", "| key | default | meaning |", "|---|---|---|"]
