@@ -230,7 +230,7 @@ def _cmd_population(args) -> int:
 
     _check_backend(args)
     results = run_population(args.population, args.out, workers=args.workers, intervals=args.intervals,
-                             backend=args.backend, scheduler=args.scheduler)
+                             backend=args.backend, scheduler=args.scheduler, overrides=_overrides(args))
     n = sum(len(v) for v in results.values())
     ok = sum(s["solver"]["success"] for v in results.values() for s in v)
     print(f"{ok}/{n} subject-cases solved")
@@ -380,6 +380,7 @@ def build_parser() -> argparse.ArgumentParser:
     po.add_argument("--intervals", type=_count(3), default=None, help="override mesh.intervals of every case")
     po.add_argument("--backend", choices=("local", "dask"), default="local", help="where cases run (default local)")
     po.add_argument("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786")
+    _add_set(po)
     _add_no_figures(po)
     po.set_defaults(func=_cmd_population)
     co = sub.add_parser("continue", help="walk one weight through values with one NLP, warm-starting each point")

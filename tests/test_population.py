@@ -89,3 +89,12 @@ def test_variants_and_population_run_and_report(tmp_path):
     page = assert_page_resolves(tmp_path / "popout" / "index.html")
     assert page.count("/set2_cond7/index.html") == 2  # both subjects' case pages
     assert_page_resolves(tmp_path / "cmp" / "index.html")
+
+
+def test_a_set_flag_on_a_key_a_subject_sets_itself_is_refused_before_any_solve(tmp_path):
+    from colloc_balance.studies.population import run_population
+
+    with pytest.raises(ValueError, match="subject delay_150ms sets delay.duration_s itself"):
+        run_population(PROBLEMS / "population_example.yaml", tmp_path / "out",
+                       overrides={"delay.duration_s": 0.12}, log=lambda *a: None)
+    assert not (tmp_path / "out").exists()

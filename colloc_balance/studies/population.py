@@ -97,19 +97,28 @@ def load_population(path: str | Path) -> Population:
 
 
 def run_population(path: str | Path, out: str | Path, workers: int = 1, intervals: int | None = None,
-                   backend: str = "local", scheduler=None, log=print) -> dict[str, list[dict]]:
-    """Every subject's sweep, then population.csv and the side-by-side report."""
+                   backend: str = "local", scheduler=None, log=print,
+                   overrides: dict | None = None) -> dict[str, list[dict]]:
+    """Every subject's sweep, then population.csv and the side-by-side report. ``overrides``: dotted problem keys
+    set on every case of every subject (a key a subject sets itself is refused: the subjects are the study)."""
     from colloc_balance.output.report import make_variants_report
     from colloc_balance.studies.sweep import run_sweep
 
     pop = load_population(path)
+    overrides = dict(overrides or {})
+    for s in pop.subjects:
+        clash = sorted(set(overrides) & set(s.overrides))
+        if clash:
+            raise ValueError(f"{path}: subject {s.name} sets {clash[0]} itself; drop --set {clash[0]}=... or change "
+                             "the subject in the population file")
     out = Path(out)
     results: dict[str, list[dict]] = {}
     for k, s in enumerate(pop.subjects):
         log(f"subject {k + 1}/{len(pop.subjects)}: {s.name} "
             + (", ".join(f"{a}={b}" for a, b in s.overrides.items()) or "(the problem files as they are)"))
         results[s.name] = run_sweep(pop.sweep, out / s.name, workers=workers, intervals=intervals, backend=backend,
-                                    scheduler=scheduler, log=log, overrides=s.overrides, only=pop.cases)
+                                    scheduler=scheduler, log=log, overrides={**overrides, **s.overrides},
+                                    only=pop.cases)
     csv_path = write_population_csv(out / "population.csv", pop, results)
     log(f"wrote {csv_path}")
     figures = make_variants_report([out / s.name for s in pop.subjects], out / "report", log=log)
