@@ -15,6 +15,7 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
     ("one_case.py", ["set1_com/summary.json", "set1_com/index.html"]),
     ("small_sweep.py", ["set2_cond4/summary.json", "report/cases.md", "sweep.csv"]),
     ("sensitivity_walk.py", ["sensitivity.csv", "sensitivity.png"]),
+    ("feedback_case.py", ["set1_com_feedback/summary.json", "set1_com_feedback/index.html"]),
 ])
 def test_example_runs_and_writes_its_files(tmp_path, script, written):
     out = tmp_path / "out"
