@@ -9,6 +9,7 @@ import html
 import json
 import os
 from pathlib import Path
+from colloc_balance.transcription.outcomes import PEAK_KEYS
 
 PAGE = "index.html"
 
@@ -19,9 +20,8 @@ th{background:#f0f0f0}td.l,th.l{text-align:left}.ok{color:#176b2c;font-weight:bo
 img{max-width:100%;border:1px solid #ddd;margin:0.4em 0}.small{color:#666;font-size:0.85em}"""
 
 #: (summary key, column title) of the peaks every case reports
-PEAKS = [("com_cm", "CoM (cm)"), ("trunk_deg", "trunk (deg)"), ("hip_flexion_deg", "hip (deg)"),
-         ("knee_flexion_deg", "knee (deg)"), ("ankle_dorsiflexion_deg", "ankle dorsi (deg)"),
-         ("ankle_plantarflexion_deg", "ankle plantar (deg)")]
+PEAKS = list(zip(PEAK_KEYS, ("CoM (cm)", "trunk (deg)", "hip (deg)", "knee (deg)", "ankle dorsi (deg)",
+                            "ankle plantar (deg)")))
 
 #: what each acceptance figure means, for the verdicts in words
 _FIGURES = {"com_cm": ("the CoM's end position relative to the feet", "cm"),

@@ -53,9 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from colloc_balance.problem.problem_file import Problem
-
-PEAK_KEYS = ("com_cm", "trunk_deg", "hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg",
-             "ankle_plantarflexion_deg")
+from colloc_balance.transcription.outcomes import PEAK_KEYS
 
 
 @dataclass

@@ -203,8 +203,9 @@ def write_robustness(folder: str | Path, variation: float | None = 0.2, log=prin
     (folder / "robustness.json").write_text(json.dumps({"case": sol.problem.case, "variation": variation,
                                                         "profiles": [spec for _, spec in own],
                                                         "replays": rows}, indent=2, default=float) + "\n")
-    keys = ["com_cm", "trunk_deg", "hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg",
-            "ankle_plantarflexion_deg"]
+    from colloc_balance.transcription.outcomes import PEAK_KEYS
+
+    keys = list(PEAK_KEYS)
     with (folder / "robustness.csv").open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["replay", "profile", "outcome", "completed", "standing", "failed", "stopped_s",

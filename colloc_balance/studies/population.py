@@ -26,10 +26,10 @@ import yaml
 
 from colloc_balance.output.html import write_study_page
 from colloc_balance.problem.problem_file import ProblemFileError
+from colloc_balance.transcription.outcomes import PEAK_KEYS
 
 FORMAT_ID = "colloc_balance.population/1"
-PEAKS = ("com_cm", "trunk_deg", "hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg",
-         "ankle_plantarflexion_deg")
+PEAKS = PEAK_KEYS
 
 
 @dataclass(frozen=True)

@@ -27,14 +27,14 @@ import numpy as np
 from colloc_balance.output.html import write_study_page
 from colloc_balance.output.folders import check_output_folder, remove_partial_folders
 from colloc_balance.problem.problem_file import Problem, get_dotted, load_problem, read_raw
+from colloc_balance.transcription.outcomes import PEAK_KEYS
 
 #: Dotted keys that are parameters of the NLP (no rebuild between points).
 NLP_PARAMETERS = {"effort_scale"} | {f"weights.{k}" for k in ("k_x", "k_theta", "k_mu")} | {
     f"terminal_weights.{k}" for k in ("k_xf", "k_vf", "k_af", "k_thetaf", "k_omegaf")}
 #: Model override keys that scale a constant (default 1 when the problem does not set them).
 _SCALE_OVERRIDES = ("strength_scale", "body_mass_scale")
-PEAK_COLUMNS = ("com_cm", "trunk_deg", "hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg",
-                "ankle_plantarflexion_deg")
+PEAK_COLUMNS = PEAK_KEYS
 
 
 def parse_values(values: str | None, range_: str | None) -> list[float]:

@@ -5,6 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 
+#: The peaks every case reports, in the order every table gives them (``peaks_of``'s keys): CoM (cm), the trunk and
+#: the joints (deg), the ankle both ways.
+PEAK_KEYS = ("com_cm", "trunk_deg", "hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg",
+             "ankle_plantarflexion_deg")
+
 
 def peaks(sol) -> dict:
     """Largest excursions from the initial posture over the window (all >= 0)."""
