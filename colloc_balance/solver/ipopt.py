@@ -18,22 +18,14 @@ from colloc_balance.transcription.schemes import SCHEMES
 from colloc_balance.problem.problem_file import Problem
 
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-#: Ipopt defaults chosen by measurement (benchmarks/single_case.py, figures in benchmarks/README.md):
-#: METIS ordering makes MUMPS ~4x faster per iteration than its automatic choice on these KKT systems;
-#: the objective is O(1e4) (terminal weights up to 1e8), scaling it to O(1) removes the huge inertia
-#: corrections that otherwise stall the exact-Hessian iterations. MUMPS's own row/column scaling
-#: and permuting scaling (recomputed at every factorisation) are switched off: same iterates and
-#: ~25 % less time per iteration on set1_com, set1_trunk, set2_cond4 and set3_high_cond7 at 50
-#: intervals (420 -> 320 ms; benchmarks/README.md).
+#: Ipopt defaults chosen by measurement (benchmarks/notes/solver-options.md): METIS ordering for MUMPS; the O(1e4)
+#: objective scaled to O(1), which removes inertia corrections that stall the exact-Hessian iterations; MUMPS's own
+#: scalings off (the same iterates, less time per iteration).
 DEFAULT_IPOPT = {"mumps_pivot_order": 5, "obj_scaling_factor": 1e-4, "mumps_scaling": 0,
                  "mumps_permuting_scaling": 0}
-#: Added for a delayed-feedback problem: no gradient-based scaling. A feedback start (a closed-loop trajectory far from
-#: the end criteria) has gradients ~1e4 times the optimum's, Ipopt's default scales the objective and rows by them once,
-#: for the whole solve, and the solve then crawls under a collapsed barrier until the scaled tolerances call it
-#: acceptable. Measured on set1_trunk's weights with a standing law and a feedforward, 30 intervals: default
-#: Solved_To_Acceptable_Level after 71 iterations at objective 3.45e6 (the terminal CoM term 3.28e6, the body at rest
-#: 4.7 cm behind standing), none Solve_Succeeded after 50 at 43,431 (terminal terms < 0.2). On an open-loop case
-#: it changes nothing (set2_cond4, 50 intervals: 71 iterations and the same objective, 43,248.736, either way).
+#: Added for a delayed-feedback problem: no gradient-based scaling. A feedback start has gradients far above the
+#: optimum's, and scaling by them once, for the whole solve, leaves it crawling to an acceptable level instead of the
+#: optimum (benchmarks/notes/solver-options.md).
 FEEDBACK_IPOPT = {"nlp_scaling_method": "none"}
 
 
@@ -75,11 +67,8 @@ def ipopt_options(ocp: OCP, warm: bool = False, print_level: int | None = None,
     else:
         opts["expand"] = True  # CasADi differentiates the whole graph expanded to SX
     if warm:
-        # measured on set1_com (12 intervals): mu_init 1e-6 -> 454 iterations, 1e-8 -> 2, 1e-9 with
-        # 1e-12 pushes -> 1 (the barrier parameter a converged cold solve ends with is ~1e-9)
-        # a start carried over from another mesh is no optimum of this NLP: measured on set2_cond4 (68 -> 105
-        # intervals), mu_init 1e-8 with pushes of 1e-6 took 88 iterations; 1e-9 / 1e-9 99, 1e-4 / 1e-12 256,
-        # 1e-7 / 1e-6 173 (at mu 1e-4 the barrier term of 71k bounds outweighs the scaled objective)
+        # at an optimum of this NLP, the barrier parameter a converged solve ends with (~1e-9) and tiny pushes; a
+        # start carried from another mesh (mu_init given) is no optimum here: larger pushes (solver-options.md)
         push = 1e-12 if mu_init is None else 1e-6
         opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": push,
                      "ipopt.warm_start_bound_frac": push, "ipopt.warm_start_slack_bound_push": push,
