@@ -282,6 +282,19 @@ def _count(lowest: int):
     return parse
 
 
+def _number_in(low: float, high: float, what: str):
+    """argparse type: a number strictly between ``low`` and ``high`` (``what`` it is, for the message)."""
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"found {text!r}; expected {what}") from None
+        if not low < v < high:
+            raise argparse.ArgumentTypeError(f"found {v:g}; expected {what}")
+        return v
+    return parse
+
+
 def _add_no_figures(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-figures", action="store_true",
                         help="write every case's data files and page but not its figures and animation "
@@ -303,9 +316,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="sagittal: one lumped leg in the sagittal plane (default); 3d: pelvis free, both legs, "
                           "92 muscles, feet held on the platform")
     imp.add_argument("--out", required=True, help="model YAML to write, e.g. models/gait2392_sagittal.yaml")
-    imp.add_argument("--lean-deg", type=float, default=5.0,
+    imp.add_argument("--lean-deg", type=_number_in(-30.0, 30.0, "an angle in deg between -30 and 30"), default=5.0,
                      help="initial forward lean at the ankle, compensated at the hip (deg, default 5)")
-    imp.add_argument("--toe-length-m", type=float, default=0.05,
+    imp.add_argument("--toe-length-m", type=_number_in(0.0, 0.5, "a length in m between 0 and 0.5"), default=0.05,
                      help="toe tip ahead of the mtp joint (m, default 0.05)")
     imp.add_argument("--name", default=None, help="model name (default: <osim stem>_sagittal or <osim stem>_3d)")
     imp.set_defaults(func=_cmd_import_osim)
@@ -313,7 +326,7 @@ def build_parser() -> argparse.ArgumentParser:
     chk = sub.add_parser("check-model", help="compare a model file against OpenSim")
     chk.add_argument("model", help="model YAML file")
     chk.add_argument("--osim", required=True, help="the .osim file the model was imported from")
-    chk.add_argument("--samples", type=int, default=50, help="random postures/states per check (default 50)")
+    chk.add_argument("--samples", type=_count(1), default=50, help="random postures/states per check (default 50)")
     chk.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
     chk.add_argument("--sagittal", default=None,
                      help="3D models: the sagittal model to compare with (default gait2392_sagittal.yaml beside it)")
@@ -397,7 +410,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "(peak acceleration and velocity -/+ VARIATION): a feedback law through itself, an open-loop "
                         "optimum as it is and stabilised")
     rb.add_argument("case", nargs="+", help="case folders, e.g. results/set1_com results/set1_com_feedback")
-    rb.add_argument("--variation", type=float, default=None,
+    rb.add_argument("--variation", type=_number_in(0.0, 1.0, "a fraction between 0 and 1, e.g. 0.2"), default=None,
                     help="relative change of each profile peak (default 0.2; with --profile, only when given)")
     rb.add_argument("--profile", action="append", default=[], metavar="KEY=VALUE[,KEY=VALUE...]",
                     help="one more profile to replay on: the case's own perturbation with these keys changed, e.g. "

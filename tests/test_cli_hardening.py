@@ -245,6 +245,40 @@ def test_numbers_on_the_command_line_are_validated(flag, value, capsys):
     assert flag in err and "expected an integer >=" in err
 
 
+@pytest.mark.parametrize("argv, expected", [
+    (["robustness", "results/set1_com", "--variation", "-0.2"], "a fraction between 0 and 1"),
+    (["robustness", "results/set1_com", "--variation", "1.5"], "a fraction between 0 and 1"),
+    (["check-model", "m.yaml", "--osim", "m.osim", "--samples", "0"], "an integer >= 1"),
+    (["import-osim", "m.osim", "--out", "m.yaml", "--toe-length-m", "-0.05"], "a length in m between 0 and 0.5"),
+    (["import-osim", "m.osim", "--out", "m.yaml", "--lean-deg", "45"], "an angle in deg between -30 and 30"),
+])
+def test_other_numbers_are_validated_before_any_work(argv, expected, capsys):
+    from colloc_balance.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2 and expected in capsys.readouterr().err
+
+
+def test_a_negative_cost_weight_is_refused_before_solving(tmp_path):
+    r = _cli(["continue", str(PROBLEMS / "set2_cond1.yaml"), "--param", "k_theta", "--values", "10,-5"], tmp_path)
+    assert r.returncode == 2 and "a cost weight is >= 0" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "results").exists()
+
+
+def test_version_and_examples_in_help(capsys):
+    from colloc_balance import __version__
+    from colloc_balance.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["--version"])
+    assert capsys.readouterr().out.strip() == f"colloc-balance {__version__}"
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = capsys.readouterr().out
+    assert "Versteeg et al. 2016" in out and "colloc-balance sweep problems/table2.yaml" in out
+
+
 @pytest.mark.slow(seconds=45)
 def test_stabilise_writes_a_standing_law_the_problem_then_reads(tmp_path, capsys):
     """``stabilise`` on a feedback problem that names the very file it writes (one short round on 3 nodes: the
