@@ -3,7 +3,10 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
+import threading
+import time
 from pathlib import Path
 
 
@@ -539,8 +542,43 @@ def follow_in_a_log_file() -> None:
             pass
 
 
+#: Seconds a Ctrl-C may take to stop a command before the process is ended outright.
+INTERRUPT_GRACE_S = 5.0
+
+
+def stop_outright_after_interrupt(args, grace_s: float = INTERRUPT_GRACE_S) -> None:
+    """A Ctrl-C normally stops a command where Python next gets control; inside one long call into compiled code
+    (building or factorising a large NLP) that can take long on a loaded machine. The interpreter's own signal
+    handler writes the signal to a wake-up pipe at once, so a watcher thread sees it even then: if the command has
+    not ended ``grace_s`` later, the process ends with status 130 (every result folder is written atomically, so
+    nothing half-written is kept; a sweep's workers end with their parent)."""
+    read_fd, write_fd = os.pipe()
+    os.set_blocking(write_fd, False)
+    try:
+        signal.set_wakeup_fd(write_fd, warn_on_full_buffer=False)
+    except ValueError:  # not the main thread: leave Ctrl-C as it is
+        return
+
+    def watch() -> None:
+        while os.read(read_fd, 1) != bytes([signal.SIGINT]):
+            pass
+        time.sleep(grace_s)
+        try:
+            message = _kept(args)
+        except Exception:  # noqa: BLE001 - the message must not stop the exit
+            message = "finished results are kept"
+        sys.stderr.write(f"interrupted: {message}\n")
+        sys.stderr.flush()
+        os._exit(130)
+
+    threading.Thread(target=watch, name="interrupt-watch", daemon=True).start()
+
+
 def main(argv: list[str] | None = None) -> int:
+    """The ``colloc-balance`` command (``argv`` given: called from Python, e.g. a test, with Ctrl-C left as it is)."""
     args = resolve_paths(build_parser().parse_args(argv))
+    if argv is None and args.command not in ("sweep", "population"):  # (those only schedule: they stop at once)
+        stop_outright_after_interrupt(args)
     follow_in_a_log_file()
     local_workers = args.workers if args.command in ("sweep", "population") and args.backend == "local" else 1
     pin_threads(local_workers)

@@ -373,3 +373,25 @@ def test_stdout_is_line_buffered_so_a_log_file_follows_the_solve(monkeypatch):
     assert stream.line_buffering
     monkeypatch.setattr(cli.sys, "stdout", io.StringIO())  # no reconfigure (a capture): left alone
     cli.follow_in_a_log_file()
+
+
+def test_a_ctrl_c_the_command_cannot_act_on_ends_the_process_after_the_grace(tmp_path):
+    """The main thread stuck in a call that never returns to Python (here: SIGINT blocked for it and a long sleep,
+    as inside one long compiled call): the watcher sees the Ctrl-C through the wake-up pipe and ends the process
+    with 130 once the grace has passed, saying it was interrupted."""
+    script = tmp_path / "stuck.py"
+    script.write_text(
+        "import argparse, signal, time\n"
+        "from colloc_balance import cli\n"
+        "cli.stop_outright_after_interrupt(argparse.Namespace(command='solve'), grace_s=1.0)\n"
+        "signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})\n"
+        "print('ready', flush=True)\n"
+        "time.sleep(60)\n")
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    assert proc.stdout.readline().strip() == "ready"
+    t = time.perf_counter()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130 and "interrupted" in err, err
+    assert 1.0 <= time.perf_counter() - t < 20.0
