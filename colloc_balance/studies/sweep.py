@@ -101,12 +101,13 @@ def _check_acyclic(path, cases: list[SweepCase]) -> None:
             node = deps[node]
 
 
-def is_done(out: Path, problem: Problem) -> bool:
-    """True when ``out/<case>`` holds a finished result of exactly this configuration: its summary.json, with or
-    without the rest of the folder (a table built over several machines keeps only the summaries; a case
-    warm-started from such a neighbour then starts from the default guess alone, and says so)."""
+def is_done(out: Path, problem: Problem, need_solution: bool = True) -> bool:
+    """True when ``out/<case>`` holds a finished result of exactly this configuration: its summary.json and, when
+    ``need_solution``, its solution.npz. A sweep asks for the summary alone: a table built over several machines
+    keeps only the summaries, and a case warm-started from such a neighbour starts from the default guess alone,
+    and says so."""
     f = out / problem.case / "summary.json"
-    if not f.is_file():
+    if not f.is_file() or (need_solution and not (out / problem.case / "solution.npz").is_file()):
         return False
     try:
         return json.loads(f.read_text()).get("config_hash") in problem.known_hashes()
@@ -432,7 +433,7 @@ def _record_failure(out: Path, name: str, exc: BaseException, log) -> None:
 
 def finished_cases(out: str | Path, cases: list[SweepCase]) -> list[str]:
     """Cases of ``cases`` whose finished result of the same configuration is in ``out``."""
-    return [c.problem.case for c in cases if is_done(Path(out), c.problem)]
+    return [c.problem.case for c in cases if is_done(Path(out), c.problem, need_solution=False)]
 
 
 def select_cases(cases: list[SweepCase], only: list[str] | None, log=print) -> list[SweepCase]:
@@ -478,7 +479,7 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
     by_name = {c.problem.case: c for c in cases}
     status: dict[str, str] = {}
     for c in cases:
-        if is_done(out, c.problem):
+        if is_done(out, c.problem, need_solution=False):
             status[c.problem.case] = "done"
     done_before = len(status)
     if status:
