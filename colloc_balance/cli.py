@@ -384,7 +384,7 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--out", default="results", help="output folder (default results)")
     se.add_argument("--intervals", type=_count(3), default=None, help="override mesh.intervals")
     se.add_argument("--no-local-derivatives", action="store_true", help="skip the exact local derivatives at each "
-                    "point (cost weights and effort scale only), which cost about a solve's time again")
+                    "point (cost weights and effort scale only), which take extra time at every point")
     _add_set(se)
     _add_no_figures(se)
     se.set_defaults(func=_cmd_sensitivity)
@@ -479,7 +479,7 @@ def _cli_reference_text(parser: argparse.ArgumentParser) -> str:
             if a.option_strings and a.nargs != 0:
                 flag += " " + (a.metavar or a.dest.upper())
             default = "" if a.default in (None, [], False) or a.required or a.default == argparse.SUPPRESS \
-                else f"`{_shown(a.default)}`"
+                else f"`{a.default}`"
             text = (a.help or "").replace("%%", "%").replace("|", "\\|")
             if a.choices:
                 text += f" (one of: {', '.join(map(str, a.choices))})"
@@ -488,11 +488,6 @@ def _cli_reference_text(parser: argparse.ArgumentParser) -> str:
             out.append(f"| `{flag}` | {default} | {text} |")
         out.append("")
     return "\n".join(out)
-
-
-def _shown(default) -> str:
-    """A default as the reference shows it."""
-    return str(default)
 
 
 #: Arguments that are paths: resolved once, here, against the current directory, and passed on
