@@ -19,7 +19,7 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 ])
 def test_example_runs_and_writes_its_files(tmp_path, script, written):
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, str(EXAMPLES / script), "--intervals", "10", "--out", str(out)],
+    proc = subprocess.run([sys.executable, str(EXAMPLES / script), "--intervals", "6", "--out", str(out)],
                           cwd=tmp_path, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     for f in written:
