@@ -504,8 +504,9 @@ def resolve_paths(args: argparse.Namespace) -> argparse.Namespace:
 
     for name in SHIPPED_ARGS:
         value = getattr(args, name, None)
-        if isinstance(value, str) and find_shipped(value) is not None:
-            setattr(args, name, str(find_shipped(value)))
+        shipped = find_shipped(value) if isinstance(value, str) else None
+        if shipped is not None:
+            setattr(args, name, str(shipped))
     for name in PATH_ARGS:
         value = getattr(args, name, None)
         if isinstance(value, str):

@@ -147,11 +147,8 @@ def refinement_rule(problem: Problem) -> str:
 def refined_start(problem: Problem) -> str:
     """Where a refined mesh starts (``mesh.convergence.refined_start``): ``auto`` is the previous mesh's optimum
     carried over (``previous``) for free excitations and the default guess (``default``) for the spline. On the
-    spline every refinement moves the activations right after the delay, and from the carried start Ipopt's
-    barrier falls to its floor before the iterate has moved there, then creeps: set2_cond4 50 -> 100 intervals
-    was still 1 % above the optimum after 50 iterations, where the default guess takes 100 in all; the carried
-    primal point with Ipopt's cold barrier (``primal``) was still iterating after 4 minutes, where the default
-    guess takes 87 s (benchmarks/README.md)."""
+    spline every refinement moves the activations right after the delay, and from a carried start Ipopt's barrier
+    falls to its floor before the iterate has moved there, then creeps (benchmarks/README.md)."""
     start = problem.mesh.convergence.refined_start
     if start != "auto":
         return start
@@ -550,13 +547,11 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
         if start in ("default", "primal"):  # Ipopt's cold barrier, from the default guess or the carried point
             new = Solver(ocp, print_level=print_level).solve(new_problem,
                                                             carry_over(sol, ocp) if start == "primal" else None)
-            record = mesh_record(new, peaks(new), _refined_regions(sol.ocp.nodes, nodes), time.perf_counter() - t,
-                                 "previous mesh, primal" if start == "primal" else "default guess")
         else:
             new = Solver(ocp, warm=True, print_level=print_level, mu_init=conv.warm_mu_init).solve(
                 new_problem, carry_over(sol, ocp))
-            record = mesh_record(new, peaks(new), _refined_regions(sol.ocp.nodes, nodes),
-                                 time.perf_counter() - t, "previous mesh")
+        label = {"default": "default guess", "primal": "previous mesh, primal"}.get(start, "previous mesh")
+        record = mesh_record(new, peaks(new), _refined_regions(sol.ocp.nodes, nodes), time.perf_counter() - t, label)
         if not new.success and record["start"].startswith("previous mesh"):  # once more from the default guess
             t = time.perf_counter()
             new = Solver(ocp, print_level=print_level).solve(new_problem)

@@ -136,11 +136,3 @@ class Trapezoidal:
 
 
 SCHEMES = {"hermite-simpson": HermiteSimpson(), "trapezoidal": Trapezoidal()}
-
-
-def spline_basis(knot_times: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """W (len(t) x len(knots)) with e(t) = W @ knot_values for a not-a-knot cubic spline."""
-    from scipy.interpolate import CubicSpline
-
-    eye = np.eye(len(knot_times))
-    return np.stack([CubicSpline(knot_times, eye[k])(t) for k in range(len(knot_times))], axis=1)
