@@ -126,7 +126,8 @@ def coarse_optimum():
 @pytest.mark.parametrize("param", ["weights.k_theta", "effort_scale"])
 def test_exact_sensitivities_match_finite_differences(coarse_optimum, param):
     """d(objective, cost terms, peaks)/dp from the KKT system against central differences of warm
-    re-solves at p (1 +- 1e-3). Measured agreement: 3e-7 (objective), 2e-5 (terms), 3e-4 (knee peak);
+    re-solves at p (1 +- 1e-3; the peaks extrapolated from 1e-3 and 3e-3). Measured agreement: 3e-7 (objective),
+    2e-5 (terms), 7e-4 (ankle peak; up to 5.3e-3 beside another worker);
     the finite difference itself carries O(h^2) ~ 1e-6 relative and re-solve noise ~1e-6 / 1e-3."""
     from colloc_balance.solver.local_sensitivity import parametric_sensitivity
     from colloc_balance.transcription.outcomes import peaks
@@ -149,16 +150,21 @@ def test_exact_sensitivities_match_finite_differences(coarse_optimum, param):
     for k in ("com", "trunk", "effort"):
         fd = (up.terms[k] - down.terms[k]) / (2 * h)
         assert ls["terms"][k] == pytest.approx(fd, rel=1e-3, abs=1e-9 * abs(up.objective))
+    # the peaks curve more than the terms: a central difference at h is O(h^2) off (2.6e-3 on the ankle's at
+    # effort_scale); Richardson's extrapolation from h and 3h removes that term: 7e-4 left alone, up to 5.3e-3
+    # with the suite's other worker beside it, where the re-solves end a little elsewhere
     pu, pd = peaks(up), peaks(down)
+    pu3, pd3 = peaks(at(v0 + 3 * h)), peaks(at(v0 - 3 * h))
     checked = 0
     for k, d in ls["peaks"].items():
-        fd = (pu[k] - pd[k]) / (2 * h)
+        fd_h, fd_3h = (pu[k] - pd[k]) / (2 * h), (pu3[k] - pd3[k]) / (6 * h)
+        fd = fd_h + (fd_h - fd_3h) / 8
         if d["note"] != "exact":
             continue
         scale = max(abs(fd), abs(d["derivative"]))
         if scale * v0 < 1e-3:  # the peak moves less than 0.001 unit per unit relative change: noise level
             continue
-        assert d["derivative"] == pytest.approx(fd, rel=2e-3), k
+        assert d["derivative"] == pytest.approx(fd, rel=1e-2), k
         checked += 1
     assert checked >= 2
 
@@ -166,14 +172,35 @@ def test_exact_sensitivities_match_finite_differences(coarse_optimum, param):
 def test_peak_derivative_says_when_a_peak_jumps():
     from colloc_balance.solver.local_sensitivity import _peak_derivative
 
-    d, note = _peak_derivative(np.array([0, 1.0, 0.2, 0.99995, 0]), np.array([0, 1, 0, 2.0, 0]))
+    t = np.arange(5.0)
+    flat = np.zeros(5)
+    # two maxima 5e-5 apart: the peak jumps between them
+    d, note = _peak_derivative(t, np.array([0, 1.0, 0.2, 0.99995, 0]), flat, np.array([0, 1, 0, 2.0, 0]), flat)
     assert np.isnan(d) and "jumps" in note
-    d, note = _peak_derivative(np.array([0, 1.0, 0.2, 0.5, 0]), np.array([0, 1, 0, 2.0, 0]))
-    assert d == 1.0 and note == "exact"
-    d, note = _peak_derivative(np.array([0, -2.0, 0.5]), np.array([0, 1.0, 0]))
-    assert d == -1.0  # |x| peaks at a negative sample
-    d, note = _peak_derivative(np.array([0, -2.0, -0.5]), np.array([0, 1.0, 0]), signed=1)
+    # a peak on a sample with zero rate: the interpolant's peak is that sample, its derivative the sample's
+    d, note = _peak_derivative(t, np.array([0, 1.0, 0.2, 0.5, 0]), flat, np.array([0, 1, 0, 2.0, 0]), flat)
+    assert d == pytest.approx(1.0) and note == "exact"
+    d, note = _peak_derivative(t[:3], np.array([0, -2.0, 0.5]), flat[:3], np.array([0, 1.0, 0]), flat[:3])
+    assert d == pytest.approx(-1.0)  # |x| peaks at a negative sample
+    d, note = _peak_derivative(t[:3], np.array([0, -2.0, -0.5]), flat[:3], np.array([0, 1.0, 0]), flat[:3], signed=1)
     assert d == 0.0 and "zero" in note
+
+
+def test_peak_derivative_of_an_interior_maximum_matches_finite_differences():
+    """Between samples the peak moves with the samples and their rates (the envelope theorem at the maximum)."""
+    from colloc_balance.solver.local_sensitivity import _peak_derivative
+    from colloc_balance.transcription.outcomes import peak_of
+
+    t = np.linspace(0.0, 1.0, 6)
+
+    def samples(a):  # y = sin(a t), a peak between samples for a = 2.2
+        return np.sin(a * t), a * np.cos(a * t)
+
+    y, dy = samples(2.2)
+    d, note = _peak_derivative(t, y, dy, t * np.cos(2.2 * t), np.cos(2.2 * t) - 2.2 * t * np.sin(2.2 * t))
+    eps = 1e-6
+    fd = (peak_of(t, *samples(2.2 + eps)).value - peak_of(t, *samples(2.2 - eps)).value) / (2 * eps)
+    assert note == "exact" and d == pytest.approx(fd, rel=1e-6, abs=1e-9)
 
 
 @pytest.mark.slow(seconds=35)

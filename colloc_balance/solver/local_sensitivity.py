@@ -13,11 +13,11 @@ multiplier over its distance (so strongly active ones hold, inactive ones are fr
 degenerate active set does not make the matrix singular); ``solve_kkt`` solves it. The objective's derivative is the envelope theorem's df/dp (f is
 linear in every parameter, so the partial derivatives are exact differences). Reported
 derivatives follow dw through the trajectory (CasADi forward mode of the outputs), then the
-peaks' definition (the sampled maxima of ``transcription.outcomes.peaks_of``).
+peaks' definition (the maxima of the interpolant between the points, ``transcription.outcomes.peak_of``).
 
 Where the derivative does not exist, it is said, not printed as a number: a bound or an inequality
 that is *weakly* active (at the bound with a near-zero multiplier: the active set changes under a
-perturbation of either sign), or a peak whose largest sample has a rival local maximum within
+perturbation of either sign), or a peak whose interpolant has a rival local maximum within
 0.1 % (the peak jumps between them).
 """
 from __future__ import annotations
@@ -30,6 +30,7 @@ import scipy.sparse.linalg as spla
 
 from colloc_balance.problem import cost as cost_mod
 from colloc_balance.solver.ipopt import DEFAULT_IPOPT
+from colloc_balance.transcription.outcomes import peak_of
 
 OBJ_SCALE = DEFAULT_IPOPT["obj_scaling_factor"]
 
@@ -197,19 +198,20 @@ def solve_kkt(M: sp.spmatrix, J: sp.csr_matrix, d: np.ndarray, c: np.ndarray) ->
     return x, lam
 
 
-def _peak_derivative(values: np.ndarray, dvalues: np.ndarray, signed: int = 0) -> tuple[float, str]:
-    """d/dp of max|values| (``signed`` 0), of max(0, max values) (+1) or of max(0, -min values) (-1)."""
-    v = np.abs(values) if signed == 0 else signed * values
-    k = int(np.argmax(v))
-    if signed and v[k] <= 0:
+def _peak_derivative(t: np.ndarray, values: np.ndarray, rates: np.ndarray, dvalues: np.ndarray,
+                     drates: np.ndarray, signed: int = 0) -> tuple[float, str]:
+    """d/dp of the peak of the interpolant through ``values`` with ``rates`` at times ``t`` (s)
+    (``outcomes.peak_of``): of max|.| (``signed`` 0), max(0, max) (+1) or max(0, -min) (-1); ``dvalues`` and
+    ``drates`` are the samples' derivatives."""
+    signs = (1, -1) if signed == 0 else (signed,)
+    found = [(peak_of(t, s * values, s * rates), s) for s in signs]
+    peak, s = max(found, key=lambda f: f[0].value)
+    if signed and peak.value <= 0:
         return 0.0, "zero (no excursion in this direction)"
-    local = [j for j in range(len(v)) if (j == 0 or v[j] >= v[j - 1]) and (j == len(v) - 1 or v[j] >= v[j + 1])
-             and abs(j - k) > 1]
-    rival = max((v[j] for j in local), default=-np.inf)
-    d = float(np.sign(values[k]) * dvalues[k]) if signed == 0 else float(signed * dvalues[k])
-    if rival >= v[k] * (1 - PEAK_TIE):
-        return float("nan"), f"jumps: two maxima within {PEAK_TIE:.1%} (at points {k} and another)"
-    return d, "exact"
+    rival = max([peak.rival] + [f.value for f, sg in found if sg != s])
+    if rival >= peak.value * (1 - PEAK_TIE):
+        return float("nan"), f"jumps: two maxima within {PEAK_TIE:.1%} (near t = {t[peak.k]:.3f} s and elsewhere)"
+    return s * peak.derivative(dvalues, drates), "exact"
 
 
 def parametric_sensitivity(sol, param: str) -> dict:
@@ -239,13 +241,17 @@ def parametric_sensitivity(sol, param: str) -> dict:
     coords = list(ocp.model.coordinates)
     ix, ith = cost_mod.SIGNALS.index("x_cm"), cost_mod.SIGNALS.index("theta_rad")
     deg = 180 / np.pi
-    peaks = {"com_cm": _peak_derivative(sig[ix], dsig[ix]),
-             "trunk_deg": _peak_derivative(deg * (sig[ith] - sig[ith, 0]), deg * (dsig[ith] - dsig[ith, 0]))}
+    ixd, iom = cost_mod.SIGNALS.index("xdot_cm_s"), cost_mod.SIGNALS.index("omega_rad_s")
+    t, n_q = sol.times, ocp.model.n_q
+    peaks = {"com_cm": _peak_derivative(t, sig[ix], sig[ixd], dsig[ix], dsig[ixd]),
+             "trunk_deg": _peak_derivative(t, deg * (sig[ith] - sig[ith, 0]), deg * sig[iom],
+                                           deg * (dsig[ith] - dsig[ith, 0]), deg * dsig[iom])}
     for name, c, signed in (("hip_flexion_deg", "hip_flexion", 0), ("knee_flexion_deg", "knee_flexion", 0),
                             ("ankle_dorsiflexion_deg", "ankle_dorsiflexion", 1),
                             ("ankle_plantarflexion_deg", "ankle_dorsiflexion", -1)):
         j = coords.index(c)
-        peaks[name] = _peak_derivative(deg * (X[j] - X[j, 0]), deg * (dX[j] - dX[j, 0]), signed)
+        peaks[name] = _peak_derivative(t, deg * (X[j] - X[j, 0]), deg * X[n_q + j], deg * (dX[j] - dX[j, 0]),
+                                       deg * dX[n_q + j], signed)
     out["peaks"] = {k: {"derivative": v if d["ok"] else float("nan"), "note": n if d["ok"] else note}
                     for k, (v, n) in peaks.items()}
     return out
