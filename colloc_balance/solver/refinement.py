@@ -499,6 +499,8 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
     if resumed:
         log(checkpoint.describe())
         sol, history = checkpoint.last_solution(problem), checkpoint.history
+        if not ended:  # the next mesh is compared with this one: its peaks as this version defines them
+            history[-1] = {**history[-1], "peaks": peaks(sol)}
         for rec in history:
             log(_round_line(rec, rec.get("difference_to_previous")))
         if ended:
