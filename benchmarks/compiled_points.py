@@ -34,7 +34,7 @@ def one_solve(path: Path, intervals: int, compile_points: bool, converged: bool)
         secs = {"build": float("nan"), "solve": time.perf_counter() - w0, "solve_cpu": time.process_time() - c0}
         its, meshes = sum(h["iterations"] for h in history), " > ".join(str(h["intervals"]) for h in history)
     else:
-        problem = load_problem(path, {**over, "mesh.convergence": False}).with_intervals(intervals)
+        problem = load_problem(path, {**over, "mesh.convergence.enabled": False}).with_intervals(intervals)
         _, _, sol, secs = timed_solve(problem)
         its, meshes = sol.iterations, str(intervals)
     return {"build_s": secs["build"], "solve_s": secs["solve"], "cpu_s": secs["solve_cpu"], "iterations": its,

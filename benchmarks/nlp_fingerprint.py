@@ -17,10 +17,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: (problem file, overrides): the schemes, parameterisations, tendon models, a refined mesh and 3D.
 VARIANTS = [
-    ("problems/set2_cond4.yaml", {"mesh.intervals": 20, "mesh.convergence": False}),
-    ("problems/set1_trunk.yaml", {"mesh.intervals": 16, "mesh.convergence": False, "mesh.scheme": "trapezoidal"}),
-    ("problems/set3_high_cond7.yaml", {"mesh.intervals": 12, "mesh.convergence": False, "muscle.tendon": "rigid"}),
-    ("problems/set1_com.yaml", {"mesh.intervals": 12, "mesh.convergence": False,
+    ("problems/set2_cond4.yaml", {"mesh.intervals": 20, "mesh.convergence.enabled": False}),
+    ("problems/set1_trunk.yaml", {"mesh.intervals": 16, "mesh.convergence.enabled": False, "mesh.scheme": "trapezoidal"}),
+    ("problems/set3_high_cond7.yaml", {"mesh.intervals": 12, "mesh.convergence.enabled": False, "muscle.tendon": "rigid"}),
+    ("problems/set1_com.yaml", {"mesh.intervals": 12, "mesh.convergence.enabled": False,
                                 "excitation.parameterisation": "spline"}),
     ("problems/3d/set1_trunk.yaml", {"mesh.intervals": 8}),
 ]

@@ -33,7 +33,7 @@ def search(problem_file: Path, floor: float, delay_s: float, rounds: int, nodes:
            joint_signals: bool = False, save: Path | None = None) -> dict:
     """``colloc-balance stabilise``'s search (``verify.standing_law``) at one co-contraction floor."""
     # a floor equal to the lower activation bound is the plain quiet standing
-    over = {"mesh.convergence": False, "control.rectification": "none", "control.feedback_delay_s": delay_s,
+    over = {"mesh.convergence.enabled": False, "control.rectification": "none", "control.feedback_delay_s": delay_s,
             "delay.standing_min_activation": floor, "control.standing_law": None, "control.start": "open_loop_fit",
             "control.gain_signals": None}
     # the problem's signals without the joints (the shipped cases sense them for their standing law), and with

@@ -23,7 +23,7 @@ def main() -> None:
     args = ap.parse_args()
 
     rows = run_sensitivity(PROBLEMS / "set2_cond4.yaml", "effort_scale", [1350.0, 2700.0], args.out,
-                           overrides={"mesh.convergence": False}, intervals=args.intervals, local=False)
+                           overrides={"mesh.convergence.enabled": False}, intervals=args.intervals, local=False)
     for r in rows:
         print(f"effort_scale {r['value']:7.0f}: objective {r['objective']:10.1f}, trunk {r['peak_trunk_deg']:6.2f} deg, "
               f"hip {r['peak_hip_flexion_deg']:6.2f} deg, CoM {r['peak_com_cm']:5.2f} cm, "

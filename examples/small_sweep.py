@@ -29,7 +29,7 @@ def main() -> None:
                           f"  - {{problem: {PROBLEMS / 'set1_com.yaml'}}}\n"
                           f"  - {{problem: {PROBLEMS / 'set1_trunk.yaml'}}}\n"
                           f"  - {{problem: {PROBLEMS / 'set2_cond4.yaml'}, warm_start: set1_com}}\n")
-    summaries = cb.run_sweep(sweep_file, out, intervals=args.intervals, overrides={"mesh.convergence": False})
+    summaries = cb.run_sweep(sweep_file, out, intervals=args.intervals, overrides={"mesh.convergence.enabled": False})
     for s in summaries:
         p = s["peaks"]
         print(f"{s['case']:12s} trunk {p['trunk_deg']:6.2f} deg  hip {p['hip_flexion_deg']:6.2f} deg  "

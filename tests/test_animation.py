@@ -51,7 +51,7 @@ def _standing_solution(problem_file: Path, overrides: dict):
 
 
 @pytest.mark.parametrize("problem_file, overrides, views", [
-    (PROBLEMS / "set1_com.yaml", {"mesh.intervals": 10, "mesh.convergence": False}, 1),
+    (PROBLEMS / "set1_com.yaml", {"mesh.intervals": 10, "mesh.convergence.enabled": False}, 1),
     (PROBLEMS / "3d" / "set1_com.yaml", {"mesh.intervals": 6}, 2),
 ])
 def test_gif_of_the_standing_start(tmp_path, problem_file, overrides, views):

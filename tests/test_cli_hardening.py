@@ -16,7 +16,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 PROBLEMS = ROOT / "problems"
 INTERVALS = "10"  # 0.15 s intervals: set1_trunk solves in ~3 s; the commands are under test, not the answers
-FIXED_MESH = {"mesh.convergence": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
+FIXED_MESH = {"mesh.convergence.enabled": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
 
 
 def _cli(args: list[str], cwd: Path, timeout: float = 600) -> subprocess.CompletedProcess:
@@ -42,16 +42,16 @@ def test_every_command_works_from_another_directory_with_relative_paths(tmp_path
     r = _cli(["stand", model], work)
     assert r.returncode == 0, r.stderr
     r = _cli(["solve", rel(PROBLEMS / "set1_trunk.yaml"), "--out", "out", "--intervals", INTERVALS,
-              "--print-level", "0", "--set", "mesh.convergence=false"], work)
+              "--print-level", "0", "--set", "mesh.convergence.enabled=false"], work)
     assert r.returncode in (0, 1), r.stderr  # 1: a verdict rejected the coarse optimum; it still ran
     assert (work / "out" / "set1_trunk" / "summary.json").is_file()
     r = _cli(["continue", rel(PROBLEMS / "set1_trunk.yaml"), "--param", "k_x", "--values", "0,10",
-              "--out", "path", "--intervals", INTERVALS, "--set", "mesh.convergence=false"], work)
+              "--out", "path", "--intervals", INTERVALS, "--set", "mesh.convergence.enabled=false"], work)
     assert r.returncode in (0, 1), r.stderr
     assert (work / "path" / "set1_trunk_k_x_10").is_dir()
     (work / "sweeps").mkdir()
     _mini_sweep(work / "sweeps", "set1_trunk")
-    r = _cli(["sweep", "sweeps/mini.yaml", "--out", "swept", "--intervals", INTERVALS, "--set", "mesh.convergence=false"], work)
+    r = _cli(["sweep", "sweeps/mini.yaml", "--out", "swept", "--intervals", INTERVALS, "--set", "mesh.convergence.enabled=false"], work)
     assert r.returncode in (0, 1), r.stderr
     assert (work / "swept" / "sweep.csv").is_file()
     r = _cli(["report", "swept"], work)
@@ -148,7 +148,7 @@ def test_ctrl_c_stops_a_sweep_and_its_workers_and_the_rerun_resumes(tmp_path):
     # two cases on 16 intervals: the second (set1_com, ~8 s of Ipopt) is still being solved 1 s after the first
     # is written, and the rerun has one case left to solve
     f = _mini_sweep(tmp_path, "set1_trunk", "set1_com")
-    proc = _start(["sweep", str(f), "--out", "out", "--intervals", "16", "--workers", "1", "--set", "mesh.convergence=false"], tmp_path)
+    proc = _start(["sweep", str(f), "--out", "out", "--intervals", "16", "--workers", "1", "--set", "mesh.convergence.enabled=false"], tmp_path)
     deadline = time.time() + 300
     while time.time() < deadline and not (tmp_path / "out" / "set1_trunk" / "summary.json").is_file():
         time.sleep(0.2)
@@ -162,7 +162,7 @@ def test_ctrl_c_stops_a_sweep_and_its_workers_and_the_rerun_resumes(tmp_path):
     ps = subprocess.run(["pgrep", "-f", f"sweep {f}"], capture_output=True, text=True)
     assert ps.stdout.strip() == "", "worker processes outlived the sweep"
     done = json.loads((tmp_path / "out" / "set1_trunk" / "summary.json").read_text())
-    r = _cli(["sweep", str(f), "--out", "out", "--intervals", "16", "--set", "mesh.convergence=false"], tmp_path)
+    r = _cli(["sweep", str(f), "--out", "out", "--intervals", "16", "--set", "mesh.convergence.enabled=false"], tmp_path)
     assert "resuming: 1 case(s)" in r.stdout, r.stdout[-2000:]
     assert json.loads((tmp_path / "out" / "set1_trunk" / "summary.json").read_text()) == done  # not re-solved
 
@@ -173,7 +173,7 @@ def test_two_runs_give_the_same_answer(tmp_path):
     summaries = []
     for k in range(2):
         r = _cli(["solve", str(PROBLEMS / "set1_trunk.yaml"), "--out", f"run{k}", "--intervals", INTERVALS,
-                  "--print-level", "0", "--set", "mesh.convergence=false"], tmp_path)
+                  "--print-level", "0", "--set", "mesh.convergence.enabled=false"], tmp_path)
         assert r.returncode in (0, 1), r.stderr
         summaries.append(json.loads((tmp_path / f"run{k}" / "set1_trunk" / "summary.json").read_text()))
     a, b = summaries
@@ -211,7 +211,7 @@ def test_sigkilled_sweep_takes_its_workers_with_it_and_the_rerun_resumes(tmp_pat
     notice and end by themselves within a few seconds, and the same command then resumes."""
     f = _mini_sweep(tmp_path, "set1_trunk", "set1_com", "set2_cond7")
     args = ["sweep", str(f), "--out", "out", "--intervals", INTERVALS, "--workers", "2", "--set",
-            "mesh.convergence=false"]
+            "mesh.convergence.enabled=false"]
     proc = _start(args, tmp_path)
     deadline = time.time() + 120
     workers: list[int] = []
@@ -331,7 +331,7 @@ def test_solve_starts_from_a_finished_case_and_refuses_one_of_another_nlp(tmp_pa
     from colloc_balance.cli import main
 
     prob = str(PROBLEMS / "set1_trunk.yaml")
-    base = ["--intervals", INTERVALS, "--print-level", "0", "--set", "mesh.convergence=false"]
+    base = ["--intervals", INTERVALS, "--print-level", "0", "--set", "mesh.convergence.enabled=false"]
     assert main(["solve", prob, "--out", str(tmp_path / "a"), *base]) in (0, 1)
     first = json.loads((tmp_path / "a" / "set1_trunk" / "summary.json").read_text())
     assert first["solver"]["iterations"] > 10
@@ -342,7 +342,7 @@ def test_solve_starts_from_a_finished_case_and_refuses_one_of_another_nlp(tmp_pa
     assert again["solver"]["objective"] == pytest.approx(first["solver"]["objective"], rel=1e-8)
     capsys.readouterr()
     assert main(["solve", prob, "--out", str(tmp_path / "c"), "--start-from", case, "--intervals", "12",
-                 "--print-level", "0", "--set", "mesh.convergence=false"]) == 2
+                 "--print-level", "0", "--set", "mesh.convergence.enabled=false"]) == 2
     assert "10 intervals" in capsys.readouterr().err
     feedback = str(PROBLEMS / "feedback" / "set1_trunk.yaml")
     assert main(["solve", feedback, "--out", str(tmp_path / "d"), "--start-from", case, *base]) == 2

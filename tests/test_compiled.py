@@ -101,7 +101,7 @@ def test_problem_key_reaches_the_derivatives(monkeypatch):
 
     seen: list[str] = []
     monkeypatch.setattr(derivatives, "compiled", lambda f: seen.append(f.name()) or f)
-    p = load_problem(PROBLEMS / "set1_trunk.yaml", {"mesh.convergence": False, "solver.compile": True})
+    p = load_problem(PROBLEMS / "set1_trunk.yaml", {"mesh.convergence.enabled": False, "solver.compile": True})
     assert p.solver.compile is True
     build_ocp(replace(p, mesh=Mesh(4, "hermite-simpson")))
     assert sorted(seen) == ["point_hess", "point_rows", "point_val_jac"]
@@ -146,10 +146,10 @@ def test_the_sagittal_models_derivatives_compiled_equal_interpreted(cache):
     from colloc_balance.problem.problem_file import Mesh, load_problem
     from colloc_balance.transcription.ocp import build_ocp
 
-    p = load_problem(PROBLEMS / "set1_trunk.yaml", {"mesh.convergence": False})
+    p = load_problem(PROBLEMS / "set1_trunk.yaml", {"mesh.convergence.enabled": False})
     p = replace(p, mesh=Mesh(4, "hermite-simpson"))
     ref = build_ocp(p)
-    fast = build_ocp(load_problem(PROBLEMS / "set1_trunk.yaml", {"mesh.convergence": False, "solver.compile": True})
+    fast = build_ocp(load_problem(PROBLEMS / "set1_trunk.yaml", {"mesh.convergence.enabled": False, "solver.compile": True})
                      .with_nodes(ref.nodes))
     assert len(list(cache.glob("*.so"))) == 3
     rng = np.random.default_rng(3)

@@ -13,7 +13,7 @@ from colloc_balance.transcription.ocp import build_ocp
 from colloc_balance.problem.problem_file import Delay, Excitation, Mesh, load_problem
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
-FIXED_MESH = {"mesh.convergence": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
+FIXED_MESH = {"mesh.convergence.enabled": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
 #: both sides are exact AD of the same expressions: they differ only by rounding (~1e-16 seen)
 AD_RTOL = 1e-11
 

@@ -557,7 +557,7 @@ def test_standing_stability_is_the_largest_eigenvalue_of_the_standing_linearisat
     from colloc_balance.verify.policy import standing_stability
     from colloc_balance.verify.simulate import explicit_dynamics, numeric
 
-    problem = load_problem(OPEN_TRUNK, {**TASK_LAW, "mesh.convergence": False}).with_intervals(4)
+    problem = load_problem(OPEN_TRUNK, {**TASK_LAW, "mesh.convergence.enabled": False}).with_intervals(4)
     ocp = build_ocp(problem)
     st = standing_stability(ocp, 0.1)
     f = numeric(explicit_dynamics(ocp)[0])
@@ -609,8 +609,8 @@ def test_standing_co_contraction_raises_every_activation_and_slows_the_standing_
     from colloc_balance.verify.simulate import explicit_dynamics, numeric
 
     f_ = OPEN_TRUNK
-    base = build_ocp(load_problem(f_, {**TASK_LAW, "mesh.convergence": False}).with_intervals(4))
-    stiff = build_ocp(load_problem(f_, {**TASK_LAW, "mesh.convergence": False, "delay.standing_min_activation": 0.1})
+    base = build_ocp(load_problem(f_, {**TASK_LAW, "mesh.convergence.enabled": False}).with_intervals(4))
+    stiff = build_ocp(load_problem(f_, {**TASK_LAW, "mesh.convergence.enabled": False, "delay.standing_min_activation": 0.1})
                       .with_intervals(4))
     s = stiff.standing
     assert np.min(s.activation) >= 0.1 - 1e-8 and np.min(base.standing.activation) < 0.05
@@ -647,7 +647,7 @@ def test_closed_loop_standing_of_the_ramp_law_is_the_open_loop_and_a_linear_law_
     from colloc_balance.transcription.ocp import build_ocp
     from colloc_balance.verify.policy import closed_loop_standing, standing_stability
 
-    problem = load_problem(OPEN_TRUNK, {**TASK_LAW, "mesh.convergence": False}).with_intervals(4)
+    problem = load_problem(OPEN_TRUNK, {**TASK_LAW, "mesh.convergence.enabled": False}).with_intervals(4)
     ocp = build_ocp(problem)
     gains = np.random.default_rng(5).uniform(0, 0.05, ocp.feedback.n_gains)
     flat = closed_loop_standing(ocp, gains)
@@ -681,7 +681,7 @@ def test_closed_loop_standing_of_the_ramp_law_is_the_open_loop_and_a_linear_law_
 
 # ---------------------------------------------------------------------------------------- joint signals
 
-JOINTS = {"mesh.convergence": False, "control.rectification": "none",
+JOINTS = {"mesh.convergence.enabled": False, "control.rectification": "none",
           "control.signals": ["com_velocity", "joint_angles", "joint_velocities"]}
 
 
@@ -1026,7 +1026,7 @@ def test_the_laws_slope_at_a_point_is_its_derivative():
 
     from colloc_balance.transcription.ocp import build_ocp
 
-    problem = load_problem(OPEN_TRUNK, {**TASK_LAW, "mesh.convergence": False}).with_intervals(4)
+    problem = load_problem(OPEN_TRUNK, {**TASK_LAW, "mesh.convergence.enabled": False}).with_intervals(4)
     law = build_ocp(problem).feedback
     gains = np.random.default_rng(3).uniform(0, 0.5, law.n_gains)
     w = law.control.rectification_width

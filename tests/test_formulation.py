@@ -14,7 +14,7 @@ from colloc_balance.solver.ipopt import Solver
 from colloc_balance.verify.checks import feet_report
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
-FIXED_MESH = {"mesh.convergence": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
+FIXED_MESH = {"mesh.convergence.enabled": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
 INTERVALS = 20
 
 

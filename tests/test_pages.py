@@ -17,7 +17,7 @@ pytestmark = pytest.mark.figures  # the pages' images are under test
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEMS = ROOT / "problems"
 #: a coarse mesh: the pages, not the figures, are under test
-COARSE = ["--set", "mesh.convergence=false", "--set", "mesh.intervals=10"]  # ~3 s a case: the pages are under test
+COARSE = ["--set", "mesh.convergence.enabled=false", "--set", "mesh.intervals=10"]  # ~3 s a case: the pages are under test
 
 
 def _browser():

@@ -56,17 +56,17 @@ def test_variants_and_population_run_and_report(tmp_path):
     # test here, not the walk between cases (test_sweep.py)
     sweep = _mini_sweep(tmp_path, "set2_cond7")
     base, weak = tmp_path / "base", tmp_path / "weak"
-    r = _cli("sweep", str(sweep), "--out", str(base), "--intervals", INTERVALS, "--set", "mesh.convergence=false",
+    r = _cli("sweep", str(sweep), "--out", str(base), "--intervals", INTERVALS, "--set", "mesh.convergence.enabled=false",
              "--starts", "cold")  # one start a case: variants and populations are under test here, not starts
     assert r.returncode == 0, r.stdout + r.stderr
     r = _cli("sweep", str(sweep), "--out", str(weak), "--intervals", INTERVALS, "--starts", "cold",
-             "--set", "model_overrides.strength_scale=0.8", "--set", "mesh.convergence=false")
+             "--set", "model_overrides.strength_scale=0.8", "--set", "mesh.convergence.enabled=false")
     assert r.returncode == 0, r.stdout + r.stderr
     rows = {x["case"]: x for x in csv.DictReader((weak / "sweep.csv").open())}
     assert rows["set2_cond7"]["overrides.model_overrides.strength_scale"] == "0.8"
     # resumable: the same override again solves nothing
     r = _cli("sweep", str(sweep), "--out", str(weak), "--intervals", INTERVALS, "--starts", "cold",
-             "--set", "model_overrides.strength_scale=0.8", "--set", "mesh.convergence=false")
+             "--set", "model_overrides.strength_scale=0.8", "--set", "mesh.convergence.enabled=false")
     assert "resuming: 1 case(s)" in r.stdout
     r = _cli("report", str(base), str(weak), "--out", str(tmp_path / "cmp"))
     assert r.returncode == 0, r.stdout + r.stderr

@@ -16,7 +16,7 @@ from colloc_balance.problem.problem_file import ProblemFileError, load_problem, 
 from colloc_balance.studies.sensitivity import default_value, parse_values, plan
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
-FIXED_MESH = {"mesh.convergence": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
+FIXED_MESH = {"mesh.convergence.enabled": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
 INTERVALS = 20
 COMMAND_INTERVALS = "10"  # the command test: ~3 s a solve; the command is under test, not the derivatives
 
@@ -207,7 +207,7 @@ def test_peak_derivative_of_an_interior_maximum_matches_finite_differences():
 def test_sensitivity_command_writes_points_table_and_plot_and_resumes(tmp_path):
     out = tmp_path / "sens"
     cmd = [sys.executable, "-m", "colloc_balance.cli", "sensitivity", str(PROBLEMS / "set1_trunk.yaml"),
-           "--param", "effort_scale", "--values", "2000,4000", "--intervals", COMMAND_INTERVALS, "--out", str(out), "--set", "mesh.convergence=false"]
+           "--param", "effort_scale", "--values", "2000,4000", "--intervals", COMMAND_INTERVALS, "--out", str(out), "--set", "mesh.convergence.enabled=false"]
     r = subprocess.run(cmd, capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
     rows = list(csv.DictReader((out / "sensitivity.csv").open()))

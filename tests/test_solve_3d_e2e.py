@@ -19,7 +19,7 @@ from colloc_balance.studies.case import run_case
 from colloc_balance.problem.problem_file import load_problem
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems" / "3d"
-FIXED_MESH = {"mesh.convergence": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
+FIXED_MESH = {"mesh.convergence.enabled": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
 
 
 @pytest.mark.figures  # the 3D figure and two-view animation are drawn here only

@@ -15,7 +15,7 @@ from colloc_balance.solver.ipopt import Solver
 from colloc_balance.transcription.ocp import build_ocp
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
-FIXED_MESH = {"mesh.convergence": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
+FIXED_MESH = {"mesh.convergence.enabled": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
 COARSE_INTERVALS = 20  # 75 ms intervals: coarse, yet converges in ~150 iterations (12 needs ~850)
 
 
@@ -325,7 +325,7 @@ def test_summary_formats_a_diverged_forward_check():
 def test_solve_cli_writes_the_case(tmp_path, capsys):
     from colloc_balance.cli import main
 
-    code = main(["solve", str(PROBLEMS / "set1_trunk.yaml"), "--out", str(tmp_path), "--set", "mesh.convergence=false", "--intervals",
+    code = main(["solve", str(PROBLEMS / "set1_trunk.yaml"), "--out", str(tmp_path), "--set", "mesh.convergence.enabled=false", "--intervals",
                  str(COARSE_INTERVALS), "--print-level", "0"])
     out = capsys.readouterr().out
     summ = json.loads((tmp_path / "set1_trunk" / "summary.json").read_text())

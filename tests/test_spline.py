@@ -47,7 +47,7 @@ def test_breakpoints_drop_the_second_and_second_to_last_knot():
 
 @pytest.fixture(scope="module")
 def spline_ocp():
-    p = load_problem(PROBLEMS / "set2_cond4.yaml", {"mesh.convergence": False})
+    p = load_problem(PROBLEMS / "set2_cond4.yaml", {"mesh.convergence.enabled": False})
     p = replace(p, mesh=Mesh(12, "hermite-simpson"))
     assert p.excitation == Excitation("spline", 15)  # the shipped default
     return p, build_ocp(p)

@@ -17,7 +17,7 @@ from colloc_balance.studies.sweep import flatten, load_sweep
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 INTERVALS = "10"  # 0.15 s intervals: each case solves in ~3 s; the sweep machinery is under test, not the answers
-FIXED_MESH = {"mesh.convergence": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
+FIXED_MESH = {"mesh.convergence.enabled": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
 
 
 def _sweep_file(tmp_path: Path) -> Path:
@@ -30,7 +30,7 @@ def _sweep_file(tmp_path: Path) -> Path:
 
 def _run(sweep: Path, out: Path) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "colloc_balance.cli", "sweep", str(sweep), "--out", str(out),
-                             "--intervals", INTERVALS, "--set", "mesh.convergence=false"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                             "--intervals", INTERVALS, "--set", "mesh.convergence.enabled=false"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             start_new_session=True)
 
 

@@ -433,13 +433,14 @@ def _mesh_refine(r: _R, raw, win) -> tuple:
 
 
 def _convergence(r: _R, raw) -> Convergence:
-    """``mesh.convergence``: a mapping of the keys of ``Convergence`` (or false / true)."""
-    if isinstance(raw, bool):
-        return Convergence(enabled=raw)
+    """``mesh.convergence``: a mapping of the keys of ``Convergence``."""
+    if isinstance(raw, bool):  # one spelling of the switch
+        raise r.err("mesh.convergence", raw, f"a mapping; did you mean mesh.convergence.enabled: {str(raw).lower()} "
+                    f"(on the command line --set mesh.convergence.enabled={str(raw).lower()})?")
     if raw is None:
         return Convergence()
     if not isinstance(raw, dict):
-        raise r.err("mesh.convergence", raw, "a mapping such as {enabled: true, objective_rel_tol: 0.005}, or false")
+        raise r.err("mesh.convergence", raw, "a mapping such as {enabled: true, objective_rel_tol: 0.005}")
     r.unknown(raw, "mesh.convergence", CONVERGENCE_KEYS)
     en = raw.get("enabled", True)
     if not isinstance(en, bool):

@@ -12,6 +12,9 @@ cases:
 - file: p_scheme.yaml
   command: solve
   key: mesh.scheme
+- file: p_convergence_switch.yaml
+  command: solve
+  key: mesh.convergence
 - file: p_weight_negative.yaml
   command: solve
   key: weights.k_theta

@@ -24,6 +24,7 @@ PROBLEMS = {  # file: (text, key)
     "p_intervals_huge.yaml": (BASE + "mesh: {intervals: 100000000}\n", "mesh.intervals"),
     "p_intervals_float.yaml": (BASE + "mesh: {intervals: 50.5}\n", "mesh.intervals"),
     "p_scheme.yaml": (BASE + "mesh: {scheme: euler}\n", "mesh.scheme"),
+    "p_convergence_switch.yaml": (BASE + "mesh: {convergence: false}\n", "mesh.convergence"),
     "p_weight_negative.yaml": (BASE + "weights: {k_x: 20, k_theta: -5, k_mu: 0.005}\n", "weights.k_theta"),
     "p_weight_bool.yaml": (BASE + "weights: {k_x: true, k_theta: 0, k_mu: 0.005}\n", "weights.k_x"),
     "p_weight_missing.yaml": ("format: colloc_balance.problem/1\ncase: bad\nmodel: ../../models/gait2392_sagittal.yaml\n",

@@ -1,0 +1,3 @@
+extends: ../../problems/base.yaml
+case: bad
+mesh: {convergence: false}
