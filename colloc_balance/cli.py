@@ -160,7 +160,8 @@ def _cmd_sweep(args) -> int:
     _check_backend(args)
     summaries = run_sweep(args.sweep, args.out, workers=args.workers, intervals=args.intervals,
                           backend=args.backend, scheduler=args.scheduler, overrides=_overrides(args),
-                          starts=args.starts, multistart=args.multistart, first_mesh=args.first_mesh)
+                          starts=args.starts, multistart=args.multistart, first_mesh=args.first_mesh,
+                          print_level=args.print_level)
     ok = [s for s in summaries if s["solver"]["success"]]
     print(f"{len(ok)}/{len(summaries)} cases solved")
     return 0 if len(ok) == len(summaries) else 1
@@ -173,7 +174,7 @@ def _cmd_robustness(args) -> int:
     variation = args.variation if args.variation is not None else (None if profiles else 0.2)
     for folder in args.case:
         print(f"{folder}:")
-        write_robustness(folder, variation, profiles=profiles)
+        write_robustness(folder, variation, profiles=profiles, out_dir=args.out)
     return 0
 
 
@@ -221,7 +222,8 @@ def _cmd_sensitivity(args) -> int:
 
     values = parse_values(args.values, args.range)
     rows = run_sensitivity(args.problem, args.param, values, args.out, overrides=_overrides(args),
-                           intervals=args.intervals, local=not args.no_local_derivatives)
+                           intervals=args.intervals, local=not args.no_local_derivatives,
+                           print_level=args.print_level)
     ok = [r for r in rows if r["success"]]
     print(f"{len(ok)}/{len(rows)} points solved; "
           f"{sum(bool(r['collocation_accepted'] and r['forward_accepted']) for r in rows)} accepted by both verdicts")
@@ -233,7 +235,8 @@ def _cmd_population(args) -> int:
 
     _check_backend(args)
     results = run_population(args.population, args.out, workers=args.workers, intervals=args.intervals,
-                             backend=args.backend, scheduler=args.scheduler, overrides=_overrides(args))
+                             backend=args.backend, scheduler=args.scheduler, overrides=_overrides(args),
+                             print_level=args.print_level)
     n = sum(len(v) for v in results.values())
     ok = sum(s["solver"]["success"] for v in results.values() for s in v)
     print(f"{ok}/{n} subject-cases solved")
@@ -262,7 +265,7 @@ def _cmd_continue(args) -> int:
     problem = load_problem(args.problem, _overrides(args))
     if args.intervals:
         problem = problem.with_intervals(args.intervals)
-    summaries = run_continuation(problem, args.param, values, args.out)
+    summaries = run_continuation(problem, args.param, values, args.out, print_level=args.print_level)
     return 0 if all(s["solver"]["success"] for s in summaries) else 1
 
 
@@ -272,17 +275,27 @@ def _add_set(parser: argparse.ArgumentParser) -> None:
                              "delay.duration_s=0.12, model_overrides.strength_scale=0.7); repeatable")
 
 
-def _count(lowest: int):
-    """argparse type: an integer >= ``lowest`` (a bad number is refused like a bad key in a file)."""
+def _count(lowest: int, highest: int | None = None):
+    """argparse type: an integer >= ``lowest`` (and <= ``highest``; a bad number is refused like a bad key in a
+    file)."""
+    expected = f"an integer >= {lowest}" if highest is None else f"an integer from {lowest} to {highest}"
+
     def parse(text: str) -> int:
         try:
             v = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"found {text!r}; expected an integer >= {lowest}") from None
-        if v < lowest:
-            raise argparse.ArgumentTypeError(f"found {v}; expected an integer >= {lowest}")
+            raise argparse.ArgumentTypeError(f"found {text!r}; expected {expected}") from None
+        if v < lowest or (highest is not None and v > highest):
+            raise argparse.ArgumentTypeError(f"found {v}; expected {expected}")
         return v
     return parse
+
+
+def _add_print_level(parser: argparse.ArgumentParser, default: int | None) -> None:
+    parser.add_argument("--print-level", type=_count(0, 12), default=default,
+                        help="Ipopt's output of every solve, 0 (none) to 12 (default: "
+                        + ("the problem file's solver.print_level, 5)" if default is None else
+                           f"{default}, the progress lines alone; with several workers their outputs interleave)"))
 
 
 def _number_in(low: float, high: float, what: str):
@@ -340,7 +353,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "set1_com or 3d/set1_com")
     so.add_argument("--out", default="results", help="output folder; the case goes to OUT/<case>/ (default results)")
     so.add_argument("--intervals", type=_count(3), default=None, help="override mesh.intervals")
-    so.add_argument("--print-level", type=int, default=None, help="Ipopt print level (default from the problem, 5)")
+    _add_print_level(so, None)
     so.add_argument("--start-from", metavar="CASE_DIR", action="append", default=None,
                     help="start from a finished case folder of this problem (e.g. another weighting's), warm, on "
                          "that case's mesh; a family of profiles starts every profile on its own replay of that "
@@ -372,6 +385,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "meshes on which its warm_start case's loop ended")
     _add_set(sw)
     _add_no_figures(sw)
+    _add_print_level(sw, 0)
     sw.set_defaults(func=_cmd_sweep)
 
     se = sub.add_parser("sensitivity", help="walk one problem or model constant through values: each point solved, "
@@ -387,17 +401,21 @@ def build_parser() -> argparse.ArgumentParser:
                     "point (cost weights and effort scale only), which take extra time at every point")
     _add_set(se)
     _add_no_figures(se)
+    _add_print_level(se, 0)
     se.set_defaults(func=_cmd_sensitivity)
     po = sub.add_parser("population", help="solve every subject (override set) x case of a population file "
                         "(resumable) and report the spread of the peaks")
     po.add_argument("population", help="population YAML, e.g. problems/population_example.yaml")
-    po.add_argument("--out", default="results/population", help="output folder (default results/population)")
+    po.add_argument("--out", default="results/population",
+                    help="output folder: one subfolder per subject, population.csv and report/ beside them (default "
+                         "results/population, so that a sweep's case folders in results stay apart)")
     po.add_argument("--workers", type=_count(1), default=1, help="parallel worker processes (default 1)")
     po.add_argument("--intervals", type=_count(3), default=None, help="override mesh.intervals of every case")
     po.add_argument("--backend", choices=("local", "dask"), default="local", help="where cases run (default local)")
     po.add_argument("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786")
     _add_set(po)
     _add_no_figures(po)
+    _add_print_level(po, 0)
     po.set_defaults(func=_cmd_population)
     co = sub.add_parser("continue", help="walk one weight through values with one NLP, warm-starting each point")
     co.add_argument("problem", help="problem YAML")
@@ -407,6 +425,7 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--intervals", type=_count(3), default=None, help="override mesh.intervals")
     _add_set(co)
     _add_no_figures(co)
+    _add_print_level(co, 0)
     co.set_defaults(func=_cmd_continue)
 
     rb = sub.add_parser("robustness", help="replay finished cases on platform profiles they were not optimised for "
@@ -418,6 +437,8 @@ def build_parser() -> argparse.ArgumentParser:
     rb.add_argument("--profile", action="append", default=[], metavar="KEY=VALUE[,KEY=VALUE...]",
                     help="one more profile to replay on: the case's own perturbation with these keys changed, e.g. "
                          "peak_acceleration_g=0.25,peak_velocity_cm_s=30 or type=trace,file=walk.csv; repeatable")
+    rb.add_argument("--out", default=None, help="write each case's robustness.json and robustness.csv into "
+                    "OUT/<case folder name>/ (default: into the case folder itself)")
     rb.set_defaults(func=_cmd_robustness)
     rp = sub.add_parser("report", help="figures (PNG, PDF) and a Markdown table of a sweep's results")
     rp.add_argument("folder", nargs="+", help="the --out folder of a sweep; several folders (variants of the same "

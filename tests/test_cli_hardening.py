@@ -45,15 +45,19 @@ def test_every_command_works_from_another_directory_with_relative_paths(tmp_path
               "--print-level", "0", "--set", "mesh.convergence.enabled=false"], work)
     assert r.returncode in (0, 1), r.stderr  # 1: a verdict rejected the coarse optimum; it still ran
     assert (work / "out" / "set1_trunk" / "summary.json").is_file()
+    assert "iter    objective" not in r.stdout  # --print-level 0
     r = _cli(["continue", rel(PROBLEMS / "set1_trunk.yaml"), "--param", "k_x", "--values", "0,10",
-              "--out", "path", "--intervals", INTERVALS, "--set", "mesh.convergence.enabled=false"], work)
+              "--out", "path", "--intervals", INTERVALS, "--set", "mesh.convergence.enabled=false",
+              "--print-level", "5"], work)
     assert r.returncode in (0, 1), r.stderr
     assert (work / "path" / "set1_trunk_k_x_10").is_dir()
+    assert "iter    objective" in r.stdout  # Ipopt's own lines, asked for
     (work / "sweeps").mkdir()
     _mini_sweep(work / "sweeps", "set1_trunk")
     r = _cli(["sweep", "sweeps/mini.yaml", "--out", "swept", "--intervals", INTERVALS, "--set", "mesh.convergence.enabled=false"], work)
     assert r.returncode in (0, 1), r.stderr
     assert (work / "swept" / "sweep.csv").is_file()
+    assert "iter    objective" not in r.stdout  # a batch shows its progress lines alone by default
     r = _cli(["report", "swept"], work)
     assert r.returncode == 0, r.stderr
     assert (work / "swept" / "report" / "cases.md").is_file()

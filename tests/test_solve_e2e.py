@@ -417,6 +417,11 @@ def test_robustness_replays_on_the_profiles_a_user_names_read_onto_the_cases_own
     mine = out["replays"][3]
     assert mine["profile_peak_acceleration_g"] == pytest.approx(0.3) and mine["profile_peak_velocity_cm_s"] == 30
     assert mine["outcome"] in ("stands", "falls", "does_not_settle") and "0.3 g, 30 cm/s" in capsys.readouterr().out
+    elsewhere, own_text = tmp_path / "replays", (folder / "robustness.json").read_text()
+    assert main(["robustness", str(folder), "--profile", "peak_acceleration_g=0.3", "--out", str(elsewhere)]) == 0
+    assert json.loads((elsewhere / "set1_com" / "robustness.json").read_text())["profiles"][0][
+        "peak_acceleration_g"] == 0.3 and (elsewhere / "set1_com" / "robustness.csv").exists()
+    assert (folder / "robustness.json").read_text() == own_text  # the case folder's own left as it was
     assert main(["robustness", str(folder), "--profile", "peak_accel=0.3"]) == 2
     assert "--profile peak_accel=0.3: key 'perturbation.peak_accel'" in capsys.readouterr().err
 

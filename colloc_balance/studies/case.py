@@ -186,20 +186,22 @@ def robustness_line(r: dict) -> str:
 
 
 def write_robustness(folder: str | Path, variation: float | None = 0.2, log=print,
-                     profiles: list[tuple[str, dict]] = ()) -> list[dict]:
-    """``robustness.json`` and ``robustness.csv`` in a case folder: its optimum replayed on profiles it was
-    not optimised for (``verify.robustness``): peaks -/+ ``variation`` (None: none of those) and ``profiles``,
-    (source text, perturbation keys) pairs each read onto the case's own perturbation (``profile_of``)."""
+                     profiles: list[tuple[str, dict]] = (), out_dir: str | Path | None = None) -> list[dict]:
+    """``robustness.json`` and ``robustness.csv`` in a case folder (or in ``out_dir``/<folder name>): its optimum
+    replayed on profiles it was not optimised for (``verify.robustness``): peaks -/+ ``variation`` (None: none of
+    those) and ``profiles``, (source text, perturbation keys) pairs each read onto the case's own perturbation
+    (``profile_of``)."""
     import csv
     import json
 
     from colloc_balance.problem.problem_file import profile_of
     from colloc_balance.verify.robustness import robustness
 
-    folder = Path(folder)
-    sol = load_case(folder)
+    sol = load_case(Path(folder))
     own = [profile_of(sol.problem, keys, source) for source, keys in profiles]
     rows = robustness(sol, variation, profiles=[p for p, _ in own])
+    folder = Path(folder) if out_dir is None else Path(out_dir) / Path(folder).resolve().name
+    folder.mkdir(parents=True, exist_ok=True)
     (folder / "robustness.json").write_text(json.dumps({"case": sol.problem.case, "variation": variation,
                                                         "profiles": [spec for _, spec in own],
                                                         "replays": rows}, indent=2, default=float) + "\n")

@@ -98,9 +98,10 @@ def load_population(path: str | Path) -> Population:
 
 def run_population(path: str | Path, out: str | Path, workers: int = 1, intervals: int | None = None,
                    backend: str = "local", scheduler=None, log=print,
-                   overrides: dict | None = None) -> dict[str, list[dict]]:
+                   overrides: dict | None = None, print_level: int = 0) -> dict[str, list[dict]]:
     """Every subject's sweep, then population.csv and the side-by-side report. ``overrides``: dotted problem keys
-    set on every case of every subject (a key a subject sets itself is refused: the subjects are the study)."""
+    set on every case of every subject (a key a subject sets itself is refused: the subjects are the study).
+    ``print_level``: Ipopt's, for every solve."""
     from colloc_balance.output.report import make_variants_report
     from colloc_balance.studies.sweep import run_sweep
 
@@ -118,7 +119,7 @@ def run_population(path: str | Path, out: str | Path, workers: int = 1, interval
             + (", ".join(f"{a}={b}" for a, b in s.overrides.items()) or "(the problem files as they are)"))
         results[s.name] = run_sweep(pop.sweep, out / s.name, workers=workers, intervals=intervals, backend=backend,
                                     scheduler=scheduler, log=log, overrides={**overrides, **s.overrides},
-                                    only=pop.cases)
+                                    only=pop.cases, print_level=print_level)
     csv_path = write_population_csv(out / "population.csv", pop, results)
     log(f"wrote {csv_path}")
     figures = make_variants_report([out / s.name for s in pop.subjects], out / "report", log=log)

@@ -117,8 +117,9 @@ def plan(problem_file: str | Path, param: str, values: list[float], overrides: d
 
 def run_sensitivity(problem_file: str | Path, param: str, values: list[float], out: str | Path,
                     overrides: dict | None = None, intervals: int | None = None, local: bool = True,
-                    log=print) -> list[dict]:
-    """Solve, verify and write every point (see the module docstring); returns the table rows."""
+                    log=print, print_level: int = 0) -> list[dict]:
+    """Solve, verify and write every point (see the module docstring); returns the table rows. ``print_level``:
+    Ipopt's, for every solve."""
     from colloc_balance.transcription.ocp import build_ocp
     from colloc_balance.output.results import format_summary, summary_json
     from colloc_balance.solver.ipopt import Solver
@@ -144,7 +145,7 @@ def run_sensitivity(problem_file: str | Path, param: str, values: list[float], o
 
     def solver(cache: dict, warm: bool):
         if warm not in cache:
-            cache[warm] = Solver(cache["ocp"], warm=warm, print_level=0)
+            cache[warm] = Solver(cache["ocp"], warm=warm, print_level=print_level)
         return cache[warm]
 
     rows: list[dict] = []
@@ -176,7 +177,7 @@ def run_sensitivity(problem_file: str | Path, param: str, values: list[float], o
             if k == 0 and pt.problem.mesh.convergence.enabled:
                 from colloc_balance.solver.refinement import solve_converged
 
-                sol = solve_converged(pt.problem, print_level=0, log=lambda line: log("    " + line))
+                sol = solve_converged(pt.problem, print_level=print_level, log=lambda line: log("    " + line))
                 attempts = [attempt_record("default guess", sol)]
                 mesh_of[0] = sol.ocp.nodes
                 shared.clear()

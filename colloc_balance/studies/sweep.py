@@ -126,11 +126,12 @@ FIRST_MESHES = ("own", "neighbour")
 
 
 def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str = "both",
-                multistart: int = 0, first_mesh: str = "own") -> dict:
+                multistart: int = 0, first_mesh: str = "own", print_level: int = 0) -> dict:
     """Worker: solve one case from each of its starts on its first mesh (``best_first_mesh``), converge the
     best one's mesh (when on), re-check it and write its folder with every attempt recorded. With mesh
     convergence on, every mesh solved is checkpointed under ``out/.checkpoints/<case>``, and a case that was
-    interrupted resumes at the last mesh it had solved (its starts are not solved again)."""
+    interrupted resumes at the last mesh it had solved (its starts are not solved again). ``print_level``: Ipopt's,
+    for every solve of the case."""
     from colloc_balance.solver.refinement import solve_converged
 
     converge = problem.mesh.convergence.enabled
@@ -140,15 +141,15 @@ def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str =
     ck = Checkpoint(checkpoint_folder(out, problem.case), key) if converge else None
     if ck is not None and ck.has_mesh and ck.attempts is not None:  # an interrupted case: go on where it stopped
         attempts = ck.attempts
-        chosen = solve_converged(problem, print_level=0, log=lambda *a: None, checkpoint=ck)
+        chosen = solve_converged(problem, print_level=print_level, log=lambda *a: None, checkpoint=ck)
     else:
         first = starting_mesh_problem(problem, guess_dir) if converge and first_mesh == "neighbour" else problem
-        chosen, attempts, label = best_first_mesh(first, guess_dir, starts, multistart)
+        chosen, attempts, label = best_first_mesh(first, guess_dir, starts, multistart, print_level)
         if first is not problem:
             label += f", on the {first.mesh.intervals}-interval mesh of {Path(guess_dir).name}"
         if converge and chosen.success:
             ck.save_attempts(attempts)
-            chosen = solve_converged(problem, print_level=0, log=lambda *a: None, start_solution=chosen,
+            chosen = solve_converged(problem, print_level=print_level, log=lambda *a: None, start_solution=chosen,
                                      label=label, checkpoint=ck)
     summ = write_checked_case(out, problem, chosen, attempts)
     if ck is not None:
@@ -187,7 +188,7 @@ def starting_mesh_problem(problem: Problem, guess_dir: str | None) -> Problem:
     return on_it
 
 
-def best_first_mesh(problem: Problem, guess_dir: str | None, starts: str, multistart: int):
+def best_first_mesh(problem: Problem, guess_dir: str | None, starts: str, multistart: int, print_level: int = 0):
     """(the lowest successful optimum on the problem's first mesh, every attempt's record, the chosen start's
     label): the continuation from the ``warm_start`` case's optimum carried onto it, the default guess, and
     ``multistart`` random starts, as ``starts`` asks."""
@@ -201,7 +202,7 @@ def best_first_mesh(problem: Problem, guess_dir: str | None, starts: str, multis
                          "(a summary only)", "success": False, "iterations": 0, "wall_time_s": 0.0})
     elif guess_dir is not None and starts != "cold":
         label = f"warm from {Path(guess_dir).name}"
-        sol = _continuation_start(problem, ocp, Path(guess_dir))
+        sol = _continuation_start(problem, ocp, Path(guess_dir), print_level)
         if sol is None:
             attempts.append({"start": label, "status": "skipped: other NLP size", "success": False, "iterations": 0,
                              "wall_time_s": 0.0})
@@ -209,12 +210,12 @@ def best_first_mesh(problem: Problem, guess_dir: str | None, starts: str, multis
             candidates.append(sol)
             attempts.append(attempt_record(label, sol))
     if starts != "continuation" or not any(c.success for c in candidates):
-        sol = Solver(ocp, print_level=0).solve(problem)
+        sol = Solver(ocp, print_level=print_level).solve(problem)
         candidates.append(sol)
         attempts.append(attempt_record("default guess", sol))
     for k in range(multistart):
         w0 = random_start(ocp, k + 1)
-        sol = Solver(ocp, print_level=0).solve(problem, _GuessSolution(w0, np.zeros(len(ocp.lbg)), np.zeros(len(ocp.lbw))))
+        sol = Solver(ocp, print_level=print_level).solve(problem, _GuessSolution(w0, np.zeros(len(ocp.lbg)), np.zeros(len(ocp.lbw))))
         candidates.append(sol)
         attempts.append(attempt_record(f"random start {k + 1} (seed {k + 1})", sol))
     ok = [i for i, c in enumerate(candidates) if c.success]
@@ -232,7 +233,7 @@ def load_guess(folder: Path):
     return _GuessSolution(data["w"], data["lam_g"], data["lam_x"]), nodes
 
 
-def _continuation_start(problem: Problem, ocp, folder: Path):
+def _continuation_start(problem: Problem, ocp, folder: Path, print_level: int = 0):
     """The case solved on its first mesh from the optimum in ``folder`` (a neighbouring case): used as it is
     when it is of the same mesh, carried over (primal and dual) from its own mesh otherwise. None when it
     fits no NLP of this problem (another model or formulation)."""
@@ -244,14 +245,14 @@ def _continuation_start(problem: Problem, ocp, folder: Path):
     if nodes is None or (len(nodes) == len(ocp.nodes) and np.allclose(nodes, ocp.nodes)):
         if guess.w.shape != ocp.w0.shape:
             return None
-        return Solver(ocp, warm=True, print_level=0).solve(problem, guess)
+        return Solver(ocp, warm=True, print_level=print_level).solve(problem, guess)
     own = problem.with_nodes(nodes)
     own_ocp = build_ocp(own)
     if guess.w.shape != own_ocp.w0.shape:
         return None
     neighbour = solution_from_vectors(own_ocp, own, guess.w, guess.lam_g, guess.lam_x)
     mu = problem.mesh.convergence.warm_mu_init
-    return Solver(ocp, warm=True, print_level=0, mu_init=mu).solve(problem, carry_over(neighbour, ocp))
+    return Solver(ocp, warm=True, print_level=print_level, mu_init=mu).solve(problem, carry_over(neighbour, ocp))
 
 
 def random_start(ocp, seed: int) -> np.ndarray:
@@ -459,14 +460,15 @@ def select_cases(cases: list[SweepCase], only: list[str] | None, log=print) -> l
 def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: int | None = None,
               backend: str = "local", scheduler=None, log=print, overrides: dict | None = None,
               only: list[str] | None = None, starts: str = "both", multistart: int = 0,
-              first_mesh: str = "own") -> list[dict]:
+              first_mesh: str = "own", print_level: int = 0) -> list[dict]:
     """Solve every case of a sweep file in continuation order; returns the summaries.
 
     ``backend`` "local" (worker processes) or "dask" (``scheduler`` address or client); the order,
     the resume rule and the result folders are the same for both. ``overrides``: dotted problem
     keys set on every case (see ``load_sweep``). ``starts`` (``STARTS``) and ``multistart`` (random
     starts per case): which starts each case tries; the lowest successful objective is kept. ``first_mesh``
-    (``FIRST_MESHES``): the mesh a warm-started case's starts are solved on when its mesh converges."""
+    (``FIRST_MESHES``): the mesh a warm-started case's starts are solved on when its mesh converges.
+    ``print_level``: Ipopt's output of every solve (0: the progress lines alone)."""
     if starts not in STARTS:
         raise ValueError(f"starts {starts!r}: expected one of {STARTS}")
     if first_mesh not in FIRST_MESHES:
@@ -501,7 +503,7 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
                     continue  # wait for the case that warm-starts this one
                 guess = str(out / dep) if dep is not None and status.get(dep) == "done" else None
                 running[ex.submit(_solve_case, c.problem, str(out), guess, starts, multistart,
-                                  first_mesh)] = c.problem.case
+                                  first_mesh, print_level)] = c.problem.case
                 pending.remove(c)
             if not running:
                 break
