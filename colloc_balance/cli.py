@@ -566,7 +566,8 @@ INTERRUPT_GRACE_S = 5.0
 def stop_outright_after_interrupt(args, grace_s: float = INTERRUPT_GRACE_S) -> None:
     """A Ctrl-C normally stops a command where Python next gets control; inside one long call into compiled code
     (building or factorising a large NLP) that can take long on a loaded machine. The interpreter's own signal
-    handler writes the signal to a wake-up pipe at once, so a watcher thread sees it even then: if the command has
+    handler writes the signal to a wake-up pipe at once, so a watcher thread sees it even then (CasADi's calls, the
+    long ones, release the interpreter lock, so the thread runs beside them): if the command has
     not ended ``grace_s`` later, the process ends with status 130 (every result folder is written atomically, so
     nothing half-written is kept; a sweep's workers end with their parent)."""
     read_fd, write_fd = os.pipe()
