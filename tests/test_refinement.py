@@ -110,8 +110,11 @@ def test_convergence_keys_are_validated(tmp_path):
         f.write_text(f"extends: {PROBLEMS / 'set1_com.yaml'}\nmesh: {{convergence: {{{key}: {bad}}}}}\n")
         with pytest.raises(ProblemFileError, match=rf"mesh\.convergence\.{key}"):
             load_problem(f)
-    f.write_text(f"extends: {PROBLEMS / 'set1_com.yaml'}\nmesh: {{convergence: false}}\n")
+    f.write_text(f"extends: {PROBLEMS / 'set1_com.yaml'}\nmesh: {{convergence: {{enabled: false}}}}\n")
     assert not load_problem(f).mesh.convergence.enabled
+    f.write_text(f"extends: {PROBLEMS / 'set1_com.yaml'}\nmesh: {{convergence: false}}\n")  # one spelling only
+    with pytest.raises(ProblemFileError, match=r"did you mean mesh\.convergence\.enabled: false"):
+        load_problem(f)
 
 
 def test_shipped_problems_converge_by_default():

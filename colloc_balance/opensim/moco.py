@@ -115,13 +115,14 @@ def trajectory_signals(ocp, t: np.ndarray, y: np.ndarray, f=None) -> dict:
     e_any = np.zeros(n_m)
     plat = np.vstack([xp, vp, ap])
     yd = np.array(f.map(len(t))(y, np.tile(e_any[:, None], (1, len(t))), plat))
-    q, qd, qdd = y[:n_q], y[n_q:2 * n_q], yd[n_q:2 * n_q]
+    r = ocp.rows
+    q, qd, qdd = y[r.q], y[r.qd], yd[r.qd]
     c, cv, cacc = (np.array(v) for v in dyn.com.map(len(t))(q, qd, qdd, xp, vp, ap))
     th, om = (np.array(v).ravel() for v in dyn.hat.map(len(t))(q, qd))
     cop = np.array(dyn.reaction.map(len(t))(q, qd, qdd, xp, vp, ap)[2]).ravel()
     return {"x_cm": 100 * (c[0] - xp - ocp.com0_x_m), "xdot_cm_s": 100 * (cv[0] - vp),
             "xddot_cm_s2": 100 * (cacc[0] - ap), "theta_rad": th, "omega_rad_s": om,
-            "effort_sum": cost_mod.effort_sum(y[2 * n_q:2 * n_q + n_m], ocp.problem.effort_measure, ocp.effort_w),
+            "effort_sum": cost_mod.effort_sum(y[r.a], ocp.problem.effort_measure, ocp.effort_w),
             "cop_x_m": cop}
 
 

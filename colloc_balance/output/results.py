@@ -51,8 +51,7 @@ def summary(sol, checks: Checks, config_hash: str = "", attempts: list | None = 
     s = sol.signals
     t = sol.times
     window = t[-1] - t[0]
-    n_q, n_m = sol.ocp.model.n_q, sol.ocp.model.n_muscles
-    mean_sq = float(np.sum(sol.states[2 * n_q:2 * n_q + n_m] ** 2, axis=0) @ sol.ocp.w_all / window)
+    mean_sq = float(np.sum(sol.activations ** 2, axis=0) @ sol.ocp.w_all / window)
     mean_measure = float(np.asarray(s["effort_sum"]) @ sol.ocp.w_all / window)
     cop = sol.extra["cop_x_m"]
     import casadi
@@ -189,12 +188,11 @@ def _in_unit(joint, values):
 
 def _columns(sol, checks: Checks | None) -> tuple[list[str], np.ndarray]:
     model = sol.ocp.model
-    n_q, n_m = model.n_q, model.n_muscles
     names, cols = ["time_s"], [sol.times]
     for i, (c, j) in enumerate(zip(model.coordinates, model.joints)):
-        names.append(f"{c}_{_unit(j)}"), cols.append(_in_unit(j, sol.states[i]))
+        names.append(f"{c}_{_unit(j)}"), cols.append(_in_unit(j, sol.q[i]))
     for i, (c, j) in enumerate(zip(model.coordinates, model.joints)):
-        names.append(f"{c}_speed_{_unit(j)}_s"), cols.append(_in_unit(j, sol.states[n_q + i]))
+        names.append(f"{c}_speed_{_unit(j)}_s"), cols.append(_in_unit(j, sol.qd[i]))
     s = sol.signals
     for k, v in [("com_x_cm", s["x_cm"]), ("com_vel_cm_s", s["xdot_cm_s"]), ("com_acc_cm_s2", s["xddot_cm_s2"]),
                  ("trunk_deg", np.degrees(s["theta_rad"])), ("trunk_vel_deg_s", np.degrees(s["omega_rad_s"])),
@@ -209,10 +207,10 @@ def _columns(sol, checks: Checks | None) -> tuple[list[str], np.ndarray]:
     for j, m in enumerate(model.muscles):
         names.append(f"excitation_{m.name}"), cols.append(sol.excitations[j])
     for j, m in enumerate(model.muscles):
-        names.append(f"activation_{m.name}"), cols.append(sol.states[2 * n_q + j])
+        names.append(f"activation_{m.name}"), cols.append(sol.activations[j])
     if sol.ocp.elastic:
         for j, m in enumerate(model.muscles):
-            names.append(f"tendon_force_n_{m.name}"), cols.append(sol.states[2 * n_q + n_m + j])
+            names.append(f"tendon_force_n_{m.name}"), cols.append(sol.tendon_forces[j])
     if checks is not None:
         for label, run in (("forward", checks.stabilised), ("open_loop", checks.open_loop)):
             for i, (c, j) in enumerate(zip(model.coordinates, model.joints)):
@@ -381,7 +379,6 @@ def write_case(out_dir: str | Path, sol, checks: Checks, config_hash: str = "",
         write_csv(tmp / "trajectories.csv", names, data)
         if sol.ocp.knot_times is not None:
             write_knots_csv(tmp / "excitation_knots.csv", sol)
-        n_q, n_m = sol.ocp.model.n_q, sol.ocp.model.n_muscles
         onames, odata = opensim_coordinates(sol, sol.states)
         write_sto(tmp / "joint_angles.mot",
                   ["time"] + onames,
@@ -391,10 +388,10 @@ def write_case(out_dir: str | Path, sol, checks: Checks, config_hash: str = "",
         snames = [f"/jointset/{_joint_of(n)}/{n}/value" for n in onames]
         if sol.ocp.model.is_3d:  # every muscle is OpenSim's own
             acts = [f"/forceset/{m.name}/activation" for m in sol.ocp.model.muscles]
-            act_rows = [sol.states[2 * n_q + j] for j in range(n_m)]
+            act_rows = list(sol.activations)
         else:
             acts = [f"/forceset/{m.name}_{side}/activation" for m in sol.ocp.model.muscles for side in ("r", "l")]
-            act_rows = [sol.states[2 * n_q + j] for j in range(n_m) for _ in range(2)]
+            act_rows = [a for a in sol.activations for _ in range(2)]
         write_sto(tmp / "states.sto", ["time"] + snames + acts,
                   np.vstack([sol.times, odata, np.vstack(act_rows)]), False, "states")
         if figures:

@@ -171,8 +171,8 @@ def start_from_law(ocp, gains: np.ndarray | None) -> tuple[np.ndarray, dict]:
     _, u_w, _, e_const = lay.split(w)
     u = np.array(u_w) * ocp.u_scale[:, None]
     if ocp.elastic:
-        u[:n_m] = ydot[2 * n_q + n_m:]
-    u[-n_q:] = ydot[n_q:2 * n_q]
+        u[:n_m] = ydot[ocp.rows.ft]
+    u[-n_q:] = ydot[ocp.rows.qd]
     rep = np.argmax(ocp.excitation_map, axis=0)
     node_pts = ocp.scheme.node_columns(len(ocp.nodes))
     t_delay = ocp.problem.t_start_s + ocp.problem.delay.duration_s

@@ -12,6 +12,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from colloc_balance.dynamics.state import StateRows
 from colloc_balance.problem import cost as cost_mod
 from colloc_balance.transcription.ocp import OCP, _mesh, build_ocp
 from colloc_balance.transcription.schemes import SCHEMES
@@ -113,13 +114,27 @@ class Solution:
     start: dict = field(default_factory=dict)
 
     @property
+    def rows(self) -> StateRows:
+        return StateRows.of(self.ocp.model, self.ocp.elastic)
+
+    @property
     def q(self) -> np.ndarray:
-        return self.states[:self.ocp.model.n_q]
+        """Joint coordinates (rad; m for translations), n_q x n_pts."""
+        return self.states[self.rows.q]
+
+    @property
+    def qd(self) -> np.ndarray:
+        """Joint speeds (rad/s; m/s), n_q x n_pts."""
+        return self.states[self.rows.qd]
 
     @property
     def activations(self) -> np.ndarray:
-        n_q, n_m = self.ocp.model.n_q, self.ocp.model.n_muscles
-        return self.states[2 * n_q:2 * n_q + n_m]
+        return self.states[self.rows.a]
+
+    @property
+    def tendon_forces(self) -> np.ndarray:
+        """Normalised tendon forces (-), n_m x n_pts (no rows with rigid tendons)."""
+        return self.states[self.rows.ft]
 
 
 class Solver:

@@ -330,9 +330,9 @@ def _consistent_controls(ocp, x: np.ndarray, u: np.ndarray, e_of_t) -> np.ndarra
     out = u.copy()
     for j, t in enumerate(ocp.times):
         xdot = f(x[:, j], e_of_t(t), ocp.platform[:, j])
-        out[-n_q:, j] = xdot[n_q:2 * n_q]
+        out[-n_q:, j] = xdot[ocp.rows.qd]  # the accelerations (qdd, the last controls)
         if ocp.elastic:
-            out[:n_m, j] = xdot[2 * n_q + n_m:]
+            out[:n_m, j] = xdot[ocp.rows.ft]  # the tendon-force rates (the first controls)
     return out
 
 

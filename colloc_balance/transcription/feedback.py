@@ -51,9 +51,8 @@ def solution_source(sol) -> np.ndarray:
     """``sense_source`` of a solution at its collocation points."""
     from colloc_balance.problem import cost as cost_mod
 
-    n_q = sol.ocp.model.n_q
     sig = np.vstack([sol.signals[k] for k in cost_mod.SIGNALS[:N_TASK_ROWS]])
-    return sense_source(sig, sol.states[:n_q], sol.states[n_q:2 * n_q])
+    return sense_source(sig, sol.q, sol.qd)
 
 
 def rotational_coordinates(model) -> tuple[str, ...]:

@@ -41,6 +41,7 @@ import numpy as np
 
 from colloc_balance.problem import cost as cost_mod
 from colloc_balance.dynamics.system import Dynamics, build_dynamics
+from colloc_balance.dynamics.state import StateRows
 from colloc_balance.model.overrides import apply_overrides
 from colloc_balance.model.schema import Model, load_model
 from colloc_balance.dynamics import constraints as constraints_mod
@@ -197,6 +198,11 @@ class OCP:
     def elastic(self) -> bool:
         return self.problem.tendon == "elastic"
 
+    @property
+    def rows(self) -> StateRows:
+        """The rows of a state column (q, qd, a, ft)."""
+        return StateRows.of(self.model, self.elastic)
+
     def parameters(self, problem: Problem | None = None) -> np.ndarray:
         p = problem or self.problem
         return cost_mod.parameter_vector(p.weights, p.terminal_weights, p.effort_scale)
@@ -238,15 +244,15 @@ def split_controls(model: Model, n_c: int, elastic: bool, u) -> tuple:
 def _point_function(model: Model, dyn: Dynamics, elastic: bool, com0_x: float, support: Support = Support(),
                     effort_measure: str = "activation_squared") -> ca.Function:
     n_q, n_m, n_c = model.n_q, model.n_muscles, dyn.n_c
-    n_x = 2 * n_q + n_m + (n_m if elastic else 0)
+    r = StateRows.of(model, elastic)
     n_u = n_q + (n_m if elastic else 0) + n_c
-    x, u, e, plat = ca.SX.sym("x", n_x), ca.SX.sym("u", n_u), ca.SX.sym("e", n_m), ca.SX.sym("plat", 3)
-    q, qd, a = x[:n_q], x[n_q:2 * n_q], x[2 * n_q:2 * n_q + n_m]
+    x, u, e, plat = ca.SX.sym("x", r.size), ca.SX.sym("u", n_u), ca.SX.sym("e", n_m), ca.SX.sym("plat", 3)
+    q, qd, a = x[r.q], x[r.qd], x[r.a]
     xp, vp, ap = plat[0], plat[1], plat[2]
     l_mt, v_mt, _ = dyn.paths(q, qd)
     dft, lam, qdd = split_controls(model, n_c, elastic, u)
     if elastic:
-        ft = x[2 * n_q + n_m:]
+        ft = x[r.ft]
         contraction = dyn.contraction(a, ft, dft, l_mt, v_mt)[0]
     else:
         ft = dyn.rigid_tendon_force(a, l_mt, v_mt)
@@ -497,7 +503,7 @@ def _state_bounds(problem: Problem, model: Model, elastic: bool, x_start: np.nda
     state (``x_start``: quiet standing, or off balance with ``start_offset_deg``); the semi-static end
     (every joint speed within ``acceptance.joint_speed_deg_s`` at the last point; m/s for the pelvis
     translations, the same number)."""
-    n_q, n_m = model.n_q, model.n_muscles
+    n_q = model.n_q
     n_x = len(x_start)
     lo_x, hi_x = np.zeros((n_x, n_pts)), np.zeros((n_x, n_pts))
     for i, (c, j) in enumerate(zip(model.coordinates, model.joints)):
@@ -505,12 +511,13 @@ def _state_bounds(problem: Problem, model: Model, elastic: bool, x_start: np.nda
             tuple(math.radians(v) for v in DEFAULT_JOINT_BOUNDS_DEG.get(c, (-90.0, 90.0)))
         lo, hi = problem.bounds.joints_rad.get(c, default)
         lo_x[i], hi_x[i] = lo, hi
-    lo_x[n_q:2 * n_q], hi_x[n_q:2 * n_q] = -SPEED_BOUND_RAD_S, SPEED_BOUND_RAD_S
-    lo_x[2 * n_q:2 * n_q + n_m], hi_x[2 * n_q:2 * n_q + n_m] = problem.bounds.activation
+    r = StateRows.of(model, elastic)
+    lo_x[r.qd], hi_x[r.qd] = -SPEED_BOUND_RAD_S, SPEED_BOUND_RAD_S
+    lo_x[r.a], hi_x[r.a] = problem.bounds.activation
     if elastic:
-        lo_x[2 * n_q + n_m:], hi_x[2 * n_q + n_m:] = TENDON_FORCE_BOUNDS
+        lo_x[r.ft], hi_x[r.ft] = TENDON_FORCE_BOUNDS
     end_speed = math.radians(problem.acceptance["joint_speed_deg_s"])
-    lo_x[n_q:2 * n_q, -1], hi_x[n_q:2 * n_q, -1] = -end_speed, end_speed
+    lo_x[r.qd, -1], hi_x[r.qd, -1] = -end_speed, end_speed
     fixed = slice(0, 2 * n_q) if free_constant else slice(None)  # free_constant: activations free at t0
     lo_x[fixed, 0] = hi_x[fixed, 0] = x_start[fixed]
     return lo_x, hi_x
@@ -612,7 +619,7 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
         E = ca.mtimes(ca.DM(emap), E)
     if free_constant:  # static equilibrium at t0: activation equals the constant excitation
         e0 = ca.mtimes(ca.DM(emap), e_delay) if n_e != n_m else e_delay
-        extra.append((X[2 * n_q:2 * n_q + n_m, 0] - e0, np.zeros(n_m), np.zeros(n_m)))
+        extra.append((X[StateRows.of(model, elastic).a, 0] - e0, np.zeros(n_m), np.zeros(n_m)))
     Z = ca.vertcat(X, U, E)
 
     # ---- constraints and cost, written on the stacked point outputs P
@@ -626,7 +633,7 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
         sensed = layout.sensed(w)
         from colloc_balance.transcription.feedback import sense_source
 
-        sense_rows = ca.vec(sensed - law.sense_scaled(sense_source(signals, X[:n_q, :], X[n_q:2 * n_q, :])))
+        sense_rows = ca.vec(sensed - law.sense_scaled(sense_source(signals, X[:n_q, :], X[StateRows.of(model, elastic).qd, :])))
         e_law = law.excitation_from_sensed(layout.gains(w), sensed)
         law_rows = ca.vec(es - e_law - layout.feedforward(w) if feedforward else es - e_law)
         n_sense, n_law = sense_rows.numel(), law_rows.numel()

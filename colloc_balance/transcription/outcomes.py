@@ -17,8 +17,7 @@ def peaks(sol) -> dict:
     """Largest excursions from the initial posture over the window (all >= 0), read off the cubic Hermite
     interpolant of the collocation points (``peak_of``): the joint angles with their speeds, the CoM with its
     velocity, the HAT angle with its rate."""
-    n_q = sol.ocp.model.n_q
-    rates = {"q": sol.states[n_q:2 * n_q], "x_cm": sol.signals["xdot_cm_s"],
+    rates = {"q": sol.qd, "x_cm": sol.signals["xdot_cm_s"],
              "theta_rad": sol.signals["omega_rad_s"]}
     return peaks_of(sol.ocp.model.coordinates, sol.q, sol.signals["x_cm"], sol.signals["theta_rad"],
                     times=sol.times, rates=rates)
@@ -128,7 +127,7 @@ def peaks_3d(sol) -> dict:
     feet-constraint residual."""
     model = sol.ocp.model
     dq = np.degrees(sol.q - sol.q[:, [0]])
-    rq = np.degrees(sol.states[model.n_q:2 * model.n_q])
+    rq = np.degrees(sol.qd)
     out = {f"{c}_deg": _largest_excursion(sol.times, dq[i], rq[i])
            for i, (c, j) in enumerate(zip(model.coordinates, model.joints)) if j.type == "revolute"}
     for k in ("hat_pitch_rad", "hat_roll_rad"):

@@ -101,9 +101,8 @@ def end_figures(x_cm: float, xdot_cm_s: float, theta_rad: float, joint_speeds_ra
 
 def collocation_verdict(sol) -> dict:
     """formulation section 8 on the collocation trajectory's last point."""
-    n_q = sol.ocp.model.n_q
     s = sol.signals
-    figs = end_figures(s["x_cm"][-1], s["xdot_cm_s"][-1], s["theta_rad"][-1], sol.states[n_q:2 * n_q, -1])
+    figs = end_figures(s["x_cm"][-1], s["xdot_cm_s"][-1], s["theta_rad"][-1], sol.qd[:, -1])
     return verdict(figs, _limits(sol.problem.acceptance, COLLOCATION_SPEED_SLACK_DEG_S))
 
 
@@ -127,9 +126,8 @@ def gap_growth(times_s: np.ndarray, gap_deg: np.ndarray, low_deg: float = 0.1, h
 
 def forward_verdict(sol, stab: StabilisedResult) -> dict:
     """formulation section 8 on the stabilised replay: end state, largest joint gap, largest correction."""
-    n_q = sol.ocp.model.n_q
     sig = stab.signals
-    figs = end_figures(sig["x_cm"][-1], sig["xdot_cm_s"][-1], sig["theta_rad"][-1], stab.states[n_q:2 * n_q, -1])
+    figs = end_figures(sig["x_cm"][-1], sig["xdot_cm_s"][-1], sig["theta_rad"][-1], stab.states[sol.rows.qd, -1])
     figs["max_joint_gap_deg"] = stab.max_joint_gap_deg
     figs["max_feedback_correction"] = stab.max_correction
     crit = sol.problem.acceptance

@@ -125,13 +125,12 @@ def _explicit_parts(ocp) -> dict:
     and ``rest`` = [activation rates; tendon-force rates]."""
     dyn, model = ocp.dyn, ocp.model
     n_q, n_m = model.n_q, model.n_muscles
-    elastic = ocp.elastic
-    n_y = 2 * n_q + n_m + (n_m if elastic else 0)
-    y, e, plat = ca.SX.sym("y", n_y), ca.SX.sym("e", n_m), ca.SX.sym("plat", 3)
-    q, qd, a = y[:n_q], y[n_q:2 * n_q], y[2 * n_q:2 * n_q + n_m]
+    elastic, r = ocp.elastic, ocp.rows
+    y, e, plat = ca.SX.sym("y", r.size), ca.SX.sym("e", n_m), ca.SX.sym("plat", 3)
+    q, qd, a = y[r.q], y[r.qd], y[r.a]
     l_mt, v_mt, _ = dyn.paths(q, qd)
     if elastic:
-        ft = y[2 * n_q + n_m:]
+        ft = y[r.ft]
         dft = dyn.tendon_force_rate(a, ft, l_mt, v_mt)
     else:
         ft = dyn.rigid_tendon_force(a, l_mt, v_mt)

@@ -82,10 +82,10 @@ def state_derivatives(sol) -> np.ndarray:
     the states, qdd and dft_n from the controls, da/dt from the activation dynamics."""
     ocp = sol.ocp
     n_q, n_m = ocp.model.n_q, ocp.model.n_muscles
-    qd = sol.states[n_q:2 * n_q]
+    qd = sol.qd
     u = sol.controls
     qdd = u[-n_q:]
-    a = sol.states[2 * n_q:2 * n_q + n_m]
+    a = sol.activations
     adot = np.array(ocp.dyn.activation_rate.map(sol.states.shape[1])(sol.excitations, a))
     parts = [qd, qdd, adot] + ([u[:n_m]] if ocp.elastic else [])
     return np.vstack(parts)
