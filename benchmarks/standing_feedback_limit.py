@@ -23,7 +23,7 @@ import numpy as np
 from colloc_balance.problem.problem_file import load_problem
 from colloc_balance.transcription.ocp import build_ocp
 from colloc_balance.verify.policy import unstable_modes_seen
-from colloc_balance.verify.standing_law import find_standing_law
+from colloc_balance.solver.standing_law import find_standing_law
 
 
 JOINT_SIGNALS = ("joint_angles", "joint_velocities")
@@ -31,7 +31,7 @@ JOINT_SIGNALS = ("joint_angles", "joint_velocities")
 
 def search(problem_file: Path, floor: float, delay_s: float, rounds: int, nodes: int,
            joint_signals: bool = False, save: Path | None = None) -> dict:
-    """``colloc-balance stabilise``'s search (``verify.standing_law``) at one co-contraction floor."""
+    """``colloc-balance stabilise``'s search (``solver.standing_law``) at one co-contraction floor."""
     # a floor equal to the lower activation bound is the plain quiet standing
     over = {"mesh.convergence.enabled": False, "control.rectification": "none", "control.feedback_delay_s": delay_s,
             "delay.standing_min_activation": floor, "control.standing_law": None, "control.start": "open_loop_fit",

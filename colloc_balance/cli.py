@@ -74,7 +74,7 @@ def _cmd_stabilise(args) -> int:
     import numpy as np
 
     from colloc_balance.problem.problem_file import load_problem, read_raw
-    from colloc_balance.verify.standing_law import CHECK_NODES, StartLawError, find_standing_law
+    from colloc_balance.solver.standing_law import CHECK_NODES, StartLawError, find_standing_law
 
     over = _overrides(args)
     control = read_raw(Path(args.problem)).get("control") or {}

@@ -231,7 +231,7 @@ def test_the_linear_law_is_signed_and_acts_at_standing_where_the_ramp_law_is_fla
 
 
 def test_gains_csv_names_each_column_with_its_unit():
-    from colloc_balance.output.feedback import gains_csv_header
+    from colloc_balance.output.feedback_figures import gains_csv_header
 
     assert gains_csv_header(["com_velocity+", "com_acceleration-", "trunk_angle+"]) == [
         "muscle", "com_velocity+_per_scale", "com_acceleration-_per_scale", "trunk_angle+_per_scale",
@@ -257,7 +257,7 @@ def test_the_start_fit_recovers_signed_gains_of_a_linear_law():
 
 
 def test_directions_a_trajectory_never_senses_are_reported_inactive():
-    from colloc_balance.output.feedback import active_directions
+    from colloc_balance.output.feedback_figures import active_directions
     from colloc_balance.problem.control import Control
     from colloc_balance.transcription.feedback import FeedbackLaw
 
@@ -350,7 +350,7 @@ def test_a_family_of_two_profiles_shares_exactly_one_set_of_gains(tmp_path):
     finite differences in the gain directions (a few Ipopt iterations: the full family solve takes minutes)."""
     import yaml
 
-    from colloc_balance.solver.family import FamilySolver
+    from colloc_balance.solver.family_nlp import FamilySolver
     from colloc_balance.transcription.ocp import build_ocp
 
     doc = {"extends": str(ROOT / "problems" / "set1_trunk.yaml"), "case": "fam",
@@ -403,7 +403,7 @@ def test_a_feedforward_term_is_added_to_the_law_priced_by_its_own_effort_and_rep
     """feedforward: free: E = law + f at the nodes, the feedforward effort term is weight x k_mu x s_mu x S[sum f^2]
     on the scheme's quadrature, the replay adds the same f, the contributions add up to E; the start from the
     open-loop optimum is that optimum itself (feasible, and at weight 0 the same objective)."""
-    from colloc_balance.output.feedback import contributions, part_names
+    from colloc_balance.output.feedback_figures import contributions, part_names
     from colloc_balance.problem import cost as cost_mod
     from colloc_balance.solver.feedback_start import open_loop_problem, start_from_open_loop
     from colloc_balance.solver.ipopt import solve_on_mesh
@@ -472,7 +472,7 @@ def test_a_family_starts_as_its_control_start_asks_with_one_fit_of_the_gains_to_
     the first profile's fit, not the default guess)."""
     import yaml
 
-    from colloc_balance.solver.family import family_starts
+    from colloc_balance.solver.family_nlp import family_starts
     from colloc_balance.solver.feedback_start import fitted_gains, open_loop_fit_data, shared_fitted_gains
     from colloc_balance.solver.ipopt import open_loop_optimum
     from colloc_balance.transcription.ocp import build_ocp
@@ -743,7 +743,7 @@ def test_the_standing_law_search_stabilises_a_scalar_delayed_system_inside_its_a
     difference (1e-4 relative: steps of 1e-4 on a smooth function)."""
     from scipy.optimize import brentq
 
-    from colloc_balance.verify.standing_law import quasi_newton, rightmost_root, smoothed_abscissa
+    from colloc_balance.solver.standing_law import quasi_newton, rightmost_root, smoothed_abscissa
 
     a, b, c, tau = np.array([[2.0]]), np.array([[1.0]]), np.array([[1.0]]), 0.2
     xi = brentq(lambda x: x - 2.0 * tau * math.tan(x), 1e-6, math.pi / 2 - 1e-9)
@@ -771,7 +771,7 @@ def test_a_standing_law_file_is_added_to_the_law_and_sets_its_loop_at_standing(t
     from colloc_balance.transcription.feedback import solution_source
     from colloc_balance.transcription.ocp import build_ocp
     from colloc_balance.verify.policy import CLOSED_LOOP_NODES, closed_loop_standing, standing_loop
-    from colloc_balance.verify.standing_law import rightmost_root
+    from colloc_balance.solver.standing_law import rightmost_root
 
     over = {**SMALL, "control.signals": ["com_velocity", "joint_angles"]}
     names = ["com_velocity", "ankle_dorsiflexion_angle", "knee_flexion_angle", "hip_flexion_angle"]
@@ -887,7 +887,7 @@ def test_a_standing_law_found_for_another_standing_is_refused(tmp_path):
     """The file records what its law was found for (model file, overrides, floor, delay); another problem that
     reads it gets an error naming the key and the difference."""
     from colloc_balance.transcription.ocp import build_ocp
-    from colloc_balance.verify.standing_law import StandingLaw, law_context
+    from colloc_balance.solver.standing_law import StandingLaw, law_context
 
     over = {**SMALL, "control.signals": ["com_velocity"], "delay.standing_min_activation": 0.1}
     problem = load_problem(ROOT / "problems" / "set1_trunk.yaml", over)
@@ -917,7 +917,7 @@ def test_a_family_starts_on_the_replays_of_a_finished_cases_law_or_on_every_prof
 
     from colloc_balance.cli import main
     from colloc_balance.output.results import FIGURES_ENV
-    from colloc_balance.solver.family import family_starts
+    from colloc_balance.solver.family_nlp import family_starts
     from colloc_balance.solver.feedback_start import open_loop_fit_data, shared_fitted_gains
     from colloc_balance.studies.case import load_case
     from colloc_balance.studies.family import law_of_case, member_folders, solve_profiles_alone

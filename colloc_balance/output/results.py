@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from colloc_balance.output.animation import write_animation
-from colloc_balance.output.feedback import control_summary
+from colloc_balance.output.feedback_figures import control_summary
 from colloc_balance.output.html import write_case_page
 from colloc_balance.version import __version__
 from colloc_balance.transcription.outcomes import feet_3d, peaks, peaks_3d
@@ -397,7 +397,7 @@ def write_case(out_dir: str | Path, sol, checks: Checks, config_hash: str = "",
         if figures:
             plot(sol, checks, tmp / "trajectories.png")
         if sol.ocp.feedback is not None:
-            from colloc_balance.output.feedback import write_feedback_files
+            from colloc_balance.output.feedback_figures import write_feedback_files
 
             write_feedback_files(tmp, sol, figures)
         for name, arrays in (extra_files or {}).items():

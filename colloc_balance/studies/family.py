@@ -1,5 +1,5 @@
 """A family of platform profiles with one shared feedback law, end to end: solve them together
-(``solver.family``), replay the policy on every profile, write ``OUT/<case>/`` with one case folder
+(``solver.family_nlp``), replay the policy on every profile, write ``OUT/<case>/`` with one case folder
 per profile, ``family.json`` (the shared gains, every profile's verdicts and peaks) and ``family.csv``; and,
 to start from, every profile solved alone (``solve_profiles_alone``)."""
 from __future__ import annotations
@@ -12,7 +12,7 @@ import numpy as np
 
 from colloc_balance.output.folders import check_output_folder, remove_partial_folders
 from colloc_balance.problem.problem_file import Problem
-from colloc_balance.solver.family import solve_family
+from colloc_balance.solver.family_nlp import solve_family
 from colloc_balance.studies.case import attempt_record, read_case_files, write_checked_case
 
 
@@ -33,7 +33,7 @@ def law_of_case(problem: Problem, folder: str | Path) -> np.ndarray:
 
 def member_folders(problem: Problem, folders: list[str | Path]) -> list[dict]:
     """Every profile's own finished case folder (one per profile of ``problem``'s family, in its order) read for
-    ``solver.family.member_starts``: its summary and its primal-dual vectors and mesh. Raises ValueError naming a
+    ``solver.family_nlp.member_starts``: its summary and its primal-dual vectors and mesh. Raises ValueError naming a
     folder whose case is not its profile's problem (case and configuration hash)."""
     if len(folders) != len(problem.family):
         raise ValueError(f"{problem.file}: {len(folders)} case folders for a family of {len(problem.family)} profiles: "
@@ -85,7 +85,7 @@ def run_family(problem: Problem, out_dir: str | Path, print_level: int | None = 
     """Solve, check and write a family; returns the family summary (``family.json``). ``law_gains``: a law
     (``law_of_case``) every profile starts on, replayed under its own profile; ``members``: every profile's own
     optimum (``member_folders``), the shared gains fitted to all of them; neither: ``control.start``."""
-    from colloc_balance.output.feedback import control_summary
+    from colloc_balance.output.feedback_figures import control_summary
     from colloc_balance.output.results import format_summary
 
     folder = check_output_folder(Path(out_dir) / problem.case, n_cases=len(problem.family),
