@@ -31,7 +31,7 @@ def effort_integral(sol, measure: str) -> float:
     """S[E(a)] along a solution: the quadrature of the measure of its activations."""
     n_q, n_m = sol.ocp.model.n_q, sol.ocp.model.n_muscles
     a = sol.states[2 * n_q:2 * n_q + n_m]
-    return float(cost_mod.effort_sum(a, measure, cost_mod.effort_weights(sol.ocp.model, measure)) @ sol.ocp.w_all)
+    return float(cost_mod.effort_sum(a, measure, cost_mod.effort_weights(sol.ocp.model, measure)) @ sol.ocp.quad_window_s)
 
 
 def main() -> None:

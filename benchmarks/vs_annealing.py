@@ -85,13 +85,13 @@ class Shooter:
         sig = {"x_cm": np.array(x_cm), "xdot_cm_s": np.array(xd), "xddot_cm_s2": np.array(xdd),
                "theta_rad": np.array(th), "omega_rad_s": np.array(om), "effort_sum": np.array(sa)}
         dt = 1e-3
-        w_all = np.full(len(self.t), dt)
-        w_all[[0, -1]] = dt / 2
+        quad_window_s = np.full(len(self.t), dt)
+        quad_window_s[[0, -1]] = dt / 2
         tw0, tw1 = ocp.problem.terminal_window_s
-        w_term = np.where((self.t >= tw0 - 1e-12) & (self.t <= tw1 + 1e-12), dt, 0.0)
-        w_term[np.argmax(w_term > 0)] = dt / 2
-        w_term[-1] = dt / 2
-        total = sum(cost_mod.cost_terms(sig, w_all, w_term, self.params).values())
+        quad_terminal_s = np.where((self.t >= tw0 - 1e-12) & (self.t <= tw1 + 1e-12), dt, 0.0)
+        quad_terminal_s[np.argmax(quad_terminal_s > 0)] = dt / 2
+        quad_terminal_s[-1] = dt / 2
+        total = sum(cost_mod.cost_terms(sig, quad_window_s, quad_terminal_s, self.params).values())
         crit = ocp.problem.acceptance
         viol = (max(0, abs(x_cm[-1]) - crit["com_cm"]) ** 2 + max(0, abs(xd[-1]) - crit["com_vel_cm_s"]) ** 2
                 + max(0, abs(np.degrees(th[-1])) - crit["trunk_deg"]) ** 2)

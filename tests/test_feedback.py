@@ -445,7 +445,7 @@ def test_a_feedforward_term_is_added_to_the_law_priced_by_its_own_effort_and_rep
     f_nodes = np.hstack([np.zeros((law.n_e, n_delay)), f])
     f_pts = np.array(ocp.scheme.midpoint_average(ca.DM(f_nodes)))
     p = dict(zip(cost_mod.PARAMETER_NAMES, ocp.parameters()))
-    expect = 2.0 * p["k_mu"] * p["s_mu"] / cost_mod.SAMPLE_PERIOD_S * float(np.sum(f_pts ** 2, axis=0) @ ocp.w_all)
+    expect = 2.0 * p["k_mu"] * p["s_mu"] / cost_mod.SAMPLE_PERIOD_S * float(np.sum(f_pts ** 2, axis=0) @ ocp.quad_window_s)
     assert sol.terms["feedforward"] == pytest.approx(expect, rel=1e-9)
     assert sum(sol.terms.values()) == pytest.approx(sol.objective, rel=1e-9)
     # the replay's control adds the same feedforward; the reported parts add up to the excitation

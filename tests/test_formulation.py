@@ -92,7 +92,7 @@ def test_excitation_regularisation_is_an_explicit_term_of_its_own():
     out = ocp.outputs(w, ocp.parameters())
     E, terms = np.array(out[2]), np.array(out[5]).ravel()
     prm = dict(zip(cost_mod.PARAMETER_NAMES, ocp.parameters()))
-    expected = r * prm["k_mu"] * prm["s_mu"] / cost_mod.SAMPLE_PERIOD_S * float(np.sum(E ** 2, axis=0) @ ocp.w_all)
+    expected = r * prm["k_mu"] * prm["s_mu"] / cost_mod.SAMPLE_PERIOD_S * float(np.sum(E ** 2, axis=0) @ ocp.quad_window_s)
     assert terms[list(ocp.term_names).index("excitation_effort")] == pytest.approx(expected, rel=1e-12)
     assert np.ptp(E[:, -1]) > 0  # the random excitations reached the points (the check is not of a constant)
     with pytest.raises(ProblemFileError) as err:

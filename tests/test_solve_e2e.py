@@ -46,8 +46,8 @@ def test_cost_terms_sum_to_objective(coarse):
 def test_cost_uses_one_millisecond_samples(coarse):
     """S[x^2] = (1/1 ms) integral x^2 dt: a constant signal of 1 over 1.5 s counts 1500 samples."""
     _, ocp, _ = coarse
-    assert np.sum(ocp.w_all) / 1e-3 == pytest.approx(1500.0, rel=1e-12)
-    assert np.sum(ocp.w_terminal) / 1e-3 == pytest.approx(15.0, rel=1e-9)
+    assert np.sum(ocp.quad_window_s) / 1e-3 == pytest.approx(1500.0, rel=1e-12)
+    assert np.sum(ocp.quad_terminal_s) / 1e-3 == pytest.approx(15.0, rel=1e-9)
 
 
 def test_warm_resolve_stays_at_the_optimum(coarse):

@@ -132,14 +132,14 @@ def rescore(ocp, times: np.ndarray, states: np.ndarray, f=None) -> tuple[dict, d
     t, y = resample_states(times, states, t_end_s=ocp.problem.t_end_s)
     sig = trajectory_signals(ocp, t, y, f)
     dt = cost_mod.SAMPLE_PERIOD_S
-    w_all = np.full(len(t), dt)
-    w_all[[0, -1]] = dt / 2
+    quad_window_s = np.full(len(t), dt)
+    quad_window_s[[0, -1]] = dt / 2
     tw0, tw1 = ocp.problem.terminal_window_s
     inside = (t >= tw0 - 1e-12) & (t <= tw1 + 1e-12)
-    w_term = np.where(inside, dt, 0.0)
-    w_term[np.argmax(inside)] = dt / 2
-    w_term[-1] = dt / 2
-    terms = cost_mod.cost_terms(sig, w_all, w_term, ocp.parameters())
+    quad_terminal_s = np.where(inside, dt, 0.0)
+    quad_terminal_s[np.argmax(inside)] = dt / 2
+    quad_terminal_s[-1] = dt / 2
+    terms = cost_mod.cost_terms(sig, quad_window_s, quad_terminal_s, ocp.parameters())
     return terms, {**sig, "t": t, "q": y[:ocp.model.n_q]}
 
 

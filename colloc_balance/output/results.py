@@ -51,8 +51,8 @@ def summary(sol, checks: Checks, config_hash: str = "", attempts: list | None = 
     s = sol.signals
     t = sol.times
     window = t[-1] - t[0]
-    mean_sq = float(np.sum(sol.activations ** 2, axis=0) @ sol.ocp.w_all / window)
-    mean_measure = float(np.asarray(s["effort_sum"]) @ sol.ocp.w_all / window)
+    mean_sq = float(np.sum(sol.activations ** 2, axis=0) @ sol.ocp.quad_window_s / window)
+    mean_measure = float(np.asarray(s["effort_sum"]) @ sol.ocp.quad_window_s / window)
     cop = sol.extra["cop_x_m"]
     import casadi
 

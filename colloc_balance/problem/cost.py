@@ -54,22 +54,22 @@ def _quad(values, weights):
     return float(np.asarray(values) @ np.asarray(weights))
 
 
-def cost_terms(signals, w_all: np.ndarray, w_terminal: np.ndarray, params) -> dict:
+def cost_terms(signals, quad_window_s: np.ndarray, quad_terminal_s: np.ndarray, params) -> dict:
     """Each term of J. ``signals``: mapping SIGNALS -> samples at the collocation points;
-    ``w_all``/``w_terminal``: quadrature weights (s) over the window and the terminal window;
+    ``quad_window_s``/``quad_terminal_s``: quadrature weights (s) over the window and the terminal window;
     ``params``: mapping or sequence in PARAMETER_NAMES order."""
     p = params if isinstance(params, dict) else dict(zip(PARAMETER_NAMES, [params[i] for i in range(9)]))
     per_sample = 1.0 / SAMPLE_PERIOD_S
     s = signals
     return {
-        "com": p["k_x"] * per_sample * _quad(s["x_cm"] ** 2, w_all),
-        "trunk": p["k_theta"] * per_sample * _quad(s["theta_rad"] ** 2, w_all),
-        "effort": p["k_mu"] * p["s_mu"] * per_sample * _quad(s["effort_sum"], w_all),
-        "terminal_com": p["k_xf"] * per_sample * _quad(s["x_cm"] ** 2, w_terminal),
-        "terminal_com_vel": p["k_vf"] * per_sample * _quad(s["xdot_cm_s"] ** 2, w_terminal),
-        "terminal_com_acc": p["k_af"] * per_sample * _quad(s["xddot_cm_s2"] ** 2, w_terminal),
-        "terminal_trunk": p["k_thetaf"] * per_sample * _quad(s["theta_rad"] ** 2, w_terminal),
-        "terminal_trunk_vel": p["k_omegaf"] * per_sample * _quad(s["omega_rad_s"] ** 2, w_terminal),
+        "com": p["k_x"] * per_sample * _quad(s["x_cm"] ** 2, quad_window_s),
+        "trunk": p["k_theta"] * per_sample * _quad(s["theta_rad"] ** 2, quad_window_s),
+        "effort": p["k_mu"] * p["s_mu"] * per_sample * _quad(s["effort_sum"], quad_window_s),
+        "terminal_com": p["k_xf"] * per_sample * _quad(s["x_cm"] ** 2, quad_terminal_s),
+        "terminal_com_vel": p["k_vf"] * per_sample * _quad(s["xdot_cm_s"] ** 2, quad_terminal_s),
+        "terminal_com_acc": p["k_af"] * per_sample * _quad(s["xddot_cm_s2"] ** 2, quad_terminal_s),
+        "terminal_trunk": p["k_thetaf"] * per_sample * _quad(s["theta_rad"] ** 2, quad_terminal_s),
+        "terminal_trunk_vel": p["k_omegaf"] * per_sample * _quad(s["omega_rad_s"] ** 2, quad_terminal_s),
     }
 
 

@@ -166,8 +166,8 @@ class OCP:
     ubg: np.ndarray
     w0: np.ndarray
     outputs: ca.Function  # w -> X, U, E_points, signals, extra, terms, eq residuals
-    w_all: np.ndarray
-    w_terminal: np.ndarray
+    quad_window_s: np.ndarray  # quadrature weights (s) of the points over the window
+    quad_terminal_s: np.ndarray  # ... and over the terminal window
     knot_times: np.ndarray | None
     com0_x_m: float
     state_names: list[str] = field(default_factory=list)
@@ -642,18 +642,18 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     if end_rows is not None:  # after the law's rows: the last rows of g
         extra.append(end_rows)
     g, lbg, ubg = _constraints(scheme, mesh, X, x_scale, xdot, eq, ineq, extra)
-    w_all = scheme.quadrature_weights(mesh.nodes, problem.t_start_s, problem.t_end_s)
-    w_term = scheme.quadrature_weights(mesh.nodes, *problem.terminal_window_s)
+    quad_window_s = scheme.quadrature_weights(mesh.nodes, problem.t_start_s, problem.t_end_s)
+    quad_terminal_s = scheme.quadrature_weights(mesh.nodes, *problem.terminal_window_s)
     params = ca.MX.sym("p", len(cost_mod.PARAMETER_NAMES))
-    terms = cost_mod.cost_terms({name: signals[i, :] for i, name in enumerate(cost_mod.SIGNALS)}, w_all, w_term,
+    terms = cost_mod.cost_terms({name: signals[i, :] for i, name in enumerate(cost_mod.SIGNALS)}, quad_window_s, quad_terminal_s,
                                 params)
     if feedforward:
-        terms["feedforward"] = _feedforward_effort(layout.feedforward(w), scheme, mesh, w_all, params,
+        terms["feedforward"] = _feedforward_effort(layout.feedforward(w), scheme, mesh, quad_window_s, params,
                                                    law.control.feedforward_weight)
     if law is not None and law.control.gain_weight > 0 and law.n_gains:
         terms["gain_price"] = _gain_price(law, layout.gains(w))
     if problem.excitation_effort_weight > 0:
-        terms["excitation_effort"] = _excitation_effort(E, w_all, params, problem.excitation_effort_weight)
+        terms["excitation_effort"] = _excitation_effort(E, quad_window_s, params, problem.excitation_effort_weight)
     glue = ca.Function("glue", [w, P, params], [sum(terms.values()), g])
     derivatives = None
     if problem.solver.derivatives == "structured":
@@ -692,7 +692,7 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     outputs = _outputs_function(point, w, X, U, E, mesh.platform, P, params, terms)
     nlp = {"x": w, "p": params, "f": objective, "g": g_of_w}
     return OCP(problem, model, dyn, scheme, mesh.nodes, mesh.times, mesh.platform, standing, layout, x_scale, u_scale,
-               nlp, lbw, ubw, lbg, ubg, w0, outputs, w_all, w_term, knot_times, com0_x, state_names, control_names,
+               nlp, lbw, ubw, lbg, ubg, w0, outputs, quad_window_s, quad_terminal_s, knot_times, com0_x, state_names, control_names,
                derivatives, cost_mod.effort_weights(model, problem.effort_measure), emap, extra_names(model), law,
                n_law, n_sense, tuple(terms), 0 if end_rows is None else END_ROWS)
 
@@ -727,12 +727,12 @@ def _start_state(problem: Problem, model: Model, x_stand: np.ndarray) -> np.ndar
 FEEDFORWARD_BOUND = 1.0
 
 
-def _feedforward_effort(ff_free, scheme, mesh: _Mesh, w_all: np.ndarray, params, weight: float):
+def _feedforward_effort(ff_free, scheme, mesh: _Mesh, quad_window_s: np.ndarray, params, weight: float):
     """The feedforward's effort term, ``weight`` x k_mu x s_mu x S[sum_m f_m^2] (``problem.control``): f 0 up to the
     delay's end, the free values at the nodes after it, at the points as the scheme holds excitations."""
     n_delay_nodes = int(np.sum(mesh.nodes <= mesh.t_delay + 1e-12))
     f_nodes = ca.horzcat(ca.MX.zeros(ff_free.shape[0], n_delay_nodes), ff_free)
-    return _priced_squares(scheme.midpoint_average(f_nodes), w_all, params, weight)
+    return _priced_squares(scheme.midpoint_average(f_nodes), quad_window_s, params, weight)
 
 
 def _gain_price(law, gains):
@@ -741,21 +741,21 @@ def _gain_price(law, gains):
     return law.control.gain_weight * ca.sumsqr(law.gain_matrix(gains))
 
 
-def _excitation_effort(E, w_all: np.ndarray, params, weight: float):
+def _excitation_effort(E, quad_window_s: np.ndarray, params, weight: float):
     """The optional excitation regularisation, ``weight`` x k_mu x s_mu x S[sum_m e_m^2] over the window
     (``effort.excitation_weight``): the excitations of every muscle at the points. It makes excitation switches
     cost something (measured: it does not make the mesh converge sooner, see benchmarks/README.md); before the
     delay's end the excitations are those of quiet standing (a constant of the cost) unless
     ``delay.excitation: free_constant``."""
-    return _priced_squares(E, w_all, params, weight)
+    return _priced_squares(E, quad_window_s, params, weight)
 
 
-def _priced_squares(values, w_all: np.ndarray, params, weight: float):
+def _priced_squares(values, quad_window_s: np.ndarray, params, weight: float):
     """``weight`` x k_mu x s_mu x S[sum_rows values^2]: a sum of squares at the points (one column a point) priced
-    like the effort, on the scheme's quadrature weights ``w_all`` (s) over the window."""
+    like the effort, on the scheme's quadrature weights ``quad_window_s`` (s) over the window."""
     k_mu, s_mu = (params[cost_mod.PARAMETER_NAMES.index(k)] for k in ("k_mu", "s_mu"))
     per_sample = 1.0 / cost_mod.SAMPLE_PERIOD_S
-    return weight * k_mu * s_mu * per_sample * ca.mtimes(ca.sum1(values ** 2), ca.DM(w_all))
+    return weight * k_mu * s_mu * per_sample * ca.mtimes(ca.sum1(values ** 2), ca.DM(quad_window_s))
 
 
 def _outputs_function(point: ca.Function, w, X, U, E, platform: np.ndarray, P, params, terms: dict) -> ca.Function:
