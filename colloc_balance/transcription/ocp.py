@@ -445,7 +445,7 @@ def _excitation_columns(problem: Problem, mesh: _Mesh) -> tuple[int, np.ndarray 
 
 
 def _excitations_at_points(problem: Problem, scheme, mesh: _Mesh, e_delay, e_free, knot_times):
-    """(E at every point, extra constraints [g, lbg, ubg]): constant during the delay, then linear
+    """(E at every point, more constraint rows [g, lbg, ubg]): constant during the delay, then linear
     between mesh nodes; or, for the spline, the points' own excitation variables (simply bounded), each tied
     by a row to the spline of the coefficients (``transcription.spline``: 4 of them reach a point, the first
     is the delay excitation). Why variables and rows rather than the spline itself at the points: the
@@ -484,14 +484,14 @@ def _law_at_midpoints(law, layout, w, E, mesh: _Mesh, feedforward: bool):
     return ca.horzcat(*cols), (ca.vec(e_mid - law_mid), np.zeros(n), np.zeros(n))
 
 
-def _constraints(scheme, mesh: _Mesh, X, x_scale: np.ndarray, xdot, eq, ineq, extra: list) -> tuple:
+def _constraints(scheme, mesh: _Mesh, X, x_scale: np.ndarray, xdot, eq, ineq, more_rows: list) -> tuple:
     """(g, lbg, ubg): defects (scaled like the states they tie), inverse-dynamics and contraction
-    residuals, support margins (>= 0), then ``extra`` (g, lbg, ubg) blocks."""
+    residuals, support margins (>= 0), then ``more_rows`` (g, lbg, ubg) blocks."""
     defects = scheme.defects(X, xdot, mesh.h)
     defects = defects / ca.DM(np.tile(x_scale, defects.shape[0] // len(x_scale)))
     blocks = [(defects, np.zeros(defects.shape[0]), np.zeros(defects.shape[0])),
               (ca.vec(eq), np.zeros(eq.numel()), np.zeros(eq.numel())),
-              (ca.vec(ineq), np.zeros(ineq.numel()), np.full(ineq.numel(), np.inf))] + extra
+              (ca.vec(ineq), np.zeros(ineq.numel()), np.full(ineq.numel(), np.inf))] + more_rows
     return ca.vertcat(*[b[0] for b in blocks]), np.concatenate([b[1] for b in blocks]), \
         np.concatenate([b[2] for b in blocks])
 
@@ -611,15 +611,15 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     U = us * ca.repmat(ca.DM(u_scale), 1, n_pts)
     e_stand = standing.excitation[representative]
     e_delay = e_const_s if free_constant else ca.DM(e_stand)
-    E, extra = _excitations_at_points(problem, scheme, mesh, e_delay, es, knot_times)
+    E, more_rows = _excitations_at_points(problem, scheme, mesh, e_delay, es, knot_times)
     if law is not None and law.mid_delay_map is not None:
         E, mid_rows = _law_at_midpoints(law, layout, w, E, mesh, feedforward)
-        extra.append(mid_rows)
+        more_rows.append(mid_rows)
     if n_e != n_m:
         E = ca.mtimes(ca.DM(emap), E)
     if free_constant:  # static equilibrium at t0: activation equals the constant excitation
         e0 = ca.mtimes(ca.DM(emap), e_delay) if n_e != n_m else e_delay
-        extra.append((X[StateRows.of(model, elastic).a, 0] - e0, np.zeros(n_m), np.zeros(n_m)))
+        more_rows.append((X[StateRows.of(model, elastic).a, 0] - e0, np.zeros(n_m), np.zeros(n_m)))
     Z = ca.vertcat(X, U, E)
 
     # ---- constraints and cost, written on the stacked point outputs P
@@ -637,11 +637,11 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
         e_law = law.excitation_from_sensed(layout.gains(w), sensed)
         law_rows = ca.vec(es - e_law - layout.feedforward(w) if feedforward else es - e_law)
         n_sense, n_law = sense_rows.numel(), law_rows.numel()
-        extra += [(sense_rows, np.zeros(n_sense), np.zeros(n_sense)), (law_rows, np.zeros(n_law), np.zeros(n_law))]
+        more_rows += [(sense_rows, np.zeros(n_sense), np.zeros(n_sense)), (law_rows, np.zeros(n_law), np.zeros(n_law))]
     end_rows = _end_rows(problem, signals)
     if end_rows is not None:  # after the law's rows: the last rows of g
-        extra.append(end_rows)
-    g, lbg, ubg = _constraints(scheme, mesh, X, x_scale, xdot, eq, ineq, extra)
+        more_rows.append(end_rows)
+    g, lbg, ubg = _constraints(scheme, mesh, X, x_scale, xdot, eq, ineq, more_rows)
     quad_window_s = scheme.quadrature_weights(mesh.nodes, problem.t_start_s, problem.t_end_s)
     quad_terminal_s = scheme.quadrature_weights(mesh.nodes, *problem.terminal_window_s)
     params = ca.MX.sym("p", len(cost_mod.PARAMETER_NAMES))
