@@ -254,18 +254,11 @@ def _cmd_report(args) -> int:
 
 
 def _cmd_continue(args) -> int:
-    from colloc_balance.problem.problem_file import load_problem
     from colloc_balance.studies.sensitivity import parse_values
     from colloc_balance.studies.continuation import run_continuation
 
-    values = parse_values(args.values, None)
-    negative = [v for v in values if v < 0]
-    if negative:
-        raise ValueError(f"--values: found {negative[0]:g}; a cost weight is >= 0")
-    problem = load_problem(args.problem, _overrides(args))
-    if args.intervals:
-        problem = problem.with_intervals(args.intervals)
-    summaries = run_continuation(problem, args.param, values, args.out, print_level=args.print_level)
+    summaries = run_continuation(args.problem, args.param, parse_values(args.values, None), args.out,
+                                 overrides=_overrides(args), intervals=args.intervals, print_level=args.print_level)
     return 0 if all(s["solver"]["success"] for s in summaries) else 1
 
 
@@ -417,7 +410,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_no_figures(po)
     _add_print_level(po, 0)
     po.set_defaults(func=_cmd_population)
-    co = sub.add_parser("continue", help="walk one weight through values with one NLP, warm-starting each point")
+    co = sub.add_parser("continue", help="walk one cost weight through values with one NLP, each point warm-started "
+                        "from its neighbour, from the problem's own value; resumable (the sensitivity walk of "
+                        "weights.W without local derivatives)")
     co.add_argument("problem", help="problem YAML")
     co.add_argument("--param", required=True, help="weight to vary: k_x, k_theta or k_mu")
     co.add_argument("--values", required=True, help="comma-separated values, e.g. 10,50,100,200")

@@ -122,20 +122,28 @@ def test_dask_backend_on_local_cluster(tmp_path):
 
 
 @pytest.mark.slow
-def test_continuation_walks_one_nlp(tmp_path):
-    from dataclasses import replace as dc_replace
-
-    from colloc_balance.problem.problem_file import Mesh, load_problem
+def test_continuation_walks_one_nlp_and_resumes(tmp_path):
+    """``continue`` is the sensitivity walk of a cost weight: the problem's own value (k_theta 10) first, each
+    next point warm from its neighbour, and a second run keeps what the first finished."""
     from colloc_balance.studies.continuation import run_continuation
 
-    p = load_problem(PROBLEMS / "set2_cond1.yaml")
-    p = dc_replace(p, mesh=Mesh(int(INTERVALS), "hermite-simpson"))
-    summ = run_continuation(p, "k_theta", [10.0, 50.0], tmp_path, log=lambda *a: None)
+    lines = []
+    args = (PROBLEMS / "set2_cond1.yaml", "k_theta", [50.0, 10.0], tmp_path)
+    summ = run_continuation(*args, overrides={"mesh.convergence.enabled": False}, intervals=int(INTERVALS),
+                            log=lines.append)
     assert [s["case"] for s in summ] == ["set2_cond1_k_theta_10", "set2_cond1_k_theta_50"]
     assert all(s["solver"]["success"] for s in summ)
-    assert summ[1]["attempts"][0]["start"] == "warm from previous point"
+    assert summ[1]["attempts"][0]["start"] == "warm from weights.k_theta = 10"
     assert summ[1]["weights"]["k_theta"] == 50.0
     assert (tmp_path / "set2_cond1_k_theta_50" / "solution.npz").is_file()
+    assert (tmp_path / "sensitivity.csv").is_file()
+    lines.clear()
+    again = run_continuation(*args, overrides={"mesh.convergence.enabled": False}, intervals=int(INTERVALS),
+                             log=lines.append)
+    assert sum("finished before, kept" in line for line in lines) == 2
+    assert [s["solver"]["objective"] for s in again] == [s["solver"]["objective"] for s in summ]
+    with pytest.raises(ValueError, match="a cost weight is >= 0"):
+        run_continuation(PROBLEMS / "set2_cond1.yaml", "k_theta", [10.0, -5.0], tmp_path / "neg")
 
 
 def test_cold_table_lists_the_same_cases_without_continuation():

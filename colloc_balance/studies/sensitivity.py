@@ -98,8 +98,10 @@ class Point:
     is_default: bool
 
 
-def plan(problem_file: str | Path, param: str, values: list[float], overrides: dict | None = None) -> list[Point]:
-    """The points of the walk in solve order: the default value first, then up, then down."""
+def plan(problem_file: str | Path, param: str, values: list[float], overrides: dict | None = None,
+         tag: str | None = None) -> list[Point]:
+    """The points of the walk in solve order: the default value first, then up, then down. Each point's case is
+    ``<case>_<tag>_<value>`` (``tag``: the key without ``model_overrides.``, dots as dashes, unless given)."""
     overrides = dict(overrides or {})
     base = load_problem(problem_file, overrides)
     doc = read_raw(Path(problem_file))
@@ -107,7 +109,7 @@ def plan(problem_file: str | Path, param: str, values: list[float], overrides: d
     vals = sorted(set(values) | {default})
     i0 = vals.index(default)
     order = [vals[i0]] + vals[i0 + 1:] + vals[:i0][::-1]
-    tag = param.replace("model_overrides.", "").replace(".", "-")
+    tag = tag or param.replace("model_overrides.", "").replace(".", "-")
     points = []
     for v in order:
         p = load_problem(problem_file, {**overrides, param: v, "case": f"{base.case}_{tag}_{v:.6g}"})
@@ -117,16 +119,16 @@ def plan(problem_file: str | Path, param: str, values: list[float], overrides: d
 
 def run_sensitivity(problem_file: str | Path, param: str, values: list[float], out: str | Path,
                     overrides: dict | None = None, intervals: int | None = None, local: bool = True,
-                    log=print, print_level: int = 0) -> list[dict]:
+                    log=print, print_level: int = 0, tag: str | None = None) -> list[dict]:
     """Solve, verify and write every point (see the module docstring); returns the table rows. ``print_level``:
-    Ipopt's, for every solve."""
+    Ipopt's, for every solve; ``tag``: the points' case names (``plan``)."""
     from colloc_balance.transcription.ocp import build_ocp
     from colloc_balance.output.results import format_summary, summary_json
     from colloc_balance.solver.ipopt import Solver
     from colloc_balance.studies.case import attempt_record, solve_with_fallback, write_checked_case
     from colloc_balance.studies.sweep import is_done, load_guess
 
-    points = plan(problem_file, param, values, overrides)
+    points = plan(problem_file, param, values, overrides, tag)
     if intervals:
         points = [Point(pt.value, pt.problem.with_intervals(intervals), pt.is_default) for pt in points]
     out = check_output_folder(out, n_cases=len(points), n_points=points[0].problem.n_points)
