@@ -61,8 +61,11 @@ TENDON_FORCE_BOUNDS = (0.0, 5.0)
 TENDON_RATE_BOUND = 200.0
 
 
-@dataclass
+@dataclass(kw_only=True)
 class Layout:
+    """Where each block of the decision vector w lies (``split``, ``pack``), in this order: states, controls, free
+    excitations, the constant delay excitation, free midpoint excitations, feedforward, sensed signals, gains."""
+
     n_x: int
     n_u: int
     n_pts: int
@@ -144,9 +147,9 @@ class Layout:
         return np.concatenate(parts)
 
 
-@dataclass
+@dataclass(kw_only=True)
 class OCP:
-    """A built NLP and everything needed to read its solutions."""
+    """A built NLP and everything needed to read its solutions (built by keyword)."""
 
     problem: Problem
     model: Model
@@ -600,9 +603,10 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
         law = build_law(problem.control, problem, scheme.name, mesh.nodes, n_e, standing.excitation[representative],
                         theta0, model, standing.posture_rad)
     feedforward = law is not None and law.control.has_feedforward
-    layout = Layout(len(x_scale), len(u_scale), n_pts, n_e, n_e_cols, free_constant, law.n_gains if law else 0,
-                    law.n_s * n_pts if law else 0, n_e * n_e_cols if feedforward else 0,
-                    len(law.mid_times_s) if law else 0)
+    layout = Layout(n_x=len(x_scale), n_u=len(u_scale), n_pts=n_pts, n_m=n_e, n_e_cols=n_e_cols,
+                    free_constant=free_constant, n_gains=law.n_gains if law else 0,
+                    n_sensed=law.n_s * n_pts if law else 0, n_feedforward=n_e * n_e_cols if feedforward else 0,
+                    n_mid_cols=len(law.mid_times_s) if law else 0)
 
     # ---- decision vector and the point arguments (affine in w)
     w = ca.MX.sym("w", layout.size)
@@ -691,10 +695,14 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
 
     outputs = _outputs_function(point, w, X, U, E, mesh.platform, P, params, terms)
     nlp = {"x": w, "p": params, "f": objective, "g": g_of_w}
-    return OCP(problem, model, dyn, scheme, mesh.nodes, mesh.times, mesh.platform, standing, layout, x_scale, u_scale,
-               nlp, lbw, ubw, lbg, ubg, w0, outputs, quad_window_s, quad_terminal_s, knot_times, com0_x, state_names, control_names,
-               derivatives, cost_mod.effort_weights(model, problem.effort_measure), emap, extra_names(model), law,
-               n_law, n_sense, tuple(terms), 0 if end_rows is None else END_ROWS)
+    return OCP(problem=problem, model=model, dyn=dyn, scheme=scheme, nodes=mesh.nodes, times=mesh.times,
+               platform=mesh.platform, standing=standing, layout=layout, x_scale=x_scale, u_scale=u_scale, nlp=nlp,
+               lbw=lbw, ubw=ubw, lbg=lbg, ubg=ubg, w0=w0, outputs=outputs, quad_window_s=quad_window_s,
+               quad_terminal_s=quad_terminal_s, knot_times=knot_times, com0_x_m=com0_x, state_names=state_names,
+               control_names=control_names, derivatives=derivatives,
+               effort_w=cost_mod.effort_weights(model, problem.effort_measure), excitation_map=emap,
+               extra_names=extra_names(model), feedback=law, n_law_rows=n_law, n_sense_rows=n_sense,
+               term_names=tuple(terms), n_end_rows=0 if end_rows is None else END_ROWS)
 
 
 #: Rows of the end criteria as constraints: CoM displacement, CoM velocity, trunk angle at the last point.
