@@ -312,13 +312,28 @@ def _add_no_figures(parser: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The command line: one sub-command per job, each added by its own function below."""
     from colloc_balance.version import __version__
 
     p = argparse.ArgumentParser(prog="colloc-balance", description=DESCRIPTION, epilog=EXAMPLES,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--version", action="version", version=f"colloc-balance {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    _add_import_osim_command(sub)
+    _add_check_model_command(sub)
+    _add_solve_command(sub)
+    _add_sweep_command(sub)
+    _add_sensitivity_command(sub)
+    _add_population_command(sub)
+    _add_continue_command(sub)
+    _add_robustness_command(sub)
+    _add_report_command(sub)
+    _add_stabilise_command(sub)
+    _add_stand_command(sub)
+    return p
 
+
+def _add_import_osim_command(sub) -> None:
     imp = sub.add_parser("import-osim", help="reduce a gait2392 .osim file to a model file (sagittal or 3D)")
     imp.add_argument("osim", help="OpenSim model file (.osim)")
     imp.add_argument("--reduction", choices=("sagittal", "3d"), default="sagittal",
@@ -332,6 +347,8 @@ def build_parser() -> argparse.ArgumentParser:
     imp.add_argument("--name", default=None, help="model name (default: <osim stem>_sagittal or <osim stem>_3d)")
     imp.set_defaults(func=_cmd_import_osim)
 
+
+def _add_check_model_command(sub) -> None:
     chk = sub.add_parser("check-model", help="compare a model file against OpenSim")
     chk.add_argument("model", help="model YAML file")
     chk.add_argument("--osim", required=True, help="the .osim file the model was imported from")
@@ -341,6 +358,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="3D models: the sagittal model to compare with (default gait2392_sagittal.yaml beside it)")
     chk.set_defaults(func=_cmd_check_model)
 
+
+def _add_solve_command(sub) -> None:
     so = sub.add_parser("solve", help="solve one problem file, re-check it by forward simulation, write results")
     so.add_argument("problem", help="problem YAML, e.g. problems/set1_com.yaml, or a shipped problem's name, e.g. "
                     "set1_com or 3d/set1_com")
@@ -357,6 +376,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_no_figures(so)
     so.set_defaults(func=_cmd_solve)
 
+
+def _add_sweep_command(sub) -> None:
     sw = sub.add_parser("sweep", help="solve every case of a sweep file in continuation order (resumable)")
     sw.add_argument("sweep", help="sweep YAML, e.g. problems/table2.yaml, or a shipped sweep's name, e.g. table2 or "
                     "3d/table2")
@@ -381,6 +402,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_print_level(sw, 0)
     sw.set_defaults(func=_cmd_sweep)
 
+
+def _add_sensitivity_command(sub) -> None:
     se = sub.add_parser("sensitivity", help="walk one problem or model constant through values: each point solved, "
                         "verified and written, with sensitivity.csv and a plot")
     se.add_argument("problem", help="problem YAML")
@@ -396,6 +419,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_no_figures(se)
     _add_print_level(se, 0)
     se.set_defaults(func=_cmd_sensitivity)
+
+
+def _add_population_command(sub) -> None:
     po = sub.add_parser("population", help="solve every subject (override set) x case of a population file "
                         "(resumable) and report the spread of the peaks")
     po.add_argument("population", help="population YAML, e.g. problems/population_example.yaml")
@@ -410,6 +436,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_no_figures(po)
     _add_print_level(po, 0)
     po.set_defaults(func=_cmd_population)
+
+
+def _add_continue_command(sub) -> None:
     co = sub.add_parser("continue", help="walk one cost weight through values with one NLP, each point warm-started "
                         "from its neighbour, from the problem's own value; resumable (the sensitivity walk of "
                         "weights.W without local derivatives)")
@@ -423,6 +452,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_print_level(co, 0)
     co.set_defaults(func=_cmd_continue)
 
+
+def _add_robustness_command(sub) -> None:
     rb = sub.add_parser("robustness", help="replay finished cases on platform profiles they were not optimised for "
                         "(peak acceleration and velocity -/+ VARIATION): a feedback law through itself, an open-loop "
                         "optimum as it is and stabilised")
@@ -435,6 +466,9 @@ def build_parser() -> argparse.ArgumentParser:
     rb.add_argument("--out", default=None, help="write each case's robustness.json and robustness.csv into "
                     "OUT/<case folder name>/ (default: into the case folder itself)")
     rb.set_defaults(func=_cmd_robustness)
+
+
+def _add_report_command(sub) -> None:
     rp = sub.add_parser("report", help="figures (PNG, PDF) and a Markdown table of a sweep's results")
     rp.add_argument("folder", nargs="+", help="the --out folder of a sweep; several folders (variants of the same "
                     "cases, e.g. sweeps under different --set overrides) are put side by side")
@@ -442,6 +476,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "variants_report beside the first folder for several)")
     rp.set_defaults(func=_cmd_report)
 
+
+def _add_stabilise_command(sub) -> None:
     sl = sub.add_parser("stabilise", help="search a linear delayed law of a feedback problem's signals that holds "
                         "quiet standing (its rightmost root left of 0) and write it for control.standing_law")
     sl.add_argument("problem", help="a delayed-feedback problem YAML (its signals, delay and standing are used)")
@@ -454,13 +490,14 @@ def build_parser() -> argparse.ArgumentParser:
     _add_set(sl)
     sl.set_defaults(func=_cmd_stabilise)
 
+
+def _add_stand_command(sub) -> None:
     st = sub.add_parser("stand", help="quiet-standing static optimisation (least sum of squared activations)")
     st.add_argument("model", nargs="?", default=None, help="model YAML (default: the shipped sagittal model)")
     st.add_argument("--min-activation", type=float, default=None,
                     help="the smallest activation of every muscle (default 0.01); higher is co-contraction, as "
                          "the problem key delay.standing_min_activation")
     st.set_defaults(func=_cmd_stand)
-    return p
 
 
 def cli_reference() -> str:
