@@ -487,37 +487,10 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
 
     ``checkpoint`` (a ``checkpoint.Checkpoint``): every mesh solved is saved there, and a loop that was
     interrupted resumes from the last one saved (``guess`` and ``start_solution`` are then not used)."""
-    from colloc_balance.transcription.ocp import build_ocp
-    from colloc_balance.transcription.outcomes import peaks
-    from colloc_balance.solver.ipopt import Solver, solve_on_mesh
-
     conv = problem.mesh.convergence
-    t = time.perf_counter()
-    resumed = checkpoint is not None and checkpoint.has_mesh
-    converged, reason = False, ""
-    ended = resumed and checkpoint.final is not None  # the loop had ended; only its result was not written
-    if resumed:
-        log(checkpoint.describe())
-        sol, history = checkpoint.last_solution(problem), checkpoint.history
-        if not ended:  # the next mesh is compared with this one: its peaks as this version defines them
-            history[-1] = {**history[-1], "peaks": peaks(sol)}
-        for rec in history:
-            log(_round_line(rec, rec.get("difference_to_previous")))
-        if ended:
-            converged, reason = checkpoint.final["converged"], checkpoint.final["reason"]
-    else:
-        if start_solution is not None:
-            sol = start_solution
-        else:
-            first = problem
-            if guess is not None and not np.array_equal(guess.ocp.nodes, own_nodes(problem)):
-                first = problem.with_nodes(guess.ocp.nodes)  # start on the guess's own mesh
-            sol = solve_on_mesh(first, guess=guess, print_level=print_level)
-        label = label or ("default guess" if guess is None else "given guess")
-        history = [mesh_record(sol, peaks(sol), [], sol.wall_time_s if start_solution is not None
-                               else time.perf_counter() - t, label)]
-        log(_round_line(history[-1], None))
-    resumed_after = len(history) - 1 if resumed else None
+    sol, history, resumed_after, ended = _first_mesh(problem, guess, print_level, log, label, start_solution,
+                                                     checkpoint)
+    converged, reason = (checkpoint.final["converged"], checkpoint.final["reason"]) if ended else (False, "")
     while not ended:
         if checkpoint is not None and len(history) - 1 != resumed_after:  # (the mesh resumed from is saved already)
             checkpoint.save_mesh(sol, history)  # the loop goes on from here: what a resumed loop needs
@@ -527,65 +500,19 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
         if len(history) > conv.max_rounds:
             reason = f"{conv.max_rounds} refinements (max_rounds) without agreement"
             break
-        indicator, nodes, blocked = next_mesh(sol, conv, refinement_rule(problem))
-        capped = 0
-        if len(nodes) - 1 > conv.max_intervals:  # split the neediest intervals only, up to the cap
-            asked = len(nodes) - 1
-            nodes, capped = cap_refinement(sol.ocp.nodes, nodes, indicator, conv.max_intervals)
-            if len(nodes) == len(sol.ocp.nodes):
-                reason = (f"the mesh has max_intervals ({conv.max_intervals}) intervals and the next one would have "
-                          f"{asked}")
-                break
-            log(f"mesh: the refinement asked for {asked} intervals; {capped} interval(s) split less or not at all to "
-                f"stay within max_intervals ({conv.max_intervals})")
-        if len(nodes) == len(sol.ocp.nodes):
-            reason = "no interval left to refine (min_interval_s reached where the indicator points)"
+        nodes, indicator, blocked, capped, reason = _next_nodes(sol, problem, log)
+        if reason:
             break
-        t = time.perf_counter()
-        history_nodes = sol.ocp.nodes
-        new_problem = problem.with_nodes(nodes)
-        ocp = build_ocp(new_problem)
-        start = refined_start(problem)
-        if start in ("default", "primal"):  # Ipopt's cold barrier, from the default guess or the carried point
-            new = Solver(ocp, print_level=print_level).solve(new_problem,
-                                                            carry_over(sol, ocp) if start == "primal" else None)
-        else:
-            new = Solver(ocp, warm=True, print_level=print_level, mu_init=conv.warm_mu_init).solve(
-                new_problem, carry_over(sol, ocp))
-        label = {"default": "default guess", "primal": "previous mesh, primal"}.get(start, "previous mesh")
-        record = mesh_record(new, peaks(new), _refined_regions(sol.ocp.nodes, nodes), time.perf_counter() - t, label)
-        if not new.success and record["start"].startswith("previous mesh"):  # once more from the default guess
-            t = time.perf_counter()
-            new = Solver(ocp, print_level=print_level).solve(new_problem)
-            failed = {"start": record["start"], "status": record["status"], "iterations": record["iterations"],
-                      "wall_time_s": record["wall_time_s"]}
-            record = {**mesh_record(new, peaks(new), record["refined"], time.perf_counter() - t,
-                                    "default guess"), "failed_start": failed}
-            record["iterations"] += failed["iterations"]  # the mesh cost both solves
-            record["wall_time_s"] += failed["wall_time_s"]
-        rose = new.objective > history[-1]["objective"] * (1 + conv.objective_rel_tol)
-        if new.success and conv.retry_on_rise and record["start"] == "previous mesh" and rose:
-            new, record = _cold_if_lower(new, record, ocp, new_problem, print_level, history[-1]["objective"], log)
+        previous_nodes = sol.ocp.nodes
+        sol, record = _solve_refined(problem, sol, nodes, print_level, log)
         ok, diffs = agreement(history[-1], record, conv)
-        record["difference_to_previous"] = diffs
-        record["blocked_intervals"] = blocked
-        if capped:
-            record["capped_intervals"] = capped
+        record.update(difference_to_previous=diffs, blocked_intervals=blocked,
+                      **({"capped_intervals": capped} if capped else {}))
         history.append(record)
         log(_round_line(record, diffs) + (f"; {blocked} interval(s) at min_interval_s not split" if blocked else ""))
-        sol = new
-        if ok and new.success:
-            split_share = _split_share(_parts_of(history_nodes, nodes), indicator) if capped else 1.0
-            if split_share < conv.min_refined_fraction:  # too few intervals put to the test for the agreement to count
-                reason = (f"the last two meshes agree, but max_intervals ({conv.max_intervals}) let the last round "
-                          f"split only {100 * split_share:.0f} % of the intervals the indicator points at (less than "
-                          f"min_refined_fraction, {100 * conv.min_refined_fraction:.0f} %)")
-                break
-            if blocked and not conv.resolved_at_min_interval:  # the agreement says nothing about those intervals
-                reason = (f"the last two meshes agree, but {blocked} interval(s) that the indicator points at are "
-                          f"already at min_interval_s ({1e3 * conv.min_interval_s:g} ms) and could not be tested")
-                break
-            converged = True
+        if ok and sol.success:
+            reason = _why_agreement_does_not_count(previous_nodes, nodes, indicator, capped, blocked, conv)
+            converged = not reason
             break
     if checkpoint is not None:
         checkpoint.save_final(converged, reason, history)
@@ -593,6 +520,107 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
     if resumed_after is not None:
         sol.mesh_convergence["resumed_after_mesh"] = resumed_after
     return sol
+
+
+def _first_mesh(problem: Problem, guess, print_level, log, label, start_solution, checkpoint) -> tuple:
+    """(solution, mesh history, index of the mesh resumed after or None, whether the loop had ended already): the
+    loop's first mesh solved (or given), or the checkpoint's last mesh when there is one."""
+    from colloc_balance.transcription.outcomes import peaks
+    from colloc_balance.solver.ipopt import solve_on_mesh
+
+    if checkpoint is not None and checkpoint.has_mesh:
+        ended = checkpoint.final is not None  # the loop had ended; only its result was not written
+        log(checkpoint.describe())
+        sol, history = checkpoint.last_solution(problem), checkpoint.history
+        if not ended:  # the next mesh is compared with this one: its peaks as this version defines them
+            history[-1] = {**history[-1], "peaks": peaks(sol)}
+        for rec in history:
+            log(_round_line(rec, rec.get("difference_to_previous")))
+        return sol, history, len(history) - 1, ended
+    t = time.perf_counter()
+    if start_solution is not None:
+        sol = start_solution
+    else:
+        first = problem
+        if guess is not None and not np.array_equal(guess.ocp.nodes, own_nodes(problem)):
+            first = problem.with_nodes(guess.ocp.nodes)  # start on the guess's own mesh
+        sol = solve_on_mesh(first, guess=guess, print_level=print_level)
+    label = label or ("default guess" if guess is None else "given guess")
+    history = [mesh_record(sol, peaks(sol), [], sol.wall_time_s if start_solution is not None
+                           else time.perf_counter() - t, label)]
+    log(_round_line(history[-1], None))
+    return sol, history, None, False
+
+
+def _next_nodes(sol, problem: Problem, log) -> tuple:
+    """(next mesh's nodes, the indicator per interval, intervals at min_interval_s not split, intervals capped by
+    max_intervals, the reason the loop must stop here or ""): the refinement rule's next mesh, within the cap."""
+    conv = problem.mesh.convergence
+    indicator, nodes, blocked = next_mesh(sol, conv, refinement_rule(problem))
+    capped = 0
+    if len(nodes) - 1 > conv.max_intervals:  # split the neediest intervals only, up to the cap
+        asked = len(nodes) - 1
+        nodes, capped = cap_refinement(sol.ocp.nodes, nodes, indicator, conv.max_intervals)
+        if len(nodes) == len(sol.ocp.nodes):
+            return nodes, indicator, blocked, capped, (f"the mesh has max_intervals ({conv.max_intervals}) intervals "
+                                                       f"and the next one would have {asked}")
+        log(f"mesh: the refinement asked for {asked} intervals; {capped} interval(s) split less or not at all to "
+            f"stay within max_intervals ({conv.max_intervals})")
+    if len(nodes) == len(sol.ocp.nodes):
+        return nodes, indicator, blocked, capped, "no interval left to refine (min_interval_s reached where the " \
+                                                  "indicator points)"
+    return nodes, indicator, blocked, capped, ""
+
+
+def _solve_refined(problem: Problem, sol, nodes: np.ndarray, print_level, log) -> tuple:
+    """(solution, mesh record) of the refined mesh ``nodes``, from the start ``refined_start`` chooses; a carried
+    start that fails is solved again from the default guess, and one that rose above the previous mesh's objective
+    too (``retry_on_rise``); the record sums what every start cost."""
+    from colloc_balance.transcription.ocp import build_ocp
+    from colloc_balance.transcription.outcomes import peaks
+    from colloc_balance.solver.ipopt import Solver
+
+    conv = problem.mesh.convergence
+    t = time.perf_counter()
+    new_problem = problem.with_nodes(nodes)
+    ocp = build_ocp(new_problem)
+    start = refined_start(problem)
+    if start in ("default", "primal"):  # Ipopt's cold barrier, from the default guess or the carried point
+        new = Solver(ocp, print_level=print_level).solve(new_problem,
+                                                        carry_over(sol, ocp) if start == "primal" else None)
+    else:
+        new = Solver(ocp, warm=True, print_level=print_level, mu_init=conv.warm_mu_init).solve(
+            new_problem, carry_over(sol, ocp))
+    label = {"default": "default guess", "primal": "previous mesh, primal"}.get(start, "previous mesh")
+    record = mesh_record(new, peaks(new), _refined_regions(sol.ocp.nodes, nodes), time.perf_counter() - t, label)
+    if not new.success and record["start"].startswith("previous mesh"):  # once more from the default guess
+        t = time.perf_counter()
+        new = Solver(ocp, print_level=print_level).solve(new_problem)
+        failed = {"start": record["start"], "status": record["status"], "iterations": record["iterations"],
+                  "wall_time_s": record["wall_time_s"]}
+        record = {**mesh_record(new, peaks(new), record["refined"], time.perf_counter() - t,
+                                "default guess"), "failed_start": failed}
+        record["iterations"] += failed["iterations"]  # the mesh cost both solves
+        record["wall_time_s"] += failed["wall_time_s"]
+    previous_objective = sol.objective
+    rose = new.objective > previous_objective * (1 + conv.objective_rel_tol)
+    if new.success and conv.retry_on_rise and record["start"] == "previous mesh" and rose:
+        new, record = _cold_if_lower(new, record, ocp, new_problem, print_level, previous_objective, log)
+    return new, record
+
+
+def _why_agreement_does_not_count(previous_nodes, nodes, indicator, capped: int, blocked: int, conv) -> str:
+    """"" when two agreeing meshes converge the loop; else why their agreement says too little: max_intervals let
+    too few of the intervals the indicator points at be split, or some of those are at min_interval_s."""
+    split_share = _split_share(_parts_of(previous_nodes, nodes), indicator) if capped else 1.0
+    if split_share < conv.min_refined_fraction:  # too few intervals put to the test for the agreement to count
+        return (f"the last two meshes agree, but max_intervals ({conv.max_intervals}) let the last round "
+                f"split only {100 * split_share:.0f} % of the intervals the indicator points at (less than "
+                f"min_refined_fraction, {100 * conv.min_refined_fraction:.0f} %)")
+    if blocked and not conv.resolved_at_min_interval:  # the agreement says nothing about those intervals
+        return (f"the last two meshes agree, but {blocked} interval(s) that the indicator points at are "
+                f"already at min_interval_s ({1e3 * conv.min_interval_s:g} ms) and could not be tested")
+    return ""
 
 
 def _cold_if_lower(new, record: dict, ocp, new_problem: Problem, print_level, previous_objective: float, log):
