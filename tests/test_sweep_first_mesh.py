@@ -72,7 +72,7 @@ def test_the_sweep_solves_the_starts_on_the_mesh_it_was_told(tmp_path, monkeypat
     folder = _folder_with_history(tmp_path, [{"intervals": len(nodes) - 1, "nodes_s": nodes}] * 2)
     seen = []
 
-    def record_the_mesh(p, guess_dir, starts, multistart):
+    def record_the_mesh(p, guess_dir, starts, multistart, print_level=0):
         seen.append(list(own_nodes(p)))
         raise _Stop
     monkeypatch.setattr(sweep, "best_first_mesh", record_the_mesh)
