@@ -41,7 +41,7 @@ _API = {
     "forward_simulate": "colloc_balance.verify.simulate",
     "run_checks": "colloc_balance.verify.checks",
     "write_case": "colloc_balance.output.results",
-    "format_summary": "colloc_balance.output.results",
+    "format_summary": "colloc_balance.output.terminal",
     "make_report": "colloc_balance.output.report",
     "run_case": "colloc_balance.studies.case",
     "load_sweep": "colloc_balance.studies.sweep",

@@ -129,7 +129,7 @@ def test_a_sweep_case_resumes_its_mesh_loop_without_solving_its_starts_again(sma
     assert starts == [problem.mesh.convergence.warm_mu_init if warm else None]
     assert [a["start"] for a in summ["attempts"]] == ["default guess"]
     assert summ["mesh"]["convergence"]["resumed_after_mesh"] == 0
-    from colloc_balance.output.results import format_summary  # the terminal summary and the page say so
+    from colloc_balance.output.terminal import format_summary  # the terminal summary and the page say so
 
     assert "resumed after mesh 1, times summed over both runs" in format_summary(summ)
     assert "Resumed from its checkpoint after mesh 1" in (tmp_path / problem.case / "index.html").read_text()

@@ -293,7 +293,7 @@ def test_missing_hsl_gives_clear_error(coarse, monkeypatch):
 
 
 def test_summary_formats_a_diverged_forward_check():
-    from colloc_balance.output.results import format_summary
+    from colloc_balance.output.terminal import format_summary
     from colloc_balance.verify.checks import verdict
 
     limits = {"com_cm": 0.5, "com_vel_cm_s": 1.0, "trunk_deg": 1.0, "max_joint_speed_deg_s": 3.0,

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from colloc_balance.output.folders import check_output_folder, remove_partial_folders
 from colloc_balance.problem.problem_file import Problem, load_problem
-from colloc_balance.output.results import format_summary
+from colloc_balance.output.terminal import format_summary
 from colloc_balance.solver.ipopt import Solution
 from colloc_balance.solver.solve import solve
 

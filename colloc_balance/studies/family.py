@@ -86,7 +86,7 @@ def run_family(problem: Problem, out_dir: str | Path, print_level: int | None = 
     (``law_of_case``) every profile starts on, replayed under its own profile; ``members``: every profile's own
     optimum (``member_folders``), the shared gains fitted to all of them; neither: ``control.start``."""
     from colloc_balance.output.feedback_figures import control_summary
-    from colloc_balance.output.results import format_summary
+    from colloc_balance.output.terminal import format_summary
 
     folder = check_output_folder(Path(out_dir) / problem.case, n_cases=len(problem.family),
                                  n_points=problem.n_points)

@@ -123,7 +123,8 @@ def run_sensitivity(problem_file: str | Path, param: str, values: list[float], o
     """Solve, verify and write every point (see the module docstring); returns the table rows. ``print_level``:
     Ipopt's, for every solve; ``tag``: the points' case names (``plan``)."""
     from colloc_balance.transcription.ocp import build_ocp
-    from colloc_balance.output.results import format_summary, summary_json
+    from colloc_balance.output.results import summary_json
+    from colloc_balance.output.terminal import format_summary
     from colloc_balance.solver.ipopt import Solver
     from colloc_balance.studies.case import attempt_record, solve_with_fallback, write_checked_case
     from colloc_balance.studies.sweep import is_done, load_guess
