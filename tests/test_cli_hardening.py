@@ -380,14 +380,17 @@ def test_stdout_is_line_buffered_so_a_log_file_follows_the_solve(monkeypatch):
 
 
 def test_a_ctrl_c_the_command_cannot_act_on_ends_the_process_after_the_grace(tmp_path):
-    """The main thread stuck in a call that never returns to Python (here: SIGINT blocked for it and a long sleep,
-    as inside one long compiled call): the watcher sees the Ctrl-C through the wake-up pipe and ends the process
-    with 130 once the grace has passed, saying it was interrupted."""
+    """The main thread stuck in a call that never returns to Python (here: SIGINT blocked for it, a Python-level
+    handler that does nothing, standing for one that never gets to run, and a long sleep, as inside one long
+    compiled call): the watcher sees the Ctrl-C through the wake-up pipe and ends the process with 130 once the
+    grace has passed, saying it was interrupted. (With the default handler the test raced: a SIGINT that came
+    while the main thread was still finishing its 'ready' line raised KeyboardInterrupt there.)"""
     script = tmp_path / "stuck.py"
     script.write_text(
         "import argparse, signal, time\n"
         "from colloc_balance import cli\n"
         "cli.stop_outright_after_interrupt(argparse.Namespace(command='solve'), grace_s=1.0)\n"
+        "signal.signal(signal.SIGINT, lambda *_: None)\n"
         "signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})\n"
         "print('ready', flush=True)\n"
         "time.sleep(60)\n")

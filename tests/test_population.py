@@ -76,8 +76,8 @@ def test_variants_and_population_run_and_report(tmp_path):
 
     pop = tmp_path / "pop.yaml"
     pop.write_text(f"format: colloc_balance.population/1\nsweep: {sweep}\ncases: [set2_cond7]\nsubjects:\n"
-                   "  - {name: ref, set: {mesh.convergence: false}}\n"
-                   "  - {name: slow, set: {delay.duration_s: 0.12, mesh.convergence: false}}\n")
+                   "  - {name: ref, set: {mesh.convergence.enabled: false}}\n"
+                   "  - {name: slow, set: {delay.duration_s: 0.12, mesh.convergence.enabled: false}}\n")
     r = _cli("population", str(pop), "--out", str(tmp_path / "popout"), "--intervals", INTERVALS)
     assert r.returncode == 0, r.stdout + r.stderr
     prow = [x for x in csv.DictReader((tmp_path / "popout" / "population.csv").open()) if x["peak"] == "com_cm"]
