@@ -595,13 +595,8 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     emap = excitation_map(model, problem.excitation.legs)
     n_e = emap.shape[1]
     representative = np.argmax(emap, axis=0)  # one muscle per free excitation row
-    law = None
-    if problem.control.feedback:
-        from colloc_balance.transcription.feedback import build_law
-
-        theta0 = float(np.array(dyn.hat(standing.posture_rad, np.zeros(n_q))[0]).ravel()[0])
-        law = build_law(problem.control, problem, scheme.name, mesh.nodes, n_e, standing.excitation[representative],
-                        theta0, model, standing.posture_rad)
+    law = _feedback_law(problem, model, dyn, scheme, mesh, standing, representative) if problem.control.feedback \
+        else None
     feedforward = law is not None and law.control.has_feedforward
     layout = Layout(n_x=len(x_scale), n_u=len(u_scale), n_pts=n_pts, n_m=n_e, n_e_cols=n_e_cols,
                     free_constant=free_constant, n_gains=law.n_gains if law else 0,
@@ -632,16 +627,11 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     P = ca.MX.sym("P", stacked.size1_out(0), n_pts)
     rows = np.cumsum([0] + [point.size1_out(i) for i in range(4)])
     xdot, eq, ineq, signals = (P[rows[i]:rows[i + 1], :] for i in range(4))
-    n_law = n_sense = 0
+    n_sense = n_law = 0
     if law is not None:  # sensed-signal variables, then the free excitations follow the law (last rows of g)
-        sensed = layout.sensed(w)
-        from colloc_balance.transcription.feedback import sense_source
-
-        sense_rows = ca.vec(sensed - law.sense_scaled(sense_source(signals, X[:n_q, :], X[StateRows.of(model, elastic).qd, :])))
-        e_law = law.excitation_from_sensed(layout.gains(w), sensed)
-        law_rows = ca.vec(es - e_law - layout.feedforward(w) if feedforward else es - e_law)
-        n_sense, n_law = sense_rows.numel(), law_rows.numel()
-        more_rows += [(sense_rows, np.zeros(n_sense), np.zeros(n_sense)), (law_rows, np.zeros(n_law), np.zeros(n_law))]
+        law_blocks = _law_rows(law, layout, w, signals, X, StateRows.of(model, elastic), es, feedforward)
+        n_sense, n_law = (b[0].numel() for b in law_blocks)
+        more_rows += law_blocks
     end_rows = _end_rows(problem, signals)
     if end_rows is not None:  # after the law's rows: the last rows of g
         more_rows.append(end_rows)
@@ -649,25 +639,82 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     quad_window_s = scheme.quadrature_weights(mesh.nodes, problem.t_start_s, problem.t_end_s)
     quad_terminal_s = scheme.quadrature_weights(mesh.nodes, *problem.terminal_window_s)
     params = ca.MX.sym("p", len(cost_mod.PARAMETER_NAMES))
-    terms = cost_mod.cost_terms({name: signals[i, :] for i, name in enumerate(cost_mod.SIGNALS)}, quad_window_s, quad_terminal_s,
-                                params)
-    if feedforward:
+    terms = _cost(problem, scheme, mesh, signals, quad_window_s, quad_terminal_s, params, law, layout, w, E)
+    glue = ca.Function("glue", [w, P, params], [sum(terms.values()), g])
+    objective, g_of_w, derivatives = _nlp_functions(problem, stacked, mesh, w, params, Z, glue)
+
+    lbw, ubw, w0 = _bounds_and_guess(problem, model, dyn, standing, layout, x_scale, u_scale, knot_times, law)
+
+    outputs = _outputs_function(point, w, X, U, E, mesh.platform, P, params, terms)
+    nlp = {"x": w, "p": params, "f": objective, "g": g_of_w}
+    return OCP(problem=problem, model=model, dyn=dyn, scheme=scheme, nodes=mesh.nodes, times=mesh.times,
+               platform=mesh.platform, standing=standing, layout=layout, x_scale=x_scale, u_scale=u_scale, nlp=nlp,
+               lbw=lbw, ubw=ubw, lbg=lbg, ubg=ubg, w0=w0, outputs=outputs, quad_window_s=quad_window_s,
+               quad_terminal_s=quad_terminal_s, knot_times=knot_times, com0_x_m=com0_x, state_names=state_names,
+               control_names=control_names, derivatives=derivatives,
+               effort_w=cost_mod.effort_weights(model, problem.effort_measure), excitation_map=emap,
+               extra_names=extra_names(model), feedback=law, n_law_rows=n_law, n_sense_rows=n_sense,
+               term_names=tuple(terms), n_end_rows=0 if end_rows is None else END_ROWS)
+
+
+def _feedback_law(problem: Problem, model: Model, dyn: Dynamics, scheme, mesh: _Mesh, standing, representative):
+    """The delayed feedback law of a ``control.mode: delayed_feedback`` problem (``transcription.feedback``), about
+    quiet standing (its posture, HAT angle and the free excitations' standing values)."""
+    from colloc_balance.transcription.feedback import build_law
+
+    theta0 = float(np.array(dyn.hat(standing.posture_rad, np.zeros(model.n_q))[0]).ravel()[0])
+    return build_law(problem.control, problem, scheme.name, mesh.nodes, len(representative),
+                     standing.excitation[representative], theta0, model, standing.posture_rad)
+
+
+def _law_rows(law, layout: Layout, w, signals, X, r: StateRows, es, feedforward: bool) -> list:
+    """The feedback law's constraint blocks [(g, lbg, ubg)]: the sensed-signal variables defined by the points'
+    signals, then the free excitations following the law (and its feedforward term)."""
+    from colloc_balance.transcription.feedback import sense_source
+
+    sensed = layout.sensed(w)
+    sense_rows = ca.vec(sensed - law.sense_scaled(sense_source(signals, X[r.q, :], X[r.qd, :])))
+    e_law = law.excitation_from_sensed(layout.gains(w), sensed)
+    law_rows = ca.vec(es - e_law - layout.feedforward(w) if feedforward else es - e_law)
+    return [(rows, np.zeros(rows.numel()), np.zeros(rows.numel())) for rows in (sense_rows, law_rows)]
+
+
+def _cost(problem: Problem, scheme, mesh: _Mesh, signals, quad_window_s, quad_terminal_s, params, law,
+          layout: Layout, w, E) -> dict:
+    """Every term of J (formulation section 6), plus a feedback law's feedforward effort and gain price and the
+    excitation effort when the problem asks for them."""
+    terms = cost_mod.cost_terms({name: signals[i, :] for i, name in enumerate(cost_mod.SIGNALS)}, quad_window_s,
+                                quad_terminal_s, params)
+    if law is not None and law.control.has_feedforward:
         terms["feedforward"] = _feedforward_effort(layout.feedforward(w), scheme, mesh, quad_window_s, params,
                                                    law.control.feedforward_weight)
     if law is not None and law.control.gain_weight > 0 and law.n_gains:
         terms["gain_price"] = _gain_price(law, layout.gains(w))
     if problem.excitation_effort_weight > 0:
         terms["excitation_effort"] = _excitation_effort(E, quad_window_s, params, problem.excitation_effort_weight)
-    glue = ca.Function("glue", [w, P, params], [sum(terms.values()), g])
-    derivatives = None
+    return terms
+
+
+def _nlp_functions(problem: Problem, stacked: ca.Function, mesh: _Mesh, w, params, Z, glue: ca.Function) -> tuple:
+    """(objective, constraints, structured derivatives or None) of w: the glue on the per-point outputs, with
+    exact derivatives from per-point ones (``solver.derivatives: structured``) or CasADi's on the whole graph."""
+    n_pts = len(mesh.times)
     if problem.solver.derivatives == "structured":
         derivatives = structured_derivatives(stacked, n_pts, mesh.platform, w, params, Z, glue,
                                              compile_points=problem.solver.compile)
-        objective, g_of_w = derivatives.f, derivatives.g  # the glue on cheaper graphs of the point outputs
-    else:
-        objective, g_of_w = glue(w, stacked.map(n_pts)(Z, ca.DM(mesh.platform)), params)
+        return derivatives.f, derivatives.g, derivatives  # the glue on cheaper graphs of the point outputs
+    objective, g_of_w = glue(w, stacked.map(n_pts)(Z, ca.DM(mesh.platform)), params)
+    return objective, g_of_w, None
 
-    # ---- bounds and the initial guess (quiet standing held)
+
+def _bounds_and_guess(problem: Problem, model: Model, dyn: Dynamics, standing, layout: Layout, x_scale: np.ndarray,
+                      u_scale: np.ndarray, knot_times, law) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(lbw, ubw, w0): the decision vector's bounds and the initial guess, quiet standing held at every point (the
+    first state ``start_offset_deg`` off it when asked; 3D: the standing feet reactions)."""
+    elastic = problem.tendon == "elastic"
+    n_q, n_m, n_pts = model.n_q, model.n_muscles, layout.n_pts
+    n_e, n_e_cols, free_constant = layout.n_m, layout.n_e_cols, layout.free_constant
+    e_stand = standing.excitation[np.argmax(excitation_map(model, problem.excitation.legs), axis=0)]
     x_stand = standing.state(elastic)
     x_start = _start_state(problem, model, x_stand)
     lo_x, hi_x = _state_bounds(problem, model, elastic, x_start, n_pts, free_constant)
@@ -692,17 +739,7 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     w0 = layout.pack(x_guess / sx, np.tile(u_stand[:, None], (1, n_pts)) / su,
                      np.tile(e_stand[:, None], (1, n_e_cols)), e_stand, law.gain_guess() if law else None,
                      np.zeros(layout.n_sensed), np.zeros(layout.n_feedforward))
-
-    outputs = _outputs_function(point, w, X, U, E, mesh.platform, P, params, terms)
-    nlp = {"x": w, "p": params, "f": objective, "g": g_of_w}
-    return OCP(problem=problem, model=model, dyn=dyn, scheme=scheme, nodes=mesh.nodes, times=mesh.times,
-               platform=mesh.platform, standing=standing, layout=layout, x_scale=x_scale, u_scale=u_scale, nlp=nlp,
-               lbw=lbw, ubw=ubw, lbg=lbg, ubg=ubg, w0=w0, outputs=outputs, quad_window_s=quad_window_s,
-               quad_terminal_s=quad_terminal_s, knot_times=knot_times, com0_x_m=com0_x, state_names=state_names,
-               control_names=control_names, derivatives=derivatives,
-               effort_w=cost_mod.effort_weights(model, problem.effort_measure), excitation_map=emap,
-               extra_names=extra_names(model), feedback=law, n_law_rows=n_law, n_sense_rows=n_sense,
-               term_names=tuple(terms), n_end_rows=0 if end_rows is None else END_ROWS)
+    return lbw, ubw, w0
 
 
 #: Rows of the end criteria as constraints: CoM displacement, CoM velocity, trunk angle at the last point.
