@@ -39,3 +39,33 @@ class StateRows:
     @property
     def size(self) -> int:
         return 2 * self.n_q + self.n_m * (2 if self.elastic else 1)
+
+
+@dataclass(frozen=True)
+class ControlRows:
+    """Row slices of a control column, u = [dft, lambda, qdd]: the normalised tendon forces' rates (1/s, elastic
+    tendons only), the feet constraints' multipliers (N, N m; 3D models only) and the joint accelerations (rad/s^2;
+    m/s^2 for translations)."""
+
+    n_q: int
+    n_m: int
+    n_c: int = 0
+    elastic: bool = True
+
+    @property
+    def dft(self) -> slice:
+        return slice(0, self.n_m if self.elastic else 0)
+
+    @property
+    def lam(self) -> slice:
+        start = self.dft.stop
+        return slice(start, start + self.n_c)
+
+    @property
+    def qdd(self) -> slice:
+        start = self.lam.stop
+        return slice(start, start + self.n_q)
+
+    @property
+    def size(self) -> int:
+        return self.qdd.stop

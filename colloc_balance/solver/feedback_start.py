@@ -167,12 +167,12 @@ def start_from_law(ocp, gains: np.ndarray | None) -> tuple[np.ndarray, dict]:
     f = explicit_numeric(ocp)[0]
     plat = platform_at(ocp.problem.perturbation, ocp.times)
     ydot = np.column_stack([f(y[:, k], e_m[:, k], plat[:, k]) for k in range(len(ocp.times))])
-    n_q, n_m = ocp.model.n_q, ocp.model.n_muscles
+    n_q = ocp.model.n_q
     _, u_w, _, e_const = lay.split(w)
     u = np.array(u_w) * ocp.u_scale[:, None]
     if ocp.elastic:
-        u[:n_m] = ydot[ocp.rows.ft]
-    u[-n_q:] = ydot[ocp.rows.qd]
+        u[ocp.control_rows.dft] = ydot[ocp.rows.ft]
+    u[ocp.control_rows.qdd] = ydot[ocp.rows.qd]
     rep = np.argmax(ocp.excitation_map, axis=0)
     node_pts = ocp.scheme.node_columns(len(ocp.nodes))
     t_delay = ocp.problem.t_start_s + ocp.problem.delay.duration_s

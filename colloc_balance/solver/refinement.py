@@ -326,13 +326,12 @@ def _consistent_controls(ocp, x: np.ndarray, u: np.ndarray, e_of_t) -> np.ndarra
     from colloc_balance.verify.simulate import explicit_numeric
 
     f, _ = explicit_numeric(ocp)
-    n_q, n_m = ocp.model.n_q, ocp.model.n_muscles
     out = u.copy()
     for j, t in enumerate(ocp.times):
         xdot = f(x[:, j], e_of_t(t), ocp.platform[:, j])
-        out[-n_q:, j] = xdot[ocp.rows.qd]  # the accelerations (qdd, the last controls)
+        out[ocp.control_rows.qdd, j] = xdot[ocp.rows.qd]
         if ocp.elastic:
-            out[:n_m, j] = xdot[ocp.rows.ft]  # the tendon-force rates (the first controls)
+            out[ocp.control_rows.dft, j] = xdot[ocp.rows.ft]
     return out
 
 

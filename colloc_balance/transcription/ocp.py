@@ -41,7 +41,7 @@ import numpy as np
 
 from colloc_balance.problem import cost as cost_mod
 from colloc_balance.dynamics.system import Dynamics, build_dynamics
-from colloc_balance.dynamics.state import StateRows
+from colloc_balance.dynamics.state import ControlRows, StateRows
 from colloc_balance.model.overrides import apply_overrides
 from colloc_balance.model.schema import Model, load_model
 from colloc_balance.dynamics import constraints as constraints_mod
@@ -206,6 +206,11 @@ class OCP:
         """The rows of a state column (q, qd, a, ft)."""
         return StateRows.of(self.model, self.elastic)
 
+    @property
+    def control_rows(self) -> ControlRows:
+        """The rows of a control column (dft, lambda, qdd)."""
+        return ControlRows(self.model.n_q, self.model.n_muscles, self.dyn.n_c, self.elastic)
+
     def parameters(self, problem: Problem | None = None) -> np.ndarray:
         p = problem or self.problem
         return cost_mod.parameter_vector(p.weights, p.terminal_weights, p.effort_scale)
@@ -238,10 +243,9 @@ def _feet_support_rows(model: Model, dyn: Dynamics, support: Support, lam) -> ca
 
 
 def split_controls(model: Model, n_c: int, elastic: bool, u) -> tuple:
-    """(dft_n or None, lambda (n_c), qdd) of a control column (layout of the module docstring)."""
-    n_m = model.n_muscles
-    k = n_m if elastic else 0
-    return (u[:n_m] if elastic else None), u[k:k + n_c], u[k + n_c:]
+    """(dft_n or None, lambda (n_c), qdd) of a control column (``ControlRows``)."""
+    r = ControlRows(model.n_q, model.n_muscles, n_c, elastic)
+    return (u[r.dft] if elastic else None), u[r.lam], u[r.qdd]
 
 
 def _point_function(model: Model, dyn: Dynamics, elastic: bool, com0_x: float, support: Support = Support(),
@@ -535,17 +539,15 @@ def _control_bounds(model: Model, elastic: bool, n_u: int, n_pts: int,
     """(lower, upper) physical bounds of U: tendon-force rates, feet multipliers and joint
     accelerations; with a free constant delay excitation the start is static (no acceleration, no
     tendon-force change)."""
-    n_q, n_m = model.n_q, model.n_muscles
-    lo_u, hi_u = np.zeros((n_u, n_pts)), np.zeros((n_u, n_pts))
-    if elastic:
-        lo_u[:n_m], hi_u[:n_m] = -TENDON_RATE_BOUND, TENDON_RATE_BOUND
-    k = n_m if elastic else 0
     lam = _multiplier_scales(model)[:, None] * MULTIPLIER_BOUND
-    lo_u[k:k + len(lam)], hi_u[k:k + len(lam)] = -lam, lam
-    lo_u[-n_q:], hi_u[-n_q:] = -ACCEL_BOUND_RAD_S2, ACCEL_BOUND_RAD_S2
-    if free_constant:
-        static = np.r_[np.arange(k), np.arange(n_u - n_q, n_u)]
-        lo_u[static, 0] = hi_u[static, 0] = 0.0
+    r = ControlRows(model.n_q, model.n_muscles, len(lam), elastic)
+    lo_u, hi_u = np.zeros((n_u, n_pts)), np.zeros((n_u, n_pts))
+    lo_u[r.dft], hi_u[r.dft] = -TENDON_RATE_BOUND, TENDON_RATE_BOUND
+    lo_u[r.lam], hi_u[r.lam] = -lam, lam
+    lo_u[r.qdd], hi_u[r.qdd] = -ACCEL_BOUND_RAD_S2, ACCEL_BOUND_RAD_S2
+    if free_constant:  # the start is static: no tendon-force change, no acceleration
+        lo_u[r.dft, 0] = hi_u[r.dft, 0] = 0.0
+        lo_u[r.qdd, 0] = hi_u[r.qdd, 0] = 0.0
     return lo_u, hi_u
 
 

@@ -81,13 +81,12 @@ def state_derivatives(sol) -> np.ndarray:
     """dy/dt at the collocation points (n_x x n_pts) as the transcription holds it: qd and a from
     the states, qdd and dft_n from the controls, da/dt from the activation dynamics."""
     ocp = sol.ocp
-    n_q, n_m = ocp.model.n_q, ocp.model.n_muscles
     qd = sol.qd
     u = sol.controls
-    qdd = u[-n_q:]
+    qdd = u[ocp.control_rows.qdd]
     a = sol.activations
     adot = np.array(ocp.dyn.activation_rate.map(sol.states.shape[1])(sol.excitations, a))
-    parts = [qd, qdd, adot] + ([u[:n_m]] if ocp.elastic else [])
+    parts = [qd, qdd, adot] + ([u[ocp.control_rows.dft]] if ocp.elastic else [])
     return np.vstack(parts)
 
 
