@@ -625,21 +625,7 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     mus_d = r.section(doc, "muscle")
     r.unknown(mus_d, "muscle", {"tendon"})
     tendon = r.choice(mus_d, "tendon", "muscle", TENDONS, "elastic")
-    b_d = r.section(doc, "bounds")
-    r.unknown(b_d, "bounds", {"joints_deg", "activation"})
-    joints_deg = b_d.get("joints_deg", {})
-    if not isinstance(joints_deg, dict):
-        raise r.err("bounds.joints_deg", joints_deg, "a mapping coordinate: [lower, upper] (deg)")
-    joints_rad = {}
-    for k, v in joints_deg.items():
-        if k not in coordinates:
-            raise r.err(f"bounds.joints_deg.{k}", v, f"a coordinate of the model ({', '.join(coordinates)})")
-        if not (isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float)) for x in v) and v[0] < v[1]):
-            raise r.err(f"bounds.joints_deg.{k}", v, "[lower, upper] in degrees with lower < upper")
-        joints_rad[k] = (math.radians(v[0]), math.radians(v[1]))
-    act = b_d.get("activation", [0.01, 1.0])
-    if not (isinstance(act, list) and len(act) == 2 and 0 < act[0] < act[1] <= 1):
-        raise r.err("bounds.activation", act, "[lower, upper] with 0 < lower < upper <= 1")
+    joints_rad, act = _bounds(r, doc, coordinates)
     if de_d.get("standing_min_activation") is not None:
         if delay.excitation != "quiet_standing":
             raise r.err("delay.standing_min_activation", de_d["standing_min_activation"],
@@ -649,28 +635,7 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
         if floor >= act[1]:
             raise r.err("delay.standing_min_activation", floor, f"a value below the upper activation bound {act[1]}")
         delay = replace(delay, standing_min_activation=floor)
-    s_d = r.section(doc, "solver")
-    r.unknown(s_d, "solver", {"max_iterations", "tolerance", "constraint_tolerance", "linear_solver", "hessian",
-                              "print_level", "ipopt", "derivatives", "compile"})
-    extra = s_d.get("ipopt", {})
-    if not isinstance(extra, dict):
-        raise r.err("solver.ipopt", extra, "a mapping of raw Ipopt options")
-    extra = {k: _ipopt_value(v) for k, v in extra.items()}
-    solver = SolverOptions(
-        max_iterations=r.num(s_d, "max_iterations", "solver", 1000, 0, integer=True),
-        tolerance=r.num(s_d, "tolerance", "solver", 1e-6, 0.0, strict_lo=True),
-        constraint_tolerance=r.num(s_d, "constraint_tolerance", "solver", 1e-6, 0.0, strict_lo=True),
-        linear_solver=r.choice(s_d, "linear_solver", "solver", LINEAR_SOLVERS, "mumps"),
-        hessian=r.choice(s_d, "hessian", "solver", HESSIANS, "exact"),
-        print_level=r.num(s_d, "print_level", "solver", 5, 0, 12, integer=True),
-        extra=dict(extra),
-        derivatives=r.choice(s_d, "derivatives", "solver", DERIVATIVES, "structured"),
-        compile=s_d.get("compile", False))
-    if not isinstance(solver.compile, bool):
-        raise r.err("solver.compile", solver.compile, "true or false")
-    if solver.compile and solver.derivatives != "structured":
-        raise r.err("solver.compile", True, "solver.derivatives: structured (only its per-point functions are "
-                                            "compiled), or solver.compile: false")
+    solver = _solver_options(r, doc)
     acc_d = r.section(doc, "acceptance")
     r.unknown(acc_d, "acceptance", set(DEFAULT_ACCEPTANCE))
     acceptance = {k: r.num(acc_d, k, "acceptance", v, 0.0, strict_lo=True) for k, v in DEFAULT_ACCEPTANCE.items()}
@@ -699,6 +664,69 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     tree_root = _tree_root(r, doc.get("tree_root"), model, control, start_offset, joints_rad)
     end_fraction = None if doc.get("end_constraints") is None else \
         r.num(doc, "end_constraints", "", lo=0.0, hi=1.0, strict_lo=True)
+    resolved = _hashed_content(doc, model_file, p_d, weights, effort_measure, excitation_weight, effort_scale,
+                               model_overrides)
+    return Problem(case, str(file), model_file, perturbation, dict(p_d), t0, t1, mesh, excitation, delay, weights,
+                   terminal, (float(tws[0]), float(tws[1])), effort_scale, tendon, Bounds(joints_rad, tuple(act)),
+                   solver, acceptance, resolved, support, effort_measure, model_overrides,
+                   direction_deg=direction_deg, control=control, family=family, family_start=family_start,
+                   start_offset_rad=start_offset,
+                   excitation_effort_weight=excitation_weight, tree_root=tree_root,
+                   end_constraint_fraction=end_fraction)
+
+
+def _bounds(r: _R, doc: dict, coordinates: list[str]) -> tuple[dict, list]:
+    """``bounds``: (joint bounds (rad) by coordinate, [lower, upper] activation)."""
+    b_d = r.section(doc, "bounds")
+    r.unknown(b_d, "bounds", {"joints_deg", "activation"})
+    joints_deg = b_d.get("joints_deg", {})
+    if not isinstance(joints_deg, dict):
+        raise r.err("bounds.joints_deg", joints_deg, "a mapping coordinate: [lower, upper] (deg)")
+    joints_rad = {}
+    for k, v in joints_deg.items():
+        if k not in coordinates:
+            raise r.err(f"bounds.joints_deg.{k}", v, f"a coordinate of the model ({', '.join(coordinates)})")
+        if not (isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float)) for x in v) and v[0] < v[1]):
+            raise r.err(f"bounds.joints_deg.{k}", v, "[lower, upper] in degrees with lower < upper")
+        joints_rad[k] = (math.radians(v[0]), math.radians(v[1]))
+    act = b_d.get("activation", [0.01, 1.0])
+    if not (isinstance(act, list) and len(act) == 2 and 0 < act[0] < act[1] <= 1):
+        raise r.err("bounds.activation", act, "[lower, upper] with 0 < lower < upper <= 1")
+    return joints_rad, act
+
+
+def _solver_options(r: _R, doc: dict) -> SolverOptions:
+    """``solver``: Ipopt's options, the derivatives and whether they are compiled."""
+    s_d = r.section(doc, "solver")
+    r.unknown(s_d, "solver", {"max_iterations", "tolerance", "constraint_tolerance", "linear_solver", "hessian",
+                              "print_level", "ipopt", "derivatives", "compile"})
+    extra = s_d.get("ipopt", {})
+    if not isinstance(extra, dict):
+        raise r.err("solver.ipopt", extra, "a mapping of raw Ipopt options")
+    extra = {k: _ipopt_value(v) for k, v in extra.items()}
+    solver = SolverOptions(
+        max_iterations=r.num(s_d, "max_iterations", "solver", 1000, 0, integer=True),
+        tolerance=r.num(s_d, "tolerance", "solver", 1e-6, 0.0, strict_lo=True),
+        constraint_tolerance=r.num(s_d, "constraint_tolerance", "solver", 1e-6, 0.0, strict_lo=True),
+        linear_solver=r.choice(s_d, "linear_solver", "solver", LINEAR_SOLVERS, "mumps"),
+        hessian=r.choice(s_d, "hessian", "solver", HESSIANS, "exact"),
+        print_level=r.num(s_d, "print_level", "solver", 5, 0, 12, integer=True),
+        extra=dict(extra),
+        derivatives=r.choice(s_d, "derivatives", "solver", DERIVATIVES, "structured"),
+        compile=s_d.get("compile", False))
+    if not isinstance(solver.compile, bool):
+        raise r.err("solver.compile", solver.compile, "true or false")
+    if solver.compile and solver.derivatives != "structured":
+        raise r.err("solver.compile", True, "solver.derivatives: structured (only its per-point functions are "
+                                            "compiled), or solver.compile: false")
+    return solver
+
+
+def _hashed_content(doc: dict, model_file: str, p_d: dict, weights: dict, effort_measure: str,
+                    excitation_weight: float, effort_scale: float, model_overrides: dict) -> dict:
+    """The problem's content as the configuration hash reads it: the file's keys, the model and a trace by name
+    (with the trace's digest), the resolved weights and effort, keys at their defaults left out where their
+    absence kept earlier hashes."""
     resolved = {k: v for k, v in doc.items() if k not in ("description",)}
     resolved["model"] = Path(model_file).name
     if isinstance(resolved.get("perturbation"), dict) and "file" in resolved["perturbation"]:
@@ -714,13 +742,7 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     resolved["effort_scale"] = effort_scale
     if model_overrides:
         resolved["model_overrides"] = model_overrides
-    return Problem(case, str(file), model_file, perturbation, dict(p_d), t0, t1, mesh, excitation, delay, weights,
-                   terminal, (float(tws[0]), float(tws[1])), effort_scale, tendon, Bounds(joints_rad, tuple(act)),
-                   solver, acceptance, resolved, support, effort_measure, model_overrides,
-                   direction_deg=direction_deg, control=control, family=family, family_start=family_start,
-                   start_offset_rad=start_offset,
-                   excitation_effort_weight=excitation_weight, tree_root=tree_root,
-                   end_constraint_fraction=end_fraction)
+    return resolved
 
 
 def _tree_root(r: _R, raw, model, control, start_offset: dict, joints_rad: dict) -> str | None:
