@@ -38,7 +38,7 @@ class StateRows:
 
     @property
     def size(self) -> int:
-        return 2 * self.n_q + self.n_m * (2 if self.elastic else 1)
+        return self.ft.stop
 
 
 @dataclass(frozen=True)

@@ -13,8 +13,9 @@ right mate. On that motion
 
 ``sagittal_half`` gives the maps between the full model's columns and the half's (pelvis tx, ty, tilt and the
 right leg's seven coordinates; the right leg's 46 muscles; the right foot's seven multipliers) and the rows the
-half keeps. The muscle paths are fitted per leg, so a left path differs from its mirrored right one by up to
-0.05 mm (a property of the shipped model file): the half model takes the right leg's.
+half keeps. The muscle paths are fitted per leg, so a left path differs from its mirrored right one (0.02 mm at
+standing, up to 0.12 mm within 0.2 rad of it: a property of the shipped model file): the half model takes the
+right leg's.
 """
 from __future__ import annotations
 

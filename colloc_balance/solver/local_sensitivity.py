@@ -242,7 +242,7 @@ def parametric_sensitivity(sol, param: str) -> dict:
     ix, ith = cost_mod.SIGNALS.index("x_cm"), cost_mod.SIGNALS.index("theta_rad")
     deg = 180 / np.pi
     ixd, iom = cost_mod.SIGNALS.index("xdot_cm_s"), cost_mod.SIGNALS.index("omega_rad_s")
-    t, n_q = sol.times, ocp.model.n_q
+    t, qd = sol.times, ocp.rows.qd
     peaks = {"com_cm": _peak_derivative(t, sig[ix], sig[ixd], dsig[ix], dsig[ixd]),
              "trunk_deg": _peak_derivative(t, deg * (sig[ith] - sig[ith, 0]), deg * sig[iom],
                                            deg * (dsig[ith] - dsig[ith, 0]), deg * dsig[iom])}
@@ -250,8 +250,8 @@ def parametric_sensitivity(sol, param: str) -> dict:
                             ("ankle_dorsiflexion_deg", "ankle_dorsiflexion", 1),
                             ("ankle_plantarflexion_deg", "ankle_dorsiflexion", -1)):
         j = coords.index(c)
-        peaks[name] = _peak_derivative(t, deg * (X[j] - X[j, 0]), deg * X[n_q + j], deg * (dX[j] - dX[j, 0]),
-                                       deg * dX[n_q + j], signed)
+        peaks[name] = _peak_derivative(t, deg * (X[j] - X[j, 0]), deg * X[qd][j], deg * (dX[j] - dX[j, 0]),
+                                       deg * dX[qd][j], signed)
     out["peaks"] = {k: {"derivative": v if d["ok"] else float("nan"), "note": n if d["ok"] else note}
                     for k, (v, n) in peaks.items()}
     return out

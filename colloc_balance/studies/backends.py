@@ -3,7 +3,6 @@
 ones (``close``) or stop now (``abort``); the sweep's order, resume rule and folders do not depend on which."""
 from __future__ import annotations
 
-import multiprocessing
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -52,7 +51,10 @@ class LocalBackend:
     def abort(self):
         """Stop now: running cases are lost (their folders are written atomically, so none is
         half-written), the worker processes end within a second."""
-        for proc in multiprocessing.active_children():  # the pool's workers (the executor has no kill of its own)
+        # the executor has no kill of its own; its private process table is the only list of its workers alone
+        # (multiprocessing.active_children() would also reach children this process started otherwise, e.g. a
+        # Dask LocalCluster's)
+        for proc in list(getattr(self.pool, "_processes", {}).values()):
             proc.terminate()
         self.pool.shutdown(wait=False, cancel_futures=True)
 

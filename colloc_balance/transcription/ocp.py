@@ -590,6 +590,7 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     mesh = _mesh(problem, scheme)
     n_pts = len(mesh.times)
     n_q, n_m = model.n_q, model.n_muscles
+    rows_x = StateRows.of(model, elastic)
     standing, com0_x = _quiet_standing(problem, model, dyn, elastic, float(mesh.platform[0, 0]))
     x_scale, u_scale, state_names, control_names = _variables(model, elastic)
     free_constant = problem.delay.excitation == "free_constant"
@@ -620,7 +621,7 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
         E = ca.mtimes(ca.DM(emap), E)
     if free_constant:  # static equilibrium at t0: activation equals the constant excitation
         e0 = ca.mtimes(ca.DM(emap), e_delay) if n_e != n_m else e_delay
-        more_rows.append((X[StateRows.of(model, elastic).a, 0] - e0, np.zeros(n_m), np.zeros(n_m)))
+        more_rows.append((X[rows_x.a, 0] - e0, np.zeros(n_m), np.zeros(n_m)))
     Z = ca.vertcat(X, U, E)
 
     # ---- constraints and cost, written on the stacked point outputs P
@@ -631,7 +632,7 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     xdot, eq, ineq, signals = (P[rows[i]:rows[i + 1], :] for i in range(4))
     n_sense = n_law = 0
     if law is not None:  # sensed-signal variables, then the free excitations follow the law (last rows of g)
-        law_blocks = _law_rows(law, layout, w, signals, X, StateRows.of(model, elastic), es, feedforward)
+        law_blocks = _law_rows(law, layout, w, signals, X, rows_x, es, feedforward)
         n_sense, n_law = (b[0].numel() for b in law_blocks)
         more_rows += law_blocks
     end_rows = _end_rows(problem, signals)
@@ -645,7 +646,8 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     glue = ca.Function("glue", [w, P, params], [sum(terms.values()), g])
     objective, g_of_w, derivatives = _nlp_functions(problem, stacked, mesh, w, params, Z, glue)
 
-    lbw, ubw, w0 = _bounds_and_guess(problem, model, dyn, standing, layout, x_scale, u_scale, knot_times, law)
+    lbw, ubw, w0 = _bounds_and_guess(problem, model, dyn, standing, e_stand, layout, x_scale, u_scale, knot_times,
+                                     law)
 
     outputs = _outputs_function(point, w, X, U, E, mesh.platform, P, params, terms)
     nlp = {"x": w, "p": params, "f": objective, "g": g_of_w}
@@ -709,14 +711,15 @@ def _nlp_functions(problem: Problem, stacked: ca.Function, mesh: _Mesh, w, param
     return objective, g_of_w, None
 
 
-def _bounds_and_guess(problem: Problem, model: Model, dyn: Dynamics, standing, layout: Layout, x_scale: np.ndarray,
-                      u_scale: np.ndarray, knot_times, law) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _bounds_and_guess(problem: Problem, model: Model, dyn: Dynamics, standing, e_stand: np.ndarray, layout: Layout,
+                      x_scale: np.ndarray, u_scale: np.ndarray, knot_times,
+                      law) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(lbw, ubw, w0): the decision vector's bounds and the initial guess, quiet standing held at every point (the
-    first state ``start_offset_deg`` off it when asked; 3D: the standing feet reactions)."""
+    first state ``start_offset_deg`` off it when asked; 3D: the standing feet reactions; ``e_stand``: the free
+    excitations' standing values)."""
     elastic = problem.tendon == "elastic"
     n_q, n_m, n_pts = model.n_q, model.n_muscles, layout.n_pts
     n_e, n_e_cols, free_constant = layout.n_m, layout.n_e_cols, layout.free_constant
-    e_stand = standing.excitation[np.argmax(excitation_map(model, problem.excitation.legs), axis=0)]
     x_stand = standing.state(elastic)
     x_start = _start_state(problem, model, x_stand)
     lo_x, hi_x = _state_bounds(problem, model, elastic, x_start, n_pts, free_constant)
