@@ -92,3 +92,101 @@ def test_left_muscle_paths_are_their_right_mates_within_the_path_fits(full):
         assert np.abs(l_mt[left_m] - l_mt[half.kept_m_rows]).max() < 1e-4
         # a left muscle's arm about a left coordinate is its mate's about the right one
         np.testing.assert_allclose(arms[np.ix_(left, left_m)], arms[np.ix_(right, half.kept_m_rows)], atol=5e-4)
+
+
+# ---------------------------------------------------------------- the half model's dynamics and problem key
+PROBLEMS = Path(__file__).resolve().parent.parent / "problems" / "3d"
+
+
+def test_the_half_dynamics_are_the_full_equations_projected_on_the_symmetric_motion(full):
+    """At random symmetric states: the half's inverse dynamics, muscle and passive moments are E^T of the full
+    model's (1e-9 of the largest); its mass matrix is E^T M E, symmetric positive definite; its constraint rows are
+    the symmetric sum (twice the right foot's), and its multipliers the right foot's own wrench: J_h^T lam_h equals
+    E^T J^T E_lam lam_h."""
+    from colloc_balance.dynamics.symmetry import half_dynamics, half_model
+    from colloc_balance.dynamics.system import mass_matrix_and_bias
+
+    model, dyn, half = full
+    model_h = half_model(model, half)
+    dyn_h = half_dynamics(dyn, half, model_h)
+    assert (model_h.n_q, model_h.n_muscles, dyn_h.n_c, dyn_h.muscle_copies) == (10, 46, 7, 2)
+    assert model_h.body_weight_N == model.body_weight_N
+    E, Em, El = half.expand_q, half.expand_m, half.expand_lam
+    rng = np.random.default_rng(11)
+    mass_h, _ = mass_matrix_and_bias(dyn_h)
+    mass, _ = mass_matrix_and_bias(dyn)
+    for _ in range(3):
+        q, qd, qdd = _symmetric_states(model, half, rng)
+        qh, qdh, qddh = q[half.kept_q_rows], qd[half.kept_q_rows], qdd[half.kept_q_rows]
+        tau = np.array(dyn.inverse_dynamics(q, qd, qdd, 0.01, 0.2, 3.0)[1]).ravel()
+        tau_h = np.array(dyn_h.inverse_dynamics(qh, qdh, qddh, 0.01, 0.2, 3.0)[1]).ravel()
+        np.testing.assert_allclose(tau_h, E.T @ tau, atol=1e-9 * np.abs(tau).max())
+        ft = rng.uniform(0.0, 1.0, half.n_m)
+        mm = np.array(dyn.muscle_moments(q, Em @ ft)).ravel()
+        np.testing.assert_allclose(np.array(dyn_h.muscle_moments(qh, ft)).ravel(), E.T @ mm,
+                                   atol=1e-9 * np.abs(mm).max())
+        m_h = np.array(mass_h(qh))
+        np.testing.assert_allclose(m_h, E.T @ np.array(mass(q)) @ E, atol=1e-9 * np.abs(m_h).max())
+        assert np.linalg.eigvalsh(0.5 * (m_h + m_h.T)).min() > 0
+        phi, jac = (np.array(v) for v in dyn.constraints(q))
+        phi_h, jac_h = (np.array(v) for v in dyn_h.constraints(qh))
+        np.testing.assert_allclose(phi_h.ravel(), 2 * phi.ravel()[:7], atol=1e-12)
+        lam = rng.normal(0.0, 300.0, 7)
+        np.testing.assert_allclose(jac_h.T @ lam, E.T @ jac.T @ El @ lam, atol=1e-9 * np.abs(jac_h.T @ lam).max())
+
+
+def test_symmetry_key_auto_picks_the_half_only_where_the_motion_stays_symmetric():
+    from colloc_balance.problem.problem_file import ProblemFileError, load_problem
+
+    backward = load_problem(PROBLEMS / "set1_com.yaml")
+    assert backward.symmetry == "sagittal" and backward.resolved["symmetry"] == "sagittal"
+    whole = load_problem(PROBLEMS / "set1_com.yaml", {"symmetry": "none"})
+    assert whole.symmetry == "none" and "symmetry" not in whole.resolved
+    assert whole.config_hash() != backward.config_hash()  # another NLP, its own hash
+    # the whole model's problems keep their hashes whether the key is written or not
+    sideways = load_problem(PROBLEMS / "sideways_right.yaml")
+    assert sideways.symmetry == "none"
+    assert load_problem(PROBLEMS / "sideways_right.yaml", {"symmetry": "auto"}).config_hash() == sideways.config_hash()
+    for overrides, why in (({"perturbation.direction_deg": 90}, "sagittal axis"),
+                           ({"excitation.legs": "independent"}, "independent"),
+                           ({"bounds.joints_deg": {"knee_flexion_r": [-5.0, 60.0]}}, "bounds.joints_deg"),
+                           ({"model_overrides": {"strength_scale_of": {"soleus_r": 0.5}}}, "mirror images")):
+        assert load_problem(PROBLEMS / "set1_com.yaml", overrides).symmetry == "none", overrides
+        with pytest.raises(ProblemFileError, match=f"symmetry.*{why}"):
+            load_problem(PROBLEMS / "set1_com.yaml", {**overrides, "symmetry": "sagittal"})
+    both = {"bounds.joints_deg": {"knee_flexion_r": [-5.0, 60.0], "knee_flexion_l": [-5.0, 60.0]}}
+    assert load_problem(PROBLEMS / "set1_com.yaml", both).symmetry == "sagittal"
+    with pytest.raises(ProblemFileError, match="symmetry.*one of auto, sagittal, none"):
+        load_problem(PROBLEMS / "set1_com.yaml", {"symmetry": "mirror"})
+    with pytest.raises(ProblemFileError, match="symmetry.*sagittal"):
+        load_problem(PROBLEMS.parent / "set1_com.yaml", {"symmetry": "sagittal"})
+
+
+def test_the_half_nlp_read_on_the_whole_model_is_the_whole_nlp_at_the_mirrored_point():
+    """The half OCP's default guess mirrored onto the whole OCP: the whole model's cost terms there are the half's
+    (effort counted for both legs) to 1e-6, and the whole NLP's constraints are met as well as the half's are, up to
+    the left paths' fits (their residual rows are the only ones that differ)."""
+    from dataclasses import replace
+
+    import casadi as ca
+
+    from colloc_balance.problem.problem_file import load_problem
+    from colloc_balance.solver.ipopt import solution_from_vectors
+    from colloc_balance.solver.whole_model import on_whole_model
+    from colloc_balance.transcription.ocp import build_ocp
+
+    problem = load_problem(PROBLEMS / "set1_com.yaml", {"mesh.convergence.enabled": False}).with_intervals(6)
+    half_ocp = build_ocp(problem)
+    assert half_ocp.half is not None and half_ocp.model.n_q == 10
+    rng = np.random.default_rng(3)
+    w = half_ocp.w0 * (1 + 0.01 * rng.normal(size=half_ocp.w0.size))  # off the standing guess a little
+    sol = solution_from_vectors(half_ocp, problem, w, np.zeros(half_ocp.lbg.size), np.zeros(w.size))
+    whole = on_whole_model(sol)
+    assert whole.ocp.half is None and whole.ocp.model.n_q == 20 and whole.reduced is sol
+    for k, v in sol.terms.items():
+        assert whole.terms[k] == pytest.approx(v, rel=1e-6, abs=1e-9), k
+    g = lambda ocp, w: np.array(ca.Function("g", [ocp.nlp["x"], ocp.nlp["p"]], [ocp.nlp["g"]])(
+        w, ocp.parameters(problem))).ravel()  # noqa: E731
+    viol = lambda ocp, w: np.maximum(ocp.lbg - g(ocp, w), g(ocp, w) - ocp.ubg).max()  # noqa: E731
+    assert viol(whole.ocp, whole.w) <= viol(half_ocp, w) * 1.01 + 1e-3
+    np.testing.assert_allclose(whole.q, half_ocp.half.expand_q @ sol.q)

@@ -103,3 +103,149 @@ def sagittal_half(model) -> SagittalHalf:
                         kept_q_rows=np.array([coords.index(c) for c in half_coords]),
                         kept_m_rows=np.array([names.index(n) for n in right_m]),
                         kept_c_rows=np.arange(n_r))
+
+
+def symmetry_obstacle(model, direction_deg: float, legs: str | None, feedback: bool, start_offset_rad: dict,
+                      joint_bounds_rad: dict, force_band: bool, tree_root: str | None) -> str:
+    """Why a problem's motion need not stay symmetric ("" when it does): the half model needs a 3D model with the
+    pelvis-rooted tree and mirror-equal legs, a platform moving along the sagittal axis (direction 0 or 180 deg),
+    identical excitations between legs, an open-loop control, and bounds and start offsets equal on both legs."""
+    if not model.is_3d:
+        return "the model is sagittal (one lumped leg)"
+    if tree_root is not None:
+        return f"the tree is rooted at {tree_root} (tree_root), not at the pelvis"
+    if direction_deg not in (0.0, 180.0):
+        return f"the platform moves at {direction_deg:g} deg, not along the sagittal axis (0 or 180 deg)"
+    if legs != "identical":
+        return "the legs' excitations are independent (excitation.legs)"
+    if feedback:
+        return "the control is a feedback law (its signals are defined on the whole model)"
+    if force_band:
+        return "support.vertical_force_band_N bounds the two feet's total force"
+    for key, values in (("start_offset_deg", start_offset_rad), ("bounds.joints_deg", joint_bounds_rad)):
+        bad = _asymmetric_entries(model, values)
+        if bad:
+            return f"{key} differs between the legs or moves the pelvis sideways ({', '.join(bad)})"
+    try:
+        sagittal_half(model)
+    except ValueError as exc:
+        return str(exc)
+    bad = mirror_mismatches(model)
+    return f"the model's legs are not mirror images ({', '.join(bad[:4])})" if bad else ""
+
+
+def _asymmetric_entries(model, values: dict) -> list[str]:
+    """Coordinates of ``values`` (name -> value) that break the mirror symmetry: a lateral pelvis coordinate, or a
+    leg coordinate whose mate has another value (a missing mate means the model's own value, so it differs)."""
+    bad = [c for c in values if c in PELVIS_LATERAL]
+    for c, v in values.items():
+        mate = _mate(c) if c.endswith("_r") else (c[:-2] + "_r" if c.endswith("_l") else None)
+        if mate is not None and values.get(mate) != v:
+            bad.append(c)
+    return sorted(set(bad))
+
+
+def mirror_mismatches(model, rel_tol: float = 1e-9) -> list[str]:
+    """Right/left pairs whose constants differ (muscle parameters, joint ranges and defaults, body masses)."""
+    def differ(a: float, b: float) -> bool:
+        return abs(a - b) > rel_tol * max(1.0, abs(a), abs(b))
+
+    out = []
+    muscles = {m.name: m for m in model.muscles}
+    for name, m in muscles.items():
+        o = muscles.get(_mate(name)) if name.endswith("_r") else None
+        if o is not None and any(differ(getattr(m, k), getattr(o, k)) for k in (
+                "max_isometric_force_N", "optimal_fiber_length_m", "tendon_slack_length_m", "pennation_angle_rad",
+                "max_contraction_velocity_lopt_per_s")):
+            out.append(name)
+    joints = {j.coordinate: j for j in model.joints}
+    for c, j in joints.items():
+        o = joints.get(_mate(c)) if c.endswith("_r") else None
+        if o is not None and (differ(j.default_rad, o.default_rad)
+                              or any(differ(x, y) for x, y in zip(j.range_rad, o.range_rad))):
+            out.append(c)
+    bodies = {b.name: b for b in model.bodies}
+    for n, b in bodies.items():
+        o = bodies.get(_mate(n)) if n.endswith("_r") else None
+        if o is not None and differ(b.mass_kg, o.mass_kg):
+            out.append(n)
+    return out
+
+
+def half_model(model, half: SagittalHalf):
+    """The half as a ``Model``: the half's coordinates (their joints), the right leg's muscles and the right foot.
+    Its bodies stay the whole body's (body weight and its scales unchanged); its dynamics are ``half_dynamics``,
+    never the tree of these joints."""
+    from dataclasses import replace
+
+    joints = {j.coordinate: j for j in model.joints}
+    muscles = {m.name: m for m in model.muscles}
+    return replace(model, name=f"{model.name} (sagittal half)",
+                   joints=tuple(joints[c] for c in half.coordinates),
+                   muscles=tuple(muscles[n] for n in half.muscles), feet=(model.feet[0],))
+
+
+def half_dynamics(dyn, half: SagittalHalf, model_h):
+    """The half model's ``Dynamics``: the full model's Functions on the symmetric motion q = E q_h, projected with
+    E^T (the mass matrix E^T M E, the generalised forces E^T tau: the equations of the symmetric motion by
+    d'Alembert's principle). Muscle states and rates are the right leg's; the feet constraints are the symmetric sum
+    E_lam^T phi(E q_h), whose Jacobian E_lam^T J E times the right foot's own multipliers is the projected reaction,
+    so the half's multipliers are the right foot's wrench. Each muscle stands for its pair in the effort
+    (``muscle_copies`` 2)."""
+    import casadi as ca
+
+    from colloc_balance.dynamics import constraints
+    from colloc_balance.dynamics.system import Dynamics
+
+    n_q, n_m, n_c = half.n_q, half.n_m, half.expand_lam.shape[1]
+    e_q, e_m, e_lam = ca.DM(half.expand_q), ca.DM(half.expand_m), ca.DM(half.expand_lam)
+    keep = [int(i) for i in half.kept_m_rows]
+    q, qd, qdd = ca.SX.sym("q", n_q), ca.SX.sym("qd", n_q), ca.SX.sym("qdd", n_q)
+    xp, vp, ap = ca.SX.sym("xp"), ca.SX.sym("vp"), ca.SX.sym("ap")
+    a, ft, dft, e = (ca.SX.sym(n, n_m) for n in ("a", "ft_n", "dft_n", "e"))
+    l_in, v_in, lam = ca.SX.sym("l_mt", n_m), ca.SX.sym("v_mt", n_m), ca.SX.sym("lam", n_c)
+    fq, fqd, fqdd = e_q @ q, e_q @ qd, e_q @ qdd
+    mirror = lambda v: e_m @ v  # noqa: E731  (each right muscle's value for its left mate too)
+    args, names = [q, qd, qdd, xp, vp, ap], ["q", "qd", "qdd", "xp", "vp", "ap"]
+
+    def fn(name, inputs, in_names, outputs, out_names):
+        return ca.Function(name, inputs, outputs, in_names, out_names)
+
+    pf, tau = dyn.inverse_dynamics(fq, fqd, fqdd, xp, vp, ap)
+    l_mt, v_mt, _ = dyn.paths(fq, fqd)
+    l_r, v_r = l_mt[keep], v_mt[keep]
+    res, lmn, vmn = dyn.contraction(mirror(a), mirror(ft), mirror(dft), mirror(l_in), mirror(v_in))
+    phi = e_lam.T @ dyn.constraints(fq)[0]
+    planes = [dyn.sole_planes[0]]
+    out = Dynamics(
+        model_h,
+        fn("inverse_dynamics", args, names, [pf, e_q.T @ tau], ["platform_force", "joint_moments"]),
+        None, None,
+        fn("com", args, names, list(dyn.com(fq, fqd, fqdd, xp, vp, ap)), ["position", "velocity", "acceleration"]),
+        fn("hat", [q, qd], ["q", "qd"], list(dyn.hat(fq, fqd)), ["theta", "omega"]),
+        fn("paths", [q, qd], ["q", "qd"], [l_r, v_r, -ca.jacobian(l_r, q).T], ["l_mt", "v_mt", "moment_arms"]),
+        fn("contraction", [a, ft, dft, l_in, v_in], ["a", "ft_n", "dft_n", "l_mt", "v_mt"],
+           [res[keep], lmn[keep], vmn[keep]], ["residual", "lm_n", "vm_n"]),
+        fn("tendon_force_rate", [a, ft, l_in, v_in], ["a", "ft_n", "l_mt", "v_mt"],
+           [dyn.tendon_force_rate(mirror(a), mirror(ft), mirror(l_in), mirror(v_in))[keep]], ["dft_n"]),
+        fn("rigid_tendon_force", [a, l_in, v_in], ["a", "l_mt", "v_mt"],
+           [dyn.rigid_tendon_force(mirror(a), mirror(l_in), mirror(v_in))[keep]], ["ft_n"]),
+        fn("muscle_moments", [q, ft], ["q", "ft_n"], [e_q.T @ dyn.muscle_moments(fq, mirror(ft))],
+           ["joint_moments"]),
+        fn("passive", [q, qd], ["q", "qd"], [e_q.T @ dyn.passive(fq, fqd)], ["joint_moments"]),
+        fn("activation_rate", [e, a], ["e", "a"], [dyn.activation_rate(mirror(e), mirror(a))[keep]], ["adot"]),
+        fn("energy", [q, qd, xp, vp], ["q", "qd", "xp", "vp"], list(dyn.energy(fq, fqd, xp, vp)),
+           ["kinetic", "potential"]),
+        fn("origins", [q, xp], ["q", "xp"], [dyn.origins(fq, xp)], ["origins"]),
+        dyn.max_forces_N[keep],
+        constraints=fn("constraints", [q], ["q"], [phi, ca.jacobian(phi, q)], ["phi", "J"]),
+        constraint_bias=fn("constraint_bias", [q, qd], ["q", "qd"], [e_lam.T @ dyn.constraint_bias(fq, fqd)],
+                           ["dJ_qd"]),
+        constraint_acceleration=fn("constraint_acceleration", args[:3], names[:3],
+                                   [e_lam.T @ dyn.constraint_acceleration(fq, fqd, fqdd)], ["residual"]),
+        foot_support=fn("foot_support", [lam], ["lam"], [constraints.support_margins(model_h, planes, lam)],
+                        ["margins"]),
+        foot_cop=fn("foot_cop", [lam], ["lam"], [constraints.centers_of_pressure(model_h, planes, lam)], ["cop"]),
+        hat_pitch_roll=fn("hat_pitch_roll", [q], ["q"], [dyn.hat_pitch_roll(fq)], ["pitch_roll"]),
+        sole_planes=planes, muscle_copies=2)
+    return out

@@ -68,6 +68,8 @@ class Dynamics:
     sole_planes: list | None = None
     #: a tree rooted at a foot: (q, qd, qdd, xp, vp, ap, lam) -> the whole body's balance, 6 rows (N, N m; = 0)
     balance: ca.Function | None = None
+    #: muscles each muscle stands for in the effort: 2 in the symmetric half model (``dynamics.symmetry``)
+    muscle_copies: int = 1
 
     @property
     def n_c(self) -> int:

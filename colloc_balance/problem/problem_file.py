@@ -19,6 +19,7 @@ from typing import Any
 
 import yaml
 
+from colloc_balance.model.overrides import apply_overrides
 from colloc_balance.model.schema import shown_value
 from colloc_balance.problem import perturbation as pert
 from colloc_balance.problem.control import Control, parse_control
@@ -42,6 +43,8 @@ START_ONLY_KEYS = frozenset({"family_start"})
 #: ``family_start``: ``together`` (every profile from ``control.start`` at once, one fit of the shared gains) or
 #: ``alone`` (every profile solved alone first, into OUT/<case>/alone/, then the family from those optima)
 FAMILY_STARTS = ("together", "alone")
+#: ``symmetry``: auto (the half model wherever the motion stays symmetric), sagittal (insist on it), none
+SYMMETRIES = ("auto", "sagittal", "none")
 LINEAR_SOLVERS = ("mumps", "ma27", "ma57", "ma77", "ma86", "ma97")
 #: Effort measures (``effort.measure``): sum_j a_j^2, sum_j a_j^3, or sum_j w_j a_j^2 with w_j the
 #: muscle volume (max isometric force x optimal fibre length) normalised to sum to the muscle count.
@@ -210,6 +213,9 @@ class Problem:
     #: |CoM velocity| and |trunk angle| within this fraction of their ``acceptance`` limits; None (the default):
     #: only the terminal cost terms pull the end toward standing
     end_constraint_fraction: float | None = None
+    #: ``sagittal``: solved on the model's symmetric half (``dynamics.symmetry``), reported on the whole model;
+    #: ``none``: the whole model
+    symmetry: str = "none"
 
     def end_constraint_limits(self) -> dict | None:
         """The bounds ``end_constraints`` puts on the last point: that fraction of the ``acceptance`` limits of the
@@ -571,7 +577,7 @@ def _family(r: _R, raw, base: dict, direction_deg: float, control: Control, mode
 TOP_KEYS = {"format", "case", "model", "perturbation", "window_s", "mesh", "excitation", "delay", "weights",
             "terminal_weights", "terminal_window_s", "effort_scale", "muscle", "bounds", "solver", "acceptance",
             "support", "effort", "model_overrides", "description", "control", "perturbations", "start_offset_deg",
-            "tree_root", "end_constraints", "family_start"}
+            "tree_root", "end_constraints", "family_start", "symmetry"}
 
 
 def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
@@ -664,15 +670,21 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     tree_root = _tree_root(r, doc.get("tree_root"), model, control, start_offset, joints_rad)
     end_fraction = None if doc.get("end_constraints") is None else \
         r.num(doc, "end_constraints", "", lo=0.0, hi=1.0, strict_lo=True)
+    symmetry = _symmetry(r, doc.get("symmetry", "auto"), apply_overrides(model, model_overrides), direction_deg,
+                         excitation.legs, control.feedback, start_offset, joints_rad,
+                         support.vertical_force_band_N is not None, tree_root)
     resolved = _hashed_content(doc, model_file, p_d, weights, effort_measure, excitation_weight, effort_scale,
                                model_overrides)
+    resolved.pop("symmetry", None)
+    if symmetry == "sagittal":  # the half model is another NLP: its own hash (the whole model's keep theirs)
+        resolved["symmetry"] = symmetry
     return Problem(case, str(file), model_file, perturbation, dict(p_d), t0, t1, mesh, excitation, delay, weights,
                    terminal, (float(tws[0]), float(tws[1])), effort_scale, tendon, Bounds(joints_rad, tuple(act)),
                    solver, acceptance, resolved, support, effort_measure, model_overrides,
                    direction_deg=direction_deg, control=control, family=family, family_start=family_start,
                    start_offset_rad=start_offset,
                    excitation_effort_weight=excitation_weight, tree_root=tree_root,
-                   end_constraint_fraction=end_fraction)
+                   end_constraint_fraction=end_fraction, symmetry=symmetry)
 
 
 def _bounds(r: _R, doc: dict, coordinates: list[str]) -> tuple[dict, list]:
@@ -743,6 +755,23 @@ def _hashed_content(doc: dict, model_file: str, p_d: dict, weights: dict, effort
     if model_overrides:
         resolved["model_overrides"] = model_overrides
     return resolved
+
+
+def _symmetry(r: _R, raw, model, direction_deg: float, legs, feedback: bool, start_offset: dict, joints_rad: dict,
+              force_band: bool, tree_root) -> str:
+    """``symmetry`` resolved: ``sagittal`` (solved on the model's symmetric half) or ``none``. ``auto`` is sagittal
+    wherever the motion stays symmetric (``dynamics.symmetry.symmetry_obstacle``); ``sagittal`` where it does not
+    is refused, saying why."""
+    if raw not in SYMMETRIES:
+        raise r.err("symmetry", raw, f"one of {', '.join(SYMMETRIES)}")
+    if raw == "none":
+        return "none"
+    from colloc_balance.dynamics.symmetry import symmetry_obstacle
+
+    why = symmetry_obstacle(model, direction_deg, legs, feedback, start_offset, joints_rad, force_band, tree_root)
+    if why and raw == "sagittal":
+        raise r.err("symmetry", raw, f"auto or none: the motion need not stay symmetric, as {why}")
+    return "none" if why else "sagittal"
 
 
 def _tree_root(r: _R, raw, model, control, start_offset: dict, joints_rad: dict) -> str | None:

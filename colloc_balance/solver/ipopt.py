@@ -112,6 +112,9 @@ class Solution:
     mesh_convergence: dict | None = None
     #: a feedback solve's own start (``feedback_start``): the open-loop solve it was fitted to
     start: dict = field(default_factory=dict)
+    #: a solution of the whole model read off its symmetric half (``whole_model.on_whole_model``): that half's
+    #: own solution, whose vectors warm-start and are stored; None otherwise
+    reduced: "Solution | None" = None
 
     @property
     def rows(self) -> StateRows:
@@ -154,6 +157,7 @@ class Solver:
 
     def solve(self, problem: Problem | None = None, guess: "Solution | None" = None) -> Solution:
         ocp = self.ocp
+        guess = nlp_solution(guess)
         problem = problem or ocp.problem
         p = ocp.parameters(problem)
         args = dict(x0=ocp.w0, p=p, lbx=ocp.lbw, ubx=ocp.ubw, lbg=ocp.lbg, ubg=ocp.ubg)
@@ -251,6 +255,11 @@ def make_solution(ocp: OCP, problem: Problem, res: dict, stats: dict, wall: floa
         history={k: list(stats.get("iterations", {}).get(k, [])) for k in ("obj", "inf_pr", "inf_du")})
 
 
+def nlp_solution(sol: "Solution | None") -> "Solution | None":
+    """The solution of the NLP that was solved: a whole-model reading's half (``Solution.reduced``), else ``sol``."""
+    return sol.reduced if sol is not None and sol.reduced is not None else sol
+
+
 def solution_from_vectors(ocp: OCP, problem: Problem, w, lam_g, lam_x, status: str = "Solve_Succeeded") -> Solution:
     """A Solution of ``ocp`` read from stored primal-dual vectors (e.g. a finished case's solution.npz), to be
     carried to another mesh; its objective is re-evaluated, its iterations and time are 0."""
@@ -265,6 +274,7 @@ def solve_on_mesh(problem: Problem, guess: Solution | None = None, print_level: 
     The guess's NLP is reused when only the weights differ; a guess of another NLP of the same size (other
     bounds or options) warm-starts this one's; a guess of another size (other mesh, model or control) cannot
     and raises ValueError rather than being dropped."""
+    guess = nlp_solution(guess)
     same = (guess is not None and guess.ocp.problem.resolved_without_weights() == problem.resolved_without_weights()
             and np.array_equal(guess.ocp.nodes, _mesh(problem, SCHEMES[problem.mesh.scheme]).nodes))
     ocp = guess.ocp if same else build_ocp(problem)

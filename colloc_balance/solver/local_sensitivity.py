@@ -91,6 +91,9 @@ def _distance(value: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 
 def solution_derivative(sol, name: str) -> dict:
     """dw/dp and the KKT bookkeeping for the parameter ``name`` (of cost.PARAMETER_NAMES)."""
+    from colloc_balance.solver.ipopt import nlp_solution
+
+    sol = nlp_solution(sol)  # the NLP's own multipliers (a whole-model reading of a half has none)
     ocp = sol.ocp
     i = cost_mod.PARAMETER_NAMES.index(name)
     p = np.array(ocp.parameters(sol.problem), float).ravel()
@@ -219,6 +222,9 @@ def parametric_sensitivity(sol, param: str) -> dict:
     (per unit of the parameter, in the units of each figure)."""
     if param not in PARAMETERS:
         raise ValueError(f"exact sensitivities exist for the NLP's parameters {sorted(PARAMETERS)}, not {param!r}")
+    from colloc_balance.solver.ipopt import nlp_solution
+
+    sol = nlp_solution(sol)
     ocp = sol.ocp
     d = solution_derivative(sol, PARAMETERS[param])
     weak = d["weak_bounds"] + d["weak_inequalities"]

@@ -2,8 +2,9 @@
 from __future__ import annotations
 
 from colloc_balance.problem.problem_file import Problem
-from colloc_balance.solver.ipopt import Solution, solve_on_mesh
+from colloc_balance.solver.ipopt import Solution, nlp_solution, solve_on_mesh
 from colloc_balance.solver.refinement import solve_converged
+from colloc_balance.solver.whole_model import on_whole_model
 
 
 def solve(problem: Problem, guess: Solution | None = None, print_level: int | None = None,
@@ -14,7 +15,12 @@ def solve(problem: Problem, guess: Solution | None = None, print_level: int | No
     agree (``refinement.solve_converged``); ``converge=False`` solves the problem's mesh only
     (``ipopt.solve_on_mesh``: the guess's NLP is reused when only the weights differ; a guess of another
     size cannot warm-start it and raises ValueError). ``checkpoint`` (``checkpoint.Checkpoint``): the mesh
-    loop saves every mesh there and resumes from it."""
+    loop saves every mesh there and resumes from it. A problem solved on the model's symmetric half
+    (``symmetry: sagittal``) is returned read on the whole model (``whole_model.on_whole_model``), the half's own
+    solution as its ``reduced``; a guess of either kind starts it."""
+    guess = nlp_solution(guess)
     if converge or (converge is None and problem.mesh.convergence.enabled):
-        return solve_converged(problem, guess=guess, print_level=print_level, log=log, checkpoint=checkpoint)
-    return solve_on_mesh(problem, guess, print_level)
+        sol = solve_converged(problem, guess=guess, print_level=print_level, log=log, checkpoint=checkpoint)
+    else:
+        sol = solve_on_mesh(problem, guess, print_level)
+    return on_whole_model(sol)

@@ -43,11 +43,14 @@ def solve_with_fallback(problem: Problem, cold, warm_factory, guess, label: str)
 def write_checked_case(out, problem: Problem, sol, attempts: list) -> dict:
     """Forward re-check and the atomic case folder, with the primal-dual solution for warm starts."""
     from colloc_balance.output.results import write_case
+    from colloc_balance.solver.ipopt import nlp_solution
+    from colloc_balance.solver.whole_model import on_whole_model
     from colloc_balance.verify.checks import run_checks
 
-    return write_case(out, sol, run_checks(sol), problem.config_hash(), attempts,
-                      extra_files={"solution.npz": {"w": sol.w, "lam_g": sol.lam_g, "lam_x": sol.lam_x,
-                                                    "nodes_s": sol.ocp.nodes}})
+    shown, nlp = on_whole_model(sol), nlp_solution(sol)  # checked and reported on the whole model
+    return write_case(out, shown, run_checks(shown), problem.config_hash(), attempts,
+                      extra_files={"solution.npz": {"w": nlp.w, "lam_g": nlp.lam_g, "lam_x": nlp.lam_x,
+                                                    "nodes_s": nlp.ocp.nodes}})
 
 
 def run_case(problem: Problem | str | Path, out_dir: str | Path, guess: Solution | None = None,
@@ -80,7 +83,10 @@ def case_checkpoint(out_dir: Path, problem: Problem, guess: Solution | None):
 
     if not problem.mesh.convergence.enabled:
         return None
-    start = "default guess" if guess is None else "guess " + hashlib.sha256(guess.w.tobytes()).hexdigest()[:16]
+    from colloc_balance.solver.ipopt import nlp_solution
+
+    start = "default guess" if guess is None else \
+        "guess " + hashlib.sha256(nlp_solution(guess).w.tobytes()).hexdigest()[:16]
     return Checkpoint(checkpoint_folder(out_dir, problem.case), f"{problem.config_hash()} start={start}")
 
 

@@ -45,6 +45,7 @@ from colloc_balance.dynamics.state import ControlRows, StateRows
 from colloc_balance.model.overrides import apply_overrides
 from colloc_balance.model.schema import Model, load_model
 from colloc_balance.dynamics import constraints as constraints_mod
+from colloc_balance.dynamics import symmetry as symmetry_mod
 from colloc_balance.dynamics import contact
 from colloc_balance.problem.problem_file import Problem, Support
 from colloc_balance.transcription.standing import StandingSolution, solve_standing
@@ -196,6 +197,8 @@ class OCP:
     #: constraint rows of the end criteria (``end_constraints``), the very last rows of g: CoM displacement (cm),
     #: CoM velocity (cm/s) and trunk angle (rad) at the last point; 0 without them
     n_end_rows: int = 0
+    #: the maps to the full model when this NLP is the model's symmetric half (``dynamics.symmetry``), else None
+    half: object = None
 
     @property
     def elastic(self) -> bool:
@@ -292,7 +295,7 @@ def _point_function(model: Model, dyn: Dynamics, elastic: bool, com0_x: float, s
         extra = ca.vertcat(cop, force[0], force[1], com_p[0] - xp, com_p[1])
     xdot = ca.vertcat(qd, qdd, dyn.activation_rate(e, a), dft if elastic else ca.SX.zeros(0))
     theta, omega = dyn.hat(q, qd)
-    effort = cost_mod.effort_sum(a, effort_measure, cost_mod.effort_weights(model, effort_measure))
+    effort = cost_mod.effort_sum(a, effort_measure, dyn.muscle_copies * cost_mod.effort_weights(model, effort_measure))
     signals = ca.vertcat(100 * signals_x, theta, omega, effort)
     return ca.Function("point", [x, u, e, plat], [xdot, eq, ineq, signals, extra],
                        ["x", "u", "e", "plat"], ["xdot", "eq", "ineq", "signals", "extra"])
@@ -581,10 +584,17 @@ def problem_model(problem: Problem) -> Model:
     return model
 
 
-def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None = None) -> OCP:
-    """Transcribe ``problem`` into an NLP (not yet solved)."""
+def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None = None,
+              whole: bool = False) -> OCP:
+    """Transcribe ``problem`` into an NLP (not yet solved): on the symmetric half of the model when the problem
+    says so (``symmetry``, ``dynamics.symmetry``), unless ``whole`` (the full model, as results are reported on)."""
     model = model or problem_model(problem)
     dyn = dyn or build_dynamics(model)
+    half = None
+    if problem.symmetry == "sagittal" and not whole:
+        half = symmetry_mod.sagittal_half(model)
+        model = symmetry_mod.half_model(model, half)
+        dyn = symmetry_mod.half_dynamics(dyn, half, model)
     elastic = problem.tendon == "elastic"
     scheme = SCHEMES[problem.mesh.scheme]
     mesh = _mesh(problem, scheme)
@@ -642,7 +652,8 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     quad_window_s = scheme.quadrature_weights(mesh.nodes, problem.t_start_s, problem.t_end_s)
     quad_terminal_s = scheme.quadrature_weights(mesh.nodes, *problem.terminal_window_s)
     params = ca.MX.sym("p", len(cost_mod.PARAMETER_NAMES))
-    terms = _cost(problem, scheme, mesh, signals, quad_window_s, quad_terminal_s, params, law, layout, w, E)
+    terms = _cost(problem, scheme, mesh, signals, quad_window_s, quad_terminal_s, params, law, layout, w, E,
+                  dyn.muscle_copies)
     glue = ca.Function("glue", [w, P, params], [sum(terms.values()), g])
     objective, g_of_w, derivatives = _nlp_functions(problem, stacked, mesh, w, params, Z, glue)
 
@@ -656,9 +667,9 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
                lbw=lbw, ubw=ubw, lbg=lbg, ubg=ubg, w0=w0, outputs=outputs, quad_window_s=quad_window_s,
                quad_terminal_s=quad_terminal_s, knot_times=knot_times, com0_x_m=com0_x, state_names=state_names,
                control_names=control_names, derivatives=derivatives,
-               effort_w=cost_mod.effort_weights(model, problem.effort_measure), excitation_map=emap,
+               effort_w=dyn.muscle_copies * cost_mod.effort_weights(model, problem.effort_measure), excitation_map=emap,
                extra_names=extra_names(model), feedback=law, n_law_rows=n_law, n_sense_rows=n_sense,
-               term_names=tuple(terms), n_end_rows=0 if end_rows is None else END_ROWS)
+               term_names=tuple(terms), n_end_rows=0 if end_rows is None else END_ROWS, half=half)
 
 
 def _feedback_law(problem: Problem, model: Model, dyn: Dynamics, scheme, mesh: _Mesh, standing, representative):
@@ -684,9 +695,9 @@ def _law_rows(law, layout: Layout, w, signals, X, r: StateRows, es, feedforward:
 
 
 def _cost(problem: Problem, scheme, mesh: _Mesh, signals, quad_window_s, quad_terminal_s, params, law,
-          layout: Layout, w, E) -> dict:
+          layout: Layout, w, E, muscle_copies: int = 1) -> dict:
     """Every term of J (formulation section 6), plus a feedback law's feedforward effort and gain price and the
-    excitation effort when the problem asks for them."""
+    excitation effort when the problem asks for them (each muscle's excitation counted ``muscle_copies`` times)."""
     terms = cost_mod.cost_terms({name: signals[i, :] for i, name in enumerate(cost_mod.SIGNALS)}, quad_window_s,
                                 quad_terminal_s, params)
     if law is not None and law.control.has_feedforward:
@@ -695,7 +706,8 @@ def _cost(problem: Problem, scheme, mesh: _Mesh, signals, quad_window_s, quad_te
     if law is not None and law.control.gain_weight > 0 and law.n_gains:
         terms["gain_price"] = _gain_price(law, layout.gains(w))
     if problem.excitation_effort_weight > 0:
-        terms["excitation_effort"] = _excitation_effort(E, quad_window_s, params, problem.excitation_effort_weight)
+        terms["excitation_effort"] = _excitation_effort(E, quad_window_s, params,
+                                                        muscle_copies * problem.excitation_effort_weight)
     return terms
 
 
