@@ -45,9 +45,11 @@ def _standing_solution(problem_file: Path, overrides: dict):
     from colloc_balance.solver.ipopt import solution_from_vectors
     from colloc_balance.transcription.ocp import build_ocp
 
+    from colloc_balance.solver.whole_model import on_whole_model
+
     problem = load_problem(problem_file, overrides)
-    ocp = build_ocp(problem)
-    return solution_from_vectors(ocp, problem, ocp.w0, np.zeros(ocp.lbg.size), np.zeros(ocp.lbw.size))
+    ocp = build_ocp(problem)  # the 3D case: the symmetric half, read on the whole model as results are
+    return on_whole_model(solution_from_vectors(ocp, problem, ocp.w0, np.zeros(ocp.lbg.size), np.zeros(ocp.lbw.size)))
 
 
 @pytest.mark.parametrize("problem_file, overrides, views", [

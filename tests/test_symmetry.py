@@ -190,3 +190,61 @@ def test_the_half_nlp_read_on_the_whole_model_is_the_whole_nlp_at_the_mirrored_p
     viol = lambda ocp, w: np.maximum(ocp.lbg - g(ocp, w), g(ocp, w) - ocp.ubg).max()  # noqa: E731
     assert viol(whole.ocp, whole.w) <= viol(half_ocp, w) * 1.01 + 1e-3
     np.testing.assert_allclose(whole.q, half_ocp.half.expand_q @ sol.q)
+
+
+@pytest.fixture(scope="module", params=["set1_com", "set1_trunk"])
+def half_optimum(request):
+    """The half model's optimum on 8 intervals (free excitations: the spline's knots are closer than that mesh)."""
+    from colloc_balance.problem.problem_file import load_problem
+    from colloc_balance.solver.solve import solve
+
+    problem = load_problem(PROBLEMS / f"{request.param}.yaml", {"mesh.convergence.enabled": False,
+                                                                "excitation.parameterisation": "mesh"})
+    whole = solve(problem.with_intervals(8), print_level=0)
+    assert whole.success, whole.status
+    return whole
+
+
+@pytest.mark.slow(seconds=120)
+def test_the_half_optimum_meets_the_whole_models_kkt_conditions(half_optimum):
+    """At the mirrored half optimum, with the half's multipliers mirrored, the whole NLP's Lagrangian gradient
+    vanishes on the lateral pelvis variables (to rounding, 1e-9 of the objective's gradient) and on every other
+    variable to the left paths' fits (measured 5e-5 of it on set1_com; limit 1e-3); the whole reading's cost is the
+    half's to rounding."""
+    from colloc_balance.solver.local_sensitivity import _derivative_functions, _sparse
+    from colloc_balance.solver.whole_model import variable_map, whole_multipliers
+
+    whole, half = half_optimum, half_optimum.reduced
+    assert half is not None and half.ocp.half is not None and whole.ocp.half is None
+    assert whole.objective == pytest.approx(half.objective, rel=1e-9)
+    lam_g, lam_x = whole_multipliers(half, whole.ocp)
+    grad_f, jac_g, _ = _derivative_functions(whole.ocp)
+    p = whole.ocp.parameters()
+    g = np.array(grad_f(whole.w, p)[1]).ravel()
+    residual = g + _sparse(jac_g(whole.w, p)[1]).T @ lam_g + lam_x
+    lateral = variable_map(half.ocp, whole.ocp)[0] < 0
+    assert np.abs(residual[lateral]).max() <= 1e-9 * np.abs(g).max()
+    assert np.abs(residual).max() <= 1e-3 * np.abs(g).max()
+    # and the half's own KKT residual is Ipopt's (scaled tolerance 1e-6 on an objective scaled by 1e-4)
+    gh = np.array(_derivative_functions(half.ocp)[0](half.w, p)[1]).ravel()
+    rh = gh + _sparse(_derivative_functions(half.ocp)[1](half.w, p)[1]).T @ half.lam_g + half.lam_x
+    assert np.abs(rh).max() <= 1e-5 * np.abs(gh).max()
+
+
+@pytest.mark.slow(seconds=60)
+def test_the_whole_reading_is_symmetric_and_its_feet_held(half_optimum):
+    """Read on the whole model: every left coordinate its right mate, the lateral pelvis coordinates 0, the feet
+    reactions mirrored, and the feet constraints met as on the half (its residual rows are the right foot's twice)."""
+    from colloc_balance.transcription.outcomes import peaks_3d
+
+    whole, half = half_optimum, half_optimum.reduced
+    coords = list(whole.ocp.model.coordinates)
+    for c in ("pelvis_tz", "pelvis_list", "pelvis_rotation"):
+        assert np.abs(whole.q[coords.index(c)]).max() == 0.0
+    for c in (c for c in coords if c.endswith("_r")):
+        np.testing.assert_array_equal(whole.q[coords.index(c)], whole.q[coords.index(c[:-2] + "_l")])
+    p = peaks_3d(whole)
+    assert p["com_lateral_cm"] < 1e-9 and p["hat_roll_deg"] < 1e-9
+    assert p["constraint_residual_max"] == pytest.approx(0.5 * np.max(half.extra["constraint_residual"]), rel=1e-9)
+    fy = {f.body: whole.extra[f"{f.body}_fy_N"] for f in whole.ocp.model.feet}
+    np.testing.assert_allclose(fy["calcn_r"], fy["calcn_l"], rtol=1e-12)

@@ -45,6 +45,16 @@ def figures_wanted() -> bool:
 SUMMARY_FORMAT = "colloc_balance.summary/1"
 
 
+def _symmetry_summary(sol) -> dict | str:
+    """How a 3D case was solved: ``none`` (the whole model) or, for the symmetric half, its size against the whole
+    NLP's (variables) beside ``"sagittal"``."""
+    if sol.reduced is None:
+        return "none"
+    half = sol.reduced.ocp
+    return {"solved_on": "sagittal", "half_coordinates": half.model.n_q, "half_muscles": half.model.n_muscles,
+            "half_variables": int(half.w0.size), "whole_variables": int(sol.ocp.w0.size)}
+
+
 def summary(sol, checks: Checks, config_hash: str = "", attempts: list | None = None) -> dict:
     """formulation section 9 summary of a solved and re-checked case."""
     problem = sol.problem
@@ -67,7 +77,7 @@ def summary(sol, checks: Checks, config_hash: str = "", attempts: list | None = 
         "solver": _solver_summary(sol),
         "peaks": peaks(sol),
         **({"peaks_3d": peaks_3d(sol), "direction_deg": problem.direction_deg,
-            "legs": problem.excitation.legs} if sol.ocp.model.is_3d else {}),
+            "legs": problem.excitation.legs, "symmetry": _symmetry_summary(sol)} if sol.ocp.model.is_3d else {}),
         "effort": {"mean_sum_sq_activation": mean_sq, "measure": problem.effort_measure,
                    "mean_effort_measure": mean_measure},
         "acceptance": {"collocation": collocation_verdict(sol),
@@ -365,6 +375,9 @@ def write_case(out_dir: str | Path, sol, checks: Checks, config_hash: str = "",
                figures: bool | None = None) -> dict:
     """Write ``<out_dir>/<case>/`` atomically; returns the summary dict. ``figures`` (default
     :func:`figures_wanted`): draw the figures and the animation; without them every data file is still written."""
+    if sol.ocp.half is not None:
+        raise ValueError("write_case: this solution is of the model's symmetric half; read it on the whole model "
+                         "first (colloc_balance.solver.whole_model.on_whole_model), as solve() returns it")
     figures = figures_wanted() if figures is None else figures
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

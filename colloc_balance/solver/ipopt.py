@@ -157,7 +157,7 @@ class Solver:
 
     def solve(self, problem: Problem | None = None, guess: "Solution | None" = None) -> Solution:
         ocp = self.ocp
-        guess = nlp_solution(guess)
+        guess = nlp_solution(guess) if ocp.half is not None else guess  # the start of this very NLP
         problem = problem or ocp.problem
         p = ocp.parameters(problem)
         args = dict(x0=ocp.w0, p=p, lbx=ocp.lbw, ubx=ocp.ubw, lbg=ocp.lbg, ubg=ocp.ubg)
@@ -257,7 +257,14 @@ def make_solution(ocp: OCP, problem: Problem, res: dict, stats: dict, wall: floa
 
 def nlp_solution(sol: "Solution | None") -> "Solution | None":
     """The solution of the NLP that was solved: a whole-model reading's half (``Solution.reduced``), else ``sol``."""
-    return sol.reduced if sol is not None and sol.reduced is not None else sol
+    reduced = getattr(sol, "reduced", None)  # a plain start (vectors only) has none
+    return sol if reduced is None else reduced
+
+
+def start_for(problem: Problem, guess: "Solution | None") -> "Solution | None":
+    """The start ``guess`` gives ``problem``'s NLP: a whole-model reading's half when the problem solves on the half
+    (``symmetry: sagittal``), the guess itself otherwise (the whole model's NLP starts from the whole reading)."""
+    return nlp_solution(guess) if problem.symmetry == "sagittal" else guess
 
 
 def solution_from_vectors(ocp: OCP, problem: Problem, w, lam_g, lam_x, status: str = "Solve_Succeeded") -> Solution:
@@ -274,7 +281,7 @@ def solve_on_mesh(problem: Problem, guess: Solution | None = None, print_level: 
     The guess's NLP is reused when only the weights differ; a guess of another NLP of the same size (other
     bounds or options) warm-starts this one's; a guess of another size (other mesh, model or control) cannot
     and raises ValueError rather than being dropped."""
-    guess = nlp_solution(guess)
+    guess = start_for(problem, guess)
     same = (guess is not None and guess.ocp.problem.resolved_without_weights() == problem.resolved_without_weights()
             and np.array_equal(guess.ocp.nodes, _mesh(problem, SCHEMES[problem.mesh.scheme]).nodes))
     ocp = guess.ocp if same else build_ocp(problem)

@@ -486,9 +486,9 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
 
     ``checkpoint`` (a ``checkpoint.Checkpoint``): every mesh solved is saved there, and a loop that was
     interrupted resumes from the last one saved (``guess`` and ``start_solution`` are then not used)."""
-    from colloc_balance.solver.ipopt import nlp_solution
+    from colloc_balance.solver.ipopt import start_for
 
-    guess, start_solution = nlp_solution(guess), nlp_solution(start_solution)
+    guess, start_solution = start_for(problem, guess), start_for(problem, start_solution)
     conv = problem.mesh.convergence
     sol, history, resumed_after, ended = _first_mesh(problem, guess, print_level, log, label, start_solution,
                                                      checkpoint)

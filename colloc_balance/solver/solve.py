@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from colloc_balance.problem.problem_file import Problem
-from colloc_balance.solver.ipopt import Solution, nlp_solution, solve_on_mesh
+from colloc_balance.solver.ipopt import Solution, solve_on_mesh, start_for
 from colloc_balance.solver.refinement import solve_converged
 from colloc_balance.solver.whole_model import on_whole_model
 
@@ -18,7 +18,7 @@ def solve(problem: Problem, guess: Solution | None = None, print_level: int | No
     loop saves every mesh there and resumes from it. A problem solved on the model's symmetric half
     (``symmetry: sagittal``) is returned read on the whole model (``whole_model.on_whole_model``), the half's own
     solution as its ``reduced``; a guess of either kind starts it."""
-    guess = nlp_solution(guess)
+    guess = start_for(problem, guess)
     if converge or (converge is None and problem.mesh.convergence.enabled):
         sol = solve_converged(problem, guess=guess, print_level=print_level, log=log, checkpoint=checkpoint)
     else:

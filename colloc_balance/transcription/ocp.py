@@ -369,11 +369,12 @@ def _mesh(problem: Problem, scheme) -> _Mesh:
 
 
 def _quiet_standing(problem: Problem, model: Model, dyn: Dynamics, elastic: bool,
-                    platform_x0_m: float) -> tuple[StandingSolution, float]:
-    """The initial state (static optimisation) and the initial CoM x relative to the platform (m)."""
+                    platform_x0_m: float, standing: StandingSolution | None = None) -> tuple[StandingSolution, float]:
+    """The initial state (static optimisation, or ``standing`` as given) and the initial CoM x relative to the
+    platform (m)."""
     floor = problem.delay.standing_min_activation
-    standing = solve_standing(model, dyn=dyn, rigid_tendon=not elastic,
-                              min_activation=problem.bounds.activation[0] if floor is None else floor)
+    standing = standing or solve_standing(model, dyn=dyn, rigid_tendon=not elastic,
+                                          min_activation=problem.bounds.activation[0] if floor is None else floor)
     if not standing.success:
         hint = ("lower delay.standing_min_activation (every muscle at least that active cannot balance the "
                 "posture)" if floor is not None else "change the model's default posture")
@@ -585,9 +586,11 @@ def problem_model(problem: Problem) -> Model:
 
 
 def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None = None,
-              whole: bool = False) -> OCP:
+              whole: bool = False, standing: StandingSolution | None = None) -> OCP:
     """Transcribe ``problem`` into an NLP (not yet solved): on the symmetric half of the model when the problem
-    says so (``symmetry``, ``dynamics.symmetry``), unless ``whole`` (the full model, as results are reported on)."""
+    says so (``symmetry``, ``dynamics.symmetry``), unless ``whole`` (the full model, as results are reported on).
+    ``standing``: the quiet standing to start from, instead of the model's own (the mirrored half's, to read a
+    half's solution on the whole model)."""
     model = model or problem_model(problem)
     dyn = dyn or build_dynamics(model)
     half = None
@@ -601,7 +604,7 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     n_pts = len(mesh.times)
     n_q, n_m = model.n_q, model.n_muscles
     rows_x = StateRows.of(model, elastic)
-    standing, com0_x = _quiet_standing(problem, model, dyn, elastic, float(mesh.platform[0, 0]))
+    standing, com0_x = _quiet_standing(problem, model, dyn, elastic, float(mesh.platform[0, 0]), standing)
     x_scale, u_scale, state_names, control_names = _variables(model, elastic)
     free_constant = problem.delay.excitation == "free_constant"
     n_e_cols, knot_times = _excitation_columns(problem, mesh)

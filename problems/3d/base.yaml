@@ -4,6 +4,9 @@
 format: colloc_balance.problem/1
 case: base
 model: ../../models/gait2392_3d.yaml   # 3D
+# symmetry: auto         # 3D: auto solves these backward cases (identical legs) on the model's symmetric half, the
+                         # pelvis's sagittal coordinates and the right leg, read back on the whole model; none: the
+                         # whole model; sagittal: insist on the half (refused where the motion need not stay symmetric)
 # tree_root: calcn_r      # 3D: the tree rooted at the right foot (welded to the platform), the floating pelvis
                          # and the locked mtp joints gone: the same mechanics, 12 coordinates instead of 20
 perturbation:
