@@ -2,9 +2,12 @@
 memory, verdicts and the peaks side by side (goal: a 3D case in <= 2 min on 2 cores).
 
     python benchmarks/model_3d.py [CASE ...] [--intervals N] [--tendon elastic|rigid] [--scheme S]
+                                  [--symmetry auto|none|sagittal ...] [--no-sagittal]
 
 CASE names a case of problems/3d/ and problems/ (default: set1_com set1_trunk). Every solve runs
-in its own process (so each peak memory is that solve's), from the default guess.
+in its own process (so each peak memory is that solve's), from the default guess. ``--symmetry`` solves each 3D case
+once per value given (``none``: the whole model; ``sagittal``: its symmetric half, checked on the whole model);
+Ipopt's own timers give the factorisation's share (``LinearSystemFactorization``).
 """
 from __future__ import annotations
 
@@ -25,30 +28,52 @@ PEAKS = [("com_cm", "CoM cm"), ("trunk_deg", "trunk deg"), ("hip_flexion_deg", "
          ("ankle_plantarflexion_deg", "ankle - deg")]
 
 
-def one(problem_file: str, intervals: int | None, tendon: str | None, scheme: str | None) -> dict:
+def _factorisation_s(timing_file: Path) -> float | None:
+    """Ipopt's wall time in LinearSystemFactorization (s) from its timing statistics, None without them."""
+    import re
+
+    if not timing_file.is_file():
+        return None
+    m = re.search(r"LinearSystemFactorization\.*:\s*[\d.]+ \(sys:\s*[\d.]+ wall:\s*([\d.]+)\)",
+                  timing_file.read_text())
+    return float(m.group(1)) if m else None
+
+
+def one(problem_file: str, intervals: int | None, tendon: str | None, scheme: str | None,
+        symmetry: str | None = None) -> dict:
     """Solve and re-check one problem in this process; its figures as a dict."""
+    import tempfile
+
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from timed import timed_solve
 
     from colloc_balance.problem.problem_file import load_problem
+    from colloc_balance.solver.whole_model import on_whole_model
     from colloc_balance.transcription.outcomes import peaks, peaks_3d
     from colloc_balance.verify.checks import collocation_verdict, forward_verdict, run_checks
 
-    problem = load_problem(problem_file)
+    timing = Path(tempfile.mkdtemp()) / "ipopt.txt"
+    overrides = {"solver.ipopt": {"print_timing_statistics": "yes", "output_file": str(timing),
+                                  "file_print_level": 3}}
+    if symmetry and "3d" in Path(problem_file).parts:
+        overrides["symmetry"] = symmetry
+    problem = load_problem(problem_file, overrides)
     if intervals:
         problem = problem.with_intervals(intervals)
     if tendon:
         problem = replace(problem, tendon=tendon, resolved={**problem.resolved, "muscle": {"tendon": tendon}})
     if scheme:
         problem = replace(problem, mesh=replace(problem.mesh, scheme=scheme))
-    ocp, solver, sol, secs = timed_solve(problem)
+    ocp, solver, half_sol, secs = timed_solve(problem)
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # of the set-up and solve
     t = time.perf_counter()
+    sol = on_whole_model(half_sol)  # a half's optimum is checked and reported on the whole model
     checks = run_checks(sol)
     t_checks = time.perf_counter() - t
     jac_nnz = solver._solver.get_function("nlp_jac_g").sparsity_out(1).nnz()
     hess_nnz = solver._solver.get_function("nlp_hess_l").sparsity_out(0).nnz()
-    out = {"case": problem.case, "model": Path(problem.model_file).name, "status": sol.status,
+    out = {"case": problem.case, "model": Path(problem.model_file).name + (" (half)" if ocp.half else ""),
+           "factorisation_s": _factorisation_s(timing), "status": sol.status,
            "iterations": sol.iterations, "objective": sol.objective, "build_s": secs["build"],
            "create_s": secs["create"], "solve_s": secs["solve"], "checks_s": t_checks,
            "variables": ocp.layout.size, "constraints": len(ocp.lbg), "jacobian_nnz": jac_nnz,
@@ -69,10 +94,13 @@ def main() -> None:
     ap.add_argument("--intervals", type=int, default=None)
     ap.add_argument("--tendon", choices=("elastic", "rigid"), default=None)
     ap.add_argument("--scheme", choices=("hermite-simpson", "trapezoidal"), default=None)
+    ap.add_argument("--symmetry", nargs="+", choices=("auto", "none", "sagittal"), default=["auto"])
+    ap.add_argument("--no-sagittal", action="store_true", help="the 3D model only (no sagittal-model solve)")
     ap.add_argument("--one", help=argparse.SUPPRESS)  # internal: one problem file, JSON out
+    ap.add_argument("--one-symmetry", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.one:
-        print(json.dumps(one(args.one, args.intervals, args.tendon, args.scheme)))
+        print(json.dumps(one(args.one, args.intervals, args.tendon, args.scheme, args.one_symmetry)))
         return
     import casadi as ca
 
@@ -87,10 +115,12 @@ def main() -> None:
                                                    ("scheme", args.scheme)) if v], [])
     rows = []
     for case in args.cases:
-        for folder in ("problems/3d", "problems"):
+        runs = [("problems/3d", s) for s in args.symmetry] + ([] if args.no_sagittal else [("problems", None)])
+        for folder, symmetry in runs:
             f = ROOT / folder / f"{case}.yaml"
             t = time.perf_counter()
-            proc = subprocess.run([sys.executable, __file__, "--one", str(f)] + extra, capture_output=True, text=True,
+            proc = subprocess.run([sys.executable, __file__, "--one", str(f)] + extra
+                                  + (["--one-symmetry", symmetry] if symmetry else []), capture_output=True, text=True,
                                   env=env)
             if proc.returncode != 0:
                 print(f"{case} ({folder}): FAILED\n{proc.stderr[-1500:]}", flush=True)
@@ -105,17 +135,19 @@ def main() -> None:
                   f"checks) | {r['status']}, colloc "
                   f"{'ok' if r['collocation'] else 'REJ'}, forward {'ok' if r['forward'] else 'REJ'} "
                   f"(gap {r['gap_deg']:.3f} deg, correction {r['correction']:.4f})", flush=True)
-            print("             evaluations: " + ", ".join(f"{k} {v:.1f} s" for k, v in r["evaluations_s"].items()))
+            fact = r.get("factorisation_s")
+            print("             evaluations: " + ", ".join(f"{k} {v:.1f} s" for k, v in r["evaluations_s"].items())
+                  + ("" if fact is None else f"; factorisation {fact:.1f} s ({fact / max(1, r['iterations']):.2f} s/it)"))
     print("\npeaks, 3D vs sagittal:")
     print(f"{'case':<12} {'model':<24} " + " ".join(f"{h:>12}" for _, h in PEAKS))
     for r in rows:
         print(f"{r['case']:<12} {r['model']:<24} " + " ".join(f"{r['peaks'][k]:12.2f}" for k, _ in PEAKS))
     for case in args.cases:
         pair = [r for r in rows if r["case"] == case]
-        if len(pair) == 2:
-            a, b = pair
-            print(f"{case:<12} {'3D - sagittal':<24} " + " ".join(f"{a['peaks'][k] - b['peaks'][k]:+12.2f}"
-                                                               for k, _ in PEAKS))
+        for a in pair[:-1] if len(pair) > 1 and not args.no_sagittal else []:
+            b = pair[-1]
+            print(f"{case:<12} {a['model'] + ' - sagittal':<24} " + " ".join(f"{a['peaks'][k] - b['peaks'][k]:+12.2f}"
+                                                                          for k, _ in PEAKS))
     print("goal: a 3D case in <= 2 min on 2 cores (Ipopt + set-up)")
 
 

@@ -48,7 +48,7 @@ SUMMARY_FORMAT = "colloc_balance.summary/1"
 def _symmetry_summary(sol) -> dict | str:
     """How a 3D case was solved: ``none`` (the whole model) or, for the symmetric half, its size against the whole
     NLP's (variables) beside ``"sagittal"``."""
-    if sol.reduced is None:
+    if getattr(sol, "reduced", None) is None:
         return "none"
     half = sol.reduced.ocp
     return {"solved_on": "sagittal", "half_coordinates": half.model.n_q, "half_muscles": half.model.n_muscles,
@@ -375,7 +375,7 @@ def write_case(out_dir: str | Path, sol, checks: Checks, config_hash: str = "",
                figures: bool | None = None) -> dict:
     """Write ``<out_dir>/<case>/`` atomically; returns the summary dict. ``figures`` (default
     :func:`figures_wanted`): draw the figures and the animation; without them every data file is still written."""
-    if sol.ocp.half is not None:
+    if getattr(sol.ocp, "half", None) is not None:
         raise ValueError("write_case: this solution is of the model's symmetric half; read it on the whole model "
                          "first (colloc_balance.solver.whole_model.on_whole_model), as solve() returns it")
     figures = figures_wanted() if figures is None else figures

@@ -47,7 +47,7 @@ class Checks:
 def run_checks(sol) -> Checks:
     """All three forward checks of ``sol`` (BLAS on one thread: small matrices): a solution of the whole model (a
     symmetric half's is checked on the whole model, read there by ``solver.whole_model.on_whole_model``)."""
-    if sol.ocp.half is not None:
+    if getattr(sol.ocp, "half", None) is not None:
         raise ValueError("run_checks: this solution is of the model's symmetric half; read it on the whole model "
                          "first (colloc_balance.solver.whole_model.on_whole_model), as solve() returns it")
     times = {}
