@@ -22,8 +22,9 @@ mesh:
   scheme: hermite-simpson  # or trapezoidal
   refine: []               # denser regions, e.g. [{from_s: 0.1, to_s: 0.5, factor: 3}]: the burst after the
                            # delay on 3x shorter intervals (same interval count)
-  # 3D: mesh convergence off (one 3D mesh costs 7-10 minutes on 2 cores; converging would take hours): the
-  # figures are this mesh's. --set mesh.convergence.enabled=true turns it on (keys as in ../base.yaml).
+  # 3D: mesh convergence off (one 50-interval mesh of the symmetric half costs a few minutes on 2 cores, of the
+  # whole model 7-10; converging takes several meshes): the figures are this mesh's.
+  # --set mesh.convergence.enabled=true turns it on (keys as in ../base.yaml).
   convergence:
     enabled: false
 excitation:
