@@ -106,7 +106,9 @@ def read_case_files(folder: Path) -> tuple[dict, object]:
 
 def load_case(folder: str | Path) -> Solution:
     """The Solution written to a case folder (its problem file and overrides from summary.json, the
-    primal-dual vectors and mesh from solution.npz), re-transcribed, for replays and comparisons. Raises
+    primal-dual vectors and mesh from solution.npz), re-transcribed, for replays and comparisons: the NLP's own
+    solution, a symmetric half's for a case solved on it (``solver.whole_model.on_whole_model`` reads it on the
+    whole model). Raises
     ValueError when that problem no longer resolves to the configuration the case was solved with (its
     ``config_hash``): the vectors would be read as another NLP's."""
     from colloc_balance.solver.ipopt import solution_from_vectors
@@ -201,9 +203,10 @@ def write_robustness(folder: str | Path, variation: float | None = 0.2, log=prin
     import json
 
     from colloc_balance.problem.problem_file import profile_of
+    from colloc_balance.solver.whole_model import on_whole_model
     from colloc_balance.verify.robustness import robustness
 
-    sol = load_case(Path(folder))
+    sol = on_whole_model(load_case(Path(folder)))  # replayed on the whole model, as the case was checked
     own = [profile_of(sol.problem, keys, source) for source, keys in profiles]
     rows = robustness(sol, variation, profiles=[p for p, _ in own])
     folder = Path(folder) if out_dir is None else Path(out_dir) / Path(folder).resolve().name
