@@ -141,9 +141,8 @@ class StartLawError(ValueError):
     """The law a search was asked to go on from does not fit the problem."""
 
 
-# BLAS on one thread: the search is eigenvalue problems of a few hundred to a few thousand rows, and a second
-# thread made it slower even on an idle machine (one round on 3 nodes and the 24-node check: 15.5 s on one thread,
-# 18.4 s on two, 21.8 s with BLAS's own choice) and ~25x slower beside another solve
+# BLAS on one thread: the search is eigenvalue problems of a few hundred to a few thousand rows, which a second
+# thread only slows (benchmarks/notes/constants.md)
 @threadpool_limits.wrap(limits=1)
 def find_standing_law(problem, rounds: int = 10, nodes: int = 6, log=print,
                       start_law: str | Path | None = None) -> StandingLaw:

@@ -27,10 +27,8 @@ COLLOCATION_SPEED_SLACK_DEG_S = 1e-4
 #: The open-loop replay "leaves the optimum" when a joint angle is this far from it (deg).
 LEAVE_GAP_DEG = 1.0
 #: The open-loop replay stops once a joint angle is this far from the optimum (deg): it has diverged, and
-#: integrating the fall is what the replay cost most (the stiff collapse). Measured on the 3D sideways case on
-#: 8 intervals: 45.6 s with a 30 deg stop (where Radau then failed at 0.79 s), 5.0 s with 10 deg; when it leaves
-#: by 1 deg (the figure reported) is the same, 0.215 s. Earlier, 30 deg against none: set1_trunk on 12
-#: intervals 1.82 s -> 0.52 s, the 3D set1_com on 10 intervals 15.6 s -> 10.2 s.
+#: integrating the fall is what the replay cost most (the stiff collapse); the reported leave time does not move
+#: (benchmarks/notes/constants.md).
 OPEN_LOOP_STOP_GAP_DEG = 10.0
 
 

@@ -403,9 +403,8 @@ def closed_loop_standing(ocp, gains_v: np.ndarray, nodes: int = CLOSED_LOOP_NODE
             "feedthrough": feedthrough}
 
 
-#: Spacing of the frozen-loop samples along the response (s) and the Chebyshev nodes of each (``frozen_loop``): on
-#: the sagittal model a sample takes ~0.5 s with 6 nodes (2.3 s with 12), and the roots agree with 12 nodes' to
-#: 1e-8 /s (measured on set1_com's 90-interval optimum, every 0.1 s).
+#: Spacing of the frozen-loop samples along the response (s) and the Chebyshev nodes of each (``frozen_loop``): 6
+#: nodes give the roots of 12 at a quarter of the time (benchmarks/notes/constants.md).
 FROZEN_EVERY_S, FROZEN_NODES = 0.05, 6
 
 

@@ -21,9 +21,8 @@ from colloc_balance.dynamics.system import mass_matrix_and_bias
 from colloc_balance.transcription.spline import knot_values, spline_function
 from colloc_balance.verify.integrate import radau
 
-#: Radau tolerances of the open-loop replay and the per-interval check: their figures (leave time,
-#: per-interval error) are the same to 4 digits at 1e-8 / 1e-6 / 1e-5 on set2_cond2 and set1_trunk,
-#: at 1.6 / 1.0 / 0.8 s (both checks together, 50 intervals).
+#: Radau tolerances of the open-loop replay and the per-interval check: their figures (leave time, per-interval
+#: error) do not move at tighter ones (benchmarks/notes/constants.md).
 RTOL = 1e-6
 ATOL = 1e-8
 #: The simulation is stopped (and reported as diverged) once a joint angle leaves +-180 deg.

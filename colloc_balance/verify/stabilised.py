@@ -42,9 +42,8 @@ from colloc_balance.verify.simulate import (DIVERGED_RAD, excitation_function, e
 from colloc_balance.verify.lqr import growth_rates
 from colloc_balance.verify.tracking import Gains, TrackingResult, discretise_along, lqr_gains, replay, time_weighted_rms
 
-#: Radau tolerances of the replay. Its figures do not move with them (set2_cond2: largest correction
-#: 0.02972 / 0.02969 / 0.02970, largest gap 0.1068 deg at rtol 1e-8 / 1e-6 / 1e-5), while the time
-#: does (4.7 / 2.3 / 1.7 s), so the loosest of those is used.
+#: Radau tolerances of the replay: its figures do not move with them while its time does, so the loosest measured
+#: is used (benchmarks/notes/constants.md).
 RTOL, ATOL = 1e-5, 1e-7
 #: Excitations with less room than this to either bound are left out of the LQR design
 #: (``two_sided_excitations``): the corrections measured on the 23 cases are ~1e-3 (median) to
