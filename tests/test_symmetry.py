@@ -164,15 +164,12 @@ def test_symmetry_key_auto_picks_the_half_only_where_the_motion_stays_symmetric(
 
 def test_the_half_nlp_read_on_the_whole_model_is_the_whole_nlp_at_the_mirrored_point():
     """The half OCP's default guess mirrored onto the whole OCP: the whole model's cost terms there are the half's
-    (effort counted for both legs) to 1e-6, and the whole NLP's constraints are met as well as the half's are, up to
-    the left paths' fits (their residual rows are the only ones that differ)."""
-    from dataclasses import replace
-
-    import casadi as ca
-
+    (effort counted for both legs) to 1e-6, and every row of the whole NLP is its half row's copy or share
+    (``row_map``) up to the left paths' fits: 2.0e-3 measured at the 8-interval optimum, limit 1e-2 of the largest
+    row here."""
     from colloc_balance.problem.problem_file import load_problem
     from colloc_balance.solver.ipopt import solution_from_vectors
-    from colloc_balance.solver.whole_model import on_whole_model
+    from colloc_balance.solver.whole_model import _g_values, on_whole_model, row_map
     from colloc_balance.transcription.ocp import build_ocp
 
     problem = load_problem(PROBLEMS / "set1_com.yaml", {"mesh.convergence.enabled": False}).with_intervals(6)
@@ -185,10 +182,11 @@ def test_the_half_nlp_read_on_the_whole_model_is_the_whole_nlp_at_the_mirrored_p
     assert whole.ocp.half is None and whole.ocp.model.n_q == 20 and whole.reduced is sol
     for k, v in sol.terms.items():
         assert whole.terms[k] == pytest.approx(v, rel=1e-6, abs=1e-9), k
-    g = lambda ocp, w: np.array(ca.Function("g", [ocp.nlp["x"], ocp.nlp["p"]], [ocp.nlp["g"]])(
-        w, ocp.parameters(problem))).ravel()  # noqa: E731
-    viol = lambda ocp, w: np.maximum(ocp.lbg - g(ocp, w), g(ocp, w) - ocp.ubg).max()  # noqa: E731
-    assert viol(whole.ocp, whole.w) <= viol(half_ocp, w) * 1.01 + 1e-3
+    source, factor = row_map(half_ocp, whole.ocp, w)
+    g_half, g_whole = _g_values(half_ocp, whole.ocp, w)
+    assert (source >= 0).mean() > 0.95  # only the lateral pelvis rows vanish
+    predicted = np.where(source >= 0, factor * g_half[np.maximum(source, 0)], 0.0)
+    assert np.abs(g_whole - predicted).max() <= 1e-2 * np.abs(g_whole).max()
     np.testing.assert_allclose(whole.q, half_ocp.half.expand_q @ sol.q)
 
 
@@ -248,3 +246,14 @@ def test_the_whole_reading_is_symmetric_and_its_feet_held(half_optimum):
     assert p["constraint_residual_max"] == pytest.approx(0.5 * np.max(half.extra["constraint_residual"]), rel=1e-9)
     fy = {f.body: whole.extra[f"{f.body}_fy_N"] for f in whole.ocp.model.feet}
     np.testing.assert_allclose(fy["calcn_r"], fy["calcn_l"], rtol=1e-12)
+
+
+def test_a_walk_across_the_halfs_limits_solves_every_point_on_the_whole_model():
+    """A sensitivity walk whose values leave the symmetric half's conditions (the direction here) solves all its
+    points on one NLP, the whole model's; a walk that keeps them stays on the half."""
+    from colloc_balance.studies.sensitivity import plan
+
+    across = plan(PROBLEMS / "set1_com.yaml", "perturbation.direction_deg", [0.0, 90.0])
+    assert {pt.problem.symmetry for pt in across} == {"none"}
+    along = plan(PROBLEMS / "set1_com.yaml", "weights.k_x", [10.0, 20.0])
+    assert {pt.problem.symmetry for pt in along} == {"sagittal"}

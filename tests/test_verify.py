@@ -241,7 +241,8 @@ def test_numeric_explicit_dynamics_of_the_3d_model_hold_the_feet_and_differentia
     from colloc_balance.verify.simulate import explicit_numeric, explicit_ydot
 
     root = __import__("pathlib").Path(__file__).resolve().parent.parent
-    ocp = build_ocp(load_problem(root / "problems" / "3d" / "set1_trunk.yaml").with_intervals(4))
+    # the whole model, as every 3D case is replayed on it (the backward case would otherwise be the symmetric half)
+    ocp = build_ocp(load_problem(root / "problems" / "3d" / "set1_trunk.yaml", {"symmetry": "none"}).with_intervals(4))
     f_num, j_num = explicit_numeric(ocp)
     rng = np.random.default_rng(4)
     plat = np.array([0.02, 0.3, 2.0])

@@ -118,7 +118,8 @@ def row_map(half_ocp, whole, w_half: np.ndarray) -> tuple[np.ndarray, np.ndarray
     g_half[source[i]], source -1 for a row that vanishes there (a lateral pelvis row). By the rows' structure: a
     defect row copies its state's (factor 1); of a point's equalities the inverse dynamics and the feet rows are
     the mates' sums in the half (factor 1/2 for each leg's and foot's, the left foot's mirrored), the contraction rows
-    copies; the inequalities and the remaining rows (spline, end) are matched by value at ``w_half`` mirrored."""
+    copies; the inequalities and the remaining rows (spline, end, start) are matched by value, one to one, at a point
+    off ``w_half`` (random, so that no two rows share a value by chance) mirrored."""
     half = half_ocp.half
     n_int = len(half_ocp.nodes) - 1
     n_def = (2 if half_ocp.scheme.name == "hermite-simpson" else 1) * n_int
@@ -142,7 +143,9 @@ def row_map(half_ocp, whole, w_half: np.ndarray) -> tuple[np.ndarray, np.ndarray
     for k in range(n_pts):
         source.append(np.where(e_src >= 0, e_src + base_h + k * eq_h, -1)), factor.append(e_fac)
     source, factor = np.concatenate(source), np.concatenate(factor)
-    g_h, g_w = _g_values(half_ocp, whole, w_half)
+    rng = np.random.default_rng(0)
+    g_h, g_w = _g_values(half_ocp, whole, w_half * (1 + 0.05 * rng.normal(size=w_half.size))
+                         + 0.01 * rng.normal(size=w_half.size))
     start_h, start_w = base_h + n_pts * eq_h, len(source)
     rest_src, rest_fac = np.full(g_w.size - start_w, -1), np.zeros(g_w.size - start_w)
     _match_by_value(g_h[start_h:], g_w[start_w:], start_h, rest_src, rest_fac, in_h, in_w, n_pts)
@@ -164,8 +167,9 @@ def _g_values(half_ocp, whole, w_half: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
 def _match_by_value(gh: np.ndarray, gw: np.ndarray, offset: int, source: np.ndarray, factor: np.ndarray,
                     in_h: int, in_w: int, n_pts: int) -> None:
-    """Fill ``source``/``factor`` of the inequality rows (point by point) and the rows after them (spline, end: the
-    same in both NLPs) by equal values (1e-9 of the group's largest); a whole row with none is an error."""
+    """Fill ``source``/``factor`` of the inequality rows (point by point) and the rows after them (spline, end, start)
+    by equal values (1e-9 of the group's largest); a whole row with no such mate, or with two, is an error, and so
+    is a half row taken by more whole rows than the mirror can give it (two)."""
     groups = [(k * in_h, in_h, k * in_w, in_w) for k in range(n_pts)]
     groups.append((n_pts * in_h, len(gh) - n_pts * in_h, n_pts * in_w, len(gw) - n_pts * in_w))
     for oh, nh, ow, nw in groups:
@@ -173,11 +177,13 @@ def _match_by_value(gh: np.ndarray, gw: np.ndarray, offset: int, source: np.ndar
         if nh == nw and np.allclose(h, w, rtol=0, atol=1e-9 * max(np.abs(w).max(initial=0), 1.0)):
             source[ow:ow + nw], factor[ow:ow + nw] = offset + oh + np.arange(nh), 1.0
             continue
+        taken = np.zeros(nh, int)
         for i, v in enumerate(w):
-            j = int(np.argmin(np.abs(h - v)))
-            if abs(h[j] - v) > 1e-9 * max(abs(v), 1.0):
-                raise RuntimeError("an inequality row of the whole NLP has no mate in the half's")
-            source[ow + i], factor[ow + i] = offset + oh + j, 1.0
+            close = np.flatnonzero(np.abs(h - v) <= 1e-9 * max(abs(v), 1.0))
+            if len(close) != 1 or taken[close[0]] >= 2:
+                raise RuntimeError(f"a row of the whole NLP has {len(close)} mates in the half's where one is needed")
+            taken[close[0]] += 1
+            source[ow + i], factor[ow + i] = offset + oh + close[0], 1.0
 
 
 def whole_multipliers(half_sol, whole) -> tuple[np.ndarray, np.ndarray]:

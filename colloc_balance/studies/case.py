@@ -121,6 +121,10 @@ def load_case(folder: str | Path) -> Solution:
         names = [problem.profile(i).case for i in range(len(problem.family))]
         problem = problem.profile(names.index(summ["case"]))
     then, now = summ.get("config_hash"), _hashes_of(problem, summ)
+    if then and then not in now and problem.symmetry == "sagittal":  # solved on the whole model, before the half
+        whole = load_problem(summ["problem_file"], {**(summ.get("overrides") or {}), "symmetry": "none"})
+        if then in _hashes_of(whole, summ):
+            problem, now = whole, _hashes_of(whole, summ)
     if then and then not in now:  # a folder from before the hash was written is read as it is
         raise ValueError(f"{folder}: its problem ({summ['problem_file']}, with its overrides) is not the one it was "
                          f"solved with any more (configuration {then} then, {now[0]} now): the file, a file it extends or "

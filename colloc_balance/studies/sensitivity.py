@@ -110,10 +110,12 @@ def plan(problem_file: str | Path, param: str, values: list[float], overrides: d
     i0 = vals.index(default)
     order = [vals[i0]] + vals[i0 + 1:] + vals[:i0][::-1]
     tag = tag or param.replace("model_overrides.", "").replace(".", "-")
-    points = []
-    for v in order:
-        p = load_problem(problem_file, {**overrides, param: v, "case": f"{base.case}_{tag}_{v:.6g}"})
-        points.append(Point(v, p, v == default))
+    points = [Point(v, load_problem(problem_file, {**overrides, param: v, "case": f"{base.case}_{tag}_{v:.6g}"}),
+                    v == default) for v in order]
+    if len({pt.problem.symmetry for pt in points}) > 1:  # a walk across the symmetric half's limits: one NLP for all
+        points = [Point(pt.value, load_problem(problem_file, {**overrides, param: pt.value, "symmetry": "none",
+                                                              "case": pt.problem.case}), pt.is_default)
+                  for pt in points]
     return points
 
 
