@@ -22,7 +22,8 @@ from colloc_balance.output.feedback_figures import control_summary
 from colloc_balance.output.html import write_case_page
 from colloc_balance.version import __version__
 from colloc_balance.transcription.outcomes import feet_3d, peaks, peaks_3d
-from colloc_balance.verify.checks import Checks, collocation_verdict, feet_report, forward_verdict, open_loop_report
+from colloc_balance.verify.checks import (Checks, collocation_verdict, feet_report, forward_verdict, open_loop_report,
+                                          require_whole_model)
 from colloc_balance.verify.simulate import spline_knot_values
 
 
@@ -375,9 +376,7 @@ def write_case(out_dir: str | Path, sol, checks: Checks, config_hash: str = "",
                figures: bool | None = None) -> dict:
     """Write ``<out_dir>/<case>/`` atomically; returns the summary dict. ``figures`` (default
     :func:`figures_wanted`): draw the figures and the animation; without them every data file is still written."""
-    if getattr(sol.ocp, "half", None) is not None:
-        raise ValueError("write_case: this solution is of the model's symmetric half; read it on the whole model "
-                         "first (colloc_balance.solver.whole_model.on_whole_model), as solve() returns it")
+    require_whole_model(sol, "write_case")
     figures = figures_wanted() if figures is None else figures
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -81,10 +81,9 @@ def variable_map(half_ocp, whole) -> tuple[np.ndarray, np.ndarray]:
                                                 whole.x_scale),
                                                (control_map(half, half_ocp.elastic), idx[1], half_ocp.u_scale,
                                                 whole.u_scale)):
-        src = np.where(mapping.any(axis=1), np.argmax(np.abs(mapping), axis=1), -1)
+        src, sign = _mirror_rows(mapping, summed=False)
         if not np.allclose(scale_w[src >= 0], scale_h[src[src >= 0]]):
             raise RuntimeError("the whole model's variable scales are not the half's")
-        sign = np.where(src >= 0, mapping[np.arange(len(src)), np.maximum(src, 0)], 0.0)
         sources.append(np.where(src[:, None] >= 0, np.asarray(block_h)[np.maximum(src, 0)], -1.0))
         signs.append(np.repeat(sign[:, None], sources[-1].shape[1], axis=1))
     e_const = idx[3] if whole.layout.free_constant else None
@@ -130,11 +129,10 @@ def row_map(half_ocp, whole, w_half: np.ndarray) -> tuple[np.ndarray, np.ndarray
     if half_ocp.elastic:
         parts.append(_mirror_rows(half.expand_m, summed=False))
     parts.append(_mirror_rows(half.expand_lam, summed=True))
-    offsets = np.cumsum([0] + [len(p[0]) for p in parts[:-1]])
     offsets_h = np.cumsum([0, half.n_q] + ([half.n_m] if half_ocp.elastic else []))
     e_src = np.concatenate([np.where(p[0] >= 0, p[0] + oh, -1) for p, oh in zip(parts, offsets_h)])
     e_fac = np.concatenate([p[1] for p in parts])
-    if len(e_src) != eq_w or offsets[-1] + len(parts[-1][0]) != eq_w:
+    if len(e_src) != eq_w:
         raise RuntimeError("the whole model's point equalities are not laid out as expected")
     source, factor = [], []
     for k in range(n_def):

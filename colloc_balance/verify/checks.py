@@ -42,12 +42,17 @@ class Checks:
     law_interval_errors_deg: np.ndarray | None = None
 
 
+def require_whole_model(sol, caller: str) -> None:
+    """ValueError, naming the reading to use, for a solution of the model's symmetric half (``ocp.half``)."""
+    if getattr(sol.ocp, "half", None) is not None:
+        raise ValueError(f"{caller}: this solution is of the model's symmetric half; read it on the whole model "
+                         "first (colloc_balance.solver.whole_model.on_whole_model), as solve() returns it")
+
+
 def run_checks(sol) -> Checks:
     """All three forward checks of ``sol`` (BLAS on one thread: small matrices): a solution of the whole model (a
     symmetric half's is checked on the whole model, read there by ``solver.whole_model.on_whole_model``)."""
-    if getattr(sol.ocp, "half", None) is not None:
-        raise ValueError("run_checks: this solution is of the model's symmetric half; read it on the whole model "
-                         "first (colloc_balance.solver.whole_model.on_whole_model), as solve() returns it")
+    require_whole_model(sol, "run_checks")
     times = {}
     with threadpool_limits(1):
         t = time.perf_counter()
