@@ -21,7 +21,8 @@ from pathlib import Path
 
 
 from colloc_balance.problem import cost as cost_mod
-from colloc_balance.problem.problem_file import EFFORT_MEASURES, load_problem
+from colloc_balance.problem.problem_file import load_problem
+from colloc_balance.problem.sections import EFFORT_MEASURES
 from colloc_balance.solver.solve import solve
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -47,9 +48,7 @@ def main() -> None:
     s_ref = effort_integral(ref, base.effort_measure)
     for measure in EFFORT_MEASURES:
         scale = base.effort_scale * s_ref / effort_integral(ref, measure)
-        own = solve(replace(base, effort_measure=measure, effort_scale=scale,
-                            resolved={**base.resolved, "effort": {"measure": measure}, "effort_scale": scale}),
-                    print_level=0)
+        own = solve(replace(base, effort_measure=measure, effort_scale=scale), print_level=0)
         ratio = own.terms["effort"] / (own.terms["com"] + own.terms["trunk"])
         print(f"  {measure:38s} effort_scale {scale:10.1f}   at its own optimum ({own.status}, "
               f"{own.iterations} iterations): effort/(CoM+trunk) {ratio:.3f}")

@@ -14,7 +14,8 @@ import json
 import time
 from pathlib import Path
 
-from colloc_balance.problem.problem_file import load_problem, parse_assignment
+from colloc_balance.problem.problem_file import load_problem
+from colloc_balance.problem.dotted import parse_assignment
 from colloc_balance.solver.refinement import PEAK_KEYS
 from colloc_balance.solver.solve import solve
 from colloc_balance.transcription.outcomes import peaks

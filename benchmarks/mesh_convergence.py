@@ -19,7 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from colloc_balance.transcription.ocp import build_ocp
-from colloc_balance.problem.problem_file import load_problem, parse_assignment
+from colloc_balance.problem.problem_file import load_problem
+from colloc_balance.problem.dotted import parse_assignment
 from colloc_balance.solver.refinement import PEAK_KEYS, agreement, carry_over
 from colloc_balance.transcription.outcomes import peaks
 from colloc_balance.solver.ipopt import Solver

@@ -61,7 +61,7 @@ def one(problem_file: str, intervals: int | None, tendon: str | None, scheme: st
     if intervals:
         problem = problem.with_intervals(intervals)
     if tendon:
-        problem = replace(problem, tendon=tendon, resolved={**problem.resolved, "muscle": {"tendon": tendon}})
+        problem = replace(problem, tendon=tendon)
     if scheme:
         problem = replace(problem, mesh=replace(problem.mesh, scheme=scheme))
     ocp, solver, half_sol, secs = timed_solve(problem)

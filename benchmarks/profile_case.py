@@ -22,7 +22,8 @@ from pathlib import Path
 
 import casadi as ca
 
-from colloc_balance.problem.problem_file import load_problem, parse_assignment
+from colloc_balance.problem.problem_file import load_problem
+from colloc_balance.problem.dotted import parse_assignment
 from timed import timed_solve
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -28,7 +28,8 @@ from pathlib import Path
 
 import casadi as ca
 
-from colloc_balance.problem.problem_file import DERIVATIVES, load_problem
+from colloc_balance.problem.problem_file import load_problem
+from colloc_balance.problem.sections import DERIVATIVES
 from colloc_balance.verify.checks import forward_verdict, run_checks
 from timed import timed_solve
 

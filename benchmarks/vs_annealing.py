@@ -25,7 +25,8 @@ from scipy.optimize import dual_annealing
 
 from colloc_balance.problem import cost as cost_mod
 from colloc_balance.transcription.ocp import build_ocp
-from colloc_balance.problem.problem_file import Excitation, load_problem
+from colloc_balance.problem.problem_file import load_problem
+from colloc_balance.problem.sections import Excitation
 from colloc_balance.verify.simulate import explicit_dynamics, ode_closures, spline_knot_values
 from colloc_balance.solver.ipopt import Solver
 

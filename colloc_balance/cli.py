@@ -181,7 +181,8 @@ def _cmd_robustness(args) -> int:
 def _profile_keys(text: str) -> dict:
     """``--profile peak_acceleration_g=0.25,peak_velocity_cm_s=30`` -> {perturbation key: value}; a trace's file is
     taken relative to the current directory."""
-    from colloc_balance.problem.problem_file import PATH_KEYS, parse_assignment
+    from colloc_balance.problem.problem_file import PATH_KEYS
+    from colloc_balance.problem.dotted import parse_assignment
 
     out = {}
     for part in text.split(","):
@@ -203,7 +204,8 @@ def _check_backend(args) -> None:
 
 def _overrides(args) -> dict:
     """``--set KEY=VALUE`` flags -> {dotted key: value}."""
-    from colloc_balance.problem.problem_file import PATH_KEYS, parse_assignment
+    from colloc_balance.problem.problem_file import PATH_KEYS
+    from colloc_balance.problem.dotted import parse_assignment
 
     out = {}
     for a in getattr(args, "set", None) or []:

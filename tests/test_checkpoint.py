@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from colloc_balance.problem.problem_file import Convergence, load_problem
+from colloc_balance.problem.problem_file import load_problem
+from colloc_balance.problem.sections import Convergence
 from colloc_balance.solver.checkpoint import Checkpoint, checkpoint_folder
 from colloc_balance.solver.refinement import solve_converged
 

@@ -95,7 +95,8 @@ def test_structured_derivatives_compiled_equal_interpreted(cache):
 def test_problem_key_reaches_the_derivatives(monkeypatch):
     """``solver.compile: true`` hands the three per-point derivative functions to the compiler (recorded
     here, not compiled), and a non-boolean value is an error naming the key."""
-    from colloc_balance.problem.problem_file import Mesh, ProblemFileError, load_problem
+    from colloc_balance.problem.problem_file import load_problem
+    from colloc_balance.problem.sections import Mesh, ProblemFileError
     from colloc_balance.transcription import derivatives
     from colloc_balance.transcription.ocp import build_ocp
 
@@ -143,7 +144,8 @@ def test_two_processes_compile_a_library_once(cache):
 def test_the_sagittal_models_derivatives_compiled_equal_interpreted(cache):
     """The shipped model's own per-point functions (muscle curves, path polynomials, the multibody terms), compiled
     into an empty cache (~15 s): the NLP's gradient, Jacobian and Hessian at a random point, exactly equal."""
-    from colloc_balance.problem.problem_file import Mesh, load_problem
+    from colloc_balance.problem.problem_file import load_problem
+    from colloc_balance.problem.sections import Mesh
     from colloc_balance.transcription.ocp import build_ocp
 
     p = load_problem(PROBLEMS / "set1_trunk.yaml", {"mesh.convergence.enabled": False})

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from colloc_balance.transcription.ocp import build_ocp
-from colloc_balance.problem.problem_file import Delay, Excitation, Mesh, load_problem
+from colloc_balance.problem.problem_file import load_problem
+from colloc_balance.problem.sections import Delay, Excitation, Mesh
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 FIXED_MESH = {"mesh.convergence.enabled": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)

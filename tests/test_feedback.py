@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 import yaml
 
-from colloc_balance.problem.problem_file import ProblemFileError, load_problem
+from colloc_balance.problem.problem_file import load_problem
+from colloc_balance.problem.sections import ProblemFileError
 from colloc_balance.studies.sweep import load_sweep
 from colloc_balance.transcription.feedback import delay_weights, ramp
 from colloc_balance.transcription.schemes import SCHEMES

@@ -9,7 +9,8 @@ import pytest
 
 from colloc_balance.problem import cost as cost_mod
 from colloc_balance.transcription.ocp import build_ocp
-from colloc_balance.problem.problem_file import Support, load_problem
+from colloc_balance.problem.problem_file import load_problem
+from colloc_balance.problem.sections import Support
 from colloc_balance.solver.ipopt import Solver
 from colloc_balance.verify.checks import feet_report
 
@@ -76,7 +77,7 @@ def test_excitation_regularisation_is_an_explicit_term_of_its_own():
     """effort.excitation_weight r adds r x k_mu x s_mu x S[sum_m e_m^2] (excitations at the points, the scheme's
     quadrature) as the term ``excitation_effort``; at r = 0 (the default) there is no such term and the
     configuration hash is the study's; a negative r is refused naming the key."""
-    from colloc_balance.problem.problem_file import ProblemFileError
+    from colloc_balance.problem.sections import ProblemFileError
 
     plain = load_problem(PROBLEMS / "set1_com.yaml", FIXED_MESH).with_intervals(5)
     zero = load_problem(PROBLEMS / "set1_com.yaml", {**FIXED_MESH, "effort.excitation_weight": 0.0}).with_intervals(5)

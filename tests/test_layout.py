@@ -11,7 +11,7 @@ from pathlib import Path
 PKG = Path(__file__).resolve().parents[1] / "colloc_balance"
 
 #: The flow, lowest first; a module may import only from its own layer or the ones before it.
-LAYERS = ["version", "model", "dynamics", "problem", "transcription", "verify", "solver", "output", "studies",
+LAYERS = ["version", "reader", "model", "dynamics", "problem", "transcription", "verify", "solver", "output", "studies",
           "opensim", "cli"]
 
 

@@ -9,7 +9,8 @@ import pytest
 
 from colloc_balance.opensim import moco
 from colloc_balance.transcription.ocp import build_ocp
-from colloc_balance.problem.problem_file import Excitation, load_problem
+from colloc_balance.problem.problem_file import load_problem
+from colloc_balance.problem.sections import Excitation
 
 ROOT = Path(__file__).resolve().parent.parent
 #: the Moco comparison transcribes free excitations (one value per mesh node), not the spline

@@ -13,8 +13,10 @@ import yaml
 from colloc_balance.dynamics import multibody
 from colloc_balance.dynamics.system import build_dynamics, mass_matrix_and_bias
 from colloc_balance.model.schema import ModelFileError, load_model, model_from_dict
-from colloc_balance.transcription.ocp import directed_model, excitation_map
-from colloc_balance.problem.problem_file import ProblemFileError, load_problem
+from colloc_balance.transcription.layout import excitation_map
+from colloc_balance.transcription.ocp import directed_model
+from colloc_balance.problem.problem_file import load_problem
+from colloc_balance.problem.sections import ProblemFileError
 from colloc_balance.transcription.standing import solve_standing
 
 from conftest import ROOT, UNPINNED_ENV, assert_same_model_file

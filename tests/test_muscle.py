@@ -91,9 +91,9 @@ def test_passive_moments_resist_range_limits(dyn):
 
 def test_collocation_point_function_jacobian_matches_finite_differences(model, dyn):
     """Every derivative the NLP uses at a collocation point (dynamics, residuals, support, cost signals)."""
-    from colloc_balance.transcription.ocp import _point_function
+    from colloc_balance.transcription.point import point_function
 
-    f = _point_function(model, dyn, True, 0.02)
+    f = point_function(model, dyn, True, 0.02)
     n_x, n_u, n_m = f.size1_in(0), f.size1_in(1), f.size1_in(2)
     x, u, e, p = (ca.SX.sym(n, k) for n, k in (("x", n_x), ("u", n_u), ("e", n_m), ("p", 3)))
     z = ca.vertcat(x, u, e, p)

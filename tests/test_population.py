@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from colloc_balance.studies.population import load_population
-from colloc_balance.problem.problem_file import ProblemFileError
+from colloc_balance.problem.sections import ProblemFileError
 from test_cli_hardening import _mini_sweep  # a sweep file naming shipped problems
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"

@@ -6,7 +6,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from colloc_balance.problem.problem_file import ProblemFileError, load_problem
+from colloc_balance.problem.problem_file import load_problem
+from colloc_balance.problem.sections import ProblemFileError
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 CASES = (["set1_com", "set1_trunk"] + [f"set2_cond{i}" for i in range(1, 8)]
@@ -127,7 +128,7 @@ def test_config_hash_changes_with_content():
     b = load_problem(PROBLEMS / "set2_cond2.yaml")
     assert a.config_hash() != b.config_hash()
     assert a.config_hash() == load_problem(PROBLEMS / "set2_cond1.yaml").config_hash()
-    assert a.resolved_without_weights() == b.resolved_without_weights()
+    assert a.same_nlp_as(b) and not a.same_nlp_as(a.with_intervals(20))
 
 
 def test_mesh_override_changes_the_hash():
@@ -159,13 +160,13 @@ def test_mesh_refinement_concentrates_the_intervals(tmp_path):
     interval count is kept, and the hash follows."""
     import numpy as np
 
-    from colloc_balance.transcription.ocp import _mesh
+    from colloc_balance.transcription.mesh import collocation_mesh
     from colloc_balance.transcription.schemes import SCHEMES
 
     plain = load_problem(PROBLEMS / "set1_com.yaml")
     p = load_problem(_write(tmp_path, "mesh: {refine: [{from_s: 0.1, to_s: 0.5, factor: 3}]}\n"))
     assert p.mesh.refine == ((0.1, 0.5, 3.0),) and p.config_hash() != plain.config_hash()
-    nodes = _mesh(p, SCHEMES["hermite-simpson"]).nodes
+    nodes = collocation_mesh(p, SCHEMES["hermite-simpson"]).nodes
     h = np.diff(nodes)
     assert len(h) == 50 and np.isclose(nodes, 0.5).any()
     inside, outside = h[(nodes[:-1] >= 0.1 - 1e-12) & (nodes[1:] <= 0.5 + 1e-12)], h[nodes[:-1] >= 0.5 - 1e-12]
@@ -217,7 +218,7 @@ def test_a_referenced_file_enters_the_hash_by_its_content_not_its_path(tmp_path)
     import json
 
     from colloc_balance.studies.sweep import is_done
-    legacy = a.known_hashes()[1]
+    legacy = a.known_hashes()[-1]  # version 1, the standing law by its absolute path
     assert a.known_hashes()[0] == a.config_hash() and legacy != a.config_hash()
     folder = tmp_path / "out" / a.case
     folder.mkdir(parents=True)
@@ -226,3 +227,63 @@ def test_a_referenced_file_enters_the_hash_by_its_content_not_its_path(tmp_path)
     assert is_done(tmp_path / "out", a)
     assert legacy not in load_problem(f, {"control.standing_law": str(copy)}).known_hashes()  # the path was in it
     assert not is_done(tmp_path / "out", load_problem(f, {"control.standing_law": str(changed)}))
+
+
+def test_the_hash_is_derived_from_the_typed_problem_so_a_replaced_field_changes_it():
+    """Nothing can get out of step: a field changed by dataclasses.replace changes the hash, and the version-1
+    hashes of the file it was read from are no longer offered for it."""
+    from dataclasses import replace
+
+    a = load_problem(PROBLEMS / "set1_com.yaml")
+    b = replace(a, mesh=replace(a.mesh, intervals=20))
+    assert b.config_hash() == a.with_intervals(20).config_hash() != a.config_hash()
+    assert len(a.known_hashes()) == 2 and b.known_hashes() == [b.config_hash()]
+    assert a.with_intervals(20).known_hashes()[1] not in a.known_hashes()  # the change reached version 1 too
+
+
+@pytest.mark.parametrize("key,value,extra", [(*kv, None) if len(kv) == 2 else kv for kv in [
+    ("mesh.intervals", 40), ("mesh.scheme", "trapezoidal"), ("mesh.convergence.objective_rel_tol", 0.01),
+    ("excitation.parameterisation", "mesh"), ("excitation.knots", 12), ("delay.duration_s", 0.12),
+    ("delay.excitation", "free_constant"), ("weights.k_x", 21.0), ("terminal_weights.k_xf", 2e4),
+    ("terminal_window_s", [1.48, 1.5]), ("window_s", [0.0, 1.6]), ("effort_scale", 2800.0),
+    ("effort.measure", "activation_cubed"), ("effort.excitation_weight", 0.01), ("muscle.tendon", "rigid"),
+    ("bounds.activation", [0.02, 1.0]), ("bounds.joints_deg", {"knee_flexion": [-5.0, 80.0]}),
+    ("solver.tolerance", 1e-7), ("solver.ipopt", {"mu_strategy": "monotone"}), ("solver.hessian", "limited-memory"),
+    ("acceptance.com_cm", 0.6), ("support.friction_coefficient", 0.8), ("perturbation.peak_acceleration_g", 0.3),
+    ("perturbation.direction", "forward"), ("model_overrides.strength_scale", 0.9),
+    ("start_offset_deg", {"ankle_dorsiflexion": 1.0}), ("end_constraints", 0.9), ("case", "other"),
+    ("feedback/set3_high_cond7.yaml", "control.max_gain", 20.0),
+    ("feedback/set3_high_cond7.yaml", "control.feedback_delay_s", 0.05),
+    ("3d/set1_com.yaml", "symmetry", "none"), ("3d/set1_com.yaml", "excitation.legs", "independent"),
+]])
+def test_every_key_that_can_change_the_answer_changes_the_hash(key, value, extra):
+    """(In the parameters a key of set2_cond4 is given with its value; a key of another file as (file, key, value).)"""
+    file, key, value = (key, value, extra) if extra is not None else ("set2_cond4.yaml", key, value)
+    a = load_problem(PROBLEMS / file)
+    assert load_problem(PROBLEMS / file, {key: value}).config_hash() != a.config_hash()
+
+
+@pytest.mark.parametrize("key,value", [("solver.compile", True), ("solver.print_level", 0),
+                                       ("description", "another text")])
+def test_keys_that_cannot_change_the_answer_leave_the_hash_alone(key, value):
+    a = load_problem(PROBLEMS / "set2_cond4.yaml")
+    assert load_problem(PROBLEMS / "set2_cond4.yaml", {key: value}).config_hash() == a.config_hash()
+
+
+def test_committed_reference_folders_are_recognised_through_their_version_1_hashes():
+    """The converged table's summaries were written under version 1; a sweep resumed on them skips them."""
+    import json
+
+    folders = sorted((PROBLEMS.parent / "results" / "reference" / "table2_converged").glob("*/summary.json"))
+    assert len(folders) >= 20
+    for f in folders:
+        summ = json.loads(f.read_text())
+        problem = load_problem(PROBLEMS / f"{summ['case']}.yaml")
+        assert summ["config_hash"] in problem.known_hashes(), f.parent.name
+
+
+def test_the_canonical_form_refuses_a_type_it_does_not_know():
+    from colloc_balance.problem.identity import plain
+
+    with pytest.raises(TypeError, match="no canonical form"):
+        plain(object())

@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from colloc_balance.problem.problem_file import Convergence, ProblemFileError, load_problem
+from colloc_balance.problem.problem_file import load_problem
+from colloc_balance.problem.sections import Convergence, ProblemFileError
 from colloc_balance.solver import refinement
 from colloc_balance.solver.refinement import (agreement, carry_over, extrapolate, interval_indicator, refined_nodes,
                                        solve_converged)

@@ -197,7 +197,8 @@ def test_the_removed_coordinates_are_recovered_from_the_rooted_posture(models):
     ("3d/set1_com.yaml", "pelvis", "one of the 3D model's feet"),
 ])
 def test_tree_root_names_a_foot_of_a_3d_model(problem, value, says):
-    from colloc_balance.problem.problem_file import ProblemFileError, load_problem
+    from colloc_balance.problem.problem_file import load_problem
+    from colloc_balance.problem.sections import ProblemFileError
 
     with pytest.raises(ProblemFileError, match="tree_root") as err:
         load_problem(ROOT / "problems" / problem, {"tree_root": value})
@@ -205,7 +206,8 @@ def test_tree_root_names_a_foot_of_a_3d_model(problem, value, says):
 
 
 def test_tree_root_refuses_what_the_rooted_tree_cannot_carry():
-    from colloc_balance.problem.problem_file import ProblemFileError, load_problem
+    from colloc_balance.problem.problem_file import load_problem
+    from colloc_balance.problem.sections import ProblemFileError
     from colloc_balance.transcription.ocp import problem_model
 
     base = ROOT / "problems" / "3d" / "set1_com.yaml"

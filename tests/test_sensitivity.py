@@ -12,7 +12,9 @@ import numpy as np
 import pytest
 
 from colloc_balance.model.overrides import OverrideError, apply_overrides, validate_overrides
-from colloc_balance.problem.problem_file import ProblemFileError, load_problem, parse_assignment, read_raw, set_dotted
+from colloc_balance.problem.problem_file import load_problem, read_raw
+from colloc_balance.problem.sections import ProblemFileError
+from colloc_balance.problem.dotted import parse_assignment, set_dotted
 from colloc_balance.studies.sensitivity import default_value, parse_values, plan
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"

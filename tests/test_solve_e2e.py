@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from colloc_balance.problem.problem_file import Mesh, load_problem
+from colloc_balance.problem.problem_file import load_problem
+from colloc_balance.problem.sections import Mesh
 from colloc_balance.verify.simulate import forward_simulate
 from colloc_balance.solver.ipopt import Solver
 from colloc_balance.transcription.ocp import build_ocp
@@ -243,7 +244,7 @@ def test_run_case_writes_spec_folder(tmp_path, coarse, coarse_checks):
 ])
 def test_problem_variants_solve(scheme, parameterisation, delay, tendon):
     """Every option of the problem file transcribes and converges on a coarse mesh."""
-    from colloc_balance.problem.problem_file import Delay, Excitation
+    from colloc_balance.problem.sections import Delay, Excitation
 
     p = load_problem(PROBLEMS / "set1_trunk.yaml", FIXED_MESH)
     p = replace(p, mesh=Mesh(COARSE_INTERVALS, scheme), excitation=Excitation(parameterisation, 15),
@@ -384,7 +385,8 @@ def test_robustness_replays_on_the_profiles_a_user_names_read_onto_the_cases_own
 
     from colloc_balance.cli import main
     from colloc_balance.problem import perturbation as pert
-    from colloc_balance.problem.problem_file import ProblemFileError, profile_of
+    from colloc_balance.problem.problem_file import profile_of
+    from colloc_balance.problem.sections import ProblemFileError
     from colloc_balance.verify.robustness import profile_label
 
     p, _, sol = coarse

@@ -11,7 +11,8 @@ import pytest
 from scipy.interpolate import CubicSpline
 
 from colloc_balance.output.results import excitation_summary
-from colloc_balance.problem.problem_file import Excitation, Mesh, load_problem
+from colloc_balance.problem.problem_file import load_problem
+from colloc_balance.problem.sections import Excitation, Mesh
 from colloc_balance.solver.ipopt import solution_from_vectors
 from colloc_balance.transcription import spline
 from colloc_balance.transcription.ocp import build_ocp

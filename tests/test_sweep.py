@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from colloc_balance.problem.problem_file import ProblemFileError
+from colloc_balance.problem.sections import ProblemFileError
 from colloc_balance.studies.sweep import run_sweep
 from colloc_balance.studies.sweep import flatten, load_sweep
 

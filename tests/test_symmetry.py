@@ -136,12 +136,13 @@ def test_the_half_dynamics_are_the_full_equations_projected_on_the_symmetric_mot
 
 
 def test_symmetry_key_auto_picks_the_half_only_where_the_motion_stays_symmetric():
-    from colloc_balance.problem.problem_file import ProblemFileError, load_problem
+    from colloc_balance.problem.problem_file import load_problem
+    from colloc_balance.problem.sections import ProblemFileError
 
     backward = load_problem(PROBLEMS / "set1_com.yaml")
-    assert backward.symmetry == "sagittal" and backward.resolved["symmetry"] == "sagittal"
+    assert backward.symmetry == "sagittal" and backward.canonical()["symmetry"] == "sagittal"
     whole = load_problem(PROBLEMS / "set1_com.yaml", {"symmetry": "none"})
-    assert whole.symmetry == "none" and "symmetry" not in whole.resolved
+    assert whole.symmetry == "none" and whole.canonical()["symmetry"] == "none"
     assert whole.config_hash() != backward.config_hash()  # another NLP, its own hash
     # the whole model's problems keep their hashes whether the key is written or not
     sideways = load_problem(PROBLEMS / "sideways_right.yaml")

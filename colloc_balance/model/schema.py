@@ -23,26 +23,14 @@ from typing import Any
 
 import yaml
 
+from colloc_balance.reader import FileKeyError, Reader
+
 FORMAT_ID = "colloc_balance.model/1"
 JOINT_TYPES = ("revolute", "slider")
 
 
-class ModelFileError(ValueError):
+class ModelFileError(FileKeyError):
     """A model file is malformed: the message names file, key, found and expected."""
-
-    def __init__(self, file: str | Path, key: str, found: Any, expected: str):
-        self.file, self.key, self.found, self.expected = str(file), key, found, expected
-        super().__init__(f"{file}: key '{key}': found {shown_value(found)}; expected {expected}")
-
-
-def shown_value(found: Any, limit: int = 160, text_limit: int = 1000) -> str:
-    """``found`` for an error message: a string (a path, a name) whole up to ``text_limit`` characters, another value
-    up to ``limit``; past that cut in its middle, so the end (a file's name, a list's last items) still shows."""
-    txt = repr(found)
-    keep = text_limit if isinstance(found, str) else limit
-    if len(txt) <= keep:
-        return txt
-    return f"{txt[:keep - 40]} ... {txt[-30:]}"
 
 
 @dataclass(frozen=True)
@@ -250,66 +238,7 @@ class Model:
 
 
 # ---------------------------------------------------------------- validation helpers
-class _Reader:
-    """Small helper that reads typed values and raises ModelFileError with the key path."""
-
-    def __init__(self, file: str | Path):
-        self.file = file
-
-    def err(self, key: str, found: Any, expected: str) -> ModelFileError:
-        return ModelFileError(self.file, key, found, expected)
-
-    def mapping(self, d: Any, key: str) -> dict:
-        if not isinstance(d, dict):
-            raise self.err(key, d, "a mapping (key: value)")
-        return d
-
-    def get(self, d: dict, k: str, path: str, default: Any = ...) -> Any:
-        if k not in d:
-            if default is ...:
-                raise self.err(f"{path}.{k}" if path else k, "<missing>", "this key to be present")
-            return default
-        return d[k]
-
-    def number(self, d: dict, k: str, path: str, lo: float = -math.inf, hi: float = math.inf,
-               default: Any = ..., strict_lo: bool = False) -> float:
-        v = self.get(d, k, path, default)
-        key = f"{path}.{k}" if path else k
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise self.err(key, v, "a finite number")
-        if v < lo or v > hi or (strict_lo and v <= lo):
-            rng = f"{'>' if strict_lo else '>='} {lo}" + (f" and <= {hi}" if hi < math.inf else "")
-            raise self.err(key, v, f"a number {rng}")
-        return float(v)
-
-    def string(self, d: dict, k: str, path: str, default: Any = ...) -> str:
-        v = self.get(d, k, path, default)
-        if not isinstance(v, str) or not v:
-            raise self.err(f"{path}.{k}", v, "a non-empty string")
-        return v
-
-    def vector(self, d: dict, k: str, path: str, n: int, default: Any = ...) -> tuple[float, ...]:
-        v = self.get(d, k, path, default)
-        key = f"{path}.{k}"
-        if not isinstance(v, (list, tuple)) or len(v) != n:
-            raise self.err(key, v, f"a list of {n} numbers")
-        out = []
-        for i, x in enumerate(v):
-            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-                raise self.err(f"{key}[{i}]", x, "a finite number")
-            out.append(float(x))
-        return tuple(out)
-
-    def number_list(self, v: Any, key: str) -> tuple[float, ...]:
-        if not isinstance(v, (list, tuple)) or len(v) == 0:
-            raise self.err(key, v, "a non-empty list of numbers")
-        for i, x in enumerate(v):
-            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-                raise self.err(f"{key}[{i}]", x, "a finite number")
-        return tuple(float(x) for x in v)
-
-
-def _read_body(r: _Reader, d: Any, path: str) -> Body:
+def _read_body(r: Reader, d: Any, path: str) -> Body:
     d = r.mapping(d, path)
     name = r.string(d, "name", path)
     inertia = r.vector(d, "inertia_kg_m2", path, 6)
@@ -317,14 +246,14 @@ def _read_body(r: _Reader, d: Any, path: str) -> Body:
         raise r.err(f"{path}.inertia_kg_m2", list(inertia), "positive principal moments Ixx, Iyy, Izz")
     return Body(
         name=name,
-        mass_kg=r.number(d, "mass_kg", path, 0.0, strict_lo=True),
+        mass_kg=r.number(d, "mass_kg", path, lo=0.0, strict_lo=True),
         com_m=r.vector(d, "com_m", path, 3),
         inertia_kg_m2=inertia,
         lumped_from=tuple(d.get("lumped_from", ())),
     )
 
 
-def _read_translation(r: _Reader, d: Any, path: str):
+def _read_translation(r: Reader, d: Any, path: str):
     if d is None:
         return None
     d = r.mapping(d, path)
@@ -335,7 +264,7 @@ def _read_translation(r: _Reader, d: Any, path: str):
     return tuple(polys)
 
 
-def _read_joint(r: _Reader, d: Any, path: str, body_names: set[str]) -> Joint:
+def _read_joint(r: Reader, d: Any, path: str, body_names: set[str]) -> Joint:
     """A joint entry; ``body_names`` holds the bodies, the frames and the root."""
     d = r.mapping(d, path)
     jtype = r.string(d, "type", path)
@@ -376,7 +305,7 @@ def _read_joint(r: _Reader, d: Any, path: str, body_names: set[str]) -> Joint:
     )
 
 
-def _read_path(r: _Reader, d: Any, path: str, n_coords: int) -> PathPolynomial:
+def _read_path(r: Reader, d: Any, path: str, n_coords: int) -> PathPolynomial:
     d = r.mapping(d, path)
     exps = r.get(d, "exponents", path)
     coeffs = r.number_list(r.get(d, "coefficients_m", path), f"{path}.coefficients_m")
@@ -392,44 +321,43 @@ def _read_path(r: _Reader, d: Any, path: str, n_coords: int) -> PathPolynomial:
     return PathPolynomial(
         exponents=tuple(out),
         coefficients_m=coeffs,
-        rms_length_error_mm=r.number(d, "rms_length_error_mm", path, 0.0),
-        max_length_error_mm=r.number(d, "max_length_error_mm", path, 0.0),
-        rms_moment_arm_error_mm=r.number(d, "rms_moment_arm_error_mm", path, 0.0),
-        max_moment_arm_error_mm=r.number(d, "max_moment_arm_error_mm", path, 0.0),
+        rms_length_error_mm=r.number(d, "rms_length_error_mm", path, lo=0.0),
+        max_length_error_mm=r.number(d, "max_length_error_mm", path, lo=0.0),
+        rms_moment_arm_error_mm=r.number(d, "rms_moment_arm_error_mm", path, lo=0.0),
+        max_moment_arm_error_mm=r.number(d, "max_moment_arm_error_mm", path, lo=0.0),
     )
 
 
-def _read_muscle(r: _Reader, d: Any, path: str, coords: set[str]) -> Muscle:
+def _read_muscle(r: Reader, d: Any, path: str, coords: set[str]) -> Muscle:
     d = r.mapping(d, path)
     spanned = r.get(d, "coordinates", path)
     if not isinstance(spanned, list) or any(c not in coords for c in spanned) or len(set(spanned)) != len(spanned):
         raise r.err(f"{path}.coordinates", spanned, f"a list of distinct coordinate names from {sorted(coords)}")
     return Muscle(
         name=r.string(d, "name", path),
-        max_isometric_force_N=r.number(d, "max_isometric_force_N", path, 0.0, strict_lo=True),
-        optimal_fiber_length_m=r.number(d, "optimal_fiber_length_m", path, 0.0, 2.0, strict_lo=True),
-        tendon_slack_length_m=r.number(d, "tendon_slack_length_m", path, 0.0, 2.0, strict_lo=True),
-        pennation_angle_rad=r.number(d, "pennation_angle_rad", path, 0.0, math.pi / 2 - 1e-3),
-        max_contraction_velocity_lopt_per_s=r.number(d, "max_contraction_velocity_lopt_per_s", path, 0.0,
-                                                     strict_lo=True),
+        max_isometric_force_N=r.number(d, "max_isometric_force_N", path, lo=0.0, strict_lo=True),
+        optimal_fiber_length_m=r.number(d, "optimal_fiber_length_m", path, lo=0.0, hi=2.0, strict_lo=True),
+        tendon_slack_length_m=r.number(d, "tendon_slack_length_m", path, lo=0.0, hi=2.0, strict_lo=True),
+        pennation_angle_rad=r.number(d, "pennation_angle_rad", path, lo=0.0, hi=math.pi / 2 - 1e-3),
+        max_contraction_velocity_lopt_per_s=r.number(d, "max_contraction_velocity_lopt_per_s", path, lo=0.0, strict_lo=True),
         coordinates=tuple(spanned),
         path=_read_path(r, r.get(d, "path", path), f"{path}.path", len(spanned)),
         lumped_from=tuple(d.get("lumped_from", ())),
     )
 
 
-def _read_passive(r: _Reader, d: Any, path: str, coords: set[str]) -> PassiveMoment:
+def _read_passive(r: Reader, d: Any, path: str, coords: set[str]) -> PassiveMoment:
     d = r.mapping(d, path)
     c = r.string(d, "coordinate", path)
     if c not in coords:
         raise r.err(f"{path}.coordinate", c, f"one of the joint coordinates {sorted(coords)}")
     keys = ("k1_N_m", "k2_per_rad", "k3_N_m", "k4_per_rad", "theta1_rad", "theta2_rad")
     vals = {k: r.number(d, k, path) for k in keys}
-    vals["damping_N_m_s_per_rad"] = r.number(d, "damping_N_m_s_per_rad", path, 0.0)
+    vals["damping_N_m_s_per_rad"] = r.number(d, "damping_N_m_s_per_rad", path, lo=0.0)
     return PassiveMoment(coordinate=c, **vals)
 
 
-def _check_tree(r: _Reader, root: str, joints: list[Joint], bodies: list[Body], frames: tuple[str, ...] = ()) -> None:
+def _check_tree(r: Reader, root: str, joints: list[Joint], bodies: list[Body], frames: tuple[str, ...] = ()) -> None:
     children = [j.child for j in joints]
     for f in frames:
         if f != root and f not in children:
@@ -462,7 +390,7 @@ TOP_KEYS = {"format", "name", "source", "notes", "gravity_m_s2", "root", "platfo
 
 def model_from_dict(data: Any, file: str | Path = "<memory>", sha256: str = "") -> Model:
     """Validate a parsed model document and build a ``Model``."""
-    r = _Reader(file)
+    r = Reader(file, ModelFileError)
     d = r.mapping(data, "<top level>")
     fmt = d.get("format")
     if fmt != FORMAT_ID:
@@ -540,7 +468,7 @@ def model_from_dict(data: Any, file: str | Path = "<memory>", sha256: str = "") 
     mm_raw = r.mapping(d.get("muscle_model", {}), "muscle_model")
     defaults = MuscleModelParameters()
     mm = MuscleModelParameters(**{
-        k: r.number(mm_raw, k, "muscle_model", 0.0, default=getattr(defaults, k), strict_lo=(k != "fiber_damping"))
+        k: r.number(mm_raw, k, "muscle_model", lo=0.0, default=getattr(defaults, k), strict_lo=k != "fiber_damping")
         for k in defaults.__dataclass_fields__
     })
     unknown = set(mm_raw) - set(defaults.__dataclass_fields__)
@@ -573,7 +501,7 @@ def model_from_dict(data: Any, file: str | Path = "<memory>", sha256: str = "") 
     )
 
 
-def _read_feet(r: _Reader, raw: Any, body_set: set[str], coords: set[str]) -> tuple[Foot, ...]:
+def _read_feet(r: Reader, raw: Any, body_set: set[str], coords: set[str]) -> tuple[Foot, ...]:
     if raw is None:
         return ()
     if not isinstance(raw, list) or not raw:

@@ -14,7 +14,7 @@ from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
 from colloc_balance.problem import cost as cost_mod
-from colloc_balance.transcription.ocp import DEFAULT_JOINT_BOUNDS_DEG, SPEED_BOUND_RAD_S, TENDON_FORCE_BOUNDS
+from colloc_balance.transcription.bounds import DEFAULT_JOINT_BOUNDS_DEG, SPEED_BOUND_RAD_S, TENDON_FORCE_BOUNDS
 from colloc_balance.transcription.outcomes import peaks_of
 from colloc_balance.verify.simulate import ATOL, RTOL, explicit_dynamics, ode_closures
 

@@ -177,7 +177,7 @@ def parse_control(r, raw, delay_s: float, window_s: tuple[float, float], excitat
                         "delayed_feedback to use them)")
         return Control()
     span = window_s[1] - window_s[0]
-    tau = r.num(raw, "feedback_delay_s", "control", None, 0.0, span, strict_lo=True) \
+    tau = r.number(raw, "feedback_delay_s", "control", default=None, lo=0.0, hi=span, strict_lo=True) \
         if raw.get("feedback_delay_s") is not None else None
     signals = raw.get("signals", list(SIGNALS))
     if not (isinstance(signals, list) and signals and all(s in SIGNALS + JOINT_SIGNALS for s in signals)
@@ -185,7 +185,7 @@ def parse_control(r, raw, delay_s: float, window_s: tuple[float, float], excitat
         raise r.err("control.signals", signals,
                     f"a non-empty list of distinct names from {list(SIGNALS + JOINT_SIGNALS)}")
     gains = r.choice(raw, "gains", "control", GAIN_MODES, "per_muscle")
-    syn = r.num(raw, "synergies", "control", 0 if gains != "synergies" else ..., 0, 50, integer=True)
+    syn = r.number(raw, "synergies", "control", default=0 if gains != "synergies" else ..., lo=0, hi=50, integer=True)
     if gains == "synergies" and syn < 1:
         raise r.err("control.synergies", syn, "an integer >= 1 with gains: synergies")
     if gains != "synergies" and syn:
@@ -236,10 +236,10 @@ def parse_control(r, raw, delay_s: float, window_s: tuple[float, float], excitat
         raise r.err("control.gain_weight", raw["gain_weight"], "no gain_weight with gains: none (there are no "
                     "optimised gains to price)")
     return Control(mode, tau, tuple(signals), gains, syn,
-                   r.num(raw, "rectification_width", "control", 0.1, 0.0, 10.0, strict_lo=True),
-                   r.num(raw, "max_gain", "control", 10.0, 0.0, strict_lo=True),
+                   r.number(raw, "rectification_width", "control", default=0.1, lo=0.0, hi=10.0, strict_lo=True),
+                   r.number(raw, "max_gain", "control", default=10.0, lo=0.0, strict_lo=True),
                    r.choice(raw, "start", "control", STARTS, "open_loop_fit"),
                    r.choice(raw, "feedforward", "control", FEEDFORWARD, "none"),
-                   r.num(raw, "feedforward_weight", "control", 1.0, 0.0), rectification, standing_law, gain_signals,
+                   r.number(raw, "feedforward_weight", "control", default=1.0, lo=0.0), rectification, standing_law, gain_signals,
                    r.choice(raw, "law_points", "control", LAW_POINTS, "points"),
-                   r.num(raw, "gain_weight", "control", 0.0, 0.0))
+                   r.number(raw, "gain_weight", "control", default=0.0, lo=0.0))

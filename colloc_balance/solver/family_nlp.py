@@ -17,7 +17,7 @@ import time
 import casadi as ca
 import numpy as np
 
-from colloc_balance.problem.problem_file import Problem
+from colloc_balance.problem.problem import Problem
 from colloc_balance.solver.ipopt import Solution, ipopt_options, make_solution, _interruptible
 from colloc_balance.transcription.ocp import OCP, build_ocp
 

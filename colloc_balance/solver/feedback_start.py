@@ -100,7 +100,7 @@ def open_loop_problem(problem):
 
     from colloc_balance.problem.control import Control
 
-    return replace(problem, control=Control(), resolved={k: v for k, v in problem.resolved.items() if k != "control"})
+    return replace(problem, control=Control())
 
 
 def start_from_open_loop(ocp, ol, gains: np.ndarray | None = None) -> np.ndarray:

@@ -14,9 +14,10 @@ import numpy as np
 
 from colloc_balance.dynamics.state import StateRows
 from colloc_balance.problem import cost as cost_mod
-from colloc_balance.transcription.ocp import OCP, _mesh, build_ocp
+from colloc_balance.transcription.mesh import collocation_mesh
+from colloc_balance.transcription.ocp import OCP, build_ocp
 from colloc_balance.transcription.schemes import SCHEMES
-from colloc_balance.problem.problem_file import Problem
+from colloc_balance.problem.problem import Problem
 
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 #: Ipopt defaults chosen by measurement (benchmarks/notes/solver-options.md): METIS ordering for MUMPS; the O(1e4)
@@ -282,8 +283,8 @@ def solve_on_mesh(problem: Problem, guess: Solution | None = None, print_level: 
     bounds or options) warm-starts this one's; a guess of another size (other mesh, model or control) cannot
     and raises ValueError rather than being dropped."""
     guess = start_for(problem, guess)
-    same = (guess is not None and guess.ocp.problem.resolved_without_weights() == problem.resolved_without_weights()
-            and np.array_equal(guess.ocp.nodes, _mesh(problem, SCHEMES[problem.mesh.scheme]).nodes))
+    same = (guess is not None and guess.ocp.problem.same_nlp_as(problem)
+            and np.array_equal(guess.ocp.nodes, collocation_mesh(problem, SCHEMES[problem.mesh.scheme]).nodes))
     ocp = guess.ocp if same else build_ocp(problem)
     if guess is not None and guess.w.shape != ocp.w0.shape:
         raise ValueError(f"{problem.file}: the start given has {guess.w.size} variables and this problem's NLP "

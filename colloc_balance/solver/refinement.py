@@ -52,7 +52,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from colloc_balance.problem.problem_file import Problem
+from colloc_balance.problem.problem import Problem
 from colloc_balance.transcription.outcomes import PEAK_KEYS
 
 
@@ -649,10 +649,10 @@ def _cold_if_lower(new, record: dict, ocp, new_problem: Problem, print_level, pr
 
 def own_nodes(problem: Problem) -> np.ndarray:
     """The node times (s) of a problem's own mesh."""
-    from colloc_balance.transcription.ocp import _mesh
+    from colloc_balance.transcription.mesh import collocation_mesh
     from colloc_balance.transcription.schemes import SCHEMES
 
-    return _mesh(problem, SCHEMES[problem.mesh.scheme]).nodes
+    return collocation_mesh(problem, SCHEMES[problem.mesh.scheme]).nodes
 
 
 def convergence_record(problem: Problem, history: list[dict], converged: bool, reason: str) -> dict:

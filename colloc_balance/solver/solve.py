@@ -1,7 +1,7 @@
 """The one entry point for solving a problem: its own mesh, refined until converged when asked."""
 from __future__ import annotations
 
-from colloc_balance.problem.problem_file import Problem
+from colloc_balance.problem.problem import Problem
 from colloc_balance.solver.ipopt import Solution, solve_on_mesh, start_for
 from colloc_balance.solver.refinement import solve_converged
 from colloc_balance.solver.whole_model import on_whole_model

@@ -94,10 +94,10 @@ def variable_map(half_ocp, whole) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _point_rows(ocp) -> tuple[int, int]:
-    """(equality rows, inequality rows) of one point of ``ocp`` (``transcription.ocp._point_function``)."""
-    from colloc_balance.transcription.ocp import _point_function
+    """(equality rows, inequality rows) of one point of ``ocp`` (``transcription.ocp.point_function``)."""
+    from colloc_balance.transcription.point import point_function
 
-    point = _point_function(ocp.model, ocp.dyn, ocp.elastic, ocp.com0_x_m, ocp.problem.support,
+    point = point_function(ocp.model, ocp.dyn, ocp.elastic, ocp.com0_x_m, ocp.problem.support,
                             ocp.problem.effort_measure)
     return point.size1_out(1), point.size1_out(2)
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from colloc_balance.output.folders import check_output_folder, remove_partial_folders
-from colloc_balance.problem.problem_file import Problem, load_problem
+from colloc_balance.problem.problem_file import load_problem
+from colloc_balance.problem.problem import Problem
 from colloc_balance.output.terminal import format_summary
 from colloc_balance.solver.ipopt import Solution
 from colloc_balance.solver.solve import solve
@@ -163,7 +164,7 @@ def start_from_case(problem: Problem, folder: str | Path) -> Solution:
                          f"({problem.file}, mesh.convergence off) is solved on its own {len(own_nodes(problem)) - 1}; "
                          "give a case solved on the same mesh, or turn mesh.convergence on (the loop then starts on "
                          "that case's mesh)")
-    if sol.ocp.problem.resolved_without_weights() != problem.with_nodes(nodes).resolved_without_weights():
+    if not sol.ocp.problem.same_nlp_as(problem.with_nodes(nodes)):
         n_own = build_ocp(problem.with_nodes(nodes)).w0.size
         if n_own != sol.w.size:
             raise ValueError(f"--start-from {folder}: that case's NLP has {sol.w.size} variables and this problem's on "

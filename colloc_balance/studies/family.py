@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from colloc_balance.output.folders import check_output_folder, remove_partial_folders
-from colloc_balance.problem.problem_file import Problem
+from colloc_balance.problem.problem import Problem
 from colloc_balance.solver.family_nlp import solve_family
 from colloc_balance.studies.case import attempt_record, read_case_files, write_checked_case
 
@@ -23,10 +23,13 @@ def law_of_case(problem: Problem, folder: str | Path) -> np.ndarray:
     from colloc_balance.studies.case import load_case
 
     sol = load_case(folder)
-    mine, theirs = problem.profile(0).resolved.get("control"), sol.problem.resolved.get("control")
+    from colloc_balance.problem.identity import plain
+
+    mine, theirs = plain(problem.control), plain(sol.problem.control)
     if sol.ocp.feedback is None or mine != theirs:
-        raise ValueError(f"--start-from {folder}: that case's control block ({theirs}) is not this family's "
-                         f"({mine}); give a case solved with the same feedback law")
+        differ = {k: (theirs[k], mine[k]) for k in mine if mine[k] != theirs[k]}
+        raise ValueError(f"--start-from {folder}: that case's control block is not this family's (that case's and "
+                         f"this family's {differ}); give a case solved with the same feedback law")
     lay = sol.ocp.layout
     return np.asarray(sol.w, float)[lay.size - lay.n_gains:]
 

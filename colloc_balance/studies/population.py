@@ -22,10 +22,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
-
 from colloc_balance.output.html import write_study_page
-from colloc_balance.problem.problem_file import ProblemFileError
+from colloc_balance.problem.sections import ProblemFileError
+from colloc_balance.reader import read_yaml_mapping
 from colloc_balance.transcription.outcomes import PEAK_KEYS
 
 FORMAT_ID = "colloc_balance.population/1"
@@ -53,14 +52,7 @@ def load_population(path: str | Path) -> Population:
     from colloc_balance.studies.sweep import load_sweep
 
     path = Path(path)
-    if not path.is_file():
-        raise ProblemFileError(path, "<file>", "no such file", "an existing population YAML file")
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ProblemFileError(path, "<yaml>", str(exc).splitlines()[0], "valid YAML") from exc
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT_ID:
-        raise ProblemFileError(path, "format", doc.get("format") if isinstance(doc, dict) else doc, f"'{FORMAT_ID}'")
+    doc = read_yaml_mapping(path, "population YAML file", ProblemFileError, FORMAT_ID)
     unknown = set(doc) - {"format", "sweep", "cases", "subjects", "description"}
     if unknown:
         raise ProblemFileError(path, sorted(unknown)[0], doc[sorted(unknown)[0]],

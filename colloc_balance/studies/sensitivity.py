@@ -26,7 +26,9 @@ import numpy as np
 
 from colloc_balance.output.html import write_study_page
 from colloc_balance.output.folders import check_output_folder, remove_partial_folders
-from colloc_balance.problem.problem_file import Problem, get_dotted, load_problem, read_raw
+from colloc_balance.problem.problem_file import load_problem, read_raw
+from colloc_balance.problem.problem import Problem
+from colloc_balance.problem.dotted import get_dotted
 from colloc_balance.transcription.outcomes import PEAK_KEYS
 
 #: Dotted keys that are parameters of the NLP (no rebuild between points).

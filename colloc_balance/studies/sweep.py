@@ -24,9 +24,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
-
-from colloc_balance.problem.problem_file import Problem, ProblemFileError, load_problem
+from colloc_balance.problem.problem_file import load_problem
+from colloc_balance.problem.sections import ProblemFileError
+from colloc_balance.reader import read_yaml_mapping
+from colloc_balance.problem.problem import Problem
 from colloc_balance.output.folders import OutputFolderError, check_output_folder, remove_partial_folders
 from colloc_balance.output.html import write_study_page
 from colloc_balance.output.report import figure_peaks
@@ -47,17 +48,7 @@ def load_sweep(path: str | Path, intervals: int | None = None, overrides: dict |
     """Read a sweep file; every error names the file and the key. ``overrides`` (dotted problem
     keys -> values, ``--set``) apply to every case and enter each case's configuration hash."""
     path = Path(path)
-    if not path.is_file():
-        raise ProblemFileError(path, "<file>", "no such file", "an existing sweep YAML file")
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except UnicodeDecodeError as exc:
-        raise ProblemFileError(path, "<file>", "binary data", "a sweep YAML text file (UTF-8)") from exc
-    except yaml.YAMLError as exc:
-        raise ProblemFileError(path, "<yaml>", str(exc).splitlines()[0], "valid YAML") from exc
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT_ID:
-        raise ProblemFileError(path, "format", (doc or {}).get("format") if isinstance(doc, dict) else doc,
-                               f"'{FORMAT_ID}'")
+    doc = read_yaml_mapping(path, "sweep YAML file", ProblemFileError, FORMAT_ID)
     raw = doc.get("cases")
     if not isinstance(raw, list) or not raw:
         raise ProblemFileError(path, "cases", raw, "a non-empty list of {problem: FILE, warm_start: CASE}")
