@@ -21,7 +21,8 @@ import numpy as np
 from colloc_balance.transcription.ocp import build_ocp
 from colloc_balance.problem.problem_file import load_problem
 from colloc_balance.problem.dotted import parse_assignment
-from colloc_balance.solver.refinement import PEAK_KEYS, agreement, carry_over
+from colloc_balance.solver.refinement import PEAK_KEYS, agreement
+from colloc_balance.solver.carry_over import carry_over
 from colloc_balance.transcription.outcomes import peaks
 from colloc_balance.solver.ipopt import Solver
 from colloc_balance.solver.solve import solve

@@ -23,7 +23,8 @@ import casadi as ca
 import numpy as np
 
 from colloc_balance.solver.ipopt import Solver
-from colloc_balance.solver.refinement import carry_over, interval_indicator, split_nodes
+from colloc_balance.solver.carry_over import carry_over
+from colloc_balance.solver.refinement_rules import interval_indicator, split_nodes
 from colloc_balance.studies.case import load_case
 from colloc_balance.transcription.ocp import build_ocp
 from colloc_balance.verify.simulate import interval_check

@@ -37,3 +37,25 @@ def documented_in_outputs(names) -> list[str]:
     """The names of ``names`` that docs/reference/outputs.md does not mention as `name`."""
     text = (DOCS / "reference" / "outputs.md").read_text()
     return [n for n in names if f"`{n}`" not in text]
+
+
+def test_the_shipped_base_file_states_the_code_defaults():
+    """problems/base.yaml documents the defaults: a problem of it equals one that gives only the keys without a
+    default (format, case, model, weights, the perturbation's type), field for field. The joint bounds are the one
+    key whose default lives in the transcription (``DEFAULT_JOINT_BOUNDS_DEG``, used when a problem gives none):
+    the file's must equal it."""
+    import math
+
+    from colloc_balance.problem.problem_file import problem_from_dict, read_raw
+    from colloc_balance.transcription.bounds import DEFAULT_JOINT_BOUNDS_DEG
+
+    base = DOCS.parent / "problems" / "base.yaml"
+    doc = read_raw(base)
+    full = problem_from_dict(dict(doc, case="x"), base)
+    bare = problem_from_dict({"format": doc["format"], "case": "x", "model": doc["model"], "weights": doc["weights"],
+                              "perturbation": {"type": doc["perturbation"]["type"]}}, base)
+    stated, coded = full.canonical(), bare.canonical()
+    assert stated["bounds"].pop("joints_rad") == {k: [math.radians(v) for v in b]
+                                                  for k, b in DEFAULT_JOINT_BOUNDS_DEG.items()}
+    coded["bounds"].pop("joints_rad")
+    assert stated == coded

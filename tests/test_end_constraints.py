@@ -9,7 +9,7 @@ import numpy as np
 
 from colloc_balance.problem.problem_file import load_problem
 from colloc_balance.solver.ipopt import Solver
-from colloc_balance.solver.refinement import carry_over
+from colloc_balance.solver.carry_over import carry_over
 from colloc_balance.transcription.ocp import build_ocp
 from colloc_balance.verify.checks import collocation_verdict
 

@@ -10,9 +10,10 @@ import pytest
 
 from colloc_balance.problem.problem_file import load_problem
 from colloc_balance.problem.sections import Convergence, ProblemFileError
-from colloc_balance.solver import refinement
-from colloc_balance.solver.refinement import (agreement, carry_over, extrapolate, interval_indicator, refined_nodes,
-                                       solve_converged)
+from colloc_balance.solver import refinement, refinement_rules
+from colloc_balance.solver.refinement import agreement, extrapolate, solve_converged
+from colloc_balance.solver.carry_over import carry_over
+from colloc_balance.solver.refinement_rules import interval_indicator, refined_nodes
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 #: small enough for CI: set1_trunk on 12 intervals of a 1.5 s window (~3 s a solve)
@@ -43,7 +44,7 @@ def test_each_round_splits_at_least_the_asked_share_of_the_intervals():
 
 
 def test_refined_nodes_respect_the_shortest_interval():
-    from colloc_balance.solver.refinement import split_nodes
+    from colloc_balance.solver.refinement_rules import split_nodes
 
     nodes = np.array([0.0, 0.002, 1.0])
     new = refined_nodes(nodes, np.array([1.0, 1e-6]), split=8, min_interval_s=1e-3)
@@ -57,7 +58,7 @@ def test_a_refinement_past_max_intervals_keeps_the_neediest_splits():
     """10 intervals asking for 4 + 3 + 2 + 2 parts (17 intervals) under a cap of 16: the 4-part interval and the
     3-part one keep their splits, the 2-part interval with the larger indicator gets the last one, the fourth
     stays whole; the old nodes stay nodes and the cap holds exactly."""
-    from colloc_balance.solver.refinement import cap_refinement
+    from colloc_balance.solver.refinement_rules import cap_refinement
 
     nodes = np.linspace(0.0, 1.0, 11)
     asked = {2: 4, 5: 3, 7: 2, 8: 2}
@@ -254,10 +255,10 @@ def test_a_round_cut_by_max_intervals_counts_only_when_it_split_enough(monkeypat
                                                                             fake(99.9, finer)))
     monkeypatch.setattr(ocp_mod, "build_ocp", lambda problem: None)
     monkeypatch.setattr(simulate, "interval_check", lambda sol: None)
-    monkeypatch.setattr(refinement, "interval_indicator", lambda sol: np.ones(len(sol.ocp.nodes) - 1))
+    monkeypatch.setattr(refinement_rules, "interval_indicator", lambda sol: np.ones(len(sol.ocp.nodes) - 1))
     monkeypatch.setattr(refinement, "carry_over", lambda sol, ocp: None)
     everywhere = np.sort(np.r_[nodes, 0.5 * (nodes[:-1] + nodes[1:])])  # 20 intervals asked for
-    monkeypatch.setattr(refinement, "split_nodes", lambda *a, **k: (everywhere, 0))
+    monkeypatch.setattr(refinement_rules, "split_nodes", lambda *a, **k: (everywhere, 0))
     monkeypatch.setattr(refinement, "cap_refinement", lambda old, new, ind, cap: (finer, 10 - n_split))
     base = load_problem(PROBLEMS / "set1_trunk.yaml")
     conv = replace(base.mesh.convergence, max_intervals=10 + n_split, min_refined_fraction=0.25,
@@ -301,10 +302,10 @@ def test_an_interval_already_at_min_interval_counts_as_resolved_unless_told_othe
     monkeypatch.setattr(ipopt, "Solver", lambda ocp, **kw: SimpleNamespace(solve=lambda problem, start=None: fake(99.9)))
     monkeypatch.setattr(ocp_mod, "build_ocp", lambda problem: None)
     monkeypatch.setattr(simulate, "interval_check", lambda sol: None)
-    monkeypatch.setattr(refinement, "interval_indicator", lambda sol: np.ones(10))
+    monkeypatch.setattr(refinement_rules, "interval_indicator", lambda sol: np.ones(10))
     monkeypatch.setattr(refinement, "carry_over", lambda sol, ocp: None)
     more = np.sort(np.r_[nodes, 0.05])  # one interval split, one blocked
-    monkeypatch.setattr(refinement, "split_nodes", lambda *a, **k: (more, 1))
+    monkeypatch.setattr(refinement_rules, "split_nodes", lambda *a, **k: (more, 1))
     base = load_problem(PROBLEMS / "set1_trunk.yaml")
     conv = replace(base.mesh.convergence, resolved_at_min_interval=resolved, refine_by="excitations")
     problem = replace(base, mesh=replace(base.mesh, convergence=conv))

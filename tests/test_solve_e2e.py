@@ -385,7 +385,7 @@ def test_robustness_replays_on_the_profiles_a_user_names_read_onto_the_cases_own
 
     from colloc_balance.cli import main
     from colloc_balance.problem import perturbation as pert
-    from colloc_balance.problem.problem_file import profile_of
+    from colloc_balance.problem.platform_keys import profile_of
     from colloc_balance.problem.sections import ProblemFileError
     from colloc_balance.verify.robustness import profile_label
 

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from colloc_balance.problem.control import edge_unit, signal_scale
-from colloc_balance.solver.refinement import free_node_columns
+from colloc_balance.solver.refinement_rules import free_node_columns
 from colloc_balance.transcription.feedback import solution_source
 from colloc_balance.verify.policy import closed_loop_standing, frozen_loop, standing_stability
 

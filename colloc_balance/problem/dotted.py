@@ -1,4 +1,4 @@
-"""Dotted keys (``weights.k_theta``, ``bounds.activation.1``): how the command line, sensitivity walks and
+"""Problem documents: merging them (``extends``), and dotted keys (``weights.k_theta``, ``bounds.activation.1``): how the command line, sensitivity walks and
 populations name one key of a problem document, and how they read and set it."""
 from __future__ import annotations
 
@@ -57,4 +57,17 @@ def set_dotted(doc: dict, key: str, value: Any) -> dict:
                 node = node.setdefault(part, {})
         else:
             raise ValueError(f"key '{key}': '{where}' holds {node!r}, not a mapping or a list")
+    return out
+
+
+def merge_documents(base: dict, over: dict) -> dict:
+    """``over`` on top of ``base``, mapping by mapping (``extends``); a mapping of another ``type`` (say, a trace
+    perturbation over a ramp) replaces the base's."""
+    out = dict(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict) and v.get("type", out[k].get("type")) == \
+                out[k].get("type"):  # a mapping of another type (e.g. a trace perturbation) replaces the base
+            out[k] = merge_documents(out[k], v)
+        else:
+            out[k] = v
     return out

@@ -17,32 +17,22 @@ from pathlib import Path
 
 from colloc_balance.model.overrides import apply_overrides
 from colloc_balance.problem import identity
-from colloc_balance.problem import perturbation as pert
-from colloc_balance.problem.control import Control, parse_control
-from colloc_balance.problem.dotted import set_dotted
+from colloc_balance.problem.control import parse_control
+from colloc_balance.problem.dotted import merge_documents, set_dotted
+from colloc_balance.problem.platform_keys import direction_deg_of, family_of, platform_motion, start_offset_of
 from colloc_balance.problem.problem import Problem
 from colloc_balance.problem.sections import (CALIBRATED_EFFORT_SCALE, CONVERGENCE_KEYS, DEFAULT_ACCEPTANCE,
                                              DEFAULT_TERMINAL, DELAY_MODES, DERIVATIVES, EFFORT_MEASURES,
                                              FAMILY_STARTS, FORMAT_ID, HESSIANS, LEGS, LINEAR_SOLVERS,
                                              PARAMETERISATIONS, REFINE_RULES, REFINED_STARTS, SCHEMES, SYMMETRIES,
                                              TENDONS, TERMINAL_KEYS, WEIGHT_KEYS, Bounds, Convergence, Delay,
-                                             Excitation, Mesh, ProblemFileError, SolverOptions, Support)
+                                             Excitation, Mesh, ProblemFileError, SolverOptions, Support,
+                                             problem_reader)
 from colloc_balance.reader import Reader, read_yaml_mapping
 
 #: Problem keys that name files: inside a problem file they are taken relative to that file, on the command line
 #: (``--set``, ``robustness --profile``) relative to the current directory, so that sweep workers elsewhere read the same file
 PATH_KEYS = ("model", "control.standing_law", "perturbation.file")
-
-
-def _merge(base: dict, over: dict) -> dict:
-    out = dict(base)
-    for k, v in over.items():
-        if isinstance(v, dict) and isinstance(out.get(k), dict) and v.get("type", out[k].get("type")) == \
-                out[k].get("type"):  # a mapping of another type (e.g. a trace perturbation) replaces the base
-            out[k] = _merge(out[k], v)
-        else:
-            out[k] = v
-    return out
 
 
 def read_raw(path: Path, _seen=None) -> dict:
@@ -67,13 +57,9 @@ def read_raw(path: Path, _seen=None) -> dict:
                                    "them (read in order, later ones overriding earlier ones)")
         base: dict = {}
         for e in bases:
-            base = _merge(base, read_raw(path.parent / e, seen + [path.resolve()]))
-        doc = _merge(base, doc)
+            base = merge_documents(base, read_raw(path.parent / e, seen + [path.resolve()]))
+        doc = merge_documents(base, doc)
     return doc
-
-
-def _reader(file) -> Reader:
-    return Reader(file, ProblemFileError)
 
 
 def _mesh_refine(r: Reader, raw, win) -> tuple:
@@ -127,104 +113,6 @@ def _convergence(r: Reader, raw) -> Convergence:
         min_refined_fraction=r.number(raw, "min_refined_fraction", key, default=d.min_refined_fraction, lo=0.0, hi=1.0))
 
 
-def _direction_deg(r: Reader, d: dict, model) -> float:
-    """The floor's direction of motion (deg, 0 = backward, 90 = toward the right) from ``direction_deg``
-    or else ``direction`` (backward = 0, forward = 180; ``direction_deg`` wins, so a case file can turn
-    its base file's direction); a sagittal model takes 0 or 180 only."""
-    if "direction" in d:
-        r.choice(d, "direction", "perturbation", ("backward", "forward"), "backward")
-    if "direction_deg" in d:
-        deg = r.number(d, "direction_deg", "perturbation", lo=-360.0, hi=360.0) % 360.0
-    else:
-        deg = 0.0 if r.choice(d, "direction", "perturbation", ("backward", "forward"), "backward") == "backward" \
-            else 180.0
-    if not model.is_3d and deg not in (0.0, 180.0):
-        raise r.err("perturbation.direction_deg", d.get("direction_deg"),
-                    "0 (backward) or 180 (forward) for a sagittal model, which cannot move sideways; use a 3D "
-                    "model (models/gait2392_3d.yaml) for other directions")
-    return deg
-
-
-def _perturbation(r: Reader, d: dict, direction_deg: float = 0.0):
-    """The platform's motion along its axis; backward (-1) except for 180 deg (forward, +1): other
-    directions turn the platform axis instead (``ocp.directed_model``)."""
-    kind = r.choice(d, "type", "perturbation", ("ramp_hold", "trace", "none"))
-    sign = 1.0 if direction_deg == 180.0 else -1.0
-    if kind == "none":
-        extra = sorted(set(d) - {"type", "direction", "direction_deg"})
-        if extra:
-            raise r.err(f"perturbation.{extra[0]}", d[extra[0]], "no motion keys with type: none (the platform stands "
-                        "still; on the command line replace the whole mapping: --set 'perturbation={type: none}')")
-        return pert.Still()
-    if kind == "trace":
-        r.unknown(d, "perturbation", {"type", "direction", "direction_deg", "file"})
-        f = d.get("file")
-        if not isinstance(f, str):
-            raise r.err("perturbation.file", f, "the path of a CSV trace (time_s, displacement_m|cm|mm)")
-        try:
-            tr = pert.load_trace(f)
-        except pert.PerturbationError as exc:
-            raise r.err("perturbation.file", f, str(exc)) from exc
-        return pert.Trace(tr.time_s, sign * tr.displacement_m, tr.source)
-    r.unknown(d, "perturbation", {"type", "direction", "direction_deg", "peak_acceleration_g", "peak_velocity_cm_s",
-                                  "displacement_cm", "onset_s"})
-    try:
-        return pert.RampHold(
-            peak_acceleration_m_s2=r.number(d, "peak_acceleration_g", "perturbation", default=0.4, lo=0.0, strict_lo=True) * pert.G0,
-            peak_velocity_m_s=r.number(d, "peak_velocity_cm_s", "perturbation", default=35.0, lo=0.0, strict_lo=True) / 100,
-            displacement_m=r.number(d, "displacement_cm", "perturbation", default=10.0, lo=0.0, strict_lo=True) / 100,
-            onset_s=r.number(d, "onset_s", "perturbation", default=0.0, lo=0.0),
-            direction=sign)
-    except pert.PerturbationError as exc:
-        raise r.err("perturbation", d, str(exc)) from exc
-
-
-def _start_offset(r: Reader, raw, key: str, model) -> dict:
-    """``start_offset_deg``: {coordinate: deg} added to the quiet-standing posture at the window start (the
-    body starts off balance, at rest; its muscles as in quiet standing) -> {coordinate: rad}."""
-    if raw is None:
-        return {}
-    if not isinstance(raw, dict) or not raw:
-        raise r.err(key, raw, "a mapping {coordinate: degrees}, e.g. {ankle_dorsiflexion: 2.0}")
-    if model.is_3d:
-        raise r.err(key, raw, "a sagittal model (a 3D start off balance would also have to keep the feet on the "
-                    "platform)")
-    out = {}
-    for c, v in raw.items():
-        if c not in model.coordinates:
-            raise r.err(f"{key}.{c}", c, f"a coordinate of the model ({', '.join(model.coordinates)})")
-        out[c] = math.radians(r.number(raw, c, key, lo=-20.0, hi=20.0))
-    return out
-
-
-def _family(r: Reader, raw, base: dict, direction_deg: float, control: Control, model) -> tuple:
-    """``perturbations``: a list of {name, ...keys of ``perturbation`` that differ, start_offset_deg}, each
-    merged onto ``perturbation`` (an entry of another ``type`` replaces it); solved together with one
-    feedback law (delayed_feedback only). Entries: (name, perturbation, spec, start offset {coordinate: rad})."""
-    if raw is None:
-        return ()
-    if not control.feedback:
-        raise r.err("perturbations", "<list>", "control.mode: delayed_feedback (a family of profiles shares one "
-                    "feedback law; open-loop profiles are independent problems: give each its own file)")
-    if not isinstance(raw, list) or len(raw) < 2:
-        raise r.err("perturbations", raw, "a list of at least two {name: ..., <perturbation keys>} mappings")
-    out, names = [], set()
-    for i, item in enumerate(raw):
-        key = f"perturbations[{i}]"
-        if not isinstance(item, dict) or not isinstance(item.get("name"), str) or not item["name"] \
-                or "/" in item["name"] or item["name"] in names:
-            raise r.err(f"{key}.name", item if not isinstance(item, dict) else item.get("name"),
-                        "a unique profile name (no slashes) and the perturbation keys that differ")
-        names.add(item["name"])
-        spec = _profile_spec(base, {k: v for k, v in item.items() if k not in ("name", "start_offset_deg")})
-        sub = _reader(r.file)
-        sub.err = lambda k, found, expected, key=key: ProblemFileError(  # name the list entry, not perturbation
-            r.file, k.replace("perturbation", key, 1), found, expected)
-        offset = _start_offset(r, item.get("start_offset_deg"), f"{key}.start_offset_deg", model)
-        out.append((item["name"], _perturbation(sub, spec, direction_deg), spec, offset))
-    return tuple(out)
-
-
 TOP_KEYS = {"format", "case", "model", "perturbation", "window_s", "mesh", "excitation", "delay", "weights",
             "terminal_weights", "terminal_window_s", "effort_scale", "muscle", "bounds", "solver", "acceptance",
             "support", "effort", "model_overrides", "description", "control", "perturbations", "start_offset_deg",
@@ -234,7 +122,7 @@ TOP_KEYS = {"format", "case", "model", "perturbation", "window_s", "mesh", "exci
 def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     """A problem document (``read_raw``'s, overrides set) validated into a ``Problem``; every error a
     ``ProblemFileError`` naming ``file`` and the key."""
-    r = _reader(file)
+    r = problem_reader(file)
     _check_format(r, doc)
     case = doc.get("case")
     if not isinstance(case, str) or not case or "/" in case:
@@ -257,17 +145,17 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     support = _support(r, doc)
     effort_measure, excitation_weight, effort_scale = _effort(r, doc)
     p_d = r.section(doc, "perturbation")
-    direction_deg = _direction_deg(r, p_d, model)
-    perturbation = _perturbation(r, p_d, direction_deg)
+    direction_deg = direction_deg_of(r, p_d, model)
+    perturbation = platform_motion(r, p_d, direction_deg)
     t0, t1 = float(win[0]), float(win[1])
     if not t0 <= delay.duration_s + t0 < tws[0]:
         raise r.err("delay.duration_s", delay.duration_s, f"a delay ending before the terminal window {tws}")
     control = parse_control(r, doc.get("control", {}), delay.duration_s, (t0, t1), excitation, delay.excitation)
-    family = _family(r, doc.get("perturbations"), p_d, direction_deg, control, model)
+    family = family_of(r, doc.get("perturbations"), p_d, direction_deg, control, model)
     if "family_start" in doc and not family:
         raise r.err("family_start", doc["family_start"], "no family_start without perturbations: (it says where a "
                     "family of profiles starts; a single case starts from control.start or --start-from)")
-    start_offset = _start_offset(r, doc.get("start_offset_deg"), "start_offset_deg", model)
+    start_offset = start_offset_of(r, doc.get("start_offset_deg"), "start_offset_deg", model)
     tree_root = _tree_root(r, doc.get("tree_root"), model, control, start_offset, joints_rad)
     end_fraction = None if doc.get("end_constraints") is None else \
         r.number(doc, "end_constraints", "", lo=0.0, hi=1.0, strict_lo=True)
@@ -531,21 +419,6 @@ def _number_if_numeric(v):
         return int(v) if v.strip().lstrip("+-").isdigit() else float(v)
     except ValueError:
         return v
-
-
-def profile_of(problem: Problem, keys: dict, source: str = "--profile"):
-    """Another platform profile for ``problem``: its own ``perturbation`` with ``keys`` (perturbation keys, e.g.
-    {"peak_acceleration_g": 0.25}) changed, read as a problem file reads it (an entry of another ``type``
-    replaces the mapping). The perturbation and its spec (the merged keys); errors name ``source``."""
-    spec = _profile_spec(problem.perturbation_spec, keys)
-    return _perturbation(_reader(source), spec, problem.direction_deg), spec
-
-
-def _profile_spec(base: dict, keys: dict) -> dict:
-    """``keys`` (perturbation keys that differ) merged onto ``base`` (a ``perturbation`` mapping); keys of another
-    ``type`` replace it."""
-    same_type = keys.get("type", base.get("type", "ramp_hold")) == base.get("type", "ramp_hold")
-    return _merge(base, keys) if same_type else dict(keys)
 
 
 def load_problem(path: str | Path, overrides: dict | None = None) -> Problem:

@@ -7,12 +7,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from colloc_balance.reader import FileKeyError
+from colloc_balance.reader import FileKeyError, Reader
 
 
 class ProblemFileError(FileKeyError):
     """A problem file (or a sweep or population file) is malformed: the message names file, key, found and
     expected."""
+
+
+def problem_reader(file) -> Reader:
+    """The reader of a problem file (its errors ``ProblemFileError``)."""
+    return Reader(file, ProblemFileError)
 
 
 FORMAT_ID = "colloc_balance.problem/1"

@@ -207,7 +207,7 @@ def write_robustness(folder: str | Path, variation: float | None = 0.2, log=prin
     import csv
     import json
 
-    from colloc_balance.problem.problem_file import profile_of
+    from colloc_balance.problem.platform_keys import profile_of
     from colloc_balance.solver.whole_model import on_whole_model
     from colloc_balance.verify.robustness import robustness
 

@@ -229,7 +229,7 @@ def _continuation_start(problem: Problem, ocp, folder: Path, print_level: int = 
     when it is of the same mesh, carried over (primal and dual) from its own mesh otherwise. None when it
     fits no NLP of this problem (another model or formulation)."""
     from colloc_balance.transcription.ocp import build_ocp
-    from colloc_balance.solver.refinement import carry_over
+    from colloc_balance.solver.carry_over import carry_over
     from colloc_balance.solver.ipopt import Solver, solution_from_vectors
 
     guess, nodes = load_guess(folder)
