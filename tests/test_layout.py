@@ -104,7 +104,7 @@ def test_the_graph_reader_sees_imports_and_violations():
     graph = import_graph()
     assert len(graph) > 40
     assert "colloc_balance.transcription.ocp" in graph["colloc_balance.solver.ipopt"]  # module level
-    assert "colloc_balance.verify.simulate" in graph["colloc_balance.solver.refinement"]  # in a function
+    assert "colloc_balance.verify.simulate" in graph["colloc_balance.solver.refinement_rules"]  # in a function
     assert upward_imports({"colloc_balance.dynamics.muscle": {"colloc_balance.studies.sweep"}})
 
 
