@@ -8,7 +8,8 @@ import pytest
 from colloc_balance.dynamics import multibody
 from colloc_balance.dynamics.constraints import _vee_skew
 from colloc_balance.dynamics.reroot import lumped, rooted_at, welded
-from colloc_balance.model.schema import Body, load_model
+from colloc_balance.model.model import Body
+from colloc_balance.model.schema import load_model
 
 from conftest import ROOT
 

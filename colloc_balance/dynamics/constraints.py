@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from colloc_balance.model.schema import Foot, Model
+from colloc_balance.model.model import Foot, Model
 
 
 #: Baumgarte rate (1/s) of the stabilised constraint (critically damped): faster than the body's own

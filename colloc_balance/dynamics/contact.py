@@ -4,7 +4,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from colloc_balance.model.schema import Model
+from colloc_balance.model.model import Model
 
 
 def center_of_pressure_x(model: Model, force, moment_about_root):

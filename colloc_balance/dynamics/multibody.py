@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from colloc_balance.model.schema import Joint, Model
+from colloc_balance.model.model import Joint, Model
 
 
 def rotation_about(axis, angle) -> ca.SX:

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from colloc_balance.model.schema import Model
+from colloc_balance.model.model import Model
 
 
 def passive_moments(model: Model, q, qd):

@@ -13,7 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from colloc_balance.model.schema import Body, Model, Muscle
+from colloc_balance.model.model import Body, Model, Muscle
 
 
 def _fixed_path(muscle: Muscle, coordinate: str, value: float) -> Muscle:

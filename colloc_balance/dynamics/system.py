@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from colloc_balance.model.schema import Model
+from colloc_balance.model.model import Model
 from colloc_balance.dynamics import activation, constraints, contact, multibody, muscle, passive
 
 

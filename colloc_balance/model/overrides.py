@@ -20,7 +20,7 @@ import fnmatch
 import math
 from dataclasses import replace
 
-from colloc_balance.model.schema import Model
+from colloc_balance.model.model import Model
 
 #: key -> what it must be (the text of the error message when it is not).
 KEYS = {

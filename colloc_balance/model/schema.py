@@ -17,224 +17,20 @@ from __future__ import annotations
 
 import hashlib
 import math
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from colloc_balance.model.model import (JOINT_TYPES, Body, Contact, Foot, Joint, Model, Muscle, MuscleModelParameters,
+                                       PassiveMoment, PathPolynomial, Polynomial1D)
 from colloc_balance.reader import FileKeyError, Reader
 
 FORMAT_ID = "colloc_balance.model/1"
-JOINT_TYPES = ("revolute", "slider")
 
 
 class ModelFileError(FileKeyError):
     """A model file is malformed: the message names file, key, found and expected."""
-
-
-@dataclass(frozen=True)
-class Body:
-    """Rigid body. ``com_m`` in the body frame (m); inertia about the CoM, body axes (kg m^2)."""
-
-    name: str
-    mass_kg: float
-    com_m: tuple[float, float, float]
-    inertia_kg_m2: tuple[float, float, float, float, float, float]  # Ixx Iyy Izz Ixy Ixz Iyz
-    lumped_from: tuple[str, ...] = ()
-
-
-@dataclass(frozen=True)
-class Polynomial1D:
-    """Coefficients c0..cn (SI units of the output) of a polynomial in one coordinate (rad)."""
-
-    coefficients: tuple[float, ...]
-
-    def __call__(self, q):
-        out = 0.0
-        for c in reversed(self.coefficients):
-            out = out * q + c
-        return out
-
-
-@dataclass(frozen=True)
-class Joint:
-    """One-coordinate joint. ``revolute``: the child rotates by ``q`` (rad) about ``axis`` (parent
-    frame); ``slider``: the child translates by ``q`` (m) along ``axis``, without rotating.
-
-    Child origin in parent = parent_offset_m + translation(q) - R(q) @ child_offset_m,
-    where translation(q) (m) is the optional coupled translation of a revolute joint (one
-    polynomial per axis), or q * axis for a slider.
-    """
-
-    name: str
-    type: str
-    parent: str
-    child: str
-    coordinate: str
-    axis: tuple[float, float, float]
-    parent_offset_m: tuple[float, float, float]
-    child_offset_m: tuple[float, float, float]
-    range_rad: tuple[float, float]
-    default_rad: float
-    translation_m: tuple[Polynomial1D, Polynomial1D, Polynomial1D] | None = None
-    translation_fit_max_error_mm: float | None = None
-    opensim_coordinate: str | None = None
-    opensim_sign: float = 1.0
-    #: traversed from the child to the parent (a tree rooted below the joint, e.g. at a foot): the child is placed
-    #: first and the parent follows from the inverse of the joint's transform
-    reversed: bool = False
-
-
-@dataclass(frozen=True)
-class PassiveMoment:
-    """Coordinate-limit passive moment (N m), per coordinate:
-
-    M(q, qdot) = k1 exp(k2 (q - theta2)) + k3 exp(k4 (q - theta1)) - damping * qdot
-    """
-
-    coordinate: str
-    k1_N_m: float
-    k2_per_rad: float
-    k3_N_m: float
-    k4_per_rad: float
-    theta1_rad: float
-    theta2_rad: float
-    damping_N_m_s_per_rad: float
-
-
-@dataclass(frozen=True)
-class PathPolynomial:
-    """Musculotendon length l(q) = sum_k c_k prod_j q_j^e_kj (m, q in rad)."""
-
-    exponents: tuple[tuple[int, ...], ...]
-    coefficients_m: tuple[float, ...]
-    rms_length_error_mm: float
-    max_length_error_mm: float
-    rms_moment_arm_error_mm: float
-    max_moment_arm_error_mm: float
-
-
-@dataclass(frozen=True)
-class Muscle:
-    """Hill-type musculotendon unit (De Groote 2016 curves)."""
-
-    name: str
-    max_isometric_force_N: float
-    optimal_fiber_length_m: float
-    tendon_slack_length_m: float
-    pennation_angle_rad: float
-    max_contraction_velocity_lopt_per_s: float
-    coordinates: tuple[str, ...]
-    path: PathPolynomial
-    lumped_from: tuple[str, ...] = ()
-
-
-@dataclass(frozen=True)
-class Contact:
-    """Foot support geometry in the root body's frame (m); the sole is the line y = sole_y_m."""
-
-    body: str
-    heel_x_m: float
-    toe_x_m: float
-    sole_y_m: float
-
-
-@dataclass(frozen=True)
-class Foot:
-    """A foot held on the platform (3D models): ``body`` is welded to the platform at its pose in the
-    default posture, and ``locked_coordinates`` (the toes' mtp) keep their default values. The sole
-    rectangle in the body frame (m): ``heel_x_m`` .. ``toe_x_m`` along x, ``medial_z_m`` ..
-    ``lateral_z_m`` along z (lateral = away from the body's midplane), on the plane y = ``sole_y_m``."""
-
-    body: str
-    heel_x_m: float
-    toe_x_m: float
-    medial_z_m: float
-    lateral_z_m: float
-    sole_y_m: float
-    locked_coordinates: tuple[str, ...] = ()
-
-
-@dataclass(frozen=True)
-class MuscleModelParameters:
-    """Constants of the De Groote-Fregly 2016 curves (defaults equal OpenSim's)."""
-
-    tendon_strain_at_one_norm_force: float = 0.049
-    passive_fiber_strain_at_one_norm_force: float = 0.6
-    activation_time_constant_s: float = 0.015
-    deactivation_time_constant_s: float = 0.060
-    activation_smoothing: float = 10.0
-    fiber_damping: float = 0.0
-
-
-@dataclass(frozen=True)
-class Model:
-    """A validated model; see ``models/FORMAT.md``."""
-
-    name: str
-    gravity_m_s2: tuple[float, float, float]
-    root: str
-    platform_axis: tuple[float, float, float]
-    root_offset_m: tuple[float, float, float]
-    bodies: tuple[Body, ...]
-    joints: tuple[Joint, ...]
-    hat_body: str
-    hat_forward_sign: float
-    passive_moments: tuple[PassiveMoment, ...]
-    passive_moments_source: str
-    muscles: tuple[Muscle, ...]
-    contact: Contact | None
-    muscle_model: MuscleModelParameters = field(default_factory=MuscleModelParameters)
-    source: dict = field(default_factory=dict)
-    notes: tuple[str, ...] = ()
-    file: str = "<memory>"
-    content_sha256: str = ""
-    #: massless reference frames (intermediate frames of multi-coordinate joints)
-    frames: tuple[str, ...] = ()
-    #: feet held on the platform by kinematic constraints (3D models; sagittal models use ``contact``)
-    feet: tuple[Foot, ...] = ()
-    #: orientation of the root in the platform frame (row-major 3x3; None: the platform's axes)
-    root_rotation: tuple[float, ...] | None = None
-    #: joints welded at their default values (``dynamics.reroot.welded``); kept to write every coordinate out
-    welded_joints: tuple[Joint, ...] = ()
-    #: a floating base that re-rooting removed (``dynamics.reroot.rooted_at``): its joints from the old root, at
-    #: ``base_offset_m`` in the platform frame, to ``base_body`` (whose pose gives their coordinates)
-    base_joints: tuple[Joint, ...] = ()
-    base_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    base_body: str | None = None
-
-    @property
-    def is_3d(self) -> bool:
-        """True for a model whose feet are held by constraints (no single support body)."""
-        return bool(self.feet)
-
-    @property
-    def coordinates(self) -> tuple[str, ...]:
-        return tuple(j.coordinate for j in self.joints)
-
-    @property
-    def n_q(self) -> int:
-        return len(self.joints)
-
-    @property
-    def n_muscles(self) -> int:
-        return len(self.muscles)
-
-    def body(self, name: str) -> Body:
-        return next(b for b in self.bodies if b.name == name)
-
-    def default_posture_rad(self) -> list[float]:
-        return [j.default_rad for j in self.joints]
-
-    @property
-    def total_mass_kg(self) -> float:
-        return sum(b.mass_kg for b in self.bodies)
-
-    @property
-    def body_weight_N(self) -> float:
-        """Total mass x |vertical gravity| (N)."""
-        return self.total_mass_kg * abs(self.gravity_m_s2[1])
 
 
 # ---------------------------------------------------------------- validation helpers
@@ -398,21 +194,10 @@ def model_from_dict(data: Any, file: str | Path = "<memory>", sha256: str = "") 
     for key in d:
         if key not in TOP_KEYS:
             raise r.err(str(key), d[key], f"only the keys {sorted(TOP_KEYS)} (see models/FORMAT.md)")
-    raw_bodies = r.get(d, "bodies", "")
-    if not isinstance(raw_bodies, list) or not raw_bodies:
-        raise r.err("bodies", raw_bodies, "a non-empty list of bodies")
-    bodies = [_read_body(r, b, f"bodies[{i}]") for i, b in enumerate(raw_bodies)]
-    names = [b.name for b in bodies]
-    for i, n in enumerate(names):
-        if names.count(n) > 1:
-            raise r.err(f"bodies[{i}].name", n, "a body name used once")
-    body_set = set(names)
-    raw_frames = d.get("frames", [])
-    if not isinstance(raw_frames, list) or any(not isinstance(f, str) or not f for f in raw_frames):
-        raise r.err("frames", raw_frames, "a list of frame names (massless frames of multi-coordinate joints)")
-    frames = tuple(raw_frames)
+    bodies, frames = _read_bodies(r, d), _read_frames(r, d)
+    body_set = {b.name for b in bodies}
     for f in frames:
-        if f in body_set or frames.count(f) > 1:
+        if f in body_set:
             raise r.err("frames", f, "a frame name used once and by no body")
     root = r.string(d, "root", "")
     if root not in body_set | set(frames):
@@ -423,82 +208,97 @@ def model_from_dict(data: Any, file: str | Path = "<memory>", sha256: str = "") 
     joints = [_read_joint(r, j, f"joints[{i}]", body_set | set(frames)) for i, j in enumerate(raw_joints)]
     _check_tree(r, root, joints, bodies, frames)
     coords = {j.coordinate for j in joints}
-
-    hat = r.mapping(r.get(d, "hat", ""), "hat")
-    hat_body = r.string(hat, "body", "hat")
-    if hat_body not in body_set:
-        raise r.err("hat.body", hat_body, f"the name of a body ({sorted(body_set)})")
-    sign = r.number(hat, "forward_sign", "hat")
-    if sign not in (-1.0, 1.0):
-        raise r.err("hat.forward_sign", sign, "+1 or -1")
-
+    hat_body, sign = _read_hat(r, d, body_set)
     passive = r.mapping(r.get(d, "passive_moments", ""), "passive_moments")
     p_source = r.string(passive, "source", "passive_moments")
     raw_p = r.get(passive, "coordinates", "passive_moments")
     if not isinstance(raw_p, list):
         raise r.err("passive_moments.coordinates", raw_p, "a list")
     p_list = [_read_passive(r, p, f"passive_moments.coordinates[{i}]", coords) for i, p in enumerate(raw_p)]
-
-    raw_m = r.get(d, "muscles", "")
-    if not isinstance(raw_m, list):
-        raise r.err("muscles", raw_m, "a list of muscles")
-    muscles = [_read_muscle(r, m, f"muscles[{i}]", coords) for i, m in enumerate(raw_m)]
-    mnames = [m.name for m in muscles]
-    for i, n in enumerate(mnames):
-        if mnames.count(n) > 1:
-            raise r.err(f"muscles[{i}].name", n, "a muscle name used once")
-
-    feet = _read_feet(r, d.get("feet"), body_set, {j.coordinate for j in joints})
-    contact = None
-    if not feet:
-        c = r.mapping(r.get(d, "contact", ""), "contact")
-        contact = Contact(
-            body=r.string(c, "body", "contact"),
-            heel_x_m=r.number(c, "heel_x_m", "contact"),
-            toe_x_m=r.number(c, "toe_x_m", "contact"),
-            sole_y_m=r.number(c, "sole_y_m", "contact"),
-        )
-        if contact.body != root:
-            raise r.err("contact.body", contact.body, f"the root body '{root}' (feet in place on the platform)")
-        if contact.heel_x_m >= contact.toe_x_m:
-            raise r.err("contact.toe_x_m", contact.toe_x_m, f"a value > heel_x_m ({contact.heel_x_m})")
-    elif "contact" in d:
+    muscles = _read_muscles(r, d, coords)
+    feet = _read_feet(r, d.get("feet"), body_set, coords)
+    contact = None if feet else _read_contact(r, d, root)
+    if feet and "contact" in d:
         raise r.err("contact", d["contact"], "no 'contact' in a model with 'feet' (each foot has its own sole)")
-
-    mm_raw = r.mapping(d.get("muscle_model", {}), "muscle_model")
-    defaults = MuscleModelParameters()
-    mm = MuscleModelParameters(**{
-        k: r.number(mm_raw, k, "muscle_model", lo=0.0, default=getattr(defaults, k), strict_lo=k != "fiber_damping")
-        for k in defaults.__dataclass_fields__
-    })
-    unknown = set(mm_raw) - set(defaults.__dataclass_fields__)
-    if unknown:
-        raise r.err(f"muscle_model.{sorted(unknown)[0]}", mm_raw[sorted(unknown)[0]],
-                    f"only keys {sorted(defaults.__dataclass_fields__)}")
-
-    axis = r.vector(d, "platform_axis", "", 3)
     return Model(
-        name=r.string(d, "name", ""),
-        gravity_m_s2=r.vector(d, "gravity_m_s2", "", 3),
-        root=root,
-        platform_axis=axis,
-        root_offset_m=r.vector(d, "root_offset_m", "", 3),
-        bodies=tuple(bodies),
-        joints=tuple(joints),
-        hat_body=hat_body,
-        hat_forward_sign=sign,
-        passive_moments=tuple(p_list),
-        passive_moments_source=p_source,
-        muscles=tuple(muscles),
-        contact=contact,
-        muscle_model=mm,
-        source=dict(d.get("source", {})),
-        notes=tuple(d.get("notes", ())),
-        file=str(file),
-        content_sha256=sha256,
-        frames=frames,
-        feet=feet,
-    )
+        name=r.string(d, "name", ""), gravity_m_s2=r.vector(d, "gravity_m_s2", "", 3), root=root,
+        platform_axis=r.vector(d, "platform_axis", "", 3), root_offset_m=r.vector(d, "root_offset_m", "", 3),
+        bodies=tuple(bodies), joints=tuple(joints), hat_body=hat_body, hat_forward_sign=sign,
+        passive_moments=tuple(p_list), passive_moments_source=p_source, muscles=tuple(muscles), contact=contact,
+        muscle_model=_read_muscle_model(r, d), source=dict(d.get("source", {})), notes=tuple(d.get("notes", ())),
+        file=str(file), content_sha256=sha256, frames=frames, feet=feet)
+
+
+def _read_bodies(r: Reader, d: dict) -> list[Body]:
+    raw = r.get(d, "bodies", "")
+    if not isinstance(raw, list) or not raw:
+        raise r.err("bodies", raw, "a non-empty list of bodies")
+    bodies = [_read_body(r, b, f"bodies[{i}]") for i, b in enumerate(raw)]
+    names = [b.name for b in bodies]
+    for i, n in enumerate(names):
+        if names.count(n) > 1:
+            raise r.err(f"bodies[{i}].name", n, "a body name used once")
+    return bodies
+
+
+def _read_frames(r: Reader, d: dict) -> tuple[str, ...]:
+    """``frames``: the massless frames of multi-coordinate joints."""
+    raw = d.get("frames", [])
+    if not isinstance(raw, list) or any(not isinstance(f, str) or not f for f in raw):
+        raise r.err("frames", raw, "a list of frame names (massless frames of multi-coordinate joints)")
+    for f in raw:
+        if raw.count(f) > 1:
+            raise r.err("frames", f, "a frame name used once and by no body")
+    return tuple(raw)
+
+
+def _read_hat(r: Reader, d: dict, body_set: set[str]) -> tuple[str, float]:
+    """(``hat.body``, ``hat.forward_sign``)."""
+    hat = r.mapping(r.get(d, "hat", ""), "hat")
+    body = r.string(hat, "body", "hat")
+    if body not in body_set:
+        raise r.err("hat.body", body, f"the name of a body ({sorted(body_set)})")
+    sign = r.number(hat, "forward_sign", "hat")
+    if sign not in (-1.0, 1.0):
+        raise r.err("hat.forward_sign", sign, "+1 or -1")
+    return body, sign
+
+
+def _read_muscles(r: Reader, d: dict, coords: set[str]) -> list[Muscle]:
+    raw = r.get(d, "muscles", "")
+    if not isinstance(raw, list):
+        raise r.err("muscles", raw, "a list of muscles")
+    muscles = [_read_muscle(r, m, f"muscles[{i}]", coords) for i, m in enumerate(raw)]
+    names = [m.name for m in muscles]
+    for i, n in enumerate(names):
+        if names.count(n) > 1:
+            raise r.err(f"muscles[{i}].name", n, "a muscle name used once")
+    return muscles
+
+
+def _read_contact(r: Reader, d: dict, root: str) -> Contact:
+    """``contact``: the sagittal model's sole on the root body."""
+    c = r.mapping(r.get(d, "contact", ""), "contact")
+    contact = Contact(body=r.string(c, "body", "contact"), heel_x_m=r.number(c, "heel_x_m", "contact"),
+                      toe_x_m=r.number(c, "toe_x_m", "contact"), sole_y_m=r.number(c, "sole_y_m", "contact"))
+    if contact.body != root:
+        raise r.err("contact.body", contact.body, f"the root body '{root}' (feet in place on the platform)")
+    if contact.heel_x_m >= contact.toe_x_m:
+        raise r.err("contact.toe_x_m", contact.toe_x_m, f"a value > heel_x_m ({contact.heel_x_m})")
+    return contact
+
+
+def _read_muscle_model(r: Reader, d: dict) -> MuscleModelParameters:
+    raw = r.mapping(d.get("muscle_model", {}), "muscle_model")
+    defaults = MuscleModelParameters()
+    keys = defaults.__dataclass_fields__
+    unknown = set(raw) - set(keys)
+    out = MuscleModelParameters(**{
+        k: r.number(raw, k, "muscle_model", lo=0.0, default=getattr(defaults, k), strict_lo=k != "fiber_damping")
+        for k in keys})
+    if unknown:
+        raise r.err(f"muscle_model.{sorted(unknown)[0]}", raw[sorted(unknown)[0]], f"only keys {sorted(keys)}")
+    return out
 
 
 def _read_feet(r: Reader, raw: Any, body_set: set[str], coords: set[str]) -> tuple[Foot, ...]:

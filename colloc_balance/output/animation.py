@@ -16,7 +16,7 @@ import casadi as ca
 import numpy as np
 
 from colloc_balance.dynamics import multibody
-from colloc_balance.model.schema import Model
+from colloc_balance.model.model import Model
 
 #: frames per second of the GIF; the motion plays in real time
 FPS = 25

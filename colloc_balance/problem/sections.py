@@ -60,7 +60,6 @@ TERMINAL_KEYS = ("k_xf", "k_vf", "k_af", "k_thetaf", "k_omegaf")
 DEFAULT_TERMINAL = {"k_xf": 1e4, "k_vf": 1e5, "k_af": 1.0, "k_thetaf": 2e4, "k_omegaf": 1e8}
 
 
-
 @dataclass(frozen=True)
 class Convergence:
     """``mesh.convergence``: refine until two successive meshes agree (see the ``refinement`` module)."""

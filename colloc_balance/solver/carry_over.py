@@ -10,7 +10,6 @@ import numpy as np
 from colloc_balance.solver.refinement_rules import free_node_columns
 
 
-
 @dataclass
 class Guess:
     """A start for a solve: primal (scaled decision vector) and dual vectors."""

@@ -8,7 +8,7 @@ import numpy as np
 
 from colloc_balance.dynamics.system import Dynamics
 from colloc_balance.dynamics.state import ControlRows, StateRows
-from colloc_balance.model.schema import Model
+from colloc_balance.model.model import Model
 from colloc_balance.problem.problem import Problem
 from colloc_balance.transcription.layout import Layout, multiplier_scales
 

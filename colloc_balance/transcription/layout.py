@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from colloc_balance.model.schema import Model
+from colloc_balance.model.model import Model
 from colloc_balance.dynamics import constraints as constraints_mod
 
 

@@ -43,7 +43,8 @@ from colloc_balance.problem import cost as cost_mod
 from colloc_balance.dynamics.system import Dynamics, build_dynamics
 from colloc_balance.dynamics.state import ControlRows, StateRows
 from colloc_balance.model.overrides import apply_overrides
-from colloc_balance.model.schema import Model, load_model
+from colloc_balance.model.model import Model
+from colloc_balance.model.schema import load_model
 from colloc_balance.dynamics import symmetry as symmetry_mod
 from colloc_balance.problem.problem import Problem
 from colloc_balance.transcription.standing import StandingSolution, solve_standing

@@ -9,7 +9,7 @@ import numpy as np
 from colloc_balance.problem import cost as cost_mod
 from colloc_balance.dynamics.system import Dynamics
 from colloc_balance.dynamics.state import ControlRows, StateRows
-from colloc_balance.model.schema import Model
+from colloc_balance.model.model import Model
 from colloc_balance.dynamics import constraints as constraints_mod
 from colloc_balance.dynamics import contact
 from colloc_balance.problem.sections import Support

@@ -24,7 +24,7 @@ import numpy as np
 
 from colloc_balance.dynamics import constraints
 from colloc_balance.dynamics.system import Dynamics, build_dynamics
-from colloc_balance.model.schema import Model
+from colloc_balance.model.model import Model
 
 #: Lower bound of activation (-): keeps the explicit contraction dynamics defined (a fL > 0).
 MIN_ACTIVATION = 0.01
