@@ -190,6 +190,7 @@ def test_3d_problem_files(model3d):
         a = load_problem(ROOT / "problems" / "3d" / c["problem"])
         b = load_problem(ROOT / "problems" / c["problem"])
         assert a.weights == b.weights and a.case == b.case
+        assert a.mesh == b.mesh  # the same first mesh, mesh loop and tolerances as the sagittal cases
 
 
 @pytest.mark.slow(seconds=55)

@@ -22,11 +22,11 @@ mesh:
   scheme: hermite-simpson  # or trapezoidal
   refine: []               # denser regions, e.g. [{from_s: 0.1, to_s: 0.5, factor: 3}]: the burst after the
                            # delay on 3x shorter intervals (same interval count)
-  # 3D: mesh convergence off (one 50-interval mesh of the symmetric half costs a few minutes on 2 cores, of the
-  # whole model 7-10; converging takes several meshes): the figures are this mesh's.
-  # --set mesh.convergence.enabled=true turns it on (keys as in ../base.yaml).
+  # Mesh convergence as on the sagittal model (keys and tolerances in ../base.yaml): every interval halved until
+  # two successive meshes agree. 3D: each mesh of the symmetric half costs minutes on 2 cores, of the whole model
+  # several times more; --set mesh.convergence.enabled=false solves the mesh above alone.
   convergence:
-    enabled: false
+    enabled: true
 excitation:
   parameterisation: spline # the study's: after the delay, the not-a-knot cubic through 15 equally spaced knots;
                            # or mesh: free excitations, one value per mesh node (linear in between)
