@@ -3,10 +3,12 @@ objective, peaks, estimated remaining errors, chosen start and the spread across
 verdicts), as CSV for other tools and as a Markdown table for notes.
 
     python benchmarks/reference_table.py SWEEP_DIR [--sweep problems/table2.yaml] [--csv FILE] [--markdown]
+                                         [--beside OTHER.csv]
 
 SWEEP_DIR is the output folder of ``colloc-balance sweep`` (a case folder per case with its summary.json);
 with ``--sweep`` the cases are taken in the sweep file's order and the unfinished ones are named, so a
-partial sweep gives a partial table that says so.
+partial sweep gives a partial table that says so. ``--beside`` puts another table of the same cases beside it (the
+3D table beside the sagittal one): per case its peaks and this table's minus them (``minus_beside_<peak>``).
 """
 from __future__ import annotations
 
@@ -16,8 +18,8 @@ import json
 import sys
 from pathlib import Path
 
-PEAKS = ("com_cm", "trunk_deg", "hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg",
-         "ankle_plantarflexion_deg")
+from colloc_balance.transcription.outcomes import PEAK_KEYS as PEAKS
+
 COLUMNS = (["case", "final_intervals", "shortest_interval_ms", "converged", "reason", "objective"]
            + [f"peak_{k}" for k in PEAKS] + ["remaining_error_objective"] + [f"remaining_error_{k}" for k in PEAKS]
            + ["chosen_start", "starts_tried", "objective_spread_rel"] + [f"peak_spread_{k}" for k in PEAKS]
@@ -70,6 +72,32 @@ def sweep_rows(folder: Path, sweep_file: Path | None = None) -> tuple[list[dict]
     return rows, missing
 
 
+def beside(rows: list[dict], other_csv: Path) -> tuple[list[dict], list[str]]:
+    """``rows`` with another table's peaks of the same cases beside them (``beside_peak_<k>``) and the differences
+    (``minus_beside_<k>``: this table's minus the other's; empty where the other has no such case), and the added
+    column names."""
+    with other_csv.open() as fh:
+        other = {r["case"]: r for r in csv.DictReader(fh)}
+    added = [f"beside_peak_{k}" for k in PEAKS] + [f"minus_beside_{k}" for k in PEAKS]
+    out = []
+    for r in rows:
+        o = other.get(r["case"])
+        r = dict(r)
+        for k in PEAKS:
+            theirs = None if o is None else float(o[f"peak_{k}"])
+            r[f"beside_peak_{k}"] = theirs
+            r[f"minus_beside_{k}"] = None if theirs is None else r[f"peak_{k}"] - theirs
+        out.append(r)
+    return out, added
+
+
+def beside_markdown(rows: list[dict]) -> str:
+    """This table's peaks minus the other's, one row per case."""
+    head = "| case | " + " | ".join(PEAKS) + " |\n" + "|---" * (len(PEAKS) + 1) + "|\n"
+    return head + "\n".join(f"| {r['case']} | " + " | ".join(_fmt(r[f"minus_beside_{k}"], "+.2f") for k in PEAKS)
+                             + " |" for r in rows) + "\n"
+
+
 def _fmt(v, spec: str) -> str:
     return "-" if v is None else format(v, spec)
 
@@ -103,18 +131,26 @@ def main() -> None:
     ap.add_argument("--sweep", type=Path, default=None, help="the sweep file (names the unfinished cases)")
     ap.add_argument("--csv", type=Path, default=None, help="write the table here (CSV)")
     ap.add_argument("--markdown", action="store_true", help="print the Markdown table")
+    ap.add_argument("--beside", type=Path, default=None,
+                    help="another reference CSV of the same cases: its peaks and the differences beside each row")
     a = ap.parse_args()
     if not a.sweep_dir.is_dir():
         sys.exit(f"error: {a.sweep_dir}: not a sweep output folder")
     rows, missing = sweep_rows(a.sweep_dir, a.sweep)
+    columns = list(COLUMNS)
+    if a.beside:
+        rows, added = beside(rows, a.beside)
+        columns += added
     if a.csv:
         a.csv.parent.mkdir(parents=True, exist_ok=True)
         with a.csv.open("w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=COLUMNS)
+            w = csv.DictWriter(fh, fieldnames=columns)
             w.writeheader()
             w.writerows(rows)
     if a.markdown or not a.csv:
         print(markdown(rows), end="")
+        if a.beside:
+            print(beside_markdown(rows), end="")
     print(f"{len(rows)} cases finished" + (f"; not finished: {', '.join(missing)}" if missing else ""))
 
 
