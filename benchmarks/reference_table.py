@@ -56,7 +56,7 @@ def sweep_rows(folder: Path, sweep_file: Path | None = None) -> tuple[list[dict]
     rows, missing = [], []
     order = []
     if sweep_file is not None:
-        from colloc_balance.studies.sweep import load_sweep
+        from colloc_balance.studies.sweep_file import load_sweep
 
         order = [c.problem.case for c in load_sweep(sweep_file)]
     elif (folder / "sweep.csv").exists():

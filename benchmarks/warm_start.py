@@ -28,7 +28,7 @@ import numpy as np
 from colloc_balance.transcription.ocp import build_ocp
 from colloc_balance.problem.problem_file import load_problem
 from colloc_balance.solver.ipopt import Solver
-from colloc_balance.studies.sweep import _GuessSolution
+from colloc_balance.studies.starts import GuessSolution
 from profile_case import _option_value
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -53,7 +53,7 @@ def run_pair(sweep_dir: Path, source: str, target: str, setting: dict, steps: in
     """Warm-solve ``target`` from ``source``'s optimum in ``steps`` + 1 continuation steps
     (``primal``: from its primal point with the cold-start options)."""
     data = np.load(sweep_dir / source / "solution.npz")
-    guess = _GuessSolution(data["w"], data["lam_g"], data["lam_x"])
+    guess = GuessSolution(data["w"], data["lam_g"], data["lam_x"])
     src = load_problem(ROOT / "problems" / f"{source}.yaml")
     tgt = load_problem(ROOT / "problems" / f"{target}.yaml")
     tgt = replace(tgt, solver=replace(tgt.solver, extra={**tgt.solver.extra, **setting}))

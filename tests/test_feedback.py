@@ -14,7 +14,7 @@ import yaml
 
 from colloc_balance.problem.problem_file import load_problem
 from colloc_balance.problem.sections import ProblemFileError
-from colloc_balance.studies.sweep import load_sweep
+from colloc_balance.studies.sweep_file import load_sweep
 from colloc_balance.transcription.feedback import delay_weights, ramp
 from colloc_balance.transcription.schemes import SCHEMES
 from colloc_balance.verify.policy import integrate_delayed

@@ -42,7 +42,7 @@ def test_bad_population_files_name_the_key(tmp_path, body, key):
 
 
 def test_selected_cases_bring_their_warm_start_sources():
-    from colloc_balance.studies.sweep import load_sweep, select_cases
+    from colloc_balance.studies.sweep_file import load_sweep, select_cases
 
     cases = select_cases(load_sweep(PROBLEMS / "table2.yaml"), ["set3_low_cond2"], log=lambda *a: None)
     assert [c.problem.case for c in cases] == ["set1_com", "set2_cond1", "set2_cond2", "set3_low_cond2"]

@@ -13,7 +13,8 @@ import pytest
 
 from colloc_balance.problem.sections import ProblemFileError
 from colloc_balance.studies.sweep import run_sweep
-from colloc_balance.studies.sweep import flatten, load_sweep
+from colloc_balance.studies.sweep import flatten
+from colloc_balance.studies.sweep_file import load_sweep
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 INTERVALS = "10"  # 0.15 s intervals: each case solves in ~3 s; the sweep machinery is under test, not the answers

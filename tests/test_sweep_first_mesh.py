@@ -13,7 +13,7 @@ import pytest
 from colloc_balance.problem.problem_file import load_problem
 from colloc_balance.problem.sections import Convergence
 from colloc_balance.solver.refinement import own_nodes
-from colloc_balance.studies import sweep
+from colloc_balance.studies import starts, sweep
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 
@@ -97,24 +97,24 @@ def _folder_with_history(tmp_path: Path, history, name: str = "neighbour") -> Pa
 def test_the_start_mesh_is_the_last_but_one_of_the_neighbours_loop_or_its_only_one(tmp_path):
     nodes = [[0.0, 0.1, 1.485, 1.5], [0.0, 0.05, 0.1, 1.485, 1.5], [0.0, 0.05, 0.1, 0.2, 1.485, 1.5]]
     loop = _folder_with_history(tmp_path, [{"intervals": len(n) - 1, "nodes_s": n} for n in nodes])
-    assert sweep.neighbour_start_nodes(loop) == pytest.approx(nodes[1])
+    assert starts.neighbour_start_nodes(loop) == pytest.approx(nodes[1])
     (loop / "summary.json").write_text(json.dumps({"mesh": {"history": [{"intervals": 3, "nodes_s": nodes[0]}]}}))
-    assert sweep.neighbour_start_nodes(loop) == pytest.approx(nodes[0])
+    assert starts.neighbour_start_nodes(loop) == pytest.approx(nodes[0])
 
 
 @pytest.mark.parametrize("summary", [{"mesh": {"intervals": 50}},  # the loop was off: no history
                                      {"mesh": {"history": [{"intervals": 3}, {"intervals": 5}]}}])  # older folder
 def test_a_neighbour_without_recorded_meshes_leaves_the_case_on_its_own_mesh(tmp_path, summary):
     folder = _folder_with_summary(tmp_path, summary)
-    assert sweep.neighbour_start_nodes(folder) is None
+    assert starts.neighbour_start_nodes(folder) is None
     problem = _small("set2_cond1")
-    assert sweep.starting_mesh_problem(problem, str(folder)) is problem
+    assert starts.starting_mesh_problem(problem, str(folder)) is problem
 
 
 def test_the_default_first_mesh_is_the_cases_own():
     import inspect
 
-    assert sweep.FIRST_MESHES[0] == "own"
+    assert starts.FIRST_MESHES[0] == "own"
     for f in (sweep.run_sweep, sweep._solve_case):
         assert inspect.signature(f).parameters["first_mesh"].default == "own"
 

@@ -131,7 +131,8 @@ def main(argv: list[str] | None = None) -> int:
 def _kept(args) -> str:
     """What an interrupted command kept, for the user."""
     if args.command == "sweep":
-        from colloc_balance.studies.sweep import finished_cases, load_sweep
+        from colloc_balance.studies.sweep import finished_cases
+        from colloc_balance.studies.sweep_file import load_sweep
 
         try:
             cases = load_sweep(args.sweep, args.intervals, overrides_of(args))

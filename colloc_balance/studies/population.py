@@ -49,7 +49,7 @@ def load_population(path: str | Path) -> Population:
     """Read and check a population file (each error names the file and the key); every subject's
     overrides are validated on the sweep's first case before anything is solved."""
     from colloc_balance.problem.problem_file import load_problem
-    from colloc_balance.studies.sweep import load_sweep
+    from colloc_balance.studies.sweep_file import load_sweep
 
     path = Path(path)
     doc = read_yaml_mapping(path, "population YAML file", ProblemFileError, FORMAT_ID)

@@ -131,7 +131,8 @@ def run_sensitivity(problem_file: str | Path, param: str, values: list[float], o
     from colloc_balance.output.terminal import format_summary
     from colloc_balance.solver.ipopt import Solver
     from colloc_balance.studies.case import attempt_record, solve_with_fallback, write_checked_case
-    from colloc_balance.studies.sweep import is_done, load_guess
+    from colloc_balance.studies.sweep import is_done
+    from colloc_balance.studies.starts import load_guess
 
     points = plan(problem_file, param, values, overrides, tag)
     if intervals:

@@ -20,76 +20,17 @@ import errno
 import json
 import os
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-from colloc_balance.problem.problem_file import load_problem
-from colloc_balance.problem.sections import ProblemFileError
-from colloc_balance.reader import read_yaml_mapping
 from colloc_balance.problem.problem import Problem
 from colloc_balance.output.folders import OutputFolderError, check_output_folder, remove_partial_folders
 from colloc_balance.output.html import write_study_page
 from colloc_balance.output.report import figure_peaks
 from colloc_balance.solver.checkpoint import Checkpoint, checkpoint_folder
 from colloc_balance.studies.backends import DaskBackend, LocalBackend
-from colloc_balance.studies.case import attempt_record, write_checked_case
-
-FORMAT_ID = "colloc_balance.sweep/1"
-
-
-@dataclass
-class SweepCase:
-    problem: Problem
-    warm_start: str | None
-
-
-def load_sweep(path: str | Path, intervals: int | None = None, overrides: dict | None = None) -> list[SweepCase]:
-    """Read a sweep file; every error names the file and the key. ``overrides`` (dotted problem
-    keys -> values, ``--set``) apply to every case and enter each case's configuration hash."""
-    path = Path(path)
-    doc = read_yaml_mapping(path, "sweep YAML file", ProblemFileError, FORMAT_ID)
-    raw = doc.get("cases")
-    if not isinstance(raw, list) or not raw:
-        raise ProblemFileError(path, "cases", raw, "a non-empty list of {problem: FILE, warm_start: CASE}")
-    cases: list[SweepCase] = []
-    for i, c in enumerate(raw):
-        if not isinstance(c, dict) or not isinstance(c.get("problem"), str):
-            raise ProblemFileError(path, f"cases[{i}].problem", c, "the path of a problem file")
-        unknown = set(c) - {"problem", "warm_start"}
-        if unknown:
-            raise ProblemFileError(path, f"cases[{i}].{sorted(unknown)[0]}", c, "only problem and warm_start")
-        problem_file = path.parent / c["problem"]
-        if not problem_file.is_file():
-            raise ProblemFileError(path, f"cases[{i}].problem", c["problem"],
-                                   "the path of an existing problem file, relative to the sweep file")
-        try:
-            p = load_problem(problem_file, overrides)
-        except ProblemFileError as exc:
-            raise ProblemFileError(path, f"cases[{i}].problem", c["problem"], f"a valid problem file; {exc}") from exc
-        if intervals:
-            p = p.with_intervals(intervals)
-        cases.append(SweepCase(p, c.get("warm_start")))
-    names = [c.problem.case for c in cases]
-    for i, c in enumerate(cases):
-        if c.problem.case in names[:i]:
-            raise ProblemFileError(path, f"cases[{i}].problem", c.problem.case,
-                                   f"each case once (also cases[{names.index(c.problem.case)}])")
-        if c.warm_start is not None and c.warm_start not in names:
-            raise ProblemFileError(path, f"cases[{i}].warm_start", c.warm_start, f"one of the listed cases {names}")
-    _check_acyclic(path, cases)
-    return cases
-
-
-def _check_acyclic(path, cases: list[SweepCase]) -> None:
-    deps = {c.problem.case: c.warm_start for c in cases}
-    for start in deps:
-        seen, node = set(), start
-        while node is not None:
-            if node in seen:
-                raise ProblemFileError(path, "cases", start, "warm_start links without a cycle")
-            seen.add(node)
-            node = deps[node]
+from colloc_balance.studies.case import write_checked_case
+from colloc_balance.studies.starts import FIRST_MESHES, STARTS, best_first_mesh, starting_mesh_problem
+from colloc_balance.studies.sweep_file import SweepCase, load_sweep, select_cases
 
 
 def is_done(out: Path, problem: Problem, need_solution: bool = True) -> bool:
@@ -104,16 +45,6 @@ def is_done(out: Path, problem: Problem, need_solution: bool = True) -> bool:
         return json.loads(f.read_text()).get("config_hash") in problem.known_hashes()
     except (json.JSONDecodeError, OSError):
         return False
-
-
-#: Which starts a sweep tries for each case: ``both`` (the continuation from the sweep file's
-#: warm_start case and the default guess, the lower objective kept), ``continuation`` (the warm start,
-#: the default guess only when it fails), ``cold`` (the default guess only).
-STARTS = ("both", "continuation", "cold")
-#: On which mesh a warm-started case's starts are solved when its mesh converges: ``own`` (the problem's own
-#: first mesh, e.g. 50 uniform intervals; the default) or ``neighbour`` (the coarser of the two meshes on which its
-#: ``warm_start`` case's loop ended, so the loop goes on from a mesh that already resolves the response).
-FIRST_MESHES = ("own", "neighbour")
 
 
 def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str = "both",
@@ -146,125 +77,6 @@ def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str =
     if ck is not None:
         ck.remove()
     return summ
-
-
-def neighbour_start_nodes(folder: Path) -> np.ndarray | None:
-    """Node times (s) of the coarser of the two meshes on which a finished case's mesh loop ended (its only
-    mesh when it solved one); None when its summary does not record them (a loop off, an older folder)."""
-    try:
-        history = json.loads((folder / "summary.json").read_text())["mesh"]["history"]
-    except (OSError, json.JSONDecodeError, KeyError, TypeError):
-        return None
-    rec = history[-2] if len(history) >= 2 else (history[-1] if history else None)
-    if not rec or "nodes_s" not in rec:
-        return None
-    return np.asarray(rec["nodes_s"], float)
-
-
-def starting_mesh_problem(problem: Problem, guess_dir: str | None) -> Problem:
-    """``problem`` on the mesh its starts are solved on: its ``warm_start`` neighbour's (``neighbour_start_nodes``)
-    when there is one that fits this problem's window and delay, its own mesh otherwise."""
-    from colloc_balance.solver.refinement import own_nodes
-
-    if guess_dir is None:
-        return problem
-    nodes = neighbour_start_nodes(Path(guess_dir))
-    if nodes is None:
-        return problem
-    on_it = problem.with_nodes(nodes)
-    try:
-        own_nodes(on_it)  # raises when the nodes miss this problem's window ends, delay end or terminal window
-    except ValueError:
-        return problem
-    return on_it
-
-
-def best_first_mesh(problem: Problem, guess_dir: str | None, starts: str, multistart: int, print_level: int = 0):
-    """(the lowest successful optimum on the problem's first mesh, every attempt's record, the chosen start's
-    label): the continuation from the ``warm_start`` case's optimum carried onto it, the default guess, and
-    ``multistart`` random starts, as ``starts`` asks."""
-    from colloc_balance.transcription.ocp import build_ocp
-    from colloc_balance.solver.ipopt import Solver
-
-    ocp = build_ocp(problem)
-    attempts, candidates = [], []
-    if guess_dir is not None and starts != "cold" and not (Path(guess_dir) / "solution.npz").is_file():
-        attempts.append({"start": f"warm from {Path(guess_dir).name}", "status": "skipped: its solution is not kept "
-                         "(a summary only)", "success": False, "iterations": 0, "wall_time_s": 0.0})
-    elif guess_dir is not None and starts != "cold":
-        label = f"warm from {Path(guess_dir).name}"
-        sol = _continuation_start(problem, ocp, Path(guess_dir), print_level)
-        if sol is None:
-            attempts.append({"start": label, "status": "skipped: other NLP size", "success": False, "iterations": 0,
-                             "wall_time_s": 0.0})
-        else:
-            candidates.append(sol)
-            attempts.append(attempt_record(label, sol))
-    if starts != "continuation" or not any(c.success for c in candidates):
-        sol = Solver(ocp, print_level=print_level).solve(problem)
-        candidates.append(sol)
-        attempts.append(attempt_record("default guess", sol))
-    for k in range(multistart):
-        w0 = random_start(ocp, k + 1)
-        sol = Solver(ocp, print_level=print_level).solve(problem, _GuessSolution(w0, np.zeros(len(ocp.lbg)), np.zeros(len(ocp.lbw))))
-        candidates.append(sol)
-        attempts.append(attempt_record(f"random start {k + 1} (seed {k + 1})", sol))
-    ok = [i for i, c in enumerate(candidates) if c.success]
-    best = min(ok, key=lambda i: candidates[i].objective) if ok else len(candidates) - 1
-    tried = [a for a in attempts if "objective" in a]
-    for i, a in enumerate(tried):
-        a["chosen"] = i == best
-    return candidates[best], attempts, tried[best]["start"]
-
-
-def load_guess(folder: Path):
-    """(primal-dual solution, mesh nodes (s) or None) of a finished case folder."""
-    data = np.load(folder / "solution.npz")
-    nodes = data["nodes_s"] if "nodes_s" in data.files else None
-    return _GuessSolution(data["w"], data["lam_g"], data["lam_x"]), nodes
-
-
-def _continuation_start(problem: Problem, ocp, folder: Path, print_level: int = 0):
-    """The case solved on its first mesh from the optimum in ``folder`` (a neighbouring case): used as it is
-    when it is of the same mesh, carried over (primal and dual) from its own mesh otherwise. None when it
-    fits no NLP of this problem (another model or formulation)."""
-    from colloc_balance.transcription.ocp import build_ocp
-    from colloc_balance.solver.carry_over import carry_over
-    from colloc_balance.solver.ipopt import Solver, solution_from_vectors
-
-    guess, nodes = load_guess(folder)
-    if nodes is None or (len(nodes) == len(ocp.nodes) and np.allclose(nodes, ocp.nodes)):
-        if guess.w.shape != ocp.w0.shape:
-            return None
-        return Solver(ocp, warm=True, print_level=print_level).solve(problem, guess)
-    own = problem.with_nodes(nodes)
-    own_ocp = build_ocp(own)
-    if guess.w.shape != own_ocp.w0.shape:
-        return None
-    neighbour = solution_from_vectors(own_ocp, own, guess.w, guess.lam_g, guess.lam_x)
-    mu = problem.mesh.convergence.warm_mu_init
-    return Solver(ocp, warm=True, print_level=print_level, mu_init=mu).solve(problem, carry_over(neighbour, ocp))
-
-
-def random_start(ocp, seed: int) -> np.ndarray:
-    """The default guess with the free excitations drawn uniformly in [lower activation bound, 0.5]; a feedback
-    law's gains drawn uniformly in [0, 1] per signal scale instead (its excitations follow from them)."""
-    rng = np.random.default_rng(seed)
-    x, u, e, ec = ocp.layout.split(ocp.w0.copy())
-    gains = np.asarray(ocp.layout.gains(ocp.w0))
-    if ocp.layout.n_gains:
-        gains = rng.uniform(0.0, 1.0, size=gains.shape)
-    else:
-        e = rng.uniform(ocp.problem.bounds.activation[0], 0.5, size=np.shape(e))
-    return ocp.layout.pack(x, u, e, ec if ocp.layout.free_constant else None, gains, ocp.layout.sensed(ocp.w0),
-                           ocp.layout.feedforward(ocp.w0))
-
-
-@dataclass
-class _GuessSolution:
-    w: np.ndarray
-    lam_g: np.ndarray
-    lam_x: np.ndarray
 
 
 def flatten(summ: dict, prefix: str = "") -> dict:
@@ -338,26 +150,6 @@ def finished_cases(out: str | Path, cases: list[SweepCase]) -> list[str]:
     return [c.problem.case for c in cases if is_done(Path(out), c.problem, need_solution=False)]
 
 
-def select_cases(cases: list[SweepCase], only: list[str] | None, log=print) -> list[SweepCase]:
-    """The cases named in ``only`` and every case their warm starts depend on (so the continuation
-    is the sweep file's); all cases when ``only`` is None."""
-    if only is None:
-        return cases
-    by_name = {c.problem.case: c for c in cases}
-    unknown = [n for n in only if n not in by_name]
-    if unknown:
-        raise ValueError(f"cases {unknown}: not in the sweep file (its cases: {', '.join(by_name)})")
-    keep = set()
-    for name in only:
-        while name is not None and name not in keep:
-            keep.add(name)
-            name = by_name[name].warm_start
-    extra = sorted(keep - set(only))
-    if extra:
-        log(f"also solving {', '.join(extra)}: the listed cases are warm-started from them")
-    return [c for c in cases if c.problem.case in keep]
-
-
 def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: int | None = None,
               backend: str = "local", scheduler=None, log=print, overrides: dict | None = None,
               only: list[str] | None = None, starts: str = "both", multistart: int = 0,
@@ -370,79 +162,19 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
     starts per case): which starts each case tries; the lowest successful objective is kept. ``first_mesh``
     (``FIRST_MESHES``): the mesh a warm-started case's starts are solved on when its mesh converges.
     ``print_level``: Ipopt's output of every solve (0: the progress lines alone)."""
-    if starts not in STARTS:
-        raise ValueError(f"starts {starts!r}: expected one of {STARTS}")
-    if first_mesh not in FIRST_MESHES:
-        raise ValueError(f"first_mesh {first_mesh!r}: expected one of {FIRST_MESHES}")
-    if multistart < 0:
-        raise ValueError(f"multistart {multistart}: expected an integer >= 0")
+    _check_sweep_options(starts, first_mesh, multistart)
     cases = select_cases(load_sweep(path, intervals, overrides), only, log)
     out = check_output_folder(out, n_cases=len(cases), n_points=max(c.problem.n_points for c in cases))
     remove_partial_folders(out)
-    by_name = {c.problem.case: c for c in cases}
-    status: dict[str, str] = {}
-    for c in cases:
-        if is_done(out, c.problem, need_solution=False):
-            status[c.problem.case] = "done"
-    done_before = len(status)
+    status = {c.problem.case: "done" for c in cases if is_done(out, c.problem, need_solution=False)}
     if status:
         log(f"resuming: {len(status)} case(s) already finished with the same configuration")
-    t0 = time.perf_counter()
-    pending = [c for c in cases if c.problem.case not in status]
-    failed = 0
     ex = DaskBackend(scheduler, workers) if backend == "dask" else LocalBackend(workers)
+    options = (starts, multistart, first_mesh, print_level)
+    tally = {"failed": 0, "done_before": len(status), "t0": time.perf_counter()}
     finished_cleanly = False
     try:
-        running: dict = {}
-        last = -1.0
-        while pending or running:
-            for c in list(pending):
-                if len(running) >= ex.slots:
-                    break
-                dep = c.warm_start
-                if dep is not None and status.get(dep) not in ("done", "failed"):
-                    continue  # wait for the case that warm-starts this one
-                guess = str(out / dep) if dep is not None and status.get(dep) == "done" else None
-                running[ex.submit(_solve_case, c.problem, str(out), guess, starts, multistart,
-                                  first_mesh, print_level)] = c.problem.case
-                pending.remove(c)
-            if not running:
-                break
-            now = time.perf_counter()
-            if now - last > 10.0:
-                _progress(sum(v == "done" for v in status.values()), len(running), failed, len(cases), t0, log,
-                          done_before, running_detail(out, sorted(running.values())))
-                last = now
-            finished = [f for f in running if f.done()]
-            if not finished:
-                time.sleep(0.2)
-                continue
-            for fut in finished:
-                name = running.pop(fut)
-                try:
-                    summ = fut.result()
-                except Exception as exc:  # a crashed case is recorded, the sweep goes on ...
-                    if isinstance(exc, OSError) and exc.errno in OUTPUT_ERRNOS:  # ... unless the folder is the problem
-                        raise OutputFolderError(
-                            f"{out}: writing {name} failed ({exc.strerror}); stopped. Finished cases are kept; "
-                            "free space or fix the folder and run the same command to resume") from exc
-                    summ = None
-                    status[name] = "failed"
-                    failed += 1
-                    _record_failure(out, name, exc, log)
-                if summ is not None:
-                    status[name] = "done"
-                    if not summ["solver"]["success"]:
-                        failed += 1
-                    conv = summ["mesh"].get("convergence")
-                    mesh = f"{summ['mesh']['intervals']} intervals" + (
-                        "" if conv is None else (", converged" if conv["converged"] else ", mesh NOT converged"))
-                    log(f"  {name}: {summ['solver']['status']}, {summ['solver']['iterations']} iterations, "
-                        f"{summ['solver']['wall_time_s']:.1f} s, {mesh}; collocation "
-                        f"{'accepted' if summ['acceptance']['collocation']['accepted'] else 'REJECTED'}, forward "
-                        f"{'accepted' if summ['acceptance']['forward']['accepted'] else 'REJECTED'}")
-                write_sweep_csv(out, cases)
-                last = -1.0
+        _run_pending(cases, out, status, ex, options, tally, log)
         finished_cleanly = True
     finally:
         if finished_cleanly:
@@ -453,9 +185,93 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
                 write_sweep_csv(out, cases)
             except OSError:  # a full disk may not take the table either; the case folders are what counts
                 pass
-    _progress(sum(v == "done" for v in status.values()), 0, failed, len(cases), t0, log, done_before)
+    _progress(sum(v == "done" for v in status.values()), 0, tally["failed"], len(cases), tally["t0"], log,
+              tally["done_before"])
+    return _write_sweep_outputs(path, out, cases, log)
+
+
+def _check_sweep_options(starts: str, first_mesh: str, multistart: int) -> None:
+    if starts not in STARTS:
+        raise ValueError(f"starts {starts!r}: expected one of {STARTS}")
+    if first_mesh not in FIRST_MESHES:
+        raise ValueError(f"first_mesh {first_mesh!r}: expected one of {FIRST_MESHES}")
+    if multistart < 0:
+        raise ValueError(f"multistart {multistart}: expected an integer >= 0")
+
+
+def _run_pending(cases: list[SweepCase], out: Path, status: dict, ex, options: tuple, tally: dict, log) -> None:
+    """Submit every case whose warm-start case has ended, as slots free up, and record each as it ends, until
+    none is left; ``status`` (case -> done | failed) and ``tally["failed"]`` are updated in place."""
+    pending = [c for c in cases if c.problem.case not in status]
+    running: dict = {}
+    last = -1.0
+    while pending or running:
+        _submit_ready(pending, running, status, ex, out, options)
+        if not running:
+            break
+        now = time.perf_counter()
+        if now - last > 10.0:
+            _progress(sum(v == "done" for v in status.values()), len(running), tally["failed"], len(cases),
+                      tally["t0"], log, tally["done_before"], running_detail(out, sorted(running.values())))
+            last = now
+        finished = [f for f in running if f.done()]
+        if not finished:
+            time.sleep(0.2)
+            continue
+        for fut in finished:
+            name = running.pop(fut)
+            tally["failed"] += _record_result(fut, name, out, status, log)
+            write_sweep_csv(out, cases)
+            last = -1.0
+
+
+def _submit_ready(pending: list[SweepCase], running: dict, status: dict, ex, out: Path, options: tuple) -> None:
+    """Submit the pending cases whose warm-start case has ended (done or failed), while slots are free."""
+    for c in list(pending):
+        if len(running) >= ex.slots:
+            break
+        dep = c.warm_start
+        if dep is not None and status.get(dep) not in ("done", "failed"):
+            continue  # wait for the case that warm-starts this one
+        guess = str(out / dep) if dep is not None and status.get(dep) == "done" else None
+        running[ex.submit(_solve_case, c.problem, str(out), guess, *options)] = c.problem.case
+        pending.remove(c)
+
+
+def _record_result(fut, name: str, out: Path, status: dict, log) -> int:
+    """Record one ended case in ``status`` and the log; 1 when it failed (crashed or not solved), else 0. A failure
+    to write the output folder stops the sweep."""
+    try:
+        summ = fut.result()
+    except Exception as exc:  # a crashed case is recorded, the sweep goes on ...
+        if isinstance(exc, OSError) and exc.errno in OUTPUT_ERRNOS:  # ... unless the folder is the problem
+            raise OutputFolderError(
+                f"{out}: writing {name} failed ({exc.strerror}); stopped. Finished cases are kept; "
+                "free space or fix the folder and run the same command to resume") from exc
+        status[name] = "failed"
+        _record_failure(out, name, exc, log)
+        return 1
+    status[name] = "done"
+    log(_case_line(name, summ))
+    return 0 if summ["solver"]["success"] else 1
+
+
+def _case_line(name: str, summ: dict) -> str:
+    """The log line of a finished case: status, iterations, time, mesh, verdicts."""
+    conv = summ["mesh"].get("convergence")
+    mesh = f"{summ['mesh']['intervals']} intervals" + (
+        "" if conv is None else (", converged" if conv["converged"] else ", mesh NOT converged"))
+    return (f"  {name}: {summ['solver']['status']}, {summ['solver']['iterations']} iterations, "
+            f"{summ['solver']['wall_time_s']:.1f} s, {mesh}; collocation "
+            f"{'accepted' if summ['acceptance']['collocation']['accepted'] else 'REJECTED'}, forward "
+            f"{'accepted' if summ['acceptance']['forward']['accepted'] else 'REJECTED'}")
+
+
+def _write_sweep_outputs(path, out: Path, cases: list[SweepCase], log) -> list[dict]:
+    """sweep.csv, the peaks figure and the sweep's page of the finished cases; their summaries."""
     csv_path = write_sweep_csv(out, cases)
-    done = {n: json.loads((out / n / "summary.json").read_text()) for n in by_name
+    names = [c.problem.case for c in cases]
+    done = {n: json.loads((out / n / "summary.json").read_text()) for n in names
             if (out / n / "summary.json").is_file()}
     figures = [figure_peaks(done, out / "peaks.png")] if done else []
     page = write_study_page(out, f"Sweep {Path(path).name}", cases={n: out / n for n in done}, figures=figures)
