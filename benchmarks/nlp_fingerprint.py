@@ -15,7 +15,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: (problem file, overrides): the schemes, parameterisations, tendon models, a refined mesh and 3D.
+#: (problem file, overrides): the schemes, parameterisations, tendon models, a refined mesh, 3D (its symmetric
+#: half), the free-constant delay and a delayed feedback law.
 VARIANTS = [
     ("problems/set2_cond4.yaml", {"mesh.intervals": 20, "mesh.convergence.enabled": False}),
     ("problems/set1_trunk.yaml", {"mesh.intervals": 16, "mesh.convergence.enabled": False, "mesh.scheme": "trapezoidal"}),
@@ -23,6 +24,9 @@ VARIANTS = [
     ("problems/set1_com.yaml", {"mesh.intervals": 12, "mesh.convergence.enabled": False,
                                 "excitation.parameterisation": "spline"}),
     ("problems/3d/set1_trunk.yaml", {"mesh.intervals": 8}),
+    ("problems/set2_cond4.yaml", {"mesh.intervals": 12, "mesh.convergence.enabled": False,
+                                  "delay.excitation": "free_constant", "excitation.parameterisation": "mesh"}),
+    ("problems/feedback/set3_high_cond7.yaml", {"mesh.intervals": 10, "mesh.convergence.enabled": False}),
 ]
 
 

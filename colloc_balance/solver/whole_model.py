@@ -93,15 +93,6 @@ def variable_map(half_ocp, whole) -> tuple[np.ndarray, np.ndarray]:
     return source, sign
 
 
-def _point_rows(ocp) -> tuple[int, int]:
-    """(equality rows, inequality rows) of one point of ``ocp`` (``transcription.ocp.point_function``)."""
-    from colloc_balance.transcription.point import point_function
-
-    point = point_function(ocp.model, ocp.dyn, ocp.elastic, ocp.com0_x_m, ocp.problem.support,
-                            ocp.problem.effort_measure)
-    return point.size1_out(1), point.size1_out(2)
-
-
 def _mirror_rows(mapping: np.ndarray, summed: bool) -> tuple[np.ndarray, np.ndarray]:
     """(source, factor) of rows copied by ``mapping`` (whole x half, entries 0, +-1): a whole row's value is its half
     row's (factor +-1), or, where the half row sums the mates (``summed``: the projected equations), a share of it
@@ -122,7 +113,7 @@ def row_map(half_ocp, whole, w_half: np.ndarray) -> tuple[np.ndarray, np.ndarray
     half = half_ocp.half
     n_int = len(half_ocp.nodes) - 1
     n_def = (2 if half_ocp.scheme.name == "hermite-simpson" else 1) * n_int
-    (eq_h, in_h), (eq_w, in_w) = _point_rows(half_ocp), _point_rows(whole)
+    (eq_h, in_h), (eq_w, in_w) = half_ocp.point_rows[1:3], whole.point_rows[1:3]
     n_pts = half_ocp.layout.n_pts
     d_src, d_fac = _mirror_rows(state_map(half, half_ocp.elastic), summed=False)
     parts = [_mirror_rows(half.expand_q, summed=True)]

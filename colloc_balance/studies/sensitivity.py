@@ -19,7 +19,7 @@ from __future__ import annotations
 import csv
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -126,88 +126,118 @@ def run_sensitivity(problem_file: str | Path, param: str, values: list[float], o
                     log=print, print_level: int = 0, tag: str | None = None) -> list[dict]:
     """Solve, verify and write every point (see the module docstring); returns the table rows. ``print_level``:
     Ipopt's, for every solve; ``tag``: the points' case names (``plan``)."""
-    from colloc_balance.transcription.ocp import build_ocp
-    from colloc_balance.output.results import summary_json
     from colloc_balance.output.terminal import format_summary
-    from colloc_balance.solver.ipopt import Solver
-    from colloc_balance.studies.case import attempt_record, solve_with_fallback, write_checked_case
-    from colloc_balance.studies.sweep import is_done
     from colloc_balance.studies.starts import load_guess
+    from colloc_balance.studies.sweep import is_done
 
     points = plan(problem_file, param, values, overrides, tag)
     if intervals:
         points = [Point(pt.value, pt.problem.with_intervals(intervals), pt.is_default) for pt in points]
     out = check_output_folder(out, n_cases=len(points), n_points=points[0].problem.n_points)
     remove_partial_folders(out)
-    nlp_param = param in NLP_PARAMETERS
-    shared: dict = {}
-
-    def solvers_for(problem: Problem):
-        if nlp_param and "ocp" in shared:
-            return shared["ocp"], shared
-        ocp = build_ocp(problem)
-        own = {"ocp": ocp}
-        if nlp_param:
-            shared.update(own)
-        return ocp, own
-
-    def solver(cache: dict, warm: bool):
-        if warm not in cache:
-            cache[warm] = Solver(cache["ocp"], warm=warm, print_level=print_level)
-        return cache[warm]
-
+    nlps = _NLPs(param in NLP_PARAMETERS, print_level)
     rows: list[dict] = []
     by_value: dict[float, object] = {}
-    mesh_of: dict[int, np.ndarray] = {}  # the converged mesh nodes of the problem's own value (point 0)
-    default_value_ = points[0].value
+    own_mesh = None  # the converged mesh nodes of the problem's own value (point 0)
     for k in range(len(points)):
-        pt = points[k]
-        # neighbour towards the default: the previous point of the same direction, or the default
-        neighbour = points[k - 1].value if k > 0 and (pt.value > default_value_) == (points[k - 1].value > default_value_) \
-            and points[k - 1].value != default_value_ else default_value_
-        guess = by_value.get(neighbour) if k > 0 else None
-        if k == 1 and points[0].problem.mesh.convergence.enabled and 0 in mesh_of:
+        if k == 1 and points[0].problem.mesh.convergence.enabled and own_mesh is not None:
             # the walk runs on the converged mesh of the problem's own value: one mesh for every point, so
             # the curves and the finite differences do not mix mesh changes into the parameter's effect
-            points = points[:1] + [Point(q.value, q.problem.on_fixed_mesh(mesh_of[0]), q.is_default) for q in points[1:]]
-            pt = points[k]
-            log(f"the other points are solved on its converged mesh ({len(mesh_of[0]) - 1} intervals)")
+            points = points[:1] + [Point(q.value, q.problem.on_fixed_mesh(own_mesh), q.is_default) for q in points[1:]]
+            log(f"the other points are solved on its converged mesh ({len(own_mesh) - 1} intervals)")
+        pt, neighbour = points[k], _neighbour(points, k)
         folder = out / pt.problem.case
         if is_done(out, pt.problem):
             summ = json.loads((folder / "summary.json").read_text())
             by_value[pt.value], nodes = load_guess(folder)
             if k == 0 and nodes is not None:
-                mesh_of[0] = nodes
+                own_mesh = nodes
             log(f"[{k + 1}/{len(points)}] {param} = {pt.value:.6g}: finished before, kept")
         else:
             log(f"[{k + 1}/{len(points)}] {param} = {pt.value:.6g}" + (" (the problem's own value)" if pt.is_default
                 else f", warm from {neighbour:.6g}") + ": solving ...")
+            sol, summ = _solve_point(out, pt, k, by_value.get(neighbour) if k > 0 else None, param, neighbour, nlps,
+                                     local, log)
             if k == 0 and pt.problem.mesh.convergence.enabled:
-                from colloc_balance.solver.refinement import solve_converged
-
-                sol = solve_converged(pt.problem, print_level=print_level, log=lambda line: log("    " + line))
-                attempts = [attempt_record("default guess", sol)]
-                mesh_of[0] = sol.ocp.nodes
-                shared.clear()
-            else:
-                ocp, cache = solvers_for(pt.problem)
-                if guess is not None and np.shape(guess.w) != ocp.w0.shape:
-                    guess = None
-                sol, attempts = solve_with_fallback(pt.problem, lambda: solver(cache, False),
-                                                    lambda: solver(cache, True), guess,
-                                                    f"warm from {param} = {neighbour:.6g}")
-            summ = write_checked_case(out, pt.problem, sol, attempts)
-            if local and nlp_param and sol.success:
-                from colloc_balance.solver.local_sensitivity import parametric_sensitivity
-
-                summ["local_sensitivity"] = parametric_sensitivity(sol, param)
-                tmp = folder / "summary.json.tmp"
-                tmp.write_text(summary_json(summ))
-                tmp.replace(folder / "summary.json")
+                own_mesh = sol.ocp.nodes
             if sol.success:
                 by_value[pt.value] = sol
             log(format_summary(summ))
         rows.append(table_row(param, pt, summ))
+    return _write_walk_outputs(rows, problem_file, overrides, param, out, log)
+
+
+def _neighbour(points: list[Point], k: int) -> float:
+    """The value point ``k`` starts from: the previous point of the same direction from the default, or the
+    default."""
+    default = points[0].value
+    prev = points[k - 1].value if k > 0 else default
+    same_side = k > 0 and (points[k].value > default) == (prev > default) and prev != default
+    return prev if same_side else default
+
+
+@dataclass
+class _NLPs:
+    """The built NLPs of a walk and their solvers (cold and warm): one for every point when the walked key is a
+    parameter of the NLP (``shared``), else one per point."""
+
+    shared: bool
+    print_level: int
+    cache: dict = field(default_factory=dict)
+
+    def solvers(self, problem: Problem) -> tuple:
+        """(ocp, cold solver factory, warm solver factory) for ``problem``."""
+        from colloc_balance.solver.ipopt import Solver
+        from colloc_balance.transcription.ocp import build_ocp
+
+        if not (self.shared and "ocp" in self.cache):
+            self.cache = {"ocp": build_ocp(problem)}
+        own = self.cache
+
+        def solver(warm: bool):
+            if warm not in own:
+                own[warm] = Solver(own["ocp"], warm=warm, print_level=self.print_level)
+            return own[warm]
+
+        return own["ocp"], lambda: solver(False), lambda: solver(True)
+
+    def forget(self) -> None:
+        self.cache = {}
+
+
+def _solve_point(out: Path, pt: Point, k: int, guess, param: str, neighbour: float, nlps: _NLPs, local: bool,
+                 log) -> tuple:
+    """Solve one point (the first with its mesh converged when the problem says so; the others warm from
+    ``guess``, the neighbour's optimum), write its folder and, for an NLP parameter, its local derivatives;
+    (solution, summary)."""
+    from colloc_balance.output.results import summary_json
+    from colloc_balance.studies.case import attempt_record, solve_with_fallback, write_checked_case
+
+    if k == 0 and pt.problem.mesh.convergence.enabled:
+        from colloc_balance.solver.refinement import solve_converged
+
+        sol = solve_converged(pt.problem, print_level=nlps.print_level, log=lambda line: log("    " + line))
+        attempts = [attempt_record("default guess", sol)]
+        nlps.forget()
+    else:
+        ocp, cold, warm = nlps.solvers(pt.problem)
+        if guess is not None and np.shape(guess.w) != ocp.w0.shape:
+            guess = None
+        sol, attempts = solve_with_fallback(pt.problem, cold, warm, guess, f"warm from {param} = {neighbour:.6g}")
+    summ = write_checked_case(out, pt.problem, sol, attempts)
+    if local and param in NLP_PARAMETERS and sol.success:
+        from colloc_balance.solver.local_sensitivity import parametric_sensitivity
+
+        summ["local_sensitivity"] = parametric_sensitivity(sol, param)
+        folder = out / pt.problem.case
+        tmp = folder / "summary.json.tmp"
+        tmp.write_text(summary_json(summ))
+        tmp.replace(folder / "summary.json")
+    return sol, summ
+
+
+def _write_walk_outputs(rows: list[dict], problem_file, overrides, param: str, out: Path, log) -> list[dict]:
+    """sensitivity.csv, sensitivity.png and the walk's page; the rows in the order of the values."""
     rows.sort(key=lambda r: r["value"])
     csv_path = write_table(out / "sensitivity.csv", rows)
     base_case = load_problem(problem_file, overrides).case

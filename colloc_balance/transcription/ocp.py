@@ -108,6 +108,8 @@ class OCP:
     n_end_rows: int = 0
     #: the maps to the full model when this NLP is the model's symmetric half (``dynamics.symmetry``), else None
     half: object = None
+    #: rows of one point's outputs (``point.point_function``): state derivatives, equalities, inequalities, signals
+    point_rows: tuple = ()
 
     @property
     def elastic(self) -> bool:
@@ -264,10 +266,7 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     law = _feedback_law(problem, model, dyn, scheme, mesh, standing, representative) if problem.control.feedback \
         else None
     feedforward = law is not None and law.control.has_feedforward
-    layout = Layout(n_x=len(x_scale), n_u=len(u_scale), n_pts=n_pts, n_m=n_e, n_e_cols=n_e_cols,
-                    free_constant=free_constant, n_gains=law.n_gains if law else 0,
-                    n_sensed=law.n_s * n_pts if law else 0, n_feedforward=n_e * n_e_cols if feedforward else 0,
-                    n_mid_cols=len(law.mid_times_s) if law else 0)
+    layout = _layout(len(x_scale), len(u_scale), n_pts, n_e, n_e_cols, free_constant, law)
 
     # ---- decision vector and the point arguments (affine in w)
     w = ca.MX.sym("w", layout.size)
@@ -275,23 +274,16 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     X = xs * ca.repmat(ca.DM(x_scale), 1, n_pts)
     U = us * ca.repmat(ca.DM(u_scale), 1, n_pts)
     e_stand = standing.excitation[representative]
-    e_delay = e_const_s if free_constant else ca.DM(e_stand)
-    E, more_rows = _excitations_at_points(problem, scheme, mesh, e_delay, es, knot_times)
-    if law is not None and law.mid_delay_map is not None:
-        E, mid_rows = _law_at_midpoints(law, layout, w, E, mesh, feedforward)
-        more_rows.append(mid_rows)
-    if n_e != n_m:
-        E = ca.mtimes(ca.DM(emap), E)
-    if free_constant:  # static equilibrium at t0: activation equals the constant excitation
-        e0 = ca.mtimes(ca.DM(emap), e_delay) if n_e != n_m else e_delay
-        more_rows.append((X[rows_x.a, 0] - e0, np.zeros(n_m), np.zeros(n_m)))
+    E, more_rows = _muscle_excitations(problem, scheme, mesh, layout, w, X, rows_x, emap, e_const_s, es,
+                                       ca.DM(e_stand), knot_times, law)
     Z = ca.vertcat(X, U, E)
 
     # ---- constraints and cost, written on the stacked point outputs P
     point = point_function(model, dyn, elastic, com0_x, problem.support, problem.effort_measure)
     stacked = stacked_point_function(point)
     P = ca.MX.sym("P", stacked.size1_out(0), n_pts)
-    rows = np.cumsum([0] + [point.size1_out(i) for i in range(4)])
+    point_rows = tuple(point.size1_out(i) for i in range(4))
+    rows = np.cumsum((0,) + point_rows)
     xdot, eq, ineq, signals = (P[rows[i]:rows[i + 1], :] for i in range(4))
     n_sense = n_law = 0
     if law is not None:  # sensed-signal variables, then the free excitations follow the law (last rows of g)
@@ -322,7 +314,36 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
                control_names=control_names, derivatives=derivatives,
                effort_w=dyn.muscle_copies * cost_mod.effort_weights(model, problem.effort_measure), excitation_map=emap,
                extra_names=extra_names(model), feedback=law, n_law_rows=n_law, n_sense_rows=n_sense,
-               term_names=tuple(terms), n_end_rows=0 if end_rows is None else END_ROWS, half=half)
+               term_names=tuple(terms), n_end_rows=0 if end_rows is None else END_ROWS, half=half,
+               point_rows=point_rows)
+
+
+def _layout(n_x: int, n_u: int, n_pts: int, n_e: int, n_e_cols: int, free_constant: bool, law) -> Layout:
+    """The decision vector's layout: the states, controls and free excitations, and with a feedback law its gains,
+    sensed signals, feedforward terms and free midpoints."""
+    feedforward = law is not None and law.control.has_feedforward
+    return Layout(n_x=n_x, n_u=n_u, n_pts=n_pts, n_m=n_e, n_e_cols=n_e_cols, free_constant=free_constant,
+                  n_gains=law.n_gains if law else 0, n_sensed=law.n_s * n_pts if law else 0,
+                  n_feedforward=n_e * n_e_cols if feedforward else 0, n_mid_cols=len(law.mid_times_s) if law else 0)
+
+
+def _muscle_excitations(problem: Problem, scheme, mesh: CollocationMesh, layout: Layout, w, X, rows_x: StateRows,
+                        emap: np.ndarray, e_const_s, es, e_stand, knot_times, law) -> tuple:
+    """(every muscle's excitation at every point, the rows that tie them: the spline's, the law's midpoints', the
+    static start of ``free_constant``) from the free excitation variables ``es`` (and ``e_const_s``)."""
+    free_constant = problem.delay.excitation == "free_constant"
+    n_m, n_e = emap.shape
+    e_delay = e_const_s if free_constant else e_stand
+    E, more_rows = _excitations_at_points(problem, scheme, mesh, e_delay, es, knot_times)
+    if law is not None and law.mid_delay_map is not None:
+        E, mid_rows = _law_at_midpoints(law, layout, w, E, mesh, law.control.has_feedforward)
+        more_rows.append(mid_rows)
+    if n_e != n_m:
+        E = ca.mtimes(ca.DM(emap), E)
+    if free_constant:  # static equilibrium at t0: activation equals the constant excitation
+        e0 = ca.mtimes(ca.DM(emap), e_delay) if n_e != n_m else e_delay
+        more_rows.append((X[rows_x.a, 0] - e0, np.zeros(n_m), np.zeros(n_m)))
+    return E, more_rows
 
 
 def _feedback_law(problem: Problem, model: Model, dyn: Dynamics, scheme, mesh: CollocationMesh, standing, representative):
