@@ -16,7 +16,7 @@ import numpy as np
 
 from colloc_balance.dynamics import multibody
 from colloc_balance.dynamics.system import build_dynamics
-from colloc_balance.opensim.osim_import_3d import SWITCH_BAND_RAD, away_from_switches
+from colloc_balance.opensim.paths_3d import SWITCH_BAND_RAD, away_from_switches
 from colloc_balance.model.model import Model
 from colloc_balance.model.schema import load_model
 from colloc_balance.opensim import bridge as opensim_bridge

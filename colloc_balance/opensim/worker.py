@@ -167,7 +167,7 @@ def task_paths_3d(inp: dict) -> dict:
             for c, (_, osn, sign) in enumerate(cmap):
                 if osn.endswith(side) and not osn.startswith("pelvis"):
                     arms[i, k, c] = sign * m.computeMomentArm(state, cs.get(osn))
-    from colloc_balance.opensim.osim_import_3d import conditional_switches
+    from colloc_balance.opensim.paths_3d import conditional_switches
 
     switches = np.array(conditional_switches(model, inp["muscles"], cmap), float).reshape(-1, 3)
     return {"lengths": lengths, "moment_arms": arms, "switches": switches}
