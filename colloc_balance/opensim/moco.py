@@ -110,7 +110,7 @@ def trajectory_signals(ocp, t: np.ndarray, y: np.ndarray, f=None) -> dict:
     """The cost's signals (cost.SIGNALS) and the CoP (m) of states ``y`` at times ``t``; qdd from the
     explicit skeletal dynamics (it does not depend on the excitation)."""
     f = f or explicit_dynamics(ocp)[0]
-    dyn, n_q, n_m = ocp.dyn, ocp.model.n_q, ocp.model.n_muscles
+    dyn, n_m = ocp.dyn, ocp.model.n_muscles
     xp, vp, ap = ocp.problem.perturbation.evaluate(t)
     e_any = np.zeros(n_m)
     plat = np.vstack([xp, vp, ap])

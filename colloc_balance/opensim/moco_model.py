@@ -225,7 +225,7 @@ def _set_state(model, state, paths: list[str], y, e):
 def dynamics_at(doc: dict, com0_x_m: float, accel_t, accel_v, points: list[dict]) -> dict:
     """OpenSim's state derivative, weld reaction, CoM and HAT markers at states/excitations/times
     (tendon dynamics in explicit mode, so the derivative of the normalised tendon force exists)."""
-    osim = _osim()
+    _osim()  # OpenSim loaded (and checked) before the models are built
     out = {}
     for toe in (True, False):
         model = build_balance_model(doc, com0_x_m, accel_t, accel_v, toe_weld=toe, tendon_mode="explicit")
@@ -265,8 +265,27 @@ def solve_study(inp: dict) -> dict:
     t0, t1 = inp["t_window_s"]
     prob.setTimeBounds(t0, t1)
     paths = state_paths(doc)
-    n_q = len(doc["joints"])
-    n_m = len(doc["muscles"])
+    _set_bounds(prob, inp, doc, paths)
+    scale = float(inp.get("objective_scale", 1.0))  # Moco passes no Ipopt options: scale the weights
+    for name, weight, goal in _goals(osim, inp):
+        goal.setName(name)
+        goal.setWeight(weight * scale)
+        prob.addGoal(goal)
+    _add_support_constraints(osim, prob, inp.get("cop_side", "toe"))
+    _casadi_solver(osim, study, inp, doc, paths)  # the study owns it
+    watcher = _stop_after(float(inp["budget_s"])) if inp.get("budget_s") else None
+    start = time.perf_counter()
+    sol = study.solve()
+    if watcher is not None:
+        watcher.kill()
+    wall = time.perf_counter() - start
+    return _solution_arrays(osim, sol, inp, doc, paths, scale, wall)
+
+
+def _set_bounds(prob, inp: dict, doc: dict, paths: list[str]) -> None:
+    """Every state's bounds and start value (the joint speeds bounded at the last point too, the semi-static end as
+    ours) and every excitation's bounds."""
+    n_q, n_m = len(doc["joints"]), len(doc["muscles"])
     y0 = inp["y0"]  # the state at the window start
     lo_a, hi_a = inp["activation_bounds"]
     for i, p in enumerate(paths):
@@ -279,21 +298,18 @@ def solve_study(inp: dict) -> dict:
         else:
             lo, hi = inp["tendon_force_bounds"]
         y_start = float(np.clip(y0[i], lo, hi))  # Ipopt may leave 1e-11 outside
-        if n_q <= i < 2 * n_q:  # the semi-static end: joint speeds bounded at the last point, as ours
+        if n_q <= i < 2 * n_q:
             end = inp["end_speed_bound_rad_s"]
             prob.setStateInfo(p, [lo, hi], y_start, [-end, end])
         else:
             prob.setStateInfo(p, [lo, hi], y_start)
     for mu in doc["muscles"]:
         prob.setControlInfo(f"/forceset/{mu['name']}", [lo_a, hi_a])
-    scale = float(inp.get("objective_scale", 1.0))  # Moco passes no Ipopt options: scale the weights
-    for name, weight, goal in _goals(osim, inp):
-        goal.setName(name)
-        goal.setWeight(weight * scale)
-        prob.addGoal(goal)
-    # support: CoP on the welded side of the foot, vertical force >= 0
+
+
+def _add_support_constraints(osim, prob, side: str) -> None:
+    """The support: the CoP on the welded side of the foot (``side``: toe or heel), the vertical force >= 0."""
     weld_out = "/jointset/root_weld|reaction_on_child"
-    side = inp.get("cop_side", "toe")
     cop = osim.MocoOutputBoundConstraint()
     cop.setName(f"cop_{side}")
     cop.setOutputPath(weld_out)
@@ -313,6 +329,10 @@ def solve_study(inp: dict) -> dict:
     fy.setUpperBound(osim.Constant(1e6))
     prob.addPathConstraint(fy)
 
+
+def _casadi_solver(osim, study, inp: dict, doc: dict, paths: list[str]):
+    """MocoCasADiSolver on our mesh and tolerances, from a guess like ours: the start state held, quiet-standing
+    excitations."""
     solver = study.initCasADiSolver()
     solver.set_num_mesh_intervals(int(inp["intervals"]))
     if inp.get("mesh") is not None:
@@ -325,20 +345,18 @@ def solve_study(inp: dict) -> dict:
     solver.set_optim_hessian_approximation(inp.get("hessian", "limited-memory"))
     # Moco's default assumes dense derivative blocks; random-point detection finds the true pattern
     solver.set_optim_sparsity_detection(inp.get("sparsity_detection", "random"))
-    # guess like ours: the start state held, quiet-standing excitations (other controls mid-bounds)
     guess = solver.createGuess("bounds")
-    y_guess = np.tile(np.asarray(y0, float)[:, None], (1, guess.getNumTimes()))
+    y_guess = np.tile(np.asarray(inp["y0"], float)[:, None], (1, guess.getNumTimes()))
     for i, p in enumerate(paths):
         guess.setState(p, _vector(y_guess[i]))
     for k, mu in enumerate(doc["muscles"]):
         guess.setControl(f"/forceset/{mu['name']}", _vector(np.full(guess.getNumTimes(), inp["e0"][k])))
     solver.setGuess(guess)
-    watcher = _stop_after(float(inp["budget_s"])) if inp.get("budget_s") else None
-    start = time.perf_counter()
-    sol = study.solve()
-    if watcher is not None:
-        watcher.kill()
-    wall = time.perf_counter() - start
+    return solver
+
+
+def _solution_arrays(osim, sol, inp: dict, doc: dict, paths: list[str], scale: float, wall: float) -> dict:
+    """The Moco solution as the arrays the worker returns (the cost terms unscaled)."""
     success = bool(sol.success())
     status = sol.getStatus()
     sol.unseal()

@@ -54,6 +54,27 @@ def _rows_used(pattern: ca.Sparsity, n_out: int, by_column: bool = False) -> set
     return {int(i) % n_out for i in idx}
 
 
+def _glue_functions(glue: ca.Function) -> tuple:
+    """The glue's derivatives, in SX (its graph is small): Functions of (w, P, p) for g and its Jacobians, f and its
+    gradients, the values alone, and the Lagrangian's P-gradient and Hessian blocks (with lam_f, lam_g); and the
+    patterns (F_P, H_wP, H_PP) that say which rows of P the objective and the curvature need."""
+    gx = glue.expand()
+    ws, Ps, ps = gx.sx_in(0), gx.sx_in(1), gx.sx_in(2)
+    f_s, g_s = gx.call([ws, Ps, ps])
+    lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g_s.numel())
+    vP = ca.vec(Ps)
+    n_w = ws.numel()
+    L_s = lam_f * f_s + ca.dot(lam_g, g_s)
+    H_glue = ca.hessian(L_s, ca.vertcat(ws, vP))[0]
+    H_ww, H_wP, H_PP = H_glue[:n_w, :n_w], H_glue[:n_w, n_w:], H_glue[n_w:, n_w:]
+    F_P = ca.jacobian(f_s, vP).T  # sparse (ca.gradient would be dense)
+    glue_g = ca.Function("glue_g", [ws, Ps, ps], [g_s, ca.jacobian(g_s, ws), ca.jacobian(g_s, vP)])
+    glue_f = ca.Function("glue_f", [ws, Ps, ps], [f_s, ca.jacobian(f_s, ws).T, F_P])
+    glue_values = ca.Function("glue_values", [ws, Ps, ps], [f_s, g_s])  # no derivatives: for f and g alone
+    glue_h = ca.Function("glue_h", [ws, Ps, ps, lam_f, lam_g], [ca.jacobian(L_s, vP).T, H_ww, H_wP, H_PP])
+    return glue_g, glue_f, glue_values, glue_h, (F_P, H_wP, H_PP)
+
+
 def structured_derivatives(point: ca.Function, n_pts: int, plat: np.ndarray, w: ca.MX, p: ca.MX, Z: ca.MX,
                            glue: ca.Function, compile_points: bool = False) -> NLPDerivatives:
     """Derivatives of f(w) = F(w, P, p), g(w) = G(w, P, p) with P[:, k] = point(Z[:, k], plat[:, k]).
@@ -73,21 +94,8 @@ def structured_derivatives(point: ca.Function, n_pts: int, plat: np.ndarray, w: 
     b = ca.DM(ca.Function("Z0", [w], [ca.vec(Z)])(np.zeros(w.numel())))
     Z = ca.reshape(ca.mtimes(A, w) + b, n_in, n_pts)
 
-    # glue derivatives, in SX (the glue graph is small)
-    gx = glue.expand()
-    ws, Ps, ps = gx.sx_in(0), gx.sx_in(1), gx.sx_in(2)
-    f_s, g_s = gx.call([ws, Ps, ps])
-    lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g_s.numel())
-    vP = ca.vec(Ps)
-    n_w = ws.numel()
-    L_s = lam_f * f_s + ca.dot(lam_g, g_s)
-    H_glue = ca.hessian(L_s, ca.vertcat(ws, vP))[0]
-    H_ww, H_wP, H_PP = H_glue[:n_w, :n_w], H_glue[:n_w, n_w:], H_glue[n_w:, n_w:]
-    F_P = ca.jacobian(f_s, vP).T  # sparse (ca.gradient would be dense)
-    glue_g = ca.Function("glue_g", [ws, Ps, ps], [g_s, ca.jacobian(g_s, ws), ca.jacobian(g_s, vP)])
-    glue_f = ca.Function("glue_f", [ws, Ps, ps], [f_s, ca.jacobian(f_s, ws).T, F_P])
-    glue_values = ca.Function("glue_values", [ws, Ps, ps], [f_s, g_s])  # no derivatives: for f and g alone
-    glue_h = ca.Function("glue_h", [ws, Ps, ps, lam_f, lam_g], [ca.jacobian(L_s, vP).T, H_ww, H_wP, H_PP])
+    glue_g, glue_f, glue_values, glue_h, (F_P, H_wP, H_PP) = _glue_functions(glue)
+    n_g = glue_g.size1_out(0)
 
     # f, its gradient and the curvature of L depend only on a few rows of P (for the balance
     # problem: the cost signals); a point function restricted to them is ~10x cheaper
@@ -107,7 +115,7 @@ def structured_derivatives(point: ca.Function, n_pts: int, plat: np.ndarray, w: 
                                       list(range(len(rows) * n_pts))), 1.0)
 
     # assemble in MX
-    lf, lg = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g_s.numel())
+    lf, lg = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g)
     plat_dm = ca.DM(plat)
 
     P, J_blocks = fast(point_val_jac).map(n_pts)(Z, plat_dm)

@@ -254,7 +254,6 @@ def build_ocp(problem: Problem, model: Model | None = None, dyn: Dynamics | None
     scheme = SCHEMES[problem.mesh.scheme]
     mesh = collocation_mesh(problem, scheme)
     n_pts = len(mesh.times)
-    n_m = model.n_muscles
     rows_x = StateRows.of(model, elastic)
     standing, com0_x = _quiet_standing(problem, model, dyn, elastic, float(mesh.platform[0, 0]), standing)
     x_scale, u_scale, state_names, control_names = variables_of(model, elastic)

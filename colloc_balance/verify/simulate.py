@@ -123,7 +123,7 @@ def _explicit_parts(ocp) -> dict:
     entries of z are the accelerations (K the mass matrix; 3D: with the feet constraints, ``constrained_system``)
     and ``rest`` = [activation rates; tendon-force rates]."""
     dyn, model = ocp.dyn, ocp.model
-    n_q, n_m = model.n_q, model.n_muscles
+    n_m = model.n_muscles
     elastic, r = ocp.elastic, ocp.rows
     y, e, plat = ca.SX.sym("y", r.size), ca.SX.sym("e", n_m), ca.SX.sym("plat", 3)
     q, qd, a = y[r.q], y[r.qd], y[r.a]
