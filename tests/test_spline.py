@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
 
-from colloc_balance.output.results import excitation_summary
+from colloc_balance.output.summary import excitation_summary
 from colloc_balance.problem.problem_file import load_problem
 from colloc_balance.problem.sections import Excitation, Mesh
 from colloc_balance.solver.ipopt import solution_from_vectors

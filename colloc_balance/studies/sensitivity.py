@@ -210,7 +210,7 @@ def _solve_point(out: Path, pt: Point, k: int, guess, param: str, neighbour: flo
     """Solve one point (the first with its mesh converged when the problem says so; the others warm from
     ``guess``, the neighbour's optimum), write its folder and, for an NLP parameter, its local derivatives;
     (solution, summary)."""
-    from colloc_balance.output.results import summary_json
+    from colloc_balance.output.summary import summary_json
     from colloc_balance.studies.case import attempt_record, solve_with_fallback, write_checked_case
 
     if k == 0 and pt.problem.mesh.convergence.enabled:
