@@ -177,3 +177,23 @@ def test_a_case_kept_as_a_summary_alone_is_not_solved_again_and_its_dependant_st
     assert len(warm) == 1 and warm[0]["status"].startswith("skipped") and not warm[0]["success"]
     assert summ["starts"]["chosen"] == "default guess" and summ["solver"]["success"]
     assert {s["case"] for s in summaries} == {"set1_trunk", "set2_cond7"}
+
+
+def test_with_cold_starts_no_case_waits_for_its_warm_start_case(tmp_path):
+    """A case's warm-start neighbour matters only to its continuation start: with cold starts every case is ready
+    at once (the table is built as fast as the workers allow), otherwise a case waits for its neighbour."""
+    from types import SimpleNamespace
+
+    from colloc_balance.studies.sweep import _submit_ready
+
+    cases = load_sweep(Path(__file__).resolve().parent.parent / "problems" / "table2.yaml")[:3]  # cond1 <- set1_com
+    submitted = []
+    backend = SimpleNamespace(slots=3, submit=lambda fn, problem, out, guess, *rest: submitted.append(
+        (problem.case, guess)) or len(submitted))
+    for starts, expected in (("cold", {"set1_com": None, "set1_trunk": None, "set2_cond1": None}),
+                             ("both", {"set1_com": None, "set1_trunk": None})):
+        submitted.clear()
+        pending, running = list(cases), {}
+        _submit_ready(pending, running, {}, backend, tmp_path, (starts, 0, "own", 0))
+        assert dict(submitted) == expected, starts
+        assert [c.problem.case for c in pending] == ([] if starts == "cold" else ["set2_cond1"])

@@ -226,11 +226,12 @@ def _run_pending(cases: list[SweepCase], out: Path, status: dict, ex, options: t
 
 
 def _submit_ready(pending: list[SweepCase], running: dict, status: dict, ex, out: Path, options: tuple) -> None:
-    """Submit the pending cases whose warm-start case has ended (done or failed), while slots are free."""
+    """Submit the pending cases whose warm-start case has ended (done or failed), while slots are free; with cold
+    starts (``options[0]``) no case waits for another."""
     for c in list(pending):
         if len(running) >= ex.slots:
             break
-        dep = c.warm_start
+        dep = None if options[0] == "cold" else c.warm_start
         if dep is not None and status.get(dep) not in ("done", "failed"):
             continue  # wait for the case that warm-starts this one
         guess = str(out / dep) if dep is not None and status.get(dep) == "done" else None
