@@ -12,6 +12,7 @@ import itertools
 from dataclasses import dataclass
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 #: Accuracy targets of the path fit (mm): every muscle's length RMS and moment-arm RMS error.
 LENGTH_RMS_TARGET_MM = 1.0
@@ -106,7 +107,10 @@ def fit_degree(q: np.ndarray, length: np.ndarray, arms: np.ndarray, degree: int,
     b = np.concatenate(rhs)
     scale = np.linalg.norm(a, axis=0)
     scale[scale == 0] = 1.0
-    coef, *_ = np.linalg.lstsq(a / scale, b, rcond=None)
+    # one BLAS thread: a threaded solve sums in an order that depends on the thread count, and the written
+    # model file would then depend on the machine's threads
+    with threadpool_limits(limits=1, user_api="blas"):
+        coef, *_ = np.linalg.lstsq(a / scale, b, rcond=None)
     return exps, coef / scale
 
 
