@@ -12,7 +12,7 @@ from colloc_balance.problem.sections import (WEIGHT_KEYS, Bounds, Convergence, D
                                              SolverOptions, Support)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Problem:
     """A balance problem, typed and validated (SI inside): what ``load_problem`` reads from a problem file. Its
     canonical dictionary and configuration hash are derived from these fields (``identity``)."""
