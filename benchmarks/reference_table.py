@@ -84,9 +84,11 @@ def beside(rows: list[dict], other_csv: Path) -> tuple[list[dict], list[str]]:
         o = other.get(r["case"])
         r = dict(r)
         for k in PEAKS:
-            theirs = None if o is None else float(o[f"peak_{k}"])
+            cell = None if o is None else o.get(f"peak_{k}")
+            theirs = float(cell) if cell not in (None, "") else None
+            mine = r.get(f"peak_{k}")
             r[f"beside_peak_{k}"] = theirs
-            r[f"minus_beside_{k}"] = None if theirs is None else r[f"peak_{k}"] - theirs
+            r[f"minus_beside_{k}"] = None if theirs is None or mine is None else mine - theirs
         out.append(r)
     return out, added
 

@@ -94,6 +94,16 @@ def test_a_checkpoint_of_another_configuration_is_discarded_not_resumed(tmp_path
     assert not Checkpoint(tmp_path / "bad", "one").has_mesh
 
 
+def test_a_checkpoint_saved_under_an_earlier_key_of_the_same_problem_is_resumed_and_saved_under_the_new_one(tmp_path):
+    old = Checkpoint(tmp_path / "ck", "v1hash start=default guess")
+    old.save_attempts([{"start": "default guess"}])
+    new = Checkpoint(tmp_path / "ck", "v2hash start=default guess", ("v1hash start=default guess",))
+    assert not new.discarded and new.attempts == [{"start": "default guess"}]
+    new.save_attempts([{"start": "default guess"}, {"start": "again"}])
+    assert Checkpoint(tmp_path / "ck", "v2hash start=default guess").attempts[-1] == {"start": "again"}
+    assert Checkpoint(tmp_path / "ck", "v3hash start=default guess", ("v1hash start=default guess",)).discarded
+
+
 @pytest.mark.slow(seconds=40)
 def test_a_sweep_case_resumes_its_mesh_loop_without_solving_its_starts_again(small, tmp_path, monkeypatch):
     from colloc_balance.solver import ipopt, refinement

@@ -197,8 +197,7 @@ def test_speed_only_keys_leave_the_hash_alone():
 
 def test_a_referenced_file_enters_the_hash_by_its_content_not_its_path(tmp_path):
     """A moved clone or results folder keeps its finished cases: the standing law is hashed by its bytes, so a copy
-    at another path gives the same hash and a changed file a different one; a folder written when the hash took the
-    file's path instead is still recognised."""
+    at another path gives the same hash and a changed file a different one, in version 2 and in version 1."""
     import numpy as np
     f = PROBLEMS / "feedback" / "set1_trunk.yaml"
     a = load_problem(f)
@@ -214,18 +213,19 @@ def test_a_referenced_file_enters_the_hash_by_its_content_not_its_path(tmp_path)
     changed = tmp_path / "changed.npz"
     np.savez(changed, **data)
     assert load_problem(f, {"control.standing_law": str(changed)}).config_hash() != a.config_hash()
-    # a folder written when the hash took the file's absolute path is still this problem's (and only this one's)
+    # version 1 by content is still recognised; a version-1 hash by the law's path is not offered: it could not tell
+    # a changed law at the same path from the one the folder was solved with
     import json
 
     from colloc_balance.studies.sweep import is_done
-    legacy = a.known_hashes()[-1]  # version 1, the standing law by its absolute path
-    assert a.known_hashes()[0] == a.config_hash() and legacy != a.config_hash()
+    version_1 = a.known_hashes()[1]
+    assert len(a.known_hashes()) == 2 and version_1 != a.config_hash()
+    assert version_1 == load_problem(f, {"control.standing_law": str(copy)}).known_hashes()[1]  # by content
     folder = tmp_path / "out" / a.case
     folder.mkdir(parents=True)
     (folder / "solution.npz").write_bytes(b"")
-    (folder / "summary.json").write_text(json.dumps({"config_hash": legacy}))
+    (folder / "summary.json").write_text(json.dumps({"config_hash": version_1}))
     assert is_done(tmp_path / "out", a)
-    assert legacy not in load_problem(f, {"control.standing_law": str(copy)}).known_hashes()  # the path was in it
     assert not is_done(tmp_path / "out", load_problem(f, {"control.standing_law": str(changed)}))
 
 
@@ -287,3 +287,9 @@ def test_the_canonical_form_refuses_a_type_it_does_not_know():
 
     with pytest.raises(TypeError, match="no canonical form"):
         plain(object())
+
+
+def test_the_same_value_written_as_an_integer_or_a_float_gives_the_same_hash():
+    a = load_problem(PROBLEMS / "set2_cond4.yaml", {"bounds.activation": [0.01, 1]})
+    assert a.config_hash() == load_problem(PROBLEMS / "set2_cond4.yaml").config_hash()
+    assert load_problem(PROBLEMS / "set2_cond4.yaml", {"mesh.intervals": 50.0}).config_hash() == a.config_hash()

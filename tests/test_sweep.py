@@ -180,8 +180,9 @@ def test_a_case_kept_as_a_summary_alone_is_not_solved_again_and_its_dependant_st
 
 
 def test_with_cold_starts_no_case_waits_for_its_warm_start_case(tmp_path):
-    """A case's warm-start neighbour matters only to its continuation start: with cold starts every case is ready
-    at once (the table is built as fast as the workers allow), otherwise a case waits for its neighbour."""
+    """A case's warm-start neighbour matters only to its continuation start and, with ``--first-mesh neighbour``, to
+    its first mesh: with cold starts on its own mesh every case is ready at once (the table is built as fast as the
+    workers allow), otherwise a case waits for its neighbour."""
     from types import SimpleNamespace
 
     from colloc_balance.studies.sweep import _submit_ready
@@ -190,10 +191,11 @@ def test_with_cold_starts_no_case_waits_for_its_warm_start_case(tmp_path):
     submitted = []
     backend = SimpleNamespace(slots=3, submit=lambda fn, problem, out, guess, *rest: submitted.append(
         (problem.case, guess)) or len(submitted))
-    for starts, expected in (("cold", {"set1_com": None, "set1_trunk": None, "set2_cond1": None}),
-                             ("both", {"set1_com": None, "set1_trunk": None})):
+    for starts, first_mesh in (("cold", "own"), ("both", "own"), ("cold", "neighbour")):
         submitted.clear()
         pending, running = list(cases), {}
-        _submit_ready(pending, running, {}, backend, tmp_path, (starts, 0, "own", 0))
-        assert dict(submitted) == expected, starts
-        assert [c.problem.case for c in pending] == ([] if starts == "cold" else ["set2_cond1"])
+        _submit_ready(pending, running, {}, backend, tmp_path, (starts, 0, first_mesh, 0))
+        waits = not (starts == "cold" and first_mesh == "own")  # the neighbour's mesh needs the neighbour
+        assert dict(submitted) == ({"set1_com": None, "set1_trunk": None} if waits else
+                                   {"set1_com": None, "set1_trunk": None, "set2_cond1": None}), (starts, first_mesh)
+        assert [c.problem.case for c in pending] == (["set2_cond1"] if waits else [])

@@ -143,6 +143,7 @@ def test_symmetry_key_auto_picks_the_half_only_where_the_motion_stays_symmetric(
     assert backward.symmetry == "sagittal" and backward.canonical()["symmetry"] == "sagittal"
     whole = load_problem(PROBLEMS / "set1_com.yaml", {"symmetry": "none"})
     assert whole.symmetry == "none" and whole.canonical()["symmetry"] == "none"
+    assert "symmetry" not in whole.legacy[0] and backward.legacy[0]["symmetry"] == "sagittal"  # version 1 kept
     assert whole.config_hash() != backward.config_hash()  # another NLP, its own hash
     # the whole model's problems keep their hashes whether the key is written or not
     sideways = load_problem(PROBLEMS / "sideways_right.yaml")

@@ -220,12 +220,13 @@ def model_from_dict(data: Any, file: str | Path = "<memory>", sha256: str = "") 
     contact = None if feet else _read_contact(r, d, root)
     if feet and "contact" in d:
         raise r.err("contact", d["contact"], "no 'contact' in a model with 'feet' (each foot has its own sole)")
+    muscle_model = _read_muscle_model(r, d)
     return Model(
         name=r.string(d, "name", ""), gravity_m_s2=r.vector(d, "gravity_m_s2", "", 3), root=root,
         platform_axis=r.vector(d, "platform_axis", "", 3), root_offset_m=r.vector(d, "root_offset_m", "", 3),
         bodies=tuple(bodies), joints=tuple(joints), hat_body=hat_body, hat_forward_sign=sign,
         passive_moments=tuple(p_list), passive_moments_source=p_source, muscles=tuple(muscles), contact=contact,
-        muscle_model=_read_muscle_model(r, d), source=dict(d.get("source", {})), notes=tuple(d.get("notes", ())),
+        muscle_model=muscle_model, source=dict(d.get("source", {})), notes=tuple(d.get("notes", ())),
         file=str(file), content_sha256=sha256, frames=frames, feet=feet)
 
 

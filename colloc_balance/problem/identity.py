@@ -7,7 +7,7 @@ same hash. A finished case folder records the hash it was solved under; a sweep 
 one of the problem's ``known_hashes``.
 
 Hashes of version 1 were taken of the problem file's own text (its keys as written, defaults absent) rather than
-of the typed problem. ``legacy_hashes`` still computes them, from the document a problem was read from, so that
+of the typed problem. ``legacy_hashes`` still computes them (with referenced files by content), from the document a problem was read from, so that
 folders written then are recognised; ``Problem.known_hashes`` offers them only while the problem is still the one
 that document describes.
 """
@@ -122,16 +122,14 @@ def legacy_document(doc: dict, model_file: str, perturbation: dict, weights: dic
 
 
 def legacy_hashes(doc: dict, model_text: str) -> list[str]:
-    """The version-1 hashes of a ``legacy_document``: with referenced files by content, and as before that, by
-    their absolute path."""
-    def one(file_value) -> str:
-        resolved = {k: ({kk: file_value(f"{k}.{kk}", vv) for kk, vv in v.items() if f"{k}.{kk}" not in _V1_UNHASHED}
-                        if isinstance(v, dict) else v) for k, v in doc.items() if k not in _V1_UNHASHED}
-        return digest({"problem": resolved, "model_sha256": hashlib.sha256(model_text.encode()).hexdigest()})
-
+    """The version-1 hash of a ``legacy_document``, with referenced files by their content. (Before that, version 1
+    took them by their absolute path; such a hash cannot tell a changed file at the same path from the file it
+    was solved with, so it is not offered: those folders are solved again.)"""
     def by_content(key, value):
         if key in _V1_FILE_KEYS and isinstance(value, str) and Path(value).is_file():
             return file_digest(value)
         return value
 
-    return list(dict.fromkeys([one(by_content), one(lambda key, value: value)]))
+    resolved = {k: ({kk: by_content(f"{k}.{kk}", vv) for kk, vv in v.items() if f"{k}.{kk}" not in _V1_UNHASHED}
+                    if isinstance(v, dict) else v) for k, v in doc.items() if k not in _V1_UNHASHED}
+    return [digest({"problem": resolved, "model_sha256": hashlib.sha256(model_text.encode()).hexdigest()})]

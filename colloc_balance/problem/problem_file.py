@@ -155,6 +155,7 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
     if "family_start" in doc and not family:
         raise r.err("family_start", doc["family_start"], "no family_start without perturbations: (it says where a "
                     "family of profiles starts; a single case starts from control.start or --start-from)")
+    family_start = r.choice(doc, "family_start", "", FAMILY_STARTS, "together")
     start_offset = start_offset_of(r, doc.get("start_offset_deg"), "start_offset_deg", model)
     tree_root = _tree_root(r, doc.get("tree_root"), model, control, start_offset, joints_rad)
     end_fraction = None if doc.get("end_constraints") is None else \
@@ -166,9 +167,9 @@ def problem_from_dict(doc: dict, file: str | Path = "<memory>") -> Problem:
         case=case, file=str(file), model_file=model_file, perturbation=perturbation, perturbation_spec=dict(p_d),
         t_start_s=t0, t_end_s=t1, mesh=mesh, excitation=excitation, delay=delay, weights=weights,
         terminal_weights=terminal, terminal_window_s=tws, effort_scale=effort_scale, tendon=tendon,
-        bounds=Bounds(joints_rad, tuple(act)), solver=solver, acceptance=acceptance, support=support,
+        bounds=Bounds(joints_rad, (float(act[0]), float(act[1]))), solver=solver, acceptance=acceptance, support=support,
         effort_measure=effort_measure, model_overrides=model_overrides, direction_deg=direction_deg,
-        control=control, family=family, family_start=r.choice(doc, "family_start", "", FAMILY_STARTS, "together"),
+        control=control, family=family, family_start=family_start,
         start_offset_rad=start_offset, excitation_effort_weight=excitation_weight, tree_root=tree_root,
         end_constraint_fraction=end_fraction, symmetry=symmetry)
     legacy = identity.legacy_document(doc, model_file, p_d, weights, effort_measure, excitation_weight, effort_scale,

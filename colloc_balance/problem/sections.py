@@ -30,12 +30,6 @@ HESSIANS = ("exact", "limited-memory")
 #: How the NLP's derivatives are built: per-point derivatives and the chain rule (``derivatives``
 #: module, ~1 s set-up) or CasADi's differentiation of the whole expanded graph (~20 s at 50 intervals).
 DERIVATIVES = ("structured", "expanded")
-#: Keys that change the speed and never the answer, left out of ``Problem.config_hash``: compiled
-#: per-point functions perform the same operations in the same order (the same iterates to the last bit).
-SPEED_ONLY_KEYS = frozenset({"solver.compile"})
-#: Keys that say where a solve starts, not what it solves, so they stay out of the configuration hash (as
-#: ``--start-from`` does): ``family_start``
-START_ONLY_KEYS = frozenset({"family_start"})
 #: ``family_start``: ``together`` (every profile from ``control.start`` at once, one fit of the shared gains) or
 #: ``alone`` (every profile solved alone first, into OUT/<case>/alone/, then the family from those optima)
 FAMILY_STARTS = ("together", "alone")

@@ -25,15 +25,17 @@ FORMAT = "colloc_balance.checkpoint/1"
 
 class Checkpoint:
     """The checkpoint folder of one solve; ``key`` identifies what it may resume (configuration hash and how
-    the solve was started): a folder written for another key is discarded, never resumed."""
+    the solve was started): a folder written for another key is discarded, never resumed. ``also``: other keys of
+    the same solve it may resume (the same problem under an earlier version of the configuration hash); what it
+    saves carries ``key``."""
 
-    def __init__(self, folder: str | Path, key: str):
+    def __init__(self, folder: str | Path, key: str, also: tuple[str, ...] = ()):
         self.folder = Path(folder)
         self.key = key
         self._state: dict | None = None
         self.discarded = False
         state = self._read_state()
-        if state is not None and (state.get("format") != FORMAT or state.get("key") != self.key
+        if state is not None and (state.get("format") != FORMAT or state.get("key") not in (key, *also)
                                   or not self._vectors_readable(state)):
             self.remove()  # another configuration's (or an older format's) loop, or damaged: nothing to resume
             self.discarded = True

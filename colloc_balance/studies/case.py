@@ -88,7 +88,8 @@ def case_checkpoint(out_dir: Path, problem: Problem, guess: Solution | None):
 
     start = "default guess" if guess is None else \
         "guess " + hashlib.sha256(nlp_solution(guess).w.tobytes()).hexdigest()[:16]
-    return Checkpoint(checkpoint_folder(out_dir, problem.case), f"{problem.config_hash()} start={start}")
+    keys = [f"{h} start={start}" for h in problem.known_hashes()]  # this hash first, then the problem's earlier ones
+    return Checkpoint(checkpoint_folder(out_dir, problem.case), keys[0], tuple(keys[1:]))
 
 
 def read_case_files(folder: Path) -> tuple[dict, object]:

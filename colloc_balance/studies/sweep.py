@@ -57,10 +57,10 @@ def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str =
     from colloc_balance.solver.refinement import solve_converged
 
     converge = problem.mesh.convergence.enabled
-    key = (f"{problem.config_hash()} starts={starts} multistart={multistart} "
-           f"warm_start={None if guess_dir is None else Path(guess_dir).name}"
+    how = (f" starts={starts} multistart={multistart} warm_start={None if guess_dir is None else Path(guess_dir).name}"
            + ("" if first_mesh == "own" else f" first_mesh={first_mesh}"))  # (own: the key of earlier versions)
-    ck = Checkpoint(checkpoint_folder(out, problem.case), key) if converge else None
+    keys = [h + how for h in problem.known_hashes()]  # this hash first, then the same problem's earlier ones
+    ck = Checkpoint(checkpoint_folder(out, problem.case), keys[0], tuple(keys[1:])) if converge else None
     if ck is not None and ck.has_mesh and ck.attempts is not None:  # an interrupted case: go on where it stopped
         attempts = ck.attempts
         chosen = solve_converged(problem, print_level=print_level, log=lambda *a: None, checkpoint=ck)
@@ -227,11 +227,11 @@ def _run_pending(cases: list[SweepCase], out: Path, status: dict, ex, options: t
 
 def _submit_ready(pending: list[SweepCase], running: dict, status: dict, ex, out: Path, options: tuple) -> None:
     """Submit the pending cases whose warm-start case has ended (done or failed), while slots are free; with cold
-    starts (``options[0]``) no case waits for another."""
+    starts (``options[0]``) on the case's own first mesh (``options[2]``) no case waits for another."""
     for c in list(pending):
         if len(running) >= ex.slots:
             break
-        dep = None if options[0] == "cold" else c.warm_start
+        dep = None if options[0] == "cold" and options[2] == "own" else c.warm_start
         if dep is not None and status.get(dep) not in ("done", "failed"):
             continue  # wait for the case that warm-starts this one
         guess = str(out / dep) if dep is not None and status.get(dep) == "done" else None
