@@ -69,7 +69,8 @@ def _path_content(path):
 def canonical(problem, model_text: str | None = None) -> dict:
     """The problem as a JSON-ready mapping: every field but ``UNHASHED`` and ``UNHASHED_SOLVER``, a family's
     profiles by name, motion and start offset, the model by the SHA-256 of its text, and ``hash_version``."""
-    out = {f.name: plain(getattr(problem, f.name)) for f in dataclasses.fields(problem) if f.name not in UNHASHED}
+    out = {f.name: plain(getattr(problem, f.name)) for f in dataclasses.fields(problem)
+           if f.name not in UNHASHED | {"family"}}
     out["solver"] = {k: v for k, v in out["solver"].items() if k not in UNHASHED_SOLVER}
     out["family"] = [[name, plain(motion), plain(offset)] for name, motion, _spec, offset in problem.family]
     text = model_text if model_text is not None else Path(problem.model_file).read_text()
