@@ -291,3 +291,20 @@ def test_a_replay_meeting_singular_dynamics_fails_with_a_message():
     assert not res.success and "singular" in res.message
     ok = radau(lambda t, y: -y, (0.0, 1.0), np.ones(2), rtol=1e-8, atol=1e-10)
     assert ok.success and np.allclose(ok.y[:, -1], np.exp(-1.0), rtol=1e-6)
+    nan = radau(lambda t, y: -y, (0.0, 1.0), np.ones(2), jac=lambda t, y: np.full((2, 2), np.nan), rtol=1e-6,
+                atol=1e-8)  # a non-finite Jacobian reaches the implicit step's solve (seen: a per-interval check)
+    assert not nan.success and "not finite" in nan.message
+    with pytest.raises(ValueError, match="shape"):  # any other error is the code's, and is raised
+        radau(lambda t, y: np.ones(3) if t > 0.5 else -y, (0.0, 1.0), np.ones(2), rtol=1e-6, atol=1e-8)
+
+
+def test_an_interval_that_cannot_be_integrated_is_counted_not_dropped():
+    from types import SimpleNamespace
+
+    from colloc_balance.output.summary import _per_interval_summary
+
+    checks = SimpleNamespace(interval_errors_deg=np.array([0.01, np.nan, 0.2]), law_interval_errors_deg=None)
+    assert _per_interval_summary(None, checks) == {"max_joint_error_deg": 0.2, "failed_intervals": 1}
+    checks.interval_errors_deg = np.array([np.nan, np.nan])
+    out = _per_interval_summary(None, checks)
+    assert np.isnan(out["max_joint_error_deg"]) and out["failed_intervals"] == 2

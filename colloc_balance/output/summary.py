@@ -157,9 +157,12 @@ def _cop_summary(sol, cop) -> dict:
 
 
 def _per_interval_summary(sol, checks: Checks) -> dict:
-    """The largest per-interval joint error (deg), and for a feedback optimum the same under the law itself
-    (``law_*``: where, and the median over the intervals)."""
-    out = {"max_joint_error_deg": float(np.nanmax(checks.interval_errors_deg))}
+    """The largest per-interval joint error (deg) and how many intervals could not be integrated (the dynamics not
+    finite or singular on the way), and for a feedback optimum the same under the law itself (``law_*``: where, and
+    the median over the intervals)."""
+    errs = np.asarray(checks.interval_errors_deg, float)
+    out = {"max_joint_error_deg": float(np.nanmax(errs)) if np.any(np.isfinite(errs)) else float("nan"),
+           "failed_intervals": int(np.sum(~np.isfinite(errs)))}
     law = checks.law_interval_errors_deg
     if law is not None and np.any(np.isfinite(law)):
         k = int(np.nanargmax(law))

@@ -178,6 +178,8 @@ def format_summary(summ: dict) -> str:
                                              else "stays within 1 deg of the optimum")
         + f"; unstable mode up to {_f(o['growth_rate_1_s'], '.1f')} /s (mean growth {_f(o['mean_growth_rate_1_s'], '.1f')} /s)",
         f"per-interval check (reported): largest joint error {_f(a['per_interval']['max_joint_error_deg'], '.2e')} deg"
+        + (f" ({a['per_interval']['failed_intervals']} interval(s) could not be integrated)"
+           if a["per_interval"].get("failed_intervals") else "")
         + (f"; under the law itself {_f(a['per_interval']['law_max_joint_error_deg'], '.2e')} deg (interval from "
            f"{a['per_interval']['law_max_joint_error_interval_start_s']:.3f} s; median "
            f"{_f(a['per_interval']['law_median_joint_error_deg'], '.2e')})"

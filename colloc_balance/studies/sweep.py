@@ -141,7 +141,11 @@ OUTPUT_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EACCES, errno.EROFS, errno.EP
 
 
 def _record_failure(out: Path, name: str, exc: BaseException, log) -> None:
-    (out / f"{name}.error.txt").write_text(f"{type(exc).__name__}: {exc}\n")
+    """``OUT/<case>.error.txt``: the error and where it was raised (a worker's traceback included), and a log line."""
+    import traceback
+
+    where = "".join(traceback.format_exception(exc))
+    (out / f"{name}.error.txt").write_text(f"{type(exc).__name__}: {exc}\n\n{where}")
     log(f"  {name}: FAILED ({type(exc).__name__}: {exc}); see {out / (name + '.error.txt')}")
 
 
