@@ -24,10 +24,9 @@ import numpy as np
 
 from colloc_balance.solver.ipopt import Solver
 from colloc_balance.solver.carry_over import carry_over
-from colloc_balance.solver.refinement_rules import interval_indicator, split_nodes
+from colloc_balance.solver.refinement_rules import next_mesh as loop_next_mesh, refinement_rule
 from colloc_balance.studies.case import load_case
 from colloc_balance.transcription.ocp import build_ocp
-from colloc_balance.verify.simulate import interval_check
 
 TIMERS = ("ComputeSearchDirection", "LinearSystemBackSolve", "Function Evaluations", "OverallAlgorithm")
 
@@ -46,10 +45,9 @@ def parse_variant(text: str) -> tuple[str, dict]:
 
 
 def next_mesh(sol) -> np.ndarray:
-    """The node times (s) the convergence loop would solve after ``sol``'s mesh."""
-    conv = sol.problem.mesh.convergence
-    return split_nodes(sol.ocp.nodes, interval_indicator(sol), conv.split, conv.min_interval_s, interval_check(sol),
-                       conv.state_tol_deg, conv.min_refined_fraction)[0]
+    """The node times (s) the convergence loop would solve after ``sol``'s mesh, by the problem's own rule
+    (``refinement_rule``: the excitation indicator under free excitations, every interval halved under the spline)."""
+    return loop_next_mesh(sol, sol.problem.mesh.convergence, refinement_rule(sol.problem))[1]
 
 
 def start_violation(ocp, problem, w: np.ndarray) -> dict:
@@ -63,11 +61,15 @@ def start_violation(ocp, problem, w: np.ndarray) -> dict:
 
 
 def solve_variant(problem, guess, options: dict, max_iterations: int) -> dict:
+    """One solve from ``guess`` (the carried start, warm at ``warm_mu_init``) or, ``guess`` None, from the default
+    guess as a cold solve."""
     log = Path(tempfile.mkstemp(suffix=".log")[1])
     extra = {**problem.solver.extra, **options, "print_timing_statistics": "yes", "output_file": str(log),
              "file_print_level": 5}
     p = replace(problem, solver=replace(problem.solver, extra=extra, max_iterations=max_iterations))
-    solver = Solver(build_ocp(p), warm=True, print_level=0, mu_init=p.mesh.convergence.warm_mu_init)
+    warm = guess is not None
+    solver = Solver(build_ocp(p), warm=warm, print_level=0, **({"mu_init": p.mesh.convergence.warm_mu_init}
+                                                                 if warm else {}))
     t = time.perf_counter()  # the solve only, not the build
     sol = solver.solve(p, guess)
     wall = time.perf_counter() - t
@@ -88,6 +90,8 @@ def main() -> None:
     ap.add_argument("case_folder", help="a finished case folder (summary.json, solution.npz) solved with mesh convergence")
     ap.add_argument("--variant", action="append", default=[], help="NAME:KEY=VALUE,... raw Ipopt options")
     ap.add_argument("--max-iterations", type=int, default=1000)
+    ap.add_argument("--cold", action="store_true", help="also solve the refined mesh from the default guess (what "
+                    "the loop does under the spline), first")
     args = ap.parse_args()
     sol = load_case(args.case_folder)
     nodes = next_mesh(sol)
@@ -99,8 +103,10 @@ def main() -> None:
     print("carried start, largest violation:", start_violation(ocp, problem, guess.w), flush=True)
     print("| variant | status | iterations | wall s | s / iteration | objective | inertia-corrected iterations | "
           "search directions s | back solves s | evaluations s |\n|---|---|---|---|---|---|---|---|---|---|", flush=True)
-    for name, options in [("shipped", {})] + [parse_variant(v) for v in args.variant]:
-        r = solve_variant(problem, guess, options, args.max_iterations)
+    runs = ([("cold (default guess)", {}, None)] if args.cold else []) + [("shipped", {}, guess)] + \
+        [(*parse_variant(v), guess) for v in args.variant]
+    for name, options, start in runs:
+        r = solve_variant(problem, start, options, args.max_iterations)
         print(f"| {name} {options or ''} | {r['status']} | {r['iterations']} | {r['wall_s']:.1f} | "
               f"{r['wall_s'] / max(r['iterations'], 1):.2f} | {r['objective']:.10g} | {r['corrected']} | "
               f"{r['ComputeSearchDirection']:.1f} | {r['LinearSystemBackSolve']:.1f} | {r['Function Evaluations']:.1f} |",

@@ -31,9 +31,9 @@ from colloc_balance.version import __version__
 #: public name -> the module that defines it
 _API = {
     "load_model": "colloc_balance.model.schema",
-    "Model": "colloc_balance.model.schema",
+    "Model": "colloc_balance.model.model",
     "load_problem": "colloc_balance.problem.problem_file",
-    "Problem": "colloc_balance.problem.problem_file",
+    "Problem": "colloc_balance.problem.problem",
     "build_ocp": "colloc_balance.transcription.ocp",
     "peaks": "colloc_balance.transcription.outcomes",
     "solve": "colloc_balance.solver.solve",
@@ -44,7 +44,7 @@ _API = {
     "format_summary": "colloc_balance.output.terminal",
     "make_report": "colloc_balance.output.report",
     "run_case": "colloc_balance.studies.case",
-    "load_sweep": "colloc_balance.studies.sweep",
+    "load_sweep": "colloc_balance.studies.sweep_file",
     "run_sweep": "colloc_balance.studies.sweep",
     "run_continuation": "colloc_balance.studies.continuation",
 }
