@@ -7,7 +7,8 @@ memory, verdicts and the peaks side by side (goal: a 3D case in <= 2 min on 2 co
 CASE names a case of problems/3d/ and problems/ (default: set1_com set1_trunk). Every solve runs
 in its own process (so each peak memory is that solve's), from the default guess. ``--symmetry`` solves each 3D case
 once per value given (``none``: the whole model; ``sagittal``: its symmetric half, checked on the whole model);
-Ipopt's own timers give the factorisation's share (``LinearSystemFactorization``), and its MUMPS interface the size of
+Ipopt's own timers give the linear algebra's share (``ComputeSearchDirection``: factorisations and back-solves), and its
+MUMPS interface the size of
 the factors (MUMPS's INFO(9), reals, and INFO(10), integers, the largest over the solve: the fill).
 ``--max-iterations K`` stops each solve after K iterations and skips the checks: the cost of an iteration and the
 fill, in minutes, where a whole solve takes an hour.
@@ -32,12 +33,13 @@ PEAKS = [("com_cm", "CoM cm"), ("trunk_deg", "trunk deg"), ("hip_flexion_deg", "
 
 
 def _factorisation_s(timing_file: Path) -> float | None:
-    """Ipopt's wall time in LinearSystemFactorization (s) from its timing statistics, None without them."""
+    """Ipopt's wall time computing search directions (s): the KKT factorisations and back-solves (its MUMPS interface
+    leaves the LinearSystemFactorization timer at 0), from its timing statistics; None without them."""
     import re
 
     if not timing_file.is_file():
         return None
-    m = re.search(r"LinearSystemFactorization\.*:\s*[\d.]+ \(sys:\s*[\d.]+ wall:\s*([\d.]+)\)",
+    m = re.search(r"ComputeSearchDirection\.*:\s*[\d.]+ \(sys:\s*[\d.]+ wall:\s*([\d.]+)\)",
                   timing_file.read_text())
     return float(m.group(1)) if m else None
 
@@ -165,7 +167,7 @@ def main() -> None:
                   flush=True)
             fact = r.get("factorisation_s")
             print("             evaluations: " + ", ".join(f"{k} {v:.1f} s" for k, v in r["evaluations_s"].items())
-                  + ("" if fact is None else f"; factorisation {fact:.1f} s ({fact / max(1, r['iterations']):.2f} s/it)")
+                  + ("" if fact is None else f"; search directions (factorisations, back-solves) {fact:.1f} s ({fact / max(1, r['iterations']):.2f} s/it)")
                   + ("" if r.get("factor_reals") is None else
                      f"; MUMPS factors {r['factor_reals'] / 1e6:.1f} M reals, {r['factor_integers'] / 1e6:.2f} M integers"))
     print("\npeaks, 3D vs sagittal:")
