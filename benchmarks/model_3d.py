@@ -32,7 +32,7 @@ PEAKS = [("com_cm", "CoM cm"), ("trunk_deg", "trunk deg"), ("hip_flexion_deg", "
          ("ankle_plantarflexion_deg", "ankle - deg")]
 
 
-def _factorisation_s(timing_file: Path) -> float | None:
+def _search_directions_s(timing_file: Path) -> float | None:
     """Ipopt's wall time computing search directions (s): the KKT factorisations and back-solves (its MUMPS interface
     leaves the LinearSystemFactorization timer at 0), from its timing statistics; None without them."""
     import re
@@ -97,7 +97,7 @@ def one(problem_file: str, intervals: int | None, tendon: str | None, scheme: st
     jac_nnz = solver._solver.get_function("nlp_jac_g").sparsity_out(1).nnz()
     hess_nnz = solver._solver.get_function("nlp_hess_l").sparsity_out(0).nnz()
     out = {"case": problem.case, "model": Path(problem.model_file).name + (" (half)" if ocp.half else ""),
-           "factorisation_s": _factorisation_s(timing), "status": sol.status,
+           "search_directions_s": _search_directions_s(timing), "status": sol.status,
            "iterations": sol.iterations, "objective": sol.objective, "build_s": secs["build"],
            "create_s": secs["create"], "solve_s": secs["solve"], "checks_s": t_checks,
            "variables": ocp.layout.size, "constraints": len(ocp.lbg), "jacobian_nnz": jac_nnz,
@@ -165,7 +165,7 @@ def main() -> None:
                   + ("not checked" if r["forward"] is None else
                      f"{'ok' if r['forward'] else 'REJ'} (gap {r['gap_deg']:.3f} deg, correction {r['correction']:.4f})"),
                   flush=True)
-            fact = r.get("factorisation_s")
+            fact = r.get("search_directions_s")
             print("             evaluations: " + ", ".join(f"{k} {v:.1f} s" for k, v in r["evaluations_s"].items())
                   + ("" if fact is None else f"; search directions (factorisations, back-solves) {fact:.1f} s ({fact / max(1, r['iterations']):.2f} s/it)")
                   + ("" if r.get("factor_reals") is None else

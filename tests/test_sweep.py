@@ -185,7 +185,7 @@ def test_with_cold_starts_no_case_waits_for_its_warm_start_case(tmp_path):
     workers allow), otherwise a case waits for its neighbour."""
     from types import SimpleNamespace
 
-    from colloc_balance.studies.sweep import _submit_ready
+    from colloc_balance.studies.sweep import CaseOptions, _submit_ready
 
     cases = load_sweep(Path(__file__).resolve().parent.parent / "problems" / "table2.yaml")[:3]  # cond1 <- set1_com
     submitted = []
@@ -194,7 +194,7 @@ def test_with_cold_starts_no_case_waits_for_its_warm_start_case(tmp_path):
     for starts, first_mesh in (("cold", "own"), ("both", "own"), ("cold", "neighbour")):
         submitted.clear()
         pending, running = list(cases), {}
-        _submit_ready(pending, running, {}, backend, tmp_path, (starts, 0, first_mesh, 0))
+        _submit_ready(pending, running, {}, backend, tmp_path, CaseOptions(starts, 0, first_mesh, 0))
         waits = not (starts == "cold" and first_mesh == "own")  # the neighbour's mesh needs the neighbour
         assert dict(submitted) == ({"set1_com": None, "set1_trunk": None} if waits else
                                    {"set1_com": None, "set1_trunk": None, "set2_cond1": None}), (starts, first_mesh)

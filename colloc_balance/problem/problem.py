@@ -134,9 +134,12 @@ class Problem:
         """``dataclasses.replace`` with ``changes``, the version-1 document changed alike by ``legacy_change`` (a
         function of the document) while it still describes this problem."""
         new = replace(self, legacy=None, **changes)
-        if self._legacy_document() is None:
+        if self.legacy is None:
             return new
-        return replace(new, legacy=(legacy_change(self.legacy[0]), identity.config_hash(new)))
+        text = Path(self.model_file).read_text()  # the model is the same for both: read and hashed once
+        if self._legacy_document(self.config_hash(text)) is None:
+            return new
+        return replace(new, legacy=(legacy_change(self.legacy[0]), identity.config_hash(new, text)))
 
     # --- identity ---------------------------------------------------------------------------------------------
 

@@ -21,6 +21,7 @@ import json
 import os
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 from colloc_balance.problem.problem import Problem
 from colloc_balance.output.folders import OutputFolderError, check_output_folder, remove_partial_folders
@@ -174,7 +175,7 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
     if status:
         log(f"resuming: {len(status)} case(s) already finished with the same configuration")
     ex = DaskBackend(scheduler, workers) if backend == "dask" else LocalBackend(workers)
-    options = (starts, multistart, first_mesh, print_level)
+    options = CaseOptions(starts, multistart, first_mesh, print_level)
     tally = {"failed": 0, "done_before": len(status), "t0": time.perf_counter()}
     finished_cleanly = False
     try:
@@ -194,6 +195,15 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
     return _write_sweep_outputs(path, out, cases, log)
 
 
+class CaseOptions(NamedTuple):
+    """How every case of a sweep is solved: ``_solve_case``'s arguments after the case's own."""
+
+    starts: str
+    multistart: int
+    first_mesh: str
+    print_level: int
+
+
 def _check_sweep_options(starts: str, first_mesh: str, multistart: int) -> None:
     if starts not in STARTS:
         raise ValueError(f"starts {starts!r}: expected one of {STARTS}")
@@ -203,7 +213,8 @@ def _check_sweep_options(starts: str, first_mesh: str, multistart: int) -> None:
         raise ValueError(f"multistart {multistart}: expected an integer >= 0")
 
 
-def _run_pending(cases: list[SweepCase], out: Path, status: dict, ex, options: tuple, tally: dict, log) -> None:
+def _run_pending(cases: list[SweepCase], out: Path, status: dict, ex, options: CaseOptions, tally: dict,
+                 log) -> None:
     """Submit every case whose warm-start case has ended, as slots free up, and record each as it ends, until
     none is left; ``status`` (case -> done | failed) and ``tally["failed"]`` are updated in place."""
     pending = [c for c in cases if c.problem.case not in status]
@@ -229,13 +240,13 @@ def _run_pending(cases: list[SweepCase], out: Path, status: dict, ex, options: t
             last = -1.0
 
 
-def _submit_ready(pending: list[SweepCase], running: dict, status: dict, ex, out: Path, options: tuple) -> None:
+def _submit_ready(pending: list[SweepCase], running: dict, status: dict, ex, out: Path, options: CaseOptions) -> None:
     """Submit the pending cases whose warm-start case has ended (done or failed), while slots are free; with cold
-    starts (``options[0]``) on the case's own first mesh (``options[2]``) no case waits for another."""
+    starts on the case's own first mesh no case waits for another."""
     for c in list(pending):
         if len(running) >= ex.slots:
             break
-        dep = None if options[0] == "cold" and options[2] == "own" else c.warm_start
+        dep = None if options.starts == "cold" and options.first_mesh == "own" else c.warm_start
         if dep is not None and status.get(dep) not in ("done", "failed"):
             continue  # wait for the case that warm-starts this one
         guess = str(out / dep) if dep is not None and status.get(dep) == "done" else None
