@@ -43,13 +43,14 @@ def _figures_where_marked(request, monkeypatch):
     if request.node.get_closest_marker("figures") is not None:
         monkeypatch.setenv("COLLOC_BALANCE_FIGURES", "all")
 
-#: Relative tolerance for a re-imported model file against the shipped one. The importer writes 12
-#: significant digits, and its path fits are least-squares solves whose last bits depend on the CPU and
-#: on BLAS's threads: such a bit can flip the last written digit (seen between two machines: one unit in
-#: the 12th digit of a path coefficient and of a knee translation), which is at most 1e-11 relative. Far
-#: below anything the model checks resolve (their tolerances are 1e-6 and looser). A fit coefficient that is
-#: zero but for round-off (seen: 1.8e-16 against 2.8e-16) needs an absolute floor: 1e-12 in the file's SI
-#: units, which moves a path length (a sum of ~30 such terms times powers of angles under 2 rad) by < 1e-9 m.
+#: Relative tolerance for a re-imported model file against the shipped one. The importer's own arithmetic is the
+#: same on every machine (``model.least_squares``: no BLAS or LAPACK in its fits), so the re-import is byte for
+#: byte the shipped file wherever OpenSim samples the same numbers; a difference is reported as a warning. What
+#: this tolerance still allows is OpenSim computing its paths and frames differently in the last bits on another
+#: CPU, which may flip the last of the 12 written digits (at most 1e-11 relative), far below anything the model
+#: checks resolve (their tolerances are 1e-6 and looser). A coefficient near zero needs an absolute floor: 1e-12
+#: in the file's SI units, which moves a path length (a sum of ~30 such terms times powers of angles under 2 rad)
+#: by < 1e-9 m.
 REIMPORT_RTOL = 1e-11
 REIMPORT_ATOL = 1e-12
 
@@ -79,6 +80,12 @@ def assert_same_model_file(new_text: str, shipped_text: str, rtol: float = REIMP
             assert a == b, f"{where}: {a!r} != {b!r}"
 
     same(yaml.safe_load(new_text), yaml.safe_load(shipped_text), "model")
+    if new_text != shipped_text:
+        import warnings
+
+        lines = sum(a != b for a, b in zip(new_text.splitlines(), shipped_text.splitlines()))
+        warnings.warn(f"the re-imported model equals the shipped one within tolerance, not byte for byte ({lines} "
+                      "lines differ): OpenSim's numbers differ in their last bits on this machine")
 
 ROOT = Path(__file__).resolve().parent.parent
 SHIPPED_MODEL = ROOT / "models" / "gait2392_sagittal.yaml"

@@ -49,8 +49,9 @@ def test_check_model_passes(gait2392_osim, capsys):
 
 @pytest.mark.slow
 def test_import_reproduces_shipped_model_with_any_thread_count(gait2392_osim, tmp_path):
-    """Two imports side by side, with one and with two BLAS/OpenMP threads, write the same file byte for byte;
-    it equals the shipped one to the last written digits (``assert_same_model_file``)."""
+    """Two imports side by side, with one and with two BLAS/OpenMP threads, write the same file byte for byte; it
+    equals the shipped one (``assert_same_model_file``: byte for byte, or a warning and 1e-11 where OpenSim's own
+    numbers differ on this CPU)."""
     import subprocess
     import sys
 

@@ -9,10 +9,12 @@ controlled.
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 
 import numpy as np
-from threadpoolctl import threadpool_limits
+
+from colloc_balance.model import least_squares
 
 #: Accuracy targets of the path fit (mm): every muscle's length RMS and moment-arm RMS error.
 LENGTH_RMS_TARGET_MM = 1.0
@@ -20,6 +22,9 @@ MOMENT_ARM_RMS_TARGET_MM = 2.0
 #: A degree is accepted once both validation RMS errors are below this fraction of the targets,
 #: which leaves margin for the kinks of conditional/moving path points between samples.
 SELECT_FRACTION = 0.5
+#: A fitted term that never reaches this length (m) over the fitted postures is the round-off of an exact zero (a
+#: monomial the muscle's path does not contain), written as 0.
+ROUNDOFF_M = 1e-15
 #: Highest total degree tried, by number of spanned coordinates.
 MAX_DEGREE = {0: 0, 1: 9, 2: 8, 3: 6, 4: 6}
 
@@ -38,7 +43,7 @@ def monomial_exponents(n_coords: int, degree: int) -> list[tuple[int, ...]]:
 
 def evaluate(q: np.ndarray, exponents, coefficients) -> np.ndarray:
     """l(q) for q of shape (N, n) (rad); returns shape (N,) (m)."""
-    return design_matrix(np.atleast_2d(q), exponents) @ np.asarray(coefficients)
+    return least_squares.matvec(design_matrix(np.atleast_2d(q), exponents), coefficients)
 
 
 def design_matrix(q: np.ndarray, exponents) -> np.ndarray:
@@ -49,7 +54,7 @@ def design_matrix(q: np.ndarray, exponents) -> np.ndarray:
         col = np.ones(n)
         for j, p in enumerate(e):
             if p:
-                col = col * q[:, j] ** p
+                col = col * least_squares.int_power(q[:, j], p)
         cols.append(col)
     return np.stack(cols, axis=1)
 
@@ -66,7 +71,7 @@ def gradient_matrix(q: np.ndarray, exponents, j: int) -> np.ndarray:
         for i, p in enumerate(e):
             pi = p - 1 if i == j else p
             if pi:
-                col = col * q[:, i] ** pi
+                col = col * least_squares.int_power(q[:, i], pi)
         cols.append(col)
     return np.stack(cols, axis=1)
 
@@ -75,7 +80,7 @@ def moment_arms(q: np.ndarray, exponents, coefficients) -> np.ndarray:
     """r_j = -dl/dq_j (m), shape (N, n)."""
     q = np.atleast_2d(q)
     c = np.asarray(coefficients)
-    return np.stack([-(gradient_matrix(q, exponents, j) @ c) for j in range(q.shape[1])], axis=1)
+    return np.stack([-least_squares.matvec(gradient_matrix(q, exponents, j), c) for j in range(q.shape[1])], axis=1)
 
 
 @dataclass
@@ -103,15 +108,11 @@ def fit_degree(q: np.ndarray, length: np.ndarray, arms: np.ndarray, degree: int,
     for j in range(q.shape[1]):
         rows.append(arm_weight * gradient_matrix(q, exps, j))
         rhs.append(-arm_weight * arms[:, j])
-    a = np.vstack(rows)
-    b = np.concatenate(rhs)
-    scale = np.linalg.norm(a, axis=0)
-    scale[scale == 0] = 1.0
-    # one BLAS thread: a threaded solve sums in an order that depends on the thread count, and the written
-    # model file would then depend on the machine's threads
-    with threadpool_limits(limits=1, user_api="blas"):
-        coef, *_ = np.linalg.lstsq(a / scale, b, rcond=None)
-    return exps, coef / scale
+    # the coefficients are written into the model file, whose text is hashed: the same bits on every machine
+    coef = least_squares.solve(np.vstack(rows), np.concatenate(rhs))
+    largest_term_m = np.max(np.abs(rows[0]), axis=0) * np.abs(coef)
+    coef[largest_term_m < ROUNDOFF_M] = 0.0
+    return exps, coef
 
 
 def errors_mm(q, length, arms, exps, coef) -> tuple[float, float, float, float]:
@@ -119,10 +120,15 @@ def errors_mm(q, length, arms, exps, coef) -> tuple[float, float, float, float]:
     dl = (evaluate(q, exps, coef) - length) * 1e3
     if q.shape[1]:
         dr = (moment_arms(q, exps, coef) - arms) * 1e3
-        rms_r, max_r = float(np.sqrt(np.mean(dr ** 2))), float(np.max(np.abs(dr)))
+        rms_r, max_r = _rms(dr.ravel()), float(np.max(np.abs(dr)))
     else:
         rms_r = max_r = 0.0
-    return float(np.sqrt(np.mean(dl ** 2))), float(np.max(np.abs(dl))), rms_r, max_r
+    return _rms(dl), float(np.max(np.abs(dl))), rms_r, max_r
+
+
+def _rms(x: np.ndarray) -> float:
+    # the errors are written into the model file and choose the degree: the same bits on every machine
+    return math.sqrt(least_squares.dot(x, x) / x.size)
 
 
 def worst_coordinate_rms_mm(q, arms, exps, coef) -> float:
@@ -130,7 +136,7 @@ def worst_coordinate_rms_mm(q, arms, exps, coef) -> float:
     if not q.shape[1]:
         return 0.0
     dr = (moment_arms(q, exps, coef) - arms) * 1e3
-    return float(np.max(np.sqrt(np.mean(dr ** 2, axis=0))))
+    return max(_rms(dr[:, j]) for j in range(dr.shape[1]))
 
 
 def fit_path(q_fit, l_fit, r_fit, q_val, l_val, r_val, per_coordinate: bool = False,

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from colloc_balance.model import path_fit
+from colloc_balance.model import least_squares, path_fit
 
 # gait2392 names used by the reduction
 BODIES = {
@@ -253,7 +253,7 @@ def _knee_translation(o: _Osim, spec, child_off, report) -> dict:
         if ax == 2:
             polys.append([0.0])
             continue
-        c = np.polynomial.polynomial.polyfit(f, pts[:, ax], degree)
+        c = least_squares.polyfit(f, pts[:, ax], degree)
         c = _rl(c, 12)
         err = float(np.max(np.abs(np.polynomial.polynomial.polyval(f, c) - pts[:, ax])))
         max_err = max(max_err, err)

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from colloc_balance.model import least_squares
 from colloc_balance.opensim.osim_import import CREDITS, OsimImportError, _Osim, _rl, _round, _vec, inertia_of
 from colloc_balance.opensim.paths_3d import FIT_RANGE_DEG, LEG_COORDS, N_FIT, N_VALIDATION, SIDES, _muscle_entries
 
@@ -152,7 +153,7 @@ def _knee_translation(o: _Osim3D, side: str, report: list[str]) -> dict:
     pts = np.array(pts)
     polys, max_err = [], 0.0
     for ax in range(3):
-        c = np.polynomial.polynomial.polyfit(f, pts[:, ax], 6)
+        c = least_squares.polyfit(f, pts[:, ax], 6)
         c = _rl(c, 12)
         max_err = max(max_err, float(np.max(np.abs(np.polynomial.polynomial.polyval(f, c) - pts[:, ax]))))
         polys.append(c)
