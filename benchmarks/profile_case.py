@@ -79,13 +79,13 @@ def main() -> None:
     problem = load_problem(path, dict(parse_assignment(a) for a in args.set))
     if args.intervals:
         problem = problem.with_intervals(args.intervals)
-    extra = dict(problem.solver.extra)
+    extra = dict(problem.solver.ipopt)
     for kv in args.ipopt:
         k, v = kv.split("=", 1)
         extra[k] = _option_value(v)
     log = Path(tempfile.mkdtemp()) / "ipopt.log"
     extra.update({"output_file": str(log), "file_print_level": 5, "print_timing_statistics": "yes"})
-    problem = replace(problem, solver=replace(problem.solver, extra=extra))
+    problem = replace(problem, solver=replace(problem.solver, ipopt=extra))
     _, _, sol, secs = timed_solve(problem)
     info = parse_log(log.read_text())
     tm, cn = info["timers_s"], info["counts"]

@@ -64,9 +64,9 @@ def solve_variant(problem, guess, options: dict, max_iterations: int) -> dict:
     """One solve from ``guess`` (the carried start, warm at ``warm_mu_init``) or, ``guess`` None, from the default
     guess as a cold solve."""
     log = Path(tempfile.mkstemp(suffix=".log")[1])
-    extra = {**problem.solver.extra, **options, "print_timing_statistics": "yes", "output_file": str(log),
+    extra = {**problem.solver.ipopt, **options, "print_timing_statistics": "yes", "output_file": str(log),
              "file_print_level": 5}
-    p = replace(problem, solver=replace(problem.solver, extra=extra, max_iterations=max_iterations))
+    p = replace(problem, solver=replace(problem.solver, ipopt=extra, max_iterations=max_iterations))
     warm = guess is not None
     solver = Solver(build_ocp(p), warm=warm, print_level=0, **({"mu_init": p.mesh.convergence.warm_mu_init}
                                                                  if warm else {}))

@@ -56,7 +56,7 @@ def run_pair(sweep_dir: Path, source: str, target: str, setting: dict, steps: in
     guess = GuessSolution(data["w"], data["lam_g"], data["lam_x"])
     src = load_problem(ROOT / "problems" / f"{source}.yaml")
     tgt = load_problem(ROOT / "problems" / f"{target}.yaml")
-    tgt = replace(tgt, solver=replace(tgt.solver, extra={**tgt.solver.extra, **setting}))
+    tgt = replace(tgt, solver=replace(tgt.solver, ipopt={**tgt.solver.ipopt, **setting}))
     ocp = build_ocp(tgt)
     solver = Solver(ocp, warm=not primal, print_level=0)
     iterations, wall = [], 0.0

@@ -902,6 +902,28 @@ def test_a_standing_law_found_for_another_standing_is_refused(tmp_path):
         build_ocp(load_problem(ROOT / "problems" / "set1_trunk.yaml", other))
 
 
+def test_a_standing_law_found_with_the_model_text_a_regenerated_model_replaced_is_accepted(tmp_path):
+    """A law records the model text's digest; the text a regenerated shipped model replaced is the same model
+    (``model.digest``), any other text is refused, naming the key."""
+    from colloc_balance.model.digest import REPLACED_MODEL_TEXTS
+    from colloc_balance.transcription.ocp import build_ocp
+    from colloc_balance.solver.standing_law import StandingLaw, law_context
+
+    over = {**SMALL, "control.signals": ["com_velocity"]}
+    problem = load_problem(ROOT / "problems" / "set1_trunk.yaml", over)
+    model = build_ocp(problem.with_intervals(4)).model
+    for digest, ok in [(REPLACED_MODEL_TEXTS[model.content_sha256][0], True), ("0" * 64, False)]:
+        f = tmp_path / f"law_{ok}.npz"
+        StandingLaw(np.zeros((46, 1)), ("com_velocity",), -1.0, 5.0, 0.1, 0.1, 1, 0.0, (0.0, 0.0),
+                    {**law_context(problem, model), "model_sha256": digest}).save(f)
+        reading = load_problem(ROOT / "problems" / "set1_trunk.yaml", {**over, "control.standing_law": str(f)})
+        if ok:
+            build_ocp(reading)
+        else:
+            with pytest.raises(ValueError, match="control.standing_law.*model_sha256"):
+                build_ocp(reading)
+
+
 @pytest.mark.figures  # a feedback case's own figures (gains heat map, contributions) are drawn here
 def test_a_family_starts_on_the_replays_of_a_finished_cases_law_or_on_every_profiles_own_optimum(tmp_path,
                                                                                                    monkeypatch):

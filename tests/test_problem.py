@@ -180,11 +180,11 @@ def test_raw_ipopt_options_written_1e_minus_4_are_numbers_and_yes_stays_yes(tmp_
     p = load_problem(PROBLEMS / "set1_trunk.yaml",
                      {"solver.ipopt.acceptable_tol": "1e-4", "solver.ipopt.acceptable_iter": "10",
                       "solver.ipopt.mu_strategy": "adaptive", "solver.ipopt.print_timing_statistics": True})
-    assert p.solver.extra == {"acceptable_tol": 1e-4, "acceptable_iter": 10, "mu_strategy": "adaptive",
+    assert p.solver.ipopt == {"acceptable_tol": 1e-4, "acceptable_iter": 10, "mu_strategy": "adaptive",
                               "print_timing_statistics": "yes"}
     from_file = load_problem(_write(tmp_path, "solver: {ipopt: {print_timing_statistics: no}}\n"))
-    assert from_file.solver.extra == {"print_timing_statistics": "no"}
-    assert isinstance(p.solver.extra["acceptable_iter"], int)
+    assert from_file.solver.ipopt == {"print_timing_statistics": "no"}
+    assert isinstance(p.solver.ipopt["acceptable_iter"], int)
 
 
 def test_speed_only_keys_leave_the_hash_alone():
@@ -193,6 +193,13 @@ def test_speed_only_keys_leave_the_hash_alone():
     a = load_problem(PROBLEMS / "set1_com.yaml")
     assert load_problem(PROBLEMS / "set1_com.yaml", {"solver.compile": True}).config_hash() == a.config_hash()
     assert load_problem(PROBLEMS / "set1_com.yaml", {"solver.tolerance": 1e-7}).config_hash() != a.config_hash()
+
+
+def _version_1_hash(problem) -> str:
+    """The version-1 hash of the document the problem was read from, with the model file's own text."""
+    from colloc_balance.problem import identity
+
+    return identity.legacy_hashes(problem.legacy[0], identity.text_digest(Path(problem.model_file).read_text()))[0]
 
 
 def test_a_referenced_file_enters_the_hash_by_its_content_not_its_path(tmp_path):
@@ -218,9 +225,10 @@ def test_a_referenced_file_enters_the_hash_by_its_content_not_its_path(tmp_path)
     import json
 
     from colloc_balance.studies.sweep import is_done
-    version_1 = a.known_hashes()[1]
-    assert len(a.known_hashes()) == 2 and version_1 != a.config_hash()
-    assert version_1 == load_problem(f, {"control.standing_law": str(copy)}).known_hashes()[1]  # by content
+    version_1 = _version_1_hash(a)
+    assert version_1 in a.known_hashes() and version_1 != a.config_hash()
+    assert version_1 == _version_1_hash(load_problem(f, {"control.standing_law": str(copy)}))  # by content
+    assert version_1 in load_problem(f, {"control.standing_law": str(copy)}).known_hashes()
     folder = tmp_path / "out" / a.case
     folder.mkdir(parents=True)
     (folder / "solution.npz").write_bytes(b"")
@@ -237,8 +245,10 @@ def test_the_hash_is_derived_from_the_typed_problem_so_a_replaced_field_changes_
     a = load_problem(PROBLEMS / "set1_com.yaml")
     b = replace(a, mesh=replace(a.mesh, intervals=20))
     assert b.config_hash() == a.with_intervals(20).config_hash() != a.config_hash()
-    assert len(a.known_hashes()) == 2 and b.known_hashes() == [b.config_hash()]
-    assert a.with_intervals(20).known_hashes()[1] not in a.known_hashes()  # the change reached version 1 too
+    assert _version_1_hash(a) in a.known_hashes() and _version_1_hash(a) not in b.known_hashes()
+    assert _version_1_hash(a.with_intervals(20)) in a.with_intervals(20).known_hashes()
+    assert _version_1_hash(a.with_intervals(20)) not in a.known_hashes()  # the change reached version 1 too
+    assert not set(a.known_hashes()) & set(b.known_hashes())
 
 
 @pytest.mark.parametrize("key,value,extra", [(*kv, None) if len(kv) == 2 else kv for kv in [
@@ -270,16 +280,42 @@ def test_keys_that_cannot_change_the_answer_leave_the_hash_alone(key, value):
     assert load_problem(PROBLEMS / "set2_cond4.yaml", {key: value}).config_hash() == a.config_hash()
 
 
-def test_committed_reference_folders_are_recognised_through_their_version_1_hashes():
-    """The converged table's summaries were written under version 1; a sweep resumed on them skips them."""
+@pytest.mark.parametrize("table,problems", [("table2_converged", ""), ("table2_3d_converged", "3d")])
+def test_committed_reference_folders_are_recognised_through_their_earlier_hashes(table, problems):
+    """The converged tables' summaries were written under versions 1 (sagittal) and 2 (3D), with the model texts the
+    regenerated shipped models replaced; a sweep resumed on them skips them."""
     import json
 
-    folders = sorted((PROBLEMS.parent / "results" / "reference" / "table2_converged").glob("*/summary.json"))
-    assert len(folders) >= 20
+    folders = sorted((PROBLEMS.parent / "results" / "reference" / table).glob("*/summary.json"))
+    assert len(folders) >= 5
     for f in folders:
         summ = json.loads(f.read_text())
-        problem = load_problem(PROBLEMS / f"{summ['case']}.yaml")
+        problem = load_problem(PROBLEMS / problems / f"{summ['case']}.yaml")
         assert summ["config_hash"] in problem.known_hashes(), f.parent.name
+        assert summ["config_hash"] != problem.config_hash()  # recognised, not the current version
+
+
+def test_every_replaced_model_text_belongs_to_a_shipped_model():
+    """A regenerated shipped model names the text it replaced; a model changed in substance must not inherit that
+    text's results, so an entry whose model file no longer has that digest is an error to mend here."""
+    from colloc_balance.model.digest import REPLACED_MODEL_TEXTS, same_model, text_digest
+
+    shipped = {text_digest(f.read_text()) for f in (PROBLEMS.parent / "models").glob("*.yaml")}
+    assert set(REPLACED_MODEL_TEXTS) <= shipped
+    new, (old,) = next(iter(REPLACED_MODEL_TEXTS.items()))
+    assert same_model(new, new) and same_model(new, old) and not same_model(old, new)
+
+
+def test_version_2_hashes_name_the_ipopt_options_extra():
+    """Folders solved under version 2 are recognised: the same mapping with the raw Ipopt options under ``extra``."""
+    from colloc_balance.problem import identity
+
+    p = load_problem(PROBLEMS / "set2_cond4.yaml", {"solver.ipopt": {"mu_strategy": "monotone"}})
+    now = identity.canonical(p)
+    v2 = identity.as_version_2(now)
+    assert now["hash_version"] == 3 and v2["hash_version"] == 2
+    assert v2["solver"]["extra"] == now["solver"]["ipopt"] == {"mu_strategy": "monotone"} and "ipopt" not in v2["solver"]
+    assert identity.digest(v2) in p.known_hashes()
 
 
 def test_the_canonical_form_refuses_a_type_it_does_not_know():

@@ -15,13 +15,13 @@ was expected (``ModelFileError``).
 """
 from __future__ import annotations
 
-import hashlib
 import math
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from colloc_balance.model.digest import text_digest
 from colloc_balance.model.model import (JOINT_TYPES, Body, Contact, Foot, Joint, Model, Muscle, MuscleModelParameters,
                                        PassiveMoment, PathPolynomial, Polynomial1D)
 from colloc_balance.reader import FileKeyError, Reader
@@ -342,4 +342,4 @@ def load_model(path: str | Path) -> Model:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise ModelFileError(path, "<yaml>", str(exc).splitlines()[0], "valid YAML") from exc
-    return model_from_dict(data, path, hashlib.sha256(text.encode()).hexdigest())
+    return model_from_dict(data, path, text_digest(text))

@@ -159,12 +159,11 @@ class Problem:
         return identity.config_hash(self, model_text)
 
     def known_hashes(self) -> list[str]:
-        """The configuration hashes a finished folder of this problem may carry: ``config_hash`` and, while the
-        problem is the one its file describes, the version-1 hashes of that file (``identity.legacy_hashes``)."""
+        """The configuration hashes a finished folder of this problem may carry: ``config_hash`` first, then the
+        earlier versions' (``identity.known_hashes``); version 1 only while the problem is the one its file
+        describes."""
         text = Path(self.model_file).read_text()
-        now = self.config_hash(text)
-        doc = self._legacy_document(now)
-        return [now] + ([] if doc is None else [h for h in identity.legacy_hashes(doc, text) if h != now])
+        return identity.known_hashes(self, text, self._legacy_document(self.config_hash(text)))
 
     def _legacy_document(self, now: str | None = None) -> dict | None:
         """The version-1 document, if this problem still has the hash it had when read from it."""

@@ -312,10 +312,10 @@ def _solver_options(r: Reader, doc: dict) -> SolverOptions:
     s_d = r.section(doc, "solver")
     r.unknown(s_d, "solver", {"max_iterations", "tolerance", "constraint_tolerance", "linear_solver", "hessian",
                               "print_level", "ipopt", "derivatives", "compile"})
-    extra = s_d.get("ipopt", {})
-    if not isinstance(extra, dict):
-        raise r.err("solver.ipopt", extra, "a mapping of raw Ipopt options")
-    extra = {k: _ipopt_value(v) for k, v in extra.items()}
+    ipopt = s_d.get("ipopt", {})
+    if not isinstance(ipopt, dict):
+        raise r.err("solver.ipopt", ipopt, "a mapping of raw Ipopt options")
+    ipopt = {k: _ipopt_value(v) for k, v in ipopt.items()}
     solver = SolverOptions(
         max_iterations=r.number(s_d, "max_iterations", "solver", default=1000, lo=0, integer=True),
         tolerance=r.number(s_d, "tolerance", "solver", default=1e-6, lo=0.0, strict_lo=True),
@@ -323,7 +323,7 @@ def _solver_options(r: Reader, doc: dict) -> SolverOptions:
         linear_solver=r.choice(s_d, "linear_solver", "solver", LINEAR_SOLVERS, "mumps"),
         hessian=r.choice(s_d, "hessian", "solver", HESSIANS, "exact"),
         print_level=r.number(s_d, "print_level", "solver", default=5, lo=0, hi=12, integer=True),
-        extra=dict(extra),
+        ipopt=dict(ipopt),
         derivatives=r.choice(s_d, "derivatives", "solver", DERIVATIVES, "structured"),
         compile=s_d.get("compile", False))
     if not isinstance(solver.compile, bool):

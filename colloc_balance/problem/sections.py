@@ -127,7 +127,7 @@ class SolverOptions:
     linear_solver: str
     hessian: str
     print_level: int
-    extra: dict = field(default_factory=dict)
+    ipopt: dict = field(default_factory=dict)  # raw Ipopt options (the file's solver.ipopt)
     derivatives: str = "structured"  # see DERIVATIVES
     compile: bool = False  # per-point derivatives as compiled code (transcription/compiled.py)
 

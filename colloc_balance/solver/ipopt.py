@@ -78,7 +78,7 @@ def ipopt_options(ocp: OCP, warm: bool = False, print_level: int | None = None,
                      "ipopt.mu_init": 1e-9 if mu_init is None else mu_init})
     if s.linear_solver != "mumps":
         opts.pop("ipopt.mumps_pivot_order", None)
-    for k, v in {**DEFAULT_IPOPT, **(FEEDBACK_IPOPT if ocp.feedback is not None else {}), **s.extra}.items():
+    for k, v in {**DEFAULT_IPOPT, **(FEEDBACK_IPOPT if ocp.feedback is not None else {}), **s.ipopt}.items():
         if k.startswith("mumps") and s.linear_solver != "mumps":
             continue
         opts[f"ipopt.{k}"] = v

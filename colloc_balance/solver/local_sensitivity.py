@@ -113,7 +113,7 @@ def solution_derivative(sol, name: str) -> dict:
     lam_x, lam_g = np.asarray(sol.lam_x, float).ravel(), np.asarray(sol.lam_g, float).ravel()
     lbw, ubw = np.asarray(ocp.lbw, float).ravel(), np.asarray(ocp.ubw, float).ravel()
     lbg, ubg = np.asarray(ocp.lbg, float).ravel(), np.asarray(ocp.ubg, float).ravel()
-    obj_scale = float(sol.problem.solver.extra.get("obj_scaling_factor", OBJ_SCALE))
+    obj_scale = float(sol.problem.solver.ipopt.get("obj_scaling_factor", OBJ_SCALE))
     fixed = lbw == ubw
     bnd_active, bnd_weak = _classify(w, lbw, ubw, lam_x, obj_scale)
     bnd_active &= ~fixed

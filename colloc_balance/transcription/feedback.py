@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from colloc_balance.model.digest import same_model
 from colloc_balance.problem.control import Control, signal_scale
 
 #: Rows of the law's sensed source (``sense_source``): the five cost signals (x cm, xdot cm/s, xddot cm/s^2
@@ -375,6 +376,8 @@ def load_standing_law(path: str, names: list[str], n_e: int, problem, model=None
     if context and model is not None:
         here = law_context(problem, model)
         for k, v in context.items():
+            if k == "model_sha256" and same_model(here[k], v):  # the same text, or one a regenerated model replaced
+                continue
             if k in here and here[k] != v:
                 raise ValueError(f"{problem_file}: control.standing_law: {path} was found for {k} {v}, this problem has "
                                  f"{here[k]}; find a law for this problem with colloc-balance stabilise")
