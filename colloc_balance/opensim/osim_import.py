@@ -179,12 +179,7 @@ def _lumped_body(o: _Osim, name: str) -> dict:
                 raise OsimImportError(f"body {bname}: left and right masses differ ({left.getMass()} vs {m}); "
                                    "lumping the legs needs a symmetric model")
             parts.append((m, mirror @ com, mirror @ (rot @ i_body @ rot.T) @ mirror))
-    mass = sum(p[0] for p in parts)
-    com = sum(p[0] * p[1] for p in parts) / mass
-    inertia = np.zeros((3, 3))
-    for m, c, i_c in parts:
-        d = c - com
-        inertia += i_c + m * (d @ d * np.eye(3) - np.outer(d, d))
+    mass, com, inertia = combined_mass(parts)
     if name in BILATERAL:
         com[2] = 0.0
     return {
@@ -386,12 +381,30 @@ def _contact(o: _Osim, toe_length_m: float) -> dict:
             "sole_y_m": _round(min(heel[1], mtp[1]))}
 
 
-def import_osim(path: str | Path, lean_deg: float = 5.0, toe_length_m: float = 0.05,
-                name: str | None = None, log=print) -> dict:
-    """Build the sagittal model document (a dict ready for YAML) from a gait2392 .osim file."""
+def combined_mass(parts) -> tuple[float, np.ndarray, np.ndarray]:
+    """(mass kg, centre of mass m, inertia about it kg m^2) of rigidly joined parts, each (mass kg, centre of mass m,
+    inertia about its own centre of mass kg m^2) in one frame (parallel-axis theorem)."""
+    mass = sum(p[0] for p in parts)
+    com = sum(p[0] * p[1] for p in parts) / mass
+    inertia = np.zeros((3, 3))
+    for m, c, i_c in parts:
+        d = c - com
+        inertia += i_c + m * (d @ d * np.eye(3) - np.outer(d, d))
+    return mass, com, inertia
+
+
+def existing_osim(path: str | Path) -> Path:
+    """``path`` as a Path, or OsimImportError when no such file exists."""
     path = Path(path)
     if not path.is_file():
         raise OsimImportError(f"{path}: no such file; give a gait2392 .osim file")
+    return path
+
+
+def import_osim(path: str | Path, lean_deg: float = 5.0, toe_length_m: float = 0.05,
+                name: str | None = None, log=print) -> dict:
+    """Build the sagittal model document (a dict ready for YAML) from a gait2392 .osim file."""
+    path = existing_osim(path)
     o = _Osim(path)
     report: list[str] = []
     lean = math.radians(lean_deg)

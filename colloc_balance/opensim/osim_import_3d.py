@@ -30,7 +30,8 @@ from typing import Any
 import numpy as np
 
 from colloc_balance.model import least_squares
-from colloc_balance.opensim.osim_import import CREDITS, OsimImportError, _Osim, _rl, _round, _vec, inertia_of
+from colloc_balance.opensim.osim_import import (CREDITS, OsimImportError, _Osim, _rl, _round, _vec,
+                                                combined_mass, existing_osim, inertia_of)
 from colloc_balance.opensim.paths_3d import FIT_RANGE_DEG, LEG_COORDS, N_FIT, N_VALIDATION, SIDES, _muscle_entries
 
 BODY_NAMES = ["pelvis", "femur_r", "tibia_r", "talus_r", "calcn_r", "toes_r",
@@ -112,12 +113,7 @@ def _merged_pelvis(o: _Osim3D) -> dict:
 
 
 def _combine(name: str, parts, lumped: list[str]) -> dict:
-    mass = sum(p[0] for p in parts)
-    com = sum(p[0] * p[1] for p in parts) / mass
-    inertia = np.zeros((3, 3))
-    for m, c, i_c in parts:
-        d = c - com
-        inertia += i_c + m * (d @ d * np.eye(3) - np.outer(d, d))
+    mass, com, inertia = combined_mass(parts)
     entry = {"name": name, "mass_kg": _round(mass), "com_m": _rl(com),
              "inertia_kg_m2": _rl([inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2],
                                    inertia[1, 2]])}
@@ -319,9 +315,7 @@ def _place_on_platform(o: _Osim3D, joints: list[dict], posture: dict[str, float]
 def import_osim_3d(path: str | Path, lean_deg: float = 5.0, toe_length_m: float = 0.05,
                    name: str | None = None, log=print) -> dict:
     """Build the 3D model document (a dict ready for YAML) from a gait2392 .osim file."""
-    path = Path(path)
-    if not path.is_file():
-        raise OsimImportError(f"{path}: no such file; give a gait2392 .osim file")
+    path = existing_osim(path)
     o = _Osim3D(path)
     report: list[str] = []
     posture = _default_posture(math.radians(lean_deg))

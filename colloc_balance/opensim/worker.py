@@ -30,6 +30,12 @@ from colloc_balance.opensim import import_opensim as _osim  # imports opensim on
 JOINT_COORDS = [("ankle_angle", 1.0), ("knee_angle", -1.0), ("hip_flexion", 1.0)]
 
 
+def _opened(inp: dict) -> tuple:
+    """The task's OpenSim model (``inp["osim"]``), initialised: (model, its default state)."""
+    model = _osim().Model(inp["osim"])
+    return model, model.initSystem()
+
+
 def _set_posture(model, state, posture, sides=("r", "l")):
     cs = model.getCoordinateSet()
     for i in range(cs.getSize()):
@@ -41,9 +47,7 @@ def _set_posture(model, state, posture, sides=("r", "l")):
 
 
 def task_paths(inp: dict) -> dict:
-    osim = _osim()
-    model = osim.Model(inp["osim"])
-    state = model.initSystem()
+    model, state = _opened(inp)
     cs = model.getCoordinateSet()
     muscles = [model.getMuscles().get(n) for n in inp["muscles"]]
     coords = [(cs.get(f"{n}_r"), s) for n, s in JOINT_COORDS]
@@ -60,9 +64,7 @@ def task_paths(inp: dict) -> dict:
 
 
 def task_full_com(inp: dict) -> dict:
-    osim = _osim()
-    model = osim.Model(inp["osim"])
-    state = model.initSystem()
+    model, state = _opened(inp)
     talus = model.getBodySet().get("talus_r")
     out = []
     for p in np.asarray(inp["postures"], float):
@@ -150,9 +152,7 @@ def _set_coordinates(model, state, cmap, q, qd=None) -> None:
 
 
 def task_paths_3d(inp: dict) -> dict:
-    osim = _osim()
-    model = osim.Model(inp["osim"])
-    state = model.initSystem()
+    model, state = _opened(inp)
     cs = model.getCoordinateSet()
     cmap = inp["coordinates"]
     muscles = [model.getMuscles().get(n) for n in inp["muscles"]]

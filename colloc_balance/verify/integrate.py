@@ -23,3 +23,17 @@ def radau(rhs, span: tuple[float, float], y0: np.ndarray, **options):
             raise
         return SimpleNamespace(success=False, message="the dynamics are not finite there (a state or its rate is "
                                "inf or NaN)", y=None, t=None)
+
+
+def radau_piece(rhs, jac, span: tuple[float, float], y0: np.ndarray, rtol: float, atol: float,
+                t_report: np.ndarray, y_report: np.ndarray) -> tuple:
+    """One piece of a piecewise replay: ``radau`` over ``span`` (s) from ``y0`` with dense output, written into
+    ``y_report`` at the report times inside the piece. Returns (result, None), or (result, the failure message)."""
+    a, b = span
+    res = radau(rhs, (a, b), y0, jac=jac, rtol=rtol, atol=atol, dense_output=True)
+    if not res.success:
+        return res, f"integration failed at t = {a:.3f} s: {res.message}"
+    inside = (t_report >= a - 1e-12) & (t_report <= b + 1e-12)
+    if np.any(inside):
+        y_report[:, inside] = res.sol(t_report[inside])
+    return res, None

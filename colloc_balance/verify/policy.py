@@ -23,7 +23,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 from scipy.interpolate import CubicSpline
 
-from colloc_balance.verify.integrate import radau
+from colloc_balance.verify.integrate import radau_piece
 
 #: Samples of the sensed signals per piece of the method of steps (pieces are <= tau long: 100 ms ->
 #: one sample every 0.5 ms, where a cubic spline is exact to ~1e-9 of the signals' scale).
@@ -99,13 +99,10 @@ def integrate_delayed(f: Callable, jac: Callable, sense: Callable, control: Call
     ts, ys, ss, es = [], [], [], []
     y, ok, msg = y0, True, "ok"
     for a, b in zip(cuts[:-1], cuts[1:]):
-        res = radau(rhs, (a, b), y, jac=jacobian, rtol=rtol, atol=atol, dense_output=True)
-        if not res.success:
-            ok, msg = False, f"integration failed at t = {a:.3f} s: {res.message}"
+        res, failure = radau_piece(rhs, jacobian, (a, b), y, rtol, atol, t_report, y_rep)
+        if failure:
+            ok, msg = False, failure
             break
-        inside = (t_report >= a - 1e-12) & (t_report <= b + 1e-12)
-        if np.any(inside):
-            y_rep[:, inside] = res.sol(t_report[inside])
         t_s = np.linspace(a, b, SAMPLES_PER_PIECE)
         y_s = res.sol(t_s)
         e_s = [e_at(t) for t in t_s]

@@ -15,7 +15,7 @@ from typing import Callable
 
 import numpy as np
 
-from colloc_balance.verify.integrate import radau
+from colloc_balance.verify.integrate import radau_piece
 from colloc_balance.verify.lqr import compose_steps, riccati_gains, zoh_discretise
 
 Vector = np.ndarray
@@ -115,12 +115,10 @@ def replay(f: Callable, jac_y: Callable, jac_e: Callable, y_ref: Callable, e_ref
     y = np.asarray(y0, float)
     ok, msg = True, "ok"
     for t_a, t_b in zip(breakpoints_s[:-1], breakpoints_s[1:]):
-        res = radau(rhs, (t_a, t_b), y, jac=jac, rtol=rtol, atol=atol, dense_output=True)
-        if not res.success:
-            ok, msg = False, f"integration failed at t = {t_a:.3f} s: {res.message}"
+        res, failure = radau_piece(rhs, jac, (t_a, t_b), y, rtol, atol, t_report, y_rep)
+        if failure:
+            ok, msg = False, failure
             break
-        inside = (t_report >= t_a - 1e-12) & (t_report <= t_b + 1e-12)
-        y_rep[:, inside] = res.sol(t_report[inside])
         t_acc.extend(res.t[1:]), y_acc.extend(res.y[:, 1:].T)
         y = res.y[:, -1]
         if diverged is not None and diverged(y):
