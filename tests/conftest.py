@@ -44,10 +44,10 @@ def _figures_where_marked(request, monkeypatch):
         monkeypatch.setenv("COLLOC_BALANCE_FIGURES", "all")
 
 #: Relative tolerance for a re-imported model file against the shipped one. The importer's own arithmetic is the
-#: same on every machine (``model.least_squares``: no BLAS or LAPACK in its fits), so the re-import is byte for
-#: byte the shipped file wherever OpenSim samples the same numbers; a difference is reported as a warning. What
-#: this tolerance still allows is OpenSim computing its paths and frames differently in the last bits on another
-#: CPU, which may flip the last of the 12 written digits (at most 1e-11 relative), far below anything the model
+#: same on every machine (``model.least_squares``: no BLAS or LAPACK), so the re-import is byte for byte the
+#: shipped file wherever OpenSim and the C library's trigonometric functions give the same numbers; a difference is
+#: reported as a warning. What this tolerance still allows is those numbers differing in their last bits on another
+#: machine, which may flip the last of the 12 written digits (at most 1e-11 relative), far below anything the model
 #: checks resolve (their tolerances are 1e-6 and looser). A coefficient near zero needs an absolute floor: 1e-12
 #: in the file's SI units, which moves a path length (a sum of ~30 such terms times powers of angles under 2 rad)
 #: by < 1e-9 m.
@@ -83,9 +83,11 @@ def assert_same_model_file(new_text: str, shipped_text: str, rtol: float = REIMP
     if new_text != shipped_text:
         import warnings
 
-        lines = sum(a != b for a, b in zip(new_text.splitlines(), shipped_text.splitlines()))
+        from itertools import zip_longest
+
+        lines = sum(a != b for a, b in zip_longest(new_text.splitlines(), shipped_text.splitlines()))
         warnings.warn(f"the re-imported model equals the shipped one within tolerance, not byte for byte ({lines} "
-                      "lines differ): OpenSim's numbers differ in their last bits on this machine")
+                      "lines differ): OpenSim's or the C library's numbers differ in their last bits on this machine")
 
 ROOT = Path(__file__).resolve().parent.parent
 SHIPPED_MODEL = ROOT / "models" / "gait2392_sagittal.yaml"

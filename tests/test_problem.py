@@ -303,7 +303,7 @@ def test_every_replaced_model_text_belongs_to_a_shipped_model():
     shipped = {text_digest(f.read_text()) for f in (PROBLEMS.parent / "models").glob("*.yaml")}
     assert set(REPLACED_MODEL_TEXTS) <= shipped
     new, (old,) = next(iter(REPLACED_MODEL_TEXTS.items()))
-    assert same_model(new, new) and same_model(new, old) and not same_model(old, new)
+    assert same_model(new, old) and not same_model(old, new) and not same_model(new, "0" * 64)
 
 
 def test_version_2_hashes_name_the_ipopt_options_extra():
@@ -316,6 +316,10 @@ def test_version_2_hashes_name_the_ipopt_options_extra():
     assert now["hash_version"] == 3 and v2["hash_version"] == 2
     assert v2["solver"]["extra"] == now["solver"]["ipopt"] == {"mu_strategy": "monotone"} and "ipopt" not in v2["solver"]
     assert identity.digest(v2) in p.known_hashes()
+    # the hashes version 2 wrote for these problems (computed by that version, with the model texts of its day)
+    assert "dbc027f0293b01ef" in p.known_hashes()
+    assert "4865f9123270e2d6" in load_problem(PROBLEMS / "3d" / "set1_com.yaml",
+                                              {"solver.ipopt": {"acceptable_iter": 7}}).known_hashes()
 
 
 def test_the_canonical_form_refuses_a_type_it_does_not_know():

@@ -1,7 +1,8 @@
-"""Least squares whose every bit is the same on every machine (numpy and the standard library only).
+"""Least squares and small matrix products whose every bit is the same on every machine (numpy and the standard
+library only).
 
-The importer's fits are written into model files whose text is hashed, so a fit must not depend on the CPU or on
-BLAS: LAPACK's solvers, BLAS products and numpy's SIMD ``power`` round differently with the kernel a CPU selects
+The importer's fits, merged inertias and frames are written into model files whose text is hashed, so they must
+not depend on the CPU or on BLAS: LAPACK's solvers, BLAS products and numpy's SIMD ``power`` round differently with the kernel a CPU selects
 and with the thread count. Here every operation is an IEEE elementwise one (add, multiply, divide, square root:
 correctly rounded on every machine), and every sum is a pairwise sum in an order written here (numpy's own
 reductions may pick their order by the CPU's vector width).
@@ -45,13 +46,27 @@ def matvec(a: np.ndarray, x) -> np.ndarray:
     return out
 
 
+def matmul(a, b):
+    """``a @ b`` for vectors and matrices (a float for two vectors), every sum accumulated term by term in a fixed
+    order (BLAS's small-matrix kernels round differently on different CPUs)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    a2, b2 = (a if a.ndim == 2 else a[None, :]), (b if b.ndim == 2 else b[:, None])
+    out = np.zeros((a2.shape[0], b2.shape[1]))
+    for j in range(a2.shape[1]):
+        out = out + a2[:, j:j + 1] * b2[j:j + 1, :]
+    if a.ndim == 1 and b.ndim == 1:
+        return float(out[0, 0])
+    return out[0] if a.ndim == 1 else out[:, 0] if b.ndim == 1 else out
+
+
 def solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The least-squares solution of ``a x = b`` (``a`` of shape (m, n), m >= n, full column rank).
 
     Columns are scaled to unit norm, then Householder QR and back substitution, every inner product by
     ``column_sums``.
     On well-conditioned problems it agrees with LAPACK's to a few units of the last place times the condition
-    number. Raises ValueError for a rank-deficient ``a`` (a zero pivot), which a fit's design never is.
+    number. Raises ValueError for a rank-deficient ``a`` (a column whose part independent of the ones before it
+    is round-off of its unit norm), which a fit's design never is.
     """
     a = np.array(a, dtype=float)
     r = np.array(b, dtype=float)
@@ -64,7 +79,7 @@ def solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     for k in range(n):
         v = a[k:, k].copy()
         norm = math.sqrt(dot(v, v))
-        if norm == 0.0:
+        if norm <= m * np.finfo(float).eps:  # of the column's unit norm: what is left of it is round-off
             raise ValueError(f"least squares: column {k} is a combination of the ones before it")
         alpha = -norm if v[0] >= 0 else norm
         v[0] -= alpha

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from colloc_balance.model import least_squares, path_fit
+from colloc_balance.model.least_squares import matmul as mm  # the written numbers: the same bits on every CPU
 
 # gait2392 names used by the reduction
 BODIES = {
@@ -169,16 +170,16 @@ def _lumped_body(o: _Osim, name: str) -> dict:
         b = o.bodies.get(bname)
         m = b.getMass()
         rot = o.rotation(bname)
-        com = o.origin(bname) + rot @ _vec(b.getMassCenter()) - frame
+        com = o.origin(bname) + mm(rot, _vec(b.getMassCenter())) - frame
         i_body = inertia_of(b)
-        parts.append((m, com, rot @ i_body @ rot.T))
+        parts.append((m, com, mm(mm(rot, i_body), rot.T)))
         if name in BILATERAL:
             mirror = np.diag([1.0, 1.0, -1.0])
             left = o.bodies.get(bname.replace("_r", "_l"))
             if abs(left.getMass() - m) > 1e-9:
                 raise OsimImportError(f"body {bname}: left and right masses differ ({left.getMass()} vs {m}); "
                                    "lumping the legs needs a symmetric model")
-            parts.append((m, mirror @ com, mirror @ (rot @ i_body @ rot.T) @ mirror))
+            parts.append((m, mm(mirror, com), mm(mm(mirror, mm(mm(rot, i_body), rot.T)), mirror)))
     mass, com, inertia = combined_mass(parts)
     if name in BILATERAL:
         com[2] = 0.0
@@ -209,7 +210,7 @@ def _joint_entry(o: _Osim, spec, posture: dict[str, float], report: list[str]) -
     # rotation sense: the child's rotation about z relative to the parent for our q = +0.1 rad
     probe = 0.1
     o.set({ocoord: sign * probe})
-    rel = o.rotation(p_frame).T @ o.rotation(c_frame)
+    rel = mm(o.rotation(p_frame).T, o.rotation(c_frame))
     measured = _z_angle(rel)
     axis_sign = 1.0 if measured > 0 else -1.0
     oc = o.coords.get(ocoord)
@@ -389,7 +390,7 @@ def combined_mass(parts) -> tuple[float, np.ndarray, np.ndarray]:
     inertia = np.zeros((3, 3))
     for m, c, i_c in parts:
         d = c - com
-        inertia += i_c + m * (d @ d * np.eye(3) - np.outer(d, d))
+        inertia += i_c + m * (mm(d, d) * np.eye(3) - np.outer(d, d))
     return mass, com, inertia
 
 

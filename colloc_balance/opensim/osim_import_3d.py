@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from colloc_balance.model import least_squares
+from colloc_balance.model.least_squares import matmul as mm  # the written numbers: the same bits on every CPU
 from colloc_balance.opensim.osim_import import (CREDITS, OsimImportError, _Osim, _rl, _round, _vec,
                                                 combined_mass, existing_osim, inertia_of)
 from colloc_balance.opensim.paths_3d import FIT_RANGE_DEG, LEG_COORDS, N_FIT, N_VALIDATION, SIDES, _muscle_entries
@@ -66,7 +67,7 @@ PASSIVE_SOURCE = ("Coordinate-limit passive moments of Anderson (1999, PhD thesi
 def _rot(axis, angle: float) -> np.ndarray:
     k = np.asarray(axis, float)
     kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + math.sin(angle) * kx + (1 - math.cos(angle)) * kx @ kx
+    return np.eye(3) + math.sin(angle) * kx + (1 - math.cos(angle)) * mm(kx, kx)
 
 
 class _Osim3D(_Osim):
@@ -97,7 +98,7 @@ class _Osim3D(_Osim):
     def rotation_axis(self, joint: str, index: int = 0) -> np.ndarray:
         cj = self.osim.CustomJoint.safeDownCast(self.model.getJointSet().get(joint))
         ax = _vec(cj.getSpatialTransform().getTransformAxis(index).getAxis())
-        return ax / np.linalg.norm(ax)
+        return ax / math.sqrt(mm(ax, ax))
 
 
 def _merged_pelvis(o: _Osim3D) -> dict:
@@ -106,9 +107,9 @@ def _merged_pelvis(o: _Osim3D) -> dict:
     r_p, p_p = o.rotation("pelvis"), o.origin("pelvis")
     for name in ("pelvis", "torso"):
         b = o.bodies.get(name)
-        rot = r_p.T @ o.rotation(name)
-        com = r_p.T @ (o.origin(name) - p_p) + rot @ _vec(b.getMassCenter())
-        parts.append((b.getMass(), com, rot @ inertia_of(b) @ rot.T))
+        rot = mm(r_p.T, o.rotation(name))
+        com = mm(r_p.T, o.origin(name) - p_p) + mm(rot, _vec(b.getMassCenter()))
+        parts.append((b.getMass(), com, mm(mm(rot, inertia_of(b)), rot.T)))
     return _combine("pelvis", parts, ["pelvis", "torso"])
 
 
@@ -227,8 +228,8 @@ def numpy_kinematics(joints: list[dict], q: dict[str, float]) -> dict[str, tuple
             tr = np.zeros(3)
             if "translation_m" in j:
                 tr = np.array([_poly(j["translation_m"][a], v) for a in "xyz"])
-            p_rel = np.asarray(j["parent_offset_m"]) + tr - r_rel @ np.asarray(j["child_offset_m"])
-        pose[j["child"]] = (rp @ r_rel, op + rp @ p_rel)
+            p_rel = np.asarray(j["parent_offset_m"]) + tr - mm(r_rel, j["child_offset_m"])
+        pose[j["child"]] = (mm(rp, r_rel), op + mm(rp, p_rel))
     return pose
 
 
@@ -300,7 +301,7 @@ def _default_posture(lean: float) -> dict[str, float]:
 def _place_on_platform(o: _Osim3D, joints: list[dict], posture: dict[str, float], feet: list[dict]) -> None:
     """Pelvis translations so that the soles' lower plane is at y = 0 and the heels' midpoint at x = z = 0."""
     pose = numpy_kinematics(joints, posture)
-    heels = np.array([pose[f["body"]][1] + pose[f["body"]][0] @ np.array([0.0, f["sole_y_m"], 0.0]) for f in feet])
+    heels = np.array([pose[f["body"]][1] + mm(pose[f["body"]][0], [0.0, f["sole_y_m"], 0.0]) for f in feet])
     mid = heels.mean(axis=0)
     posture["pelvis_tx"] -= mid[0]
     posture["pelvis_ty"] -= heels[:, 1].min()

@@ -99,9 +99,9 @@ def config_hash(problem, model_text: str | None = None) -> str:
 def known_hashes(problem, model_text: str, legacy_doc: dict | None) -> list[str]:
     """``config_hash`` first, then the hashes folders of the same problem were written under before: version 2, and
     version 1 of ``legacy_doc`` (None: not offered), each with the model's text and with the texts it replaced."""
-    out = []
-    for sha in model_digests(text_digest(model_text)):
-        now = canonical(problem, model_sha256=sha)
+    out, mine = [], canonical(problem, model_text)
+    for sha in model_digests(mine["model_sha256"]):
+        now = {**mine, "model_sha256": sha}
         out += [digest(now), digest(as_version_2(now))]
         if legacy_doc is not None:
             out += legacy_hashes(legacy_doc, sha)
