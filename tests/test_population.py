@@ -50,6 +50,27 @@ def test_selected_cases_bring_their_warm_start_sources():
         select_cases(load_sweep(PROBLEMS / "table2.yaml"), ["set9"], log=lambda *a: None)
 
 
+def test_selected_cases_with_cold_starts_come_alone():
+    """``sweep --cases`` with cold starts on the cases' own meshes: no case needs another, so none is added."""
+    from colloc_balance.studies.sweep_file import load_sweep, select_cases
+
+    cases = select_cases(load_sweep(PROBLEMS / "3d" / "table2.yaml"), ["set3_high_cond2", "set1_trunk"],
+                         log=lambda *a: None, warm_starts=False)
+    assert [c.problem.case for c in cases] == ["set1_trunk", "set3_high_cond2"]  # the file's order
+
+
+def test_an_unknown_case_on_the_command_line_is_named_with_the_sweep_file(tmp_path, capsys):
+    from colloc_balance.cli import main
+
+    assert main(["sweep", str(PROBLEMS / "table2.yaml"), "--cases", "set1_com,set9", "--out", str(tmp_path / "o"),
+                 "--starts", "cold"]) == 2
+    err = capsys.readouterr().err
+    assert "table2.yaml: --cases set9: not in the sweep file" in err and not (tmp_path / "o").exists()
+    with pytest.raises(SystemExit) as exc:
+        main(["sweep", str(PROBLEMS / "table2.yaml"), "--cases", ","])
+    assert exc.value.code == 2 and "expected case names" in capsys.readouterr().err
+
+
 @pytest.mark.slow(seconds=100)
 def test_variants_and_population_run_and_report(tmp_path):
     # set2_cond7 alone (a Set 2 case, so the variants' peak plot has a point): variants and populations are under

@@ -138,7 +138,7 @@ def sweep_command(args) -> int:
     summaries = run_sweep(args.sweep, args.out, workers=args.workers, intervals=args.intervals,
                           backend=args.backend, scheduler=args.scheduler, overrides=overrides_of(args),
                           starts=args.starts, multistart=args.multistart, first_mesh=args.first_mesh,
-                          print_level=args.print_level)
+                          print_level=args.print_level, only=args.cases)
     ok = [s for s in summaries if s["solver"]["success"]]
     print(f"{len(ok)}/{len(summaries)} cases solved")
     return 0 if len(ok) == len(summaries) else 1

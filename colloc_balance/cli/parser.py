@@ -48,6 +48,14 @@ def _count(lowest: int, highest: int | None = None):
     return parse
 
 
+def _case_names(text: str) -> list[str]:
+    """argparse type: comma-separated case names (whether the sweep file has them is checked when it is read)."""
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError(f"found {text!r}; expected case names, e.g. set1_com,set2_cond4")
+    return names
+
+
 def _add_print_level(parser: argparse.ArgumentParser, default: int | None) -> None:
     parser.add_argument("--print-level", type=_count(0, 12), default=default,
                         help="Ipopt's output of every solve, 0 (none) to 12 (default: "
@@ -157,6 +165,9 @@ def _add_sweep_command(sub) -> None:
                          "when it fails; cold: the default guess only")
     sw.add_argument("--multistart", type=_count(0), default=0, metavar="K",
                     help="also K random starts per case (free excitations drawn in [lower bound, 0.5], seeds 1..K)")
+    sw.add_argument("--cases", type=_case_names, default=None, metavar="NAME[,NAME...]",
+                    help="solve only these cases of the sweep file and, unless --starts cold, the cases their warm "
+                         "starts come from; the sweep's table keeps the other cases finished in --out")
     sw.add_argument("--first-mesh", choices=("own", "neighbour"), default="own",
                     help="with mesh convergence on, the mesh a warm-started case's starts are solved on: own "
                          "(default): the problem's own first mesh (mesh.intervals); neighbour: the coarser of the two "

@@ -168,9 +168,13 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
     (``FIRST_MESHES``): the mesh a warm-started case's starts are solved on when its mesh converges.
     ``print_level``: Ipopt's output of every solve (0: the progress lines alone)."""
     _check_sweep_options(starts, first_mesh, multistart)
-    cases = select_cases(load_sweep(path, intervals, overrides), only, log)
+    every = load_sweep(path, intervals, overrides)
+    cases = select_cases(every, only, log, warm_starts=not (starts == "cold" and first_mesh == "own"),
+                         asked_by=f"{path}: --cases")
     out = check_output_folder(out, n_cases=len(cases), n_points=max(c.problem.n_points for c in cases))
     remove_partial_folders(out)
+    # the sweep's table and page keep the cases not selected this time that are finished in ``out``
+    shown = [c for c in every if c in cases or is_done(out, c.problem, need_solution=False)]
     status = {c.problem.case: "done" for c in cases if is_done(out, c.problem, need_solution=False)}
     if status:
         log(f"resuming: {len(status)} case(s) already finished with the same configuration")
@@ -179,7 +183,7 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
     tally = {"failed": 0, "done_before": len(status), "t0": time.perf_counter()}
     finished_cleanly = False
     try:
-        _run_pending(cases, out, status, ex, options, tally, log)
+        _run_pending(cases, shown, out, status, ex, options, tally, log)
         finished_cleanly = True
     finally:
         if finished_cleanly:
@@ -187,12 +191,13 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
         else:  # Ctrl-C, a full disk: stop the workers now, keep what is finished
             ex.abort()
             try:
-                write_sweep_csv(out, cases)
+                write_sweep_csv(out, shown)
             except OSError:  # a full disk may not take the table either; the case folders are what counts
                 pass
     _progress(sum(v == "done" for v in status.values()), 0, tally["failed"], len(cases), tally["t0"], log,
               tally["done_before"])
-    return _write_sweep_outputs(path, out, cases, log)
+    done = _write_sweep_outputs(path, out, shown, log)
+    return [done[c.problem.case] for c in cases if c.problem.case in done]
 
 
 class CaseOptions(NamedTuple):
@@ -213,10 +218,11 @@ def _check_sweep_options(starts: str, first_mesh: str, multistart: int) -> None:
         raise ValueError(f"multistart {multistart}: expected an integer >= 0")
 
 
-def _run_pending(cases: list[SweepCase], out: Path, status: dict, ex, options: CaseOptions, tally: dict,
-                 log) -> None:
-    """Submit every case whose warm-start case has ended, as slots free up, and record each as it ends, until
-    none is left; ``status`` (case -> done | failed) and ``tally["failed"]`` are updated in place."""
+def _run_pending(cases: list[SweepCase], shown: list[SweepCase], out: Path, status: dict, ex, options: CaseOptions,
+                 tally: dict, log) -> None:
+    """Submit every case whose warm-start case has ended, as slots free up, and record each as it ends (in
+    sweep.csv with the ``shown`` cases), until none is left; ``status`` (case -> done | failed) and
+    ``tally["failed"]`` are updated in place."""
     pending = [c for c in cases if c.problem.case not in status]
     running: dict = {}
     last = -1.0
@@ -236,7 +242,7 @@ def _run_pending(cases: list[SweepCase], out: Path, status: dict, ex, options: C
         for fut in finished:
             name = running.pop(fut)
             tally["failed"] += _record_result(fut, name, out, status, log)
-            write_sweep_csv(out, cases)
+            write_sweep_csv(out, shown)
             last = -1.0
 
 
@@ -283,8 +289,9 @@ def _case_line(name: str, summ: dict) -> str:
             f"{'accepted' if summ['acceptance']['forward']['accepted'] else 'REJECTED'}")
 
 
-def _write_sweep_outputs(path, out: Path, cases: list[SweepCase], log) -> list[dict]:
-    """sweep.csv, the peaks figure and the sweep's page of the finished cases; their summaries."""
+def _write_sweep_outputs(path, out: Path, cases: list[SweepCase], log) -> dict[str, dict]:
+    """sweep.csv, the peaks figure and the sweep's page of the finished cases of ``cases``; their summaries by
+    case."""
     csv_path = write_sweep_csv(out, cases)
     names = [c.problem.case for c in cases]
     done = {n: json.loads((out / n / "summary.json").read_text()) for n in names
@@ -292,4 +299,4 @@ def _write_sweep_outputs(path, out: Path, cases: list[SweepCase], log) -> list[d
     figures = [figure_peaks(done, out / "peaks.png")] if done else []
     page = write_study_page(out, f"Sweep {Path(path).name}", cases={n: out / n for n in done}, figures=figures)
     log(f"wrote {csv_path} and {page}")
-    return list(done.values())
+    return done

@@ -73,20 +73,22 @@ def _check_acyclic(path, cases: list[SweepCase]) -> None:
             node = deps[node]
 
 
-def select_cases(cases: list[SweepCase], only: list[str] | None, log=print) -> list[SweepCase]:
-    """The cases named in ``only`` and every case their warm starts depend on (so the continuation
-    is the sweep file's); all cases when ``only`` is None."""
+def select_cases(cases: list[SweepCase], only: list[str] | None, log=print,
+                 warm_starts: bool = True, asked_by: str = "cases") -> list[SweepCase]:
+    """The cases named in ``only`` and, with ``warm_starts``, every case their warm starts depend on (so the
+    continuation is the sweep file's); all cases when ``only`` is None. ``asked_by``: where the names came from,
+    for the error that names an unknown one."""
     if only is None:
         return cases
     by_name = {c.problem.case: c for c in cases}
     unknown = [n for n in only if n not in by_name]
     if unknown:
-        raise ValueError(f"cases {unknown}: not in the sweep file (its cases: {', '.join(by_name)})")
+        raise ValueError(f"{asked_by} {', '.join(unknown)}: not in the sweep file (its cases: {', '.join(by_name)})")
     keep = set()
     for name in only:
         while name is not None and name not in keep:
             keep.add(name)
-            name = by_name[name].warm_start
+            name = by_name[name].warm_start if warm_starts else None
     extra = sorted(keep - set(only))
     if extra:
         log(f"also solving {', '.join(extra)}: the listed cases are warm-started from them")
