@@ -2,10 +2,10 @@
 library only).
 
 The importer's fits, merged inertias and frames are written into model files whose text is hashed, so they must
-not depend on the CPU or on BLAS: LAPACK's solvers, BLAS products and numpy's SIMD ``power`` round differently with the kernel a CPU selects
-and with the thread count. Here every operation is an IEEE elementwise one (add, multiply, divide, square root:
-correctly rounded on every machine), and every sum is a pairwise sum in an order written here (numpy's own
-reductions may pick their order by the CPU's vector width).
+not depend on the CPU or on BLAS: LAPACK's solvers, BLAS products and numpy's SIMD ``power`` round differently
+with the kernel a CPU selects and with the thread count. Here every operation is an IEEE elementwise one (add,
+multiply, divide, square root: correctly rounded on every machine), and every sum runs in an order written here
+(numpy's own reductions may pick their order by the CPU's vector width).
 """
 from __future__ import annotations
 
