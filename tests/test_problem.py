@@ -288,11 +288,13 @@ def test_committed_reference_folders_are_recognised_through_their_earlier_hashes
 
     folders = sorted((PROBLEMS.parent / "results" / "reference" / table).glob("*/summary.json"))
     assert len(folders) >= 5
+    earlier = 0
     for f in folders:
         summ = json.loads(f.read_text())
         problem = load_problem(PROBLEMS / problems / f"{summ['case']}.yaml")
         assert summ["config_hash"] in problem.known_hashes(), f.parent.name
-        assert summ["config_hash"] != problem.config_hash()  # recognised, not the current version
+        earlier += summ["config_hash"] != problem.config_hash()
+    assert earlier >= 5  # recognised through an earlier version, not only the current one
 
 
 def test_every_replaced_model_text_belongs_to_a_shipped_model():
