@@ -174,7 +174,8 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
     out = check_output_folder(out, n_cases=len(cases), n_points=max(c.problem.n_points for c in cases))
     remove_partial_folders(out)
     # the sweep's table and page keep the cases not selected this time that are finished in ``out``
-    shown = [c for c in every if c in cases or is_done(out, c.problem, need_solution=False)]
+    selected = {c.problem.case for c in cases}
+    shown = [c for c in every if c.problem.case in selected or is_done(out, c.problem, need_solution=False)]
     status = {c.problem.case: "done" for c in cases if is_done(out, c.problem, need_solution=False)}
     if status:
         log(f"resuming: {len(status)} case(s) already finished with the same configuration")
