@@ -199,3 +199,20 @@ def test_with_cold_starts_no_case_waits_for_its_warm_start_case(tmp_path):
         assert dict(submitted) == ({"set1_com": None, "set1_trunk": None} if waits else
                                    {"set1_com": None, "set1_trunk": None, "set2_cond1": None}), (starts, first_mesh)
         assert [c.problem.case for c in pending] == (["set2_cond1"] if waits else [])
+
+
+def test_some_cases_with_cold_starts_come_alone_and_the_table_keeps_the_others(tmp_path):
+    """``sweep --cases``: with cold starts only the named case is solved (its warm-start source is not added); the
+    command counts the named cases, and sweep.csv keeps the case finished by the run before."""
+    import csv
+
+    f = _sweep_file(tmp_path)
+    out = tmp_path / "out"
+    run_sweep(f, out, intervals=int(INTERVALS), overrides=FIXED_MESH, only=["set1_trunk"], log=lambda *a: None)
+    lines: list[str] = []
+    summaries = run_sweep(f, out, intervals=int(INTERVALS), overrides=FIXED_MESH, only=["set2_cond7"],
+                          starts="cold", log=lines.append)
+    assert [s["case"] for s in summaries] == ["set2_cond7"]
+    assert not any("also solving" in line for line in lines)
+    with (out / "sweep.csv").open() as fh:
+        assert [r["case"] for r in csv.DictReader(fh)] == ["set1_trunk", "set2_cond7"]
