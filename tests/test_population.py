@@ -65,7 +65,7 @@ def test_an_unknown_case_on_the_command_line_is_named_with_the_sweep_file(tmp_pa
     assert main(["sweep", str(PROBLEMS / "table2.yaml"), "--cases", "set1_com,set9", "--out", str(tmp_path / "o"),
                  "--starts", "cold"]) == 2
     err = capsys.readouterr().err
-    assert "table2.yaml: --cases set9: not in the sweep file" in err and not (tmp_path / "o").exists()
+    assert "--cases: set9: not in the sweep file table2.yaml" in err and not (tmp_path / "o").exists()
     with pytest.raises(SystemExit) as exc:
         main(["sweep", str(PROBLEMS / "table2.yaml"), "--cases", ","])
     assert exc.value.code == 2 and "expected case names" in capsys.readouterr().err

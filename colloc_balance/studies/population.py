@@ -111,7 +111,8 @@ def run_population(path: str | Path, out: str | Path, workers: int = 1, interval
             + (", ".join(f"{a}={b}" for a, b in s.overrides.items()) or "(the problem files as they are)"))
         results[s.name] = run_sweep(pop.sweep, out / s.name, workers=workers, intervals=intervals, backend=backend,
                                     scheduler=scheduler, log=log, overrides={**overrides, **s.overrides},
-                                    only=pop.cases, print_level=print_level)
+                                    only=pop.cases, print_level=print_level,
+                                    only_named_by=f"{pop.file}: cases")
     csv_path = write_population_csv(out / "population.csv", pop, results)
     log(f"wrote {csv_path}")
     figures = make_variants_report([out / s.name for s in pop.subjects], out / "report", log=log)

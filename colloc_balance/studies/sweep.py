@@ -158,7 +158,7 @@ def finished_cases(out: str | Path, cases: list[SweepCase]) -> list[str]:
 def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: int | None = None,
               backend: str = "local", scheduler=None, log=print, overrides: dict | None = None,
               only: list[str] | None = None, starts: str = "both", multistart: int = 0,
-              first_mesh: str = "own", print_level: int = 0) -> list[dict]:
+              first_mesh: str = "own", print_level: int = 0, only_named_by: str = "--cases") -> list[dict]:
     """Solve every case of a sweep file in continuation order; returns the summaries.
 
     ``backend`` "local" (worker processes) or "dask" (``scheduler`` address or client); the order,
@@ -166,11 +166,12 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
     keys set on every case (see ``load_sweep``). ``starts`` (``STARTS``) and ``multistart`` (random
     starts per case): which starts each case tries; the lowest successful objective is kept. ``first_mesh``
     (``FIRST_MESHES``): the mesh a warm-started case's starts are solved on when its mesh converges.
-    ``print_level``: Ipopt's output of every solve (0: the progress lines alone)."""
+    ``print_level``: Ipopt's output of every solve (0: the progress lines alone). ``only``: the cases to solve
+    (``select_cases``), named by ``only_named_by`` (for the error that names an unknown one)."""
     _check_sweep_options(starts, first_mesh, multistart)
     every = load_sweep(path, intervals, overrides)
     cases = select_cases(every, only, log, warm_starts=not (starts == "cold" and first_mesh == "own"),
-                         asked_by=f"{path}: --cases")
+                         asked_by=only_named_by, sweep_name=Path(path).name)
     out = check_output_folder(out, n_cases=len(cases), n_points=max(c.problem.n_points for c in cases))
     remove_partial_folders(out)
     # the sweep's table and page keep the cases not selected this time that are finished in ``out``

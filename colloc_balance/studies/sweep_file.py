@@ -74,16 +74,17 @@ def _check_acyclic(path, cases: list[SweepCase]) -> None:
 
 
 def select_cases(cases: list[SweepCase], only: list[str] | None, log=print,
-                 warm_starts: bool = True, asked_by: str = "cases") -> list[SweepCase]:
+                 warm_starts: bool = True, asked_by: str = "cases", sweep_name: str = "") -> list[SweepCase]:
     """The cases named in ``only`` and, with ``warm_starts``, every case their warm starts depend on (so the
-    continuation is the sweep file's); all cases when ``only`` is None. ``asked_by``: where the names came from,
-    for the error that names an unknown one."""
+    continuation is the sweep file's); all cases when ``only`` is None. ``asked_by`` (where the names came from)
+    and ``sweep_name`` are for the error that names an unknown one."""
     if only is None:
         return cases
     by_name = {c.problem.case: c for c in cases}
     unknown = [n for n in only if n not in by_name]
     if unknown:
-        raise ValueError(f"{asked_by} {', '.join(unknown)}: not in the sweep file (its cases: {', '.join(by_name)})")
+        where = f"the sweep file {sweep_name}" if sweep_name else "the sweep file"
+        raise ValueError(f"{asked_by}: {', '.join(unknown)}: not in {where} (its cases: {', '.join(by_name)})")
     keep = set()
     for name in only:
         while name is not None and name not in keep:
