@@ -171,15 +171,15 @@ def _lumped_body(o: _Osim, name: str) -> dict:
         m = b.getMass()
         rot = o.rotation(bname)
         com = o.origin(bname) + mm(rot, _vec(b.getMassCenter())) - frame
-        i_body = inertia_of(b)
-        parts.append((m, com, mm(mm(rot, i_body), rot.T)))
+        i_com = rotated_inertia(rot, inertia_of(b))
+        parts.append((m, com, i_com))
         if name in BILATERAL:
             mirror = np.diag([1.0, 1.0, -1.0])
             left = o.bodies.get(bname.replace("_r", "_l"))
             if abs(left.getMass() - m) > 1e-9:
                 raise OsimImportError(f"body {bname}: left and right masses differ ({left.getMass()} vs {m}); "
                                    "lumping the legs needs a symmetric model")
-            parts.append((m, mm(mirror, com), mm(mm(mirror, mm(mm(rot, i_body), rot.T)), mirror)))
+            parts.append((m, mm(mirror, com), rotated_inertia(mirror, i_com)))
     mass, com, inertia = combined_mass(parts)
     if name in BILATERAL:
         com[2] = 0.0
@@ -380,6 +380,11 @@ def _contact(o: _Osim, toe_length_m: float) -> dict:
     mtp = o.origin("toes_r") - foot
     return {"body": "foot", "heel_x_m": _round(heel[0]), "toe_x_m": _round(mtp[0] + toe_length_m),
             "sole_y_m": _round(min(heel[1], mtp[1]))}
+
+
+def rotated_inertia(rot: np.ndarray, inertia: np.ndarray) -> np.ndarray:
+    """R I R^T (kg m^2): an inertia tensor in the frame ``rot`` maps into (a mirror is its own transpose)."""
+    return mm(mm(rot, inertia), rot.T)
 
 
 def combined_mass(parts) -> tuple[float, np.ndarray, np.ndarray]:

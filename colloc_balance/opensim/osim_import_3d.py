@@ -32,7 +32,7 @@ import numpy as np
 from colloc_balance.model import least_squares
 from colloc_balance.model.least_squares import matmul as mm  # the written numbers: the same bits on every CPU
 from colloc_balance.opensim.osim_import import (CREDITS, OsimImportError, _Osim, _rl, _round, _vec,
-                                                combined_mass, existing_osim, inertia_of)
+                                                combined_mass, existing_osim, inertia_of, rotated_inertia)
 from colloc_balance.opensim.paths_3d import FIT_RANGE_DEG, LEG_COORDS, N_FIT, N_VALIDATION, SIDES, _muscle_entries
 
 BODY_NAMES = ["pelvis", "femur_r", "tibia_r", "talus_r", "calcn_r", "toes_r",
@@ -109,7 +109,7 @@ def _merged_pelvis(o: _Osim3D) -> dict:
         b = o.bodies.get(name)
         rot = mm(r_p.T, o.rotation(name))
         com = mm(r_p.T, o.origin(name) - p_p) + mm(rot, _vec(b.getMassCenter()))
-        parts.append((b.getMass(), com, mm(mm(rot, inertia_of(b)), rot.T)))
+        parts.append((b.getMass(), com, rotated_inertia(rot, inertia_of(b))))
     return _combine("pelvis", parts, ["pelvis", "torso"])
 
 

@@ -96,10 +96,11 @@ def config_hash(problem, model_text: str | None = None) -> str:
     return digest(canonical(problem, model_text))
 
 
-def known_hashes(problem, model_text: str, legacy_doc: dict | None) -> list[str]:
-    """``config_hash`` first, then the hashes folders of the same problem were written under before: version 2, and
-    version 1 of ``legacy_doc`` (None: not offered), each with the model's text and with the texts it replaced."""
-    out, mine = [], canonical(problem, model_text)
+def known_hashes(mine: dict, legacy_doc: dict | None) -> list[str]:
+    """The hashes folders of the problem whose ``canonical`` dictionary is ``mine`` may carry: its own first, then
+    those written before, version 2 and version 1 of ``legacy_doc`` (None: not offered), each with the model's text
+    and with the texts it replaced."""
+    out = []
     for sha in model_digests(mine["model_sha256"]):
         now = {**mine, "model_sha256": sha}
         out += [digest(now), digest(as_version_2(now))]

@@ -162,8 +162,8 @@ class Problem:
         """The configuration hashes a finished folder of this problem may carry: ``config_hash`` first, then the
         earlier versions' (``identity.known_hashes``); version 1 only while the problem is the one its file
         describes."""
-        text = Path(self.model_file).read_text()
-        return identity.known_hashes(self, text, self._legacy_document(self.config_hash(text)))
+        mine = identity.canonical(self)
+        return identity.known_hashes(mine, self._legacy_document(identity.digest(mine)))
 
     def _legacy_document(self, now: str | None = None) -> dict | None:
         """The version-1 document, if this problem still has the hash it had when read from it."""
