@@ -64,6 +64,8 @@ terminal_window_s: [1.485, 1.5]
 effort:
   measure: activation_squared  # sum a^2 (the study's); activation_cubed: sum a^3;
                                # volume_weighted_activation_squared: sum w a^2, w ~ max force x optimal fibre length
+  # excitation_weight: 0.1     # not the study's cost: r x k_mu x s_mu x S[sum e^2] on the excitations as well
+                               # (default 0; formulation section 6)
 muscle:
   tendon: elastic          # or rigid
 bounds:

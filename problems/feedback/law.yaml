@@ -22,6 +22,10 @@ control:
             joint_velocities]
   gain_signals: [com_displacement, com_velocity, com_acceleration, trunk_angle, trunk_velocity]
   gains: per_muscle              # or: gains: synergies, synergies: 4
+  # synergies: 4                 # with gains: synergies, the number of synergies the muscles share (1-50)
+  # max_gain: 10.0               # the bound on every optimised gain, per signal scale (default 10)
+  # rectification: none          # none: the law is linear in each signal; ramp (default): each signal direction
+                                 # through the smooth ramp below, so the law is flat at quiet standing
   # The ramp is quadratic up to one signal scale (1 cm, 10 cm/s, 100 cm/s^2, 5 deg, 50 deg/s), linear beyond. With
   # the default 0.1 of a scale, set1_com's optimum put 3.4 excitation per cm on the CoM behind its start: the
   # residual tenths of a millimetre late in the window switched it on, the loop frozen there grew at +4 to +6 /s and
@@ -38,6 +42,10 @@ control:
   # No price on the gains (gain_weight: 0): these cases are the study's cost under the law. On one profile the
   # objective is nearly flat across laws (a bound of 30 instead of 10 moved set1_com's by 0.003 % and its largest
   # gains to other muscles); gain_weight: 1 returns one law whatever the bound, at +0.05-0.08 % objective.
+  # gain_weight: 1.0             # The price W of W x sum G^2 on the optimised gains (default 0).
+  # feedforward: free            # an open-loop term added to the law, bounds -1..1 (default none; formulation
+                                 # section 12)
+  # feedforward_weight: 1.0      # its effort term's factor on k_mu x s_mu (default 1; only with feedforward: free)
   standing_law: standing_law_0.2.npz
   start: standing_law
 # The end criteria as constraints, with a margin (0.8 of each limit): the law has no integral action, so the study's
