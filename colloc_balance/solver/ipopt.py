@@ -147,9 +147,16 @@ class Solver:
     def __init__(self, ocp: OCP, warm: bool = False, print_level: int | None = None, mu_init: float | None = None):
         """``warm``: start from a guess's primal and dual vectors; ``mu_init`` then sets Ipopt's initial
         barrier parameter (default 1e-9, right for a guess that is the optimum of the same NLP)."""
+        from colloc_balance.solver.live import iteration_callback
+
         self.ocp = ocp
         self.warm = warm
-        self._solver = ca.nlpsol("balance", "ipopt", ocp.nlp, ipopt_options(ocp, warm, print_level, mu_init))
+        opts = ipopt_options(ocp, warm, print_level, mu_init)
+        # kept on the solver: Ipopt calls it at every iteration (a sweep worker's progress report, else None)
+        self._report = iteration_callback(len(ocp.nodes) - 1, ocp.nlp["x"].numel(), ocp.lbg, ocp.ubg)
+        if self._report is not None:
+            opts["iteration_callback"] = self._report
+        self._solver = ca.nlpsol("balance", "ipopt", ocp.nlp, opts)
 
     def eval_times_s(self) -> dict:
         """Wall time (s) of the last solve spent in each NLP function (f, g, grad_f, jac_g, hess_l)."""

@@ -28,6 +28,7 @@ from colloc_balance.output.folders import OutputFolderError, check_output_folder
 from colloc_balance.output.html import write_study_page
 from colloc_balance.output.report import figure_peaks
 from colloc_balance.solver.checkpoint import Checkpoint, checkpoint_folder
+from colloc_balance.solver.live import describe, live_file, read_live, reporting_to
 from colloc_balance.studies.backends import DaskBackend, LocalBackend
 from colloc_balance.studies.case import write_checked_case
 from colloc_balance.studies.starts import FIRST_MESHES, STARTS, best_first_mesh, starting_mesh_problem
@@ -55,6 +56,13 @@ def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str =
     convergence on, every mesh solved is checkpointed under ``out/.checkpoints/<case>``, and a case that was
     interrupted resumes at the last mesh it had solved (its starts are not solved again). ``print_level``: Ipopt's,
     for every solve of the case."""
+    with reporting_to(live_file(out, problem.case)):  # the progress line shows the running solve's iterations
+        return _solve_case_reporting(problem, out, guess_dir, starts, multistart, first_mesh, print_level)
+
+
+def _solve_case_reporting(problem: Problem, out: str, guess_dir: str | None, starts: str, multistart: int,
+                          first_mesh: str, print_level: int) -> dict:
+    """``_solve_case`` within its live report."""
     from colloc_balance.solver.refinement import solve_converged
 
     converge = problem.mesh.convergence.enabled
@@ -124,16 +132,18 @@ def _progress(done: int, running: int, failed: int, total: int, t0: float, log, 
 
 
 def running_detail(out: Path, names: list[str]) -> str:
-    """Where each running case's mesh loop is, read from its checkpoint: ``case: mesh k (N intervals)``;
-    a case without one is still solving its first mesh."""
+    """Where each running case's mesh loop is, read from its checkpoint: ``case: mesh k (N intervals) solved``,
+    or ``first mesh`` before one is; then, from the worker's live report, the solve running now (``, now 400
+    intervals: iteration 87, objective ..., infeasibility ...``)."""
     parts = []
     for name in names:
         try:
             history = json.loads((checkpoint_folder(out, name) / "state.json").read_text()).get("history") or []
         except (OSError, json.JSONDecodeError):
             history = []
-        parts.append(f"{name}: " + (f"mesh {len(history)} ({history[-1]['intervals']} intervals) solved"
-                                    if history else "first mesh"))
+        where = f"mesh {len(history)} ({history[-1]['intervals']} intervals) solved" if history else "first mesh"
+        report = read_live(live_file(out, name))
+        parts.append(f"{name}: {where}" + (f", now {describe(report)}" if report else ""))
     return "; ".join(parts)
 
 

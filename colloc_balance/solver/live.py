@@ -1,0 +1,121 @@
+"""Where a running solve stands, for whoever watches it: a sweep worker's Ipopt iterations written to a small JSON
+file (``OUT/.live/<case>.json``) that the sweep's progress line reads. A mesh of a 3D case can take most of an hour,
+and the checkpoints only say which meshes have finished.
+
+The file is written from Ipopt's iteration callback, at most every ``MIN_INTERVAL_S`` (the progress line is printed
+every 10 s), and atomically, so a reader never sees half a file. The callback only reads the iterate: the solve's
+path and result are the same with it or without it."""
+from __future__ import annotations
+
+import json
+import os
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+#: the least time (s) between two writes of the file
+MIN_INTERVAL_S = 2.0
+
+_target: Path | None = None  # the file this process reports to (one solve at a time per worker process)
+
+
+def live_file(out_dir: str | Path, case: str) -> Path:
+    """The file the running solve of ``case`` in the sweep folder ``out_dir`` reports to."""
+    return Path(out_dir) / ".live" / f"{case}.json"
+
+
+@contextmanager
+def reporting_to(path: str | Path):
+    """Within the block, every Solver built in this process reports its iterations to ``path``; the file is removed
+    when the block ends."""
+    global _target
+    before, _target = _target, Path(path)
+    _target.parent.mkdir(parents=True, exist_ok=True)
+    _target.unlink(missing_ok=True)  # a killed worker's last report
+    try:
+        yield
+    finally:
+        _target = before
+        Path(path).unlink(missing_ok=True)
+        try:
+            Path(path).parent.rmdir()  # only when no other worker's report is in it
+        except OSError:
+            pass
+
+
+def read_live(path: str | Path) -> dict | None:
+    """The last report in ``path`` (``intervals``, ``iteration``, ``objective``, ``infeasibility``), None when there
+    is none or it cannot be read."""
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def iteration_callback(intervals: int, n_x: int, lbg: np.ndarray, ubg: np.ndarray) -> "IterationReport | None":
+    """The callback a Solver passes to Ipopt when this process reports (``reporting_to``), else None."""
+    return None if _target is None else IterationReport(_target, intervals, n_x, lbg, ubg)
+
+
+class IterationReport(ca.Callback):
+    """Ipopt's iteration callback: counts the iterations and writes the count, the objective (the cost's units) and
+    the largest constraint violation of the iterate to the report file."""
+
+    def __init__(self, path: Path, intervals: int, n_x: int, lbg: np.ndarray, ubg: np.ndarray):
+        ca.Callback.__init__(self)
+        self.path, self.intervals, self.n_x = path, intervals, n_x
+        self.lbg, self.ubg = np.asarray(lbg, float), np.asarray(ubg, float)
+        self.iteration, self._written = -1, -np.inf
+        self.construct("iteration_report", {})
+
+    def get_n_in(self) -> int:
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i: int) -> str:
+        return "ret"
+
+    def get_sparsity_in(self, i: int):
+        name = ca.nlpsol_out(i)
+        if name == "f":
+            return ca.Sparsity.scalar()
+        if name in ("x", "lam_x"):
+            return ca.Sparsity.dense(self.n_x)
+        if name in ("g", "lam_g"):
+            return ca.Sparsity.dense(len(self.lbg))
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        self.iteration += 1
+        now = time.monotonic()
+        if self.iteration == 0 or now - self._written >= MIN_INTERVAL_S:
+            self._written = now
+            try:
+                self._write(arg)
+            except Exception:  # noqa: BLE001 - a report that cannot be made must not stop the solve (0: go on)
+                pass
+        return [0]
+
+    def _write(self, arg) -> None:
+        names = ca.nlpsol_out()
+        g = np.asarray(arg[names.index("g")], float).ravel()
+        violation = float(np.max(np.maximum(self.lbg - g, 0.0) + np.maximum(g - self.ubg, 0.0), initial=0.0))
+        report = {"intervals": self.intervals, "iteration": self.iteration,
+                  "objective": float(arg[names.index("f")]), "infeasibility": violation}
+        tmp = self.path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(report))
+        os.replace(tmp, self.path)
+
+
+def describe(report: dict) -> str:
+    """``"400 intervals: iteration 87, objective 71,822.1, infeasibility 3.1e-07"``."""
+    return (f"{report['intervals']} intervals: iteration {report['iteration']}, objective {report['objective']:,.1f}, "
+            f"infeasibility {report['infeasibility']:.1e}")
