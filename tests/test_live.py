@@ -33,7 +33,7 @@ def test_a_reporting_solve_writes_its_iterations_and_ends_where_a_silent_one_doe
     path = live.live_file(tmp_path, "set1_trunk")
     with live.reporting_to(path):
         reported = Solver(build_ocp(problem), print_level=0).solve(problem)
-    assert not path.exists()  # removed when the block ends
+    assert not path.exists()  # removed when the solve returns
     assert silent.success and reported.iterations == silent.iterations
     np.testing.assert_array_equal(reported.w, silent.w)  # the callback reads the iterate, bit for bit the same path
     # iterations 0..N, each with the NLP's size; Ipopt's start is infeasible, its optimum feasible to 1e-6
@@ -45,6 +45,31 @@ def test_a_reporting_solve_writes_its_iterations_and_ends_where_a_silent_one_doe
 
 def test_no_report_outside_a_reporting_block():
     assert live.iteration_callback(8, 10, np.zeros(3), np.zeros(3)) is None
+
+
+def test_cases_run_as_threads_report_each_to_its_own_file(tmp_path):
+    """A Dask worker may run two cases as threads of one process: blocks that overlap and end in either order."""
+    import threading
+
+    both_in, a_out = threading.Barrier(2), threading.Event()
+    seen = {}
+
+    def case(name):
+        with live.reporting_to(tmp_path / f"{name}.json"):
+            both_in.wait(5)
+            if name == "b":
+                a_out.wait(5)  # a's block has ended: b still reports to its own file
+            seen[name] = live.iteration_callback(8, 3, np.zeros(2), np.zeros(2)).path.name
+        if name == "a":
+            a_out.set()
+
+    threads = [threading.Thread(target=case, args=(n,)) for n in "ab"]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(10)
+    assert seen == {"a": "a.json", "b": "b.json"}
+    assert live.iteration_callback(8, 3, np.zeros(2), np.zeros(2)) is None
 
 
 def test_the_progress_line_shows_the_running_solve(tmp_path):

@@ -177,7 +177,13 @@ class Solver:
         elif ocp.feedback is not None:
             args["x0"], start = feedback_start(ocp, problem)
         t = time.perf_counter()
-        res = _interruptible(self._solver, args)
+        if self._report is not None:
+            self._report.restart()
+        try:
+            res = _interruptible(self._solver, args)
+        finally:
+            if self._report is not None:
+                self._report.finished()
         wall = time.perf_counter() - t
         stats = self._solver.stats()
         sol = make_solution(ocp, problem, res, stats, wall + start.get("wall_time_s", 0.0))

@@ -7,6 +7,7 @@ every 10 s), and atomically, so a reader never sees half a file. The callback on
 path and result are the same with it or without it."""
 from __future__ import annotations
 
+import contextvars
 import json
 import os
 import time
@@ -19,7 +20,8 @@ import numpy as np
 #: the least time (s) between two writes of the file
 MIN_INTERVAL_S = 2.0
 
-_target: Path | None = None  # the file this process reports to (one solve at a time per worker process)
+#: the file the solves of this thread report to (a context variable: a Dask worker may run cases as threads)
+_target: contextvars.ContextVar[Path | None] = contextvars.ContextVar("live_report", default=None)
 
 
 def live_file(out_dir: str | Path, case: str) -> Path:
@@ -29,21 +31,22 @@ def live_file(out_dir: str | Path, case: str) -> Path:
 
 @contextmanager
 def reporting_to(path: str | Path):
-    """Within the block, every Solver built in this process reports its iterations to ``path``; the file is removed
-    when the block ends."""
-    global _target
-    before, _target = _target, Path(path)
-    _target.parent.mkdir(parents=True, exist_ok=True)
-    _target.unlink(missing_ok=True)  # a killed worker's last report
+    """Within the block, every Solver built in this thread reports its iterations to ``path``; the file is removed
+    when the block ends (and by each solve when it returns)."""
+    path = Path(path)
+    path.unlink(missing_ok=True)  # a killed worker's last report
+    token = _target.set(path)
     try:
         yield
     finally:
-        _target = before
-        Path(path).unlink(missing_ok=True)
-        try:
-            Path(path).parent.rmdir()  # only when no other worker's report is in it
-        except OSError:
-            pass
+        _target.reset(token)
+        clear(path)
+
+
+def clear(path: str | Path) -> None:
+    """Remove the report in ``path`` (and a half-written one): no solve is running now."""
+    for p in (Path(path), Path(path).with_suffix(".json.tmp")):
+        p.unlink(missing_ok=True)
 
 
 def read_live(path: str | Path) -> dict | None:
@@ -57,7 +60,8 @@ def read_live(path: str | Path) -> dict | None:
 
 def iteration_callback(intervals: int, n_x: int, lbg: np.ndarray, ubg: np.ndarray) -> "IterationReport | None":
     """The callback a Solver passes to Ipopt when this process reports (``reporting_to``), else None."""
-    return None if _target is None else IterationReport(_target, intervals, n_x, lbg, ubg)
+    target = _target.get()
+    return None if target is None else IterationReport(target, intervals, n_x, lbg, ubg)
 
 
 class IterationReport(ca.Callback):
@@ -70,6 +74,14 @@ class IterationReport(ca.Callback):
         self.lbg, self.ubg = np.asarray(lbg, float), np.asarray(ubg, float)
         self.iteration, self._written = -1, -np.inf
         self.construct("iteration_report", {})
+
+    def restart(self) -> None:
+        """A new solve with the same solver: count from iteration 0 again."""
+        self.iteration, self._written = -1, -np.inf
+
+    def finished(self) -> None:
+        """The solve has returned: its report is no longer the running solve's."""
+        clear(self.path)
 
     def get_n_in(self) -> int:
         return ca.nlpsol_n_out()
@@ -110,6 +122,7 @@ class IterationReport(ca.Callback):
         violation = float(np.max(np.maximum(self.lbg - g, 0.0) + np.maximum(g - self.ubg, 0.0), initial=0.0))
         report = {"intervals": self.intervals, "iteration": self.iteration,
                   "objective": float(arg[names.index("f")]), "infeasibility": violation}
+        self.path.parent.mkdir(parents=True, exist_ok=True)  # the folder is shared by the workers' reports
         tmp = self.path.with_suffix(".json.tmp")
         tmp.write_text(json.dumps(report))
         os.replace(tmp, self.path)
