@@ -335,3 +335,13 @@ def test_the_same_value_written_as_an_integer_or_a_float_gives_the_same_hash():
     a = load_problem(PROBLEMS / "set2_cond4.yaml", {"bounds.activation": [0.01, 1]})
     assert a.config_hash() == load_problem(PROBLEMS / "set2_cond4.yaml").config_hash()
     assert load_problem(PROBLEMS / "set2_cond4.yaml", {"mesh.intervals": 50.0}).config_hash() == a.config_hash()
+
+
+@pytest.mark.parametrize("folder", ["", "3d"])
+def test_only_set3_high_cond1_holds_its_end_as_constraints(folder):
+    """The study's cost alone ends within the semi-static limits in 22 of the 23 cases; set3_high_cond1 (the trunk
+    at 1.14 deg sagittal, 1.175 deg 3D) holds the end criteria at 0.95 of their limits, and no other case is
+    changed."""
+    for case in CASES:
+        p = load_problem(PROBLEMS / folder / f"{case}.yaml")
+        assert p.end_constraint_fraction == (0.95 if case == "set3_high_cond1" else None), case
