@@ -27,6 +27,12 @@ def small():
     return replace(p, mesh=replace(p.mesh, convergence=conv))
 
 
+@pytest.fixture(scope="module")
+def whole(small):
+    """The loop of ``small`` run through, uninterrupted."""
+    return solve_converged(small, print_level=0, log=lambda *a: None)
+
+
 class _Interrupt(Exception):
     pass
 
@@ -48,8 +54,8 @@ def _strip_times(history: list[dict]) -> list[dict]:
 
 
 @pytest.mark.slow(seconds=60)
-def test_an_interrupted_mesh_loop_resumes_at_its_last_saved_mesh_and_ends_where_the_whole_loop_ends(small, tmp_path):
-    whole = solve_converged(small, print_level=0, log=lambda *a: None)
+def test_an_interrupted_mesh_loop_resumes_at_its_last_saved_mesh_and_ends_where_the_whole_loop_ends(small, whole,
+                                                                                                    tmp_path):
     assert len(whole.mesh_convergence["history"]) == 3  # 2 refinements: the tolerances never agree
 
     ck = Checkpoint(tmp_path / "ck", "key")
@@ -72,6 +78,63 @@ def test_an_interrupted_mesh_loop_resumes_at_its_last_saved_mesh_and_ends_where_
     again = solve_converged(small, print_level=0, log=lambda *a: None, checkpoint=Checkpoint(tmp_path / "ck", "key"))
     assert again.iterations == resumed.iterations and np.array_equal(again.w, resumed.w)
     assert _strip_times(again.mesh_convergence["history"]) == _strip_times(mc["history"])
+
+
+@pytest.mark.slow(seconds=25)
+def test_a_spline_loop_resumes_from_its_state_alone_when_its_vectors_were_not_copied(small, whole, tmp_path):
+    """A checkpoint's state.json copied to another machine without the vectors (as the reference tables keep their
+    unfinished cases): every interval is halved and each refined mesh starts from the default guess, so the loop
+    goes on from the recorded nodes and solves what the whole loop solved."""
+    one_round = replace(small, mesh=replace(small.mesh, convergence=replace(small.mesh.convergence, max_rounds=1)))
+    ck = Checkpoint(tmp_path / "ck", "key", vectors_optional=True)
+    with pytest.raises(_Interrupt):  # stopped right after round 1 was solved: the first mesh is what was saved
+        solve_converged(one_round, print_level=0, log=_interrupt_at(2), checkpoint=ck)
+    for f in (tmp_path / "ck").glob("*.npz"):
+        f.unlink()
+    lines = []
+    resumed = solve_converged(one_round, print_level=0, log=lines.append,
+                              checkpoint=Checkpoint(tmp_path / "ck", "key", vectors_optional=True))
+    assert "resuming the mesh loop" in lines[0] and "vectors are not in the checkpoint" in lines[1]
+    assert resumed.mesh_convergence["resumed_after_mesh"] == 0
+    # the first two meshes of the whole loop, to the last bit of every objective and peak
+    assert _strip_times(resumed.mesh_convergence["history"]) == _strip_times(whole.mesh_convergence["history"][:2])
+
+    # a loop that had ended on a mesh whose vectors are gone: that mesh is solved again, from the default guess as
+    # it was, to the same optimum
+    for f in (tmp_path / "ck").glob("*.npz"):
+        f.unlink()
+    lines = []
+    again = solve_converged(one_round, print_level=0, log=lines.append,
+                            checkpoint=Checkpoint(tmp_path / "ck", "key", vectors_optional=True))
+    assert any("solving it again from the default guess" in line for line in lines)
+    assert np.array_equal(again.w, resumed.w) and again.objective == resumed.objective
+    assert _strip_times(again.mesh_convergence["history"]) == _strip_times(resumed.mesh_convergence["history"])
+
+
+def test_a_state_without_vectors_is_kept_only_where_the_loop_can_go_on_without_them(tmp_path):
+    record = {"intervals": 50, "nodes_s": [0.0, 0.75, 1.5], "objective": 1.0, "success": True, "status": "x"}
+    Checkpoint(tmp_path / "ck", "one")._write_state({"history": [record], "last": "mesh_00.npz"})
+    kept = Checkpoint(tmp_path / "ck", "one", vectors_optional=True)
+    assert not kept.discarded and kept.has_mesh and not kept.vectors_kept
+    np.testing.assert_array_equal(kept.last_nodes, [0.0, 0.75, 1.5])
+    assert Checkpoint(tmp_path / "ck", "one").discarded  # a loop that needs the vectors (free excitations)
+    Checkpoint(tmp_path / "old", "one")._write_state({"history": [{"intervals": 50}], "last": "mesh_00.npz"})
+    assert Checkpoint(tmp_path / "old", "one", vectors_optional=True).discarded  # its nodes were not recorded
+    ck = Checkpoint(tmp_path / "damaged", "one")
+    ck._write_state({"history": [record], "last": "mesh_00.npz"})
+    (tmp_path / "damaged" / "mesh_00.npz").write_bytes(b"PK\x03\x04 not a whole zip file")
+    assert Checkpoint(tmp_path / "damaged", "one", vectors_optional=True).discarded  # damaged is not missing
+
+
+def test_the_spline_loop_can_go_on_without_vectors_and_free_excitations_cannot():
+    from colloc_balance.solver.refinement_rules import resumable_without_vectors
+
+    p = load_problem(PROBLEMS / "set1_trunk.yaml")
+    assert resumable_without_vectors(p)
+    assert not resumable_without_vectors(load_problem(PROBLEMS / "set1_trunk.yaml",
+                                                      {"excitation.parameterisation": "mesh"}))
+    assert not resumable_without_vectors(load_problem(PROBLEMS / "set1_trunk.yaml",
+                                                      {"mesh.convergence.refined_start": "previous"}))
 
 
 def test_a_checkpoint_of_another_configuration_is_discarded_not_resumed(tmp_path):
@@ -165,3 +228,22 @@ def test_the_sweep_progress_line_says_where_running_mesh_loops_are_and_times_onl
     assert "ETA 1200 s" in lines[0] and lines[0].endswith("b: mesh 2")
     _progress(10, 1, 0, 23, time.perf_counter(), lines.append, done_before=10)
     assert "ETA ?" in lines[1]
+
+
+def test_the_reference_tables_unfinished_cases_resume_from_their_committed_states(tmp_path):
+    """results/reference/table2_3d_converged/.checkpoints keeps the state.json (not the vectors) of the cases whose
+    mesh loops a run left unfinished: a sweep into a copy of the folder goes on from their last mesh."""
+    import shutil
+
+    from colloc_balance.studies.sweep import sweep_checkpoint
+
+    committed = PROBLEMS.parent / "results" / "reference" / "table2_3d_converged" / ".checkpoints"
+    states = sorted(committed.glob("*/state.json"))
+    for state in states:
+        case = state.parent.name
+        shutil.copytree(state.parent, tmp_path / ".checkpoints" / case)
+        ck = sweep_checkpoint(tmp_path, load_problem(PROBLEMS / "3d" / f"{case}.yaml"), None, starts="cold")
+        assert not ck.discarded and ck.has_mesh and ck.attempts is not None, case
+        assert not ck.vectors_kept and len(ck.last_nodes) == ck.history[-1]["intervals"] + 1, case
+        assert not (PROBLEMS.parent / "results" / "reference" / "table2_3d_converged" / case).exists(), \
+            f"{case} is finished: its committed state should have been removed"

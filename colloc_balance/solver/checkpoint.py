@@ -7,6 +7,11 @@ solved (``mesh_NN.npz``). Both are written atomically (a temporary file renamed 
 first, so a process killed while writing leaves the previous checkpoint intact. Resuming rebuilds the last
 mesh's NLP from its nodes and goes on exactly as the uninterrupted loop would have: the next refinement and
 its start are functions of that solution alone.
+
+Where the next mesh depends on the last one's nodes alone (every interval halved, each mesh solved from the default
+guess: the spline's loop), ``state.json`` is enough to go on: a checkpoint opened with ``vectors_optional`` whose
+vectors file is missing (its state copied to another machine without it, as the reference tables keep their
+unfinished cases) is kept, and the loop solves the next mesh from the recorded nodes.
 """
 from __future__ import annotations
 
@@ -29,14 +34,17 @@ class Checkpoint:
     the same solve it may resume (the same problem under an earlier version of the configuration hash); what it
     saves carries ``key``."""
 
-    def __init__(self, folder: str | Path, key: str, also: tuple[str, ...] = ()):
+    def __init__(self, folder: str | Path, key: str, also: tuple[str, ...] = (), vectors_optional: bool = False):
         self.folder = Path(folder)
         self.key = key
         self._state: dict | None = None
         self.discarded = False
         state = self._read_state()
+        #: False when the last mesh's vectors file is missing and ``vectors_optional`` kept the state anyway
+        self.vectors_kept = not (state is not None and vectors_optional and state.get("last")
+                                 and not (self.folder / state["last"]).exists() and _nodes_recorded(state))
         if state is not None and (state.get("format") != FORMAT or state.get("key") not in (key, *also)
-                                  or not self._vectors_readable(state)):
+                                  or (self.vectors_kept and not self._vectors_readable(state))):
             self.remove()  # another configuration's (or an older format's) loop, or damaged: nothing to resume
             self.discarded = True
             state = None
@@ -85,6 +93,11 @@ class Checkpoint:
         last = h[-1]
         return (f"resuming the mesh loop from its checkpoint ({self.folder}): {len(h)} mesh(es) solved, the last on "
                 f"{last['intervals']} intervals (objective {last['objective']:.6g}), saved {self._state['saved_at']}")
+
+    @property
+    def last_nodes(self) -> np.ndarray:
+        """The last saved mesh's nodes (s), from its history record."""
+        return np.asarray(self.history[-1]["nodes_s"], float)
 
     def last_solution(self, problem):
         """The last saved mesh's Solution of ``problem`` (its NLP rebuilt on the saved nodes), with the solver
@@ -145,6 +158,12 @@ class Checkpoint:
         text = json.dumps(state, indent=1, default=_plain)
         _atomic(self.folder / "state.json", lambda fh: fh.write(text.encode()))
         self._state = state
+
+
+def _nodes_recorded(state: dict) -> bool:
+    """True when the last mesh's record gives its nodes (what resuming without its vectors needs)."""
+    history = state.get("history") or []
+    return bool(history) and isinstance(history[-1], dict) and bool(history[-1].get("nodes_s"))
 
 
 def _plain(v):

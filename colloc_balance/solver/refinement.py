@@ -48,6 +48,8 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -154,12 +156,39 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
             reason = _why_agreement_does_not_count(previous_nodes, nodes, indicator, capped, blocked, conv)
             converged = not reason
             break
+    if isinstance(sol, RecordedMesh):  # the loop ends on the mesh it resumed after, whose vectors were not kept
+        from colloc_balance.solver.ipopt import solve_on_mesh
+
+        log(f"  the loop ends on its {history[-1]['intervals']}-interval mesh, whose vectors were not kept: solving it "
+            "again from the default guess")
+        sol = solve_on_mesh(problem.with_nodes(sol.ocp.nodes), print_level=print_level)
     if checkpoint is not None:
         checkpoint.save_final(converged, reason, history)
     sol.mesh_convergence = {**convergence_record(problem, history, converged, reason), "history": history}
     if resumed_after is not None:
         sol.mesh_convergence["resumed_after_mesh"] = resumed_after
     return sol
+
+
+class _Nodes(NamedTuple):
+    nodes: np.ndarray  # s
+
+
+@dataclass
+class RecordedMesh:
+    """A mesh the loop resumes after whose vectors were not kept (``Checkpoint.vectors_kept``): its nodes and solver
+    facts from its history record, which is all that refining it needs when every interval is halved and the refined
+    mesh starts from the default guess (``resumable_without_vectors``)."""
+
+    ocp: _Nodes
+    objective: float
+    success: bool
+    status: str
+
+    @classmethod
+    def of(cls, record: dict) -> "RecordedMesh":
+        return cls(_Nodes(np.asarray(record["nodes_s"], float)), float(record["objective"]), bool(record["success"]),
+                   str(record["status"]))
 
 
 def _first_mesh(problem: Problem, guess, print_level, log, label, start_solution, checkpoint) -> tuple:
@@ -171,9 +200,15 @@ def _first_mesh(problem: Problem, guess, print_level, log, label, start_solution
     if checkpoint is not None and checkpoint.has_mesh:
         ended = checkpoint.final is not None  # the loop had ended; only its result was not written
         log(checkpoint.describe())
-        sol, history = checkpoint.last_solution(problem), checkpoint.history
-        if not ended:  # the next mesh is compared with this one: its peaks as this version defines them
-            history[-1] = {**history[-1], "peaks": peaks(sol)}
+        history = checkpoint.history
+        if checkpoint.vectors_kept:
+            sol = checkpoint.last_solution(problem)
+            if not ended:  # the next mesh is compared with this one: its peaks as this version defines them
+                history[-1] = {**history[-1], "peaks": peaks(sol)}
+        else:
+            log("  its last mesh's vectors are not in the checkpoint: the loop goes on from its recorded nodes and "
+                "figures (the next mesh starts from the default guess, as it would anyway)")
+            sol = RecordedMesh.of(history[-1])
         for rec in history:
             log(_round_line(rec, rec.get("difference_to_previous")))
         return sol, history, len(history) - 1, ended

@@ -97,6 +97,12 @@ def refined_start(problem: Problem) -> str:
     return "default" if problem.excitation.parameterisation == "spline" else "previous"
 
 
+def resumable_without_vectors(problem: Problem) -> bool:
+    """True when the loop's next mesh depends on the last mesh's nodes alone (every interval halved, the refined
+    mesh solved from the default guess), so a checkpoint without the last mesh's vectors can be resumed."""
+    return refinement_rule(problem) == "uniform" and refined_start(problem) == "default"
+
+
 def next_mesh(sol, conv, rule: str) -> tuple[np.ndarray, np.ndarray, int]:
     """(indicator per interval, the refined mesh's nodes, intervals that asked to be split but are at
     ``min_interval_s``) by ``rule`` (``refinement_rule``): ``excitations`` (the excitation indicator and the

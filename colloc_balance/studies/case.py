@@ -81,6 +81,7 @@ def case_checkpoint(out_dir: Path, problem: Problem, guess: Solution | None):
     import hashlib
 
     from colloc_balance.solver.checkpoint import Checkpoint, checkpoint_folder
+    from colloc_balance.solver.refinement_rules import resumable_without_vectors
 
     if not problem.mesh.convergence.enabled:
         return None
@@ -89,7 +90,8 @@ def case_checkpoint(out_dir: Path, problem: Problem, guess: Solution | None):
     start = "default guess" if guess is None else \
         "guess " + hashlib.sha256(nlp_solution(guess).w.tobytes()).hexdigest()[:16]
     keys = [f"{h} start={start}" for h in problem.known_hashes()]  # this hash first, then the problem's earlier ones
-    return Checkpoint(checkpoint_folder(out_dir, problem.case), keys[0], tuple(keys[1:]))
+    return Checkpoint(checkpoint_folder(out_dir, problem.case), keys[0], tuple(keys[1:]),
+                      vectors_optional=resumable_without_vectors(problem))
 
 
 def read_case_files(folder: Path) -> tuple[dict, object]:

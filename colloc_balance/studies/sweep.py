@@ -29,6 +29,7 @@ from colloc_balance.output.html import write_study_page
 from colloc_balance.output.report import figure_peaks
 from colloc_balance.solver.checkpoint import Checkpoint, checkpoint_folder
 from colloc_balance.solver.live import describe, live_file, read_live, reporting_to
+from colloc_balance.solver.refinement_rules import resumable_without_vectors
 from colloc_balance.studies.backends import DaskBackend, LocalBackend
 from colloc_balance.studies.case import write_checked_case
 from colloc_balance.studies.starts import FIRST_MESHES, STARTS, best_first_mesh, starting_mesh_problem
@@ -60,16 +61,24 @@ def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str =
         return _solve_case_reporting(problem, out, guess_dir, starts, multistart, first_mesh, print_level)
 
 
+def sweep_checkpoint(out: str | Path, problem: Problem, guess_dir: str | None, starts: str = "both",
+                     multistart: int = 0, first_mesh: str = "own") -> Checkpoint:
+    """The mesh-loop checkpoint of a sweep case (``out/.checkpoints/<case>``), keyed by its configuration hash and
+    how its starts were chosen; the same problem's earlier hashes are accepted too."""
+    how = (f" starts={starts} multistart={multistart} warm_start={None if guess_dir is None else Path(guess_dir).name}"
+           + ("" if first_mesh == "own" else f" first_mesh={first_mesh}"))  # (own: the key of earlier versions)
+    keys = [h + how for h in problem.known_hashes()]  # this hash first, then the same problem's earlier ones
+    return Checkpoint(checkpoint_folder(out, problem.case), keys[0], tuple(keys[1:]),
+                      vectors_optional=resumable_without_vectors(problem))
+
+
 def _solve_case_reporting(problem: Problem, out: str, guess_dir: str | None, starts: str, multistart: int,
                           first_mesh: str, print_level: int) -> dict:
     """``_solve_case`` within its live report."""
     from colloc_balance.solver.refinement import solve_converged
 
     converge = problem.mesh.convergence.enabled
-    how = (f" starts={starts} multistart={multistart} warm_start={None if guess_dir is None else Path(guess_dir).name}"
-           + ("" if first_mesh == "own" else f" first_mesh={first_mesh}"))  # (own: the key of earlier versions)
-    keys = [h + how for h in problem.known_hashes()]  # this hash first, then the same problem's earlier ones
-    ck = Checkpoint(checkpoint_folder(out, problem.case), keys[0], tuple(keys[1:])) if converge else None
+    ck = sweep_checkpoint(out, problem, guess_dir, starts, multistart, first_mesh) if converge else None
     if ck is not None and ck.has_mesh and ck.attempts is not None:  # an interrupted case: go on where it stopped
         attempts = ck.attempts
         chosen = solve_converged(problem, print_level=print_level, log=lambda *a: None, checkpoint=ck)
