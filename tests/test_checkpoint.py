@@ -108,11 +108,18 @@ def test_a_spline_loop_resumes_from_its_state_alone_when_its_vectors_were_not_co
                             checkpoint=Checkpoint(tmp_path / "ck", "key", vectors_optional=True))
     assert any("solving it again from the default guess" in line for line in lines)
     assert np.array_equal(again.w, resumed.w) and again.objective == resumed.objective
-    assert _strip_times(again.mesh_convergence["history"]) == _strip_times(resumed.mesh_convergence["history"])
+    h_again, h_resumed = again.mesh_convergence["history"], resumed.mesh_convergence["history"]
+    assert _strip_times(h_again[:-1]) == _strip_times(h_resumed[:-1])
+    # the last mesh's record counts both solves of it, and says so
+    assert h_again[-1]["solved_again"] and h_again[-1]["iterations"] == 2 * h_resumed[-1]["iterations"]
+    assert h_again[-1]["objective"] == h_resumed[-1]["objective"] and h_again[-1]["peaks"] == h_resumed[-1]["peaks"]
+    assert (again.mesh_convergence["converged"], again.mesh_convergence["reason"]) == \
+        (resumed.mesh_convergence["converged"], resumed.mesh_convergence["reason"])
 
 
 def test_a_state_without_vectors_is_kept_only_where_the_loop_can_go_on_without_them(tmp_path):
-    record = {"intervals": 50, "nodes_s": [0.0, 0.75, 1.5], "objective": 1.0, "success": True, "status": "x"}
+    record = {"intervals": 2, "nodes_s": [0.0, 0.75, 1.5], "objective": 1.0, "success": True, "status": "x",
+              "start": "default guess"}
     Checkpoint(tmp_path / "ck", "one")._write_state({"history": [record], "last": "mesh_00.npz"})
     kept = Checkpoint(tmp_path / "ck", "one", vectors_optional=True)
     assert not kept.discarded and kept.has_mesh and not kept.vectors_kept
@@ -120,6 +127,14 @@ def test_a_state_without_vectors_is_kept_only_where_the_loop_can_go_on_without_t
     assert Checkpoint(tmp_path / "ck", "one").discarded  # a loop that needs the vectors (free excitations)
     Checkpoint(tmp_path / "old", "one")._write_state({"history": [{"intervals": 50}], "last": "mesh_00.npz"})
     assert Checkpoint(tmp_path / "old", "one", vectors_optional=True).discarded  # its nodes were not recorded
+    for name, bad in [("warm", {**record, "start": "warm from set2_cond1"}),  # could not be solved again the same way
+                      ("scalar", {**record, "nodes_s": 1.5}), ("short", {**record, "intervals": 3})]:
+        Checkpoint(tmp_path / name, "one")._write_state({"history": [bad], "last": "mesh_00.npz"})
+        assert Checkpoint(tmp_path / name, "one", vectors_optional=True).discarded, name
+    (tmp_path / "victim.npz").write_bytes(b"")
+    Checkpoint(tmp_path / "far", "one")._write_state({"history": [record], "last": "../victim.npz"})
+    assert Checkpoint(tmp_path / "far", "one", vectors_optional=True).discarded  # only mesh_NN.npz is its own file
+    assert (tmp_path / "victim.npz").exists()
     ck = Checkpoint(tmp_path / "damaged", "one")
     ck._write_state({"history": [record], "last": "mesh_00.npz"})
     (tmp_path / "damaged" / "mesh_00.npz").write_bytes(b"PK\x03\x04 not a whole zip file")
@@ -247,3 +262,17 @@ def test_the_reference_tables_unfinished_cases_resume_from_their_committed_state
         assert not ck.vectors_kept and len(ck.last_nodes) == ck.history[-1]["intervals"] + 1, case
         assert not (PROBLEMS.parent / "results" / "reference" / "table2_3d_converged" / case).exists(), \
             f"{case} is finished: its committed state should have been removed"
+
+
+@pytest.mark.slow(seconds=15)
+def test_a_loop_that_ends_on_agreement_saves_the_mesh_it_ends_on(small, tmp_path):
+    """A process killed after the loop's verdict but before the case was written resumes with the final mesh, not the
+    one before it."""
+    loose = Convergence(enabled=True, objective_rel_tol=1.0, peak_deg_tol=100.0, peak_cm_tol=100.0, max_rounds=2)
+    agreeing = replace(small, mesh=replace(small.mesh, convergence=loose))
+    done = solve_converged(agreeing, print_level=0, log=lambda *a: None, checkpoint=Checkpoint(tmp_path / "ck", "k"))
+    assert done.mesh_convergence["converged"] and len(done.mesh_convergence["history"]) == 2
+    state = json.loads((tmp_path / "ck" / "state.json").read_text())
+    assert state["last"] == "mesh_01.npz" and state["final"]["converged"]
+    again = solve_converged(agreeing, print_level=0, log=lambda *a: None, checkpoint=Checkpoint(tmp_path / "ck", "k"))
+    assert np.array_equal(again.w, done.w) and len(again.ocp.nodes) == len(done.ocp.nodes)

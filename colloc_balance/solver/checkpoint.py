@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import tempfile
 import time
@@ -44,6 +45,7 @@ class Checkpoint:
         self.vectors_kept = not (state is not None and vectors_optional and state.get("last")
                                  and not (self.folder / state["last"]).exists() and _nodes_recorded(state))
         if state is not None and (state.get("format") != FORMAT or state.get("key") not in (key, *also)
+                                  or not VECTORS_NAME.fullmatch(str(state.get("last") or "mesh_00.npz"))
                                   or (self.vectors_kept and not self._vectors_readable(state))):
             self.remove()  # another configuration's (or an older format's) loop, or damaged: nothing to resume
             self.discarded = True
@@ -161,9 +163,22 @@ class Checkpoint:
 
 
 def _nodes_recorded(state: dict) -> bool:
-    """True when the last mesh's record gives its nodes (what resuming without its vectors needs)."""
+    """True when the last mesh's record gives what resuming without its vectors needs: its nodes (increasing, one
+    more than its intervals) and that it was solved from the default guess (so it can be solved again the same way
+    should the loop end on it)."""
     history = state.get("history") or []
-    return bool(history) and isinstance(history[-1], dict) and bool(history[-1].get("nodes_s"))
+    rec = history[-1] if history and isinstance(history[-1], dict) else {}
+    nodes = rec.get("nodes_s")
+    try:
+        t = np.asarray(nodes, float)
+        ok = t.ndim == 1 and len(t) == int(rec.get("intervals", -1)) + 1 and bool(np.all(np.diff(t) > 0))
+    except (TypeError, ValueError):
+        ok = False
+    return ok and rec.get("start") == "default guess"
+
+
+#: the only name ``state.json`` may give the vectors file (the checkpoint deletes the one it replaces)
+VECTORS_NAME = re.compile(r"mesh_\d+\.npz")
 
 
 def _plain(v):

@@ -133,9 +133,11 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
     sol, history, resumed_after, ended = _first_mesh(problem, guess, print_level, log, label, start_solution,
                                                      checkpoint)
     converged, reason = (checkpoint.final["converged"], checkpoint.final["reason"]) if ended else (False, "")
+    saved = resumed_after  # the index of the mesh the checkpoint holds
     while not ended:
-        if checkpoint is not None and len(history) - 1 != resumed_after:  # (the mesh resumed from is saved already)
+        if checkpoint is not None and len(history) - 1 != saved:
             checkpoint.save_mesh(sol, history)  # the loop goes on from here: what a resumed loop needs
+            saved = len(history) - 1
         if not sol.success:
             reason = f"the solve on {history[-1]['intervals']} intervals failed ({sol.status})"
             break
@@ -157,17 +159,43 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
             converged = not reason
             break
     if isinstance(sol, RecordedMesh):  # the loop ends on the mesh it resumed after, whose vectors were not kept
-        from colloc_balance.solver.ipopt import solve_on_mesh
-
-        log(f"  the loop ends on its {history[-1]['intervals']}-interval mesh, whose vectors were not kept: solving it "
-            "again from the default guess")
-        sol = solve_on_mesh(problem.with_nodes(sol.ocp.nodes), print_level=print_level)
+        sol, history, why = _solve_recorded_mesh_again(problem, sol, history, print_level, log)
+        if why:
+            converged, reason = False, why
     if checkpoint is not None:
+        if len(history) - 1 != saved and not ended:  # the mesh the loop ends on (an agreement ends it unsaved)
+            checkpoint.save_mesh(sol, history)
         checkpoint.save_final(converged, reason, history)
     sol.mesh_convergence = {**convergence_record(problem, history, converged, reason), "history": history}
     if resumed_after is not None:
         sol.mesh_convergence["resumed_after_mesh"] = resumed_after
     return sol
+
+
+def _solve_recorded_mesh_again(problem: Problem, recorded: "RecordedMesh", history: list[dict], print_level,
+                               log) -> tuple:
+    """(solution, history, "" or why the loop cannot count as converged): the mesh the loop ends on, whose vectors
+    were not kept, solved again from the default guess as it was first (``Checkpoint`` keeps such a state only then).
+    Its record counts both solves; a solve that does not reproduce the record within the loop's tolerances is
+    said so, and the record becomes the new solve's."""
+    from colloc_balance.solver.ipopt import solve_on_mesh
+    from colloc_balance.transcription.outcomes import peaks
+
+    rec = history[-1]
+    log(f"  the loop ends on its {rec['intervals']}-interval mesh, whose vectors were not kept: solving it again from "
+        "the default guess")
+    t = time.perf_counter()
+    sol = solve_on_mesh(problem.with_nodes(recorded.ocp.nodes), print_level=print_level)
+    again = {"objective": float(sol.objective), "peaks": peaks(sol)}
+    same, diffs = agreement(rec, again, problem.mesh.convergence)
+    why = "" if sol.success and same else (
+        f"the {rec['intervals']}-interval mesh, solved again because its vectors were not kept, did not reproduce its "
+        f"record ({sol.status}; objective {sol.objective:.6g} against {rec['objective']:.6g})")
+    record = {**rec, "iterations": int(rec["iterations"]) + int(sol.iterations),
+              "wall_time_s": float(rec["wall_time_s"]) + time.perf_counter() - t, "solved_again": True,
+              **({} if not why else {"objective": again["objective"], "peaks": again["peaks"], "status": sol.status,
+                                     "success": bool(sol.success)})}
+    return sol, history[:-1] + [record], why
 
 
 class _Nodes(NamedTuple):
