@@ -16,13 +16,11 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
     ("small_sweep.py", ["set2_cond4/summary.json", "report/cases.md", "sweep.csv"]),
     ("sensitivity_walk.py", ["sensitivity.csv", "sensitivity.png"]),
     ("feedback_case.py", ["set1_com_feedback/summary.json", "set1_com_feedback/index.html"]),
-    pytest.param("sideways_3d.py", ["sideways_right/summary.json", "sideways_right/index.html"],
-                 marks=pytest.mark.slow(seconds=70)),
+    # sideways_3d.py, the 3D example, is run by test_solve_3d_e2e.py, which checks what it writes
 ])
 def test_example_runs_and_writes_its_files(tmp_path, script, written):
     out = tmp_path / "out"
-    intervals = "4" if "3d" in script else "6"  # the 3D model: ~1 min on 4 intervals
-    proc = subprocess.run([sys.executable, str(EXAMPLES / script), "--intervals", intervals, "--out", str(out)],
+    proc = subprocess.run([sys.executable, str(EXAMPLES / script), "--intervals", "6", "--out", str(out)],
                           cwd=tmp_path, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     for f in written:

@@ -1,48 +1,51 @@
-"""The 3D model end to end on a coarse mesh (CI-sized): a sideways perturbation with independent legs,
-solved, checked and written: the feet held, the per-foot support, the body thrown toward the side the
-floor leaves, the legs responding differently, and every result file.
+"""The 3D model end to end on a coarse mesh (CI-sized), run as a user runs it: ``examples/sideways_3d.py``, a
+sideways perturbation with independent legs, solved, checked and written: the feet held, the per-foot support, the
+body thrown toward the side the floor leaves, the legs responding differently, and every result file.
 
-One 3D solve only (~150 s for the solve and ~50 s for the checks on 2 cores, most of the 3D tests' time): the
-backward direction and identical legs differ from it only in the platform axis and the excitation map, both tested
-without solving (test_model_3d.py); that identical legs also respond alike is no longer checked on a solve.
-Coarse meshes (8-10 intervals) converge but do not pass the forward verdict (their per-interval error is several
-degrees): the verdicts on the default mesh are measured by benchmarks/model_3d.py."""
+One 3D solve only (~2 minutes on 2 cores with its checks, most of the 3D tests' time; the example itself is run here
+rather than once more in test_examples.py): the backward direction and identical legs differ from it only in the
+platform axis and the excitation map, both tested without solving (test_model_3d.py). Coarse meshes (8-10
+intervals) converge but do not pass the forward verdict (their per-interval error is several degrees): the verdicts
+on the default mesh are measured by benchmarks/model_3d.py."""
 from __future__ import annotations
 
+import csv
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from colloc_balance.studies.case import run_case
-from colloc_balance.problem.problem_file import load_problem
-
-PROBLEMS = Path(__file__).resolve().parent.parent / "problems" / "3d"
-FIXED_MESH = {"mesh.convergence.enabled": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
+EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "sideways_3d.py"
 
 
-@pytest.mark.figures  # the 3D figure and two-view animation are drawn here only
+@pytest.mark.figures  # the 3D figure and two-view animation are drawn here only (the subprocess inherits it)
 @pytest.mark.slow(seconds=250)
 def test_3d_sideways_case_with_independent_legs(tmp_path):
-    from colloc_balance.transcription.outcomes import peaks_3d
-
-    # free excitations: the spline on 8 intervals (0.19 s, longer than its knots' spacing) let the feet drift by
-    # 9 cm and took 300 s here; the test is about the direction and the independent legs
-    problem = load_problem(PROBLEMS / "sideways_right.yaml", {**FIXED_MESH, "excitation.parameterisation": "mesh"})
-    problem = problem.with_intervals(8)
-    sol, summ = run_case(problem, tmp_path, print_level=0, log=lambda *_: None)
+    # the example's free excitations on 8 intervals: the spline on 8 intervals (0.19 s, longer than its knots'
+    # spacing) let the feet drift by 9 cm and took 300 s here; the test is about the direction and the legs
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, str(EXAMPLE), "--intervals", "8", "--out", str(out)], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert "right" in proc.stdout and "left" in proc.stdout  # the per-leg peaks it prints
+    folder = out / "sideways_right"
+    summ = json.loads((folder / "summary.json").read_text())
     _feet_are_held(summ)
-    np.testing.assert_allclose(sol.ocp.model.platform_axis, (0.0, 0.0, -1.0), atol=1e-15)
     # the floor moves toward +z (right): relative to it the body is thrown left, and the legs differ
-    p = peaks_3d(sol)
+    p = summ["peaks_3d"]
     assert p["hat_roll_deg"] > 1.0
     assert abs(p["hip_adduction_r_deg"] - p["hip_adduction_l_deg"]) > 0.5 or \
         abs(p["knee_flexion_r_deg"] - p["knee_flexion_l_deg"]) > 0.5
-    names = [m.name for m in sol.ocp.model.muscles]
-    e = sol.excitations
-    assert np.abs(e[names.index("soleus_r")] - e[names.index("soleus_l")]).max() > 1e-3  # not tied together
-    _result_files(tmp_path / problem.case)
+    with (folder / "trajectories.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    soleus_r = np.array([float(r["excitation_soleus_r"]) for r in rows])
+    soleus_l = np.array([float(r["excitation_soleus_l"]) for r in rows])
+    assert np.abs(soleus_r - soleus_l).max() > 1e-3  # not tied together
+    _result_files(folder)
+    assert (folder / "index.html").is_file() and (folder / "motion.gif").stat().st_size > 10_000
 
 
 def _feet_are_held(summ):

@@ -19,6 +19,7 @@ import csv
 import errno
 import json
 import os
+import shutil
 import time
 from pathlib import Path
 from typing import NamedTuple
@@ -209,6 +210,7 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
     finally:
         if finished_cleanly:
             ex.close()
+            shutil.rmtree(out / ".live", ignore_errors=True)  # no worker is running: no report is current
         else:  # Ctrl-C, a full disk: stop the workers now, keep what is finished
             ex.abort()
             try:
