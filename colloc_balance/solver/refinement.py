@@ -188,7 +188,7 @@ def _solve_recorded_mesh_again(problem: Problem, recorded: "RecordedMesh", histo
     sol = solve_on_mesh(problem.with_nodes(recorded.ocp.nodes), print_level=print_level)
     again = {"objective": float(sol.objective), "peaks": peaks(sol)}
     same, diffs = agreement(rec, again, problem.mesh.convergence)
-    why = "" if sol.success and same else (
+    why = "" if same and bool(sol.success) == bool(rec["success"]) else (
         f"the {rec['intervals']}-interval mesh, solved again because its vectors were not kept, did not reproduce its "
         f"record ({sol.status}; objective {sol.objective:.6g} against {rec['objective']:.6g})")
     record = {**rec, "iterations": int(rec["iterations"]) + int(sol.iterations),
