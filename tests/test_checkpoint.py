@@ -123,7 +123,7 @@ def test_a_state_without_vectors_is_kept_only_where_the_loop_can_go_on_without_t
     Checkpoint(tmp_path / "ck", "one")._write_state({"history": [record], "last": "mesh_00.npz"})
     kept = Checkpoint(tmp_path / "ck", "one", vectors_optional=True)
     assert not kept.discarded and kept.has_mesh and not kept.vectors_kept
-    np.testing.assert_array_equal(kept.last_nodes, [0.0, 0.75, 1.5])
+    np.testing.assert_array_equal(kept.history[-1]["nodes_s"], [0.0, 0.75, 1.5])
     assert Checkpoint(tmp_path / "ck", "one").discarded  # a loop that needs the vectors (free excitations)
     Checkpoint(tmp_path / "old", "one")._write_state({"history": [{"intervals": 50}], "last": "mesh_00.npz"})
     assert Checkpoint(tmp_path / "old", "one", vectors_optional=True).discarded  # its nodes were not recorded
@@ -259,7 +259,7 @@ def test_the_reference_tables_unfinished_cases_resume_from_their_committed_state
         shutil.copytree(state.parent, tmp_path / ".checkpoints" / case)
         ck = sweep_checkpoint(tmp_path, load_problem(PROBLEMS / "3d" / f"{case}.yaml"), None, starts="cold")
         assert not ck.discarded and ck.has_mesh and ck.attempts is not None, case
-        assert not ck.vectors_kept and len(ck.last_nodes) == ck.history[-1]["intervals"] + 1, case
+        assert not ck.vectors_kept and len(ck.history[-1]["nodes_s"]) == ck.history[-1]["intervals"] + 1, case
         assert not (PROBLEMS.parent / "results" / "reference" / "table2_3d_converged" / case).exists(), \
             f"{case} is finished: its committed state should have been removed"
 

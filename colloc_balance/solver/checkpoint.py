@@ -43,7 +43,7 @@ class Checkpoint:
         state = self._read_state()
         #: False when the last mesh's vectors file is missing and ``vectors_optional`` kept the state anyway
         self.vectors_kept = not (state is not None and vectors_optional and state.get("last")
-                                 and not (self.folder / state["last"]).exists() and _nodes_recorded(state))
+                                 and not (self.folder / state["last"]).exists() and _repeatable_without_vectors(state))
         if state is not None and (state.get("format") != FORMAT or state.get("key") not in (key, *also)
                                   or not VECTORS_NAME.fullmatch(str(state.get("last") or "mesh_00.npz"))
                                   or (self.vectors_kept and not self._vectors_readable(state))):
@@ -95,11 +95,6 @@ class Checkpoint:
         last = h[-1]
         return (f"resuming the mesh loop from its checkpoint ({self.folder}): {len(h)} mesh(es) solved, the last on "
                 f"{last['intervals']} intervals (objective {last['objective']:.6g}), saved {self._state['saved_at']}")
-
-    @property
-    def last_nodes(self) -> np.ndarray:
-        """The last saved mesh's nodes (s), from its history record."""
-        return np.asarray(self.history[-1]["nodes_s"], float)
 
     def last_solution(self, problem):
         """The last saved mesh's Solution of ``problem`` (its NLP rebuilt on the saved nodes), with the solver
@@ -162,7 +157,7 @@ class Checkpoint:
         self._state = state
 
 
-def _nodes_recorded(state: dict) -> bool:
+def _repeatable_without_vectors(state: dict) -> bool:
     """True when the last mesh's record gives what resuming without its vectors needs: its nodes (increasing, one
     more than its intervals) and that it was solved from the default guess (so it can be solved again the same way
     should the loop end on it)."""

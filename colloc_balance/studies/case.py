@@ -80,16 +80,23 @@ def case_checkpoint(out_dir: Path, problem: Problem, guess: Solution | None):
     configuration and the start (none, or the start's primal vector); None with mesh convergence off."""
     import hashlib
 
-    from colloc_balance.solver.checkpoint import Checkpoint, checkpoint_folder
-    from colloc_balance.solver.refinement_rules import resumable_without_vectors
-
     if not problem.mesh.convergence.enabled:
         return None
     from colloc_balance.solver.ipopt import nlp_solution
 
     start = "default guess" if guess is None else \
         "guess " + hashlib.sha256(nlp_solution(guess).w.tobytes()).hexdigest()[:16]
-    keys = [f"{h} start={start}" for h in problem.known_hashes()]  # this hash first, then the problem's earlier ones
+    return keyed_checkpoint(out_dir, problem, f" start={start}")
+
+
+def keyed_checkpoint(out_dir: str | Path, problem: Problem, how: str):
+    """The mesh-loop checkpoint of ``problem`` solved into ``out_dir`` (``out_dir/.checkpoints/<case>``), keyed by
+    its configuration hash followed by ``how`` (how the solve was started); the same problem's earlier hashes are
+    accepted too."""
+    from colloc_balance.solver.checkpoint import Checkpoint, checkpoint_folder
+    from colloc_balance.solver.refinement_rules import resumable_without_vectors
+
+    keys = [h + how for h in problem.known_hashes()]  # this hash first, then the problem's earlier ones
     return Checkpoint(checkpoint_folder(out_dir, problem.case), keys[0], tuple(keys[1:]),
                       vectors_optional=resumable_without_vectors(problem))
 

@@ -30,9 +30,8 @@ from colloc_balance.output.html import write_study_page
 from colloc_balance.output.report import figure_peaks
 from colloc_balance.solver.checkpoint import Checkpoint, checkpoint_folder
 from colloc_balance.solver.live import describe, live_file, read_live, reporting_to
-from colloc_balance.solver.refinement_rules import resumable_without_vectors
 from colloc_balance.studies.backends import DaskBackend, LocalBackend
-from colloc_balance.studies.case import write_checked_case
+from colloc_balance.studies.case import keyed_checkpoint, write_checked_case
 from colloc_balance.studies.starts import FIRST_MESHES, STARTS, best_first_mesh, starting_mesh_problem
 from colloc_balance.studies.sweep_file import SweepCase, load_sweep, select_cases
 
@@ -68,9 +67,7 @@ def sweep_checkpoint(out: str | Path, problem: Problem, guess_dir: str | None, s
     how its starts were chosen; the same problem's earlier hashes are accepted too."""
     how = (f" starts={starts} multistart={multistart} warm_start={None if guess_dir is None else Path(guess_dir).name}"
            + ("" if first_mesh == "own" else f" first_mesh={first_mesh}"))  # (own: the key of earlier versions)
-    keys = [h + how for h in problem.known_hashes()]  # this hash first, then the same problem's earlier ones
-    return Checkpoint(checkpoint_folder(out, problem.case), keys[0], tuple(keys[1:]),
-                      vectors_optional=resumable_without_vectors(problem))
+    return keyed_checkpoint(out, problem, how)
 
 
 def _solve_case_reporting(problem: Problem, out: str, guess_dir: str | None, starts: str, multistart: int,
