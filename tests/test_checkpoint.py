@@ -254,6 +254,8 @@ def test_the_reference_tables_unfinished_cases_resume_from_their_committed_state
 
     committed = PROBLEMS.parent / "results" / "reference" / "table2_3d_converged" / ".checkpoints"
     states = sorted(committed.glob("*/state.json"))
+    if not states:
+        pytest.skip("every case of the 3D reference table is finished: no unfinished state to resume")
     for state in states:
         case = state.parent.name
         shutil.copytree(state.parent, tmp_path / ".checkpoints" / case)

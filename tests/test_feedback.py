@@ -337,11 +337,14 @@ def test_a_small_feedback_solve_holds_the_law_inside_the_bounds_and_replays_the_
     assert np.max(np.abs(e_replay - sol.excitations[:, cols])) < 1e-6
     stab = policy_replay(sol)
     assert stab.max_correction == 0.0 and np.all(stab.correction == 0.0)  # nothing is added to the law
-    # on 6 intervals the law does not hold the body up in continuous time (it falls after ~0.4 s): the
-    # replay says where it stopped, and up to the delay end (quiet standing in both) it follows the collocation
+    # up to the delay end (quiet standing in both) the replay follows the collocation; after it, a law fitted
+    # on 6 intervals may or may not hold the body up in continuous time (it fell after ~0.4 s on one build and
+    # holds on another), and the replay reports either honestly: a complete, finite run, or where it stopped
     early = sol.times <= 0.1 + 1e-9
     assert np.nanmax(stab.policy.gap_deg[early]) < 0.5
-    if not stab.tracking.success:
+    if stab.tracking.success:
+        assert np.all(np.isfinite(stab.states)) and np.all(np.isfinite(stab.policy.gap_deg))
+    else:
         assert stab.tracking.message.startswith(("integration failed at t =", "diverged at t ="))
         assert np.isnan(stab.states[0, -1])
 

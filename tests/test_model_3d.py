@@ -220,7 +220,6 @@ def test_unloaded_foot_has_no_cop_range(model3d, dyn3d):
 
     from colloc_balance.transcription.outcomes import feet_3d
 
-    n = 5
     extra = {}
     for f in model3d.feet:
         extra[f"{f.body}_cop_u_m"] = np.array([0.05, 0.06, 9.0, 0.07, 0.08])   # 9 m: a CoP of Fy ~ 0
@@ -228,7 +227,7 @@ def test_unloaded_foot_has_no_cop_range(model3d, dyn3d):
         extra[f"{f.body}_fy_N"] = np.array([300.0, 200.0, 0.5, 250.0, 300.0])
     sol = SimpleNamespace(ocp=SimpleNamespace(model=model3d, dyn=dyn3d), extra=extra)
     out = feet_3d(sol)["calcn_r"]
-    assert out["unloaded_points"] == 1 and n - out["unloaded_points"] == 4
+    assert out["unloaded_points"] == 1  # only the point whose Fy is 0.5 N; its CoP of 9 m is not a maximum
     assert out["cop_u_max_m"] == 0.08 and out["cop_v_min_m"] == 0.0 and out["fy_min_N"] == 0.5
 
 

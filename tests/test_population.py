@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -103,7 +104,14 @@ def test_variants_and_population_run_and_report(tmp_path):
     assert r.returncode == 0, r.stdout + r.stderr
     prow = [x for x in csv.DictReader((tmp_path / "popout" / "population.csv").open()) if x["peak"] == "com_cm"]
     assert len(prow) == 1 and prow[0]["subjects_solved"] == "2"
-    assert float(prow[0]["min"]) <= float(prow[0]["mean"]) <= float(prow[0]["max"])
+    own = {name: json.loads((tmp_path / "popout" / name / "set2_cond7" / "summary.json").read_text())["peaks"]["com_cm"]
+           for name in ("ref", "slow")}
+    # each subject's column is its own case's peak; the statistics are theirs (the CSV keeps 6 significant digits)
+    assert {name: float(prow[0][name]) for name in own} == pytest.approx(own, rel=1e-5)
+    assert own["ref"] != pytest.approx(own["slow"], rel=1e-4)  # a longer delay moves the CoM peak
+    assert float(prow[0]["mean"]) == pytest.approx(sum(own.values()) / 2, rel=1e-5)
+    assert (float(prow[0]["min"]), float(prow[0]["max"])) == pytest.approx((min(own.values()), max(own.values())),
+                                                                             rel=1e-5)
     assert (tmp_path / "popout" / "report" / "variants.md").is_file()
     from conftest import assert_page_resolves
 

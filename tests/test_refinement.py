@@ -313,7 +313,10 @@ def test_an_interval_already_at_min_interval_counts_as_resolved_unless_told_othe
     sol = refinement.solve_converged(problem, log=lambda *_: None)
     rec = sol.mesh_convergence
     assert rec["converged"] is resolved and rec["intervals_at_min_interval"] == 1
-    assert rec["reason"] == ("" if resolved else rec["reason"]) and (resolved or "min_interval_s" in rec["reason"])
+    if resolved:
+        assert rec["reason"] == ""
+    else:
+        assert "min_interval_s" in rec["reason"]
     assert rec["history"][-1]["blocked_intervals"] == 1
 
 

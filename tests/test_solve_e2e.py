@@ -418,7 +418,9 @@ def test_robustness_replays_on_the_profiles_a_user_names_read_onto_the_cases_own
     assert out["variation"] is None and out["profiles"][0]["peak_velocity_cm_s"] == 30
     mine = out["replays"][3]
     assert mine["profile_peak_acceleration_g"] == pytest.approx(0.3) and mine["profile_peak_velocity_cm_s"] == 30
-    assert mine["outcome"] in ("stands", "falls", "does_not_settle") and "0.3 g, 30 cm/s" in capsys.readouterr().out
+    # the replay ran on the named profile, not the optimised one: the same law, another platform, another motion
+    assert abs(mine["peaks"]["com_cm"] - out["replays"][1]["peaks"]["com_cm"]) > 1e-3
+    assert "0.3 g, 30 cm/s" in capsys.readouterr().out
     elsewhere, own_text = tmp_path / "replays", (folder / "robustness.json").read_text()
     assert main(["robustness", str(folder), "--profile", "peak_acceleration_g=0.3", "--out", str(elsewhere)]) == 0
     assert json.loads((elsewhere / "set1_com" / "robustness.json").read_text())["profiles"][0][

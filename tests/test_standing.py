@@ -53,4 +53,4 @@ def test_import_osim_missing_file_is_a_clear_error(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "colloc_balance.cli", "import-osim", str(tmp_path / "none.osim"),
                            "--out", str(tmp_path / "m.yaml")], capture_output=True, text=True)
     assert proc.returncode == 2
-    assert "none.osim" in proc.stderr and ("no such file" in proc.stderr or "opensim" in proc.stderr)
+    assert "none.osim: no such file" in proc.stderr

@@ -101,7 +101,11 @@ def test_killed_sweep_resumes_without_loss(tmp_path):
     assert len(kept) == 1 and kept[0]["objective"] == min(a["objective"] for a in starts if a["success"])
     assert summ["solver"]["objective"] == pytest.approx(kept[0]["objective"], rel=1e-12)
     assert summ["starts"]["tried"] == 2 and summ["starts"]["chosen"] == kept[0]["start"]
-    assert summ["starts"]["objective_spread_rel"] >= 0 and set(summ["starts"]["peak_spread"]) == set(summ["peaks"])
+    objs = [a["objective"] for a in starts if a["success"]]
+    assert summ["starts"]["objective_spread_rel"] == pytest.approx((max(objs) - min(objs)) / min(objs), rel=1e-9)
+    assert summ["starts"]["peak_spread"] == pytest.approx(
+        {k: max(a["peaks"][k] for a in starts) - min(a["peaks"][k] for a in starts) for k in summ["peaks"]},
+        rel=1e-9, abs=1e-12)
 
 
 @pytest.mark.slow

@@ -165,17 +165,28 @@ def test_correction_is_clipped_to_the_bounds_but_reported_unclipped():
     grid = np.linspace(0.0, 1.0, 51)
     gains = pendulum_gains(y_ref, e_ref, grid)
     y0 = y_ref(0.0) + np.array([math.radians(20.0), 0.0, 0.0])
-    res = replay(pendulum, pendulum_jac_y, pendulum_jac_e, y_ref, e_ref, gains, y0, grid[::10], (0.0, 1.0),
-                 np.linspace(0, 1.0, 11))
+    seen = []
+
+    def recording_pendulum(t, y, e):
+        seen.append(np.array(e, float))
+        return pendulum(t, y, e)
+
+    res = replay(recording_pendulum, pendulum_jac_y, pendulum_jac_e, y_ref, e_ref, gains, y0, grid[::10],
+                 (0.0, 1.0), np.linspace(0, 1.0, 11))
     e_total = np.array([e_ref(t) for t in res.t_accepted]).T + res.correction_accepted
     assert e_total.min() < 0.0  # the feedback asked for more than the bounds allow ...
-    assert res.success  # ... and the replay ran with the clipped excitation
+    assert res.success
+    seen = np.array(seen)
+    assert seen.min() == 0.0 and seen.max() <= 1.0  # ... and the dynamics only ever saw the clipped excitation
 
 
 def test_time_weighted_rms():
     t = np.array([0.0, 0.1, 1.0])
-    v = np.array([[2.0, 2.0, 2.0]])
-    assert time_weighted_rms(t, v)[0] == pytest.approx(2.0)
+    v = np.array([[2.0, 2.0, 2.0], [0.0, 0.0, 3.0]])
+    rms = time_weighted_rms(t, v)
+    assert rms[0] == pytest.approx(2.0)
+    # trapezoid over the uneven samples: (0 + 9) / 2 * 0.9 s over the 1 s window; the plain mean would give sqrt(3)
+    assert rms[1] == pytest.approx(math.sqrt(4.05), rel=1e-12)
 
 
 def test_verdict_names_the_deciding_figure():
