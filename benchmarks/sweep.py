@@ -46,10 +46,10 @@ def main() -> None:
             t = time.perf_counter()
             summ = run_sweep(f, out, workers=w, intervals=args.intervals, log=lambda *a: None)
             wall = time.perf_counter() - t
-            its = sum(sum(a["iterations"] for a in s["attempts"]) for s in summ)
+            its = sum(sum(a["iterations"] for a in s.get("attempts", [])) for s in summ)  # a crashed case has none
             ok = sum(s["solver"]["success"] for s in summ)
             acc = sum(s["acceptance"]["collocation"]["accepted"] and s["acceptance"]["forward"]["accepted"]
-                      for s in summ)
+                      for s in summ if "acceptance" in s)
             rows.append((label, w, wall, its, ok, acc, len(summ)))
             peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
             print(f"{label:<13} {w} worker(s): {wall:8.1f} s, {its:6d} Ipopt iterations, {ok}/{len(summ)} solved, "

@@ -31,6 +31,9 @@ def main() -> None:
                           f"  - {{problem: {PROBLEMS / 'set2_cond4.yaml'}, warm_start: set1_com}}\n")
     summaries = cb.run_sweep(sweep_file, out, intervals=args.intervals, overrides={"mesh.convergence.enabled": False})
     for s in summaries:
+        if "peaks" not in s:  # the case raised; its error file says why
+            print(f"{s['case']:12s} crashed: see {s['solver']['error_file']}")
+            continue
         p = s["peaks"]
         print(f"{s['case']:12s} trunk {p['trunk_deg']:6.2f} deg  hip {p['hip_flexion_deg']:6.2f} deg  "
               f"CoM {p['com_cm']:5.2f} cm  accepted: {s['acceptance']['forward']['accepted']}")

@@ -125,6 +125,39 @@ def test_full_disk_stops_the_sweep_and_keeps_finished_cases(tmp_path, monkeypatc
     assert (out / "set2_cond7" / "summary.json").is_file()
 
 
+@pytest.mark.slow(seconds=30)
+def test_a_crashed_case_fails_the_sweep_and_a_summary_of_another_configuration_is_not_counted(tmp_path, monkeypatch,
+                                                                                               capsys):
+    """A case that raises is reported (its error file, the exit status 1) and is not shown by a summary another
+    configuration left in its folder; once it finishes, the error file goes."""
+    from colloc_balance.cli import main
+    from colloc_balance.output import results
+
+    real = results.write_case
+
+    def write_case(out_dir, sol, *a, **k):
+        if sol.problem.case == "set2_cond7":
+            raise RuntimeError("a bug in the writer")
+        return real(out_dir, sol, *a, **k)
+
+    monkeypatch.setattr(results, "write_case", write_case)  # worker processes fork from here and inherit it
+    f = _mini_sweep(tmp_path, "set1_trunk", "set2_cond7")
+    out = tmp_path / "out"
+    (out / "set2_cond7").mkdir(parents=True)
+    stale = {"case": "set2_cond7", "config_hash": "another configuration", "solver": {"success": True}}
+    (out / "set2_cond7" / "summary.json").write_text(json.dumps(stale))
+    args = ["sweep", str(f), "--out", str(out), "--intervals", INTERVALS, "--set", "mesh.convergence.enabled=false"]
+    assert main(args) == 1
+    assert "1/2 cases solved" in capsys.readouterr().out
+    assert "a bug in the writer" in (out / "set2_cond7.error.txt").read_text()
+    rows = (out / "sweep.csv").read_text().splitlines()
+    assert len(rows) == 2 and ",set1_trunk," in rows[1]  # the header and the one finished case
+    assert json.loads((out / "set2_cond7" / "summary.json").read_text()) == stale  # not ours to delete
+    monkeypatch.setattr(results, "write_case", real)
+    assert main(args) == 0
+    assert not (out / "set2_cond7.error.txt").exists() and len((out / "sweep.csv").read_text().splitlines()) == 3
+
+
 def _start(args: list[str], cwd: Path) -> subprocess.Popen:
     """The CLI in a child whose SIGINT has its default disposition: a test run started in the
     background of a non-interactive shell inherits SIGINT ignored, and Python keeps an ignored SIGINT

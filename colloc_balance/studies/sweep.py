@@ -107,11 +107,9 @@ def flatten(summ: dict, prefix: str = "") -> dict:
 
 
 def write_sweep_csv(out: Path, cases: list[SweepCase]) -> Path:
-    rows = []
-    for c in cases:
-        f = out / c.problem.case / "summary.json"
-        if f.is_file():
-            rows.append(flatten(json.loads(f.read_text())))
+    """``OUT/sweep.csv``: one flattened row per case of ``cases`` finished with its current configuration (a
+    summary left by another configuration is not this sweep's result)."""
+    rows = [flatten(json.loads((out / name / "summary.json").read_text())) for name in finished_cases(out, cases)]
     keys: list[str] = []
     for r in rows:
         keys += [k for k in r if k not in keys]
@@ -176,7 +174,8 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
               backend: str = "local", scheduler=None, log=print, overrides: dict | None = None,
               only: list[str] | None = None, starts: str = "both", multistart: int = 0,
               first_mesh: str = "own", print_level: int = 0, only_named_by: str = "--cases") -> list[dict]:
-    """Solve every case of a sweep file in continuation order; returns the summaries.
+    """Solve every case of a sweep file in continuation order; returns the summaries of the selected cases, in
+    order (a case that raised: ``crash_record``, whose solver did not succeed).
 
     ``backend`` "local" (worker processes) or "dask" (``scheduler`` address or client); the order,
     the resume rule and the result folders are the same for both. ``overrides``: dotted problem
@@ -217,7 +216,14 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
     _progress(sum(v == "done" for v in status.values()), 0, tally["failed"], len(cases), tally["t0"], log,
               tally["done_before"])
     done = _write_sweep_outputs(path, out, shown, log)
-    return [done[c.problem.case] for c in cases if c.problem.case in done]
+    return [done.get(c.problem.case) or crash_record(out, c.problem.case) for c in cases]
+
+
+def crash_record(out: Path, name: str) -> dict:
+    """What ``run_sweep`` returns for a case that raised instead of finishing: no summary, a failed solver and
+    where the error is."""
+    return {"case": name, "solver": {"success": False, "status": "crashed",
+                                     "error_file": str(out / f"{name}.error.txt")}}
 
 
 class CaseOptions(NamedTuple):
@@ -294,6 +300,7 @@ def _record_result(fut, name: str, out: Path, status: dict, log) -> int:
         _record_failure(out, name, exc, log)
         return 1
     status[name] = "done"
+    (out / f"{name}.error.txt").unlink(missing_ok=True)  # an earlier run's crash of this case is history now
     log(_case_line(name, summ))
     return 0 if summ["solver"]["success"] else 1
 
@@ -313,9 +320,7 @@ def _write_sweep_outputs(path, out: Path, cases: list[SweepCase], log) -> dict[s
     """sweep.csv, the peaks figure and the sweep's page of the finished cases of ``cases``; their summaries by
     case."""
     csv_path = write_sweep_csv(out, cases)
-    names = [c.problem.case for c in cases]
-    done = {n: json.loads((out / n / "summary.json").read_text()) for n in names
-            if (out / n / "summary.json").is_file()}
+    done = {n: json.loads((out / n / "summary.json").read_text()) for n in finished_cases(out, cases)}
     figures = [figure_peaks(done, out / "peaks.png")] if done else []
     page = write_study_page(out, f"Sweep {Path(path).name}", cases={n: out / n for n in done}, figures=figures)
     log(f"wrote {csv_path} and {page}")
