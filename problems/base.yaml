@@ -2,17 +2,17 @@
 # `extends: other.yaml` reads another file first and overrides it key by key; `extends: [a.yaml, b.yaml]` reads
 # them in order (b over a), then the file's own keys (problems/feedback/: a case's weights, then the shared law).
 # Units at this edge follow the key names: cm, cm/s, g, s, deg; the cost's own units (formulation section 6).
-format: colloc_balance.problem/1
-case: base
-model: ../models/gait2392_sagittal.yaml
+format: colloc_balance.problem/1   # the layout of problem files; refused if unknown
+case: base                 # the case's name: its output folder, OUT/<case>/
+model: ../models/gait2392_sagittal.yaml  # the model file, relative to this file
 perturbation:
   type: ramp_hold          # or: type: trace, file: my_trace.csv (columns time_s, displacement_m|cm|mm)
   direction: backward      # the floor slides backward under the feet
-  peak_acceleration_g: 0.4
-  peak_velocity_cm_s: 35.0
-  displacement_cm: 10.0
-  onset_s: 0.0
-window_s: [0.0, 1.5]
+  peak_acceleration_g: 0.4 # peak platform acceleration (g = 9.80665 m/s^2)
+  peak_velocity_cm_s: 35.0 # peak platform velocity
+  displacement_cm: 10.0    # total platform travel (the ramp and hold meets all three exactly)
+  onset_s: 0.0             # when the platform starts to move, from the window start
+window_s: [0.0, 1.5]       # the simulated window (start, end)
 mesh:
   intervals: 50            # piecewise uniform, nodes at 0.1 s and 1.485 s
   scheme: hermite-simpson  # or trapezoidal
@@ -51,13 +51,15 @@ excitation:
                            # hundreds of intervals to converge
   knots: 15                # spline only: equally spaced from the end of the delay to the window end
 delay:
-  duration_s: 0.1
+  duration_s: 0.1          # the neural delay, counted from the window start: no response before it (with a
+                           # later onset_s, give onset plus the delay)
   excitation: quiet_standing   # or free_constant (constant, static equilibrium at t = 0)
   # standing_min_activation: 0.1  # quiet standing with every activation >= 0.1 (co-contraction: a stiffer
                                  # start, slower standing instability; default the lower activation bound)
-weights: {k_x: 20.0, k_theta: 0.0, k_mu: 0.005}
-terminal_weights: {k_xf: 1.0e4, k_vf: 1.0e5, k_af: 1.0, k_thetaf: 2.0e4, k_omegaf: 1.0e8}
-terminal_window_s: [1.485, 1.5]
+weights: {k_x: 20.0, k_theta: 0.0, k_mu: 0.005}  # the case's weighting: CoM, trunk, effort (formulation section 6)
+terminal_weights: {k_xf: 1.0e4, k_vf: 1.0e5, k_af: 1.0, k_thetaf: 2.0e4, k_omegaf: 1.0e8}  # over the terminal
+                           # window: CoM position, velocity, acceleration, trunk angle, trunk angular velocity
+terminal_window_s: [1.485, 1.5]  # where the terminal terms are summed (they pull the end toward standing)
 # effort_scale (s_mu of the cost): omit it for the calibrated value of the effort measure
 # (activation_squared 2700, activation_cubed 5040, volume_weighted_activation_squared 1790: the same
 # effort term along the set2_cond3 optimum, benchmarks/effort_scale.py), or give a number.
@@ -69,21 +71,21 @@ effort:
 muscle:
   tendon: elastic          # or rigid
 bounds:
-  activation: [0.01, 1.0]
-  joints_deg:
+  activation: [0.01, 1.0]  # every excitation and activation (a floor above 0: a muscle never fully off)
+  joints_deg:              # joint-angle bounds at every point (flexion +; ankle: dorsiflexion +)
     ankle_dorsiflexion: [-40.0, 30.0]
     knee_flexion: [-5.0, 90.0]
     hip_flexion: [-30.0, 90.0]
 solver:
-  max_iterations: 1000
-  tolerance: 1.0e-6
-  constraint_tolerance: 1.0e-6
+  max_iterations: 1000     # Ipopt's cap on each solve (a mesh, a start)
+  tolerance: 1.0e-6        # Ipopt's tol (scaled KKT error)
+  constraint_tolerance: 1.0e-6  # Ipopt's constr_viol_tol (largest constraint violation, unscaled)
   linear_solver: mumps     # ma27/ma57/ma86/ma97 when an HSL library is installed
   hessian: exact           # or limited-memory
   derivatives: structured  # per-point derivatives + chain rule (~1 s set-up); or expanded (CasADi on the whole graph, ~20 s)
   compile: false           # true: the per-point derivatives as compiled code (needs a C compiler; built once per
                            # model into ~/.cache/colloc_balance, or $COLLOC_BALANCE_CACHE); the same answer, faster
-  print_level: 5
+  print_level: 5           # Ipopt's output, 0 (none) to 12; --print-level overrides it
 # Acceptance of a solution. joint_speed_deg_s is also a bound of the NLP on every joint speed at the
 # last point (the semi-static end); the stabilised replay may end up to 1 deg/s faster.
 acceptance:
