@@ -1,6 +1,8 @@
 """The examples run as a user runs them (from another directory, on a coarse mesh) and write what they say."""
 from __future__ import annotations
 
+import csv
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -25,3 +27,12 @@ def test_example_runs_and_writes_its_files(tmp_path, script, written):
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     for f in written:
         assert (out / f).is_file(), f
+    summaries = sorted(out.rglob("summary.json"))
+    assert summaries
+    for f in summaries:  # every case the example solved, solved (its verdicts on 6 intervals are not the point)
+        assert json.loads(f.read_text())["solver"]["success"], f
+    for f in (f for f in written if f.endswith(".csv")):
+        rows = list(csv.DictReader((out / f).open()))
+        assert rows and all(any(v not in ("", None) for v in r.values()) for r in rows), f
+    if script == "small_sweep.py":
+        assert len(list(csv.DictReader((out / "sweep.csv").open()))) == 3  # its three cases

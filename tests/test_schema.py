@@ -6,7 +6,7 @@ import copy
 import pytest
 import yaml
 
-from colloc_balance.model.schema import ModelFileError, load_model, model_from_dict
+from colloc_balance.model.schema import ModelFileError, load_model, model_from_dict, text_digest
 
 from conftest import SHIPPED_MODEL
 
@@ -70,6 +70,13 @@ def test_missing_file_and_bad_yaml(tmp_path):
         load_model(f)
 
 
-def test_model_from_dict_roundtrip(doc):
-    m = model_from_dict(doc)
+def test_model_from_dict_reads_what_the_file_loader_reads(doc):
+    text = SHIPPED_MODEL.read_text()
+    m = model_from_dict(doc, SHIPPED_MODEL.resolve(), text_digest(text))
+    assert m == load_model(SHIPPED_MODEL)  # every field, the muscles' paths and the contact included
     assert [b.name for b in m.bodies] == ["foot", "tibia", "femur", "hat"]
+    d = copy.deepcopy(doc)
+    d["muscles"][0]["max_isometric_force_N"] *= 2
+    changed = model_from_dict(d, SHIPPED_MODEL.resolve(), text_digest(text))
+    assert changed.muscles[0].max_isometric_force_N == 2 * m.muscles[0].max_isometric_force_N
+    assert changed.muscles[1:] == m.muscles[1:] and changed.bodies == m.bodies

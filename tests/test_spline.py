@@ -13,6 +13,7 @@ from scipy.interpolate import CubicSpline
 from colloc_balance.output.summary import excitation_summary
 from colloc_balance.problem.problem_file import load_problem
 from colloc_balance.problem.sections import Excitation, Mesh
+from colloc_balance.output.tables import write_knots_csv
 from colloc_balance.solver.ipopt import solution_from_vectors
 from colloc_balance.transcription import spline
 from colloc_balance.transcription.ocp import build_ocp
@@ -61,7 +62,7 @@ def _spline_rows(ocp):
     return slice(len(ocp.lbg) - ocp.n_end_rows - n, len(ocp.lbg) - ocp.n_end_rows)
 
 
-def test_transcribed_excitations_are_the_spline_through_the_reported_knots(spline_ocp):
+def test_transcribed_excitations_are_the_spline_through_the_reported_knots(spline_ocp, tmp_path):
     """At random coefficients, the spline the rows tie every point's excitation to equals scipy's CubicSpline
     through the knot values that summary.json reports, to 1e-10; with the rows holding, so do the excitations the
     dynamics see at every collocation point after the delay; before it, the standing excitation; the replays'
@@ -83,6 +84,12 @@ def test_transcribed_excitations_are_the_spline_through_the_reported_knots(splin
     np.testing.assert_allclose(reported["knot_times_s"], np.linspace(0.1, 1.5, 15), atol=1e-15)
     values = np.array([reported["knot_values"][m.name] for m in ocp.model.muscles])
     np.testing.assert_array_equal(values, spline_knot_values(sol))
+    write_knots_csv(tmp_path / "excitation_knots.csv", sol)  # the case folder's table: the same knots, 10 digits
+    table = np.loadtxt(tmp_path / "excitation_knots.csv", delimiter=",", skiprows=1)
+    header = (tmp_path / "excitation_knots.csv").read_text().splitlines()[0].split(",")
+    assert header == ["time_s"] + [f"excitation_{m.name}" for m in ocp.model.muscles]
+    np.testing.assert_allclose(table[:, 0], reported["knot_times_s"], rtol=1e-9)
+    np.testing.assert_allclose(table[:, 1:].T, values, rtol=1e-9)
     reference = CubicSpline(reported["knot_times_s"], values, axis=1)(ocp.times[after])
     np.testing.assert_allclose(spline_at_points, reference, rtol=0, atol=1e-10)
 
