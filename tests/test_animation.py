@@ -9,7 +9,7 @@ import pytest
 
 from colloc_balance.dynamics.system import build_dynamics
 from colloc_balance.model.schema import load_model
-from colloc_balance.output.animation import centre_of_pressure, frames, stick_figure, write_animation
+from colloc_balance.output.animation import frames, stick_figure, write_animation
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
@@ -61,10 +61,20 @@ def test_gif_of_the_standing_start(tmp_path, problem_file, overrides, views):
     f = frames(sol)
     assert f["points"].shape[0] == f["time"].size == 39  # the whole window, 0 to 1.5 s at 25 frames/s
     assert f["time"][0] == sol.times[0] and abs(f["time"][-1] - sol.times[-1]) < 1e-12
-    # the standing guess rides the platform: the soles stay on it, the CoP under the feet
-    np.testing.assert_allclose(f["platform_x"], np.interp(f["time"], sol.times, sol.ocp.platform[0]))
-    cop = centre_of_pressure(sol)
-    assert np.all(np.isfinite(cop))
+    # the platform drawn is the problem's own motion at the collocation points, linear between them as every frame
+    on_points = sol.problem.perturbation.evaluate(sol.times)[0]
+    np.testing.assert_allclose(f["platform_x"], np.interp(f["time"], sol.times, on_points), rtol=0, atol=1e-12)
+    # the standing guess rides the platform: every heel and toe point keeps its place on it in every frame ...
+    names = f["figure"].names
+    ends = [names.index(n) for n in names if n.endswith(("_heel", "_toe"))]
+    assert len(ends) == 2 * views
+    axis = np.asarray(sol.ocp.model.platform_axis)
+    on_platform = f["points"][:, :, ends] - f["platform_x"][:, None, None] * axis[None, :, None]
+    np.testing.assert_allclose(on_platform, np.broadcast_to(on_platform[:1], on_platform.shape), rtol=0, atol=1e-9)
+    # ... and in quiet standing, the first frame, the CoP lies between the heels and the toes (later the guess,
+    # held still on an accelerating platform, is no motion and its CoP leaves the feet: drawn, not checked)
+    along = f["points"][0, 0, ends]
+    assert np.all(np.isfinite(f["cop"])) and along.min() < f["cop"][0, 0] < along.max()
     path = write_animation(sol, tmp_path / "motion.gif")
     from PIL import Image
 

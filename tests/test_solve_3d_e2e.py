@@ -34,13 +34,20 @@ def test_3d_sideways_case_with_independent_legs(tmp_path):
     folder = out / "sideways_right"
     summ = json.loads((folder / "summary.json").read_text())
     _feet_are_held(summ)
-    # the floor moves toward +z (right): relative to it the body is thrown left, and the legs differ
+    # the floor moves toward the right: relative to it the body is thrown the other way (its largest excursion in
+    # the first 0.4 s is opposite to the platform's displacement), it rolls, and the legs differ
+    with (folder / "trajectories.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    t = np.array([float(r["time_s"]) for r in rows])
+    com = np.array([float(r["com_x_cm"]) for r in rows])
+    platform = np.array([float(r["platform_x_m"]) for r in rows])
+    early = np.flatnonzero(t <= 0.4)
+    k = early[np.argmax(np.abs(com[early]))]
+    assert abs(com[k]) > 0.1 and com[k] * platform[k] < 0, (t[k], com[k], platform[k])
     p = summ["peaks_3d"]
     assert p["hat_roll_deg"] > 1.0
     assert abs(p["hip_adduction_r_deg"] - p["hip_adduction_l_deg"]) > 0.5 or \
         abs(p["knee_flexion_r_deg"] - p["knee_flexion_l_deg"]) > 0.5
-    with (folder / "trajectories.csv").open() as fh:
-        rows = list(csv.DictReader(fh))
     soleus_r = np.array([float(r["excitation_soleus_r"]) for r in rows])
     soleus_l = np.array([float(r["excitation_soleus_l"]) for r in rows])
     assert np.abs(soleus_r - soleus_l).max() > 1e-3  # not tied together
