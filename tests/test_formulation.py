@@ -63,13 +63,15 @@ def test_feet_constraints_bind_when_set_tight(free_and_constrained):
     weight = f0["body_weight_N"]
     # unconstrained, the optimum leaves the band and the friction cone set below ...
     assert f0["max_vertical_deviation_N"] > 330.0 and f0["max_friction_ratio"] > 0.45
-    # ... constrained, it keeps to them (1e-6 of body weight is Ipopt's constraint tolerance on the scaled rows)
+    # ... constrained, it keeps to them, up to Ipopt's constraint tolerance (1e-6) and bound relaxation: measured
+    # 6e-6 N past the band and 8e-9 past the cone; allowed 1e-5 of body weight (7 mN) and 1e-5
     tol = 1e-5 * weight
     assert weight - 300.0 - tol <= f1["fy_min_N"] and f1["fy_max_N"] <= weight + 300.0 + tol
     assert f1["max_friction_ratio"] <= 0.4 + 1e-5
-    # and they bind: the band and the cone are reached
-    assert f1["max_vertical_deviation_N"] == pytest.approx(300.0, abs=1.0)
-    assert f1["max_friction_ratio"] == pytest.approx(0.4, abs=1e-3)
+    # and they bind: the band and the cone are reached (to the same tolerances; the free optimum is at least 30 N
+    # and 0.05 past them)
+    assert f1["max_vertical_deviation_N"] == pytest.approx(300.0, abs=tol)
+    assert f1["max_friction_ratio"] == pytest.approx(0.4, abs=1e-5)
     assert constrained.objective > free.objective
 
 

@@ -116,7 +116,9 @@ def test_standing_3d_holds_both_feet(model3d, dyn3d):
     weight = model3d.body_weight_N
     fy = np.array([lam[1], lam[8]])
     assert fy.sum() == pytest.approx(weight, rel=1e-6)  # static: the feet carry the body weight
-    assert fy[0] == pytest.approx(fy[1], rel=0.02)      # symmetric model, symmetric posture
+    # symmetric model, symmetric posture; not to round-off, as each leg's muscle paths are their own fit (soleus's
+    # coefficients differ in the 6th digit between legs): measured 2.8e-4 apart
+    assert fy[0] == pytest.approx(fy[1], rel=2e-3)
     assert np.all(np.array(dyn3d.foot_support(lam)) >= -1e-6 * weight)
 
 

@@ -30,7 +30,10 @@ def test_rigid_tendon_standing_close_to_elastic(model, dyn):
     elastic = standing.solve_standing(model, dyn=dyn)
     rigid = standing.solve_standing(model, dyn=dyn, rigid_tendon=True)
     assert rigid.success
-    assert abs(np.sum(rigid.activation ** 2) - np.sum(elastic.activation ** 2)) < 0.5 * np.sum(elastic.activation ** 2)
+    # not equal: the elastic tendons stretch under load, so the fibres hold standing at other lengths (measured:
+    # sum a^2 10 % lower with rigid tendons, no activation more than 0.009 apart); a wrong rigid model is far off
+    assert abs(np.sum(rigid.activation ** 2) - np.sum(elastic.activation ** 2)) < 0.2 * np.sum(elastic.activation ** 2)
+    assert np.max(np.abs(rigid.activation - elastic.activation)) < 0.02
 
 
 def test_stand_cli_prints_summary(capsys):
