@@ -76,6 +76,7 @@ def _result_files(folder):
         assert c in header, c
     sto = (folder / "states.sto").read_text()
     assert "/forceset/glut_med1_l/activation" in sto and "/jointset/hip_l/hip_rotation_l/value" in sto
+    assert "/jointset/hip_l/hip_rotation_l/speed" in sto and "/jointset/ground_pelvis/pelvis_tz/speed" in sto
     csv_head = (folder / "trajectories.csv").read_text().splitlines()[0].split(",")
     assert "pelvis_ty_m" in csv_head and "calcn_l_fy_N" in csv_head and "hip_rotation_r_deg" in csv_head
     assert (folder / "trajectories.png").stat().st_size > 10_000

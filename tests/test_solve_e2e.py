@@ -1,6 +1,7 @@
 """End to end on a coarse mesh: solve, cost terms, warm re-solve, forward re-check, result files."""
 from __future__ import annotations
 
+import csv
 import json
 import os
 from dataclasses import replace
@@ -229,12 +230,38 @@ def test_run_case_writes_spec_folder(tmp_path, coarse, coarse_checks):
     assert row[-2].strip() == f"{data['feet']['fy_min_N']:.0f}/{data['feet']['fy_max_N']:.0f}"
     header = (folder / "joint_angles.mot").read_text().splitlines()
     assert header[0] == "joint_angles" and "endheader" in header
+    _states_sto_holds_values_and_speeds(folder, sol)
     assert not list(tmp_path.glob(".set1_com.*"))  # no temporary folder left behind
     from test_docs_reference import documented_in_outputs
 
     assert data["format"] == "colloc_balance.summary/1"
     assert documented_in_outputs(list(data) + [f.name for f in folder.iterdir()]) == [], \
         "docs/reference/outputs.md misses these summary fields or files"
+
+
+def _states_sto_holds_values_and_speeds(folder, sol):
+    """states.sto: every gait2392 coordinate's value and speed and every activation; the speeds are those of
+    trajectories.csv (a leg joint: ours with OpenSim's sign; the pelvis tilt: the HAT's rate), to the files' 10
+    digits."""
+    lines = (folder / "states.sto").read_text().splitlines()
+    names = lines[lines.index("endheader") + 1].split("\t")
+    sto = np.loadtxt(lines[lines.index("endheader") + 2:], delimiter="\t", ndmin=2)
+    col = {n: sto[:, i] for i, n in enumerate(names)}
+    with (folder / "trajectories.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    csv_col = {k: np.array([float(r[k]) for r in rows]) for k in ("knee_flexion_speed_deg_s", "trunk_vel_deg_s")}
+    knee = next(j for j in sol.ocp.model.joints if j.coordinate == "knee_flexion")
+    for side in ("r", "l"):
+        np.testing.assert_allclose(col[f"/jointset/knee_{side}/knee_angle_{side}/speed"],
+                                   knee.opensim_sign * np.radians(csv_col["knee_flexion_speed_deg_s"]),
+                                   rtol=1e-8, atol=1e-8)
+    np.testing.assert_allclose(col["/jointset/ground_pelvis/pelvis_tilt/speed"],
+                               sol.ocp.model.hat_forward_sign * np.radians(csv_col["trunk_vel_deg_s"]),
+                               rtol=1e-7, atol=1e-7)
+    values = [n for n in names if n.endswith("/value")]
+    assert len(values) > 3 and [n.replace("/value", "/speed") for n in values] == \
+        [n for n in names if n.endswith("/speed")]
+    assert sum(n.endswith("/activation") for n in names) == 2 * sol.ocp.model.n_muscles  # both legs
 
 
 @pytest.mark.parametrize("scheme,parameterisation,delay,tendon", [

@@ -16,8 +16,8 @@ import numpy as np
 from colloc_balance.output.animation import write_animation
 from colloc_balance.output.html import write_case_page
 from colloc_balance.output.summary import finite, summary, summary_json
-from colloc_balance.output.tables import (joint_of, opensim_coordinates, trajectory_columns, write_csv, write_knots_csv,
-                                          write_sto)
+from colloc_balance.output.tables import (joint_of, opensim_coordinates, opensim_speeds, trajectory_columns, write_csv,
+                                          write_knots_csv, write_sto)
 from colloc_balance.output.trajectory_figure import plot
 from colloc_balance.verify.checks import Checks, require_whole_model
 
@@ -63,7 +63,7 @@ def write_case(out_dir: str | Path, sol, checks: Checks, config_hash: str = "",
                   np.vstack([sol.times, np.vstack([np.degrees(r) if not n.endswith(("_tx", "_ty", "_tz")) else r
                                                    for n, r in zip(onames, odata)])]),
                   True, "joint_angles")
-        snames = [f"/jointset/{joint_of(n)}/{n}/value" for n in onames]
+        snames = [f"/jointset/{joint_of(n)}/{n}/{kind}" for kind in ("value", "speed") for n in onames]
         if sol.ocp.model.is_3d:  # every muscle is OpenSim's own
             acts = [f"/forceset/{m.name}/activation" for m in sol.ocp.model.muscles]
             act_rows = list(sol.activations)
@@ -71,7 +71,7 @@ def write_case(out_dir: str | Path, sol, checks: Checks, config_hash: str = "",
             acts = [f"/forceset/{m.name}_{side}/activation" for m in sol.ocp.model.muscles for side in ("r", "l")]
             act_rows = [a for a in sol.activations for _ in range(2)]
         write_sto(tmp / "states.sto", ["time"] + snames + acts,
-                  np.vstack([sol.times, odata, np.vstack(act_rows)]), False, "states")
+                  np.vstack([sol.times, odata, opensim_speeds(sol), np.vstack(act_rows)]), False, "states")
         if figures:
             plot(sol, checks, tmp / "trajectories.png")
         if sol.ocp.feedback is not None:

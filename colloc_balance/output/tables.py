@@ -82,12 +82,15 @@ def write_sto(path: Path, names: list[str], data: np.ndarray, in_degrees: bool, 
             fh.write("\t".join(f"{v:.10g}" for v in row) + "\n")
 
 
-def opensim_coordinates(sol, states: np.ndarray) -> tuple[list[str], np.ndarray]:
+def opensim_coordinates(sol, states: np.ndarray, platform_x_m: np.ndarray | None = None
+                        ) -> tuple[list[str], np.ndarray]:
     """gait2392 coordinate values (rad, m) that pose the full model like the solution. Sagittal
     models: both legs from ours (OpenSim signs), pelvis tilt/tx/ty from the HAT frame, the rest 0.
-    3D models: every coordinate (OpenSim signs), the pelvis translations in ground (platform added)."""
+    3D models: every coordinate (OpenSim signs), the pelvis translations in ground (platform added).
+    ``platform_x_m``: the platform's position at each column (default: the solution's)."""
     model, dyn = sol.ocp.model, sol.ocp.dyn
     n_q = model.n_q
+    xp_m = sol.ocp.platform[0] if platform_x_m is None else np.asarray(platform_x_m)
     if model.is_3d:
         from colloc_balance.dynamics.reroot import removed_coordinate_values
 
@@ -98,7 +101,7 @@ def opensim_coordinates(sol, states: np.ndarray) -> tuple[list[str], np.ndarray]
         rows3 = {}
         for j, q in values:
             k = {"pelvis_tx": 0, "pelvis_ty": 1, "pelvis_tz": 2}.get(j.opensim_coordinate)
-            rows3[j.opensim_coordinate] = j.opensim_sign * q + (axis[k] * sol.ocp.platform[0] if k is not None else 0.0)
+            rows3[j.opensim_coordinate] = j.opensim_sign * q + (axis[k] * xp_m if k is not None else 0.0)
         return list(rows3), np.vstack(list(rows3.values()))
     hat_index = [b.name for b in model.bodies].index(model.hat_body)
     rows = {}
@@ -110,13 +113,28 @@ def opensim_coordinates(sol, states: np.ndarray) -> tuple[list[str], np.ndarray]
     tilt, tx, ty = [], [], []
     for k in range(states.shape[1]):
         q = states[:n_q, k]
-        org = np.array(dyn.origins(q, sol.ocp.platform[0, k]))[:, hat_index]
+        org = np.array(dyn.origins(q, xp_m[k]))[:, hat_index]
         th = float(dyn.hat(q, np.zeros(n_q))[0])
         tilt.append(model.hat_forward_sign * th)
         tx.append(org[0]), ty.append(org[1])
     rows.update({"pelvis_tilt": np.array(tilt), "pelvis_tx": np.array(tx), "pelvis_ty": np.array(ty)})
     names = ["pelvis_tilt", "pelvis_tx", "pelvis_ty"] + [k for k in rows if not k.startswith("pelvis")]
     return names, np.vstack([rows[n] for n in names])
+
+
+def opensim_speeds(sol, step: float = 1e-6) -> np.ndarray:
+    """The time derivatives (rad/s, m/s) of ``opensim_coordinates(sol, sol.states)``, row for row: the coordinates'
+    central difference along the motion's own direction (q, xp) + h (qd, vp), ``step`` h in s: second order, so
+    round-off (~1e-10) is the error at 1e-6 s, for every mapping, the sagittal pelvis read from the HAT frame
+    included."""
+    n_q = sol.ocp.model.n_q
+    xp_m, vp_m_s = sol.ocp.platform[0], sol.ocp.platform[1]
+    ahead, behind = np.array(sol.states, float), np.array(sol.states, float)
+    ahead[:n_q] += step * sol.states[n_q:2 * n_q]
+    behind[:n_q] -= step * sol.states[n_q:2 * n_q]
+    _, plus = opensim_coordinates(sol, ahead, xp_m + step * vp_m_s)
+    _, minus = opensim_coordinates(sol, behind, xp_m - step * vp_m_s)
+    return (plus - minus) / (2 * step)
 
 
 _JOINT_OF = {"pelvis": "ground_pelvis", "hip_": "hip", "knee_angle": "knee", "ankle_angle": "ankle",
