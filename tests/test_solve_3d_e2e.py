@@ -53,6 +53,36 @@ def test_3d_sideways_case_with_independent_legs(tmp_path):
     assert np.abs(soleus_r - soleus_l).max() > 1e-3  # not tied together
     _result_files(folder)
     assert (folder / "index.html").is_file() and (folder / "motion.gif").stat().st_size > 10_000
+    from colloc_balance.opensim.bridge import opensim_available
+    from conftest import SHARED_OSIM
+
+    if opensim_available() and SHARED_OSIM.is_file():  # CI and developer machines: a user's clone has no ../shared
+        _opensim_moves_the_com_as_we_do(folder)
+
+
+def _opensim_moves_the_com_as_we_do(folder):
+    """OpenSim, posing the full gait2392 from states.sto (every coordinate's value and speed), finds the whole-body
+    CoM along the platform's axis, relative to the platform, where trajectories.csv has it, and its velocity
+    (measured 2e-5 cm and 1.6e-3 cm/s apart, against an excursion of centimetres: the 3D model is gait2392's tree)."""
+    from conftest import SHARED_OSIM
+
+    from colloc_balance.opensim.bridge import run_task
+    from colloc_balance.model.schema import load_model
+    from colloc_balance.problem.problem_file import load_problem
+    from colloc_balance.transcription.ocp import directed_model
+
+    out = run_task("sto_kinematics", {"osim": str(SHARED_OSIM), "sto": str(folder / "states.sto")})
+    problem = load_problem(EXAMPLE.parent.parent / "problems" / "3d" / "sideways_right.yaml")
+    axis = np.asarray(directed_model(load_model(problem.model_file), problem.direction_deg).platform_axis)
+    with (folder / "trajectories.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    ours = {k: np.array([float(r[k]) for r in rows]) for k in ("com_x_cm", "com_vel_cm_s", "platform_x_m",
+                                                                  "platform_v_m_s")}
+    along = out["com"] @ axis - ours["platform_x_m"]
+    gap_cm = np.max(np.abs(100 * (along - along[0]) - ours["com_x_cm"]))
+    gap_cm_s = np.max(np.abs(100 * (out["com_velocity"] @ axis - ours["platform_v_m_s"]) - ours["com_vel_cm_s"]))
+    print(f"OpenSim's CoM from states.sto: {gap_cm:.2e} cm, {gap_cm_s:.2e} cm/s from ours")
+    assert gap_cm < 1e-3 and gap_cm_s < 0.02
 
 
 def _feet_are_held(summ):

@@ -239,6 +239,32 @@ def test_run_case_writes_spec_folder(tmp_path, coarse, coarse_checks):
         "docs/reference/outputs.md misses these summary fields or files"
 
 
+@pytest.mark.opensim
+def test_opensim_poses_gait2392_from_states_sto_with_our_com_and_its_velocity(tmp_path, coarse, coarse_checks,
+                                                                             gait2392_osim):
+    """The exported motion, read by OpenSim onto the full gait2392 (every coordinate's value and speed from
+    states.sto): its whole-body CoM relative to the platform moves as ours does (trajectories.csv), and so does its
+    velocity. Measured 0.0024 cm and 0.047 cm/s apart (CoM excursion 2.8 cm, velocity 28 cm/s): the sagittal model
+    lumps the legs about a level ankle axis where gait2392's is oblique (formulation section 3); a wrong sign or a
+    missing speed would be centimetres off."""
+    from colloc_balance.opensim.bridge import run_task
+    from colloc_balance.output.results import write_case
+
+    p, _, sol = coarse
+    write_case(tmp_path, sol, coarse_checks, p.config_hash(), figures=False)
+    folder = tmp_path / "set1_com"
+    out = run_task("sto_kinematics", {"osim": str(gait2392_osim), "sto": str(folder / "states.sto")})
+    with (folder / "trajectories.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    ours = {k: np.array([float(r[k]) for r in rows])
+            for k in ("time_s", "com_x_cm", "com_vel_cm_s", "platform_x_m", "platform_v_m_s")}
+    np.testing.assert_allclose(out["time"], ours["time_s"], rtol=0, atol=1e-9)
+    along = out["com"][:, 0] - ours["platform_x_m"]
+    np.testing.assert_allclose(100 * (along - along[0]), ours["com_x_cm"], rtol=0, atol=0.01)
+    np.testing.assert_allclose(100 * (out["com_velocity"][:, 0] - ours["platform_v_m_s"]), ours["com_vel_cm_s"],
+                               rtol=0, atol=0.2)
+
+
 def _states_sto_holds_values_and_speeds(folder, sol):
     """states.sto: every gait2392 coordinate's value and speed and every activation; the speeds are those of
     trajectories.csv (a leg joint: ours with OpenSim's sign; the pelvis tilt: the HAT's rate), to the files' 10

@@ -12,6 +12,8 @@ Tasks (inputs in the JSON, arrays out in the NPZ, SI units, our coordinate signs
   full_id_3d    osim, coordinates [[ours, OpenSim, sign]], platform_axis, states (N x (3n + 3): q qd qdd xp vp ap,
                 pelvis relative to the platform) -> tau (N x n, ours), platform_force (N), com (N x 3): the
                 full gait2392 with every force disabled, lumbar locked at 0
+  sto_kinematics osim, sto (a states.sto this package wrote) -> time (N), com, com_velocity (N x 3, ground) of the
+                full model posed by every coordinate value and speed in the file (the others at 0)
   curves        grids -> OpenSim DeGrooteFregly2016Muscle curve values and default constants
   moco_dynamics doc (parsed model file), com0_x_m, accel_t/accel_v, points [{t, y, e}] -> state
                 derivatives, weld reactions, CoM, HAT sin of the Moco model (colloc_balance.opensim.moco_model)
@@ -219,6 +221,34 @@ def task_full_id_3d(inp: dict) -> dict:
     return {"tau": np.array(taus), "platform_force": np.array(fps), "com": np.array(coms)}
 
 
+def task_sto_kinematics(inp: dict) -> dict:
+    osim = _osim()
+    model, state = _opened(inp)
+    table = osim.TimeSeriesTable(inp["sto"])
+    labels = list(table.getColumnLabels())
+    cs = model.getCoordinateSet()
+    columns = []  # (column, coordinate, "value" | "speed") of every /jointset/<joint>/<coordinate>/<kind> column
+    for k, label in enumerate(labels):
+        parts = label.split("/")
+        if len(parts) == 5 and parts[1] == "jointset" and parts[4] in ("value", "speed"):
+            columns.append((k, cs.get(parts[3]), parts[4]))
+    coms, vels = [], []
+    for i in range(table.getNumRows()):
+        row = table.getRowAtIndex(i)
+        for c in range(cs.getSize()):
+            cs.get(c).setValue(state, 0.0, False)
+            cs.get(c).setSpeedValue(state, 0.0)
+        for k, coordinate, kind in columns:
+            if kind == "value":
+                coordinate.setValue(state, float(row[k]), False)
+            else:
+                coordinate.setSpeedValue(state, float(row[k]))
+        model.realizeVelocity(state)
+        p, v = model.calcMassCenterPosition(state), model.calcMassCenterVelocity(state)
+        coms.append([p.get(j) for j in range(3)]), vels.append([v.get(j) for j in range(3)])
+    return {"time": np.array(table.getIndependentColumn()), "com": np.array(coms), "com_velocity": np.array(vels)}
+
+
 def task_curves(inp: dict) -> dict:
     osim = _osim()
     mus = osim.DeGrooteFregly2016Muscle()
@@ -254,7 +284,8 @@ def task_moco_solve(inp: dict) -> dict:
     return solve_study(inp)
 
 
-TASKS = {"paths": task_paths, "paths_3d": task_paths_3d, "full_id_3d": task_full_id_3d, "full_com": task_full_com, "reduced_id": task_reduced_id, "curves": task_curves,
+TASKS = {"paths": task_paths, "paths_3d": task_paths_3d, "full_id_3d": task_full_id_3d, "full_com": task_full_com, "reduced_id": task_reduced_id,
+         "sto_kinematics": task_sto_kinematics, "curves": task_curves,
          "moco_dynamics": task_moco_dynamics, "moco_solve": task_moco_solve}
 
 
