@@ -1,6 +1,7 @@
 """Mesh convergence per case: every mesh the loop solved (intervals, shortest interval, iterations, time,
 objective, peaks), the verdict and the estimated remaining error; optionally the check against a solve on
-twice the final mesh (every interval bisected, started from the final optimum carried over) and uniform meshes for contrast.
+twice the final mesh (every interval bisected, started as the loop starts a refined mesh: from the default
+guess under the spline, from the final optimum carried over under free excitations) and uniform meshes for contrast.
 
     python benchmarks/mesh_convergence.py [--cases set2_cond4,set3_high_cond4] [--twice] [--uniform 100,200]
         [--set KEY=VALUE ...] [--json OUT.json] [--from SWEEP_DIR]
@@ -22,6 +23,7 @@ from colloc_balance.transcription.ocp import build_ocp
 from colloc_balance.problem.problem_file import load_problem
 from colloc_balance.problem.dotted import parse_assignment
 from colloc_balance.solver.refinement import PEAK_KEYS, agreement
+from colloc_balance.solver.refinement_rules import refined_start
 from colloc_balance.solver.carry_over import carry_over
 from colloc_balance.transcription.outcomes import peaks
 from colloc_balance.solver.ipopt import Solver
@@ -88,9 +90,12 @@ def main() -> None:
             twice = np.sort(np.r_[nodes, 0.5 * (nodes[:-1] + nodes[1:])])
             t = time.perf_counter()
             fp = problem.with_nodes(twice)
-            focp = build_ocp(fp)
-            fine = Solver(focp, warm=True, print_level=0, mu_init=problem.mesh.convergence.warm_mu_init).solve(
-                fp, carry_over(sol, focp))
+            if refined_start(problem) == "default":  # as the loop solves a refined mesh (the spline's: cold)
+                fine = solve(fp, print_level=0, converge=False)
+            else:
+                focp = build_ocp(fp)
+                fine = Solver(focp, warm=True, print_level=0, mu_init=problem.mesh.convergence.warm_mu_init).solve(
+                    fp, carry_over(sol, focp))
             wall = time.perf_counter() - t
             ok, diffs = agreement({"objective": sol.objective, "peaks": peaks(sol)},
                                   {"objective": fine.objective, "peaks": peaks(fine)}, problem.mesh.convergence)
