@@ -10,8 +10,9 @@ the same to the last bit (set2_cond4, 100 intervals: the same 65 iterations and 
 
 Cache: ``$COLLOC_BALANCE_CACHE`` or ``~/.cache/colloc_balance``, subfolder ``compiled``. Compiler:
 ``$CC`` or the first of cc, gcc, clang on the PATH. A function above ``MAX_INSTRUCTIONS`` stays
-interpreted (the 3D model's Hessian, 1.9 M instructions, is 49 MB of C that gcc was still compiling
-after 12 minutes).
+interpreted (the whole 3D model's Hessian, 1.9 M instructions, is 49 MB of C that gcc was still compiling
+after 12 minutes). The largest compiled is the 3D symmetric half's Hessian, 1.07 M instructions: 28 MB of C,
+10 minutes of gcc -O1 and 6.3 GB of memory once per machine, then 4x faster evaluations.
 """
 from __future__ import annotations
 
@@ -28,7 +29,7 @@ from pathlib import Path
 import casadi as ca
 
 #: Functions with more SX instructions than this are left to CasADi's virtual machine (see above).
-MAX_INSTRUCTIONS = 1_000_000
+MAX_INSTRUCTIONS = 1_200_000
 #: -O1: most of -O2's speed for a fraction of its compile time on this straight-line code; no fused
 #: multiply-adds (GCC contracts a*b+c by default where the processor has them), so that the compiled code
 #: rounds exactly as CasADi's virtual machine does.
