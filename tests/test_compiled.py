@@ -121,7 +121,8 @@ def test_an_unwritable_cache_is_a_clear_error(tmp_path, monkeypatch):
 
 @needs_cc
 def test_two_processes_compile_a_library_once(cache):
-    """Parallel sweep workers meeting the same function: one compiles, the other waits and loads it."""
+    """Parallel sweep workers meeting the same function: one compiles it; the other, if it comes while that runs,
+    evaluates it with CasADi meanwhile (and says so), else loads the library. Both give the same value."""
     import subprocess
     import sys
 
@@ -136,7 +137,26 @@ def test_two_processes_compile_a_library_once(cache):
     outs = [p.communicate(timeout=120)[0] for p in procs]
     assert all(p.returncode == 0 for p in procs), outs
     assert sum(o.count("compiling toy_point") for o in outs) == 1, outs
+    other = next(o for o in outs if "compiling toy_point" not in o)
+    assert other.count("being compiled by another process") <= 1
     assert len({o.splitlines()[-1] for o in outs}) == 1  # the same value from both
+    later = subprocess.run([sys.executable, "-c", script, str(Path(__file__).parent)], capture_output=True,
+                           text=True, timeout=120)
+    assert "compiling" not in later.stdout and "being compiled" not in later.stdout  # built once, then loaded
+
+
+@needs_cc
+def test_a_function_another_process_is_compiling_is_evaluated_meanwhile(cache):
+    fcntl = pytest.importorskip("fcntl")
+    f = _toy_point()
+    lib = comp.cache_dir() / f"{f.name()}_{comp._key(f, comp.find_compiler())}.so"
+    lib.parent.mkdir(parents=True, exist_ok=True)
+    with open(lib.with_suffix(".lock"), "w") as fh:  # another open file: flock treats it as another process's
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        said = []
+        assert comp.compiled(f, log=said.append) is f
+        assert said == ["toy_point: being compiled by another process; evaluated by CasADi until it is built"]
+        assert not lib.exists()
 
 
 @needs_cc

@@ -79,7 +79,12 @@ def compiled(f: ca.Function, log=None) -> ca.Function:
         except OSError as exc:
             raise RuntimeError(f"solver.compile: cannot create the cache folder {lib.parent} ({exc}); point "
                                "COLLOC_BALANCE_CACHE at a writable folder, or set solver.compile: false") from exc
-        with _exclusive(lib.with_suffix(".lock")):  # parallel sweep workers: one compiles, the others wait
+        # parallel sweep workers: one compiles; the others go on with CasADi's evaluation meanwhile (the same
+        # numbers) rather than wait, as the 3D half's Hessian takes minutes, and load the library when next built
+        with _exclusive(lib.with_suffix(".lock")) as held:
+            if not held:
+                say(f"{f.name()}: being compiled by another process; evaluated by CasADi until it is built")
+                return f
             if not lib.is_file():
                 _build(f, n, compiler, lib, say)
     return ca.external(f.name(), str(lib))
@@ -87,17 +92,22 @@ def compiled(f: ca.Function, log=None) -> ca.Function:
 
 @contextlib.contextmanager
 def _exclusive(lock_path: Path):
-    """An exclusive lock on ``lock_path`` (POSIX file lock; where there is none, no lock: at worst two
-    processes compile the same library and the last one replaces it atomically)."""
+    """An exclusive lock on ``lock_path`` if no other process holds it: yields whether it is held (POSIX file
+    lock; where there is none, True without a lock: at worst two processes compile the same library and the
+    last one replaces it atomically)."""
     try:
         import fcntl
     except ImportError:  # pragma: no cover - Windows
-        yield
+        yield True
         return
     with open(lock_path, "w") as fh:
-        fcntl.flock(fh, fcntl.LOCK_EX)
         try:
-            yield
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            yield False
+            return
+        try:
+            yield True
         finally:
             fcntl.flock(fh, fcntl.LOCK_UN)
 
