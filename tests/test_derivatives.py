@@ -79,6 +79,7 @@ def test_structured_derivatives_equal_casadi_on_the_expanded_graph(variant):
     p = _variant(variant)
     plain = build_ocp(replace(p, solver=replace(p.solver, derivatives="expanded")))
     f_ref, g_ref = ca.Function("fg", [plain.nlp["x"], plain.nlp["p"]], [plain.nlp["f"], plain.nlp["g"]])(w, par)
+    # the same arithmetic summed in another order: round-off only
     assert float(f1) == pytest.approx(float(f_ref), rel=1e-13)
     assert _rel(g1, g_ref) < 1e-13
     f_nlp, g_nlp = ca.Function("fg", [ocp.nlp["x"], ocp.nlp["p"]], [ocp.nlp["f"], ocp.nlp["g"]])(w, par)
@@ -131,4 +132,6 @@ def test_both_derivative_modes_take_the_same_ipopt_iterates():
         assert (ocp.derivatives is None) == (mode == "expanded")
         objs.append(Solver(ocp, print_level=0).solve().history["obj"])
     assert len(objs[0]) == len(objs[1]) == 6
+    # the same iterates up to round-off: the two forms sum the derivatives in another order, and six Newton steps
+    # carry those last bits along (1e-9 is far below any step's change)
     np.testing.assert_allclose(objs[0], objs[1], rtol=1e-9)

@@ -44,6 +44,8 @@ def test_trace_loader(tmp_path, ramp):
     tr = pert.load_trace(f)
     xt, vt, at = tr.evaluate(np.linspace(0.01, 1.4, 300))
     x2, v2, a2 = ramp.evaluate(np.linspace(0.01, 1.4, 300))
+    # a cubic spline through 1 ms samples: its error is O(h^4) in x and O(h^3) in v, well under these; the bounds
+    # are what a measured trace needs (0.1 um, 0.1 mm/s)
     np.testing.assert_allclose(xt, x2, atol=1e-7)
     np.testing.assert_allclose(vt, v2, atol=1e-4)
     np.testing.assert_allclose(at, a2, atol=0.05)  # spline second derivative of 1 ms samples
