@@ -90,8 +90,8 @@ def test_killed_sweep_resumes_without_loss(tmp_path):
         assert a["config_hash"] == b["config_hash"]
         # the same optimum; not bit-identical, as MUMPS's multithreaded BLAS may sum in another order
         assert a["solver"]["objective"] == pytest.approx(b["solver"]["objective"], rel=1e-9)
-        # the peaks are read off the interpolant between points, where a round-off change in the solution can move
-        # the maximum's location and so its value more than the objective's: 1e-6
+        # the objective is stationary at the optimum, so two optima a little apart agree in it to second order;
+        # the peaks move to first order with the trajectory: 1e-6
         assert a["peaks"] == pytest.approx(b["peaks"], rel=1e-6, abs=1e-9)
     rows = (out / "sweep.csv").read_text().splitlines()
     assert len(rows) == 3
