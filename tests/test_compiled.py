@@ -137,8 +137,6 @@ def test_two_processes_compile_a_library_once(cache):
     outs = [p.communicate(timeout=120)[0] for p in procs]
     assert all(p.returncode == 0 for p in procs), outs
     assert sum(o.count("compiling toy_point") for o in outs) == 1, outs
-    other = next(o for o in outs if "compiling toy_point" not in o)
-    assert other.count("being compiled by another process") <= 1
     assert len({o.splitlines()[-1] for o in outs}) == 1  # the same value from both
     later = subprocess.run([sys.executable, "-c", script, str(Path(__file__).parent)], capture_output=True,
                            text=True, timeout=120)
@@ -151,12 +149,24 @@ def test_a_function_another_process_is_compiling_is_evaluated_meanwhile(cache):
     f = _toy_point()
     lib = comp.cache_dir() / f"{f.name()}_{comp._key(f, comp.find_compiler())}.so"
     lib.parent.mkdir(parents=True, exist_ok=True)
-    with open(lib.with_suffix(".lock"), "w") as fh:  # another open file: flock treats it as another process's
+    with open(comp.cache_dir() / "build.lock", "a") as fh:  # another open file: flock treats it as another process's
         fcntl.flock(fh, fcntl.LOCK_EX)
         said = []
         assert comp.compiled(f, log=said.append) is f
-        assert said == ["toy_point: being compiled by another process; evaluated by CasADi until it is built"]
-        assert not lib.exists()
+        assert len(said) == 1 and "another process is compiling" in said[0] and not lib.exists()
+    assert comp.compiled(f, log=said.append) is not f and lib.is_file()  # the lock free: built and loaded
+
+
+@needs_cc
+def test_a_compiler_that_fails_leaves_the_function_to_casadi(cache, tmp_path, monkeypatch):
+    failing = tmp_path / "cc"
+    failing.write_text("#!/bin/sh\necho 'cc1: out of memory' >&2\nexit 1\n")
+    failing.chmod(0o755)
+    monkeypatch.setenv("CC", str(failing))
+    f = _toy_point()
+    said = []
+    assert comp.compiled(f, log=said.append) is f
+    assert "failed (exit status 1; out of memory?)" in said[-1] and "cc1: out of memory" in said[-1]
 
 
 @needs_cc

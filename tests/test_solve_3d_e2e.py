@@ -13,6 +13,7 @@ import csv
 import json
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -58,6 +59,8 @@ def test_3d_sideways_case_with_independent_legs(tmp_path):
 
     if opensim_available() and SHARED_OSIM.is_file():  # CI and developer machines: a user's clone has no ../shared
         _opensim_moves_the_com_as_we_do(folder)
+    else:  # shown in the test summary, as a skip would be, without skipping the checks above
+        warnings.warn(f"OpenSim's reading of states.sto not checked: needs the opensim package and {SHARED_OSIM}")
 
 
 def _opensim_moves_the_com_as_we_do(folder):

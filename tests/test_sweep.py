@@ -54,6 +54,22 @@ def test_bad_sweep_files(tmp_path):
         load_sweep(f)
 
 
+def test_a_summary_that_is_not_a_finished_result_is_not_done(tmp_path):
+    """Truncated JSON, JSON that is no object, bytes that are not text, another configuration's hash: not done,
+    and no error (the case is solved again)."""
+    from colloc_balance.problem.problem_file import load_problem
+    from colloc_balance.studies.sweep import is_done
+
+    problem = load_problem(Path(__file__).resolve().parent.parent / "problems" / "set1_trunk.yaml")
+    folder = tmp_path / problem.case
+    folder.mkdir()
+    for content in (b'{"config_hash": ', b"[]", b"null", b"\xff\xfe", json.dumps({"config_hash": "x"}).encode()):
+        (folder / "summary.json").write_bytes(content)
+        assert not is_done(tmp_path, problem, need_solution=False), content
+    (folder / "summary.json").write_text(json.dumps({"config_hash": problem.config_hash()}))
+    assert is_done(tmp_path, problem, need_solution=False)
+
+
 def test_flatten():
     assert flatten({"a": {"b": 1, "c": {"d": 2}}, "e": 3}) == {"a.b": 1, "a.c.d": 2, "e": 3}
 

@@ -124,9 +124,9 @@ def opensim_coordinates(sol, states: np.ndarray, platform_x_m: np.ndarray | None
 
 def opensim_speeds(sol, step: float = 1e-6) -> np.ndarray:
     """The time derivatives (rad/s, m/s) of ``opensim_coordinates(sol, sol.states)``, row for row: the coordinates'
-    central difference along the motion's own direction (q, xp) + h (qd, vp), ``step`` h in s: second order, so
-    round-off (~1e-10) is the error at 1e-6 s, for every mapping, the sagittal pelvis read from the HAT frame
-    included."""
+    central difference along the motion's own direction (q, xp) + h (qd, vp), ``step`` h in s, for every mapping,
+    the sagittal pelvis read from the HAT frame included. Second order, so round-off (~1e-10) is its error at
+    1e-6 s; a 3D tree rooted at a foot solves its pelvis pose by Newton to 1e-12, so there up to ~5e-7."""
     n_q = sol.ocp.model.n_q
     xp_m, vp_m_s = sol.ocp.platform[0], sol.ocp.platform[1]
     ahead, behind = np.array(sol.states, float), np.array(sol.states, float)

@@ -115,9 +115,12 @@ def run_population(path: str | Path, out: str | Path, workers: int = 1, interval
                                     only_named_by=f"{pop.file}: cases")
     csv_path = write_population_csv(out / "population.csv", pop, results)
     log(f"wrote {csv_path}")
-    figures = make_variants_report([out / s.name for s in pop.subjects], out / "report", log=log)
-    cases = {f"{s.name}/{c}": out / s.name / c for s in pop.subjects for c in sorted(
-        p.name for p in (out / s.name).iterdir() if (p / "summary.json").is_file())} if out.is_dir() else {}
+    # the page and the side-by-side report show what this population's configurations gave: a subject whose
+    # every case crashed has nothing to show, and a summary another configuration left is not shown
+    solved = {s.name: sorted(r["case"] for r in results[s.name] if "peaks" in r) for s in pop.subjects}
+    shown = [s for s in pop.subjects if solved[s.name]]
+    figures = make_variants_report([out / s.name for s in shown], out / "report", log=log) if shown else []
+    cases = {f"{s.name}/{c}": out / s.name / c for s in shown for c in solved[s.name]}
     page = write_study_page(out, f"Population {Path(path).name}", cases=cases, figures=figures)
     log(f"wrote {page}")
     return results

@@ -45,9 +45,10 @@ def is_done(out: Path, problem: Problem, need_solution: bool = True) -> bool:
     if not f.is_file() or (need_solution and not (out / problem.case / "solution.npz").is_file()):
         return False
     try:
-        return json.loads(f.read_text()).get("config_hash") in problem.known_hashes()
-    except (json.JSONDecodeError, OSError):
+        summ = json.loads(f.read_text())
+    except (ValueError, OSError):  # truncated JSON, bytes that are not text
         return False
+    return isinstance(summ, dict) and summ.get("config_hash") in problem.known_hashes()
 
 
 def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str = "both",
@@ -198,7 +199,9 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
         log(f"resuming: {len(status)} case(s) already finished with the same configuration")
     ex = DaskBackend(scheduler, workers) if backend == "dask" else LocalBackend(workers)
     options = CaseOptions(starts, multistart, first_mesh, print_level)
-    tally = {"failed": 0, "done_before": len(status), "t0": time.perf_counter()}
+    for name in status:  # finished with this configuration: an earlier run's crash of it is history
+        _forget_error(out, name)
+    tally = {"failed": 0, "done_before": len(status), "t0": time.perf_counter(), "recorded": {}}
     finished_cleanly = False
     try:
         _run_pending(cases, shown, out, status, ex, options, tally, log)
@@ -216,7 +219,8 @@ def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: in
     _progress(sum(v == "done" for v in status.values()), 0, tally["failed"], len(cases), tally["t0"], log,
               tally["done_before"])
     done = _write_sweep_outputs(path, out, shown, log)
-    return [done.get(c.problem.case) or crash_record(out, c.problem.case) for c in cases]
+    recorded = tally["recorded"]  # what this run's cases returned, whatever is on disk now
+    return [recorded.get(n) or done.get(n) or crash_record(out, n) for n in (c.problem.case for c in cases)]
 
 
 def crash_record(out: Path, name: str) -> dict:
@@ -267,7 +271,7 @@ def _run_pending(cases: list[SweepCase], shown: list[SweepCase], out: Path, stat
             continue
         for fut in finished:
             name = running.pop(fut)
-            tally["failed"] += _record_result(fut, name, out, status, log)
+            tally["failed"] += _record_result(fut, name, out, status, log, tally["recorded"])
             write_sweep_csv(out, shown)
             last = -1.0
 
@@ -286,9 +290,9 @@ def _submit_ready(pending: list[SweepCase], running: dict, status: dict, ex, out
         pending.remove(c)
 
 
-def _record_result(fut, name: str, out: Path, status: dict, log) -> int:
-    """Record one ended case in ``status`` and the log; 1 when it failed (crashed or not solved), else 0. A failure
-    to write the output folder stops the sweep."""
+def _record_result(fut, name: str, out: Path, status: dict, log, recorded: dict) -> int:
+    """Record one ended case in ``status``, its summary in ``recorded`` and a log line; 1 when it failed (crashed or
+    not solved), else 0. A failure to write the output folder stops the sweep."""
     try:
         summ = fut.result()
     except Exception as exc:  # a crashed case is recorded, the sweep goes on ...
@@ -300,9 +304,18 @@ def _record_result(fut, name: str, out: Path, status: dict, log) -> int:
         _record_failure(out, name, exc, log)
         return 1
     status[name] = "done"
-    (out / f"{name}.error.txt").unlink(missing_ok=True)  # an earlier run's crash of this case is history now
+    recorded[name] = summ
+    _forget_error(out, name)
     log(_case_line(name, summ))
     return 0 if summ["solver"]["success"] else 1
+
+
+def _forget_error(out: Path, name: str) -> None:
+    """Remove ``OUT/<case>.error.txt`` of a case now finished (a file that will not go is only a stale note)."""
+    try:
+        (out / f"{name}.error.txt").unlink(missing_ok=True)
+    except OSError:
+        pass
 
 
 def _case_line(name: str, summ: dict) -> str:

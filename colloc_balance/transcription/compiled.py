@@ -12,7 +12,8 @@ Cache: ``$COLLOC_BALANCE_CACHE`` or ``~/.cache/colloc_balance``, subfolder ``com
 ``$CC`` or the first of cc, gcc, clang on the PATH. A function above ``MAX_INSTRUCTIONS`` stays
 interpreted (the whole 3D model's Hessian, 1.9 M instructions, is 49 MB of C that gcc was still compiling
 after 12 minutes). The largest compiled is the 3D symmetric half's Hessian, 1.07 M instructions: 28 MB of C,
-10 minutes of gcc -O1 and 6.3 GB of memory once per machine, then 4x faster evaluations.
+10 minutes of gcc -O1 CPU and 6.3 GB of memory once per machine (with its Jacobian, about 12), then 4x faster
+evaluations. One library is built at a time; a compiler that fails leaves that function to CasADi.
 """
 from __future__ import annotations
 
@@ -79,32 +80,43 @@ def compiled(f: ca.Function, log=None) -> ca.Function:
         except OSError as exc:
             raise RuntimeError(f"solver.compile: cannot create the cache folder {lib.parent} ({exc}); point "
                                "COLLOC_BALANCE_CACHE at a writable folder, or set solver.compile: false") from exc
-        # parallel sweep workers: one compiles; the others go on with CasADi's evaluation meanwhile (the same
-        # numbers) rather than wait, as the 3D half's Hessian takes minutes, and load the library when next built
-        with _exclusive(lib.with_suffix(".lock")) as held:
-            if not held:
-                say(f"{f.name()}: being compiled by another process; evaluated by CasADi until it is built")
+        # one build at a time in the cache (the 3D half's Hessian needs 6.3 GB); parallel sweep workers that meet
+        # a build go on with CasADi's evaluation meanwhile (the same numbers) rather than wait minutes, and load
+        # the library when they next build the NLP
+        with _exclusive(cache_dir() / "build.lock") as held:
+            if not held and not lib.is_file():
+                say(f"{f.name()}: another process is compiling into {lib.parent}; evaluated by CasADi until the "
+                    "next mesh")
                 return f
-            if not lib.is_file():
-                _build(f, n, compiler, lib, say)
+            if not lib.is_file() and not _build(f, n, compiler, lib, say):
+                return f
     return ca.external(f.name(), str(lib))
 
 
 @contextlib.contextmanager
 def _exclusive(lock_path: Path):
-    """An exclusive lock on ``lock_path`` if no other process holds it: yields whether it is held (POSIX file
-    lock; where there is none, True without a lock: at worst two processes compile the same library and the
-    last one replaces it atomically)."""
+    """An exclusive lock on ``lock_path`` unless another process holds it: yields False then, else True. Where
+    there is no lock to take (no POSIX file locks, a lock file this user cannot open, a file system without
+    locks) it yields True without one: at worst two processes compile the same library, and the last one
+    replaces it atomically."""
     try:
         import fcntl
     except ImportError:  # pragma: no cover - Windows
         yield True
         return
-    with open(lock_path, "w") as fh:
+    try:
+        fh = open(lock_path, "a")
+    except OSError:
+        yield True
+        return
+    with fh:
         try:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             yield False
+            return
+        except OSError:  # ENOLCK and the like: no locking here
+            yield True
             return
         try:
             yield True
@@ -112,8 +124,9 @@ def _exclusive(lock_path: Path):
             fcntl.flock(fh, fcntl.LOCK_UN)
 
 
-def _build(f: ca.Function, n: int, compiler: str, lib: Path, say) -> None:
-    """Generate ``f``'s C and compile it into ``lib`` (atomically)."""
+def _build(f: ca.Function, n: int, compiler: str, lib: Path, say) -> bool:
+    """Generate ``f``'s C and compile it into ``lib`` (atomically); False, having said why, when the compiler
+    fails (the 3D half's Hessian needs 6.3 GB: a compiler killed for memory), so that CasADi evaluates it."""
     name = lib.stem
     say(f"compiling {f.name()} ({n:,} instructions) once for this model, into {lib.parent}")
     t0 = time.perf_counter()
@@ -125,7 +138,10 @@ def _build(f: ca.Function, n: int, compiler: str, lib: Path, say) -> None:
         built = Path(tmp) / lib.name
         run = subprocess.run([compiler, *FLAGS, str(source), "-o", str(built)], capture_output=True, text=True)
         if run.returncode != 0:
-            raise RuntimeError(f"compiling {f.name()} with {compiler} failed:\n{run.stderr[-2000:]}\n"
-                               "set solver.compile: false to evaluate it without compiling")
+            how = f"killed by signal {-run.returncode}" if run.returncode < 0 else f"exit status {run.returncode}"
+            say(f"compiling {f.name()} with {compiler} failed ({how}; out of memory?):\n{run.stderr[-2000:]}\n"
+                f"{f.name()} is evaluated by CasADi instead (the same numbers, slower)")
+            return False
         os.replace(built, lib)  # atomic: a reader never sees half a library
     say(f"compiled {f.name()} in {time.perf_counter() - t0:.0f} s")
+    return True
