@@ -41,14 +41,18 @@ def is_done(out: Path, problem: Problem, need_solution: bool = True) -> bool:
     ``need_solution``, its solution.npz. A sweep asks for the summary alone: a table built over several machines
     keeps only the summaries, and a case warm-started from such a neighbour starts from the default guess alone,
     and says so."""
-    f = out / problem.case / "summary.json"
-    if not f.is_file() or (need_solution and not (out / problem.case / "solution.npz").is_file()):
+    if need_solution and not (out / problem.case / "solution.npz").is_file():
         return False
+    return finished_summary(out, problem) is not None
+
+
+def finished_summary(out: Path, problem: Problem) -> dict | None:
+    """``out/<case>/summary.json`` read, when it is a finished result of exactly this configuration; else None."""
     try:
-        summ = json.loads(f.read_text())
-    except (ValueError, OSError):  # truncated JSON, bytes that are not text
-        return False
-    return isinstance(summ, dict) and summ.get("config_hash") in problem.known_hashes()
+        summ = json.loads((out / problem.case / "summary.json").read_text())
+    except (ValueError, OSError):  # absent, truncated JSON, bytes that are not text
+        return None
+    return summ if isinstance(summ, dict) and summ.get("config_hash") in problem.known_hashes() else None
 
 
 def _solve_case(problem: Problem, out: str, guess_dir: str | None, starts: str = "both",
@@ -107,10 +111,11 @@ def flatten(summ: dict, prefix: str = "") -> dict:
     return out
 
 
-def write_sweep_csv(out: Path, cases: list[SweepCase]) -> Path:
+def write_sweep_csv(out: Path, cases: list[SweepCase], done: dict[str, dict] | None = None) -> Path:
     """``OUT/sweep.csv``: one flattened row per case of ``cases`` finished with its current configuration (a
-    summary left by another configuration is not this sweep's result)."""
-    rows = [flatten(json.loads((out / name / "summary.json").read_text())) for name in finished_cases(out, cases)]
+    summary left by another configuration is not this sweep's result); ``done``: those summaries, if read already
+    (``finished_summaries``)."""
+    rows = [flatten(s) for s in (finished_summaries(out, cases) if done is None else done).values()]
     keys: list[str] = []
     for r in rows:
         keys += [k for k in r if k not in keys]
@@ -168,7 +173,14 @@ def _record_failure(out: Path, name: str, exc: BaseException, log) -> None:
 
 def finished_cases(out: str | Path, cases: list[SweepCase]) -> list[str]:
     """Cases of ``cases`` whose finished result of the same configuration is in ``out``."""
-    return [c.problem.case for c in cases if is_done(Path(out), c.problem, need_solution=False)]
+    return list(finished_summaries(Path(out), cases))
+
+
+def finished_summaries(out: Path, cases: list[SweepCase]) -> dict[str, dict]:
+    """The summaries of the cases of ``cases`` (in their order) whose finished result of the same configuration is
+    in ``out``, each file read once."""
+    found = ((c.problem.case, finished_summary(out, c.problem)) for c in cases)
+    return {name: summ for name, summ in found if summ is not None}
 
 
 def run_sweep(path: str | Path, out: str | Path, workers: int = 1, intervals: int | None = None,
@@ -332,8 +344,8 @@ def _case_line(name: str, summ: dict) -> str:
 def _write_sweep_outputs(path, out: Path, cases: list[SweepCase], log) -> dict[str, dict]:
     """sweep.csv, the peaks figure and the sweep's page of the finished cases of ``cases``; their summaries by
     case."""
-    csv_path = write_sweep_csv(out, cases)
-    done = {n: json.loads((out / n / "summary.json").read_text()) for n in finished_cases(out, cases)}
+    done = finished_summaries(out, cases)
+    csv_path = write_sweep_csv(out, cases, done)
     figures = [figure_peaks(done, out / "peaks.png")] if done else []
     page = write_study_page(out, f"Sweep {Path(path).name}", cases={n: out / n for n in done}, figures=figures)
     log(f"wrote {csv_path} and {page}")

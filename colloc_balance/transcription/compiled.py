@@ -83,7 +83,7 @@ def compiled(f: ca.Function, log=None) -> ca.Function:
         # one build at a time in the cache (the 3D half's Hessian needs 6.3 GB); parallel sweep workers that meet
         # a build go on with CasADi's evaluation meanwhile (the same numbers) rather than wait minutes, and load
         # the library when they next build the NLP
-        with _exclusive(cache_dir() / "build.lock") as held:
+        with _exclusive(lib.parent / "build.lock") as held:
             if not held and not lib.is_file():
                 say(f"{f.name()}: another process is compiling into {lib.parent}; evaluated by CasADi until the "
                     "next mesh")
