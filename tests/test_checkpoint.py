@@ -20,9 +20,10 @@ PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 
 @pytest.fixture(scope="module")
 def small():
-    """set1_trunk on 12 intervals with loose tolerances and two refinements at most (12 -> ~24 -> ~34 intervals,
-    ~15 s a loop): small enough to run the loop three times in CI."""
-    p = load_problem(PROBLEMS / "set1_trunk.yaml").with_intervals(12)
+    """set1_trunk on 6 intervals with tolerances no two meshes meet and two refinements at most (6 -> 12 -> 24
+    intervals, every interval halved, ~10 s a loop): small enough to run the loop several times in CI. The
+    answers are coarse; what is tested is that an interrupted loop ends exactly where the whole one ends."""
+    p = load_problem(PROBLEMS / "set1_trunk.yaml").with_intervals(6)
     conv = Convergence(enabled=True, objective_rel_tol=1e-9, peak_deg_tol=1e-9, peak_cm_tol=1e-9, max_rounds=2)
     return replace(p, mesh=replace(p.mesh, convergence=conv))
 
@@ -81,11 +82,14 @@ def test_an_interrupted_mesh_loop_resumes_at_its_last_saved_mesh_and_ends_where_
 
 
 @pytest.mark.slow(seconds=25)
-def test_a_spline_loop_resumes_from_its_state_alone_when_its_vectors_were_not_copied(small, whole, tmp_path):
+def test_a_spline_loop_resumes_from_its_state_alone_when_its_vectors_were_not_copied(small, tmp_path):
     """A checkpoint's state.json copied to another machine without the vectors (as the reference tables keep their
     unfinished cases): every interval is halved and each refined mesh starts from the default guess, so the loop
     goes on from the recorded nodes and solves what the whole loop solved."""
     one_round = replace(small, mesh=replace(small.mesh, convergence=replace(small.mesh.convergence, max_rounds=1)))
+    # its own uninterrupted loop (6 -> 12 intervals, a few seconds), not the ``whole`` fixture: the fixture would be
+    # solved a second time on whichever other test worker ran this test
+    whole = solve_converged(one_round, print_level=0, log=lambda *a: None)
     ck = Checkpoint(tmp_path / "ck", "key", vectors_optional=True)
     with pytest.raises(_Interrupt):  # stopped right after round 1 was solved: the first mesh is what was saved
         solve_converged(one_round, print_level=0, log=_interrupt_at(2), checkpoint=ck)
@@ -97,7 +101,8 @@ def test_a_spline_loop_resumes_from_its_state_alone_when_its_vectors_were_not_co
     assert "resuming the mesh loop" in lines[0] and "vectors are not in the checkpoint" in lines[1]
     assert resumed.mesh_convergence["resumed_after_mesh"] == 0
     # the first two meshes of the whole loop, to the last bit of every objective and peak
-    assert _strip_times(resumed.mesh_convergence["history"]) == _strip_times(whole.mesh_convergence["history"][:2])
+    assert _strip_times(resumed.mesh_convergence["history"]) == _strip_times(whole.mesh_convergence["history"])
+    assert resumed.objective == whole.objective and np.array_equal(resumed.w, whole.w)
 
     # a loop that had ended on a mesh whose vectors are gone: that mesh is solved again, from the default guess as
     # it was, to the same optimum
@@ -270,7 +275,8 @@ def test_the_reference_tables_unfinished_cases_resume_from_their_committed_state
 def test_a_loop_that_ends_on_agreement_saves_the_mesh_it_ends_on(small, tmp_path):
     """A process killed after the loop's verdict but before the case was written resumes with the final mesh, not the
     one before it."""
-    loose = Convergence(enabled=True, objective_rel_tol=1.0, peak_deg_tol=100.0, peak_cm_tol=100.0, max_rounds=2)
+    # tolerances any two meshes meet (6 and 12 intervals differ ~10x in objective and by 25 deg in a peak)
+    loose = Convergence(enabled=True, objective_rel_tol=1e3, peak_deg_tol=1e3, peak_cm_tol=1e3, max_rounds=2)
     agreeing = replace(small, mesh=replace(small.mesh, convergence=loose))
     done = solve_converged(agreeing, print_level=0, log=lambda *a: None, checkpoint=Checkpoint(tmp_path / "ck", "k"))
     assert done.mesh_convergence["converged"] and len(done.mesh_convergence["history"]) == 2

@@ -67,11 +67,16 @@ def test_warm_resolve_stays_at_the_optimum(coarse):
 
 
 def test_new_weights_reuse_the_nlp(coarse):
+    """Another weighting solved on the same NLP object (its weights are parameters), started primal-dual from this
+    optimum as a sweep's continuation does (103 iterations measured; from the primal point alone it took 237)."""
     p, ocp, sol = coarse
-    solver = Solver(ocp, print_level=0)
+    solver = Solver(ocp, warm=True, print_level=0)
     other = solver.solve(p.with_weights(k_theta=100.0), guess=sol)
-    assert other.success
-    assert other.terms["trunk"] > 0
+    assert other.success and other.ocp is ocp
+    assert sol.terms["trunk"] == 0.0 and other.terms["trunk"] > 0  # set1_com has no trunk term; 100 gives one
+    from colloc_balance.transcription.outcomes import peaks
+
+    assert peaks(other)["trunk_deg"] < peaks(sol)["trunk_deg"]  # the trunk is now priced: it leans less
 
 
 def test_a_start_of_another_mesh_is_refused_not_dropped(coarse):

@@ -192,21 +192,23 @@ def test_the_half_nlp_read_on_the_whole_model_is_the_whole_nlp_at_the_mirrored_p
     np.testing.assert_allclose(whole.q, half_ocp.half.expand_q @ sol.q)
 
 
-@pytest.fixture(scope="module", params=["set1_com", "set1_trunk"])
-def half_optimum(request):
-    """The half model's optimum on 8 intervals (free excitations: the spline's knots are closer than that mesh)."""
+@pytest.mark.slow(seconds=60)
+@pytest.mark.parametrize("case", ["set1_com", "set1_trunk"])
+def test_the_half_optimum_is_an_optimum_of_the_whole_model_and_reads_on_it_symmetric(case):
+    """The half model's optimum on 8 intervals (free excitations: the spline's knots are closer than that mesh),
+    read on the whole model. One test per case, so that each optimum is solved once whichever worker runs it."""
     from colloc_balance.problem.problem_file import load_problem
     from colloc_balance.solver.solve import solve
 
-    problem = load_problem(PROBLEMS / f"{request.param}.yaml", {"mesh.convergence.enabled": False,
-                                                                "excitation.parameterisation": "mesh"})
+    problem = load_problem(PROBLEMS / f"{case}.yaml", {"mesh.convergence.enabled": False,
+                                                       "excitation.parameterisation": "mesh"})
     whole = solve(problem.with_intervals(8), print_level=0)
     assert whole.success, whole.status
-    return whole
+    _meets_the_whole_models_kkt_conditions(whole)
+    _reads_symmetric_with_its_feet_held(whole)
 
 
-@pytest.mark.slow(seconds=120)
-def test_the_half_optimum_meets_the_whole_models_kkt_conditions(half_optimum):
+def _meets_the_whole_models_kkt_conditions(sol):
     """At the mirrored half optimum, with the half's multipliers mirrored, the whole NLP's Lagrangian gradient
     vanishes on the lateral pelvis variables (to rounding, 1e-9 of the objective's gradient) and on every other
     variable to the left paths' fits (measured 5e-5 of it on set1_com; limit 1e-3); the whole reading's cost is the
@@ -214,7 +216,7 @@ def test_the_half_optimum_meets_the_whole_models_kkt_conditions(half_optimum):
     from colloc_balance.solver.local_sensitivity import _derivative_functions, _sparse
     from colloc_balance.solver.whole_model import variable_map, whole_multipliers
 
-    whole, half = half_optimum, half_optimum.reduced
+    whole, half = sol, sol.reduced
     assert half is not None and half.ocp.half is not None and whole.ocp.half is None
     assert whole.objective == pytest.approx(half.objective, rel=1e-9)
     lam_g, lam_x = whole_multipliers(half, whole.ocp)
@@ -231,13 +233,12 @@ def test_the_half_optimum_meets_the_whole_models_kkt_conditions(half_optimum):
     assert np.abs(rh).max() <= 1e-5 * np.abs(gh).max()
 
 
-@pytest.mark.slow(seconds=60)
-def test_the_whole_reading_is_symmetric_and_its_feet_held(half_optimum):
+def _reads_symmetric_with_its_feet_held(sol):
     """Read on the whole model: every left coordinate its right mate, the lateral pelvis coordinates 0, the feet
     reactions mirrored, and the feet constraints met as on the half (its residual rows are the right foot's twice)."""
     from colloc_balance.transcription.outcomes import peaks_3d
 
-    whole, half = half_optimum, half_optimum.reduced
+    whole, half = sol, sol.reduced
     coords = list(whole.ocp.model.coordinates)
     for c in ("pelvis_tz", "pelvis_list", "pelvis_rotation"):
         assert np.abs(whole.q[coords.index(c)]).max() == 0.0
