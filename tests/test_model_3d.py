@@ -197,9 +197,11 @@ def test_3d_problem_files(model3d):
 
 @pytest.mark.slow(seconds=55)
 def test_import_3d_reproduces_shipped_model(gait2392_osim, tmp_path):
+    """On two BLAS/OpenMP threads (the sagittal import in test_opensim_checks.py runs on one): the shipped file."""
     out = tmp_path / "again3d.yaml"
+    env = {**UNPINNED_ENV, "OMP_NUM_THREADS": "2", "OPENBLAS_NUM_THREADS": "2"}
     proc = subprocess.run([sys.executable, "-m", "colloc_balance.cli", "import-osim", str(gait2392_osim),
-                           "--reduction", "3d", "--out", str(out)], capture_output=True, text=True, env=UNPINNED_ENV)
+                           "--reduction", "3d", "--out", str(out)], capture_output=True, text=True, env=env)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "MISSES TARGET" not in proc.stdout
     assert_same_model_file(out.read_text(), MODEL_3D.read_text())

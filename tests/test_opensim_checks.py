@@ -47,24 +47,19 @@ def test_check_model_passes(gait2392_osim, capsys):
     assert "PASS" in capsys.readouterr().out
 
 
-@pytest.mark.slow
-def test_import_reproduces_shipped_model_with_any_thread_count(gait2392_osim, tmp_path):
-    """Two imports side by side, with one and with two BLAS/OpenMP threads, write the same file byte for byte; it
-    equals the shipped one (``assert_same_model_file``: byte for byte, or a warning and 1e-11 where OpenSim's own
-    numbers differ on this CPU)."""
+@pytest.mark.slow(seconds=30)
+def test_import_reproduces_shipped_model_on_one_thread(gait2392_osim, tmp_path):
+    """An import with one BLAS/OpenMP thread writes the shipped file (``assert_same_model_file``: byte for byte, or a
+    warning and 1e-11 where OpenSim's own numbers differ on this CPU). The 3D import (test_model_3d.py) runs on two
+    threads against its shipped file: between them both thread counts are checked against what was committed, one
+    import each (an import is ~25 s of OpenSim's moment arms)."""
     import subprocess
     import sys
 
-    procs = {}
-    for n in (1, 2):  # own processes: opensim and casadi cannot share one
-        env = {**UNPINNED_ENV, "OMP_NUM_THREADS": str(n), "OPENBLAS_NUM_THREADS": str(n)}
-        procs[n] = subprocess.Popen([sys.executable, "-m", "colloc_balance.cli", "import-osim", str(gait2392_osim),
-                                     "--out", str(tmp_path / f"again_{n}.yaml")], stdout=subprocess.PIPE,
-                                    stderr=subprocess.PIPE, text=True, env=env)
-    for n, proc in procs.items():
-        out, err = proc.communicate(timeout=600)
-        assert proc.returncode == 0, err[-2000:]
-        assert "MISSES TARGET" not in out
-    one, two = ((tmp_path / f"again_{n}.yaml").read_text() for n in (1, 2))
-    assert one == two
-    assert_same_model_file(one, SHIPPED_MODEL.read_text())
+    env = {**UNPINNED_ENV, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+    out = tmp_path / "again.yaml"
+    proc = subprocess.run([sys.executable, "-m", "colloc_balance.cli", "import-osim", str(gait2392_osim), "--out",
+                           str(out)], capture_output=True, text=True, env=env, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "MISSES TARGET" not in proc.stdout
+    assert_same_model_file(out.read_text(), SHIPPED_MODEL.read_text())
