@@ -134,6 +134,16 @@ class Reader:
                 raise self.err(_full(path, k), d[k], f"only the keys {sorted(allowed)} here")
 
 
+#: PyYAML's safe loader on libyaml's parser where PyYAML was built with it (the same constructors and implicit
+#: types, so the same values; ~8x faster on the 3D model file).
+SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+def safe_load(text: str):
+    """``yaml.safe_load(text)``, on libyaml's parser when it is there."""
+    return yaml.load(text, Loader=SAFE_LOADER)
+
+
 def read_yaml_mapping(path: str | Path, what: str, error: type[FileKeyError] = FileKeyError,
                       format_id: str | None = None, empty_ok: bool = False) -> dict:
     """The top-level mapping of a YAML file (``what``: "a sweep YAML file", ...), with its ``format`` checked
@@ -142,7 +152,7 @@ def read_yaml_mapping(path: str | Path, what: str, error: type[FileKeyError] = F
     if not path.is_file():
         raise error(path, "<file>", "no such file", f"an existing {what}")
     try:
-        doc = yaml.safe_load(path.read_text())
+        doc = safe_load(path.read_text())
     except UnicodeDecodeError as exc:
         raise error(path, "<file>", "binary data", f"{what} (UTF-8 text)") from exc
     except yaml.YAMLError as exc:

@@ -24,7 +24,7 @@ import yaml
 from colloc_balance.model.digest import text_digest
 from colloc_balance.model.model import (JOINT_TYPES, Body, Contact, Foot, Joint, Model, Muscle, MuscleModelParameters,
                                        PassiveMoment, PathPolynomial, Polynomial1D)
-from colloc_balance.reader import FileKeyError, Reader
+from colloc_balance.reader import FileKeyError, Reader, safe_load
 
 FORMAT_ID = "colloc_balance.model/1"
 
@@ -339,7 +339,7 @@ def load_model(path: str | Path) -> Model:
     except UnicodeDecodeError as exc:
         raise ModelFileError(path, "<file>", "binary data", "a model YAML text file (UTF-8)") from exc
     try:
-        data = yaml.safe_load(text)
+        data = safe_load(text)
     except yaml.YAMLError as exc:
         raise ModelFileError(path, "<yaml>", str(exc).splitlines()[0], "valid YAML") from exc
     return model_from_dict(data, path, text_digest(text))
