@@ -218,10 +218,15 @@ class FeedbackLaw:
         if self.linear:
             return y_scaled
         w = self.control.rectification_width
+        if not isinstance(y_scaled, (ca.MX, ca.SX, ca.DM)):  # every signal at once: the replay calls this per step
+            z = np.asarray(y_scaled, float)
+            out = np.empty((2 * z.shape[0],) + z.shape[1:])
+            out[0::2], out[1::2] = ramp(z, w), ramp(-z, w)
+            return out
         parts = []
         for i in range(self.n_s):
             parts += [ramp(y_scaled[i, :], w), ramp(-y_scaled[i, :], w)]
-        return ca.vertcat(*parts) if isinstance(y_scaled, (ca.MX, ca.SX, ca.DM)) else np.vstack(parts)
+        return ca.vertcat(*parts)
 
     def direction_slopes(self, y_scaled: np.ndarray) -> np.ndarray:
         """d directions / d z (n_dir x n_s) at one point z (n_s,): per signal r'(+z) and -r'(-z), r' = 0 (z <= 0),
