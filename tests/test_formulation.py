@@ -16,7 +16,8 @@ from colloc_balance.verify.checks import feet_report
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 FIXED_MESH = {"mesh.convergence.enabled": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
-INTERVALS = 20
+INTERVALS = 10  # 0.15 s intervals: the free optimum goes 135 N and 0.059 beyond the band and the cone set below
+BAND_N = 250.0  # the vertical-force band of the constrained solve (N about body weight)
 
 
 def test_volume_weights_sum_to_the_muscle_count(model):
@@ -51,7 +52,7 @@ def free_and_constrained():
     """set1_com on a coarse mesh, without and with tight feet-in-place constraints."""
     p = load_problem(PROBLEMS / "set1_com.yaml", FIXED_MESH).with_intervals(INTERVALS)
     free = Solver(build_ocp(p), print_level=0).solve()
-    tight = replace(p, support=Support(vertical_force_band_N=300.0, friction_coefficient=0.4))
+    tight = replace(p, support=Support(vertical_force_band_N=BAND_N, friction_coefficient=0.4))
     constrained = Solver(build_ocp(tight), print_level=0).solve()
     return free, constrained
 
@@ -62,15 +63,15 @@ def test_feet_constraints_bind_when_set_tight(free_and_constrained):
     f0, f1 = feet_report(free), feet_report(constrained)
     weight = f0["body_weight_N"]
     # unconstrained, the optimum leaves the band and the friction cone set below ...
-    assert f0["max_vertical_deviation_N"] > 330.0 and f0["max_friction_ratio"] > 0.45
+    assert f0["max_vertical_deviation_N"] > BAND_N + 30.0 and f0["max_friction_ratio"] > 0.45
     # ... constrained, it keeps to them, up to Ipopt's constraint tolerance (1e-6) and bound relaxation: measured
-    # 6e-6 N past the band and 8e-9 past the cone; allowed 1e-5 of body weight (7 mN) and 1e-5
+    # 8e-6 N inside the band's edge and 9e-9 past the cone; allowed 1e-5 of body weight (7 mN) and 1e-5
     tol = 1e-5 * weight
-    assert weight - 300.0 - tol <= f1["fy_min_N"] and f1["fy_max_N"] <= weight + 300.0 + tol
+    assert weight - BAND_N - tol <= f1["fy_min_N"] and f1["fy_max_N"] <= weight + BAND_N + tol
     assert f1["max_friction_ratio"] <= 0.4 + 1e-5
     # and they bind: the band and the cone are reached (to the same tolerances; the free optimum is at least 30 N
     # and 0.05 past them)
-    assert f1["max_vertical_deviation_N"] == pytest.approx(300.0, abs=tol)
+    assert f1["max_vertical_deviation_N"] == pytest.approx(BAND_N, abs=tol)
     assert f1["max_friction_ratio"] == pytest.approx(0.4, abs=1e-5)
     assert constrained.objective > free.objective
 
