@@ -77,25 +77,6 @@ def test_variants_and_population_run_and_report(tmp_path):
     # set2_cond7 alone (a Set 2 case, so the variants' peak plot has a point): variants and populations are under
     # test here, not the walk between cases (test_sweep.py)
     sweep = _mini_sweep(tmp_path, "set2_cond7")
-    base, weak = tmp_path / "base", tmp_path / "weak"
-    r = _cli("sweep", str(sweep), "--out", str(base), "--intervals", INTERVALS, "--set", "mesh.convergence.enabled=false",
-             "--starts", "cold")  # one start a case: variants and populations are under test here, not starts
-    assert r.returncode == 0, r.stdout + r.stderr
-    r = _cli("sweep", str(sweep), "--out", str(weak), "--intervals", INTERVALS, "--starts", "cold",
-             "--set", "model_overrides.strength_scale=0.8", "--set", "mesh.convergence.enabled=false")
-    assert r.returncode == 0, r.stdout + r.stderr
-    rows = {x["case"]: x for x in csv.DictReader((weak / "sweep.csv").open())}
-    assert rows["set2_cond7"]["overrides.model_overrides.strength_scale"] == "0.8"
-    # resumable: the same override again solves nothing
-    r = _cli("sweep", str(sweep), "--out", str(weak), "--intervals", INTERVALS, "--starts", "cold",
-             "--set", "model_overrides.strength_scale=0.8", "--set", "mesh.convergence.enabled=false")
-    assert "resuming: 1 case(s)" in r.stdout
-    r = _cli("report", str(base), str(weak), "--out", str(tmp_path / "cmp"))
-    assert r.returncode == 0, r.stdout + r.stderr
-    table = (tmp_path / "cmp" / "variants.md").read_text()
-    assert "weak (" in table and "model_overrides.strength_scale=0.8" in table and table.count("| set2_cond7 |") == 2
-    assert (tmp_path / "cmp" / "variants_peaks.png").is_file()
-
     pop = tmp_path / "pop.yaml"
     pop.write_text(f"format: colloc_balance.population/1\nsweep: {sweep}\ncases: [set2_cond7]\nsubjects:\n"
                    "  - {name: ref, set: {mesh.convergence.enabled: false}}\n"
@@ -113,6 +94,24 @@ def test_variants_and_population_run_and_report(tmp_path):
     assert (float(prow[0]["min"]), float(prow[0]["max"])) == pytest.approx((min(own.values()), max(own.values())),
                                                                              rel=1e-5)
     assert (tmp_path / "popout" / "report" / "variants.md").is_file()
+
+    # a variant: the same sweep with a model override, compared with the reference subject's folder (a sweep's
+    # folder like any other: the population ran the sweep into it)
+    base, weak = tmp_path / "popout" / "ref", tmp_path / "weak"
+    r = _cli("sweep", str(sweep), "--out", str(weak), "--intervals", INTERVALS, "--starts", "cold",
+             "--set", "model_overrides.strength_scale=0.8", "--set", "mesh.convergence.enabled=false")
+    assert r.returncode == 0, r.stdout + r.stderr
+    rows = {x["case"]: x for x in csv.DictReader((weak / "sweep.csv").open())}
+    assert rows["set2_cond7"]["overrides.model_overrides.strength_scale"] == "0.8"
+    # resumable: the same override again solves nothing
+    r = _cli("sweep", str(sweep), "--out", str(weak), "--intervals", INTERVALS, "--starts", "cold",
+             "--set", "model_overrides.strength_scale=0.8", "--set", "mesh.convergence.enabled=false")
+    assert "resuming: 1 case(s)" in r.stdout
+    r = _cli("report", str(base), str(weak), "--out", str(tmp_path / "cmp"))
+    assert r.returncode == 0, r.stdout + r.stderr
+    table = (tmp_path / "cmp" / "variants.md").read_text()
+    assert "weak (" in table and "model_overrides.strength_scale=0.8" in table and table.count("| set2_cond7 |") == 2
+    assert (tmp_path / "cmp" / "variants_peaks.png").is_file()
     from conftest import assert_page_resolves
 
     page = assert_page_resolves(tmp_path / "popout" / "index.html")
