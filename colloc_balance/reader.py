@@ -135,7 +135,7 @@ class Reader:
 
 
 #: PyYAML's safe loader on libyaml's parser where PyYAML was built with it (the same constructors and implicit
-#: types, so the same values; ~8x faster on the 3D model file).
+#: types, so the same values; ~8x faster on the 3D model file). A syntax error's first line is in libyaml's words.
 SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 

@@ -100,7 +100,7 @@ def test_a_spline_loop_resumes_from_its_state_alone_when_its_vectors_were_not_co
                               checkpoint=Checkpoint(tmp_path / "ck", "key", vectors_optional=True))
     assert "resuming the mesh loop" in lines[0] and "vectors are not in the checkpoint" in lines[1]
     assert resumed.mesh_convergence["resumed_after_mesh"] == 0
-    # the first two meshes of the whole loop, to the last bit of every objective and peak
+    # the meshes of the uninterrupted loop, to the last bit of every objective and peak
     assert _strip_times(resumed.mesh_convergence["history"]) == _strip_times(whole.mesh_convergence["history"])
     assert resumed.objective == whole.objective and np.array_equal(resumed.w, whole.w)
 

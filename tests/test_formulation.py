@@ -16,7 +16,7 @@ from colloc_balance.verify.checks import feet_report
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 FIXED_MESH = {"mesh.convergence.enabled": False}  # one mesh: mesh convergence has its own tests (test_refinement.py)
-INTERVALS = 10  # 0.15 s intervals: the free optimum goes 135 N and 0.059 beyond the band and the cone set below
+INTERVALS = 10  # ~0.17 s intervals after the delay: the free optimum goes 135 N and 0.059 beyond the band and cone below
 BAND_N = 250.0  # the vertical-force band of the constrained solve (N about body weight)
 
 

@@ -51,8 +51,9 @@ def test_check_model_passes(gait2392_osim, capsys):
 def test_import_reproduces_shipped_model_on_one_thread(gait2392_osim, tmp_path):
     """An import with one BLAS/OpenMP thread writes the shipped file (``assert_same_model_file``: byte for byte, or a
     warning and 1e-11 where OpenSim's own numbers differ on this CPU). The 3D import (test_model_3d.py) runs on two
-    threads against its shipped file: between them both thread counts are checked against what was committed, one
-    import each (an import is ~25 s of OpenSim's moment arms)."""
+    threads against its own shipped file, so each thread count is checked against a committed file, one import each
+    (an import is ~25 s of OpenSim's moment arms); no two imports of one model on different thread counts are
+    compared byte for byte."""
     import subprocess
     import sys
 

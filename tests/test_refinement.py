@@ -166,8 +166,8 @@ def test_converged_mesh_agrees_with_a_mesh_twice_as_fine(small):
     p, _ = small
     # far looser than the shipped tolerances (0.5 %, 0.1 deg, 0.02 cm), to stay within CI's time: the same loop
     # and the same test, ending on 24 intervals (12 and 24 differ by 4.8 %, 0.66 deg, 0.41 cm) and checked against
-    # 48. The shipped tolerances are checked this way on the study's cases by benchmarks/mesh_convergence.py
-    # --twice (100 -> 200 intervals: 0.03-0.09 %, under 0.03 deg)
+    # 48. The shipped tolerances are checked this way on two of the study's cases (set1_trunk, set3_high_cond2) by
+    # benchmarks/mesh_convergence.py --twice (100 -> 200 intervals: 0.03-0.09 %, under 0.03 deg)
     conv = Convergence(enabled=True, objective_rel_tol=0.06, peak_deg_tol=1.0, peak_cm_tol=0.5)
     sol = solve_converged(replace(p, mesh=replace(p.mesh, convergence=conv)), print_level=0, log=lambda *a: None)
     mc = sol.mesh_convergence

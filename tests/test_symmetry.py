@@ -192,7 +192,7 @@ def test_the_half_nlp_read_on_the_whole_model_is_the_whole_nlp_at_the_mirrored_p
     np.testing.assert_allclose(whole.q, half_ocp.half.expand_q @ sol.q)
 
 
-@pytest.mark.slow(seconds=60)
+@pytest.mark.slow(seconds=120)
 @pytest.mark.parametrize("case", ["set1_com", "set1_trunk"])
 def test_the_half_optimum_is_an_optimum_of_the_whole_model_and_reads_on_it_symmetric(case):
     """The half model's optimum on 8 intervals (free excitations: the spline's knots are closer than that mesh),

@@ -220,6 +220,7 @@ class FeedbackLaw:
         w = self.control.rectification_width
         if not isinstance(y_scaled, (ca.MX, ca.SX, ca.DM)):  # every signal at once: the replay calls this per step
             z = np.asarray(y_scaled, float)
+            assert z.shape[0] == self.n_s, (z.shape, self.n_s)
             out = np.empty((2 * z.shape[0],) + z.shape[1:])
             out[0::2], out[1::2] = ramp(z, w), ramp(-z, w)
             return out
