@@ -9,11 +9,11 @@ import math
 from pathlib import Path
 
 import numpy as np
-import yaml
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
 from colloc_balance.problem import cost as cost_mod
+from colloc_balance.reader import safe_load
 from colloc_balance.transcription.bounds import DEFAULT_JOINT_BOUNDS_DEG, SPEED_BOUND_RAD_S, TENDON_FORCE_BOUNDS
 from colloc_balance.transcription.outcomes import peaks_of
 from colloc_balance.verify.simulate import ATOL, RTOL, explicit_dynamics, ode_closures
@@ -42,8 +42,7 @@ def model_document(ocp) -> dict:
     if ocp.problem.model_overrides:
         raise ValueError(f"{ocp.problem.file}: key 'model_overrides': the Moco comparison builds its model from "
                          "the model file as it is; remove model_overrides to compare")
-    with open(ocp.problem.model_file) as fh:
-        return yaml.safe_load(fh)
+    return safe_load(Path(ocp.problem.model_file).read_text())
 
 
 def delay_phase(ocp) -> tuple[np.ndarray, np.ndarray]:

@@ -80,12 +80,13 @@ def task_full_com(inp: dict) -> dict:
 def build_reduced_model(model_yaml: str):
     """An OpenSim model with the same bodies, joints and knee polynomials as the model file,
     on a 1 kg platform driven by a slider along x (independent implementation of the tree)."""
-    import yaml
+    from pathlib import Path
 
     from colloc_balance.opensim.moco_model import add_bodies, add_joint
+    from colloc_balance.reader import safe_load
 
     osim = _osim()
-    doc = yaml.safe_load(open(model_yaml))
+    doc = safe_load(Path(model_yaml).read_text())
     m = osim.Model()
     m.setName(doc["name"] + "_reduced")
     m.setGravity(osim.Vec3(*doc["gravity_m_s2"]))

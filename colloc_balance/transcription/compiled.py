@@ -13,7 +13,8 @@ Cache: ``$COLLOC_BALANCE_CACHE`` or ``~/.cache/colloc_balance``, subfolder ``com
 interpreted (the whole 3D model's Hessian, 1.9 M instructions, is 49 MB of C that gcc was still compiling
 after 12 minutes). The largest compiled is the 3D symmetric half's Hessian, 1.07 M instructions: 28 MB of C,
 10 minutes of gcc -O1 CPU and 6.3 GB of memory once per machine (with its Jacobian, about 12), then 4x faster
-evaluations (on fine meshes the factorisation dominates an iteration, so the gain there is small). One library is built at a time; a compiler that fails leaves that function to CasADi.
+evaluations (on fine meshes the factorisation dominates an iteration, so the gain there is small). One library
+is built at a time; a compiler that fails leaves that function to CasADi.
 """
 from __future__ import annotations
 
