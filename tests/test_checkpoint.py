@@ -284,3 +284,51 @@ def test_a_loop_that_ends_on_agreement_saves_the_mesh_it_ends_on(small, tmp_path
     assert state["last"] == "mesh_01.npz" and state["final"]["converged"]
     again = solve_converged(agreeing, print_level=0, log=lambda *a: None, checkpoint=Checkpoint(tmp_path / "ck", "k"))
     assert np.array_equal(again.w, done.w) and len(again.ocp.nodes) == len(done.ocp.nodes)
+
+
+@pytest.mark.slow(seconds=30)
+def test_a_mesh_interrupted_inside_its_solve_resumes_at_the_iterate_kept_and_reaches_the_same_optimum(small, tmp_path,
+                                                                                                    monkeypatch):
+    """A process killed inside a refined mesh's solve (hours into a 3D mesh) leaves that solve's last kept iterate: the
+    resumed loop starts the mesh there, warm, says so in the mesh's record, and reaches the uninterrupted optimum."""
+    from colloc_balance.solver import checkpoint as checkpoint_mod
+
+    one_round = replace(small, mesh=replace(small.mesh, convergence=replace(small.mesh.convergence, max_rounds=1)))
+    whole = solve_converged(one_round, print_level=0, log=lambda *a: None)
+    full = whole.mesh_convergence["history"][-1]  # the 12-interval mesh solved through
+    stop_at = full["iterations"] // 2
+
+    monkeypatch.setattr(checkpoint_mod, "ITERATE_EVERY_S", 0.0)  # every iteration's iterate handed over
+    real_save = Checkpoint.save_iterate
+    kept_iterations = []
+
+    def keep_until(self, nodes_s, start, iterate):  # the process "dies" after iteration stop_at was kept
+        if iterate["iteration"] <= stop_at:
+            kept_iterations.append(iterate["iteration"])
+            real_save(self, nodes_s, start, iterate)
+    monkeypatch.setattr(Checkpoint, "save_iterate", keep_until)
+    ck = Checkpoint(tmp_path / "ck", "key")
+    with pytest.raises(_Interrupt):  # stopped when round 1's solve returned: only its iterate stop_at is on disk
+        solve_converged(one_round, print_level=0, log=_interrupt_at(2), checkpoint=ck)
+    assert kept_iterations == list(range(stop_at + 1))  # counted as Ipopt counts them, from iteration 0
+    assert (tmp_path / "ck" / checkpoint_mod.ITERATE_NAME).exists()
+    monkeypatch.setattr(Checkpoint, "save_iterate", real_save)
+
+    lines = []
+    resumed = solve_converged(one_round, print_level=0, log=lines.append, checkpoint=Checkpoint(tmp_path / "ck", "key"))
+    assert any(f"resuming this mesh's solve at iteration {stop_at}" in line for line in lines)
+    rec = resumed.mesh_convergence["history"][-1]
+    assert rec["resumed_at_iteration"] == stop_at and rec["success"] and rec["start"] == full["start"]
+    # the same optimum to within Ipopt's tolerance (1e-6 on the scaled KKT conditions): the resumed solve takes
+    # another path through its last iterations, not another basin
+    # the same optimum, stopped at another point within Ipopt's tolerance: a resumed solve computes its gradient
+    # scaling at its own start and has lost one of each pair of bound multipliers (CasADi passes their difference),
+    # so it ends by another path. Measured on this mesh: 1.3e-4 lower in objective, peaks within 3e-4 deg; on
+    # 12-interval set1_trunk resumed at a quarter, half and three quarters of the solve: 7.5e-5 lower each time
+    assert rec["objective"] == pytest.approx(full["objective"], rel=5e-4)
+    for k, v in full["peaks"].items():
+        assert rec["peaks"][k] == pytest.approx(v, abs=2e-3), k
+    # the record counts both parts; that path costs some 25 iterations more than the uninterrupted solve (measured
+    # 27 here, 22-28 on set1_trunk's 12 intervals), far less than solving the mesh again
+    assert stop_at < rec["iterations"] <= full["iterations"] + 40
+    assert not (tmp_path / "ck" / checkpoint_mod.ITERATE_NAME).exists()  # gone with the mesh solved

@@ -12,6 +12,13 @@ Where the next mesh depends on the last one's nodes alone (every interval halved
 guess: the spline's loop), ``state.json`` is enough to go on: a checkpoint opened with ``vectors_optional`` whose
 vectors file is missing (its state copied to another machine without it, as the reference tables keep their
 unfinished cases) is kept, and the loop solves the next mesh from the recorded nodes.
+
+A mesh in progress is kept too: every ``ITERATE_EVERY_S`` of its solve, Ipopt's iterate (primal-dual vectors and
+barrier parameter) is written to ``iterate.npz`` with the mesh's nodes and start. A loop resumed on that mesh starts
+its solve there, warm, instead of from the iteration 0 of its start: a 3D mesh of several hours survives a killed
+process with at most a few minutes lost. The resumed solve is not the uninterrupted one to the bit (Ipopt's internal
+state, such as its filter, starts afresh), so its record says where it was resumed (``resumed_at_iteration``); it is
+checked like every other mesh. The file goes when the mesh is solved.
 """
 from __future__ import annotations
 
@@ -27,6 +34,10 @@ from pathlib import Path
 import numpy as np
 
 FORMAT = "colloc_balance.checkpoint/1"
+#: the least solving time (s) between two saves of a running mesh's iterate: a 3D iterate is a few MB
+ITERATE_EVERY_S = 300.0
+#: the file of the running mesh's last iterate
+ITERATE_NAME = "iterate.npz"
 
 
 class Checkpoint:
@@ -37,7 +48,7 @@ class Checkpoint:
 
     def __init__(self, folder: str | Path, key: str, also: tuple[str, ...] = (), vectors_optional: bool = False):
         self.folder = Path(folder)
-        self.key = key
+        self.key, self.also = key, tuple(also)
         self._state: dict | None = None
         self.discarded = False
         state = self._read_state()
@@ -114,6 +125,37 @@ class Checkpoint:
         return sol
 
     # -- what a running solve writes -----------------------------------------------------------------------------
+    def iterate_for(self, nodes_s: np.ndarray, start: str, n_w: int, n_g: int) -> dict | None:
+        """The saved iterate of the mesh on ``nodes_s`` (s) solved from ``start``, as ``save_iterate`` got it (with
+        ``saved_at``), when there is one of that mesh, start and size that can be read whole; else None."""
+        try:
+            with np.load(self.folder / ITERATE_NAME, allow_pickle=False) as npz:
+                data = {k: npz[k] for k in ("w", "lam_g", "lam_x", "nodes_s", "meta")}
+            meta = json.loads(str(data["meta"]))
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+            return None
+        nodes = np.asarray(nodes_s, float)
+        if (meta.get("key") not in (self.key, *self.also) or meta.get("start") != start or data["nodes_s"].shape != nodes.shape
+                or not np.array_equal(data["nodes_s"], nodes) or data["w"].size != n_w or data["lam_x"].size != n_w
+                or data["lam_g"].size != n_g):
+            return None
+        return {"w": data["w"], "lam_g": data["lam_g"], "lam_x": data["lam_x"], "iteration": int(meta["iteration"]),
+                "mu": float(meta["mu"]), "elapsed_s": float(meta["elapsed_s"]), "saved_at": meta["saved_at"]}
+
+    def save_iterate(self, nodes_s: np.ndarray, start: str, iterate: dict) -> None:
+        """Keep the running solve's ``iterate`` (``live.IterateKeeper``'s dict) of the mesh on ``nodes_s`` (s) solved
+        from ``start``; it replaces the one before, atomically."""
+        self.folder.mkdir(parents=True, exist_ok=True)
+        meta = {"key": self.key, "start": start, "iteration": int(iterate["iteration"]), "mu": float(iterate["mu"]),
+                "elapsed_s": float(iterate["elapsed_s"]), "saved_at": time.strftime("%Y-%m-%d %H:%M:%S")}
+        _atomic(self.folder / ITERATE_NAME,
+                lambda fh: np.savez(fh, w=iterate["w"], lam_g=iterate["lam_g"], lam_x=iterate["lam_x"],
+                                    nodes_s=np.asarray(nodes_s, float), meta=np.array(json.dumps(meta))))
+
+    def drop_iterate(self) -> None:
+        """The mesh whose iterate was kept is solved: the iterate is no longer where a resumed loop goes on."""
+        (self.folder / ITERATE_NAME).unlink(missing_ok=True)
+
     def save_attempts(self, attempts: list) -> None:
         self._write_state({**(self._state or {}), "attempts": attempts})
 
@@ -132,6 +174,7 @@ class Checkpoint:
         self._write_state({**(self._state or {}), "history": history, "last": name, "final": None})
         if previous and previous != name:
             (self.folder / previous).unlink(missing_ok=True)
+        self.drop_iterate()
 
     def save_final(self, converged: bool, reason: str, history: list[dict]) -> None:
         """The loop has ended: its verdict, so a process killed before the result is written need not

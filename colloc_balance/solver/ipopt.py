@@ -157,6 +157,8 @@ class Solver:
         if self._report is not None:
             opts["iteration_callback"] = self._report
         self._solver = ca.nlpsol("balance", "ipopt", ocp.nlp, opts)
+        if self._report is not None:
+            self._report.attach(self)
 
     def eval_times_s(self) -> dict:
         """Wall time (s) of the last solve spent in each NLP function (f, g, grad_f, jac_g, hess_l)."""

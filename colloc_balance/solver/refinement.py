@@ -148,7 +148,7 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
         if reason:
             break
         previous_nodes = sol.ocp.nodes
-        sol, record = _solve_refined(problem, sol, nodes, print_level, log)
+        sol, record = _solve_refined(problem, sol, nodes, print_level, log, checkpoint)
         ok, diffs = agreement(history[-1], record, conv)
         record.update(difference_to_previous=diffs, blocked_intervals=blocked,
                       **({"capped_intervals": capped} if capped else {}))
@@ -275,10 +275,11 @@ def _next_nodes(sol, problem: Problem, log) -> tuple:
     return nodes, indicator, blocked, capped, ""
 
 
-def _solve_refined(problem: Problem, sol, nodes: np.ndarray, print_level, log) -> tuple:
+def _solve_refined(problem: Problem, sol, nodes: np.ndarray, print_level, log, checkpoint=None) -> tuple:
     """(solution, mesh record) of the refined mesh ``nodes``, from the start ``refined_start`` chooses; a carried
     start that fails is solved again from the default guess, and one that rose above the previous mesh's objective
-    too (``retry_on_rise``); the record sums what every start cost."""
+    too (``retry_on_rise``); the record sums what every start cost. With a ``checkpoint``, the solve's iterate is
+    kept every few minutes, and a solve of this mesh that was interrupted goes on from the last one kept."""
     from colloc_balance.transcription.ocp import build_ocp
     from colloc_balance.transcription.outcomes import peaks
     from colloc_balance.solver.ipopt import Solver
@@ -288,19 +289,27 @@ def _solve_refined(problem: Problem, sol, nodes: np.ndarray, print_level, log) -
     new_problem = problem.with_nodes(nodes)
     ocp = build_ocp(new_problem)
     start = refined_start(problem)
-    if start in ("default", "primal"):  # Ipopt's cold barrier, from the default guess or the carried point
-        new = Solver(ocp, print_level=print_level).solve(new_problem,
-                                                        carry_over(sol, ocp) if start == "primal" else None)
-    else:
-        new = Solver(ocp, warm=True, print_level=print_level, mu_init=conv.warm_mu_init).solve(
-            new_problem, carry_over(sol, ocp))
     label = {"default": "default guess", "primal": "previous mesh, primal"}.get(start, "previous mesh")
+    kept = None if checkpoint is None else checkpoint.iterate_for(nodes, label, ocp.w0.size, len(ocp.lbg))
+    with _keeping_iterates(checkpoint, nodes, label, kept, log):
+        if kept is not None:
+            new = _resume_solve(ocp, new_problem, kept, print_level, log)
+        elif start in ("default", "primal"):  # Ipopt's cold barrier, from the default guess or the carried point
+            new = Solver(ocp, print_level=print_level).solve(new_problem,
+                                                            carry_over(sol, ocp) if start == "primal" else None)
+        else:
+            new = Solver(ocp, warm=True, print_level=print_level, mu_init=conv.warm_mu_init).solve(
+                new_problem, carry_over(sol, ocp))
     record = mesh_record(new, peaks(new), refined_regions(sol.ocp.nodes, nodes), time.perf_counter() - t, label)
-    if not new.success and record["start"].startswith("previous mesh"):  # once more from the default guess
-        t = time.perf_counter()
+    if kept is not None:  # the record counts the interrupted solve's iterations and time too
+        record.update(iterations=record["iterations"] + kept["iteration"],
+                      wall_time_s=record["wall_time_s"] + kept["elapsed_s"], resumed_at_iteration=kept["iteration"])
+    if not new.success and (kept is not None or record["start"].startswith("previous mesh")):
+        t = time.perf_counter()  # once more from the default guess (a resumed solve: from its own start's iteration 0)
         new = Solver(ocp, print_level=print_level).solve(new_problem)
-        failed = {"start": record["start"], "status": record["status"], "iterations": record["iterations"],
-                  "wall_time_s": record["wall_time_s"]}
+        failed = {k: record[k] for k in ("start", "status", "iterations", "wall_time_s")}
+        if kept is not None:
+            failed["resumed_at_iteration"] = kept["iteration"]
         record = {**mesh_record(new, peaks(new), record["refined"], time.perf_counter() - t,
                                 "default guess"), "failed_start": failed}
         record["iterations"] += failed["iterations"]  # the mesh cost both solves
@@ -310,6 +319,45 @@ def _solve_refined(problem: Problem, sol, nodes: np.ndarray, print_level, log) -
     if new.success and conv.retry_on_rise and record["start"] == "previous mesh" and rose:
         new, record = _cold_if_lower(new, record, ocp, new_problem, print_level, previous_objective, log)
     return new, record
+
+
+def _keeping_iterates(checkpoint, nodes: np.ndarray, start: str, kept: dict | None, log):
+    """The context in which a refined mesh is solved: its iterates kept in ``checkpoint`` every
+    ``checkpoint.ITERATE_EVERY_S`` (counted on from ``kept``, the iterate it resumes from); nothing without one."""
+    from contextlib import nullcontext
+
+    from colloc_balance.solver import checkpoint as checkpoint_mod
+    from colloc_balance.solver.live import IterateKeeper, keeping_iterates
+
+    if checkpoint is None:
+        return nullcontext()
+
+    def keep(iterate: dict) -> None:
+        try:
+            checkpoint.save_iterate(nodes, start, iterate)
+        except OSError as exc:  # the solve goes on; the iterate kept before (if any) stays where it was
+            log(f"    could not keep the running solve's iterate {iterate['iteration']} in {checkpoint.folder} "
+                f"({exc}); the solve goes on")
+
+    first, before = (0, 0.0) if kept is None else (kept["iteration"], kept["elapsed_s"])
+    return keeping_iterates(IterateKeeper(keep, checkpoint_mod.ITERATE_EVERY_S, first, before))
+
+
+def _resume_solve(ocp, problem: Problem, kept: dict, print_level, log):
+    """The interrupted solve of ``ocp`` resumed from its kept iterate: warm, at the barrier parameter it had."""
+    from types import SimpleNamespace
+
+    from colloc_balance.solver.ipopt import Solver
+
+    log(f"    resuming this mesh's solve at iteration {kept['iteration']} (kept {kept['saved_at']}, "
+        f"{kept['elapsed_s']:.0f} s into it; barrier parameter {kept['mu']:.2g})")
+    guess = SimpleNamespace(w=kept["w"], lam_g=kept["lam_g"], lam_x=kept["lam_x"])
+    mu = kept["mu"] if math.isfinite(kept["mu"]) and kept["mu"] > 0 else RESUME_MU_FALLBACK
+    return Solver(ocp, warm=True, print_level=print_level, mu_init=mu).solve(problem, guess)
+
+
+#: the barrier parameter a resumed solve starts with when its kept iterate has none (Ipopt's stats were unreadable)
+RESUME_MU_FALLBACK = 1e-2
 
 
 def _why_agreement_does_not_count(previous_nodes, nodes, indicator, capped: int, blocked: int, conv) -> str:
