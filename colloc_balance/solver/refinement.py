@@ -293,7 +293,7 @@ def _solve_refined(problem: Problem, sol, nodes: np.ndarray, print_level, log, c
     kept = None if checkpoint is None else checkpoint.iterate_for(nodes, label, ocp.w0.size, len(ocp.lbg))
     with _keeping_iterates(checkpoint, nodes, label, kept, log):
         if kept is not None:
-            new = _resume_solve(ocp, new_problem, kept, print_level, log)
+            new = resume_solve(ocp, new_problem, kept, print_level, log)
         elif start in ("default", "primal"):  # Ipopt's cold barrier, from the default guess or the carried point
             new = Solver(ocp, print_level=print_level).solve(new_problem,
                                                             carry_over(sol, ocp) if start == "primal" else None)
@@ -343,7 +343,7 @@ def _keeping_iterates(checkpoint, nodes: np.ndarray, start: str, kept: dict | No
     return keeping_iterates(IterateKeeper(keep, checkpoint_mod.ITERATE_EVERY_S, first, before))
 
 
-def _resume_solve(ocp, problem: Problem, kept: dict, print_level, log):
+def resume_solve(ocp, problem: Problem, kept: dict, print_level, log):
     """The interrupted solve of ``ocp`` resumed from its kept iterate: warm, at the barrier parameter it had."""
     from types import SimpleNamespace
 
