@@ -2,7 +2,7 @@
 through.
 
     python benchmarks/resume_inside_mesh.py [problems/set1_trunk.yaml] [--intervals 12] [--at 0.25,0.5,0.75]
-        [--set KEY=VALUE ...]
+        [--set KEY=VALUE ...] [--print-level N]
 
 The case is solved once from the default guess on a uniform mesh, with the checkpoint's iterate keeper handing over
 every iteration's iterate (what ``iterate.npz`` would hold had the process been killed there). Then, for each
@@ -33,6 +33,7 @@ def main() -> None:
     ap.add_argument("--intervals", type=int, default=12, help="uniform mesh (default 12)")
     ap.add_argument("--at", default="0.25,0.5,0.75", help="where to resume, as fractions of the solve's iterations")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="problem-file override")
+    ap.add_argument("--print-level", type=int, default=0, help="Ipopt's print level of the resumed solves")
     args = ap.parse_args()
     overrides = {"mesh.convergence.enabled": False}
     for kv in args.set:
@@ -54,7 +55,7 @@ def main() -> None:
         k = min(len(kept) - 1, max(1, round(frac * full.iterations)))
         it = {**kept[k], "saved_at": "-"}
         t = time.perf_counter()
-        res = resume_solve(ocp, problem, it, 0, lambda *a: None)
+        res = resume_solve(ocp, problem, it, args.print_level, lambda *a: None)
         s = time.perf_counter() - t
         p = peaks(res)
         worst = max(abs(p[n] - full_peaks[n]) for n in p if n != "com_cm")
