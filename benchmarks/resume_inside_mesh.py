@@ -17,6 +17,7 @@ import argparse
 import time
 from pathlib import Path
 
+from colloc_balance.problem.dotted import parse_assignment
 from colloc_balance.problem.problem_file import load_problem
 from colloc_balance.solver.ipopt import Solver
 from colloc_balance.solver.live import IterateKeeper, keeping_iterates
@@ -36,9 +37,7 @@ def main() -> None:
     ap.add_argument("--print-level", type=int, default=0, help="Ipopt's print level of the resumed solves")
     args = ap.parse_args()
     overrides = {"mesh.convergence.enabled": False}
-    for kv in args.set:
-        k, _, v = kv.partition("=")
-        overrides[k] = v
+    overrides.update(dict(parse_assignment(kv) for kv in args.set))  # values read as YAML, as the CLI does
     problem = load_problem(Path(args.problem), overrides).with_intervals(args.intervals)
     ocp = build_ocp(problem)
     kept: list[dict] = []
