@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from dataclasses import replace
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -319,16 +320,48 @@ def test_a_mesh_interrupted_inside_its_solve_resumes_at_the_iterate_kept_and_rea
     assert any(f"resuming this mesh's solve at iteration {stop_at}" in line for line in lines)
     rec = resumed.mesh_convergence["history"][-1]
     assert rec["resumed_at_iteration"] == stop_at and rec["success"] and rec["start"] == full["start"]
-    # the same optimum to within Ipopt's tolerance (1e-6 on the scaled KKT conditions): the resumed solve takes
-    # another path through its last iterations, not another basin
-    # the same optimum, stopped at another point within Ipopt's tolerance: a resumed solve computes its gradient
-    # scaling at its own start and has lost one of each pair of bound multipliers (CasADi passes their difference),
-    # so it ends by another path. Measured on this mesh: 1.3e-4 lower in objective, peaks within 3e-4 deg; on
-    # 12-interval set1_trunk resumed at a quarter, half and three quarters of the solve: 7.5e-5 lower each time
-    assert rec["objective"] == pytest.approx(full["objective"], rel=5e-4)
+    # the same optimum, by the same path: the resumed solve holds the objective's scaling of the interrupted one.
+    # Measured on this mesh: 6.6e-10 in objective, 9e-10 deg in the peaks, 43 iterations in all against 46. Scaled
+    # at its own start instead (Ipopt's default), the resumed solve ended 1.3e-4 lower, 3e-4 deg away and 27
+    # iterations over: these bounds tell the two apart, with a hundredfold margin on what is measured
+    assert rec["objective"] == pytest.approx(full["objective"], rel=1e-7)
     for k, v in full["peaks"].items():
-        assert rec["peaks"][k] == pytest.approx(v, abs=2e-3), k
-    # the record counts both parts; that path costs some 25 iterations more than the uninterrupted solve (measured
-    # 27 here, 22-28 on set1_trunk's 12 intervals), far less than solving the mesh again
-    assert stop_at < rec["iterations"] <= full["iterations"] + 40
+        assert rec["peaks"][k] == pytest.approx(v, abs=1e-5), k
+    assert stop_at < rec["iterations"] <= full["iterations"] + 10  # the record counts both parts
     assert not (tmp_path / "ck" / checkpoint_mod.ITERATE_NAME).exists()  # gone with the mesh solved
+
+
+def test_the_objective_scaling_a_resumed_solve_holds_is_the_one_ipopt_finds_at_a_start(small, tmp_path):
+    """objective_gradient_scaling against Ipopt's own figure (its "objective scaling factor" line, print level 7,
+    a solve of 0 iterations) at the default guess, where the objective's gradient is small, and at a perturbed
+    point, where it exceeds nlp_scaling_max_gradient; and the resumed solve's obj_scaling_factor makes Ipopt, started
+    at that point, scale the objective as it did at the default guess."""
+    import re
+
+    from colloc_balance.solver.ipopt import Solver, ipopt_options, objective_gradient_scaling
+    from colloc_balance.solver.refinement import held_objective_scaling
+    from colloc_balance.transcription.ocp import build_ocp
+
+    problem = small.with_intervals(6)
+    ocp = build_ocp(problem)
+    opts = ipopt_options(ocp)
+    configured = float(opts["ipopt.obj_scaling_factor"])
+    rng = np.random.default_rng(0)
+    away = np.clip(ocp.w0 + 0.3 * rng.standard_normal(ocp.w0.size), ocp.lbw, ocp.ubw)
+
+    def ipopt_says(w, obj_scaling_factor=None) -> float:
+        log = tmp_path / "ipopt.txt"
+        log.unlink(missing_ok=True)
+        problem_0 = replace(problem, solver=replace(problem.solver, max_iterations=0, ipopt={
+            **problem.solver.ipopt, "output_file": str(log), "file_print_level": 7}))
+        solver = Solver(build_ocp(problem_0), warm=False, print_level=0, obj_scaling_factor=obj_scaling_factor)
+        solver.solve(problem_0, SimpleNamespace(w=w, lam_g=np.zeros(len(ocp.lbg)), lam_x=np.zeros(ocp.w0.size)))
+        return float(re.search(r"objective scaling factor = (\S+)", log.read_text()).group(1))
+
+    at_guess = objective_gradient_scaling(ocp, problem, ocp.w0, opts)
+    at_away = objective_gradient_scaling(ocp, problem, away, opts)
+    assert at_away < 0.1 * at_guess  # the case a resumed solve meets: a gradient far above the start's
+    assert ipopt_says(ocp.w0) == pytest.approx(configured * at_guess, rel=1e-5)  # Ipopt prints 6 digits
+    assert ipopt_says(away) == pytest.approx(configured * at_away, rel=1e-5)
+    held = held_objective_scaling(ocp, problem, {"w": away, "objective_scaling": at_guess})
+    assert ipopt_says(away, held) == pytest.approx(configured * at_guess, rel=1e-5)

@@ -140,14 +140,16 @@ class Checkpoint:
                 or data["lam_g"].size != n_g):
             return None
         return {"w": data["w"], "lam_g": data["lam_g"], "lam_x": data["lam_x"], "iteration": int(meta["iteration"]),
-                "mu": float(meta["mu"]), "elapsed_s": float(meta["elapsed_s"]), "saved_at": meta["saved_at"]}
+                "mu": float(meta["mu"]), "elapsed_s": float(meta["elapsed_s"]), "saved_at": meta["saved_at"],
+                "objective_scaling": meta.get("objective_scaling")}
 
     def save_iterate(self, nodes_s: np.ndarray, start: str, iterate: dict) -> None:
         """Keep the running solve's ``iterate`` (``live.IterateKeeper``'s dict) of the mesh on ``nodes_s`` (s) solved
         from ``start``; it replaces the one before, atomically."""
         self.folder.mkdir(parents=True, exist_ok=True)
         meta = {"key": self.key, "start": start, "iteration": int(iterate["iteration"]), "mu": float(iterate["mu"]),
-                "elapsed_s": float(iterate["elapsed_s"]), "saved_at": time.strftime("%Y-%m-%d %H:%M:%S")}
+                "elapsed_s": float(iterate["elapsed_s"]), "objective_scaling": iterate.get("objective_scaling"),
+                "saved_at": time.strftime("%Y-%m-%d %H:%M:%S")}
         _atomic(self.folder / ITERATE_NAME,
                 lambda fh: np.savez(fh, w=iterate["w"], lam_g=iterate["lam_g"], lam_x=iterate["lam_x"],
                                     nodes_s=np.asarray(nodes_s, float), meta=np.array(json.dumps(meta))))

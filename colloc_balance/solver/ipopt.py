@@ -47,7 +47,9 @@ def hsl_available() -> bool:
 
 
 def ipopt_options(ocp: OCP, warm: bool = False, print_level: int | None = None,
-                  mu_init: float | None = None) -> dict:
+                  mu_init: float | None = None, obj_scaling_factor: float | None = None) -> dict:
+    """CasADi's options for Ipopt on ``ocp``; ``obj_scaling_factor`` replaces the configured one (a resumed solve
+    holds the objective's scaling of the solve it resumes: ``refinement.resume_solve``)."""
     s = ocp.problem.solver
     if s.linear_solver != "mumps" and not hsl_available():
         raise SolverUnavailable(
@@ -82,7 +84,28 @@ def ipopt_options(ocp: OCP, warm: bool = False, print_level: int | None = None,
         if k.startswith("mumps") and s.linear_solver != "mumps":
             continue
         opts[f"ipopt.{k}"] = v
+    if obj_scaling_factor is not None:
+        opts["ipopt.obj_scaling_factor"] = obj_scaling_factor
     return opts
+
+
+def objective_gradient_scaling(ocp: OCP, problem: Problem, w: np.ndarray, opts: dict) -> float | None:
+    """The factor (-) Ipopt's gradient-based scaling gives the objective when a solve starts at ``w``, before it
+    multiplies ``obj_scaling_factor`` in: min(1, nlp_scaling_max_gradient / max|grad f(w)|), at least
+    nlp_scaling_min_value. None when ``opts`` scale otherwise (another method, or a target gradient)."""
+    if (opts.get("ipopt.nlp_scaling_method", "gradient-based") != "gradient-based"
+            or float(opts.get("ipopt.nlp_scaling_obj_target_gradient", 0.0)) != 0.0):
+        return None
+    p = ocp.parameters(problem)
+    if ocp.derivatives is not None:
+        gradient = ocp.derivatives.grad_f(w, p)[1]
+    else:
+        x = ocp.nlp["x"]
+        gradient = ca.Function("grad_f", [x, ocp.nlp["p"]], [ca.gradient(ocp.nlp["f"], x)])(w, p)
+    largest = float(np.max(np.abs(np.asarray(gradient, float).ravel()), initial=0.0))
+    max_gradient = float(opts.get("ipopt.nlp_scaling_max_gradient", 100.0))
+    factor = max_gradient / largest if largest > max_gradient else 1.0
+    return max(factor, float(opts.get("ipopt.nlp_scaling_min_value", 1e-8)))
 
 
 @dataclass
@@ -144,14 +167,17 @@ class Solution:
 class Solver:
     """A compiled Ipopt solver for one OCP, reusable across weightings (weights are parameters)."""
 
-    def __init__(self, ocp: OCP, warm: bool = False, print_level: int | None = None, mu_init: float | None = None):
+    def __init__(self, ocp: OCP, warm: bool = False, print_level: int | None = None, mu_init: float | None = None,
+                 obj_scaling_factor: float | None = None):
         """``warm``: start from a guess's primal and dual vectors; ``mu_init`` then sets Ipopt's initial
-        barrier parameter (default 1e-9, right for a guess that is the optimum of the same NLP)."""
+        barrier parameter (default 1e-9, right for a guess that is the optimum of the same NLP);
+        ``obj_scaling_factor`` replaces the configured one."""
         from colloc_balance.solver.live import iteration_callback
 
         self.ocp = ocp
         self.warm = warm
-        opts = ipopt_options(ocp, warm, print_level, mu_init)
+        opts = ipopt_options(ocp, warm, print_level, mu_init, obj_scaling_factor)
+        self.options = opts
         # kept on the solver: Ipopt calls it at every iteration (a sweep worker's progress report, else None)
         self._report = iteration_callback(len(ocp.nodes) - 1, ocp.nlp["x"].numel(), ocp.lbg, ocp.ubg)
         if self._report is not None:
@@ -181,6 +207,12 @@ class Solver:
         t = time.perf_counter()
         if self._report is not None:
             self._report.restart()
+            keeper = self._report.keeper
+            if keeper is not None:  # kept with each iterate: what a solve resumed from it must hold
+                self._report.objective_scaling = (keeper.objective_scaling if keeper.objective_scaling is not None
+                                                  else objective_gradient_scaling(ocp, problem,
+                                                                                  np.asarray(args["x0"], float),
+                                                                                  self.options))
         try:
             res = _interruptible(self._solver, args)
         finally:

@@ -34,12 +34,16 @@ class IterateKeeper:
     """Who keeps the iterates of the solves built in a block (``keeping_iterates``): ``keep`` is called with a dict
     (``w``, ``lam_g``, ``lam_x``: the primal-dual iterate; ``iteration``; ``mu``: Ipopt's barrier parameter;
     ``elapsed_s``: the solve's wall time so far, both counted from ``first_iteration`` / ``elapsed_before_s``, what
-    a resumed solve had done before) at most every ``every_s`` seconds of solving."""
+    a resumed solve had done before; ``objective_scaling``: the objective's gradient-based scaling factor at the
+    start of the solve the iterate belongs to, so that a solve resumed from it can hold it: the resumed solve's
+    keeper carries the interrupted one's, and a new solve's is found at its start) at most every ``every_s``
+    seconds of solving."""
 
     keep: Callable[[dict], None]
     every_s: float
     first_iteration: int = 0
     elapsed_before_s: float = 0.0
+    objective_scaling: float | None = None
 
 
 _keeper: contextvars.ContextVar[IterateKeeper | None] = contextvars.ContextVar("iterate_keeper", default=None)
@@ -107,6 +111,8 @@ class IterationReport(ca.Callback):
         self.path, self.intervals, self.n_x, self.keeper = path, intervals, n_x, keeper
         self.lbg, self.ubg = np.asarray(lbg, float), np.asarray(ubg, float)
         self._solver_stats: Callable[[], dict] | None = None
+        #: the running solve's objective scaling factor at its start (``IterateKeeper.objective_scaling``)
+        self.objective_scaling: float | None = None
         self.restart()
         self.construct("iteration_report", {})
 
@@ -174,7 +180,8 @@ class IterationReport(ca.Callback):
                           "lam_g": np.asarray(arg[names.index("lam_g")], float).ravel().copy(),
                           "lam_x": np.asarray(arg[names.index("lam_x")], float).ravel().copy(),
                           "iteration": self.iteration, "mu": float(mu[-1]),
-                          "elapsed_s": self.keeper.elapsed_before_s + now - self._started})
+                          "elapsed_s": self.keeper.elapsed_before_s + now - self._started,
+                          "objective_scaling": self.objective_scaling})
 
     def _write(self, arg) -> None:
         names = ca.nlpsol_out()

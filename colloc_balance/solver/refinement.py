@@ -339,12 +339,16 @@ def _keeping_iterates(checkpoint, nodes: np.ndarray, start: str, kept: dict | No
             log(f"    could not keep the running solve's iterate {iterate['iteration']} in {checkpoint.folder} "
                 f"({exc}); the solve goes on")
 
-    first, before = (0, 0.0) if kept is None else (kept["iteration"], kept["elapsed_s"])
-    return keeping_iterates(IterateKeeper(keep, checkpoint_mod.ITERATE_EVERY_S, first, before))
+    first, before, scaling = (0, 0.0, None) if kept is None else (kept["iteration"], kept["elapsed_s"],
+                                                                 kept.get("objective_scaling"))
+    return keeping_iterates(IterateKeeper(keep, checkpoint_mod.ITERATE_EVERY_S, first, before, scaling))
 
 
 def resume_solve(ocp, problem: Problem, kept: dict, print_level, log):
-    """The interrupted solve of ``ocp`` resumed from its kept iterate: warm, at the barrier parameter it had."""
+    """The interrupted solve of ``ocp`` resumed from its kept iterate: warm, at the barrier parameter it had, and
+    with the objective scaled as it was. Ipopt scales the objective by its gradient at the start point; at an
+    iterate that gradient is 100-1000x the start's, and a solve scaled there trades the objective for feasibility
+    and wanders far from the interrupted path (benchmarks/README.md)."""
     from types import SimpleNamespace
 
     from colloc_balance.solver.ipopt import Solver
@@ -353,7 +357,23 @@ def resume_solve(ocp, problem: Problem, kept: dict, print_level, log):
         f"{kept['elapsed_s']:.0f} s into it; barrier parameter {kept['mu']:.2g})")
     guess = SimpleNamespace(w=kept["w"], lam_g=kept["lam_g"], lam_x=kept["lam_x"])
     mu = kept["mu"] if math.isfinite(kept["mu"]) and kept["mu"] > 0 else RESUME_MU_FALLBACK
-    return Solver(ocp, warm=True, print_level=print_level, mu_init=mu).solve(problem, guess)
+    return Solver(ocp, warm=True, print_level=print_level, mu_init=mu,
+                  obj_scaling_factor=held_objective_scaling(ocp, problem, kept)).solve(problem, guess)
+
+
+def held_objective_scaling(ocp, problem: Problem, kept: dict) -> float | None:
+    """The obj_scaling_factor under which Ipopt, starting at the kept iterate, scales the objective as the
+    interrupted solve did from its own start (None: nothing to hold, Ipopt's own scaling stays)."""
+    from colloc_balance.solver.ipopt import ipopt_options, objective_gradient_scaling
+
+    at_start = kept.get("objective_scaling")
+    if at_start is None or not math.isfinite(at_start):
+        return None
+    opts = ipopt_options(ocp)
+    here = objective_gradient_scaling(ocp, problem, kept["w"], opts)
+    if here is None:
+        return None
+    return float(opts.get("ipopt.obj_scaling_factor", 1.0)) * at_start / here
 
 
 #: the barrier parameter a resumed solve starts with when its kept iterate has none (Ipopt's stats were unreadable)
