@@ -4,7 +4,9 @@ under Ipopt option variants.
 
     python benchmarks/refinement_step.py CASE_FOLDER [--variant NAME:KEY=VALUE,KEY=VALUE ...] [--max-iterations N]
 
-Each variant is solved from the same carried start; ``shipped`` (no options changed) is always first. Per variant
+Each variant is solved from the same carried start, its objective scaled as from the default guess as the loop
+scales it (``refinement.guess_objective_scaling``); the pseudo-option ``objective_scaling=own`` leaves Ipopt's own
+gradient-based scaling at the carried point instead. ``shipped`` (no options changed) is always first. Per variant
 it prints the status, iterations, wall time and time per iteration, the objective, the iterations with an inertia
 correction (the regularisation column of Ipopt's log is not '-') and Ipopt's own timers (search directions, back
 solves, function evaluations); then the largest violation of the carried start by constraint block (collocation
@@ -24,6 +26,7 @@ import numpy as np
 
 from colloc_balance.solver.ipopt import Solver
 from colloc_balance.solver.carry_over import carry_over
+from colloc_balance.solver.refinement import guess_objective_scaling
 from colloc_balance.solver.refinement_rules import next_mesh as loop_next_mesh, refinement_rule
 from colloc_balance.studies.case import load_case
 from colloc_balance.transcription.ocp import build_ocp
@@ -64,12 +67,16 @@ def solve_variant(problem, guess, options: dict, max_iterations: int) -> dict:
     """One solve from ``guess`` (the carried start, warm at ``warm_mu_init``) or, ``guess`` None, from the default
     guess as a cold solve."""
     log = Path(tempfile.mkstemp(suffix=".log")[1])
+    options = dict(options)
+    own_scaling = options.pop("objective_scaling", "") == "own"
     extra = {**problem.solver.ipopt, **options, "print_timing_statistics": "yes", "output_file": str(log),
              "file_print_level": 5}
     p = replace(problem, solver=replace(problem.solver, ipopt=extra, max_iterations=max_iterations))
     warm = guess is not None
-    solver = Solver(build_ocp(p), warm=warm, print_level=0, **({"mu_init": p.mesh.convergence.warm_mu_init}
-                                                                 if warm else {}))
+    ocp = build_ocp(p)
+    scaling = None if not warm or own_scaling else guess_objective_scaling(ocp, p, guess.w)
+    solver = Solver(ocp, warm=warm, print_level=0, obj_scaling_factor=scaling,
+                    **({"mu_init": p.mesh.convergence.warm_mu_init} if warm else {}))
     t = time.perf_counter()  # the solve only, not the build
     sol = solver.solve(p, guess)
     wall = time.perf_counter() - t

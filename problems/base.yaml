@@ -19,9 +19,9 @@ mesh:
   refine: []               # denser regions, e.g. [{from_s: 0.1, to_s: 0.5, factor: 3}]: the burst after the
                            # delay on 3x shorter intervals (same interval count)
   # Mesh convergence: solve on the mesh above, refine, re-solve, until two successive meshes agree; every mesh
-  # is recorded in summary.json (mesh.history). Under the spline every interval is halved and each new mesh
-  # solved from the default guess; under free excitations the intervals where the excitations change most
-  # (interval length x largest excitation change across it) are split and the previous optimum carried over.
+  # is recorded in summary.json (mesh.history). Under the spline every interval is halved; under free excitations
+  # the intervals where the excitations change most (interval length x largest excitation change across it) are
+  # split. Each new mesh starts from the previous optimum carried over.
   convergence:
     enabled: true          # false: the figures are those of the mesh above
     objective_rel_tol: 0.005   # two meshes agree: objective within 0.5 % ...
@@ -39,8 +39,9 @@ mesh:
     state_tol_deg: 0.01        # split an interval whose integration alone misses its end node by > 0.01 deg
     # refine_by: auto          # auto: uniform halving under the spline, the excitation indicator under free
                                # excitations; or uniform, states (per-interval integration error), excitations
-    # refined_start: auto      # auto: the default guess under the spline (a carried start crept), the previous
-                               # optimum carried over under free excitations; or default, previous, primal
+    # refined_start: auto      # auto: previous, the previous optimum carried over (warm, its objective scaled as
+                               # at the default guess); or default (the default guess), primal (the carried point,
+                               # cold barrier)
     warm_mu_init: 1.0e-8       # Ipopt's initial barrier parameter on a refined mesh
     retry_on_rise: true        # a refined mesh whose objective rose above the previous mesh's by more than
                                # objective_rel_tol is solved from the default guess too; the lower optimum is kept

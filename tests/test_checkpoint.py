@@ -15,6 +15,7 @@ from colloc_balance.problem.problem_file import load_problem
 from colloc_balance.problem.sections import Convergence
 from colloc_balance.solver.checkpoint import Checkpoint, checkpoint_folder
 from colloc_balance.solver.refinement import solve_converged
+from colloc_balance.solver.refinement_rules import refined_start
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 
@@ -52,7 +53,11 @@ def _interrupt_at(n: int):
 
 
 def _strip_times(history: list[dict]) -> list[dict]:
-    return [{k: v for k, v in rec.items() if k != "wall_time_s"} for rec in history]
+    """The records without their wall times, also those of a mesh's other starts (a retried or failed start)."""
+    def strip(rec: dict) -> dict:
+        return {k: (strip(v) if isinstance(v, dict) and k in ("other_start", "failed_start") else v)
+                for k, v in rec.items() if k != "wall_time_s"}
+    return [strip(rec) for rec in history]
 
 
 @pytest.mark.slow(seconds=60)
@@ -85,12 +90,15 @@ def test_an_interrupted_mesh_loop_resumes_at_its_last_saved_mesh_and_ends_where_
 @pytest.mark.slow(seconds=25)
 def test_a_spline_loop_resumes_from_its_state_alone_when_its_vectors_were_not_copied(small, tmp_path):
     """A checkpoint's state.json copied to another machine without the vectors (as the reference tables keep their
-    unfinished cases): every interval is halved and each refined mesh starts from the default guess, so the loop
-    goes on from the recorded nodes and solves what the whole loop solved."""
+    unfinished cases): every interval is halved, so the loop goes on from the recorded nodes, the next mesh from
+    the default guess, and solves what a whole loop that starts every refined mesh there solves."""
     one_round = replace(small, mesh=replace(small.mesh, convergence=replace(small.mesh.convergence, max_rounds=1)))
+    assert refined_start(one_round) == "previous"
     # its own uninterrupted loop (6 -> 12 intervals, a few seconds), not the ``whole`` fixture: the fixture would be
     # solved a second time on whichever other test worker ran this test
-    whole = solve_converged(one_round, print_level=0, log=lambda *a: None)
+    from_default = replace(one_round, mesh=replace(one_round.mesh, convergence=replace(
+        one_round.mesh.convergence, refined_start="default")))
+    whole = solve_converged(from_default, print_level=0, log=lambda *a: None)
     ck = Checkpoint(tmp_path / "ck", "key", vectors_optional=True)
     with pytest.raises(_Interrupt):  # stopped right after round 1 was solved: the first mesh is what was saved
         solve_converged(one_round, print_level=0, log=_interrupt_at(2), checkpoint=ck)
@@ -100,13 +108,14 @@ def test_a_spline_loop_resumes_from_its_state_alone_when_its_vectors_were_not_co
     resumed = solve_converged(one_round, print_level=0, log=lines.append,
                               checkpoint=Checkpoint(tmp_path / "ck", "key", vectors_optional=True))
     assert "resuming the mesh loop" in lines[0] and "vectors are not in the checkpoint" in lines[1]
+    assert any("this mesh starts from the default guess" in line for line in lines)
     assert resumed.mesh_convergence["resumed_after_mesh"] == 0
     # the meshes of the uninterrupted loop, to the last bit of every objective and peak
     assert _strip_times(resumed.mesh_convergence["history"]) == _strip_times(whole.mesh_convergence["history"])
     assert resumed.objective == whole.objective and np.array_equal(resumed.w, whole.w)
 
-    # a loop that had ended on a mesh whose vectors are gone: that mesh is solved again, from the default guess as
-    # it was, to the same optimum
+    # a loop that had ended on a mesh whose vectors are gone: that mesh is solved again from the default guess (here
+    # its own start), to the same optimum
     for f in (tmp_path / "ck").glob("*.npz"):
         f.unlink()
     lines = []
@@ -133,8 +142,10 @@ def test_a_state_without_vectors_is_kept_only_where_the_loop_can_go_on_without_t
     assert Checkpoint(tmp_path / "ck", "one").discarded  # a loop that needs the vectors (free excitations)
     Checkpoint(tmp_path / "old", "one")._write_state({"history": [{"intervals": 50}], "last": "mesh_00.npz"})
     assert Checkpoint(tmp_path / "old", "one", vectors_optional=True).discarded  # its nodes were not recorded
-    for name, bad in [("warm", {**record, "start": "warm from set2_cond1"}),  # could not be solved again the same way
-                      ("scalar", {**record, "nodes_s": 1.5}), ("short", {**record, "intervals": 3})]:
+    Checkpoint(tmp_path / "carried", "one")._write_state({"history": [{**record, "start": "previous mesh"}],
+                                                           "last": "mesh_00.npz"})
+    assert not Checkpoint(tmp_path / "carried", "one", vectors_optional=True).discarded  # solved again if need be
+    for name, bad in [("scalar", {**record, "nodes_s": 1.5}), ("short", {**record, "intervals": 3})]:
         Checkpoint(tmp_path / name, "one")._write_state({"history": [bad], "last": "mesh_00.npz"})
         assert Checkpoint(tmp_path / name, "one", vectors_optional=True).discarded, name
     (tmp_path / "victim.npz").write_bytes(b"")
@@ -155,7 +166,9 @@ def test_the_spline_loop_can_go_on_without_vectors_and_free_excitations_cannot()
     assert not resumable_without_vectors(load_problem(PROBLEMS / "set1_trunk.yaml",
                                                       {"excitation.parameterisation": "mesh"}))
     assert not resumable_without_vectors(load_problem(PROBLEMS / "set1_trunk.yaml",
-                                                      {"mesh.convergence.refined_start": "previous"}))
+                                                      {"mesh.convergence.refine_by": "states"}))
+    assert resumable_without_vectors(load_problem(PROBLEMS / "set1_trunk.yaml",
+                                                  {"mesh.convergence.refined_start": "default"}))
 
 
 def test_a_checkpoint_of_another_configuration_is_discarded_not_resumed(tmp_path):
@@ -214,12 +227,13 @@ def test_a_sweep_case_resumes_its_mesh_loop_without_solving_its_starts_again(sma
     real_solver = ipopt.Solver
 
     class CountingSolver(real_solver):
-        def __init__(self, ocp, warm=False, print_level=None, mu_init=None):
+        def __init__(self, ocp, warm=False, print_level=None, mu_init=None, obj_scaling_factor=None):
             starts.append(mu_init)
-            super().__init__(ocp, warm=warm, print_level=print_level, mu_init=mu_init)
+            super().__init__(ocp, warm=warm, print_level=print_level, mu_init=mu_init,
+                             obj_scaling_factor=obj_scaling_factor)
     monkeypatch.setattr(ipopt, "Solver", CountingSolver)
     summ = sweep._solve_case(problem, str(tmp_path), None)
-    # one solve: the refined mesh, from where the loop starts it (the spline's: the default guess)
+    # one solve: the refined mesh, from where the loop starts it (the first mesh's vectors were kept)
     warm = refinement.refined_start(problem) == "previous"
     assert starts == [problem.mesh.convergence.warm_mu_init if warm else None]
     assert [a["start"] for a in summ["attempts"]] == ["default guess"]
@@ -334,12 +348,12 @@ def test_a_mesh_interrupted_inside_its_solve_resumes_at_the_iterate_kept_and_rea
 def test_the_objective_scaling_a_resumed_solve_holds_is_the_one_ipopt_finds_at_a_start(small, tmp_path):
     """objective_gradient_scaling against Ipopt's own figure (its "objective scaling factor" line, print level 7,
     a solve of 0 iterations) at the default guess, where the objective's gradient is small, and at a perturbed
-    point, where it exceeds nlp_scaling_max_gradient; and the resumed solve's obj_scaling_factor makes Ipopt, started
-    at that point, scale the objective as it did at the default guess."""
+    point, where it exceeds nlp_scaling_max_gradient; and the obj_scaling_factor of a resumed solve and of a
+    carried start make Ipopt, started at that point, scale the objective as it did at the default guess."""
     import re
 
     from colloc_balance.solver.ipopt import Solver, ipopt_options, objective_gradient_scaling
-    from colloc_balance.solver.refinement import held_objective_scaling
+    from colloc_balance.solver.refinement import guess_objective_scaling, held_objective_scaling
     from colloc_balance.transcription.ocp import build_ocp
 
     problem = small.with_intervals(6)
@@ -365,3 +379,6 @@ def test_the_objective_scaling_a_resumed_solve_holds_is_the_one_ipopt_finds_at_a
     assert ipopt_says(away) == pytest.approx(configured * at_away, rel=1e-5)
     held = held_objective_scaling(ocp, problem, {"w": away, "objective_scaling": at_guess})
     assert ipopt_says(away, held) == pytest.approx(configured * at_guess, rel=1e-5)
+    # a refined mesh's carried start is scaled as its own NLP's default guess is
+    carried = guess_objective_scaling(ocp, problem, away)
+    assert ipopt_says(away, carried) == pytest.approx(ipopt_says(ocp.w0), rel=1e-5)

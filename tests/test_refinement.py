@@ -257,7 +257,8 @@ def test_a_round_cut_by_max_intervals_counts_only_when_it_split_enough(monkeypat
     monkeypatch.setattr(ocp_mod, "build_ocp", lambda problem: None)
     monkeypatch.setattr(simulate, "interval_check", lambda sol: None)
     monkeypatch.setattr(refinement_rules, "interval_indicator", lambda sol: np.ones(len(sol.ocp.nodes) - 1))
-    monkeypatch.setattr(refinement, "carry_over", lambda sol, ocp: None)
+    monkeypatch.setattr(refinement, "carry_over", lambda sol, ocp: SimpleNamespace(w=None))
+    monkeypatch.setattr(refinement, "guess_objective_scaling", lambda ocp, problem, w: None)
     everywhere = np.sort(np.r_[nodes, 0.5 * (nodes[:-1] + nodes[1:])])  # 20 intervals asked for
     monkeypatch.setattr(refinement_rules, "split_nodes", lambda *a, **k: (everywhere, 0))
     monkeypatch.setattr(refinement, "cap_refinement", lambda old, new, ind, cap: (finer, 10 - n_split))
@@ -322,16 +323,16 @@ def test_an_interval_already_at_min_interval_counts_as_resolved_unless_told_othe
 
 
 def test_the_rule_follows_the_control_model_unless_given():
-    """auto: the excitation indicator and the carried optimum for free excitations, uniform halving and the
-    default guess for the spline (its variables do not depend on the mesh); refine_by and refined_start override
-    them (their validation: ``test_convergence_keys_are_validated``)."""
+    """auto: the excitation indicator for free excitations, uniform halving for the spline (its variables do not
+    depend on the mesh), the carried optimum for both; refine_by and refined_start override them (their
+    validation: ``test_convergence_keys_are_validated``)."""
     spline = load_problem(PROBLEMS / "set2_cond4.yaml")
     assert spline.excitation.parameterisation == "spline" and refinement.refinement_rule(spline) == "uniform"
     free = load_problem(PROBLEMS / "set2_cond4.yaml", {"excitation.parameterisation": "mesh"})
     assert refinement.refinement_rule(free) == "excitations"
     states = load_problem(PROBLEMS / "set2_cond4.yaml", {"mesh.convergence.refine_by": "states"})
     assert refinement.refinement_rule(states) == "states"
-    assert refinement.refined_start(spline) == "default" and refinement.refined_start(free) == "previous"
+    assert refinement.refined_start(spline) == "previous" and refinement.refined_start(free) == "previous"
     primal = load_problem(PROBLEMS / "set2_cond4.yaml", {"mesh.convergence.refined_start": "primal"})
     assert refinement.refined_start(primal) == "primal"
 

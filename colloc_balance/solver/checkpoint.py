@@ -204,8 +204,8 @@ class Checkpoint:
 
 def _repeatable_without_vectors(state: dict) -> bool:
     """True when the last mesh's record gives what resuming without its vectors needs: its nodes (increasing, one
-    more than its intervals) and that it was solved from the default guess (so it can be solved again the same way
-    should the loop end on it)."""
+    more than its intervals). Should the loop end on that mesh, it is solved again from the default guess and
+    checked against its record (``refinement._solve_recorded_mesh_again``)."""
     history = state.get("history") or []
     rec = history[-1] if history and isinstance(history[-1], dict) else {}
     nodes = rec.get("nodes_s")
@@ -214,7 +214,7 @@ def _repeatable_without_vectors(state: dict) -> bool:
         ok = t.ndim == 1 and len(t) == int(rec.get("intervals", -1)) + 1 and bool(np.all(np.diff(t) > 0))
     except (TypeError, ValueError):
         ok = False
-    return ok and rec.get("start") == "default guess"
+    return ok
 
 
 #: the only name ``state.json`` may give the vectors file (the checkpoint deletes the one it replaces)

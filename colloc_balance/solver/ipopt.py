@@ -186,6 +186,16 @@ class Solver:
         if self._report is not None:
             self._report.attach(self)
 
+    def objective_scaling_at(self, problem: Problem, x0) -> float | None:
+        """The factor (-) this solver's Ipopt scales the objective by, started at ``x0``, over the configured
+        obj_scaling_factor: its gradient-based factor there times the factor given to this solver, if any, over the
+        configured one. None unless the scaling is gradient-based."""
+        at_x0 = objective_gradient_scaling(self.ocp, problem, np.asarray(x0, float), self.options)
+        if at_x0 is None:
+            return None
+        configured = float(ipopt_options(self.ocp).get("ipopt.obj_scaling_factor", 1.0))
+        return at_x0 * float(self.options.get("ipopt.obj_scaling_factor", 1.0)) / configured
+
     def eval_times_s(self) -> dict:
         """Wall time (s) of the last solve spent in each NLP function (f, g, grad_f, jac_g, hess_l)."""
         st = self._solver.stats()
@@ -210,9 +220,7 @@ class Solver:
             keeper = self._report.keeper
             if keeper is not None:  # kept with each iterate: what a solve resumed from it must hold
                 self._report.objective_scaling = (keeper.objective_scaling if keeper.objective_scaling is not None
-                                                  else objective_gradient_scaling(ocp, problem,
-                                                                                  np.asarray(args["x0"], float),
-                                                                                  self.options))
+                                                  else self.objective_scaling_at(problem, args["x0"]))
         try:
             res = _interruptible(self._solver, args)
         finally:

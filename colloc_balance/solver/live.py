@@ -34,8 +34,9 @@ class IterateKeeper:
     """Who keeps the iterates of the solves built in a block (``keeping_iterates``): ``keep`` is called with a dict
     (``w``, ``lam_g``, ``lam_x``: the primal-dual iterate; ``iteration``; ``mu``: Ipopt's barrier parameter;
     ``elapsed_s``: the solve's wall time so far, both counted from ``first_iteration`` / ``elapsed_before_s``, what
-    a resumed solve had done before; ``objective_scaling``: the objective's gradient-based scaling factor at the
-    start of the solve the iterate belongs to, so that a solve resumed from it can hold it: the resumed solve's
+    a resumed solve had done before; ``objective_scaling``: the factor the objective was scaled by at the start of
+    the solve the iterate belongs to, over the configured one (``Solver.objective_scaling_at``), so that a solve
+    resumed from it can hold it: the resumed solve's
     keeper carries the interrupted one's, and a new solve's is found at its start) at most every ``every_s``
     seconds of solving."""
 

@@ -175,9 +175,9 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
 def _solve_recorded_mesh_again(problem: Problem, recorded: "RecordedMesh", history: list[dict], print_level,
                                log) -> tuple:
     """(solution, history, "" or why the loop cannot count as converged): the mesh the loop ends on, whose vectors
-    were not kept, solved again from the default guess as it was first (``Checkpoint`` keeps such a state only then).
-    Its record counts both solves; a solve that does not reproduce the record within the loop's tolerances is
-    said so, and the record becomes the new solve's."""
+    were not kept, solved again from the default guess (whatever its first start). Its record counts both solves;
+    a solve that does not reproduce the record within the loop's tolerances is said so, and the record becomes
+    the new solve's."""
     from colloc_balance.solver.ipopt import solve_on_mesh
     from colloc_balance.transcription.outcomes import peaks
 
@@ -205,8 +205,8 @@ class _Nodes(NamedTuple):
 @dataclass
 class RecordedMesh:
     """A mesh the loop resumes after whose vectors were not kept (``Checkpoint.vectors_kept``): its nodes and solver
-    facts from its history record, which is all that refining it needs when every interval is halved and the refined
-    mesh starts from the default guess (``resumable_without_vectors``)."""
+    facts from its history record, which is all that refining it needs when every interval is halved
+    (``resumable_without_vectors``); the refined mesh then starts from the default guess."""
 
     ocp: _Nodes
     objective: float
@@ -235,7 +235,7 @@ def _first_mesh(problem: Problem, guess, print_level, log, label, start_solution
                 history[-1] = {**history[-1], "peaks": peaks(sol)}
         else:
             log("  its last mesh's vectors are not in the checkpoint: the loop goes on from its recorded nodes and "
-                "figures (the next mesh starts from the default guess, as it would anyway)")
+                "figures (the next mesh starts from the default guess)")
             sol = RecordedMesh.of(history[-1])
         for rec in history:
             log(_round_line(rec, rec.get("difference_to_previous")))
@@ -289,17 +289,18 @@ def _solve_refined(problem: Problem, sol, nodes: np.ndarray, print_level, log, c
     new_problem = problem.with_nodes(nodes)
     ocp = build_ocp(new_problem)
     start = refined_start(problem)
+    if isinstance(sol, RecordedMesh) and start != "default":
+        log("    the previous mesh's vectors were not kept: this mesh starts from the default guess")
+        start = "default"
     label = {"default": "default guess", "primal": "previous mesh, primal"}.get(start, "previous mesh")
     kept = None if checkpoint is None else checkpoint.iterate_for(nodes, label, ocp.w0.size, len(ocp.lbg))
     with _keeping_iterates(checkpoint, nodes, label, kept, log):
         if kept is not None:
             new = resume_solve(ocp, new_problem, kept, print_level, log)
-        elif start in ("default", "primal"):  # Ipopt's cold barrier, from the default guess or the carried point
-            new = Solver(ocp, print_level=print_level).solve(new_problem,
-                                                            carry_over(sol, ocp) if start == "primal" else None)
+        elif start == "default":
+            new = Solver(ocp, print_level=print_level).solve(new_problem)
         else:
-            new = Solver(ocp, warm=True, print_level=print_level, mu_init=conv.warm_mu_init).solve(
-                new_problem, carry_over(sol, ocp))
+            new = solve_from_carried(ocp, new_problem, carry_over(sol, ocp), start, print_level)
     record = mesh_record(new, peaks(new), refined_regions(sol.ocp.nodes, nodes), time.perf_counter() - t, label)
     if kept is not None:  # the record counts the interrupted solve's iterations and time too
         record.update(iterations=record["iterations"] + kept["iteration"],
@@ -361,19 +362,56 @@ def resume_solve(ocp, problem: Problem, kept: dict, print_level, log):
                   obj_scaling_factor=held_objective_scaling(ocp, problem, kept)).solve(problem, guess)
 
 
+def solve_from_carried(ocp, problem: Problem, carried, start: str, print_level=None):
+    """``problem`` on ``ocp``'s mesh solved from ``carried`` (the previous optimum carried over): warm, at
+    ``warm_mu_init``, for ``previous``; at Ipopt's cold barrier for ``primal``. Either way the objective is scaled
+    as from the default guess (``guess_objective_scaling``)."""
+    from colloc_balance.solver.ipopt import Solver
+
+    scaling = guess_objective_scaling(ocp, problem, carried.w)
+    if start == "primal":
+        return Solver(ocp, print_level=print_level, obj_scaling_factor=scaling).solve(problem, carried)
+    return Solver(ocp, warm=True, print_level=print_level, mu_init=problem.mesh.convergence.warm_mu_init,
+                  obj_scaling_factor=scaling).solve(problem, carried)
+
+
+def guess_objective_scaling(ocp, problem: Problem, w: np.ndarray) -> float | None:
+    """The obj_scaling_factor under which Ipopt, starting at ``w``, scales the objective as it would starting at
+    the default guess. Its gradient-based factor is taken at the start point; at an optimum the objective's
+    gradient is ~1000x the default guess's, and a solve scaled there trades the objective for feasibility: at
+    a small barrier it creeps (benchmarks/README.md). The scaling belongs to the NLP, not to the start. None
+    where the default start is not ``ocp.w0`` (feedback laws) or Ipopt scales otherwise."""
+    if ocp.feedback is not None:
+        return None
+    return _scaled_as_at(ocp, problem, w, lambda opts: _factor_at(ocp, problem, ocp.w0, opts))
+
+
 def held_objective_scaling(ocp, problem: Problem, kept: dict) -> float | None:
     """The obj_scaling_factor under which Ipopt, starting at the kept iterate, scales the objective as the
     interrupted solve did from its own start (None: nothing to hold, Ipopt's own scaling stays)."""
-    from colloc_balance.solver.ipopt import ipopt_options, objective_gradient_scaling
-
     at_start = kept.get("objective_scaling")
     if at_start is None or not math.isfinite(at_start):
         return None
+    return _scaled_as_at(ocp, problem, kept["w"], lambda opts: at_start)
+
+
+def _factor_at(ocp, problem: Problem, w: np.ndarray, opts: dict) -> float | None:
+    from colloc_balance.solver.ipopt import objective_gradient_scaling
+
+    return objective_gradient_scaling(ocp, problem, np.asarray(w, float), opts)
+
+
+def _scaled_as_at(ocp, problem: Problem, w: np.ndarray, factor_wanted) -> float | None:
+    """The configured obj_scaling_factor times (the factor wanted) / (Ipopt's own factor at ``w``); None when
+    either is None (Ipopt's scaling is not gradient-based)."""
+    from colloc_balance.solver.ipopt import ipopt_options
+
     opts = ipopt_options(ocp)
-    here = objective_gradient_scaling(ocp, problem, kept["w"], opts)
-    if here is None:
+    here = _factor_at(ocp, problem, w, opts)
+    wanted = factor_wanted(opts)
+    if here is None or wanted is None:
         return None
-    return float(opts.get("ipopt.obj_scaling_factor", 1.0)) * at_start / here
+    return float(opts.get("ipopt.obj_scaling_factor", 1.0)) * wanted / here
 
 
 #: the barrier parameter a resumed solve starts with when its kept iterate has none (Ipopt's stats were unreadable)

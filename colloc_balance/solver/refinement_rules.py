@@ -88,19 +88,18 @@ def refinement_rule(problem: Problem) -> str:
 
 def refined_start(problem: Problem) -> str:
     """Where a refined mesh starts (``mesh.convergence.refined_start``): ``auto`` is the previous mesh's optimum
-    carried over (``previous``) for free excitations and the default guess (``default``) for the spline. On the
-    spline every refinement moves the activations right after the delay, and from a carried start Ipopt's barrier
-    falls to its floor before the iterate has moved there, then creeps (benchmarks/README.md)."""
+    carried over (``previous``), its objective scaled as from the default guess (``refinement.solve_from_carried``).
+    Under the spline the coefficients do not depend on the mesh, and the carried start is within the mesh's
+    error of the refined optimum; scaled at the carried point instead, Ipopt traded the objective for
+    feasibility and crept (benchmarks/README.md)."""
     start = problem.mesh.convergence.refined_start
-    if start != "auto":
-        return start
-    return "default" if problem.excitation.parameterisation == "spline" else "previous"
+    return "previous" if start == "auto" else start
 
 
 def resumable_without_vectors(problem: Problem) -> bool:
-    """True when the loop's next mesh depends on the last mesh's nodes alone (every interval halved, the refined
-    mesh solved from the default guess), so a checkpoint without the last mesh's vectors can be resumed."""
-    return refinement_rule(problem) == "uniform" and refined_start(problem) == "default"
+    """True when the loop's next mesh depends on the last mesh's nodes alone (every interval halved), so a
+    checkpoint without the last mesh's vectors can be resumed: the next mesh then starts from the default guess."""
+    return refinement_rule(problem) == "uniform"
 
 
 def next_mesh(sol, conv, rule: str) -> tuple[np.ndarray, np.ndarray, int]:
