@@ -22,11 +22,10 @@ import numpy as np
 from colloc_balance.transcription.ocp import build_ocp
 from colloc_balance.problem.problem_file import load_problem
 from colloc_balance.problem.dotted import parse_assignment
-from colloc_balance.solver.refinement import PEAK_KEYS, agreement
+from colloc_balance.solver.refinement import PEAK_KEYS, agreement, solve_from_carried
 from colloc_balance.solver.refinement_rules import refined_start
 from colloc_balance.solver.carry_over import carry_over
 from colloc_balance.transcription.outcomes import peaks
-from colloc_balance.solver.ipopt import Solver
 from colloc_balance.solver.solve import solve
 from colloc_balance.studies.case import load_case
 
@@ -90,12 +89,12 @@ def main() -> None:
             twice = np.sort(np.r_[nodes, 0.5 * (nodes[:-1] + nodes[1:])])
             t = time.perf_counter()
             fp = problem.with_nodes(twice)
-            if refined_start(problem) == "default":  # as the loop solves a refined mesh (the spline's: cold)
+            focp = build_ocp(fp)
+            start = refined_start(problem, focp.model.is_3d)
+            if start == "default":  # as the loop solves a refined mesh
                 fine = solve(fp, print_level=0, converge=False)
             else:
-                focp = build_ocp(fp)
-                fine = Solver(focp, warm=True, print_level=0, mu_init=problem.mesh.convergence.warm_mu_init).solve(
-                    fp, carry_over(sol, focp))
+                fine = solve_from_carried(focp, fp, carry_over(sol, focp), start, print_level=0)
             wall = time.perf_counter() - t
             ok, diffs = agreement({"objective": sol.objective, "peaks": peaks(sol)},
                                   {"objective": fine.objective, "peaks": peaks(fine)}, problem.mesh.convergence)

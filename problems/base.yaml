@@ -21,7 +21,7 @@ mesh:
   # Mesh convergence: solve on the mesh above, refine, re-solve, until two successive meshes agree; every mesh
   # is recorded in summary.json (mesh.history). Under the spline every interval is halved; under free excitations
   # the intervals where the excitations change most (interval length x largest excitation change across it) are
-  # split. Each new mesh starts from the previous optimum carried over.
+  # split. Each new mesh starts from the previous optimum carried over (3D, spline: from the default guess).
   convergence:
     enabled: true          # false: the figures are those of the mesh above
     objective_rel_tol: 0.005   # two meshes agree: objective within 0.5 % ...
@@ -40,8 +40,9 @@ mesh:
     # refine_by: auto          # auto: uniform halving under the spline, the excitation indicator under free
                                # excitations; or uniform, states (per-interval integration error), excitations
     # refined_start: auto      # auto: previous, the previous optimum carried over (warm, its objective scaled as
-                               # at the default guess); or default (the default guess), primal (the carried point,
-                               # cold barrier)
+                               # at the default guess; at most the last cold solve's iterations, else the mesh is
+                               # solved cold), but default on the 3D model under the spline; or default (the
+                               # default guess), primal (the carried point, cold barrier)
     warm_mu_init: 1.0e-8       # Ipopt's initial barrier parameter on a refined mesh
     retry_on_rise: true        # a refined mesh whose objective rose above the previous mesh's by more than
                                # objective_rel_tol is solved from the default guess too; the lower optimum is kept

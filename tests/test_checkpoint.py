@@ -64,6 +64,12 @@ def _strip_times(history: list[dict]) -> list[dict]:
 def test_an_interrupted_mesh_loop_resumes_at_its_last_saved_mesh_and_ends_where_the_whole_loop_ends(small, whole,
                                                                                                     tmp_path):
     assert len(whole.mesh_convergence["history"]) == 3  # 2 refinements: the tolerances never agree
+    # the 6-interval optimum is far from the 12-interval one: its carried start runs out of its budget (the first
+    # mesh's iterations) and the mesh is solved from the default guess
+    first, refined = whole.mesh_convergence["history"][:2]
+    assert refined["start"] == "default guess" and refined["failed_start"]["start"] == "previous mesh"
+    assert refined["failed_start"]["status"] == "Maximum_Iterations_Exceeded"
+    assert refined["failed_start"]["iterations"] == first["iterations"]
 
     ck = Checkpoint(tmp_path / "ck", "key")
     with pytest.raises(_Interrupt):  # stopped right after round 1 was solved: the first mesh is what was saved
@@ -206,7 +212,9 @@ def test_a_sweep_case_resumes_its_mesh_loop_without_solving_its_starts_again(sma
     from colloc_balance.solver import ipopt, refinement
     from colloc_balance.studies import sweep
 
-    problem = replace(small, mesh=replace(small.mesh, convergence=replace(small.mesh.convergence, max_rounds=1)))
+    # from 12 intervals, where the refined mesh is solved from the carried start in one solve
+    problem = replace(small, mesh=replace(small.mesh, convergence=replace(small.mesh.convergence, max_rounds=1)),
+                      ).with_intervals(12)
     real_record = refinement.mesh_record
     calls = []
 
@@ -227,10 +235,9 @@ def test_a_sweep_case_resumes_its_mesh_loop_without_solving_its_starts_again(sma
     real_solver = ipopt.Solver
 
     class CountingSolver(real_solver):
-        def __init__(self, ocp, warm=False, print_level=None, mu_init=None, obj_scaling_factor=None):
+        def __init__(self, ocp, warm=False, print_level=None, mu_init=None, **options):
             starts.append(mu_init)
-            super().__init__(ocp, warm=warm, print_level=print_level, mu_init=mu_init,
-                             obj_scaling_factor=obj_scaling_factor)
+            super().__init__(ocp, warm=warm, print_level=print_level, mu_init=mu_init, **options)
     monkeypatch.setattr(ipopt, "Solver", CountingSolver)
     summ = sweep._solve_case(problem, str(tmp_path), None)
     # one solve: the refined mesh, from where the loop starts it (the first mesh's vectors were kept)
@@ -308,9 +315,13 @@ def test_a_mesh_interrupted_inside_its_solve_resumes_at_the_iterate_kept_and_rea
     resumed loop starts the mesh there, warm, says so in the mesh's record, and reaches the uninterrupted optimum."""
     from colloc_balance.solver import checkpoint as checkpoint_mod
 
-    one_round = replace(small, mesh=replace(small.mesh, convergence=replace(small.mesh.convergence, max_rounds=1)))
+    # 12 -> 24 intervals: the 24-interval mesh solved from the carried start in one solve (from 6 intervals the
+    # carried start runs out of its budget and the mesh is solved cold)
+    one_round = replace(small, mesh=replace(small.mesh, convergence=replace(small.mesh.convergence, max_rounds=1)),
+                        ).with_intervals(12)
     whole = solve_converged(one_round, print_level=0, log=lambda *a: None)
-    full = whole.mesh_convergence["history"][-1]  # the 12-interval mesh solved through
+    full = whole.mesh_convergence["history"][-1]  # the 24-interval mesh solved through
+    assert full["start"] == "previous mesh" and "failed_start" not in full
     stop_at = full["iterations"] // 2
 
     monkeypatch.setattr(checkpoint_mod, "ITERATE_EVERY_S", 0.0)  # every iteration's iterate handed over
@@ -335,13 +346,13 @@ def test_a_mesh_interrupted_inside_its_solve_resumes_at_the_iterate_kept_and_rea
     rec = resumed.mesh_convergence["history"][-1]
     assert rec["resumed_at_iteration"] == stop_at and rec["success"] and rec["start"] == full["start"]
     # the same optimum, by the same path: the resumed solve holds the objective's scaling of the interrupted one.
-    # Measured on this mesh: 6.6e-10 in objective, 9e-10 deg in the peaks, 43 iterations in all against 46. Scaled
-    # at its own start instead (Ipopt's default), the resumed solve ended 1.3e-4 lower, 3e-4 deg away and 27
-    # iterations over: these bounds tell the two apart, with a hundredfold margin on what is measured
-    assert rec["objective"] == pytest.approx(full["objective"], rel=1e-7)
+    # Measured on this mesh: 3.5e-12 in objective, 6.5e-10 deg in the peaks, 21 iterations in all against 20.
+    # Scaled at its own start instead (Ipopt's default), the resumed solve ended 1.2e-8 lower, 1.1e-6 deg away and
+    # 12 iterations over: these bounds tell the two apart, with a margin of 150x or more on what is measured
+    assert rec["objective"] == pytest.approx(full["objective"], rel=1e-9)
     for k, v in full["peaks"].items():
-        assert rec["peaks"][k] == pytest.approx(v, abs=1e-5), k
-    assert stop_at < rec["iterations"] <= full["iterations"] + 10  # the record counts both parts
+        assert rec["peaks"][k] == pytest.approx(v, abs=1e-7), k
+    assert stop_at < rec["iterations"] <= full["iterations"] + 5  # the record counts both parts
     assert not (tmp_path / "ck" / checkpoint_mod.ITERATE_NAME).exists()  # gone with the mesh solved
 
 

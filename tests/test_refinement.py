@@ -254,7 +254,7 @@ def test_a_round_cut_by_max_intervals_counts_only_when_it_split_enough(monkeypat
     monkeypatch.setattr(ipopt, "solve_on_mesh", lambda problem, guess=None, print_level=None: fake(100.0, nodes))
     monkeypatch.setattr(ipopt, "Solver", lambda ocp, **kw: SimpleNamespace(solve=lambda problem, start=None:
                                                                             fake(99.9, finer)))
-    monkeypatch.setattr(ocp_mod, "build_ocp", lambda problem: None)
+    monkeypatch.setattr(ocp_mod, "build_ocp", lambda problem: SimpleNamespace(model=SimpleNamespace(is_3d=False)))
     monkeypatch.setattr(simulate, "interval_check", lambda sol: None)
     monkeypatch.setattr(refinement_rules, "interval_indicator", lambda sol: np.ones(len(sol.ocp.nodes) - 1))
     monkeypatch.setattr(refinement, "carry_over", lambda sol, ocp: SimpleNamespace(w=None))
@@ -302,10 +302,11 @@ def test_an_interval_already_at_min_interval_counts_as_resolved_unless_told_othe
     monkeypatch.setattr(outcomes, "peaks", lambda sol: dict(peaks))
     monkeypatch.setattr(ipopt, "solve_on_mesh", lambda problem, guess=None, print_level=None: fake(100.0))
     monkeypatch.setattr(ipopt, "Solver", lambda ocp, **kw: SimpleNamespace(solve=lambda problem, start=None: fake(99.9)))
-    monkeypatch.setattr(ocp_mod, "build_ocp", lambda problem: None)
+    monkeypatch.setattr(ocp_mod, "build_ocp", lambda problem: SimpleNamespace(model=SimpleNamespace(is_3d=False)))
     monkeypatch.setattr(simulate, "interval_check", lambda sol: None)
     monkeypatch.setattr(refinement_rules, "interval_indicator", lambda sol: np.ones(10))
-    monkeypatch.setattr(refinement, "carry_over", lambda sol, ocp: None)
+    monkeypatch.setattr(refinement, "carry_over", lambda sol, ocp: SimpleNamespace(w=None))
+    monkeypatch.setattr(refinement, "guess_objective_scaling", lambda ocp, problem, w: None)
     more = np.sort(np.r_[nodes, 0.05])  # one interval split, one blocked
     monkeypatch.setattr(refinement_rules, "split_nodes", lambda *a, **k: (more, 1))
     base = load_problem(PROBLEMS / "set1_trunk.yaml")
@@ -322,10 +323,22 @@ def test_an_interval_already_at_min_interval_counts_as_resolved_unless_told_othe
     assert rec["history"][-1]["blocked_intervals"] == 1
 
 
+def test_a_carried_start_may_take_as_many_iterations_as_the_last_cold_solve():
+    """The budget of a carried start: the iterations of the last solve from the default guess, without those of
+    the mesh's other starts; none when no mesh was solved from the default guess."""
+    history = [{"start": "default guess", "iterations": 80}, {"start": "previous mesh", "iterations": 40}]
+    assert refinement.carried_budget(history) == 80
+    failed = {"start": "default guess", "iterations": 150, "failed_start": {"start": "previous mesh", "iterations": 80}}
+    assert refinement.carried_budget(history + [failed]) == 70
+    rose = {"start": "previous mesh", "iterations": 130, "other_start": {"start": "default guess", "iterations": 90}}
+    assert refinement.carried_budget(history + [rose]) == 90
+    assert refinement.carried_budget([{"start": "warm from set2_cond1", "iterations": 30}]) is None
+
+
 def test_the_rule_follows_the_control_model_unless_given():
     """auto: the excitation indicator for free excitations, uniform halving for the spline (its variables do not
-    depend on the mesh), the carried optimum for both; refine_by and refined_start override them (their
-    validation: ``test_convergence_keys_are_validated``)."""
+    depend on the mesh), the carried optimum for both but the 3D model's spline; refine_by and refined_start
+    override them (their validation: ``test_convergence_keys_are_validated``)."""
     spline = load_problem(PROBLEMS / "set2_cond4.yaml")
     assert spline.excitation.parameterisation == "spline" and refinement.refinement_rule(spline) == "uniform"
     free = load_problem(PROBLEMS / "set2_cond4.yaml", {"excitation.parameterisation": "mesh"})
@@ -333,6 +346,9 @@ def test_the_rule_follows_the_control_model_unless_given():
     states = load_problem(PROBLEMS / "set2_cond4.yaml", {"mesh.convergence.refine_by": "states"})
     assert refinement.refinement_rule(states) == "states"
     assert refinement.refined_start(spline) == "previous" and refinement.refined_start(free) == "previous"
+    # the 3D model under the spline: the default guess (its carried start crept)
+    assert refinement.refined_start(spline, is_3d=True) == "default"
+    assert refinement.refined_start(free, is_3d=True) == "previous"
     primal = load_problem(PROBLEMS / "set2_cond4.yaml", {"mesh.convergence.refined_start": "primal"})
     assert refinement.refined_start(primal) == "primal"
 

@@ -260,3 +260,30 @@ def test_a_walk_across_the_halfs_limits_solves_every_point_on_the_whole_model():
     assert {pt.problem.symmetry for pt in across} == {"none"}
     along = plan(PROBLEMS / "set1_com.yaml", "weights.k_x", [10.0, 20.0])
     assert {pt.problem.symmetry for pt in along} == {"sagittal"}
+
+
+@pytest.mark.slow(seconds=60)
+def test_a_start_carried_onto_a_finer_3d_mesh_holds_every_points_own_rows():
+    """The 3D controls hold the feet constraints' multipliers, so no explicit dynamics gives them: each carried
+    point's controls solve its own equality rows by Newton's method instead (inverse dynamics, contraction, the
+    constraints' accelerations, the root foot's balance). From a point 1 % off the standing guess on 6 intervals
+    to 12: every row within 1e-6 (rows scaled by body weight x 10 cm, 1/s), where interpolated controls leave
+    them at up to 0.75 on a 3D optimum."""
+    import casadi as ca
+
+    from colloc_balance.problem.problem_file import load_problem
+    from colloc_balance.solver.carry_over import carry_over
+    from colloc_balance.solver.ipopt import solution_from_vectors
+    from colloc_balance.transcription.ocp import build_ocp
+
+    problem = load_problem(PROBLEMS / "set1_com.yaml", {"mesh.convergence.enabled": False}).with_intervals(6)
+    ocp = build_ocp(problem)
+    rng = np.random.default_rng(5)
+    w = np.clip(ocp.w0 * (1 + 0.01 * rng.normal(size=ocp.w0.size)), ocp.lbw, ocp.ubw)
+    sol = solution_from_vectors(ocp, problem, w, np.zeros(ocp.lbg.size), np.zeros(w.size))
+    nodes = ocp.nodes
+    finer = build_ocp(problem.with_nodes(np.sort(np.r_[nodes, 0.5 * (nodes[:-1] + nodes[1:])])))
+    assert finer.model.is_3d and finer.half is not None
+    start = carry_over(sol, finer)
+    rows = ca.Function("eq", [finer.nlp["x"], finer.nlp["p"]], [finer.outputs(finer.nlp["x"], finer.nlp["p"])[6]])
+    assert np.max(np.abs(np.array(rows(start.w, finer.parameters())))) < 1e-6

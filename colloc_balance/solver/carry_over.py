@@ -53,10 +53,11 @@ def carry_over(sol, new_ocp) -> Guess:
     lay, t_new = new_ocp.layout, new_ocp.times
     x = np.asarray(reference_interpolant(sol)(t_new))
     u = np.vstack([np.interp(t_new, sol.times, row) for row in sol.controls])
-    if spline and not new_ocp.model.is_3d:
+    if spline:
         lo_x, hi_x = (np.asarray(lay.split(b)[0]) * new_ocp.x_scale[:, None] for b in (new_ocp.lbw, new_ocp.ubw))
         x = np.clip(x, lo_x, hi_x)  # the controls must fit the states the start will hold
-        u = _consistent_controls(new_ocp, x, u, excitation_function(sol))
+        consistent = _controls_solving_point_rows if new_ocp.model.is_3d else _consistent_controls
+        u = consistent(new_ocp, x, u, excitation_function(sol))
     free_new = free_node_columns(new_ocp)
     _, _, e_old, e_const = old.layout.split(sol.w)
     if spline:
@@ -133,6 +134,43 @@ def _consistent_controls(ocp, x: np.ndarray, u: np.ndarray, e_of_t) -> np.ndarra
         if ocp.elastic:
             out[ocp.control_rows.dft, j] = xdot[ocp.rows.ft]
     return out
+
+
+def _controls_solving_point_rows(ocp, x: np.ndarray, u: np.ndarray, e_of_t, newton_steps: int = 8) -> np.ndarray:
+    """The controls (physical, n_u x points) with which every point's own equality rows hold at the carried states
+    ``x`` under the excitations e(t), for models whose controls include the feet constraints' multipliers (3D):
+    the rows (inverse dynamics, contraction, the constraints' accelerations, the root foot's balance) are as many
+    as the controls, so each point's controls solve them by Newton's method from ``u`` (linear in the joint
+    accelerations and multipliers, nonlinear in the tendon-force rates). A point whose rows cannot be solved
+    (singular) keeps ``u``."""
+    import casadi as ca
+
+    from colloc_balance.transcription.point import point_function
+
+    point = point_function(ocp.model, ocp.dyn, ocp.elastic, ocp.com0_x_m, ocp.problem.support,
+                           ocp.problem.effort_measure)
+    xs, us, es, ps = (ca.SX.sym(name, point.size1_in(i)) for i, name in enumerate("xuep"))
+    eq = point(xs, us, es, ps)[1]
+    if eq.numel() != us.numel():
+        return u
+    n_pts, n_u = len(ocp.times), us.numel()
+    rows = ca.Function("point_eq", [xs, us, es, ps], [eq, ca.jacobian(eq, us)]).map(n_pts)
+    e = np.column_stack([e_of_t(t) for t in ocp.times])
+    out = np.array(u, float)
+    for _ in range(newton_steps):
+        r, jac = (np.array(v) for v in rows(x, out, e, ocp.platform))
+        if np.max(np.abs(r)) < 1e-12:
+            break
+        blocks = jac.reshape(n_u, n_pts, n_u).transpose(1, 0, 2)  # per point: d rows / d controls
+        step = np.zeros_like(out)
+        for j in range(n_pts):
+            try:
+                step[:, j] = np.linalg.solve(blocks[j], -r[:, j])
+            except np.linalg.LinAlgError:
+                pass
+        out += step
+    r = np.array(rows(x, out, e, ocp.platform)[0])
+    return np.where(np.isfinite(r).all(axis=0) & (np.max(np.abs(r), axis=0) < 1e-6), out, u)
 
 
 def _carry_constraint_multipliers(sol, new_ocp, wp_old, wp_new) -> np.ndarray:

@@ -47,9 +47,11 @@ def hsl_available() -> bool:
 
 
 def ipopt_options(ocp: OCP, warm: bool = False, print_level: int | None = None,
-                  mu_init: float | None = None, obj_scaling_factor: float | None = None) -> dict:
+                  mu_init: float | None = None, obj_scaling_factor: float | None = None,
+                  max_iterations: int | None = None) -> dict:
     """CasADi's options for Ipopt on ``ocp``; ``obj_scaling_factor`` replaces the configured one (a resumed solve
-    holds the objective's scaling of the solve it resumes: ``refinement.resume_solve``)."""
+    holds the objective's scaling of the solve it resumes: ``refinement.resume_solve``); ``max_iterations`` lowers
+    the configured cap (a carried start's budget: ``refinement.solve_from_carried``)."""
     s = ocp.problem.solver
     if s.linear_solver != "mumps" and not hsl_available():
         raise SolverUnavailable(
@@ -86,6 +88,8 @@ def ipopt_options(ocp: OCP, warm: bool = False, print_level: int | None = None,
         opts[f"ipopt.{k}"] = v
     if obj_scaling_factor is not None:
         opts["ipopt.obj_scaling_factor"] = obj_scaling_factor
+    if max_iterations is not None:
+        opts["ipopt.max_iter"] = min(int(opts["ipopt.max_iter"]), max(0, int(max_iterations)))
     return opts
 
 
@@ -168,15 +172,15 @@ class Solver:
     """A compiled Ipopt solver for one OCP, reusable across weightings (weights are parameters)."""
 
     def __init__(self, ocp: OCP, warm: bool = False, print_level: int | None = None, mu_init: float | None = None,
-                 obj_scaling_factor: float | None = None):
+                 obj_scaling_factor: float | None = None, max_iterations: int | None = None):
         """``warm``: start from a guess's primal and dual vectors; ``mu_init`` then sets Ipopt's initial
         barrier parameter (default 1e-9, right for a guess that is the optimum of the same NLP);
-        ``obj_scaling_factor`` replaces the configured one."""
+        ``obj_scaling_factor`` replaces the configured one; ``max_iterations`` lowers the configured cap."""
         from colloc_balance.solver.live import iteration_callback
 
         self.ocp = ocp
         self.warm = warm
-        opts = ipopt_options(ocp, warm, print_level, mu_init, obj_scaling_factor)
+        opts = ipopt_options(ocp, warm, print_level, mu_init, obj_scaling_factor, max_iterations)
         self.options = opts
         # kept on the solver: Ipopt calls it at every iteration (a sweep worker's progress report, else None)
         self._report = iteration_callback(len(ocp.nodes) - 1, ocp.nlp["x"].numel(), ocp.lbg, ocp.ubg)

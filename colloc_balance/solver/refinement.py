@@ -148,7 +148,7 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
         if reason:
             break
         previous_nodes = sol.ocp.nodes
-        sol, record = _solve_refined(problem, sol, nodes, print_level, log, checkpoint)
+        sol, record = _solve_refined(problem, sol, nodes, print_level, log, checkpoint, carried_budget(history))
         ok, diffs = agreement(history[-1], record, conv)
         record.update(difference_to_previous=diffs, blocked_intervals=blocked,
                       **({"capped_intervals": capped} if capped else {}))
@@ -275,11 +275,33 @@ def _next_nodes(sol, problem: Problem, log) -> tuple:
     return nodes, indicator, blocked, capped, ""
 
 
-def _solve_refined(problem: Problem, sol, nodes: np.ndarray, print_level, log, checkpoint=None) -> tuple:
+def carried_budget(history: list[dict]) -> int | None:
+    """The iterations a carried start may take (None: the configured cap): as many as the last mesh solved from
+    the default guess took. A cold solve of a finer mesh takes more, so a carried start that needs more than that
+    has stopped paying off; it is abandoned for the default guess. Coarse meshes are where that happens: a
+    6-interval optimum 14x off the 12-interval one took 617 iterations from the carried start, 46 from the default
+    guess (benchmarks/README.md)."""
+    cold = [n for n in map(_cold_iterations, history) if n is not None]
+    return cold[-1] if cold else None
+
+
+def _cold_iterations(rec: dict) -> int | None:
+    """The iterations of a mesh record's solve from the default guess (None: it had none), without those of its
+    other starts (a failed carried start, or a carried one retried cold after a rise)."""
+    others = [rec[k] for k in ("failed_start", "other_start") if isinstance(rec.get(k), dict)]
+    if rec.get("start") == "default guess":
+        return int(rec["iterations"]) - sum(int(o["iterations"]) for o in others)
+    cold = [o for o in others if o.get("start") == "default guess"]
+    return int(cold[0]["iterations"]) if cold else None
+
+
+def _solve_refined(problem: Problem, sol, nodes: np.ndarray, print_level, log, checkpoint=None,
+                   budget: int | None = None) -> tuple:
     """(solution, mesh record) of the refined mesh ``nodes``, from the start ``refined_start`` chooses; a carried
-    start that fails is solved again from the default guess, and one that rose above the previous mesh's objective
-    too (``retry_on_rise``); the record sums what every start cost. With a ``checkpoint``, the solve's iterate is
-    kept every few minutes, and a solve of this mesh that was interrupted goes on from the last one kept."""
+    start that fails or has not converged within ``budget`` iterations is solved again from the default guess,
+    and one that rose above the previous mesh's objective too (``retry_on_rise``); the record sums what every
+    start cost. With a ``checkpoint``, the solve's iterate is kept every few minutes, and a solve of this mesh that
+    was interrupted goes on from the last one kept (within what is left of the budget)."""
     from colloc_balance.transcription.ocp import build_ocp
     from colloc_balance.transcription.outcomes import peaks
     from colloc_balance.solver.ipopt import Solver
@@ -288,24 +310,31 @@ def _solve_refined(problem: Problem, sol, nodes: np.ndarray, print_level, log, c
     t = time.perf_counter()
     new_problem = problem.with_nodes(nodes)
     ocp = build_ocp(new_problem)
-    start = refined_start(problem)
+    start = refined_start(problem, ocp.model.is_3d)
     if isinstance(sol, RecordedMesh) and start != "default":
         log("    the previous mesh's vectors were not kept: this mesh starts from the default guess")
         start = "default"
     label = {"default": "default guess", "primal": "previous mesh, primal"}.get(start, "previous mesh")
     kept = None if checkpoint is None else checkpoint.iterate_for(nodes, label, ocp.w0.size, len(ocp.lbg))
     with _keeping_iterates(checkpoint, nodes, label, kept, log):
+        if start == "default":
+            budget = None
         if kept is not None:
-            new = resume_solve(ocp, new_problem, kept, print_level, log)
+            new = resume_solve(ocp, new_problem, kept, print_level, log,
+                               None if budget is None else budget - int(kept["iteration"]))
         elif start == "default":
             new = Solver(ocp, print_level=print_level).solve(new_problem)
         else:
-            new = solve_from_carried(ocp, new_problem, carry_over(sol, ocp), start, print_level)
+            new = solve_from_carried(ocp, new_problem, carry_over(sol, ocp), start, print_level, budget)
     record = mesh_record(new, peaks(new), refined_regions(sol.ocp.nodes, nodes), time.perf_counter() - t, label)
     if kept is not None:  # the record counts the interrupted solve's iterations and time too
         record.update(iterations=record["iterations"] + kept["iteration"],
                       wall_time_s=record["wall_time_s"] + kept["elapsed_s"], resumed_at_iteration=kept["iteration"])
     if not new.success and (kept is not None or record["start"].startswith("previous mesh")):
+        over = budget is not None and new.status == "Maximum_Iterations_Exceeded"
+        log(f"    the {record['start']} start " + (f"had not converged within {budget} iterations (the last cold "
+                                                     "solve's)" if over else f"failed ({new.status})")
+            + ": solving this mesh from the default guess")
         t = time.perf_counter()  # once more from the default guess (a resumed solve: from its own start's iteration 0)
         new = Solver(ocp, print_level=print_level).solve(new_problem)
         failed = {k: record[k] for k in ("start", "status", "iterations", "wall_time_s")}
@@ -345,7 +374,7 @@ def _keeping_iterates(checkpoint, nodes: np.ndarray, start: str, kept: dict | No
     return keeping_iterates(IterateKeeper(keep, checkpoint_mod.ITERATE_EVERY_S, first, before, scaling))
 
 
-def resume_solve(ocp, problem: Problem, kept: dict, print_level, log):
+def resume_solve(ocp, problem: Problem, kept: dict, print_level, log, budget: int | None = None):
     """The interrupted solve of ``ocp`` resumed from its kept iterate: warm, at the barrier parameter it had, and
     with the objective scaled as it was. Ipopt scales the objective by its gradient at the start point; at an
     iterate that gradient is 100-1000x the start's, and a solve scaled there trades the objective for feasibility
@@ -358,21 +387,22 @@ def resume_solve(ocp, problem: Problem, kept: dict, print_level, log):
         f"{kept['elapsed_s']:.0f} s into it; barrier parameter {kept['mu']:.2g})")
     guess = SimpleNamespace(w=kept["w"], lam_g=kept["lam_g"], lam_x=kept["lam_x"])
     mu = kept["mu"] if math.isfinite(kept["mu"]) and kept["mu"] > 0 else RESUME_MU_FALLBACK
-    return Solver(ocp, warm=True, print_level=print_level, mu_init=mu,
+    return Solver(ocp, warm=True, print_level=print_level, mu_init=mu, max_iterations=budget,
                   obj_scaling_factor=held_objective_scaling(ocp, problem, kept)).solve(problem, guess)
 
 
-def solve_from_carried(ocp, problem: Problem, carried, start: str, print_level=None):
-    """``problem`` on ``ocp``'s mesh solved from ``carried`` (the previous optimum carried over): warm, at
-    ``warm_mu_init``, for ``previous``; at Ipopt's cold barrier for ``primal``. Either way the objective is scaled
-    as from the default guess (``guess_objective_scaling``)."""
+def solve_from_carried(ocp, problem: Problem, carried, start: str, print_level=None, budget: int | None = None):
+    """``problem`` on ``ocp``'s mesh solved from ``carried`` (the previous optimum carried over) within ``budget``
+    iterations (None: the configured cap): warm, at ``warm_mu_init``, for ``previous``; at Ipopt's cold barrier
+    for ``primal``. Either way the objective is scaled as from the default guess (``guess_objective_scaling``)."""
     from colloc_balance.solver.ipopt import Solver
 
     scaling = guess_objective_scaling(ocp, problem, carried.w)
     if start == "primal":
-        return Solver(ocp, print_level=print_level, obj_scaling_factor=scaling).solve(problem, carried)
+        return Solver(ocp, print_level=print_level, obj_scaling_factor=scaling,
+                      max_iterations=budget).solve(problem, carried)
     return Solver(ocp, warm=True, print_level=print_level, mu_init=problem.mesh.convergence.warm_mu_init,
-                  obj_scaling_factor=scaling).solve(problem, carried)
+                  obj_scaling_factor=scaling, max_iterations=budget).solve(problem, carried)
 
 
 def guess_objective_scaling(ocp, problem: Problem, w: np.ndarray) -> float | None:

@@ -86,14 +86,17 @@ def refinement_rule(problem: Problem) -> str:
     return "uniform" if problem.excitation.parameterisation == "spline" else "excitations"
 
 
-def refined_start(problem: Problem) -> str:
+def refined_start(problem: Problem, is_3d: bool = False) -> str:
     """Where a refined mesh starts (``mesh.convergence.refined_start``): ``auto`` is the previous mesh's optimum
-    carried over (``previous``), its objective scaled as from the default guess (``refinement.solve_from_carried``).
-    Under the spline the coefficients do not depend on the mesh, and the carried start is within the mesh's
-    error of the refined optimum; scaled at the carried point instead, Ipopt traded the objective for
-    feasibility and crept (benchmarks/README.md)."""
+    carried over (``previous``), its objective scaled as from the default guess (``refinement.solve_from_carried``),
+    except on a 3D model (``is_3d``) under the spline, where it is the default guess (``default``). Under the spline
+    the coefficients do not depend on the mesh, and on the sagittal model the carried start is within the mesh's
+    error of the refined optimum; scaled at the carried point instead, Ipopt traded the objective for feasibility
+    and crept. On the 3D model the carried start still crept (its feet rows' multipliers; benchmarks/README.md)."""
     start = problem.mesh.convergence.refined_start
-    return "previous" if start == "auto" else start
+    if start != "auto":
+        return start
+    return "default" if is_3d and problem.excitation.parameterisation == "spline" else "previous"
 
 
 def resumable_without_vectors(problem: Problem) -> bool:
