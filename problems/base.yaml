@@ -44,8 +44,9 @@ mesh:
                                # solved cold), but default on the 3D model under the spline; or default (the
                                # default guess), primal (the carried point, cold barrier)
     warm_mu_init: 1.0e-8       # Ipopt's initial barrier parameter on a refined mesh
-    retry_on_rise: true        # a refined mesh whose objective rose above the previous mesh's by more than
-                               # objective_rel_tol is solved from the default guess too; the lower optimum is kept
+    retry_on_rise: true        # free excitations: a refined mesh whose objective rose above the previous mesh's by
+                               # more than objective_rel_tol is solved from the default guess too; the lower
+                               # optimum is kept (under the spline the objective rises with the mesh: no retry)
 excitation:
   parameterisation: spline # the study's: after the delay, the not-a-knot cubic through 15 equally spaced knots
                            # (the first is the delay excitation); or mesh: free excitations, one value per mesh

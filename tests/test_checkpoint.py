@@ -72,7 +72,7 @@ def test_an_interrupted_mesh_loop_resumes_at_its_last_saved_mesh_and_ends_where_
     assert refined["failed_start"]["iterations"] == first["iterations"]
 
     ck = Checkpoint(tmp_path / "ck", "key")
-    with pytest.raises(_Interrupt):  # stopped right after round 1 was solved: the first mesh is what was saved
+    with pytest.raises(_Interrupt):  # stopped in round 1 (its carried start given up), before it was saved
         solve_converged(small, print_level=0, log=_interrupt_at(2), checkpoint=ck)
     state = json.loads((tmp_path / "ck" / "state.json").read_text())
     assert len(state["history"]) == 1 and state["final"] is None
@@ -99,14 +99,14 @@ def test_a_spline_loop_resumes_from_its_state_alone_when_its_vectors_were_not_co
     unfinished cases): every interval is halved, so the loop goes on from the recorded nodes, the next mesh from
     the default guess, and solves what a whole loop that starts every refined mesh there solves."""
     one_round = replace(small, mesh=replace(small.mesh, convergence=replace(small.mesh.convergence, max_rounds=1)))
-    assert refined_start(one_round) == "previous"
+    assert refined_start(one_round, is_3d=False) == "previous"
     # its own uninterrupted loop (6 -> 12 intervals, a few seconds), not the ``whole`` fixture: the fixture would be
     # solved a second time on whichever other test worker ran this test
     from_default = replace(one_round, mesh=replace(one_round.mesh, convergence=replace(
         one_round.mesh.convergence, refined_start="default")))
     whole = solve_converged(from_default, print_level=0, log=lambda *a: None)
     ck = Checkpoint(tmp_path / "ck", "key", vectors_optional=True)
-    with pytest.raises(_Interrupt):  # stopped right after round 1 was solved: the first mesh is what was saved
+    with pytest.raises(_Interrupt):  # stopped in round 1 (its carried start given up), before it was saved
         solve_converged(one_round, print_level=0, log=_interrupt_at(2), checkpoint=ck)
     for f in (tmp_path / "ck").glob("*.npz"):
         f.unlink()
@@ -174,7 +174,7 @@ def test_the_spline_loop_can_go_on_without_vectors_and_free_excitations_cannot()
     assert not resumable_without_vectors(load_problem(PROBLEMS / "set1_trunk.yaml",
                                                       {"mesh.convergence.refine_by": "states"}))
     assert resumable_without_vectors(load_problem(PROBLEMS / "set1_trunk.yaml",
-                                                  {"mesh.convergence.refined_start": "default"}))
+                                                  {"mesh.convergence.refined_start": "previous"}))
 
 
 def test_a_checkpoint_of_another_configuration_is_discarded_not_resumed(tmp_path):
@@ -241,8 +241,8 @@ def test_a_sweep_case_resumes_its_mesh_loop_without_solving_its_starts_again(sma
     monkeypatch.setattr(ipopt, "Solver", CountingSolver)
     summ = sweep._solve_case(problem, str(tmp_path), None)
     # one solve: the refined mesh, from where the loop starts it (the first mesh's vectors were kept)
-    warm = refinement.refined_start(problem) == "previous"
-    assert starts == [problem.mesh.convergence.warm_mu_init if warm else None]
+    assert refinement.refined_start(problem, is_3d=False) == "previous"
+    assert starts == [problem.mesh.convergence.warm_mu_init]
     assert [a["start"] for a in summ["attempts"]] == ["default guess"]
     assert summ["mesh"]["convergence"]["resumed_after_mesh"] == 0
     from colloc_balance.output.terminal import format_summary  # the terminal summary and the page say so

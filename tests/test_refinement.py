@@ -345,12 +345,13 @@ def test_the_rule_follows_the_control_model_unless_given():
     assert refinement.refinement_rule(free) == "excitations"
     states = load_problem(PROBLEMS / "set2_cond4.yaml", {"mesh.convergence.refine_by": "states"})
     assert refinement.refinement_rule(states) == "states"
-    assert refinement.refined_start(spline) == "previous" and refinement.refined_start(free) == "previous"
+    assert refinement.refined_start(spline, False) == "previous"
+    assert refinement.refined_start(free, False) == "previous"
     # the 3D model under the spline: the default guess (its carried start crept)
     assert refinement.refined_start(spline, is_3d=True) == "default"
     assert refinement.refined_start(free, is_3d=True) == "previous"
     primal = load_problem(PROBLEMS / "set2_cond4.yaml", {"mesh.convergence.refined_start": "primal"})
-    assert refinement.refined_start(primal) == "primal"
+    assert refinement.refined_start(primal, True) == "primal"
 
 
 def test_uniform_rule_halves_every_interval_above_twice_the_shortest():

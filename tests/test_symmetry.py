@@ -267,8 +267,8 @@ def test_a_start_carried_onto_a_finer_3d_mesh_holds_every_points_own_rows():
     """The 3D controls hold the feet constraints' multipliers, so no explicit dynamics gives them: each carried
     point's controls solve its own equality rows by Newton's method instead (inverse dynamics, contraction, the
     constraints' accelerations, the root foot's balance). From a point 1 % off the standing guess on 6 intervals
-    to 12: every row within 1e-6 (rows scaled by body weight x 10 cm, 1/s), where interpolated controls leave
-    them at up to 0.75 on a 3D optimum."""
+    to 12: every row within 1e-6 (rows scaled by body weight x 10 cm, 1/s). Interpolated controls left them at up
+    to 0.75 on a 50-interval 3D optimum carried to 100 (benchmarks/README.md); this test fails with them."""
     import casadi as ca
 
     from colloc_balance.problem.problem_file import load_problem

@@ -6,6 +6,10 @@ enter by their content (the model, a trace's samples, a standing law), so the sa
 same hash. A finished case folder records the hash it was solved under; a sweep skips a case whose folder carries
 one of the problem's ``known_hashes``.
 
+Keys enter as written: ``mesh.convergence.refined_start: auto`` enters as ``auto`` whatever it resolves to. Where a
+refined mesh starts is a start, not what is solved (as a sweep's starts, which never enter), and each mesh's record
+in a summary says where it started.
+
 Earlier hashes are still recognised (``known_hashes``), so that folders written then are not solved again:
 - version 2 named the raw Ipopt options ``extra`` (now ``ipopt``, as in the problem file);
 - version 1 was taken of the problem file's own text (its keys as written, defaults absent) rather than of the typed

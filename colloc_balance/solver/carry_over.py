@@ -1,6 +1,8 @@
 """A solution carried onto a refined mesh as the next mesh's start: states by the scheme's own interpolant,
-controls linearly, excitations as the transcription holds them (linear between nodes, or the spline's own
-coefficients), and the multipliers as densities (per unit time) re-weighted by the new quadrature weights."""
+controls linearly (under the spline: such that every point's own rows hold, from the explicit dynamics on the
+sagittal model, by Newton's method on the 3D one), excitations as the transcription holds them (linear between
+nodes, or the spline's own coefficients), and the multipliers as densities (per unit time) re-weighted by the new
+quadrature weights."""
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -8,10 +8,11 @@ first, so a process killed while writing leaves the previous checkpoint intact. 
 mesh's NLP from its nodes and goes on exactly as the uninterrupted loop would have: the next refinement and
 its start are functions of that solution alone.
 
-Where the next mesh depends on the last one's nodes alone (every interval halved, each mesh solved from the default
-guess: the spline's loop), ``state.json`` is enough to go on: a checkpoint opened with ``vectors_optional`` whose
-vectors file is missing (its state copied to another machine without it, as the reference tables keep their
-unfinished cases) is kept, and the loop solves the next mesh from the recorded nodes.
+Where the next mesh's nodes depend on the last one's nodes alone (every interval halved: the spline's loop),
+``state.json`` is enough to go on: a checkpoint opened with ``vectors_optional`` whose vectors file is missing (its
+state copied to another machine without it, as the reference tables keep their unfinished cases) is kept, and the
+loop solves the next mesh on the recorded nodes' refinement, from the default guess. Where the uninterrupted loop
+would have carried the last optimum over (the sagittal spline), that next mesh is thus solved from another start.
 
 A mesh in progress is kept too: every ``ITERATE_EVERY_S`` of its solve, Ipopt's iterate (primal-dual vectors and
 barrier parameter) is written to ``iterate.npz`` with the mesh's nodes and start. A loop resumed on that mesh starts

@@ -26,9 +26,12 @@ every interval, so two successive meshes differ everywhere and their agreement p
 test; ``states`` instead splits the intervals whose per-interval integration error (deg) is largest (at least
 ``min_refined_fraction`` of them).
 
-A round's start is the previous optimum on the new mesh: states by the scheme's own interpolant,
-controls linearly, excitations as the transcription holds them (linear between nodes), and the
-multipliers as densities (per unit time) carried over and re-weighted by the new quadrature weights.
+A round's start (``refined_start``) is the previous optimum on the new mesh (``carry_over``): states by the
+scheme's own interpolant, controls linearly (under the spline: such that every point's own rows hold),
+excitations as the transcription holds them, and the multipliers as densities (per unit time) carried over and
+re-weighted by the new quadrature weights. Under the spline its objective is scaled as at the default guess and
+it may take as many iterations as the last cold solve (``solve_from_carried``, ``carried_budget``); on the 3D
+model under the spline the refined meshes start from the default guess.
 
 An interval already shorter than twice ``min_interval_s`` cannot be split. When the indicator asks for it, it
 counts as resolved (``resolved_at_min_interval``, default): an excitation switch inside it is placed to within
@@ -276,12 +279,13 @@ def _next_nodes(sol, problem: Problem, log) -> tuple:
 
 
 def carried_budget(history: list[dict]) -> int | None:
-    """The iterations a carried start may take (None: the configured cap): as many as the last mesh solved from
-    the default guess took. A cold solve of a finer mesh takes more, so a carried start that needs more than that
-    has stopped paying off; it is abandoned for the default guess. Coarse meshes are where that happens: a
+    """The iterations a carried start under the spline may take: as many as the last mesh solved from the default
+    guess took (None, the configured cap, when the loop solved none from there: a sweep case whose neighbour's
+    start won its first mesh). A cold solve of a finer mesh takes more, so a carried start that needs more than
+    that has stopped paying off; it is abandoned for the default guess. Coarse meshes are where that happens: a
     6-interval optimum 14x off the 12-interval one took 617 iterations from the carried start, 46 from the default
-    guess (benchmarks/README.md)."""
-    cold = [n for n in map(_cold_iterations, history) if n is not None]
+    guess (benchmarks/README.md). Free excitations' carried starts have no budget (measured without one)."""
+    cold = [n for n in map(_cold_iterations, history) if n is not None]  # None: no mesh was solved cold
     return cold[-1] if cold else None
 
 
@@ -289,7 +293,7 @@ def _cold_iterations(rec: dict) -> int | None:
     """The iterations of a mesh record's solve from the default guess (None: it had none), without those of its
     other starts (a failed carried start, or a carried one retried cold after a rise)."""
     others = [rec[k] for k in ("failed_start", "other_start") if isinstance(rec.get(k), dict)]
-    if rec.get("start") == "default guess":
+    if str(rec.get("start", "")).startswith("default guess"):  # also on a neighbour's mesh (a sweep's first)
         return int(rec["iterations"]) - sum(int(o["iterations"]) for o in others)
     cold = [o for o in others if o.get("start") == "default guess"]
     return int(cold[0]["iterations"]) if cold else None
@@ -316,28 +320,32 @@ def _solve_refined(problem: Problem, sol, nodes: np.ndarray, print_level, log, c
         start = "default"
     label = {"default": "default guess", "primal": "previous mesh, primal"}.get(start, "previous mesh")
     kept = None if checkpoint is None else checkpoint.iterate_for(nodes, label, ocp.w0.size, len(ocp.lbg))
+    spline = problem.excitation.parameterisation == "spline"
+    if start == "default" or not spline:  # measured under the spline only (benchmarks/README.md)
+        budget = None
     with _keeping_iterates(checkpoint, nodes, label, kept, log):
-        if start == "default":
-            budget = None
         if kept is not None:
             new = resume_solve(ocp, new_problem, kept, print_level, log,
                                None if budget is None else budget - int(kept["iteration"]))
         elif start == "default":
             new = Solver(ocp, print_level=print_level).solve(new_problem)
         else:
-            new = solve_from_carried(ocp, new_problem, carry_over(sol, ocp), start, print_level, budget)
+            new = solve_from_carried(ocp, new_problem, carry_over(sol, ocp), start, print_level, budget,
+                                     hold_scaling=spline)
     record = mesh_record(new, peaks(new), refined_regions(sol.ocp.nodes, nodes), time.perf_counter() - t, label)
     if kept is not None:  # the record counts the interrupted solve's iterations and time too
         record.update(iterations=record["iterations"] + kept["iteration"],
                       wall_time_s=record["wall_time_s"] + kept["elapsed_s"], resumed_at_iteration=kept["iteration"])
     if not new.success and (kept is not None or record["start"].startswith("previous mesh")):
         over = budget is not None and new.status == "Maximum_Iterations_Exceeded"
-        log(f"    the {record['start']} start " + (f"had not converged within {budget} iterations (the last cold "
-                                                     "solve's)" if over else f"failed ({new.status})")
+        log(f"    the start from the {record['start']} " + (f"had not converged within {budget} iterations (the "
+                                                            "last cold solve's)" if over else f"failed ({new.status})")
             + ": solving this mesh from the default guess")
         t = time.perf_counter()  # once more from the default guess (a resumed solve: from its own start's iteration 0)
         new = Solver(ocp, print_level=print_level).solve(new_problem)
         failed = {k: record[k] for k in ("start", "status", "iterations", "wall_time_s")}
+        if over:
+            failed["budget"] = budget
         if kept is not None:
             failed["resumed_at_iteration"] = kept["iteration"]
         record = {**mesh_record(new, peaks(new), record["refined"], time.perf_counter() - t,
@@ -346,7 +354,9 @@ def _solve_refined(problem: Problem, sol, nodes: np.ndarray, print_level, log, c
         record["wall_time_s"] += failed["wall_time_s"]
     previous_objective = sol.objective
     rose = new.objective > previous_objective * (1 + conv.objective_rel_tol)
-    if new.success and conv.retry_on_rise and record["start"] == "previous mesh" and rose:
+    # free excitations only: there refinement lowers the objective, so a rise means another basin; under the
+    # spline the objective rises with the mesh (a coarse mesh is optimistic), and a rise says nothing
+    if new.success and conv.retry_on_rise and not spline and record["start"] == "previous mesh" and rose:
         new, record = _cold_if_lower(new, record, ocp, new_problem, print_level, previous_objective, log)
     return new, record
 
@@ -391,13 +401,16 @@ def resume_solve(ocp, problem: Problem, kept: dict, print_level, log, budget: in
                   obj_scaling_factor=held_objective_scaling(ocp, problem, kept)).solve(problem, guess)
 
 
-def solve_from_carried(ocp, problem: Problem, carried, start: str, print_level=None, budget: int | None = None):
+def solve_from_carried(ocp, problem: Problem, carried, start: str, print_level=None, budget: int | None = None,
+                       hold_scaling: bool = True):
     """``problem`` on ``ocp``'s mesh solved from ``carried`` (the previous optimum carried over) within ``budget``
     iterations (None: the configured cap): warm, at ``warm_mu_init``, for ``previous``; at Ipopt's cold barrier
-    for ``primal``. Either way the objective is scaled as from the default guess (``guess_objective_scaling``)."""
+    for ``primal``. With ``hold_scaling`` (the spline's loop) the objective is scaled as from the default guess
+    (``guess_objective_scaling``); without it, as Ipopt scales it at the carried point (free excitations, as
+    measured there)."""
     from colloc_balance.solver.ipopt import Solver
 
-    scaling = guess_objective_scaling(ocp, problem, carried.w)
+    scaling = guess_objective_scaling(ocp, problem, carried.w) if hold_scaling else None
     if start == "primal":
         return Solver(ocp, print_level=print_level, obj_scaling_factor=scaling,
                       max_iterations=budget).solve(problem, carried)

@@ -86,7 +86,7 @@ def refinement_rule(problem: Problem) -> str:
     return "uniform" if problem.excitation.parameterisation == "spline" else "excitations"
 
 
-def refined_start(problem: Problem, is_3d: bool = False) -> str:
+def refined_start(problem: Problem, is_3d: bool) -> str:
     """Where a refined mesh starts (``mesh.convergence.refined_start``): ``auto`` is the previous mesh's optimum
     carried over (``previous``), its objective scaled as from the default guess (``refinement.solve_from_carried``),
     except on a 3D model (``is_3d``) under the spline, where it is the default guess (``default``). Under the spline
