@@ -391,3 +391,36 @@ def test_carried_spline_start_keeps_its_rows_and_the_start_multipliers_in_place(
     np.testing.assert_array_equal(lx[0], old[0])
     # on points half as far apart, a density's multipliers are at most those of the old interior points
     assert np.max(np.abs(lx[1])) <= np.max(np.abs(old[1:-1]))
+
+
+@pytest.mark.parametrize("parameterisation, retried", [("spline", False), ("mesh", True)])
+def test_a_rise_is_solved_cold_too_only_under_free_excitations(monkeypatch, parameterisation, retried):
+    """retry_on_rise: under free excitations refinement lowers the objective, so a carried start's optimum 10 %
+    above the previous mesh's is solved from the default guess too; under the spline the objective rises with
+    the mesh, and the carried start's optimum stands."""
+    from types import SimpleNamespace
+
+    from colloc_balance.solver import ipopt
+    from colloc_balance.transcription import ocp as ocp_mod, outcomes
+
+    old_nodes, new_nodes = np.linspace(0.0, 1.5, 11), np.linspace(0.0, 1.5, 21)
+    solves = []
+
+    def fake_solver(ocp, **kw):
+        def solve(problem, start=None):
+            solves.append("carried" if start is not None else "default guess")
+            return SimpleNamespace(ocp=SimpleNamespace(nodes=new_nodes), objective=110.0, iterations=7,
+                                   status="Solve_Succeeded", success=True)
+        return SimpleNamespace(solve=solve)
+    monkeypatch.setattr(ipopt, "Solver", fake_solver)
+    monkeypatch.setattr(outcomes, "peaks", lambda sol: {"com_cm": 1.0})
+    monkeypatch.setattr(ocp_mod, "build_ocp", lambda problem: SimpleNamespace(model=SimpleNamespace(is_3d=False)))
+    monkeypatch.setattr(refinement, "carry_over", lambda sol, ocp: SimpleNamespace(w=None))
+    monkeypatch.setattr(refinement, "guess_objective_scaling", lambda ocp, problem, w: None)
+    problem = load_problem(PROBLEMS / "set1_trunk.yaml", {"excitation.parameterisation": parameterisation})
+    monkeypatch.setattr(type(problem), "with_nodes", lambda self, n: self)
+    assert problem.mesh.convergence.retry_on_rise
+    previous = SimpleNamespace(ocp=SimpleNamespace(nodes=old_nodes), objective=100.0)
+    _, record = refinement._solve_refined(problem, previous, new_nodes, 0, lambda *a: None)
+    assert solves == (["carried", "default guess"] if retried else ["carried"])
+    assert ("other_start" in record) is retried
