@@ -308,6 +308,30 @@ def test_a_loop_that_ends_on_agreement_saves_the_mesh_it_ends_on(small, tmp_path
     assert np.array_equal(again.w, done.w) and len(again.ocp.nodes) == len(done.ocp.nodes)
 
 
+@pytest.mark.slow(seconds=20)
+def test_a_carried_mesh_the_loop_ended_on_whose_vectors_are_gone_is_solved_again_and_says_if_it_differs(small,
+                                                                                                        tmp_path):
+    """A loop that ended on a mesh solved from the carried start, its state copied without the vectors: that mesh is
+    solved again from the default guess and checked against its record. Here the two starts end in optima 6e-5
+    apart (24 intervals), beyond this loop's 1e-9 tolerance: the new solve's figures replace the record's, and the
+    loop does not count as converged, saying why."""
+    one_round = replace(small, mesh=replace(small.mesh, convergence=replace(small.mesh.convergence, max_rounds=1)),
+                        ).with_intervals(12)
+    done = solve_converged(one_round, print_level=0, log=lambda *a: None,
+                           checkpoint=Checkpoint(tmp_path / "ck", "k", vectors_optional=True))
+    last = done.mesh_convergence["history"][-1]
+    assert last["start"] == "previous mesh" and "failed_start" not in last
+    for f in (tmp_path / "ck").glob("*.npz"):
+        f.unlink()
+    lines = []
+    again = solve_converged(one_round, print_level=0, log=lines.append,
+                            checkpoint=Checkpoint(tmp_path / "ck", "k", vectors_optional=True))
+    assert any("solving it again from the default guess" in line for line in lines)
+    rec = again.mesh_convergence["history"][-1]
+    assert rec["solved_again"] and rec["objective"] == again.objective != last["objective"]
+    assert not again.mesh_convergence["converged"] and "did not reproduce its record" in again.mesh_convergence["reason"]
+
+
 @pytest.mark.slow(seconds=30)
 def test_a_mesh_interrupted_inside_its_solve_resumes_at_the_iterate_kept_and_reaches_the_same_optimum(small, tmp_path,
                                                                                                     monkeypatch):
