@@ -332,6 +332,41 @@ def test_a_carried_mesh_the_loop_ended_on_whose_vectors_are_gone_is_solved_again
     assert not again.mesh_convergence["converged"] and "did not reproduce its record" in again.mesh_convergence["reason"]
 
 
+@pytest.mark.slow(seconds=50)
+def test_a_mesh_interrupted_in_the_cold_solve_after_its_carried_start_was_given_up_resumes_that_solve(small, tmp_path,
+                                                                                                     monkeypatch):
+    """6 -> 12 intervals: the carried start runs out of its budget and the mesh is solved from the default guess.
+    A process killed inside that solve leaves its iterate; the resumed loop goes on with that solve, not with the
+    carried start again, and reaches the uninterrupted optimum."""
+    from colloc_balance.solver import checkpoint as checkpoint_mod
+
+    one_round = replace(small, mesh=replace(small.mesh, convergence=replace(small.mesh.convergence, max_rounds=1)))
+    whole = solve_converged(one_round, print_level=0, log=lambda *a: None)
+    full = whole.mesh_convergence["history"][-1]
+    cold_iterations = full["iterations"] - full["failed_start"]["iterations"]
+    stop_at = cold_iterations // 2
+
+    monkeypatch.setattr(checkpoint_mod, "ITERATE_EVERY_S", 0.0)
+    real_save = Checkpoint.save_iterate
+
+    def keep_until(self, nodes_s, start, iterate):  # the cold solve "dies" after its iteration stop_at was kept
+        if start != "default guess" or iterate["iteration"] <= stop_at:
+            real_save(self, nodes_s, start, iterate)
+    monkeypatch.setattr(Checkpoint, "save_iterate", keep_until)
+    with pytest.raises(_Interrupt):  # line 3: round 1's record, after both of its solves
+        solve_converged(one_round, print_level=0, log=_interrupt_at(3), checkpoint=Checkpoint(tmp_path / "ck", "k"))
+    monkeypatch.setattr(Checkpoint, "save_iterate", real_save)
+
+    lines = []
+    resumed = solve_converged(one_round, print_level=0, log=lines.append, checkpoint=Checkpoint(tmp_path / "ck", "k"))
+    assert any("carried start was given up before the process stopped" in line for line in lines)
+    assert any(f"resuming this mesh's solve at iteration {stop_at}" in line for line in lines)
+    rec = resumed.mesh_convergence["history"][-1]
+    assert rec["start"] == "default guess" and rec["given_up_start"] == "previous mesh"
+    assert rec["resumed_at_iteration"] == stop_at
+    assert rec["objective"] == pytest.approx(full["objective"], rel=1e-9)
+
+
 @pytest.mark.slow(seconds=30)
 def test_a_mesh_interrupted_inside_its_solve_resumes_at_the_iterate_kept_and_reaches_the_same_optimum(small, tmp_path,
                                                                                                     monkeypatch):

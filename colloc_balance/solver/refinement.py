@@ -320,6 +320,13 @@ def _solve_refined(problem: Problem, sol, nodes: np.ndarray, print_level, log, c
         start = "default"
     label = {"default": "default guess", "primal": "previous mesh, primal"}.get(start, "previous mesh")
     kept = None if checkpoint is None else checkpoint.iterate_for(nodes, label, ocp.w0.size, len(ocp.lbg))
+    given_up = None
+    if kept is None and checkpoint is not None and label != "default guess":
+        kept = checkpoint.iterate_for(nodes, "default guess", ocp.w0.size, len(ocp.lbg))
+        if kept is not None:  # the carried start had been given up, and the solve from the default guess stopped
+            log("    this mesh's carried start was given up before the process stopped: its solve from the default "
+                "guess goes on")
+            given_up, start, label = label, "default", "default guess"
     spline = problem.excitation.parameterisation == "spline"
     if start == "default" or not spline:  # measured under the spline only (benchmarks/README.md)
         budget = None
@@ -336,13 +343,16 @@ def _solve_refined(problem: Problem, sol, nodes: np.ndarray, print_level, log, c
     if kept is not None:  # the record counts the interrupted solve's iterations and time too
         record.update(iterations=record["iterations"] + kept["iteration"],
                       wall_time_s=record["wall_time_s"] + kept["elapsed_s"], resumed_at_iteration=kept["iteration"])
+    if given_up is not None:  # that start's own iterations were lost with the process
+        record["given_up_start"] = given_up
     if not new.success and (kept is not None or record["start"].startswith("previous mesh")):
         over = budget is not None and new.status == "Maximum_Iterations_Exceeded"
         log(f"    the start from the {record['start']} " + (f"had not converged within {budget} iterations (the "
                                                             "last cold solve's)" if over else f"failed ({new.status})")
             + ": solving this mesh from the default guess")
         t = time.perf_counter()  # once more from the default guess (a resumed solve: from its own start's iteration 0)
-        new = Solver(ocp, print_level=print_level).solve(new_problem)
+        with _keeping_iterates(checkpoint, nodes, "default guess", None, log):
+            new = Solver(ocp, print_level=print_level).solve(new_problem)
         failed = {k: record[k] for k in ("start", "status", "iterations", "wall_time_s")}
         if over:
             failed["budget"] = budget
