@@ -434,34 +434,30 @@ def guess_objective_scaling(ocp, problem: Problem, w: np.ndarray) -> float | Non
     gradient is ~1000x the default guess's, and a solve scaled there trades the objective for feasibility: at
     a small barrier it creeps (benchmarks/README.md). The scaling belongs to the NLP, not to the start. None
     where the default start is not ``ocp.w0`` (feedback laws) or Ipopt scales otherwise."""
+    from colloc_balance.solver.ipopt import ipopt_options, objective_gradient_scaling
+
     if ocp.feedback is not None:
         return None
-    return _scaled_as_at(ocp, problem, w, lambda opts: _factor_at(ocp, problem, ocp.w0, opts))
+    opts = ipopt_options(ocp)
+    return _scaled_as_at(opts, objective_gradient_scaling(ocp, problem, ocp.w0, opts),
+                         objective_gradient_scaling(ocp, problem, np.asarray(w, float), opts))
 
 
 def held_objective_scaling(ocp, problem: Problem, kept: dict) -> float | None:
     """The obj_scaling_factor under which Ipopt, starting at the kept iterate, scales the objective as the
     interrupted solve did from its own start (None: nothing to hold, Ipopt's own scaling stays)."""
+    from colloc_balance.solver.ipopt import ipopt_options, objective_gradient_scaling
+
     at_start = kept.get("objective_scaling")
     if at_start is None or not math.isfinite(at_start):
         return None
-    return _scaled_as_at(ocp, problem, kept["w"], lambda opts: at_start)
-
-
-def _factor_at(ocp, problem: Problem, w: np.ndarray, opts: dict) -> float | None:
-    from colloc_balance.solver.ipopt import objective_gradient_scaling
-
-    return objective_gradient_scaling(ocp, problem, np.asarray(w, float), opts)
-
-
-def _scaled_as_at(ocp, problem: Problem, w: np.ndarray, factor_wanted) -> float | None:
-    """The configured obj_scaling_factor times (the factor wanted) / (Ipopt's own factor at ``w``); None when
-    either is None (Ipopt's scaling is not gradient-based)."""
-    from colloc_balance.solver.ipopt import ipopt_options
-
     opts = ipopt_options(ocp)
-    here = _factor_at(ocp, problem, w, opts)
-    wanted = factor_wanted(opts)
+    return _scaled_as_at(opts, at_start, objective_gradient_scaling(ocp, problem, np.asarray(kept["w"], float), opts))
+
+
+def _scaled_as_at(opts: dict, wanted: float | None, here: float | None) -> float | None:
+    """The configured obj_scaling_factor of ``opts`` times ``wanted`` / ``here`` (the gradient-based factor wanted
+    and Ipopt's own at the start point); None when either is None (Ipopt's scaling is not gradient-based)."""
     if here is None or wanted is None:
         return None
     return float(opts.get("ipopt.obj_scaling_factor", 1.0)) * wanted / here
