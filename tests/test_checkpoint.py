@@ -52,6 +52,24 @@ def _interrupt_at(n: int):
     return log
 
 
+def _one_round(small, intervals: int | None = None):
+    """``small`` with one refinement (max_rounds 1), on ``intervals`` first (None: its own 6). From 12 the refined
+    mesh is solved from the carried start in one solve; from 6 the carried start runs out of its budget."""
+    p = replace(small, mesh=replace(small.mesh, convergence=replace(small.mesh.convergence, max_rounds=1)))
+    return p if intervals is None else p.with_intervals(intervals)
+
+
+def _resumed_without_vectors(problem, folder: Path, key: str) -> tuple:
+    """(solution, log lines) of ``problem``'s loop resumed from the checkpoint in ``folder`` after its vectors files
+    were deleted (its state copied to another machine alone)."""
+    for f in folder.glob("*.npz"):
+        f.unlink()
+    lines = []
+    sol = solve_converged(problem, print_level=0, log=lines.append,
+                          checkpoint=Checkpoint(folder, key, vectors_optional=True))
+    return sol, lines
+
+
 def _strip_times(history: list[dict]) -> list[dict]:
     """The records without their wall times, also those of a mesh's other starts (a retried or failed start)."""
     def strip(rec: dict) -> dict:
@@ -98,7 +116,7 @@ def test_a_spline_loop_resumes_from_its_state_alone_when_its_vectors_were_not_co
     """A checkpoint's state.json copied to another machine without the vectors (as the reference tables keep their
     unfinished cases): every interval is halved, so the loop goes on from the recorded nodes, the next mesh from
     the default guess, and solves what a whole loop that starts every refined mesh there solves."""
-    one_round = replace(small, mesh=replace(small.mesh, convergence=replace(small.mesh.convergence, max_rounds=1)))
+    one_round = _one_round(small)
     assert refined_start(one_round, is_3d=False) == "previous"
     # its own uninterrupted loop (6 -> 12 intervals, a few seconds), not the ``whole`` fixture: the fixture would be
     # solved a second time on whichever other test worker ran this test
@@ -108,11 +126,7 @@ def test_a_spline_loop_resumes_from_its_state_alone_when_its_vectors_were_not_co
     ck = Checkpoint(tmp_path / "ck", "key", vectors_optional=True)
     with pytest.raises(_Interrupt):  # stopped in round 1 (its carried start given up), before it was saved
         solve_converged(one_round, print_level=0, log=_interrupt_at(2), checkpoint=ck)
-    for f in (tmp_path / "ck").glob("*.npz"):
-        f.unlink()
-    lines = []
-    resumed = solve_converged(one_round, print_level=0, log=lines.append,
-                              checkpoint=Checkpoint(tmp_path / "ck", "key", vectors_optional=True))
+    resumed, lines = _resumed_without_vectors(one_round, tmp_path / "ck", "key")
     assert "resuming the mesh loop" in lines[0] and "vectors are not in the checkpoint" in lines[1]
     assert any("this mesh starts from the default guess" in line for line in lines)
     assert resumed.mesh_convergence["resumed_after_mesh"] == 0
@@ -122,11 +136,7 @@ def test_a_spline_loop_resumes_from_its_state_alone_when_its_vectors_were_not_co
 
     # a loop that had ended on a mesh whose vectors are gone: that mesh is solved again from the default guess (here
     # its own start), to the same optimum
-    for f in (tmp_path / "ck").glob("*.npz"):
-        f.unlink()
-    lines = []
-    again = solve_converged(one_round, print_level=0, log=lines.append,
-                            checkpoint=Checkpoint(tmp_path / "ck", "key", vectors_optional=True))
+    again, lines = _resumed_without_vectors(one_round, tmp_path / "ck", "key")
     assert any("solving it again from the default guess" in line for line in lines)
     assert np.array_equal(again.w, resumed.w) and again.objective == resumed.objective
     h_again, h_resumed = again.mesh_convergence["history"], resumed.mesh_convergence["history"]
@@ -213,8 +223,7 @@ def test_a_sweep_case_resumes_its_mesh_loop_without_solving_its_starts_again(sma
     from colloc_balance.studies import sweep
 
     # from 12 intervals, where the refined mesh is solved from the carried start in one solve
-    problem = replace(small, mesh=replace(small.mesh, convergence=replace(small.mesh.convergence, max_rounds=1)),
-                      ).with_intervals(12)
+    problem = _one_round(small, 12)
     real_record = refinement.mesh_record
     calls = []
 
@@ -315,17 +324,12 @@ def test_a_carried_mesh_the_loop_ended_on_whose_vectors_are_gone_is_solved_again
     solved again from the default guess and checked against its record. Here the two starts end in optima 6e-5
     apart (24 intervals), beyond this loop's 1e-9 tolerance: the new solve's figures replace the record's, and the
     loop does not count as converged, saying why."""
-    one_round = replace(small, mesh=replace(small.mesh, convergence=replace(small.mesh.convergence, max_rounds=1)),
-                        ).with_intervals(12)
+    one_round = _one_round(small, 12)
     done = solve_converged(one_round, print_level=0, log=lambda *a: None,
                            checkpoint=Checkpoint(tmp_path / "ck", "k", vectors_optional=True))
     last = done.mesh_convergence["history"][-1]
     assert last["start"] == "previous mesh" and "failed_start" not in last
-    for f in (tmp_path / "ck").glob("*.npz"):
-        f.unlink()
-    lines = []
-    again = solve_converged(one_round, print_level=0, log=lines.append,
-                            checkpoint=Checkpoint(tmp_path / "ck", "k", vectors_optional=True))
+    again, lines = _resumed_without_vectors(one_round, tmp_path / "ck", "k")
     assert any("solving it again from the default guess" in line for line in lines)
     rec = again.mesh_convergence["history"][-1]
     assert rec["solved_again"] and rec["objective"] == again.objective != last["objective"]
@@ -340,7 +344,7 @@ def test_a_mesh_interrupted_in_the_cold_solve_after_its_carried_start_was_given_
     carried start again, and reaches the uninterrupted optimum."""
     from colloc_balance.solver import checkpoint as checkpoint_mod
 
-    one_round = replace(small, mesh=replace(small.mesh, convergence=replace(small.mesh.convergence, max_rounds=1)))
+    one_round = _one_round(small)
     whole = solve_converged(one_round, print_level=0, log=lambda *a: None)
     full = whole.mesh_convergence["history"][-1]
     cold_iterations = full["iterations"] - full["failed_start"]["iterations"]
@@ -374,10 +378,7 @@ def test_a_mesh_interrupted_inside_its_solve_resumes_at_the_iterate_kept_and_rea
     resumed loop starts the mesh there, warm, says so in the mesh's record, and reaches the uninterrupted optimum."""
     from colloc_balance.solver import checkpoint as checkpoint_mod
 
-    # 12 -> 24 intervals: the 24-interval mesh solved from the carried start in one solve (from 6 intervals the
-    # carried start runs out of its budget and the mesh is solved cold)
-    one_round = replace(small, mesh=replace(small.mesh, convergence=replace(small.mesh.convergence, max_rounds=1)),
-                        ).with_intervals(12)
+    one_round = _one_round(small, 12)  # 12 -> 24: the carried start in one solve
     whole = solve_converged(one_round, print_level=0, log=lambda *a: None)
     full = whole.mesh_convergence["history"][-1]  # the 24-interval mesh solved through
     assert full["start"] == "previous mesh" and "failed_start" not in full
