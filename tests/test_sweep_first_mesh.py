@@ -20,9 +20,14 @@ PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 
 def _small(name: str, intervals: int = 10, rounds: int = 2):
     """A study case on 10 intervals with at most ``rounds`` refinements and tolerances no two meshes meet, so every
-    loop solves ``rounds`` + 1 meshes: the mesh each one starts on is under test, not the answers."""
+    loop solves ``rounds`` + 1 meshes: the mesh each one starts on is under test, not the answers. Refined meshes
+    start from the default guess: on meshes this coarse the carried optimum is a poor start (on 16 intervals,
+    set1_trunk's 8-interval optimum ran out of its budget of 61 iterations, then took 47 from the default guess;
+    set2_cond1's took 163 against 66), and how a refined mesh starts has its own tests (test_checkpoint.py,
+    test_refinement.py)."""
     p = load_problem(PROBLEMS / f"{name}.yaml").with_intervals(intervals)
-    conv = Convergence(enabled=True, objective_rel_tol=1e-9, peak_deg_tol=1e-9, peak_cm_tol=1e-9, max_rounds=rounds)
+    conv = Convergence(enabled=True, objective_rel_tol=1e-9, peak_deg_tol=1e-9, peak_cm_tol=1e-9, max_rounds=rounds,
+                       refined_start="default")
     return replace(p, mesh=replace(p.mesh, convergence=conv))
 
 
