@@ -308,37 +308,17 @@ def _solve_refined(problem: Problem, sol, nodes: np.ndarray, print_level, log, c
     was interrupted goes on from the last one kept (within what is left of the budget)."""
     from colloc_balance.transcription.ocp import build_ocp
     from colloc_balance.transcription.outcomes import peaks
-    from colloc_balance.solver.ipopt import Solver
 
     conv = problem.mesh.convergence
     t = time.perf_counter()
     new_problem = problem.with_nodes(nodes)
     ocp = build_ocp(new_problem)
-    start = refined_start(problem, ocp.model.is_3d)
-    if isinstance(sol, RecordedMesh) and start != "default":
-        log("    the previous mesh's vectors were not kept: this mesh starts from the default guess")
-        start = "default"
-    label = {"default": "default guess", "primal": "previous mesh, primal"}.get(start, "previous mesh")
-    kept = None if checkpoint is None else checkpoint.iterate_for(nodes, label, ocp.w0.size, len(ocp.lbg))
-    given_up = None
-    if kept is None and checkpoint is not None and label != "default guess":
-        kept = checkpoint.iterate_for(nodes, "default guess", ocp.w0.size, len(ocp.lbg))
-        if kept is not None:  # the carried start had been given up, and the solve from the default guess stopped
-            log("    this mesh's carried start was given up before the process stopped: its solve from the default "
-                "guess goes on")
-            given_up, start, label = label, "default", "default guess"
+    start, label, kept, given_up = _refined_start_and_kept_iterate(problem, sol, ocp, nodes, checkpoint, log)
     spline = problem.excitation.parameterisation == "spline"
     if start == "default" or not spline:  # measured under the spline only (benchmarks/README.md)
         budget = None
     with _keeping_iterates(checkpoint, nodes, label, kept, log):
-        if kept is not None:
-            new = resume_solve(ocp, new_problem, kept, print_level, log,
-                               None if budget is None else budget - int(kept["iteration"]))
-        elif start == "default":
-            new = Solver(ocp, print_level=print_level).solve(new_problem)
-        else:
-            new = solve_from_carried(ocp, new_problem, carry_over(sol, ocp), start, print_level, budget,
-                                     hold_scaling=spline)
+        new = _solve_from(ocp, new_problem, sol, start, kept, budget, spline, print_level, log)
     record = mesh_record(new, peaks(new), refined_regions(sol.ocp.nodes, nodes), time.perf_counter() - t, label)
     if kept is not None:  # the record counts the interrupted solve's iterations and time too
         record.update(iterations=record["iterations"] + kept["iteration"],
@@ -346,22 +326,8 @@ def _solve_refined(problem: Problem, sol, nodes: np.ndarray, print_level, log, c
     if given_up is not None:  # that start's own iterations were lost with the process
         record["given_up_start"] = given_up
     if not new.success and (kept is not None or record["start"].startswith("previous mesh")):
-        over = budget is not None and new.status == "Maximum_Iterations_Exceeded"
-        log(f"    the start from the {record['start']} " + (f"had not converged within {budget} iterations (the "
-                                                            "last cold solve's)" if over else f"failed ({new.status})")
-            + ": solving this mesh from the default guess")
-        t = time.perf_counter()  # once more from the default guess (a resumed solve: from its own start's iteration 0)
-        with _keeping_iterates(checkpoint, nodes, "default guess", None, log):
-            new = Solver(ocp, print_level=print_level).solve(new_problem)
-        failed = {k: record[k] for k in ("start", "status", "iterations", "wall_time_s")}
-        if over:
-            failed["budget"] = budget
-        if kept is not None:
-            failed["resumed_at_iteration"] = kept["iteration"]
-        record = {**mesh_record(new, peaks(new), record["refined"], time.perf_counter() - t,
-                                "default guess"), "failed_start": failed}
-        record["iterations"] += failed["iterations"]  # the mesh cost both solves
-        record["wall_time_s"] += failed["wall_time_s"]
+        new, record = _solved_again_from_default(ocp, new_problem, new, record, budget, kept, checkpoint, nodes,
+                                                 print_level, log)
     previous_objective = sol.objective
     rose = new.objective > previous_objective * (1 + conv.objective_rel_tol)
     # free excitations only: there refinement lowers the objective, so a rise means another basin; under the
@@ -369,6 +335,66 @@ def _solve_refined(problem: Problem, sol, nodes: np.ndarray, print_level, log, c
     if new.success and conv.retry_on_rise and not spline and record["start"] == "previous mesh" and rose:
         new, record = _cold_if_lower(new, record, ocp, new_problem, print_level, previous_objective, log)
     return new, record
+
+
+def _refined_start_and_kept_iterate(problem: Problem, sol, ocp, nodes: np.ndarray, checkpoint, log) -> tuple:
+    """(start, its record label, the kept iterate to resume or None, the start given up before or None) of the
+    refined mesh ``nodes``: ``refined_start``'s choice, the default guess when the previous mesh's vectors are gone,
+    and, when a checkpoint kept an iterate of this mesh, the start that iterate belongs to (a carried start's, or
+    the default guess's that followed a carried start given up before the process stopped)."""
+    start = refined_start(problem, ocp.model.is_3d)
+    if isinstance(sol, RecordedMesh) and start != "default":
+        log("    the previous mesh's vectors were not kept: this mesh starts from the default guess")
+        start = "default"
+    label = {"default": "default guess", "primal": "previous mesh, primal"}.get(start, "previous mesh")
+    kept = None if checkpoint is None else checkpoint.iterate_for(nodes, label, ocp.w0.size, len(ocp.lbg))
+    if kept is None and checkpoint is not None and label != "default guess":
+        kept = checkpoint.iterate_for(nodes, "default guess", ocp.w0.size, len(ocp.lbg))
+        if kept is not None:  # the carried start had been given up, and the solve from the default guess stopped
+            log("    this mesh's carried start was given up before the process stopped: its solve from the default "
+                "guess goes on")
+            return "default", "default guess", kept, label
+    return start, label, kept, None
+
+
+def _solve_from(ocp, problem: Problem, sol, start: str, kept: dict | None, budget: int | None, spline: bool,
+                print_level, log):
+    """``problem`` on ``ocp``'s mesh: resumed from the ``kept`` iterate (within what is left of ``budget``), from
+    the default guess, or from ``sol`` carried over (``start`` ``previous`` or ``primal``)."""
+    from colloc_balance.solver.ipopt import Solver
+
+    if kept is not None:
+        return resume_solve(ocp, problem, kept, print_level, log,
+                            None if budget is None else budget - int(kept["iteration"]))
+    if start == "default":
+        return Solver(ocp, print_level=print_level).solve(problem)
+    return solve_from_carried(ocp, problem, carry_over(sol, ocp), start, print_level, budget, hold_scaling=spline)
+
+
+def _solved_again_from_default(ocp, problem: Problem, failed_sol, record: dict, budget: int | None,
+                               kept: dict | None, checkpoint, nodes: np.ndarray, print_level, log) -> tuple:
+    """(solution, mesh record) of the mesh solved once more from the default guess after the start of ``record``
+    failed or ran out of its ``budget``; the record keeps that start (``failed_start``) and counts both solves."""
+    from colloc_balance.solver.ipopt import Solver
+    from colloc_balance.transcription.outcomes import peaks
+
+    over = budget is not None and failed_sol.status == "Maximum_Iterations_Exceeded"
+    log(f"    the start from the {record['start']} " + (f"had not converged within {budget} iterations (the "
+                                                        "last cold solve's)" if over else f"failed ({failed_sol.status})")
+        + ": solving this mesh from the default guess")
+    t = time.perf_counter()  # once more from the default guess (a resumed solve: from its own start's iteration 0)
+    with _keeping_iterates(checkpoint, nodes, "default guess", None, log):
+        new = Solver(ocp, print_level=print_level).solve(problem)
+    failed = {k: record[k] for k in ("start", "status", "iterations", "wall_time_s")}
+    if over:
+        failed["budget"] = budget
+    if kept is not None:
+        failed["resumed_at_iteration"] = kept["iteration"]
+    again = {**mesh_record(new, peaks(new), record["refined"], time.perf_counter() - t, "default guess"),
+             "failed_start": failed}
+    again["iterations"] += failed["iterations"]  # the mesh cost both solves
+    again["wall_time_s"] += failed["wall_time_s"]
+    return new, again
 
 
 def _keeping_iterates(checkpoint, nodes: np.ndarray, start: str, kept: dict | None, log):
