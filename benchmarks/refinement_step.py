@@ -5,7 +5,7 @@ under Ipopt option variants.
     python benchmarks/refinement_step.py CASE_FOLDER [--variant NAME:KEY=VALUE,KEY=VALUE ...] [--max-iterations N]
     python benchmarks/refinement_step.py --mesh CHECKPOINT/mesh_00.npz --problem PROBLEM.yaml [--set KEY=VALUE] ...
 
-Each variant is solved from the same carried start, its objective scaled as from the default guess as the loop
+Each variant is solved from the same carried start (but see ``multipliers`` below), its objective scaled as from the default guess as the loop
 scales it (``refinement.guess_objective_scaling``); the pseudo-option ``objective_scaling=own`` leaves Ipopt's own
 gradient-based scaling at the carried point instead, and ``multipliers=least-squares`` starts from the carried
 constraint multipliers corrected to make the Lagrangian's gradient as small as they can (``least_squares_multipliers``).
@@ -20,6 +20,7 @@ before and after that correction. ``--mesh`` reads a mesh a convergence loop kep
 from __future__ import annotations
 
 import argparse
+import json
 import re
 import tempfile
 import time
@@ -141,12 +142,18 @@ def kept_mesh(npz: str, problem_file: str, sets: list[str]):
     overrides = dict(parse_assignment(item) for item in sets)
     with np.load(npz) as data:
         w, lam_g, lam_x, nodes = (data[k] for k in ("w", "lam_g", "lam_x", "nodes_s"))
+        meta = json.loads(str(data["meta"])) if "meta" in data.files and data["meta"].ndim == 0 else {}
     problem = load_problem(problem_file, overrides or None).with_nodes(nodes)
     ocp = build_ocp(problem)
-    if ocp.w0.size != w.size or len(ocp.lbg) != lam_g.size:
+    if ocp.w0.size != w.size or lam_x.size != w.size or len(ocp.lbg) != lam_g.size:
         raise SystemExit(f"{npz}: its vectors ({w.size} variables, {lam_g.size} rows) are not {problem_file}'s NLP on "
                          f"that mesh ({ocp.w0.size}, {len(ocp.lbg)}): another configuration")
-    return solution_from_vectors(ocp, problem, w, lam_g, lam_x)
+    sol = solution_from_vectors(ocp, problem, w, lam_g, lam_x)
+    kept = meta.get("objective")  # an NLP of the same size but other weights (a missing --set) gives another value
+    if kept is not None and abs(sol.objective - kept) > 1e-6 * max(1.0, abs(kept)):
+        raise SystemExit(f"{npz}: its objective was {kept:.10g}, {problem_file} gives {sol.objective:.10g} at its "
+                         "vectors: another configuration (an override missing from --set?)")
+    return sol
 
 
 def main() -> None:
@@ -161,9 +168,17 @@ def main() -> None:
     ap.add_argument("--cold", action="store_true", help="also solve the refined mesh from the default guess (what "
                     "the loop does under the spline), first")
     args = ap.parse_args()
-    if (args.case_folder is None) == (args.mesh is None) or (args.mesh is not None and args.problem is None):
-        ap.error("give a case folder, or --mesh with --problem")
-    sol = load_case(args.case_folder) if args.mesh is None else kept_mesh(args.mesh, args.problem, args.set)
+    if (args.case_folder is None) == (args.mesh is None) or (args.mesh is None) != (args.problem is None) or \
+            (args.set and args.mesh is None):
+        ap.error("give a case folder, or --mesh with --problem (and any --set)")
+    variants = [(text, *parse_variant(text)) for text in args.variant]
+    for text, _, opts in variants:
+        if opts.get("multipliers", "least-squares") != "least-squares":
+            ap.error(f"--variant {text}: multipliers=least-squares is the only value")
+    try:
+        sol = load_case(args.case_folder) if args.mesh is None else kept_mesh(args.mesh, args.problem, args.set)
+    except ValueError as exc:  # a malformed --set
+        ap.error(str(exc))
     nodes = next_mesh(sol)
     problem = sol.problem.with_nodes(nodes)
     ocp = build_ocp(problem)
@@ -172,20 +187,20 @@ def main() -> None:
           f"warm_mu_init {problem.mesh.convergence.warm_mu_init:g}", flush=True)
     print("carried start, largest violation:", start_violation(ocp, problem, guess.w), flush=True)
     print("carried start, dual residual:", dual_summary(ocp, problem, guess), flush=True)
-    t = time.perf_counter()
-    corrected = least_squares_multipliers(ocp, problem, guess)
-    print(f"least-squares multipliers ({time.perf_counter() - t:.0f} s), dual residual:",
-          dual_summary(ocp, problem, corrected), flush=True)
+    corrected = None
+    if any("multipliers" in opts for _, _, opts in variants):  # a sparse LU of J J^T: minutes on the 3D model
+        t = time.perf_counter()
+        corrected = least_squares_multipliers(ocp, problem, guess)
+        print(f"least-squares multipliers ({time.perf_counter() - t:.0f} s), dual residual:",
+              dual_summary(ocp, problem, corrected), flush=True)
     print("| variant | status | iterations | wall s | s / iteration | objective | last infeasibility | "
           "inertia-corrected iterations | search directions s | back solves s | evaluations s |\n"
           "|---|---|---|---|---|---|---|---|---|---|---|", flush=True)
-    variants = [parse_variant(v) for v in args.variant]
     runs = ([("cold (default guess)", {}, None)] if args.cold else []) + [("shipped", {}, guess)] + \
-        [(name, opts, corrected if opts.pop("multipliers", "") == "least-squares" else guess)
-         for name, opts in variants]
-    for name, options, start in runs:
+        [(text, opts, corrected if opts.pop("multipliers", None) else guess) for text, _, opts in variants]
+    for label, options, start in runs:
         r = solve_variant(problem, start, options, args.max_iterations)
-        print(f"| {name} {options or ''} | {r['status']} | {r['iterations']} | {r['wall_s']:.1f} | "
+        print(f"| {label} | {r['status']} | {r['iterations']} | {r['wall_s']:.1f} | "
               f"{r['wall_s'] / max(r['iterations'], 1):.2f} | {r['objective']:.10g} | {r['infeasibility']:.2g} | "
               f"{r['corrected']} | "
               f"{r['ComputeSearchDirection']:.1f} | {r['LinearSystemBackSolve']:.1f} | {r['Function Evaluations']:.1f} |",

@@ -46,7 +46,7 @@ def _write_without_checks(out, problem, sol, attempts) -> dict:
     return summ
 
 
-@pytest.mark.slow(seconds=45)
+@pytest.mark.slow(seconds=20)
 def test_a_warm_started_case_starts_on_its_neighbours_last_but_one_mesh(tmp_path, monkeypatch):
     monkeypatch.setattr(sweep, "write_checked_case", _write_without_checks)
     # the neighbour's loop: 8 intervals, then one refinement; the case's own first mesh would be 10 intervals
