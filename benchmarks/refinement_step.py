@@ -32,9 +32,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
-from colloc_balance.solver.ipopt import Solver
+from colloc_balance.solver.ipopt import Solver, solution_from_vectors
 from colloc_balance.solver.carry_over import Guess, carry_over
-from colloc_balance.solver.ipopt import solution_from_vectors
 from colloc_balance.solver.local_sensitivity import _derivative_functions, _sparse
 from colloc_balance.problem.dotted import parse_assignment
 from colloc_balance.problem.problem_file import load_problem
@@ -84,21 +83,23 @@ def dual_residual(ocp, problem, guess) -> tuple[np.ndarray, np.ndarray, object]:
     return g + jac.T @ guess.lam_g + guess.lam_x, g, jac
 
 
-def least_squares_multipliers(ocp, problem, guess, damping: float = 1e-8) -> Guess:
+def least_squares_multipliers(guess, residual: tuple, damping: float = 1e-8) -> Guess:
     """``guess`` with its constraint multipliers corrected by the d minimising |r + J^T d|^2 + damping' |d|^2
-    (damping' = ``damping`` times the largest diagonal entry of J J^T): the carried multipliers keep what the
-    rows' Jacobian cannot see, and lose what leaves the Lagrangian's gradient off zero."""
-    r, _, jac = dual_residual(ocp, problem, guess)
+    (damping' = ``damping`` times the largest diagonal entry of J J^T; ``residual``: ``dual_residual`` at
+    ``guess``): the carried multipliers keep what the rows' Jacobian cannot see, and lose what leaves the
+    Lagrangian's gradient off zero."""
+    r, _, jac = residual
     normal = (jac @ jac.T).tocsc()
     normal = normal + sp.identity(normal.shape[0], format="csc") * (damping * normal.diagonal().max())
     d = splu(normal, permc_spec="COLAMD").solve(-(jac @ r))
     return Guess(guess.w, guess.lam_g + d, guess.lam_x)
 
 
-def dual_summary(ocp, problem, guess, first_points: int = 3) -> dict:
-    """The dual residual's size: its largest entry relative to the objective's largest gradient entry, and how
-    many state and control entries past the first ``first_points`` points are above 1 % of it."""
-    r, g, _ = dual_residual(ocp, problem, guess)
+def dual_summary(ocp, residual: tuple, first_points: int = 3) -> dict:
+    """The size of ``residual`` (``dual_residual``'s): its largest entry relative to the objective's largest
+    gradient entry, and how many state and control entries past the first ``first_points`` points are above 1 %
+    of it."""
+    r, g, _ = residual
     scale = np.abs(g).max()
     x_idx, u_idx = (np.asarray(a).astype(int) for a in ocp.layout.split(np.arange(ocp.w0.size, dtype=float))[:2])
     inner = np.r_[np.abs(r[x_idx[:, first_points:]]).ravel(), np.abs(r[u_idx[:, first_points:]]).ravel()]
@@ -112,7 +113,6 @@ def solve_variant(problem, guess, options: dict, max_iterations: int) -> dict:
     log = Path(tempfile.mkstemp(suffix=".log")[1])
     options = dict(options)
     own_scaling = options.pop("objective_scaling", "") == "own"
-
     extra = {**problem.solver.ipopt, **options, "print_timing_statistics": "yes", "output_file": str(log),
              "file_print_level": 5}
     p = replace(problem, solver=replace(problem.solver, ipopt=extra, max_iterations=max_iterations))
@@ -186,13 +186,14 @@ def main() -> None:
     print(f"{args.case_folder or args.mesh}: {len(sol.ocp.nodes) - 1} -> {len(nodes) - 1} intervals ({ocp.w0.size} variables), "
           f"warm_mu_init {problem.mesh.convergence.warm_mu_init:g}", flush=True)
     print("carried start, largest violation:", start_violation(ocp, problem, guess.w), flush=True)
-    print("carried start, dual residual:", dual_summary(ocp, problem, guess), flush=True)
+    residual = dual_residual(ocp, problem, guess)
+    print("carried start, dual residual:", dual_summary(ocp, residual), flush=True)
     corrected = None
     if any("multipliers" in opts for _, _, opts in variants):  # a sparse LU of J J^T: minutes on the 3D model
         t = time.perf_counter()
-        corrected = least_squares_multipliers(ocp, problem, guess)
+        corrected = least_squares_multipliers(guess, residual)
         print(f"least-squares multipliers ({time.perf_counter() - t:.0f} s), dual residual:",
-              dual_summary(ocp, problem, corrected), flush=True)
+              dual_summary(ocp, dual_residual(ocp, problem, corrected)), flush=True)
     print("| variant | status | iterations | wall s | s / iteration | objective | last infeasibility | "
           "inertia-corrected iterations | search directions s | back solves s | evaluations s |\n"
           "|---|---|---|---|---|---|---|---|---|---|---|", flush=True)
