@@ -148,6 +148,32 @@ def test_carry_over_to_the_same_mesh_is_exact(small):
     assert again.objective == pytest.approx(sol.objective, rel=1e-8)
 
 
+def test_a_carried_spline_that_leaves_its_bounds_at_the_new_points_is_projected_back():
+    """Three muscles' splines on 15 knots: one dips below 0.01 between its knots (its first coefficient, the
+    delay's excitation, on that bound), one rises above 1, one stays inside. At 96 new points the first two are
+    projected inside the bounds; their values at the 24 old points move less than with every coefficient clipped
+    into the bounds (a spline inside them too: the B-splines are non-negative and sum to one); the third keeps its
+    coefficients exactly."""
+    from colloc_balance.solver.carry_over import spline_within_bounds
+    from colloc_balance.transcription.spline import design_matrix
+
+    knots = np.linspace(0.1, 1.5, 15)
+    b_old, b_new = (design_matrix(knots, np.linspace(0.1, 1.5, n + 1)[1:]) for n in (24, 96))
+    full = np.full((3, 15), 0.3)
+    full[0, 0], full[0, 4], full[1, 9], full[2, 6] = 0.01, -0.25, 1.4, 0.9
+    lo, hi = 0.01, 1.0
+    before = b_new @ full.T
+    assert before[:, 0].min() < lo - 1e-3 and before[:, 1].max() > hi + 1e-3 and lo < before[:, 2].min()
+    out = spline_within_bounds(full[:, 0], full[:, 1:], b_old, b_new, (lo, hi))
+    np.testing.assert_array_equal(out[2], full[2, 1:])
+    after = b_new @ np.hstack([full[:, :1], out]).T
+    assert lo <= after.min() and after.max() <= hi
+    clipped = np.hstack([full[:, :1], np.clip(full[:, 1:], lo + 1e-4, hi - 1e-4)])
+    for m in (0, 1):
+        moved = np.linalg.norm(b_old @ (np.r_[full[m, 0], out[m]] - full[m]))
+        assert 0 < moved < np.linalg.norm(b_old @ (clipped[m] - full[m]))
+
+
 def test_indicator_is_zero_during_the_delay_and_points_at_the_burst(small):
     _, sol = small
     ind = interval_indicator(sol)

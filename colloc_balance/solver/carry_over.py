@@ -1,7 +1,7 @@
 """A solution carried onto a refined mesh as the next mesh's start: states by the scheme's own interpolant,
 controls linearly (under the spline: such that every point's own rows hold, from the explicit dynamics on the
 sagittal model, by Newton's method on the 3D one), excitations as the transcription holds them (linear between
-nodes, or the spline's own coefficients), and the multipliers as densities (per unit time) re-weighted by the new
+nodes, or the spline's own coefficients, projected where the spline would leave its bounds at a new point), and the multipliers as densities (per unit time) re-weighted by the new
 quadrature weights."""
 from __future__ import annotations
 
@@ -109,15 +109,60 @@ def carry_over(sol, new_ocp) -> Guess:
 
 
 def _spline_start(sol, new_ocp, e_old: np.ndarray) -> np.ndarray:
-    """The spline's excitation variables of ``new_ocp`` from the old ones: the coefficients as they are (they do
-    not depend on the mesh), then the points' own excitations: the spline at the new points."""
+    """The spline's excitation variables of ``new_ocp`` from the old ones: the coefficients (they do not depend on
+    the mesh), then the points' own excitations: the spline at the new points. A muscle whose spline leaves the
+    excitation bounds at a new point has its coefficients projected back (``spline_within_bounds``): a value
+    clipped there would leave its row (excitation = spline) off, and the solve would creep pulling that point
+    out through its bound (benchmarks/README.md)."""
     from colloc_balance.transcription.spline import design_matrix
 
     knots = new_ocp.knot_times
     coef = e_old[:, :len(knots) - 1]
     rep = np.argmax(new_ocp.excitation_map, axis=0)
-    values = np.hstack([sol.excitations[rep, :1], coef]) @ design_matrix(knots, _spline_points(new_ocp)[1]).T
+    first = sol.excitations[rep, :1]
+    b_old, b_new = (design_matrix(knots, _spline_points(ocp)[1]) for ocp in (sol.ocp, new_ocp))
+    coef = spline_within_bounds(first[:, 0], coef, b_old, b_new, new_ocp.problem.bounds.activation)
+    values = np.hstack([first, coef]) @ b_new.T
     return np.hstack([coef, values])
+
+
+#: Below or above the bounds by more than this, a carried spline value is projected (excitation units): above
+#: Ipopt's own bound relaxation, so a spline that an optimum holds on its bound is left as it is.
+BOUND_SLACK = 1e-6
+#: How far inside the bounds a projected spline's values are put (excitation units), scaled at each point by the
+#: share of the free coefficients in its value (the first coefficient is fixed, and may be on a bound).
+PROJECTION_MARGIN = 1e-4
+
+
+def spline_within_bounds(first: np.ndarray, coef: np.ndarray, b_old: np.ndarray, b_new: np.ndarray,
+                         bounds: tuple[float, float]) -> np.ndarray:
+    """The free spline coefficients (muscles x K-1) with which every muscle's values at the new points
+    (``b_new @ [first, c]``) lie within ``bounds`` (excitation units). A muscle already inside (to
+    ``BOUND_SLACK``) keeps its coefficients exactly; the others get those closest to their values at the old
+    points (least squares over ``b_old``'s rows), inside the bounds by ``PROJECTION_MARGIN``. The first
+    coefficient (the delay's constant excitation) stays fixed, so the margin shrinks where it dominates; with
+    the B-splines non-negative and summing to one, those bounds can always be met."""
+    from scipy.optimize import minimize
+
+    lo, hi = bounds
+    out = np.array(coef, float)
+    margin = PROJECTION_MARGIN * (1.0 - b_new[:, 0])
+    for m in range(out.shape[0]):
+        values = b_new @ np.r_[first[m], out[m]]
+        if values.min() >= lo - BOUND_SLACK and values.max() <= hi + BOUND_SLACK:
+            continue
+        a_old, a_new = b_old[:, 1:], b_new[:, 1:]
+        target = b_old @ np.r_[first[m], out[m]] - b_old[:, 0] * first[m]
+        fixed_new = b_new[:, 0] * first[m]
+        rows = [{"type": "ineq", "fun": lambda c: a_new @ c + fixed_new - (lo + margin), "jac": lambda c: a_new},
+                {"type": "ineq", "fun": lambda c: hi - margin - a_new @ c - fixed_new, "jac": lambda c: -a_new}]
+        res = minimize(lambda c: 0.5 * np.sum((a_old @ c - target) ** 2), out[m],
+                       jac=lambda c: a_old.T @ (a_old @ c - target), constraints=rows, method="SLSQP",
+                       options={"maxiter": 200, "ftol": 1e-14})
+        inside = b_new @ np.r_[first[m], res.x]
+        if inside.min() >= lo - BOUND_SLACK and inside.max() <= hi + BOUND_SLACK:
+            out[m] = res.x  # else (not met) the values stay clipped, as without the projection
+    return out
 
 
 def _consistent_controls(ocp, x: np.ndarray, u: np.ndarray, e_of_t) -> np.ndarray:
