@@ -353,9 +353,9 @@ def test_a_mesh_interrupted_in_the_cold_solve_after_its_carried_start_was_given_
     monkeypatch.setattr(checkpoint_mod, "ITERATE_EVERY_S", 0.0)
     real_save = Checkpoint.save_iterate
 
-    def keep_until(self, nodes_s, start, iterate):  # the cold solve "dies" after its iteration stop_at was kept
+    def keep_until(self, nodes_s, start, iterate, after=None):  # the cold solve "dies" after its stop_at is kept
         if start != "default guess" or iterate["iteration"] <= stop_at:
-            real_save(self, nodes_s, start, iterate)
+            real_save(self, nodes_s, start, iterate, after)
     monkeypatch.setattr(Checkpoint, "save_iterate", keep_until)
     with pytest.raises(_Interrupt):  # line 3: round 1's record, after both of its solves
         solve_converged(one_round, print_level=0, log=_interrupt_at(3), checkpoint=Checkpoint(tmp_path / "ck", "k"))
@@ -369,6 +369,27 @@ def test_a_mesh_interrupted_in_the_cold_solve_after_its_carried_start_was_given_
     assert rec["start"] == "default guess" and rec["given_up_start"] == "previous mesh"
     assert rec["resumed_at_iteration"] == stop_at
     assert rec["objective"] == pytest.approx(full["objective"], rel=1e-9)
+
+
+def test_a_default_guess_iterate_names_the_start_given_up_before_it_only_when_there_was_one(small, tmp_path):
+    """A mesh whose start resolves to the carried optimum, with an iterate kept of its solve from the default guess:
+    the solve goes on from that iterate, and the record names a carried start as given up only when the iterate
+    says one was (it may have been the chosen start of a version whose ``auto`` meant the default guess)."""
+    from colloc_balance.solver.refinement import _refined_start_and_kept_iterate
+    from colloc_balance.transcription.ocp import build_ocp
+
+    ocp = build_ocp(small.with_intervals(12))
+    nodes = ocp.nodes
+    iterate = {"w": ocp.w0, "lam_g": np.zeros(len(ocp.lbg)), "lam_x": np.zeros(ocp.w0.size), "iteration": 7,
+               "mu": 1e-3, "elapsed_s": 60.0}
+    for after, message in ((None, "was being solved from the default guess"), ("previous mesh", "was given up")):
+        ck = Checkpoint(tmp_path / str(after), "key")
+        ck.save_iterate(nodes, "default guess", iterate, after)
+        lines = []
+        start, label, kept, given_up = _refined_start_and_kept_iterate(small, None, ocp, nodes, ck, lines.append)
+        assert refined_start(small, is_3d=False) == "previous"
+        assert (start, label, kept["iteration"], given_up) == ("default", "default guess", 7, after)
+        assert len(lines) == 1 and message in lines[0]
 
 
 @pytest.mark.slow(seconds=30)
@@ -388,10 +409,10 @@ def test_a_mesh_interrupted_inside_its_solve_resumes_at_the_iterate_kept_and_rea
     real_save = Checkpoint.save_iterate
     kept_iterations = []
 
-    def keep_until(self, nodes_s, start, iterate):  # the process "dies" after iteration stop_at was kept
+    def keep_until(self, nodes_s, start, iterate, after=None):  # the process "dies" after stop_at was kept
         if iterate["iteration"] <= stop_at:
             kept_iterations.append(iterate["iteration"])
-            real_save(self, nodes_s, start, iterate)
+            real_save(self, nodes_s, start, iterate, after)
     monkeypatch.setattr(Checkpoint, "save_iterate", keep_until)
     ck = Checkpoint(tmp_path / "ck", "key")
     with pytest.raises(_Interrupt):  # stopped when round 1's solve returned: only its iterate stop_at is on disk

@@ -363,7 +363,7 @@ def test_a_carried_start_may_take_as_many_iterations_as_the_last_cold_solve():
 
 def test_the_rule_follows_the_control_model_unless_given():
     """auto: the excitation indicator for free excitations, uniform halving for the spline (its variables do not
-    depend on the mesh), the carried optimum for both but the 3D model's spline; refine_by and refined_start
+    depend on the mesh), the carried optimum for both on every model; refine_by and refined_start
     override them (their validation: ``test_convergence_keys_are_validated``)."""
     spline = load_problem(PROBLEMS / "set2_cond4.yaml")
     assert spline.excitation.parameterisation == "spline" and refinement.refinement_rule(spline) == "uniform"
@@ -373,8 +373,8 @@ def test_the_rule_follows_the_control_model_unless_given():
     assert refinement.refinement_rule(states) == "states"
     assert refinement.refined_start(spline, False) == "previous"
     assert refinement.refined_start(free, False) == "previous"
-    # the 3D model under the spline: the default guess (its carried start crept)
-    assert refinement.refined_start(spline, is_3d=True) == "default"
+    # the 3D model under the spline too, now that its carried spline is projected into the bounds
+    assert refinement.refined_start(spline, is_3d=True) == "previous"
     assert refinement.refined_start(free, is_3d=True) == "previous"
     primal = load_problem(PROBLEMS / "set2_cond4.yaml", {"mesh.convergence.refined_start": "primal"})
     assert refinement.refined_start(primal, True) == "primal"

@@ -142,13 +142,14 @@ class Checkpoint:
             return None
         return {"w": data["w"], "lam_g": data["lam_g"], "lam_x": data["lam_x"], "iteration": int(meta["iteration"]),
                 "mu": float(meta["mu"]), "elapsed_s": float(meta["elapsed_s"]), "saved_at": meta["saved_at"],
-                "objective_scaling": meta.get("objective_scaling")}
+                "objective_scaling": meta.get("objective_scaling"), "after": meta.get("after")}
 
-    def save_iterate(self, nodes_s: np.ndarray, start: str, iterate: dict) -> None:
+    def save_iterate(self, nodes_s: np.ndarray, start: str, iterate: dict, after: str | None = None) -> None:
         """Keep the running solve's ``iterate`` (``live.IterateKeeper``'s dict) of the mesh on ``nodes_s`` (s) solved
-        from ``start``; it replaces the one before, atomically."""
+        from ``start`` (``after`` the start given up for it, if any); it replaces the one before, atomically."""
         self.folder.mkdir(parents=True, exist_ok=True)
-        meta = {"key": self.key, "start": start, "iteration": int(iterate["iteration"]), "mu": float(iterate["mu"]),
+        meta = {"key": self.key, "start": start, "after": after, "iteration": int(iterate["iteration"]),
+                "mu": float(iterate["mu"]),
                 "elapsed_s": float(iterate["elapsed_s"]), "objective_scaling": iterate.get("objective_scaling"),
                 "saved_at": time.strftime("%Y-%m-%d %H:%M:%S")}
         _atomic(self.folder / ITERATE_NAME,

@@ -350,10 +350,12 @@ def _refined_start_and_kept_iterate(problem: Problem, sol, ocp, nodes: np.ndarra
     kept = None if checkpoint is None else checkpoint.iterate_for(nodes, label, ocp.w0.size, len(ocp.lbg))
     if kept is None and checkpoint is not None and label != "default guess":
         kept = checkpoint.iterate_for(nodes, "default guess", ocp.w0.size, len(ocp.lbg))
-        if kept is not None:  # the carried start had been given up, and the solve from the default guess stopped
-            log("    this mesh's carried start was given up before the process stopped: its solve from the default "
-                "guess goes on")
-            return "default", "default guess", kept, label
+        if kept is not None:  # a solve from the default guess stopped: after a carried start given up, or chosen
+            given_up = kept.get("after")  # by a version whose auto meant the default guess
+            log("    " + ("this mesh's carried start was given up before the process stopped: " if given_up else
+                          "this mesh was being solved from the default guess when the process stopped: ")
+                + "its solve from the default guess goes on")
+            return "default", "default guess", kept, given_up
     return start, label, kept, None
 
 
@@ -383,7 +385,7 @@ def _solved_again_from_default(ocp, problem: Problem, failed_sol, record: dict, 
                                                         "last cold solve's)" if over else f"failed ({failed_sol.status})")
         + ": solving this mesh from the default guess")
     t = time.perf_counter()  # once more from the default guess (a resumed solve: from its own start's iteration 0)
-    with _keeping_iterates(checkpoint, nodes, "default guess", None, log):
+    with _keeping_iterates(checkpoint, nodes, "default guess", None, log, after=record["start"]):
         new = Solver(ocp, print_level=print_level).solve(problem)
     failed = {k: record[k] for k in ("start", "status", "iterations", "wall_time_s")}
     if over:
@@ -397,9 +399,10 @@ def _solved_again_from_default(ocp, problem: Problem, failed_sol, record: dict, 
     return new, again
 
 
-def _keeping_iterates(checkpoint, nodes: np.ndarray, start: str, kept: dict | None, log):
-    """The context in which a refined mesh is solved: its iterates kept in ``checkpoint`` every
-    ``checkpoint.ITERATE_EVERY_S`` (counted on from ``kept``, the iterate it resumes from); nothing without one."""
+def _keeping_iterates(checkpoint, nodes: np.ndarray, start: str, kept: dict | None, log, after: str | None = None):
+    """The context in which a refined mesh is solved from ``start`` (``after`` the start given up for it, if any):
+    its iterates kept in ``checkpoint`` every ``checkpoint.ITERATE_EVERY_S`` (counted on from ``kept``, the iterate
+    it resumes from); nothing without one."""
     from contextlib import nullcontext
 
     from colloc_balance.solver import checkpoint as checkpoint_mod
@@ -410,7 +413,7 @@ def _keeping_iterates(checkpoint, nodes: np.ndarray, start: str, kept: dict | No
 
     def keep(iterate: dict) -> None:
         try:
-            checkpoint.save_iterate(nodes, start, iterate)
+            checkpoint.save_iterate(nodes, start, iterate, after)
         except OSError as exc:  # the solve goes on; the iterate kept before (if any) stays where it was
             log(f"    could not keep the running solve's iterate {iterate['iteration']} in {checkpoint.folder} "
                 f"({exc}); the solve goes on")
