@@ -23,7 +23,8 @@ mesh:
   refine: []               # denser regions, e.g. [{from_s: 0.1, to_s: 0.5, factor: 3}]: the burst after the
                            # delay on 3x shorter intervals (same interval count)
   # Mesh convergence as on the sagittal model (keys and tolerances in ../base.yaml): every interval halved until
-  # two successive meshes agree; 3D, spline: refined_start auto solves each refined mesh from the default guess. 3D: each mesh of the symmetric half costs minutes on 2 cores, of the whole model
+  # two successive meshes agree, each refined mesh from the previous optimum carried over. 3D: each mesh of the
+  # symmetric half costs minutes on 2 cores, of the whole model
   # several times more; --set mesh.convergence.enabled=false solves the mesh above alone.
   convergence:
     enabled: true
