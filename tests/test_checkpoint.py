@@ -14,6 +14,7 @@ import pytest
 from colloc_balance.problem.problem_file import load_problem
 from colloc_balance.problem.sections import Convergence
 from colloc_balance.solver.checkpoint import Checkpoint, checkpoint_folder
+from colloc_balance.solver import refinement
 from colloc_balance.solver.refinement import solve_converged
 from colloc_balance.solver.refinement_rules import refined_start
 
@@ -82,12 +83,12 @@ def _strip_times(history: list[dict]) -> list[dict]:
 def test_an_interrupted_mesh_loop_resumes_at_its_last_saved_mesh_and_ends_where_the_whole_loop_ends(small, whole,
                                                                                                     tmp_path):
     assert len(whole.mesh_convergence["history"]) == 3  # 2 refinements: the tolerances never agree
-    # the 6-interval optimum is far from the 12-interval one: its carried start runs out of its budget (the first
-    # mesh's iterations) and the mesh is solved from the default guess
+    # the 6-interval optimum is far from the 12-interval one: its carried start runs out of its budget (1.5x the
+    # first mesh's iterations) and the mesh is solved from the default guess
     first, refined = whole.mesh_convergence["history"][:2]
     assert refined["start"] == "default guess" and refined["failed_start"]["start"] == "previous mesh"
     assert refined["failed_start"]["status"] == "Maximum_Iterations_Exceeded"
-    assert refined["failed_start"]["iterations"] == first["iterations"]
+    assert refined["failed_start"]["iterations"] == refinement.carried_budget([first])
 
     ck = Checkpoint(tmp_path / "ck", "key")
     with pytest.raises(_Interrupt):  # stopped in round 1 (its carried start given up), before it was saved

@@ -349,15 +349,16 @@ def test_an_interval_already_at_min_interval_counts_as_resolved_unless_told_othe
     assert rec["history"][-1]["blocked_intervals"] == 1
 
 
-def test_a_carried_start_may_take_as_many_iterations_as_the_last_cold_solve():
-    """The budget of a carried start: the iterations of the last solve from the default guess, without those of
-    the mesh's other starts; none when no mesh was solved from the default guess."""
+def test_a_carried_start_may_take_one_and_a_half_times_the_iterations_of_the_last_cold_solve():
+    """The budget of a carried start: 1.5x the iterations of the last solve from the default guess (rounded up),
+    without those of the mesh's other starts; none when no mesh was solved from the default guess."""
+    assert refinement.CARRIED_BUDGET_FACTOR == 1.5
     history = [{"start": "default guess", "iterations": 80}, {"start": "previous mesh", "iterations": 40}]
-    assert refinement.carried_budget(history) == 80
+    assert refinement.carried_budget(history) == 120
     failed = {"start": "default guess", "iterations": 150, "failed_start": {"start": "previous mesh", "iterations": 80}}
-    assert refinement.carried_budget(history + [failed]) == 70
-    rose = {"start": "previous mesh", "iterations": 130, "other_start": {"start": "default guess", "iterations": 90}}
-    assert refinement.carried_budget(history + [rose]) == 90
+    assert refinement.carried_budget(history + [failed]) == 105
+    rose = {"start": "previous mesh", "iterations": 130, "other_start": {"start": "default guess", "iterations": 91}}
+    assert refinement.carried_budget(history + [rose]) == 137
     assert refinement.carried_budget([{"start": "warm from set2_cond1", "iterations": 30}]) is None
 
 

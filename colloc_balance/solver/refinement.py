@@ -278,15 +278,21 @@ def _next_nodes(sol, problem: Problem, log) -> tuple:
     return nodes, indicator, blocked, capped, ""
 
 
+#: A carried start's budget per iteration of the last mesh solved from the default guess: a cold solve of the mesh
+#: twice as fine takes 1.1-1.6x as many (3D table: 50 -> 100 intervals 76 -> 121, 85 -> 132, 99 -> 109, 100 -> 116,
+#: 110 -> 141; sagittal set2_cond4 81 -> 116), so a carried start within 1.5x still pays.
+CARRIED_BUDGET_FACTOR = 1.5
+
+
 def carried_budget(history: list[dict]) -> int | None:
-    """The iterations a carried start under the spline may take: as many as the last mesh solved from the default
-    guess took (None, the configured cap, when the loop solved none from there: a sweep case whose neighbour's
-    start won its first mesh). A cold solve of a finer mesh takes more, so a carried start that needs more than
-    that has stopped paying off; it is abandoned for the default guess. Coarse meshes are where that happens: a
-    6-interval optimum 14x off the 12-interval one took 617 iterations from the carried start, 46 from the default
+    """The iterations a carried start under the spline may take: ``CARRIED_BUDGET_FACTOR`` times as many as the last
+    mesh solved from the default guess took (None, the configured cap, when the loop solved none from there: a sweep
+    case whose neighbour's start won its first mesh). A carried start that needs more than a cold solve of the finer
+    mesh would has stopped paying off; it is abandoned for the default guess. Coarse meshes are where that happens:
+    a 6-interval optimum 14x off the 12-interval one took 617 iterations from the carried start, 46 from the default
     guess (benchmarks/README.md). Free excitations' carried starts have no budget (measured without one)."""
     cold = [n for n in map(_cold_iterations, history) if n is not None]  # None: no mesh was solved cold
-    return cold[-1] if cold else None
+    return math.ceil(CARRIED_BUDGET_FACTOR * cold[-1]) if cold else None
 
 
 def _cold_iterations(rec: dict) -> int | None:
