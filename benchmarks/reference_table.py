@@ -23,7 +23,19 @@ from colloc_balance.transcription.outcomes import PEAK_KEYS as PEAKS
 COLUMNS = (["case", "final_intervals", "shortest_interval_ms", "converged", "reason", "objective"]
            + [f"peak_{k}" for k in PEAKS] + ["remaining_error_objective"] + [f"remaining_error_{k}" for k in PEAKS]
            + ["chosen_start", "starts_tried", "objective_spread_rel"] + [f"peak_spread_{k}" for k in PEAKS]
-           + ["iterations", "wall_time_s", "collocation_accepted", "forward_accepted", "versions"])
+           + ["iterations", "mesh_starts", "wall_time_s", "collocation_accepted", "forward_accepted", "versions"])
+
+
+def mesh_starts(history: list[dict]) -> str:
+    """Where each mesh of a loop started, with its iterations: "50 default guess 71; 100 previous mesh 101"; a start
+    given up before the one that solved the mesh in brackets ("200 default guess 130 [previous mesh 107]")."""
+    def one(rec: dict) -> str:
+        others = [rec[k] for k in ("failed_start", "other_start") if isinstance(rec.get(k), dict)]
+        given_up = [rec["given_up_start"]] if rec.get("given_up_start") else []
+        extra = [f"{o['start']} {o['iterations']}" for o in others] + [f"{g} (iterations lost)" for g in given_up]
+        own = rec["iterations"] - sum(int(o["iterations"]) for o in others)
+        return f"{rec['intervals']} {rec['start']} {own}" + (f" [{', '.join(extra)}]" if extra else "")
+    return "; ".join(one(rec) for rec in history)
 
 
 def case_row(summary: dict) -> dict:
@@ -39,7 +51,8 @@ def case_row(summary: dict) -> dict:
            "reason": conv.get("reason", ""), "objective": summary["solver"]["objective"],
            "remaining_error_objective": rem.get("objective"), "chosen_start": starts.get("chosen", ""),
            "starts_tried": starts.get("tried", 1), "objective_spread_rel": starts.get("objective_spread_rel"),
-           "iterations": summary["solver"]["iterations"], "wall_time_s": summary["solver"]["wall_time_s"],
+           "iterations": summary["solver"]["iterations"], "mesh_starts": mesh_starts(mesh.get("history", [])),
+           "wall_time_s": summary["solver"]["wall_time_s"],
            "collocation_accepted": bool(acc["collocation"]["accepted"]),
            "forward_accepted": bool(acc["forward"]["accepted"]),
            "versions": json.dumps(summary.get("versions", {}), sort_keys=True)}
