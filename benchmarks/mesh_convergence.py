@@ -91,7 +91,7 @@ def main() -> None:
             t = time.perf_counter()
             fp = problem.with_nodes(twice)
             focp = build_ocp(fp)
-            start = refined_start(problem, focp.model.is_3d)
+            start = refined_start(problem)
             if start == "default":  # as the loop solves a refined mesh
                 fine = solve(fp, print_level=0, converge=False)
             else:

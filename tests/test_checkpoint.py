@@ -118,7 +118,7 @@ def test_a_spline_loop_resumes_from_its_state_alone_when_its_vectors_were_not_co
     unfinished cases): every interval is halved, so the loop goes on from the recorded nodes, the next mesh from
     the default guess, and solves what a whole loop that starts every refined mesh there solves."""
     one_round = _one_round(small)
-    assert refined_start(one_round, is_3d=False) == "previous"
+    assert refined_start(one_round) == "previous"
     # its own uninterrupted loop (6 -> 12 intervals, a few seconds), not the ``whole`` fixture: the fixture would be
     # solved a second time on whichever other test worker ran this test
     from_default = replace(one_round, mesh=replace(one_round.mesh, convergence=replace(
@@ -251,7 +251,7 @@ def test_a_sweep_case_resumes_its_mesh_loop_without_solving_its_starts_again(sma
     monkeypatch.setattr(ipopt, "Solver", CountingSolver)
     summ = sweep._solve_case(problem, str(tmp_path), None)
     # one solve: the refined mesh, from where the loop starts it (the first mesh's vectors were kept)
-    assert refinement.refined_start(problem, is_3d=False) == "previous"
+    assert refinement.refined_start(problem) == "previous"
     assert starts == [problem.mesh.convergence.warm_mu_init]
     assert [a["start"] for a in summ["attempts"]] == ["default guess"]
     assert summ["mesh"]["convergence"]["resumed_after_mesh"] == 0
@@ -388,7 +388,7 @@ def test_a_default_guess_iterate_names_the_start_given_up_before_it_only_when_th
         ck.save_iterate(nodes, "default guess", iterate, after)
         lines = []
         start, label, kept, given_up = _refined_start_and_kept_iterate(small, None, ocp, nodes, ck, lines.append)
-        assert refined_start(small, is_3d=False) == "previous"
+        assert refined_start(small) == "previous"
         assert (start, label, kept["iteration"], given_up) == ("default", "default guess", 7, after)
         assert len(lines) == 1 and message in lines[0]
 

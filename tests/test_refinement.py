@@ -372,13 +372,12 @@ def test_the_rule_follows_the_control_model_unless_given():
     assert refinement.refinement_rule(free) == "excitations"
     states = load_problem(PROBLEMS / "set2_cond4.yaml", {"mesh.convergence.refine_by": "states"})
     assert refinement.refinement_rule(states) == "states"
-    assert refinement.refined_start(spline, False) == "previous"
-    assert refinement.refined_start(free, False) == "previous"
-    # the 3D model under the spline too, now that its carried spline is projected into the bounds
-    assert refinement.refined_start(spline, is_3d=True) == "previous"
-    assert refinement.refined_start(free, is_3d=True) == "previous"
+    assert refinement.refined_start(spline) == "previous"
+    assert refinement.refined_start(free) == "previous"
+    spline_3d = load_problem(PROBLEMS / "3d" / "set2_cond4.yaml")
+    assert spline_3d.excitation.parameterisation == "spline" and refinement.refined_start(spline_3d) == "previous"
     primal = load_problem(PROBLEMS / "set2_cond4.yaml", {"mesh.convergence.refined_start": "primal"})
-    assert refinement.refined_start(primal, True) == "primal"
+    assert refinement.refined_start(primal) == "primal"
 
 
 def test_uniform_rule_halves_every_interval_above_twice_the_shortest():

@@ -1,8 +1,8 @@
 """A solution carried onto a refined mesh as the next mesh's start: states by the scheme's own interpolant,
 controls linearly (under the spline: such that every point's own rows hold, from the explicit dynamics on the
 sagittal model, by Newton's method on the 3D one), excitations as the transcription holds them (linear between
-nodes, or the spline's own coefficients, projected where the spline would leave its bounds at a new point), and the multipliers as densities (per unit time) re-weighted by the new
-quadrature weights."""
+nodes, or the spline's own coefficients, projected where the spline would leave its bounds at a new point), and
+the multipliers as densities (per unit time) re-weighted by the new quadrature weights."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -147,11 +147,11 @@ def spline_within_bounds(first: np.ndarray, coef: np.ndarray, b_old: np.ndarray,
     lo, hi = bounds
     out = np.array(coef, float)
     margin = PROJECTION_MARGIN * (1.0 - b_new[:, 0])
+    a_old, a_new = b_old[:, 1:], b_new[:, 1:]
     for m in range(out.shape[0]):
         values = b_new @ np.r_[first[m], out[m]]
         if values.min() >= lo - BOUND_SLACK and values.max() <= hi + BOUND_SLACK:
             continue
-        a_old, a_new = b_old[:, 1:], b_new[:, 1:]
         target = b_old @ np.r_[first[m], out[m]] - b_old[:, 0] * first[m]
         fixed_new = b_new[:, 0] * first[m]
         rows = [{"type": "ineq", "fun": lambda c: a_new @ c + fixed_new - (lo + margin), "jac": lambda c: a_new},

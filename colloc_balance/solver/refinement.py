@@ -279,8 +279,7 @@ def _next_nodes(sol, problem: Problem, log) -> tuple:
 
 
 #: A carried start's budget per iteration of the last mesh solved from the default guess: a cold solve of the mesh
-#: twice as fine takes 1.1-1.6x as many (3D table: 50 -> 100 intervals 76 -> 121, 85 -> 132, 99 -> 109, 100 -> 116,
-#: 110 -> 141; sagittal set2_cond4 81 -> 116), so a carried start within 1.5x still pays.
+#: twice as fine takes 1.1-1.6x as many (benchmarks/README.md), so a carried start within 1.5x still pays.
 CARRIED_BUDGET_FACTOR = 1.5
 
 
@@ -348,7 +347,7 @@ def _refined_start_and_kept_iterate(problem: Problem, sol, ocp, nodes: np.ndarra
     refined mesh ``nodes``: ``refined_start``'s choice, the default guess when the previous mesh's vectors are gone,
     and, when a checkpoint kept an iterate of this mesh, the start that iterate belongs to (a carried start's, or
     the default guess's that followed a carried start given up before the process stopped)."""
-    start = refined_start(problem, ocp.model.is_3d)
+    start = refined_start(problem)
     if isinstance(sol, RecordedMesh) and start != "default":
         log("    the previous mesh's vectors were not kept: this mesh starts from the default guess")
         start = "default"

@@ -86,14 +86,13 @@ def refinement_rule(problem: Problem) -> str:
     return "uniform" if problem.excitation.parameterisation == "spline" else "excitations"
 
 
-def refined_start(problem: Problem, is_3d: bool) -> str:
+def refined_start(problem: Problem) -> str:
     """Where a refined mesh starts (``mesh.convergence.refined_start``): ``auto`` is the previous mesh's optimum
     carried over (``previous``), its objective scaled as from the default guess (``refinement.solve_from_carried``),
-    on every model (``is_3d`` no longer changes it). Under the spline the coefficients do not depend on the mesh,
-    and the carried start is within the mesh's error of the refined optimum; scaled at the carried point instead,
-    Ipopt traded the objective for feasibility and crept. On the 3D model the carried start crept until its spline
-    was projected back into the excitation bounds at the new points (``carry_over.spline_within_bounds``;
-    benchmarks/README.md)."""
+    on every model. Under the spline the coefficients do not depend on the mesh, and the carried start is within
+    the mesh's error of the refined optimum; scaled at the carried point instead, Ipopt traded the objective for
+    feasibility and crept. On the 3D model the carried start crept until its spline was projected back into the
+    excitation bounds at the new points (``carry_over.spline_within_bounds``; benchmarks/README.md)."""
     start = problem.mesh.convergence.refined_start
     return "previous" if start == "auto" else start
 
