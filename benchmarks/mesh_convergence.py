@@ -1,8 +1,7 @@
 """Mesh convergence per case: every mesh the loop solved (intervals, shortest interval, iterations, time,
 objective, peaks), the verdict and the estimated remaining error; optionally the check against a solve on
 twice the final mesh (every interval bisected, started as the loop starts a refined mesh, ``refined_start``: the
-final optimum carried over, or the default guess on the 3D model under the spline; without the loop's iteration
-budget) and uniform meshes for contrast.
+final optimum carried over; without the loop's iteration budget) and uniform meshes for contrast.
 
     python benchmarks/mesh_convergence.py [--cases set2_cond4,set3_high_cond4] [--twice] [--uniform 100,200]
         [--set KEY=VALUE ...] [--json OUT.json] [--from SWEEP_DIR]
