@@ -40,9 +40,9 @@ mesh:
     # refine_by: auto          # auto: uniform halving under the spline, the excitation indicator under free
                                # excitations; or uniform, states (per-interval integration error), excitations
     # refined_start: auto      # auto: previous, the previous optimum carried over (warm, its objective scaled as
-                               # at the default guess; at most the last cold solve's iterations, else the mesh is
-                               # solved cold), but default on the 3D model under the spline; or default (the
-                               # default guess), primal (the carried point, cold barrier)
+                               # at the default guess, its spline projected into the excitation bounds; at most
+                               # 1.5x the last cold solve's iterations, else the mesh is solved cold); or default
+                               # (the default guess), primal (the carried point, cold barrier)
     warm_mu_init: 1.0e-8       # Ipopt's initial barrier parameter on a refined mesh
     retry_on_rise: true        # free excitations: a refined mesh whose objective rose above the previous mesh's by
                                # more than objective_rel_tol is solved from the default guess too; the lower
