@@ -167,7 +167,7 @@ def test_a_carried_spline_that_leaves_its_bounds_at_the_new_points_is_projected_
     out = spline_within_bounds(full[:, 0], full[:, 1:], b_old, b_new, (lo, hi))
     np.testing.assert_array_equal(out[2], full[2, 1:])
     after = b_new @ np.hstack([full[:, :1], out]).T
-    assert lo <= after.min() and after.max() <= hi
+    assert lo - 1e-9 <= after.min() and after.max() <= hi + 1e-9  # SLSQP meets its rows to ~1e-12
     clipped = np.hstack([full[:, :1], np.clip(full[:, 1:], lo + 1e-4, hi - 1e-4)])
     for m in (0, 1):
         moved = np.linalg.norm(b_old @ (np.r_[full[m, 0], out[m]] - full[m]))
