@@ -18,6 +18,7 @@ import json
 import sys
 from pathlib import Path
 
+from colloc_balance.solver.refinement import other_starts, own_iterations
 from colloc_balance.transcription.outcomes import PEAK_KEYS as PEAKS
 
 COLUMNS = (["case", "final_intervals", "shortest_interval_ms", "converged", "reason", "objective"]
@@ -30,11 +31,10 @@ def mesh_starts(history: list[dict]) -> str:
     """Where each mesh of a loop started, with its iterations: "50 default guess 71; 100 previous mesh 101"; a start
     given up before the one that solved the mesh in brackets ("200 default guess 130 [previous mesh 107]")."""
     def one(rec: dict) -> str:
-        others = [rec[k] for k in ("failed_start", "other_start") if isinstance(rec.get(k), dict)]
         given_up = [rec["given_up_start"]] if rec.get("given_up_start") else []
-        extra = [f"{o['start']} {o['iterations']}" for o in others] + [f"{g} (iterations lost)" for g in given_up]
-        own = rec["iterations"] - sum(int(o["iterations"]) for o in others)
-        return f"{rec['intervals']} {rec['start']} {own}" + (f" [{', '.join(extra)}]" if extra else "")
+        extra = ([f"{o['start']} {o['iterations']}" for o in other_starts(rec)]
+                 + [f"{g} (iterations lost)" for g in given_up])
+        return f"{rec['intervals']} {rec['start']} {own_iterations(rec)}" + (f" [{', '.join(extra)}]" if extra else "")
     return "; ".join(one(rec) for rec in history)
 
 

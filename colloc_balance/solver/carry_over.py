@@ -145,12 +145,16 @@ def spline_within_bounds(first: np.ndarray, coef: np.ndarray, b_old: np.ndarray,
     from scipy.optimize import minimize
 
     lo, hi = bounds
+
+    def inside(m: int, c: np.ndarray) -> bool:
+        values = b_new @ np.r_[first[m], c]
+        return bool(values.min() >= lo - BOUND_SLACK and values.max() <= hi + BOUND_SLACK)
+
     out = np.array(coef, float)
     margin = PROJECTION_MARGIN * (1.0 - b_new[:, 0])
     a_old, a_new = b_old[:, 1:], b_new[:, 1:]
     for m in range(out.shape[0]):
-        values = b_new @ np.r_[first[m], out[m]]
-        if values.min() >= lo - BOUND_SLACK and values.max() <= hi + BOUND_SLACK:
+        if inside(m, out[m]):
             continue
         target = b_old @ np.r_[first[m], out[m]] - b_old[:, 0] * first[m]
         fixed_new = b_new[:, 0] * first[m]
@@ -159,8 +163,7 @@ def spline_within_bounds(first: np.ndarray, coef: np.ndarray, b_old: np.ndarray,
         res = minimize(lambda c: 0.5 * np.sum((a_old @ c - target) ** 2), out[m],
                        jac=lambda c: a_old.T @ (a_old @ c - target), constraints=rows, method="SLSQP",
                        options={"maxiter": 200, "ftol": 1e-14})
-        inside = b_new @ np.r_[first[m], res.x]
-        if inside.min() >= lo - BOUND_SLACK and inside.max() <= hi + BOUND_SLACK:
+        if inside(m, res.x):
             out[m] = res.x  # else (not met) the values stay clipped, as without the projection
     return out
 

@@ -294,13 +294,24 @@ def carried_budget(history: list[dict]) -> int | None:
     return math.ceil(CARRIED_BUDGET_FACTOR * cold[-1]) if cold else None
 
 
+def other_starts(rec: dict) -> list[dict]:
+    """The records of a mesh's starts besides the one it names (a failed carried start, or a carried one retried
+    cold after a rise)."""
+    return [rec[k] for k in ("failed_start", "other_start") if isinstance(rec.get(k), dict)]
+
+
+def own_iterations(rec: dict) -> int:
+    """The iterations of the start a mesh record names, without those of its other starts (``rec["iterations"]``
+    counts them all)."""
+    return int(rec["iterations"]) - sum(int(o["iterations"]) for o in other_starts(rec))
+
+
 def _cold_iterations(rec: dict) -> int | None:
     """The iterations of a mesh record's solve from the default guess (None: it had none), without those of its
-    other starts (a failed carried start, or a carried one retried cold after a rise)."""
-    others = [rec[k] for k in ("failed_start", "other_start") if isinstance(rec.get(k), dict)]
+    other starts."""
     if str(rec.get("start", "")).startswith("default guess"):  # also on a neighbour's mesh (a sweep's first)
-        return int(rec["iterations"]) - sum(int(o["iterations"]) for o in others)
-    cold = [o for o in others if o.get("start") == "default guess"]
+        return own_iterations(rec)
+    cold = [o for o in other_starts(rec) if o.get("start") == "default guess"]
     return int(cold[0]["iterations"]) if cold else None
 
 
