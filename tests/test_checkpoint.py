@@ -88,7 +88,7 @@ def test_an_interrupted_mesh_loop_resumes_at_its_last_saved_mesh_and_ends_where_
     first, refined = whole.mesh_convergence["history"][:2]
     assert refined["start"] == "default guess" and refined["failed_start"]["start"] == "previous mesh"
     assert refined["failed_start"]["status"] == "Maximum_Iterations_Exceeded"
-    assert refined["failed_start"]["iterations"] == refinement.carried_budget([first])
+    assert refined["failed_start"]["iterations"] == refinement.carried_budget([first], refined["intervals"])
 
     ck = Checkpoint(tmp_path / "ck", "key")
     with pytest.raises(_Interrupt):  # stopped in round 1 (its carried start given up), before it was saved

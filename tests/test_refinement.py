@@ -349,17 +349,40 @@ def test_an_interval_already_at_min_interval_counts_as_resolved_unless_told_othe
     assert rec["history"][-1]["blocked_intervals"] == 1
 
 
-def test_a_carried_start_may_take_one_and_a_half_times_the_iterations_of_the_last_cold_solve():
-    """The budget of a carried start: 1.5x the iterations of the last solve from the default guess (rounded up),
-    without those of the mesh's other starts; none when no mesh was solved from the default guess."""
+def test_a_carried_start_may_take_one_and_a_half_times_the_last_cold_solve_per_halving():
+    """The budget of a carried start: 1.5x the iterations of the last solve from the default guess per halving of
+    the intervals since that mesh, at least one (rounded up), without those of the mesh's other starts, counting a
+    sweep's first-mesh solve from the default guess that lost; none when no mesh was solved from the default guess."""
     assert refinement.CARRIED_BUDGET_FACTOR == 1.5
-    history = [{"start": "default guess", "iterations": 80}, {"start": "previous mesh", "iterations": 40}]
-    assert refinement.carried_budget(history) == 120
-    failed = {"start": "default guess", "iterations": 150, "failed_start": {"start": "previous mesh", "iterations": 80}}
-    assert refinement.carried_budget(history + [failed]) == 105
-    rose = {"start": "previous mesh", "iterations": 130, "other_start": {"start": "default guess", "iterations": 91}}
-    assert refinement.carried_budget(history + [rose]) == 137
-    assert refinement.carried_budget([{"start": "warm from set2_cond1", "iterations": 30}]) is None
+    history = [{"start": "default guess", "intervals": 50, "iterations": 80},
+               {"start": "previous mesh", "intervals": 100, "iterations": 40}]
+    assert refinement.carried_budget(history[:1], 100) == 120
+    assert refinement.carried_budget(history, 200) == 180  # two halvings since the cold 50-interval mesh
+    assert refinement.carried_budget(history, 400) == 270
+    assert refinement.carried_budget(history, 75) == 120  # a capped refinement: one halving at least
+    assert refinement.carried_budget(history) == 120  # the new mesh's size unknown: one halving
+    failed = {"start": "default guess", "intervals": 200, "iterations": 150,
+              "failed_start": {"start": "previous mesh", "iterations": 80}}
+    assert refinement.carried_budget(history + [failed], 400) == 105
+    rose = {"start": "previous mesh", "intervals": 200, "iterations": 130,
+            "other_start": {"start": "default guess", "iterations": 91}}
+    assert refinement.carried_budget(history + [rose], 400) == 137
+    assert refinement.carried_budget([{"start": "warm from set2_cond1", "intervals": 50, "iterations": 30}]) is None
+    won = {"start": "warm from set2_cond1", "intervals": 50, "iterations": 30, "default_guess_iterations": 71}
+    assert refinement.carried_budget([won], 100) == 107  # the default guess lost the sweep's first mesh
+
+
+def test_a_sweep_passes_the_losing_default_guess_solve_to_the_budget():
+    """The first mesh's solve from the default guess counts for the carried budget when the neighbour's start won;
+    not when it won itself (the record says so), failed, or was not tried."""
+    from colloc_balance.studies.sweep import losing_default_guess_iterations
+
+    warm = {"start": "warm from set2_cond1", "success": True, "iterations": 30, "chosen": True}
+    cold = {"start": "default guess", "success": True, "iterations": 71, "chosen": False}
+    assert losing_default_guess_iterations([warm, cold]) == 71
+    assert losing_default_guess_iterations([dict(warm, chosen=False), dict(cold, chosen=True)]) is None
+    assert losing_default_guess_iterations([warm, dict(cold, success=False)]) is None
+    assert losing_default_guess_iterations([warm]) is None
 
 
 def test_the_rule_follows_the_control_model_unless_given():

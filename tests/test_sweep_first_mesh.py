@@ -64,6 +64,9 @@ def test_a_warm_started_case_starts_on_its_neighbours_last_but_one_mesh(tmp_path
     assert summ["mesh"]["history"][0]["start"].endswith(
         f", on the {neighbour[-2]['intervals']}-interval mesh of set1_trunk")
     assert summ["mesh"]["history"][1]["intervals"] > neighbour[-2]["intervals"]  # and the loop goes on from there
+    cold = next(a for a in summ["attempts"] if a["start"] == "default guess")
+    # the budget's measure: the default guess's iterations on that mesh, kept when it lost the mesh
+    assert summ["mesh"]["history"][0].get("default_guess_iterations") == (None if cold["chosen"] else cold["iterations"])
 
 
 class _Stop(Exception):

@@ -29,9 +29,9 @@ test; ``states`` instead splits the intervals whose per-interval integration err
 A round's start (``refined_start``) is the previous optimum on the new mesh (``carry_over``): states by the
 scheme's own interpolant, controls linearly (under the spline: such that every point's own rows hold),
 excitations as the transcription holds them, and the multipliers as densities (per unit time) carried over and
-re-weighted by the new quadrature weights. Under the spline its objective is scaled as at the default guess and
-it may take as many iterations as the last cold solve (``solve_from_carried``, ``carried_budget``); on the 3D
-model under the spline the refined meshes start from the default guess.
+re-weighted by the new quadrature weights. Under the spline its objective is scaled as at the default guess, its
+splines are projected into the excitation bounds (``spline_within_bounds``), and it may take as many iterations as
+a cold solve of the new mesh would at most (``solve_from_carried``, ``carried_budget``).
 
 An interval already shorter than twice ``min_interval_s`` cannot be split. When the indicator asks for it, it
 counts as resolved (``resolved_at_min_interval``, default): an excitation switch inside it is placed to within
@@ -118,7 +118,8 @@ def mesh_record(sol, peaks: dict, refined: list, wall_s: float, start: str) -> d
 
 
 def solve_converged(problem: Problem, guess=None, print_level: int | None = None, log=print,
-                    label: str | None = None, start_solution=None, checkpoint=None):
+                    label: str | None = None, start_solution=None, checkpoint=None,
+                    default_guess_iterations: int | None = None):
     """Solve ``problem`` and refine its mesh until two successive meshes agree (``mesh.convergence``).
 
     The first mesh is the problem's, or that of ``guess`` (a Solution of the same problem, e.g. another
@@ -128,13 +129,19 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
     limits).
 
     ``checkpoint`` (a ``checkpoint.Checkpoint``): every mesh solved is saved there, and a loop that was
-    interrupted resumes from the last one saved (``guess`` and ``start_solution`` are then not used)."""
+    interrupted resumes from the last one saved (``guess`` and ``start_solution`` are then not used).
+
+    ``default_guess_iterations``: the iterations a solve from the default guess took on ``start_solution``'s mesh
+    when another start won it (a sweep's neighbour); kept in the first mesh's record, it sets the refined meshes'
+    carried budget (``carried_budget``)."""
     from colloc_balance.solver.ipopt import start_for
 
     guess, start_solution = start_for(problem, guess), start_for(problem, start_solution)
     conv = problem.mesh.convergence
     sol, history, resumed_after, ended = _first_mesh(problem, guess, print_level, log, label, start_solution,
                                                      checkpoint)
+    if resumed_after is None and start_solution is not None and default_guess_iterations is not None:
+        history[0]["default_guess_iterations"] = int(default_guess_iterations)
     converged, reason = (checkpoint.final["converged"], checkpoint.final["reason"]) if ended else (False, "")
     saved = resumed_after  # the index of the mesh the checkpoint holds
     while not ended:
@@ -151,7 +158,8 @@ def solve_converged(problem: Problem, guess=None, print_level: int | None = None
         if reason:
             break
         previous_nodes = sol.ocp.nodes
-        sol, record = _solve_refined(problem, sol, nodes, print_level, log, checkpoint, carried_budget(history))
+        budget = carried_budget(history, len(nodes) - 1)
+        sol, record = _solve_refined(problem, sol, nodes, print_level, log, checkpoint, budget)
         ok, diffs = agreement(history[-1], record, conv)
         record.update(difference_to_previous=diffs, blocked_intervals=blocked,
                       **({"capped_intervals": capped} if capped else {}))
@@ -278,20 +286,28 @@ def _next_nodes(sol, problem: Problem, log) -> tuple:
     return nodes, indicator, blocked, capped, ""
 
 
-#: A carried start's budget per iteration of the last mesh solved from the default guess: a cold solve of the mesh
-#: twice as fine takes 1.1-1.6x as many (benchmarks/README.md), so a carried start within 1.5x still pays.
+#: A carried start's budget, per halving of the intervals since the last mesh solved from the default guess, as a
+#: multiple of that solve's iterations: a cold solve of a mesh twice as fine takes 0.9-1.7x as many (median 1.36 on
+#: the 3D model, 1.28 sagittal; benchmarks/README.md), so a carried start within 1.5x per halving still pays.
 CARRIED_BUDGET_FACTOR = 1.5
 
 
-def carried_budget(history: list[dict]) -> int | None:
-    """The iterations a carried start under the spline may take: ``CARRIED_BUDGET_FACTOR`` times as many as the last
-    mesh solved from the default guess took (None, the configured cap, when the loop solved none from there: a sweep
-    case whose neighbour's start won its first mesh). A carried start that needs more than a cold solve of the finer
-    mesh would has stopped paying off; it is abandoned for the default guess. Coarse meshes are where that happens:
-    a 6-interval optimum 14x off the 12-interval one took 617 iterations from the carried start, 46 from the default
-    guess (benchmarks/README.md). Free excitations' carried starts have no budget (measured without one)."""
-    cold = [n for n in map(_cold_iterations, history) if n is not None]  # None: no mesh was solved cold
-    return math.ceil(CARRIED_BUDGET_FACTOR * cold[-1]) if cold else None
+def carried_budget(history: list[dict], intervals: int | None = None) -> int | None:
+    """The iterations a carried start onto a mesh of ``intervals`` may take under the spline: the last mesh solved
+    from the default guess took n on N intervals, so ``CARRIED_BUDGET_FACTOR`` ** d times n with d = log2(intervals
+    / N), at least one halving (d >= 1; d = 1 when either size is unknown). That counts a sweep's first mesh whose
+    default-guess solve lost to the neighbour's start (``default_guess_iterations``); None, the configured cap, when
+    no mesh was solved from there (a sweep's ``--starts continuation``). A carried start that needs more than a cold
+    solve of the finer mesh would has stopped paying off; it is abandoned for the default guess. Coarse meshes are
+    where that happens: a 6-interval optimum 14x off the 12-interval one took 617 iterations from the carried start,
+    46 from the default guess (benchmarks/README.md). Free excitations' carried starts have no budget (measured
+    without one)."""
+    cold = [(rec.get("intervals"), n) for rec in history if (n := _cold_iterations(rec)) is not None]
+    if not cold:
+        return None
+    cold_intervals, iterations = cold[-1]
+    halvings = max(1.0, math.log2(intervals / cold_intervals)) if intervals and cold_intervals else 1.0
+    return math.ceil(iterations * CARRIED_BUDGET_FACTOR ** halvings - 1e-9)  # 1e-9: a power's rounding error
 
 
 def other_starts(rec: dict) -> list[dict]:
@@ -311,6 +327,8 @@ def _cold_iterations(rec: dict) -> int | None:
     other starts."""
     if str(rec.get("start", "")).startswith("default guess"):  # also on a neighbour's mesh (a sweep's first)
         return own_iterations(rec)
+    if rec.get("default_guess_iterations") is not None:  # a sweep's first mesh, won by another start
+        return int(rec["default_guess_iterations"])
     cold = [o for o in other_starts(rec) if o.get("start") == "default guess"]
     return int(cold[0]["iterations"]) if cold else None
 

@@ -93,11 +93,19 @@ def _solve_case_reporting(problem: Problem, out: str, guess_dir: str | None, sta
         if converge and chosen.success:
             ck.save_attempts(attempts)
             chosen = solve_converged(problem, print_level=print_level, log=lambda *a: None, start_solution=chosen,
-                                     label=label, checkpoint=ck)
+                                     label=label, checkpoint=ck,
+                                     default_guess_iterations=losing_default_guess_iterations(attempts))
     summ = write_checked_case(out, problem, chosen, attempts)
     if ck is not None:
         ck.remove()
     return summ
+
+
+def losing_default_guess_iterations(attempts: list[dict]) -> int | None:
+    """The iterations of a first mesh's successful solve from the default guess that another start beat (None when
+    the default guess won, failed or was not tried): the measure of the refined meshes' carried budget."""
+    lost = [a for a in attempts if a.get("start") == "default guess" and a.get("success") and not a.get("chosen")]
+    return int(lost[0]["iterations"]) if lost else None
 
 
 def flatten(summ: dict, prefix: str = "") -> dict:
