@@ -41,7 +41,8 @@ mesh:
                                # excitations; or uniform, states (per-interval integration error), excitations
     # refined_start: auto      # auto: previous, the previous optimum carried over (warm, its objective scaled as
                                # at the default guess, its spline projected into the excitation bounds; at most
-                               # 1.5x the last cold solve's iterations, else the mesh is solved cold); or default
+                               # 1.5x the last cold solve's iterations per halving of the intervals since it, else
+                               # the mesh is solved cold); or default
                                # (the default guess), primal (the carried point, cold barrier)
     warm_mu_init: 1.0e-8       # Ipopt's initial barrier parameter on a refined mesh
     retry_on_rise: true        # free excitations: a refined mesh whose objective rose above the previous mesh's by
