@@ -3,12 +3,14 @@ objective, peaks, estimated remaining errors, chosen start and the spread across
 verdicts), as CSV for other tools and as a Markdown table for notes.
 
     python benchmarks/reference_table.py SWEEP_DIR [--sweep problems/table2.yaml] [--csv FILE] [--markdown]
-                                         [--beside OTHER.csv]
+                                         [--beside OTHER.csv] [--with-beside NAME]
 
 SWEEP_DIR is the output folder of ``colloc-balance sweep`` (a case folder per case with its summary.json);
 with ``--sweep`` the cases are taken in the sweep file's order and the unfinished ones are named, so a
 partial sweep gives a partial table that says so. ``--beside`` puts another table of the same cases beside it (the
-3D table beside the sagittal one): per case its peaks and this table's minus them (``minus_beside_<peak>``).
+3D table beside the sagittal one): per case its peaks and this table's minus them (``minus_beside_<peak>``), and its objective's relative difference. SWEEP_DIR may also be a
+CSV this script wrote: ``python benchmarks/reference_table.py results/reference/table2_3d_converged.csv --with-beside
+sagittal`` prints the README's 3D table (objective and peaks, each with its 3D-minus-sagittal difference).
 """
 from __future__ import annotations
 
@@ -86,19 +88,23 @@ def sweep_rows(folder: Path, sweep_file: Path | None = None) -> tuple[list[dict]
 
 
 def beside(rows: list[dict], other_csv: Path) -> tuple[list[dict], list[str]]:
-    """``rows`` with another table's peaks of the same cases beside them (``beside_peak_<k>``) and the differences
-    (``minus_beside_<k>``: this table's minus the other's; empty where the other has no such case), and the added
-    column names."""
+    """``rows`` with another table's objective and peaks of the same cases beside them (``beside_objective``,
+    ``beside_peak_<k>``) and the differences (``minus_beside_objective_rel``: this objective over the other's minus
+    1; ``minus_beside_<k>``: this table's peak minus the other's; empty where the other has no such case), and the
+    added column names."""
     with other_csv.open() as fh:
         other = {r["case"]: r for r in csv.DictReader(fh)}
-    added = [f"beside_peak_{k}" for k in PEAKS] + [f"minus_beside_{k}" for k in PEAKS]
+    added = (["beside_objective"] + [f"beside_peak_{k}" for k in PEAKS] + ["minus_beside_objective_rel"]
+             + [f"minus_beside_{k}" for k in PEAKS])
     out = []
     for r in rows:
-        o = other.get(r["case"])
+        o = other.get(r["case"]) or {}
         r = dict(r)
+        theirs = _number(o.get("objective"))
+        r["beside_objective"] = theirs
+        r["minus_beside_objective_rel"] = None if theirs is None else r["objective"] / theirs - 1.0
         for k in PEAKS:
-            cell = None if o is None else o.get(f"peak_{k}")
-            theirs = float(cell) if cell not in (None, "") else None
+            theirs = _number(o.get(f"peak_{k}"))
             mine = r.get(f"peak_{k}")
             r[f"beside_peak_{k}"] = theirs
             r[f"minus_beside_{k}"] = None if theirs is None or mine is None else mine - theirs
@@ -106,11 +112,49 @@ def beside(rows: list[dict], other_csv: Path) -> tuple[list[dict], list[str]]:
     return out, added
 
 
+def _number(cell: str | None) -> float | None:
+    return float(cell) if cell not in (None, "") else None
+
+
+def csv_rows(path: Path) -> list[dict]:
+    """The rows of a table this script wrote, its numbers and flags read back as such."""
+    def typed(key: str, cell: str):
+        if cell in ("True", "False"):
+            return cell == "True"
+        if key in ("case", "reason", "chosen_start", "mesh_starts", "versions"):
+            return cell
+        return _number(cell)
+    with path.open() as fh:
+        return [{k: typed(k, v) for k, v in r.items()} for r in csv.DictReader(fh)]
+
+
 def beside_markdown(rows: list[dict]) -> str:
     """This table's peaks minus the other's, one row per case."""
     head = "| case | " + " | ".join(PEAKS) + " |\n" + "|---" * (len(PEAKS) + 1) + "|\n"
     return head + "\n".join(f"| {r['case']} | " + " | ".join(_fmt(r[f"minus_beside_{k}"], "+.2f") for k in PEAKS)
                              + " |" for r in rows) + "\n"
+
+
+def with_beside_markdown(rows: list[dict], other: str) -> str:
+    """The final mesh, objective and peaks of each case, each cell "this table's (this minus ``other``'s)": the
+    objective's difference in %, the peaks' in cm and deg."""
+    units = {k: ("cm" if k.endswith("_cm") else "deg") for k in PEAKS}
+    names = [k.removesuffix("_cm").removesuffix("_deg").replace("_", " ").replace("com", "CoM") for k in PEAKS]
+    head = ("| case | final mesh | objective (% minus " + other + ") | "
+            + " | ".join(f"{n}, {units[k]}" for n, k in zip(names, PEAKS)) + " |\n" + "|---" * (len(PEAKS) + 3) + "|\n")
+
+    def cell(v, d, spec: str, dspec: str, suffix: str = "") -> str:
+        return _fmt(v, spec) + ("" if d is None else f" ({format(d, dspec)}{suffix})")
+
+    lines = []
+    for r in rows:
+        rel = r.get("minus_beside_objective_rel")
+        lines.append(f"| {r['case']} | {int(r['final_intervals'])} | "
+                     + cell(r["objective"], None if rel is None else 100 * rel, ",.1f", "+.2f", " %") + " | "
+                     + " | ".join(cell(r[f"peak_{k}"], r.get(f"minus_beside_{k}"),
+                                       ".3f" if units[k] == "cm" else ".2f", "+.3f" if units[k] == "cm" else "+.2f")
+                                  for k in PEAKS) + " |")
+    return head + "\n".join(lines) + "\n"
 
 
 def _fmt(v, spec: str) -> str:
@@ -142,20 +186,31 @@ def markdown(rows: list[dict]) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("sweep_dir", type=Path)
+    ap.add_argument("sweep_dir", type=Path, help="a sweep output folder, or a table this script wrote (CSV)")
     ap.add_argument("--sweep", type=Path, default=None, help="the sweep file (names the unfinished cases)")
     ap.add_argument("--csv", type=Path, default=None, help="write the table here (CSV)")
     ap.add_argument("--markdown", action="store_true", help="print the Markdown table")
     ap.add_argument("--beside", type=Path, default=None,
                     help="another reference CSV of the same cases: its peaks and the differences beside each row")
+    ap.add_argument("--with-beside", metavar="NAME", default=None,
+                    help="print only the short Markdown table of each case's objective and peaks with their "
+                         "differences from the table beside, which it calls NAME (the README's 3D table)")
     a = ap.parse_args()
-    if not a.sweep_dir.is_dir():
-        sys.exit(f"error: {a.sweep_dir}: not a sweep output folder")
-    rows, missing = sweep_rows(a.sweep_dir, a.sweep)
+    if a.sweep_dir.suffix == ".csv" and a.sweep_dir.is_file():
+        rows, missing = csv_rows(a.sweep_dir), []
+    elif a.sweep_dir.is_dir():
+        rows, missing = sweep_rows(a.sweep_dir, a.sweep)
+    else:
+        sys.exit(f"error: {a.sweep_dir}: neither a sweep output folder nor a table (CSV) this script wrote")
     columns = list(COLUMNS)
     if a.beside:
         rows, added = beside(rows, a.beside)
         columns += added
+    if a.with_beside:
+        if not rows or "minus_beside_objective_rel" not in rows[0]:
+            sys.exit(f"error: {a.sweep_dir}: no table beside it; add --beside OTHER.csv")
+        print(with_beside_markdown(rows, a.with_beside), end="")
+        return
     if a.csv:
         a.csv.parent.mkdir(parents=True, exist_ok=True)
         with a.csv.open("w", newline="") as fh:
