@@ -287,8 +287,9 @@ def _next_nodes(sol, problem: Problem, log) -> tuple:
 
 
 #: A carried start's budget, per halving of the intervals since the last mesh solved from the default guess, as a
-#: multiple of that solve's iterations: a cold solve of a mesh twice as fine takes 0.9-1.7x as many (median 1.36 on
-#: the 3D model, 1.28 sagittal; benchmarks/README.md), so a carried start within 1.5x per halving still pays.
+#: multiple of that solve's iterations: a cold solve of a mesh twice as fine takes a median 1.36x as many on the 3D
+#: model (0.89-1.69x) and 1.28x on the sagittal one (benchmarks/cold_growth.py), so a carried start within 1.5x per
+#: halving still pays.
 CARRIED_BUDGET_FACTOR = 1.5
 
 
