@@ -59,3 +59,41 @@ def test_the_shipped_base_file_states_the_code_defaults():
                                                   for k, b in DEFAULT_JOINT_BOUNDS_DEG.items()}
     coded["bounds"].pop("joints_rad")
     assert stated == coded
+
+
+def _reference_table_module():
+    import importlib.util
+
+    path = DOCS.parent / "benchmarks" / "reference_table.py"
+    spec = importlib.util.spec_from_file_location("reference_table", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_readme_3d_table_is_the_committed_reference():
+    """The README's 3D table is the one benchmarks/reference_table.py prints from the committed CSV, so its figures
+    cannot drift from the reference summaries."""
+    table = _reference_table_module()
+    rows = table.csv_rows(DOCS.parent / "results" / "reference" / "table2_3d_converged.csv")
+    readme = (DOCS.parent / "README.md").read_text()
+    start, end = "<!-- 3d table: generated -->\n", "<!-- end of the 3d table -->"
+    assert start in readme and end in readme, "README.md has lost the markers around its 3D table"
+    quoted = readme.split(start, 1)[1].split(end, 1)[0]
+    assert quoted == table.with_beside_markdown(rows, "sagittal"), (
+        "README.md's 3D table is stale: replace it with the output of `python benchmarks/reference_table.py "
+        "results/reference/table2_3d_converged.csv --with-beside sagittal`")
+
+
+def test_with_beside_table_cells_carry_the_differences(tmp_path):
+    table = _reference_table_module()
+    row = {"case": "c", "final_intervals": 100, "objective": 1010.0, "minus_beside_objective_rel": 0.01}
+    for k in table.PEAKS:
+        row[f"peak_{k}"], row[f"minus_beside_{k}"] = 2.0, -0.25
+    row["minus_beside_trunk_deg"] = None
+    line = table.with_beside_markdown([row], "other").splitlines()[2]
+    assert line.startswith("| c | 100 | 1,010.0 (+1.00 %) | 2.000 (-0.250) | 2.00 |")
+    f = tmp_path / "t.csv"
+    f.write_text("case,final_intervals,converged,objective,mesh_starts\nc,100,True,1.5,50 default guess 3\n")
+    assert table.csv_rows(f) == [{"case": "c", "final_intervals": 100.0, "converged": True, "objective": 1.5,
+                                  "mesh_starts": "50 default guess 3"}]
