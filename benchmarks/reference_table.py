@@ -8,9 +8,10 @@ verdicts), as CSV for other tools and as a Markdown table for notes.
 SWEEP_DIR is the output folder of ``colloc-balance sweep`` (a case folder per case with its summary.json);
 with ``--sweep`` the cases are taken in the sweep file's order and the unfinished ones are named, so a
 partial sweep gives a partial table that says so. ``--beside`` puts another table of the same cases beside it (the
-3D table beside the sagittal one): per case its peaks and this table's minus them (``minus_beside_<peak>``), and its objective's relative difference. SWEEP_DIR may also be a
-CSV this script wrote: ``python benchmarks/reference_table.py results/reference/table2_3d_converged.csv --with-beside
-sagittal`` prints the README's 3D table (objective and peaks, each with its 3D-minus-sagittal difference).
+3D table beside the sagittal one): per case its objective and peaks, this table's peaks minus them
+(``minus_beside_<peak>``) and the objectives' relative difference. SWEEP_DIR may also be a CSV this script
+wrote: ``python benchmarks/reference_table.py results/reference/table2_3d_converged.csv --with-beside sagittal``
+prints the README's 3D table (objective and peaks, each with its 3D-minus-sagittal difference).
 """
 from __future__ import annotations
 

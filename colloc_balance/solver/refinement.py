@@ -299,7 +299,7 @@ def carried_budget(history: list[dict], intervals: int | None = None) -> int | N
     / N), at least one halving (d >= 1; d = 1 when either size is unknown). That counts a sweep's first mesh whose
     default-guess solve lost to the neighbour's start (``default_guess_iterations``); None, the configured cap, when
     no mesh was solved from there (a sweep's ``--starts continuation``). A carried start that needs more than a cold
-    solve of the finer mesh would has stopped paying off; it is abandoned for the default guess. Coarse meshes are
+    solve of the finer mesh would take has stopped paying off; it is abandoned for the default guess. Coarse meshes are
     where that happens: a 6-interval optimum 14x off the 12-interval one took 617 iterations from the carried start,
     46 from the default guess (benchmarks/README.md). Free excitations' carried starts have no budget (measured
     without one)."""
