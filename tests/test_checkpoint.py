@@ -282,27 +282,6 @@ def test_the_sweep_progress_line_says_where_running_mesh_loops_are_and_times_onl
     assert "ETA ?" in lines[1]
 
 
-def test_the_reference_tables_unfinished_cases_resume_from_their_committed_states(tmp_path):
-    """results/reference/table2_3d_converged/.checkpoints keeps the state.json (not the vectors) of the cases whose
-    mesh loops a run left unfinished: a sweep into a copy of the folder goes on from their last mesh."""
-    import shutil
-
-    from colloc_balance.studies.sweep import sweep_checkpoint
-
-    committed = PROBLEMS.parent / "results" / "reference" / "table2_3d_converged" / ".checkpoints"
-    states = sorted(committed.glob("*/state.json"))
-    if not states:
-        pytest.skip("every case of the 3D reference table is finished: no unfinished state to resume")
-    for state in states:
-        case = state.parent.name
-        shutil.copytree(state.parent, tmp_path / ".checkpoints" / case)
-        ck = sweep_checkpoint(tmp_path, load_problem(PROBLEMS / "3d" / f"{case}.yaml"), None, starts="cold")
-        assert not ck.discarded and ck.has_mesh and ck.attempts is not None, case
-        assert not ck.vectors_kept and len(ck.history[-1]["nodes_s"]) == ck.history[-1]["intervals"] + 1, case
-        assert not (PROBLEMS.parent / "results" / "reference" / "table2_3d_converged" / case).exists(), \
-            f"{case} is finished: its committed state should have been removed"
-
-
 @pytest.mark.slow(seconds=15)
 def test_a_loop_that_ends_on_agreement_saves_the_mesh_it_ends_on(small, tmp_path):
     """A process killed after the loop's verdict but before the case was written resumes with the final mesh, not the

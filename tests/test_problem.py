@@ -282,12 +282,16 @@ def test_keys_that_cannot_change_the_answer_leave_the_hash_alone(key, value):
 
 @pytest.mark.parametrize("table,problems", [("table2_converged", ""), ("table2_3d_converged", "3d")])
 def test_committed_reference_folders_are_recognised_through_their_earlier_hashes(table, problems):
-    """The converged tables' summaries were written under versions 1 (sagittal) and 2 (3D), with the model texts the
-    regenerated shipped models replaced; a sweep resumed on them skips them."""
+    """The converged tables are complete, a summary for every case of their sweep file, each written under versions 1
+    (sagittal) and 2 (3D), with the model texts the regenerated shipped models replaced; a sweep resumed on them
+    skips them."""
     import json
 
+    from colloc_balance.studies.sweep_file import load_sweep
+
     folders = sorted((PROBLEMS.parent / "results" / "reference" / table).glob("*/summary.json"))
-    assert len(folders) >= 5
+    cases = [c.problem.case for c in load_sweep(PROBLEMS / problems / "table2.yaml")]
+    assert sorted(f.parent.name for f in folders) == sorted(cases)
     earlier = 0
     for f in folders:
         summ = json.loads(f.read_text())
