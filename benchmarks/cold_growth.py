@@ -16,7 +16,7 @@ import statistics
 import sys
 from pathlib import Path
 
-from colloc_balance.solver.refinement import own_iterations
+from colloc_balance.solver.refinement import own_iterations, solved_from_default_guess as is_cold
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_FOLDERS = [ROOT / "results" / "reference" / "table2_converged",
@@ -29,10 +29,6 @@ def histories(folder: Path) -> dict[str, list[dict]]:
     for f in sorted(folder.glob("*/summary.json")):
         out[f.parent.name] = json.loads(f.read_text())["mesh"].get("history", [])
     return out
-
-
-def is_cold(rec: dict) -> bool:
-    return str(rec.get("start", "")).startswith("default guess")
 
 
 def doubling_ratios(history: list[dict]) -> list[float]:

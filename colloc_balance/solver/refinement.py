@@ -323,10 +323,15 @@ def own_iterations(rec: dict) -> int:
     return int(rec["iterations"]) - sum(int(o["iterations"]) for o in other_starts(rec))
 
 
+def solved_from_default_guess(rec: dict) -> bool:
+    """Whether a mesh record's own start is the default guess (also on a neighbour's mesh, a sweep's first)."""
+    return str(rec.get("start", "")).startswith("default guess")
+
+
 def _cold_iterations(rec: dict) -> int | None:
     """The iterations of a mesh record's solve from the default guess (None: it had none), without those of its
     other starts."""
-    if str(rec.get("start", "")).startswith("default guess"):  # also on a neighbour's mesh (a sweep's first)
+    if solved_from_default_guess(rec):
         return own_iterations(rec)
     if rec.get("default_guess_iterations") is not None:  # a sweep's first mesh, won by another start
         return int(rec["default_guess_iterations"])
